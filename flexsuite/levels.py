@@ -1,0 +1,85 @@
+"""The flexibility table: the single source of truth for levels 0..8.
+
+Level 0 is rigid (no pseudo-joint in the model). Levels 1..8 give the hidden pseudo-joint a spring whose
+natural period runs on a geometric ladder from 0.05 s (stiff) to 0.5 s (floppy), lightly damped
+(damping ratio 0.1), so that a full-torque 0.1 s pulse bends the arm from about 0.01 rad (level 1) to about
+0.5 rad (level 8). The paper scanned flexibility "by adjusting the time-constant on the middle joint"; we use
+MuJoCo's ``springdamper="timeconst dampratio"`` joint attribute, which makes the compiler choose stiffness
+and damping from the joint's effective inertia so the mass-spring-damper has that time constant and damping
+ratio. In MuJoCo's convention the natural period is ``2 * pi * timeconst * dampratio``.
+
+See ``docs/tasks.md`` for the compiled stiffness, damping and measured bends per level.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+
+import numpy as np
+
+NUM_LEVELS = 9
+DEFAULT_LEVEL = 4
+STIFFEST_PERIOD = 0.05  # seconds, level 1
+FLOPPIEST_PERIOD = 0.5  # seconds, level 8
+DAMPING_RATIO = 0.1
+
+
+@dataclasses.dataclass(frozen=True)
+class FlexLevel:
+    """One flexibility level.
+
+    Attributes:
+      level: index 0..8.
+      period: undamped natural period of the pseudo-joint's mass-spring-damper in seconds (None if rigid).
+      damping_ratio: dimensionless damping ratio zeta (None if rigid).
+    """
+
+    level: int
+    period: float | None
+    damping_ratio: float | None
+
+    @property
+    def rigid(self) -> bool:
+        return self.period is None
+
+    @property
+    def time_constant(self) -> float | None:
+        """MuJoCo's springdamper time constant in seconds: period / (2 pi zeta)."""
+        if self.rigid:
+            return None
+        return self.period / (2.0 * math.pi * self.damping_ratio)
+
+    def springdamper(self) -> tuple[float, float] | None:
+        """The ``(timeconst, dampratio)`` pair for MuJoCo's ``springdamper`` attribute (None if rigid)."""
+        if self.rigid:
+            return None
+        return (self.time_constant, self.damping_ratio)
+
+
+def _build_table() -> tuple[FlexLevel, ...]:
+    periods = np.geomspace(STIFFEST_PERIOD, FLOPPIEST_PERIOD, NUM_LEVELS - 1)
+    flexible = tuple(
+        FlexLevel(level=i + 1, period=float(p), damping_ratio=DAMPING_RATIO) for i, p in enumerate(periods)
+    )
+    return (FlexLevel(level=0, period=None, damping_ratio=None), *flexible)
+
+
+LEVELS: tuple[FlexLevel, ...] = _build_table()
+VALID_LEVELS: tuple[int, ...] = tuple(level.level for level in LEVELS)
+
+
+def get_level(level: object) -> FlexLevel:
+    """Returns the `FlexLevel` for an integer level 0..8.
+
+    Raises:
+      ValueError: for anything that is not an integer in 0..8 (floats such as 2.5, strings, booleans),
+        naming the valid levels.
+    """
+    valid = f"valid levels are the integers {VALID_LEVELS[0]}..{VALID_LEVELS[-1]}"
+    if isinstance(level, bool) or not isinstance(level, numbers.Integral):
+        raise ValueError(f"flex level must be an integer, got {level!r} ({type(level).__name__}); {valid}.")
+    if not 0 <= int(level) < NUM_LEVELS:
+        raise ValueError(f"unknown flex level {level!r}; {valid}.")
+    return LEVELS[int(level)]
