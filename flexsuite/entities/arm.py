@@ -1,0 +1,170 @@
+"""`FlexArm`: a planar single-link arm with a hidden passive spring pseudo-joint in the middle of its link.
+
+Geometry (metres): the link is 0.2 m long, two capsules of radius 0.01 m meeting at 0.1 m, lying in the
+horizontal plane (gravity along -z does not load the spring). A torque motor drives the base hinge (axis z)
+with ``ctrl`` in [-1, 1] and gear `MOTOR_GEAR` N m. At flexibility levels 1..8 the distal half hangs on a
+passive hinge (the pseudo-joint) with the spring of `flexsuite.levels`; at level 0 the distal half is welded
+(no pseudo-joint in the model). The pseudo-joint is never observed.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+from dm_control import composer, mjcf
+from dm_control.composer.observation import observable
+
+from flexsuite.levels import FlexLevel
+
+LINK_LENGTH = 0.2  # metres, base to tip
+HALF_LENGTH = LINK_LENGTH / 2
+LINK_RADIUS = 0.01  # metres
+MOTOR_GEAR = 0.01  # N m of base torque at ctrl = 1
+BASE_DAMPING = 1e-3  # N m s / rad on the base hinge
+PSEUDO_JOINT_RANGE = 1.0  # radians; a soft physical stop well past the largest bend of a full-torque pulse
+ARM_COLLISION_BITS = 2  # collides with free objects (bits 1|2), not with the floor (bit 1)
+SEGMENT_COLOURS = ((0.85, 0.45, 0.1, 1.0), (0.1, 0.55, 0.85, 1.0))  # proximal, distal
+
+
+class FlexArmObservables(composer.Observables):
+    """Observables of the arm, in the sensor groups of `flexsuite.sensors`.
+
+    ``angles``: ``base_angle`` (cos, sin of the base hinge angle; shape (2,)) and ``base_velocity``
+    (rad/s; shape (1,)). ``imu``: ``tip_accelerometer`` (m/s^2, tip-site frame; shape (3,)) and
+    ``tip_gyro`` (rad/s, tip-site frame; shape (3,)).
+    """
+
+    GROUPS: ClassVar[dict[str, tuple[str, ...]]] = {
+        "angles": ("base_angle", "base_velocity"),
+        "imu": ("tip_accelerometer", "tip_gyro"),
+    }
+
+    @composer.observable
+    def base_angle(self):
+        joint = self._entity.base_joint
+
+        def cos_sin(physics):
+            angle = physics.bind(joint).qpos[0]
+            return np.array([np.cos(angle), np.sin(angle)])
+
+        return observable.Generic(cos_sin)
+
+    @composer.observable
+    def base_velocity(self):
+        return observable.MJCFFeature("qvel", self._entity.base_joint)
+
+    @composer.observable
+    def tip_accelerometer(self):
+        return observable.MJCFFeature("sensordata", self._entity.mjcf_model.sensor.accelerometer[0])
+
+    @composer.observable
+    def tip_gyro(self):
+        return observable.MJCFFeature("sensordata", self._entity.mjcf_model.sensor.gyro[0])
+
+
+class FlexArm(composer.Entity):
+    """The flexible arm. Build with a `FlexLevel`; attach to an arena at a site or frame."""
+
+    def _build(self, level: FlexLevel, name: str = "arm", mount_height: float = LINK_RADIUS) -> None:
+        self._level = level
+        root = mjcf.RootElement(model=name)
+        root.compiler.angle = "radian"
+        self._mjcf_root = root
+        link = root.worldbody.add("body", name="proximal", pos=(0, 0, mount_height))
+        self._base_joint = link.add("joint", name="base", type="hinge", axis=(0, 0, 1), damping=BASE_DAMPING)
+        collision = dict(contype=ARM_COLLISION_BITS, conaffinity=ARM_COLLISION_BITS)
+        link.add("geom", name="proximal", type="capsule", fromto=(0, 0, 0, HALF_LENGTH, 0, 0),
+                 size=(LINK_RADIUS,), rgba=SEGMENT_COLOURS[0], **collision)
+        self._pseudo_site = link.add("site", name="pseudo_joint", pos=(HALF_LENGTH, 0, 0), size=(0.004,))
+        distal = link.add("body", name="distal", pos=(HALF_LENGTH, 0, 0))
+        self._pseudo_joint = None
+        if not level.rigid:
+            self._pseudo_joint = distal.add(
+                "joint", name="pseudo", type="hinge", axis=(0, 0, 1), springdamper=level.springdamper(),
+                limited=True, range=(-PSEUDO_JOINT_RANGE, PSEUDO_JOINT_RANGE), solreflimit=(0.02, 1.0),
+            )
+        distal.add("geom", name="distal", type="capsule", fromto=(0, 0, 0, HALF_LENGTH, 0, 0),
+                   size=(LINK_RADIUS,), rgba=SEGMENT_COLOURS[1], **collision)
+        self._tip_site = distal.add("site", name="tip", pos=(HALF_LENGTH, 0, 0), size=(0.005,))
+        self._base_site = link.add("site", name="base", pos=(0, 0, 0), size=(0.005,))
+        root.sensor.add("accelerometer", name="tip_accelerometer", site=self._tip_site)
+        root.sensor.add("gyro", name="tip_gyro", site=self._tip_site)
+        self._actuator = root.actuator.add(
+            "motor", name="base", joint=self._base_joint, gear=(MOTOR_GEAR,), ctrllimited=True,
+            ctrlrange=(-1.0, 1.0),
+        )
+
+    def _build_observables(self) -> FlexArmObservables:
+        return FlexArmObservables(self)
+
+    @property
+    def mjcf_model(self) -> mjcf.RootElement:
+        return self._mjcf_root
+
+    @property
+    def level(self) -> FlexLevel:
+        return self._level
+
+    @property
+    def base_joint(self) -> mjcf.Element:
+        return self._base_joint
+
+    @property
+    def pseudo_joint(self) -> mjcf.Element | None:
+        """The hidden spring joint, or None at level 0 (rigid)."""
+        return self._pseudo_joint
+
+    @property
+    def actuators(self) -> tuple[mjcf.Element, ...]:
+        return (self._actuator,)
+
+    @property
+    def tip_site(self) -> mjcf.Element:
+        return self._tip_site
+
+    # --- state -------------------------------------------------------------------------------------------
+    def set_state(self, physics, base_angle: float) -> None:
+        """Puts the arm at rest, straight (pseudo-joint at 0), at `base_angle` radians."""
+        physics.bind(self._base_joint).qpos = base_angle
+        physics.bind(self._base_joint).qvel = 0.0
+        if self._pseudo_joint is not None:
+            physics.bind(self._pseudo_joint).qpos = 0.0
+            physics.bind(self._pseudo_joint).qvel = 0.0
+
+    # --- diagnostics (for logging; never observations) --------------------------------------------------
+    def base_position(self, physics) -> np.ndarray:
+        """World position of the base hinge, metres, shape (3,)."""
+        return np.array(physics.bind(self._base_site).xpos)
+
+    def pseudo_joint_position(self, physics) -> np.ndarray:
+        """World position of the pseudo-joint (mid-link), metres, shape (3,)."""
+        return np.array(physics.bind(self._pseudo_site).xpos)
+
+    def tip_position(self, physics) -> np.ndarray:
+        """World position of the tip, metres, shape (3,)."""
+        return np.array(physics.bind(self._tip_site).xpos)
+
+    def rigid_tip_position(self, physics) -> np.ndarray:
+        """Where a rigid arm's tip would be at the current base angle, metres, shape (3,)."""
+        angle = physics.bind(self._base_joint).qpos[0]
+        return self.base_position(physics) + LINK_LENGTH * np.array([np.cos(angle), np.sin(angle), 0.0])
+
+    def pseudo_joint_angles(self, physics) -> np.ndarray:
+        """Bend of the pseudo-joint, radians, shape (1,); zero at level 0."""
+        if self._pseudo_joint is None:
+            return np.zeros(1)
+        return np.array(physics.bind(self._pseudo_joint).qpos)
+
+    def diagnostics(self, physics) -> dict[str, np.ndarray]:
+        """Positions (metres), tip deflection (metres, shape ()) and bend (radians) for logging."""
+        tip = self.tip_position(physics)
+        rigid_tip = self.rigid_tip_position(physics)
+        return {
+            "base_position": self.base_position(physics),
+            "pseudo_joint_position": self.pseudo_joint_position(physics),
+            "tip_position": tip,
+            "rigid_tip_position": rigid_tip,
+            "tip_deflection": np.asarray(np.linalg.norm(tip - rigid_tip)),
+            "pseudo_joint_angles": self.pseudo_joint_angles(physics),
+        }

@@ -1,0 +1,34 @@
+"""`Puck`: a free cylinder on the floor, struck by the arm in the thrower task."""
+
+from __future__ import annotations
+
+import numpy as np
+from dm_control import composer, mjcf
+
+PUCK_RADIUS = 0.02  # metres
+PUCK_HALF_HEIGHT = 0.01  # metres
+PUCK_MASS = 0.02  # kg
+PUCK_SLIDING_FRICTION = 0.1  # a smooth puck on a smooth floor
+
+
+class Puck(composer.Entity):
+    """A puck that collides with the floor and the arm (collision bits 1|2)."""
+
+    def _build(self, name: str = "puck") -> None:
+        self._mjcf_root = mjcf.RootElement(model=name)
+        self._mjcf_root.compiler.angle = "radian"
+        body = self._mjcf_root.worldbody.add("body", name="puck")
+        self._geom = body.add(
+            "geom", name="puck", type="cylinder", size=(PUCK_RADIUS, PUCK_HALF_HEIGHT), mass=PUCK_MASS,
+            friction=(PUCK_SLIDING_FRICTION, 0.005, 0.0001), contype=3, conaffinity=3,
+            rgba=(0.9, 0.8, 0.1, 1.0),
+        )
+        self._body = body
+
+    @property
+    def mjcf_model(self) -> mjcf.RootElement:
+        return self._mjcf_root
+
+    def position(self, physics) -> np.ndarray:
+        """World position of the puck's centre, metres, shape (3,)."""
+        return np.array(physics.bind(self._body).xpos)

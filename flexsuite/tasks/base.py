@@ -1,0 +1,86 @@
+"""`FlexTask`: what every flexsuite composer task shares.
+
+Episodes are counted in control steps (exactly `EPISODE_STEPS`), since composer's float time limit can give
+one extra step. A time-limit end is a LAST timestep with discount 1; a task that terminates early (reach)
+returns discount 0 there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from dm_control import composer
+
+from flexsuite.sensors import groups_for
+
+EPISODE_STEPS = 200  # control steps per episode (the paper's)
+CONTROL_TIMESTEP = 0.02  # seconds: 10 physics substeps of 0.002 s
+
+
+class FlexTask(composer.Task):
+    """Base class: step counting, the energy term's action, and sensor-set selection.
+
+    Subclasses set ``self._arena`` and ``self._robot`` (an entity whose observables class has ``GROUPS``)
+    and implement ``get_reward``, ``diagnostics`` and ``success``.
+    """
+
+    def __init__(self, sensors: str, control_timestep: float = CONTROL_TIMESTEP,
+                 physics_timestep: float | None = None) -> None:
+        self._sensors = sensors
+        self._steps = 0
+        self._last_action = np.zeros(0)
+        physics_timestep = physics_timestep or self._arena.mjcf_model.option.timestep
+        self.set_timesteps(control_timestep=control_timestep, physics_timestep=physics_timestep)
+        self._enable_sensors(sensors)
+
+    def _enable_sensors(self, sensors: str) -> None:
+        robot_observables = self._robot.observables
+        robot_observables.disable_all()
+        for group in groups_for(sensors):
+            for name in type(robot_observables).GROUPS[group]:
+                robot_observables.get_observable(name).enabled = True
+
+    @property
+    def root_entity(self) -> composer.Entity:
+        return self._arena
+
+    @property
+    def sensors(self) -> str:
+        return self._sensors
+
+    @property
+    def steps(self) -> int:
+        """Control steps taken in the current episode."""
+        return self._steps
+
+    @property
+    def last_step(self) -> bool:
+        return self._steps >= EPISODE_STEPS
+
+    def initialize_episode(self, physics, random_state) -> None:
+        self._steps = 0
+        self._last_action = np.zeros(self.action_spec(physics).shape)
+
+    def before_step(self, physics, action, random_state) -> None:
+        self._last_action = np.asarray(action, dtype=float).copy()
+        super().before_step(physics, action, random_state)
+
+    def after_step(self, physics, random_state) -> None:
+        # With legacy_step=False, mj_step leaves positions and sensors one substep behind qpos/qvel; one
+        # mj_forward makes every observation, reward and diagnostic describe the same instant.
+        physics.forward()
+        self._steps += 1
+
+    def should_terminate_episode(self, physics) -> bool:
+        return self.last_step
+
+    def get_discount(self, physics) -> float:
+        return 1.0
+
+    def diagnostics(self, physics) -> dict[str, np.ndarray]:
+        """Quantities for logging that are never observations (positions in metres, angles in radians)."""
+        raise NotImplementedError
+
+    def success(self, physics) -> bool | None:
+        """Whether the episode (judged at its LAST step) achieved the task; None where the task has no
+        notion of success."""
+        return None

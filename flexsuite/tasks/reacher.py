@@ -1,0 +1,116 @@
+"""The `flex_reacher` domain: move the flexible arm's tip to a goal (`reach`) and keep it there (`stay`)."""
+
+from __future__ import annotations
+
+import numpy as np
+from dm_control import composer
+from dm_control.composer.observation import observable
+from dm_control.utils import containers
+
+from flexsuite.entities import FlexArena, FlexArm
+from flexsuite.entities.arm import LINK_LENGTH
+from flexsuite.environment import make_environment
+from flexsuite.levels import FlexLevel
+from flexsuite.tasks import rewards
+from flexsuite.tasks.base import FlexTask
+
+SUITE = containers.TaggedTasks()
+
+REFERENCE_ANGLE = 0.0  # radians: the arm's reference position points along +x
+START_ANGLE_RANGE = 0.2  # radians: the arm starts uniformly within +-0.2 rad of the reference (the paper's)
+GOAL_RADIUS = LINK_LENGTH  # metres: goals lie on the circle the straight arm's tip sweeps
+
+
+def start_angle(random_state: np.random.RandomState) -> float:
+    """A start angle (radians) uniform within `START_ANGLE_RANGE` of `REFERENCE_ANGLE`."""
+    return REFERENCE_ANGLE + random_state.uniform(-START_ANGLE_RANGE, START_ANGLE_RANGE)
+
+
+class Reacher(FlexTask):
+    """Reach a goal on the tip's circle; `terminate_at_goal` makes it `reach`, otherwise `stay`.
+
+    The goal angle is uniform on the full circle, redrawn while the start tip is already within the goal
+    threshold, so no episode starts solved.
+    """
+
+    def __init__(self, level: FlexLevel, sensors: str, terminate_at_goal: bool) -> None:
+        self._arena = FlexArena()
+        self._robot = FlexArm(level)
+        self._arena.attach(self._robot)
+        self._goal = self._arena.mjcf_model.worldbody.add(
+            "site", name="goal", type="sphere", size=(rewards.GOAL_THRESHOLD,), rgba=(0.2, 0.8, 0.2, 0.3),
+            pos=(GOAL_RADIUS, 0, 0),
+        )
+        self._terminate_at_goal = terminate_at_goal
+        super().__init__(sensors)
+        self._task_observables = {"tip_to_goal": observable.Generic(self.tip_to_goal)}
+        for obs in self._task_observables.values():
+            obs.enabled = True
+
+    @property
+    def task_observables(self) -> dict[str, observable.Observable]:
+        return self._task_observables
+
+    @property
+    def arm(self) -> FlexArm:
+        return self._robot
+
+    # --- quantities the task talks about --------------------------------------------------------------
+    def goal_position(self, physics) -> np.ndarray:
+        """World position of the goal, metres, shape (3,)."""
+        return np.array(physics.bind(self._goal).xpos)
+
+    def tip_to_goal(self, physics) -> np.ndarray:
+        """Goal minus tip in the horizontal plane, metres, shape (2,)."""
+        return (self.goal_position(physics) - self._robot.tip_position(physics))[:2]
+
+    def tip_to_goal_distance(self, physics) -> float:
+        return float(np.linalg.norm(self.tip_to_goal(physics)))
+
+    # --- episode -------------------------------------------------------------------------------------
+    def initialize_episode(self, physics, random_state) -> None:
+        super().initialize_episode(physics, random_state)
+        self._robot.set_state(physics, start_angle(random_state))
+        physics.forward()
+        base = self._robot.base_position(physics)
+        tip = self._robot.tip_position(physics)
+        while True:
+            goal_angle = random_state.uniform(-np.pi, np.pi)
+            goal = base + GOAL_RADIUS * np.array([np.cos(goal_angle), np.sin(goal_angle), 0.0])
+            if not rewards.at_goal(np.linalg.norm((goal - tip)[:2])):
+                break
+        physics.bind(self._goal).pos = goal
+        physics.forward()
+
+    def get_reward(self, physics) -> float:
+        return float(rewards.reacher_reward(self.tip_to_goal_distance(physics), self._last_action))
+
+    def should_terminate_episode(self, physics) -> bool:
+        return self.last_step or (self._terminate_at_goal and self.success(physics))
+
+    def get_discount(self, physics) -> float:
+        reached = self._terminate_at_goal and self.success(physics)
+        return 0.0 if reached else 1.0
+
+    def success(self, physics) -> bool:
+        """True while the tip is within the goal threshold."""
+        return bool(rewards.at_goal(self.tip_to_goal_distance(physics)))
+
+    def diagnostics(self, physics) -> dict[str, np.ndarray]:
+        return {
+            **self._robot.diagnostics(physics),
+            "goal_position": self.goal_position(physics),
+            "tip_to_goal_distance": np.asarray(self.tip_to_goal_distance(physics)),
+        }
+
+
+@SUITE.add("benchmarking")
+def reach(level: FlexLevel, sensors: str, random=None, environment_kwargs=None) -> composer.Environment:
+    """Reach the goal as soon as possible; the episode ends (discount 0) on reaching it, else at 200 steps."""
+    return make_environment(Reacher(level, sensors, terminate_at_goal=True), random, environment_kwargs)
+
+
+@SUITE.add("benchmarking")
+def stay(level: FlexLevel, sensors: str, random=None, environment_kwargs=None) -> composer.Environment:
+    """Reach the goal and stay there; episodes always last 200 steps."""
+    return make_environment(Reacher(level, sensors, terminate_at_goal=False), random, environment_kwargs)
