@@ -8,7 +8,7 @@ from dm_control import composer, mjcf
 PUCK_RADIUS = 0.02  # metres
 PUCK_HALF_HEIGHT = 0.01  # metres
 PUCK_MASS = 0.02  # kg
-PUCK_SLIDING_FRICTION = 0.1  # a smooth puck on a smooth floor
+PUCK_SLIDING_FRICTION = 0.1  # a smooth puck; priority=1 makes its friction win over the floor's
 
 
 class Puck(composer.Entity):
@@ -20,7 +20,7 @@ class Puck(composer.Entity):
         body = self._mjcf_root.worldbody.add("body", name="puck")
         self._geom = body.add(
             "geom", name="puck", type="cylinder", size=(PUCK_RADIUS, PUCK_HALF_HEIGHT), mass=PUCK_MASS,
-            friction=(PUCK_SLIDING_FRICTION, 0.005, 0.0001), contype=3, conaffinity=3,
+            friction=(PUCK_SLIDING_FRICTION, 0.005, 0.0001), contype=3, conaffinity=3, priority=1,
             rgba=(0.9, 0.8, 0.1, 1.0),
         )
         self._body = body

@@ -10,7 +10,7 @@ import numpy as np
 
 GOAL_THRESHOLD = 0.05  # metres: the tip is "at the goal" within this Euclidean distance (the paper's value)
 ENERGY_WEIGHT = 0.1  # per unit of squared action (the paper's 0.1 * action^2)
-THROW_REWARD_PER_METRE = 10.0  # ours: the paper says "proportional to the distance"
+THROW_REWARD_PER_METRE = 100.0  # ours (1 per cm): the paper says "proportional to the distance"
 # Ant (Gymnasium Ant-v5 weights; the paper names the terms, not the weights):
 ANT_CONTROL_WEIGHT = 0.5
 ANT_CONTACT_WEIGHT = 5e-4
