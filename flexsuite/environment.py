@@ -4,8 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+import dm_env
 import numpy as np
+from absl import logging
 from dm_control import composer
+from dm_control.composer.observation import updater as observation_updater
+from dm_control.rl import control
 
 # Settings we fix: all sensors describe the same instant (legacy_step=False), observation shapes without the
 # singleton buffer axis, the MJCF compiled once (it does not change between episodes), and episodes ended by
@@ -17,7 +21,69 @@ FIXED_ENVIRONMENT_KWARGS = {
     "time_limit": float("inf"),
 }
 ALLOWED_ENVIRONMENT_KWARGS = ("raise_exception_on_physics_error", "max_reset_attempts", "fixed_initial_state",
-                              "strip_singleton_obs_buffer_dim")
+                              "strip_singleton_obs_buffer_dim", "stock_composer_stepping")
+
+
+class FlexEnvironment(composer.Environment):
+    """A composer Environment that runs a control step's physics substeps in one ``mj_step(nstep)`` call.
+
+    composer steps the physics one substep at a time from Python, updating the observation buffers and
+    calling substep hooks in between; that costs more than the physics of our small models. When no task or
+    entity has a substep hook and every enabled observable has composer's default schedule (update interval 1,
+    no delay, buffer size 1), nothing looks at the state between substeps and one ``mj_step(nstep)`` is
+    bit-identical (tests/test_environment.py checks it against composer's own Environment). Otherwise this
+    falls back to composer's loop.
+    """
+
+    def _substeps_can_be_fused(self) -> bool:
+        for hook_name in ("before_substep", "after_substep"):
+            hook = getattr(self._hooks, "_" + hook_name)
+            if hook.entity_hooks or hook.extra_hooks:
+                return False
+            if getattr(type(self._task), hook_name) is not getattr(composer.Task, hook_name):
+                return False
+        return all(
+            enabled.update_interval == observation_updater.DEFAULT_UPDATE_INTERVAL
+            and enabled.delay == observation_updater.DEFAULT_DELAY
+            and enabled.buffer_size == 1
+            for enabled in self._observation_updater._enabled_list
+        )
+
+    def reset(self) -> dm_env.TimeStep:
+        timestep = super().reset()
+        self._fuse_substeps = self._substeps_can_be_fused()  # observables are fixed within an episode
+        return timestep
+
+    def step(self, action) -> dm_env.TimeStep:
+        if self._reset_next_step or not self._fuse_substeps:
+            return super().step(action)
+        self._hooks.before_step(self._physics_proxy, action, self._random_state)
+        updater = self._observation_updater
+        updater.prepare_for_next_control_step()
+        try:
+            self._physics.step(self._n_sub_steps)
+            physics_is_divergent = False
+        except control.PhysicsError as error:
+            if not self._raise_exception_on_physics_error:
+                logging.warning(error)
+                physics_is_divergent = True
+            else:
+                raise
+        updater._step_counter += self._n_sub_steps - 1  # the substeps composer would have counted one by one
+        self._hooks.after_step(self._physics_proxy, self._random_state)
+        updater.update()
+        if physics_is_divergent:
+            reward, discount, terminating = 0.0, 0.0, True
+        else:
+            reward = self._task.get_reward(self._physics_proxy)
+            discount = self._task.get_discount(self._physics_proxy)
+            terminating = (self._task.should_terminate_episode(self._physics_proxy)
+                           or self._physics.time() >= self._time_limit)
+        observation = updater.get_observation()
+        if not terminating:
+            return dm_env.TimeStep(dm_env.StepType.MID, reward, discount, observation)
+        self._reset_next_step = True
+        return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, observation)
 
 
 def make_environment(
@@ -30,7 +96,8 @@ def make_environment(
     Args:
       task: a `flexsuite.tasks.base.FlexTask`.
       random: an integer seed, a `np.random.RandomState`, or None (fresh entropy).
-      environment_kwargs: optional overrides among `ALLOWED_ENVIRONMENT_KWARGS`.
+      environment_kwargs: optional overrides among `ALLOWED_ENVIRONMENT_KWARGS`; composer's own arguments,
+        and ``stock_composer_stepping=True`` to step substeps one by one with composer's own loop.
 
     Raises:
       ValueError: for an environment_kwargs key outside `ALLOWED_ENVIRONMENT_KWARGS`.
@@ -42,4 +109,5 @@ def make_environment(
                 f"unknown environment_kwargs key {key!r}; valid keys are {list(ALLOWED_ENVIRONMENT_KWARGS)}."
             )
         kwargs[key] = value
-    return composer.Environment(task, random_state=random, **kwargs)
+    environment_class = composer.Environment if kwargs.pop("stock_composer_stepping", False) else FlexEnvironment
+    return environment_class(task, random_state=random, **kwargs)

@@ -9,6 +9,7 @@ passive hinge (the pseudo-joint) with the spring of `flexsuite.levels`; at level
 
 from __future__ import annotations
 
+import math
 from typing import ClassVar
 
 import numpy as np
@@ -42,11 +43,9 @@ class FlexArmObservables(composer.Observables):
 
     @composer.observable
     def base_angle(self):
-        joint = self._entity.base_joint
-
         def cos_sin(physics):
-            angle = physics.bind(joint).qpos[0]
-            return np.array([np.cos(angle), np.sin(angle)])
+            angle = self._entity.base_angle(physics)
+            return np.array([math.cos(angle), math.sin(angle)])
 
         return observable.Generic(cos_sin)
 
@@ -123,6 +122,21 @@ class FlexArm(composer.Entity):
     def tip_site(self) -> mjcf.Element:
         return self._tip_site
 
+    def after_compile(self, physics, random_state) -> None:
+        """Caches MuJoCo indices: reading ``physics.data`` by index is ~10x cheaper than `physics.bind`."""
+        self._ids = {
+            "base_site": physics.bind(self._base_site).element_id,
+            "pseudo_site": physics.bind(self._pseudo_site).element_id,
+            "tip_site": physics.bind(self._tip_site).element_id,
+            "base_qpos": physics.bind(self._base_joint).qposadr,
+            "base_dof": physics.bind(self._base_joint).dofadr,
+            "pseudo_qpos": None if self._pseudo_joint is None else physics.bind(self._pseudo_joint).qposadr,
+        }
+
+    def base_angle(self, physics) -> float:
+        """Base hinge angle, radians."""
+        return float(physics.data.qpos[self._ids["base_qpos"]])
+
     # --- state -------------------------------------------------------------------------------------------
     def set_state(self, physics, base_angle: float) -> None:
         """Puts the arm at rest, straight (pseudo-joint at 0), at `base_angle` radians."""
@@ -135,26 +149,26 @@ class FlexArm(composer.Entity):
     # --- diagnostics (for logging; never observations) --------------------------------------------------
     def base_position(self, physics) -> np.ndarray:
         """World position of the base hinge, metres, shape (3,)."""
-        return np.array(physics.bind(self._base_site).xpos)
+        return physics.data.site_xpos[self._ids["base_site"]].copy()
 
     def pseudo_joint_position(self, physics) -> np.ndarray:
         """World position of the pseudo-joint (mid-link), metres, shape (3,)."""
-        return np.array(physics.bind(self._pseudo_site).xpos)
+        return physics.data.site_xpos[self._ids["pseudo_site"]].copy()
 
     def tip_position(self, physics) -> np.ndarray:
         """World position of the tip, metres, shape (3,)."""
-        return np.array(physics.bind(self._tip_site).xpos)
+        return physics.data.site_xpos[self._ids["tip_site"]].copy()
 
     def rigid_tip_position(self, physics) -> np.ndarray:
         """Where a rigid arm's tip would be at the current base angle, metres, shape (3,)."""
-        angle = physics.bind(self._base_joint).qpos[0]
-        return self.base_position(physics) + LINK_LENGTH * np.array([np.cos(angle), np.sin(angle), 0.0])
+        angle = self.base_angle(physics)
+        return self.base_position(physics) + LINK_LENGTH * np.array([math.cos(angle), math.sin(angle), 0.0])
 
     def pseudo_joint_angles(self, physics) -> np.ndarray:
         """Bend of the pseudo-joint, radians, shape (1,); zero at level 0."""
         if self._pseudo_joint is None:
             return np.zeros(1)
-        return np.array(physics.bind(self._pseudo_joint).qpos)
+        return physics.data.qpos[self._ids["pseudo_qpos"]].reshape(1).copy()
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
         """Positions (metres), tip deflection (metres, shape ()) and bend (radians) for logging."""

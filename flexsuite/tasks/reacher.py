@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from dm_control import composer
 from dm_control.composer.observation import observable
@@ -41,6 +43,7 @@ class Reacher(FlexTask):
             "site", name="goal", type="sphere", size=(rewards.GOAL_THRESHOLD,), rgba=(0.2, 0.8, 0.2, 0.3),
             pos=(GOAL_RADIUS, 0, 0),
         )
+        self._goal_position = np.array([GOAL_RADIUS, 0.0, 0.0])  # until the first episode places it
         self._terminate_at_goal = terminate_at_goal
         super().__init__(sensors)
         self._task_observables = {"tip_to_goal": observable.Generic(self.tip_to_goal)}
@@ -58,14 +61,15 @@ class Reacher(FlexTask):
     # --- quantities the task talks about --------------------------------------------------------------
     def goal_position(self, physics) -> np.ndarray:
         """World position of the goal, metres, shape (3,)."""
-        return np.array(physics.bind(self._goal).xpos)
+        return self._goal_position.copy()
 
     def tip_to_goal(self, physics) -> np.ndarray:
         """Goal minus tip in the horizontal plane, metres, shape (2,)."""
         return (self.goal_position(physics) - self._robot.tip_position(physics))[:2]
 
     def tip_to_goal_distance(self, physics) -> float:
-        return float(np.linalg.norm(self.tip_to_goal(physics)))
+        """Horizontal tip-to-goal distance, metres."""
+        return math.hypot(*self.tip_to_goal(physics))
 
     # --- episode -------------------------------------------------------------------------------------
     def initialize_episode(self, physics, random_state) -> None:
@@ -81,6 +85,7 @@ class Reacher(FlexTask):
                 break
         physics.bind(self._goal).pos = goal
         physics.forward()
+        self._goal_position = np.array(physics.bind(self._goal).xpos)  # the goal is fixed within an episode
 
     def get_reward(self, physics) -> float:
         return float(rewards.reacher_reward(self.tip_to_goal_distance(physics), self._last_action))

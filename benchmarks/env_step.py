@@ -1,0 +1,93 @@
+"""Control steps per second of every flexsuite task, beside dm_control's reacher and raw mj_step.
+
+    python benchmarks/env_step.py [--steps 4000] [--repeats 5]
+
+For each task at levels 0 and 8 it measures, in the same run: the `dm_env` step time of the flexsuite task
+(random actions, resets included), the raw `mujoco.mj_step` time of one physics substep of the same model,
+and the step time of `dm_control.suite.load("reacher", "easy")` (1 substep per control step). The budget of
+a flexsuite arm task is "dm_control's reacher step plus the raw cost of our extra substeps":
+``budget = t_reacher + (n_substeps - 1) * t_raw_substep``; the goal is ``t_flexsuite / budget <= 1.5``.
+Times are medians over `--repeats` repeats.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+
+os.environ.setdefault("MUJOCO_GL", "disable")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from dm_control import suite as dm_suite  # noqa: E402
+
+from flexsuite import suite  # noqa: E402
+
+
+def env_step_seconds(env, steps: int, seed: int = 0) -> float:
+    """Median-free single measurement: seconds per control step over `steps` random-action steps."""
+    spec = env.action_spec()
+    actions = np.random.RandomState(seed).uniform(spec.minimum, spec.maximum, size=(steps, *spec.shape))
+    env.reset()
+    start = time.perf_counter()
+    for action in actions:
+        if env.step(action).last():
+            env.reset()
+    return (time.perf_counter() - start) / steps
+
+
+def raw_substep_seconds(physics, substeps: int) -> float:
+    model, data = physics.model.ptr, physics.data.ptr
+    start = time.perf_counter()
+    mujoco.mj_step(model, data, substeps)
+    return (time.perf_counter() - start) / substeps
+
+
+def median_of(function, repeats: int) -> float:
+    return statistics.median(function() for _ in range(repeats))
+
+
+def cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=4000)
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args(argv)
+
+    reacher = dm_suite.load("reacher", "easy", task_kwargs={"random": 0})
+    t_reacher = median_of(lambda: env_step_seconds(reacher, args.steps), args.repeats)
+    t_reacher_raw = median_of(lambda: raw_substep_seconds(reacher.physics, 20 * args.steps), args.repeats)
+    print(f"# {cpu_name()}, {os.cpu_count()} cores, mujoco {mujoco.__version__}, "
+          f"{time.strftime('%Y-%m-%d')}, steps={args.steps} repeats={args.repeats}")
+    print(f"dm_control reacher/easy: {1 / t_reacher:,.0f} control steps/s (1 substep); "
+          f"raw mj_step {1 / t_reacher_raw:,.0f} substeps/s")
+    print("| task | level | control steps/s | substeps | raw substeps/s | budget steps/s | cost / budget |")
+    print("|---|---|---|---|---|---|---|")
+    for domain, task in suite.ALL_TASKS:
+        for flex in (0, 8):
+            env = suite.load(domain, task, task_kwargs=dict(flex=flex, random=0))
+            substeps = env.task.physics_steps_per_control_step
+            t_env = median_of(lambda env=env: env_step_seconds(env, args.steps), args.repeats)
+            t_raw = median_of(lambda env=env, n=substeps: raw_substep_seconds(env.physics, n * args.steps),
+                              args.repeats)
+            budget = t_reacher + (substeps - 1) * t_raw
+            print(f"| {domain}/{task} | {flex} | {1 / t_env:,.0f} | {substeps} | {1 / t_raw:,.0f} |"
+                  f" {1 / budget:,.0f} | {t_env / budget:.2f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,323 @@
+"""`FlexAnt`: Gymnasium's Ant with two hidden passive ball joints in every leg (8 in all).
+
+Layout (Gymnasium ``ant.xml``, metres): a torso sphere of radius 0.25; four legs along the diagonals, each an
+``aux`` capsule fixed to the torso (0.28 m), a thigh (0.28 m) on a hip hinge about z and a shin (0.57 m) on a
+knee hinge about the horizontal axis perpendicular to the leg (Gymnasium calls it the "ankle"); every capsule
+has radius 0.08. The thigh and the shin are each split into two halves; at flexibility levels 1..8 the distal
+half of each hangs on a passive **ball** joint (the pseudo-joint) in its own body, so each leg bends between
+hip and knee and between knee and foot. At level 0 the halves are welded (no ball joints in the model); the
+bodies are the same at every level. The pseudo-joints are never observed.
+
+Ball-joint springs: MuJoCo applies ``springdamper`` to ball joints, but it sizes the spring from the ball's
+``dof_invweight0``, which is the mean over the three rotational dofs and is dominated by the tiny inertia of
+twist about the segment's own axis; the bending period would come out several times longer than the level
+says. So this module computes the spring itself from the same `FlexLevel` period T and damping ratio zeta:
+``k = I (2 pi / T)^2`` and ``b = 2 zeta I (2 pi / T)``, where I is the ball's effective **bending** inertia,
+``1 / mean(a^T M^-1 a)`` over the two axes a perpendicular to the segment, M being the full joint-space
+inertia of the floating ant (MuJoCo's own `dof_invweight0` convention, with twist left out) in the standing
+pose. MuJoCo's ball spring is isotropic, so twist gets the same k (a shorter, better damped mode; see
+`docs/tasks.md`). Ball joints get ``limited=False`` and explicit ``armature=0``; the actuated hinges keep
+Gymnasium's armature and damping.
+
+Masses: Gymnasium's geometry with a geom density of `DENSITY` kg/m^3 and a `FOOT_MASS` kg ball at the end of
+every shin (see `FOOT_MASS` for why). Actuators: a motor on each of the 8 hinges, ``ctrl`` in [-1, 1],
+gear `GEAR` N m, in Gymnasium's order (hip, knee for legs 4, 1, 2, 3).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import ClassVar
+
+import mujoco
+import numpy as np
+from dm_control import composer, mjcf
+from dm_control.composer.observation import observable
+
+from flexsuite.levels import LEVELS, FlexLevel
+
+TORSO_RADIUS = 0.25  # metres
+LIMB_RADIUS = 0.08  # metres, every leg capsule
+AUX_REACH = 0.2  # metres along x and along y from the torso centre to the hip (a 0.28 m capsule)
+THIGH_REACH = 0.2  # metres along x and y from hip to knee (0.28 m)
+SHIN_REACH = 0.4  # metres along x and y from knee to foot (0.57 m)
+DENSITY = 5.0  # kg/m^3, Gymnasium's ant.xml
+# Ours: a dense ball at each foot. The ball springs are sized from the inertia they swing (the brief's mapping
+# of the level table), and a Gymnasium ant's half-shin is so light (0.035 kg, against 0.93 kg of ant) that
+# at the floppiest level the ant would fold flat under its own weight. A foot mass comparable to the rest of
+# a leg keeps the static sag under body weight to a bend, not a fold (see docs/tasks.md for the numbers).
+FOOT_MASS = 0.25  # kg
+FOOT_RADIUS = LIMB_RADIUS  # the foot ball fills the shin's end cap: contact geometry unchanged
+HIP_RANGE = (-math.radians(30.0), math.radians(30.0))  # Gymnasium's
+KNEE_RANGE = (math.radians(30.0), math.radians(70.0))  # Gymnasium's; positive bends the shin down
+STANDING_KNEE = KNEE_RANGE[0]  # radians: at rest with no torque the body weight holds the knees on this stop
+HINGE_ARMATURE = 1.0  # kg m^2, Gymnasium's
+HINGE_DAMPING = 1.0  # N m s / rad, Gymnasium's
+GEAR = 150.0  # N m at ctrl = 1, Gymnasium's (with armature 1: at most 150 rad/s^2 of joint acceleration)
+FRICTION = (1.0, 0.5, 0.5)  # Gymnasium's
+ANT_COLLISION = dict(contype=1, conaffinity=0)  # collides with the floor (bit 1), never with itself
+
+# Legs along the diagonals, in Gymnasium's actuator order: (name, x sign, y sign).
+LEGS = (("back_right", 1, -1), ("front_left", 1, 1), ("front_right", -1, 1), ("back_left", -1, -1))
+LEG_NAMES = tuple(leg[0] for leg in LEGS)
+SEGMENTS = ("thigh", "shin")  # each split in halves by one ball joint
+NUM_PSEUDO_JOINTS = len(LEGS) * len(SEGMENTS)
+
+
+class FlexAntObservables(composer.Observables):
+    """Observables of the ant, in the sensor groups of `flexsuite.sensors`.
+
+    ``angles``: ``joint_angles`` (the 8 actuated hinges, radians, in actuator order; shape (8,)) and
+    ``joint_velocities`` (rad/s; shape (8,)). ``imu``: ``torso_accelerometer`` and ``torso_gyro`` (torso-site
+    frame; m/s^2 and rad/s; shape (3,) each) and ``feet_accelerometers`` and ``feet_gyros`` (one site per foot
+    at the end of each shin, in the foot-site frame, legs in `LEG_NAMES` order; shape (12,) each).
+    """
+
+    GROUPS: ClassVar[dict[str, tuple[str, ...]]] = {
+        "angles": ("joint_angles", "joint_velocities"),
+        "imu": ("torso_accelerometer", "torso_gyro", "feet_accelerometers", "feet_gyros"),
+    }
+
+    @composer.observable
+    def joint_angles(self):
+        return observable.MJCFFeature("qpos", self._entity.actuated_joints)
+
+    @composer.observable
+    def joint_velocities(self):
+        return observable.MJCFFeature("qvel", self._entity.actuated_joints)
+
+    @composer.observable
+    def torso_accelerometer(self):
+        return observable.MJCFFeature("sensordata", self._entity.torso_sensors[0])
+
+    @composer.observable
+    def torso_gyro(self):
+        return observable.MJCFFeature("sensordata", self._entity.torso_sensors[1])
+
+    @composer.observable
+    def feet_accelerometers(self):
+        return observable.MJCFFeature("sensordata", self._entity.feet_sensors[0])
+
+    @composer.observable
+    def feet_gyros(self):
+        return observable.MJCFFeature("sensordata", self._entity.feet_sensors[1])
+
+
+def _unit(x: float, y: float) -> np.ndarray:
+    return np.array([x, y, 0.0]) / math.hypot(x, y)
+
+
+class FlexAnt(composer.Entity):
+    """The flexible ant. Build with a `FlexLevel`; add to an arena with ``arena.add_free_entity``."""
+
+    def _build(self, level: FlexLevel, name: str = "ant",
+               ball_springs: tuple[tuple[float, float], ...] | None = None) -> None:
+        """Builds the MJCF.
+
+        Args:
+          level: the flexibility level; level 0 has no ball joints.
+          name: the model name.
+          ball_springs: ``(stiffness, damping)`` per ball joint (8, in `pseudo_joints` order); by default
+            `ball_springs(level)`. Internal: used to build the model that the springs are sized from.
+        """
+        self._level = level
+        root = mjcf.RootElement(model=name)
+        root.compiler.angle = "radian"
+        self._mjcf_root = root
+        if not level.rigid and ball_springs is None:
+            ball_springs = ball_spring_constants(level)
+        torso = root.worldbody.add("body", name="torso")
+        self._torso = torso
+        torso.add("geom", name="torso", type="sphere", size=(TORSO_RADIUS,), density=DENSITY,
+                  friction=FRICTION, **ANT_COLLISION)
+        self._torso_site = torso.add("site", name="torso_imu", size=(0.02,))
+        torso.add("camera", name="track", mode="trackcom", pos=(0, -3, 0.3), xyaxes=(1, 0, 0, 0, 0, 1))
+        self._hips, self._knees, self._pseudo_joints, self._foot_sites = [], [], [], []
+        self._segment_bodies = []  # per pseudo-joint: (proximal body, distal body)
+        for leg, sx, sy in LEGS:
+            u = _unit(sx, sy)
+            capsule = dict(type="capsule", size=(LIMB_RADIUS,), density=DENSITY, friction=FRICTION,
+                           **ANT_COLLISION)
+            aux = np.array([sx, sy, 0.0]) * AUX_REACH
+            torso.add("geom", name=f"{leg}_aux", fromto=(0, 0, 0, *aux), **capsule)
+            hip_body = torso.add("body", name=f"{leg}_thigh", pos=aux)
+            self._hips.append(hip_body.add("joint", name=f"{leg}_hip", type="hinge", axis=(0, 0, 1),
+                                           range=HIP_RANGE, limited=True, armature=HINGE_ARMATURE,
+                                           damping=HINGE_DAMPING))
+            half = np.array([sx, sy, 0.0]) * THIGH_REACH / 2
+            hip_body.add("geom", name=f"{leg}_thigh_proximal", fromto=(0, 0, 0, *half), **capsule)
+            thigh_distal = self._add_half(hip_body, f"{leg}_thigh", half, capsule, ball_springs)
+            knee_body = thigh_distal.add("body", name=f"{leg}_shin", pos=half)
+            axis = np.cross((0.0, 0.0, 1.0), u)  # positive knee angle bends the shin down
+            self._knees.append(knee_body.add("joint", name=f"{leg}_knee", type="hinge", axis=axis,
+                                             range=KNEE_RANGE, limited=True, armature=HINGE_ARMATURE,
+                                             damping=HINGE_DAMPING))
+            half = np.array([sx, sy, 0.0]) * SHIN_REACH / 2
+            knee_body.add("geom", name=f"{leg}_shin_proximal", fromto=(0, 0, 0, *half), **capsule)
+            shin_distal = self._add_half(knee_body, f"{leg}_shin", half, capsule, ball_springs)
+            shin_distal.add("geom", name=f"{leg}_foot", type="sphere", pos=half, size=(FOOT_RADIUS,),
+                            mass=FOOT_MASS, friction=FRICTION, **ANT_COLLISION)
+            self._foot_sites.append(shin_distal.add("site", name=f"{leg}_foot_imu", pos=half, size=(0.02,)))
+        sensor = root.sensor
+        self._torso_sensors = (sensor.add("accelerometer", name="torso_accelerometer", site=self._torso_site),
+                               sensor.add("gyro", name="torso_gyro", site=self._torso_site))
+        self._feet_sensors = (
+            [sensor.add("accelerometer", name=f"{s.name}_accelerometer", site=s) for s in self._foot_sites],
+            [sensor.add("gyro", name=f"{s.name}_gyro", site=s) for s in self._foot_sites],
+        )
+        self._actuated_joints = [joint for pair in zip(self._hips, self._knees) for joint in pair]
+        self._actuators = tuple(
+            root.actuator.add("motor", name=joint.name, joint=joint, gear=(GEAR,), ctrllimited=True,
+                              ctrlrange=(-1.0, 1.0))
+            for joint in self._actuated_joints
+        )
+
+    def _add_half(self, parent, name: str, offset: np.ndarray, capsule: dict,
+                  ball_springs: tuple[tuple[float, float], ...] | None):
+        """The distal half of a segment: its own body, on a ball joint unless rigid."""
+        body = parent.add("body", name=f"{name}_distal", pos=offset)
+        if ball_springs is not None:
+            stiffness, damping = ball_springs[len(self._pseudo_joints)]
+            joint = body.add("joint", name=f"{name}_pseudo", type="ball", limited=False, armature=0.0,
+                             stiffness=stiffness, damping=damping)
+            self._pseudo_joints.append(joint)
+        self._segment_bodies.append((parent, body))
+        body.add("geom", name=f"{name}_distal", fromto=(0, 0, 0, *offset), **capsule)
+        return body
+
+    def _build_observables(self) -> FlexAntObservables:
+        return FlexAntObservables(self)
+
+    @property
+    def mjcf_model(self) -> mjcf.RootElement:
+        return self._mjcf_root
+
+    @property
+    def level(self) -> FlexLevel:
+        return self._level
+
+    @property
+    def root_body(self) -> mjcf.Element:
+        return self._torso
+
+    @property
+    def actuators(self) -> tuple[mjcf.Element, ...]:
+        return self._actuators
+
+    @property
+    def actuated_joints(self) -> list[mjcf.Element]:
+        """The 8 hinges in actuator order: hip, knee of each leg in `LEG_NAMES` order."""
+        return self._actuated_joints
+
+    @property
+    def pseudo_joints(self) -> list[mjcf.Element]:
+        """The hidden ball joints (thigh, shin of each leg); empty at level 0."""
+        return self._pseudo_joints
+
+    @property
+    def torso_sensors(self) -> tuple[mjcf.Element, mjcf.Element]:
+        return self._torso_sensors
+
+    @property
+    def feet_sensors(self) -> tuple[list[mjcf.Element], list[mjcf.Element]]:
+        return self._feet_sensors
+
+    @property
+    def foot_sites(self) -> list[mjcf.Element]:
+        return self._foot_sites
+
+    @property
+    def bodies(self) -> tuple[mjcf.Element, ...]:
+        return tuple(self._mjcf_root.find_all("body"))
+
+    # --- state -------------------------------------------------------------------------------------------
+    def standing_joint_angles(self) -> np.ndarray:
+        """Hinge angles of the standing pose (radians, actuator order): hips 0, knees on their lower stop."""
+        return np.tile([0.0, STANDING_KNEE], len(LEGS))
+
+    def set_joint_state(self, physics, joint_angles: np.ndarray) -> None:
+        """Sets the hinges to `joint_angles` (clipped to their ranges), at rest, ball joints straight."""
+        low, high = physics.bind(self._actuated_joints).range.T
+        physics.bind(self._actuated_joints).qpos = np.clip(joint_angles, low, high)
+        physics.bind(self._actuated_joints).qvel = 0.0
+        for joint in self._pseudo_joints:
+            physics.bind(joint).qpos = (1.0, 0.0, 0.0, 0.0)
+            physics.bind(joint).qvel = 0.0
+
+    def lowest_point(self, physics) -> float:
+        """Height of the ant's lowest surface point, metres (feet and torso; after `physics.forward()`)."""
+        feet = np.array(physics.bind(self._foot_sites).xpos)[:, 2] - FOOT_RADIUS
+        torso = physics.bind(self._torso).xpos[2] - TORSO_RADIUS
+        return float(min(feet.min(), torso))
+
+    # --- quantities for the task and for logging (never observations unless a task says so) -------------
+    def torso_position(self, physics) -> np.ndarray:
+        """World position of the torso centre, metres, shape (3,)."""
+        return np.array(physics.bind(self._torso).xpos)
+
+    def feet_positions(self, physics) -> np.ndarray:
+        """World positions of the feet (shin ends), metres, shape (4, 3), legs in `LEG_NAMES` order."""
+        return np.array(physics.bind(self._foot_sites).xpos)
+
+    def pseudo_joint_quaternions(self, physics) -> np.ndarray:
+        """Ball-joint rotations as unit quaternions (w, x, y, z), shape (8, 4); identity at level 0."""
+        if not self._pseudo_joints:
+            return np.tile([1.0, 0.0, 0.0, 0.0], (NUM_PSEUDO_JOINTS, 1))
+        return np.array(physics.bind(self._pseudo_joints).qpos).reshape(NUM_PSEUDO_JOINTS, 4)
+
+    def pseudo_joint_angles(self, physics) -> np.ndarray:
+        """Ball-joint bends as rotation angles, radians in [0, pi], shape (8,); zeros at level 0."""
+        return quaternion_angle(self.pseudo_joint_quaternions(physics))
+
+    def diagnostics(self, physics) -> dict[str, np.ndarray]:
+        return {
+            "torso_position": self.torso_position(physics),
+            "feet_positions": self.feet_positions(physics),
+            "pseudo_joint_angles": self.pseudo_joint_angles(physics),
+            "pseudo_joint_quaternions": self.pseudo_joint_quaternions(physics),
+        }
+
+
+def quaternion_angle(quaternions: np.ndarray) -> np.ndarray:
+    """Rotation angle (radians, in [0, pi]) of unit quaternions (w, x, y, z) over the last axis."""
+    q = np.asarray(quaternions, dtype=float)
+    return 2.0 * np.arctan2(np.linalg.norm(q[..., 1:], axis=-1), np.abs(q[..., 0]))
+
+
+@functools.lru_cache(maxsize=1)
+def ball_bending_inertias() -> tuple[float, ...]:
+    """Bending inertia (kg m^2) of each of the 8 ball joints in the standing pose, `pseudo_joints` order.
+
+    ``mean(a^T M_bb a)`` over the two unit axes a perpendicular to the segment (in the ball's frame), where
+    ``M_bb`` is the ball's 3x3 block of the joint-space inertia: the inertia of everything distal of the ball
+    about it, the rest of the ant held still. It depends on the geometry only, not on the level, so it is
+    computed once.
+    """
+    unit = ((1.0, 0.0),) * NUM_PSEUDO_JOINTS  # any springs: M does not depend on them
+    ant = FlexAnt(LEVELS[1], ball_springs=unit)
+    physics = mjcf.Physics.from_mjcf_model(ant.mjcf_model)
+    ant.set_joint_state(physics, ant.standing_joint_angles())
+    physics.forward()
+    model, data = physics.model.ptr, physics.data.ptr
+    full = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, full)
+    inertias = []
+    for joint, (_, sx, sy) in zip(ant.pseudo_joints, [leg for leg in LEGS for _ in SEGMENTS]):
+        dof = int(physics.bind(joint).dofadr)
+        block = full[dof:dof + 3, dof:dof + 3]
+        u = _unit(sx, sy)  # the segment's axis in the ball's frame
+        a1 = np.cross((0.0, 0.0, 1.0), u)
+        a2 = np.cross(u, a1)
+        inertias.append(np.mean([a @ block @ a for a in (a1, a2)]))
+    return tuple(float(i) for i in inertias)
+
+
+def ball_spring_constants(level: FlexLevel) -> tuple[tuple[float, float], ...]:
+    """``(stiffness N m/rad, damping N m s/rad)`` per ball joint at a flexible level, from the level's natural
+    period T and damping ratio zeta: ``k = I w^2``, ``b = 2 zeta I w`` with ``w = 2 pi / T``."""
+    if level.rigid:
+        raise ValueError("level 0 is rigid: it has no ball joints.")
+    omega = 2.0 * math.pi / level.period
+    return tuple((inertia * omega**2, 2.0 * level.damping_ratio * inertia * omega)
+                 for inertia in ball_bending_inertias())

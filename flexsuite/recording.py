@@ -1,0 +1,743 @@
+"""Rerun recordings of flexsuite episodes: the 3D scene, rewards, actions, tip deflection and observations.
+
+The recorder works at the level of the environment and knows nothing about learning: it takes `dm_env`
+timesteps, the actions that produced them and the environment, and writes a `.rrd` file (or streams to a
+live viewer). One recorder writes one recording, which holds any number of episodes back to back.
+
+    from flexsuite import suite
+    from flexsuite.recording import EpisodeRecorder, record_episodes
+
+    env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=6, random=0))
+    record_episodes(env, policy=None, path="stay.rrd", episodes=3, metadata={"task": "flex_reacher/stay"})
+
+    # or, as a hook inside any loop (training evaluation, say):
+    with EpisodeRecorder("eval.rrd", metadata={...}) as recorder:
+        for _ in range(episodes):
+            recorder.begin_episode({"episode_seed": 7})  # optional, per-episode metadata
+            timestep = env.reset()
+            recorder.record_step(timestep, None, env)
+            while not timestep.last():
+                action = policy(timestep.observation)
+                timestep = env.step(action)
+                recorder.record_step(timestep, action, env)
+            recorder.end_episode()
+
+What a recording holds (entity paths; see `docs/recording.md`):
+
+* timelines: ``step`` (control steps since the start of the recording, episodes back to back: episode k's
+  reset is one step after episode k-1's last step) and ``sim_time`` (simulated seconds on the same scale,
+  also monotonic; the time within an episode is ``sim_time`` minus the episode's ``first_sim_time``).
+* ``scene/...``: the arm as line strips per link segment (base to pseudo-joint, pseudo-joint to tip, in the
+  segments' model colours), the tip, where a rigid arm's tip would be and the rigid arm as a faint line, the
+  goal or the puck; the whole episode's tip (and puck) path, logged at the episode's first step. For robots
+  without an arm (the ant) every capsule/cylinder geom of the robot is drawn as a line strip in its model
+  colour, and every ``*_position(s)`` diagnostic as points.
+* ``reward/step``, ``reward/return`` (return so far), ``action``: one row per step after the reset.
+* ``diagnostics/<name>``: every non-position diagnostic of `FlexTask.diagnostics` (``tip_deflection``,
+  ``pseudo_joint_angles``, ``tip_to_goal_distance`` / ``puck_displacement``, the ant's ``forward_progress``...),
+  one row per timestep including the reset.
+* ``observations/<key>``: every observation channel the environment returns (the active sensor set plus the
+  task's always-on observations), one row per timestep.
+* static: ``metadata`` (task, level, sensors, seed, checkpoint and anything the caller passes; also sent as
+  the recording property ``flexsuite``) and ``episodes/<k>`` (first/last step and sim time, steps, return,
+  success, the episode's own metadata). ``episodes/log`` has a text line at each episode's start and end.
+* a blueprint: the 3D view beside time-series plots (reward and return, tip deflection, pseudo-joint angles,
+  distance, actions, observations), the metadata below the 3D view.
+
+Every step is buffered and an episode is written with one `send_columns` call per entity when it ends
+(logging each step with `log` costs several times more: see `benchmarks/RESULTS.md`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import sys
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import dm_env
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+APPLICATION_ID = "flexsuite"
+STEP = "step"  # timeline: control steps since the start of the recording
+SIM_TIME = "sim_time"  # timeline: simulated seconds since the start of the recording
+
+Policy = Callable[[Mapping[str, np.ndarray]], np.ndarray]
+
+# Colours (RGBA, 0..1) of what the model does not colour itself.
+TIP_COLOUR = (0.95, 0.2, 0.2, 1.0)
+RIGID_COLOUR = (0.6, 0.6, 0.6, 0.5)
+GOAL_COLOUR = (0.2, 0.8, 0.2, 0.35)
+PATH_COLOUR = (0.95, 0.2, 0.2, 0.6)
+PUCK_PATH_COLOUR = (0.9, 0.8, 0.1, 0.6)
+POINT_COLOUR = (0.3, 0.3, 0.9, 1.0)
+
+_ARM_KEYS = ("base_position", "pseudo_joint_position", "tip_position")
+_SCENE_ONLY_KEYS = {"rigid_tip_position", "puck_start_position", "goal_position", "base_position",
+                    "pseudo_joint_position", "tip_position", "puck_position"}
+
+
+class RecordingError(RuntimeError):
+    """A recording cannot be made as asked (unwritable path, no viewer, misuse of the recorder)."""
+
+
+class ViewerUnavailableError(RecordingError):
+    """`spawn=True` was asked for but no viewer can be shown here."""
+
+
+# --- sinks ------------------------------------------------------------------------------------------------
+
+def viewer_unavailable_reason() -> str | None:
+    """Why a live rerun viewer cannot be spawned here (None if it can): no `rerun` executable, or no display."""
+    if _rerun_executable() is None:
+        return "the `rerun` viewer executable is not on PATH nor next to this Python"
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return "there is no display (neither DISPLAY nor WAYLAND_DISPLAY is set)"
+    return None
+
+
+def _rerun_executable() -> str | None:
+    beside = Path(sys.executable).with_name("rerun")
+    if beside.exists():
+        return str(beside)
+    return shutil.which("rerun")
+
+
+def check_writable(path: str | os.PathLike) -> Path:
+    """Creates `path`'s folder if needed and checks the file can be written; returns it as a Path.
+
+    Raises:
+      RecordingError: naming the path and the reason, if it cannot be written.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise RecordingError(f"cannot write a recording to {path}: it is a directory (give a file name, *.rrd)")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "ab"):
+            pass
+    except OSError as e:
+        raise RecordingError(f"cannot write a recording to {path}: {e.strerror or e}") from e
+    return path
+
+
+# --- what is read from the physics each step ---------------------------------------------------------------
+
+class _Probe:
+    """Reads, each timestep, the quantities a recording holds, as a dict shaped like `task.diagnostics`."""
+
+    def __init__(self, env) -> None:
+        self.task = env.task
+
+    def episode_start(self, physics) -> None:
+        """Called at each episode's first timestep."""
+
+    def read(self, physics) -> dict[str, np.ndarray]:
+        return {k: np.asarray(v, dtype=float) for k, v in self.task.diagnostics(physics).items()}
+
+
+class _ArmProbe(_Probe):
+    """The `FlexArm` tasks' diagnostics from the physics arrays directly (indices resolved once).
+
+    `FlexTask.diagnostics` goes through `physics.bind` for each quantity, about 0.2 ms per call, as much as
+    a control step; this reads the same arrays with the same formulas (tests check it is equal to
+    `diagnostics` at every step).
+    """
+
+    def __init__(self, env) -> None:
+        super().__init__(env)
+        from flexsuite.entities.arm import LINK_LENGTH
+        from flexsuite.tasks import thrower
+
+        self._link_length = LINK_LENGTH
+        self._horizontal_displacement = thrower.horizontal_displacement
+        physics = env.physics
+        arm = env.task.arm
+        model = arm.mjcf_model
+        self._site_ids = np.array([physics.bind(model.find("site", name)).element_id
+                                   for name in ("base", "pseudo_joint", "tip")])
+        self._base_qpos = physics.bind(arm.base_joint).qposadr
+        self._pseudo_qpos = None if arm.pseudo_joint is None else physics.bind(arm.pseudo_joint).qposadr
+        self._goal_site = None
+        goal = env.task.root_entity.mjcf_model.find("site", "goal")
+        if goal is not None and hasattr(env.task, "goal_position"):
+            self._goal_site = physics.bind(goal).element_id
+        self._puck_body = None
+        if hasattr(env.task, "puck"):
+            self._puck_body = physics.bind(env.task.puck.mjcf_model.find("body", "puck")).element_id
+        self._puck_start = None
+
+    def episode_start(self, physics) -> None:
+        if self._puck_body is not None:
+            self._puck_start = np.asarray(self.task.diagnostics(physics)["puck_start_position"], dtype=float)
+
+    def read(self, physics) -> dict[str, np.ndarray]:
+        data = physics.data
+        base, pseudo, tip = np.array(data.site_xpos[self._site_ids])
+        angle = data.qpos[self._base_qpos]
+        rigid_tip = base + self._link_length * np.array([np.cos(angle), np.sin(angle), 0.0])
+        out = {
+            "base_position": base,
+            "pseudo_joint_position": pseudo,
+            "tip_position": tip,
+            "rigid_tip_position": rigid_tip,
+            "tip_deflection": np.asarray(np.linalg.norm(tip - rigid_tip)),
+            "pseudo_joint_angles": (np.zeros(1) if self._pseudo_qpos is None
+                                    else np.array(data.qpos[self._pseudo_qpos], dtype=float).reshape(1)),
+        }
+        if self._goal_site is not None:
+            goal = np.array(data.site_xpos[self._goal_site])
+            out["goal_position"] = goal
+            out["tip_to_goal_distance"] = np.asarray(float(np.linalg.norm((goal - tip)[:2])))
+        if self._puck_body is not None:
+            puck = np.array(data.xpos[self._puck_body])
+            out["puck_position"] = puck
+            out["puck_start_position"] = self._puck_start
+            out["puck_displacement"] = np.asarray(self._horizontal_displacement(self._puck_start, puck))
+        return out
+
+
+def _make_probe(env) -> _Probe:
+    task = env.task
+    if not hasattr(task, "diagnostics"):
+        raise RecordingError(f"{type(task).__name__} has no diagnostics(physics): not a flexsuite task")
+    try:
+        from flexsuite.entities.arm import FlexArm
+
+        if isinstance(getattr(task, "arm", None), FlexArm):
+            return _ArmProbe(env)
+    except ImportError:  # pragma: no cover
+        pass
+    return _Probe(env)
+
+
+class _GeomScene:
+    """Every capsule/cylinder geom of the robot (bodies other than the world) as a segment between its two
+    end centres, in its model colour: a scene drawn from the physics for any robot (the ant's legs)."""
+
+    def __init__(self, physics, exclude_bodies: Sequence[int] = ()) -> None:
+        model = physics.model
+        types = np.asarray(model.geom_type)
+        capsule, cylinder = 3, 5  # mjtGeom: mjGEOM_CAPSULE, mjGEOM_CYLINDER
+        keep = ((types == capsule) | (types == cylinder)) & (np.asarray(model.geom_bodyid) != 0)
+        keep &= ~np.isin(np.asarray(model.geom_bodyid), np.asarray(exclude_bodies, dtype=int))
+        self.ids = np.flatnonzero(keep)
+        self.half_lengths = np.asarray(model.geom_size)[self.ids, 1]
+        self.radii = np.asarray(model.geom_size)[self.ids, 0]
+        self.colours = np.asarray(model.geom_rgba)[self.ids]
+
+    def read(self, physics) -> np.ndarray:
+        """(ngeoms, 2, 3) segment end points, metres."""
+        data = physics.data
+        centres = np.asarray(data.geom_xpos)[self.ids]
+        axes = np.asarray(data.geom_xmat)[self.ids].reshape(-1, 3, 3)[:, :, 2]
+        offset = axes * self.half_lengths[:, None]
+        return np.stack([centres - offset, centres + offset], axis=1)
+
+
+# --- episodes ------------------------------------------------------------------------------------------------
+
+@dataclasses.dataclass
+class EpisodeSummary:
+    """What `end_episode` reports of a written episode."""
+
+    index: int
+    first_step: int  # on the `step` timeline: the reset
+    last_step: int
+    steps: int  # control steps after the reset
+    episode_return: float
+    success: bool | None
+    first_sim_time: float
+    metadata: dict = dataclasses.field(default_factory=dict)
+
+
+class _EpisodeBuffer:
+    def __init__(self, index: int, first_step: int, sim_offset: float, metadata: dict) -> None:
+        self.index = index
+        self.first_step = first_step
+        self.sim_offset = sim_offset
+        self.metadata = metadata
+        self.sim_time: list[float] = []
+        self.rewards: list[float] = []
+        self.actions: list[np.ndarray] = []
+        self.diagnostics: dict[str, list[np.ndarray]] = {}
+        self.observations: dict[str, list[np.ndarray]] = {}
+        self.geoms: list[np.ndarray] = []
+        self.success: bool | None = None
+        self.started = False
+
+    @property
+    def rows(self) -> int:
+        return len(self.sim_time)
+
+
+def _rgba(colour) -> np.ndarray:
+    return np.round(np.asarray(colour, dtype=float) * 255).astype(np.uint8)
+
+
+def _as_value(value: Any) -> Any:
+    """A metadata value as something rerun's AnyValues and a markdown table show: str, int, float or bool."""
+    if isinstance(value, (bool, int, float, str)):
+        return value
+    if isinstance(value, (np.integer, np.floating, np.bool_)):
+        return value.item()
+    if value is None:
+        return "none"
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    try:
+        return json.dumps(value, default=str)
+    except TypeError:
+        return str(value)
+
+
+def _env_metadata(env) -> dict:
+    """What the environment says about itself: flexibility level, sensors, task class."""
+    task = env.task
+    out: dict[str, Any] = {"task_class": type(task).__name__}
+    arm = getattr(task, "arm", None)
+    level = getattr(arm, "level", None) or getattr(task, "level", None)
+    if level is not None:
+        out["flex"] = getattr(level, "level", level)
+    if getattr(task, "sensors", None) is not None:
+        out["sensors"] = task.sensors
+    try:
+        out["control_timestep"] = float(env.control_timestep())
+    except (AttributeError, TypeError):  # not a composer Environment: optional information
+        pass
+    return out
+
+
+class EpisodeRecorder:
+    """Records episodes to one rerun recording (a `.rrd` file, a live viewer, or both).
+
+    Args:
+      path: the `.rrd` file to write (its folder is created). None only with ``spawn=True``.
+      metadata: recording-wide metadata (task, level, sensors, seed, checkpoint, run, training step ...),
+        logged as static entries; what the environment says about itself (flex, sensors) fills the gaps.
+      spawn: stream to a live viewer. Where none can be shown (no display, no `rerun` executable) it warns
+        and writes `path` only, or raises `ViewerUnavailableError` when there is no path.
+      application_id, recording_id: rerun's; a fresh recording id by default.
+      recording_name: the name the viewer shows (default: the file name).
+
+    Raises:
+      RecordingError: for an unwritable path (message names the path and the reason).
+    """
+
+    def __init__(self, path: str | os.PathLike | None, *, metadata: Mapping[str, Any] | None = None,
+                 spawn: bool = False, application_id: str = APPLICATION_ID, recording_id: str | None = None,
+                 recording_name: str | None = None) -> None:
+        if path is None and not spawn:
+            raise RecordingError("EpisodeRecorder needs a path, or spawn=True")
+        self.path = None if path is None else check_writable(path)
+        self.metadata = dict(metadata or {})
+        self.spawned = False
+        self.viewer_message: str | None = None
+        self.rec = rr.RecordingStream(application_id, recording_id=recording_id)
+        self._connect(spawn)
+        self.rec.send_recording_name(recording_name or (self.path.stem if self.path else application_id))
+        self._next_step = 0
+        self._sim_offset = 0.0
+        self._episodes: list[EpisodeSummary] = []
+        self._buffer: _EpisodeBuffer | None = None
+        self._pending_metadata: dict | None = None
+        self._env_id: int | None = None
+        self._probe: _Probe | None = None
+        self._geoms: _GeomScene | None = None
+        self._static_done = False
+        self._closed = False
+
+    # -- sinks --
+    def _connect(self, spawn: bool) -> None:
+        if not spawn:
+            self.rec.save(self.path)
+            return
+        reason = viewer_unavailable_reason()
+        if reason is not None:
+            if self.path is None:
+                raise ViewerUnavailableError(f"--spawn: no live viewer can be shown: {reason}. Record to a file "
+                                             "instead and open it later with `rerun FILE.rrd`.")
+            self.viewer_message = (f"no live viewer can be shown ({reason}); writing {self.path} instead "
+                                   f"(open it with `rerun {self.path}`)")
+            warnings.warn(self.viewer_message, stacklevel=3)
+            self.rec.save(self.path)
+            return
+        port = 9876
+        rr.spawn(port=port, connect=False, executable_path=_rerun_executable(), recording=self.rec)
+        sinks = [rr.GrpcSink(f"rerun+http://127.0.0.1:{port}/proxy")]
+        if self.path is not None:
+            sinks.append(rr.FileSink(self.path))
+        self.rec.set_sinks(*sinks)
+        self.spawned = True
+
+    # -- public API --
+    @property
+    def episodes(self) -> list[EpisodeSummary]:
+        """Summaries of the episodes written so far."""
+        return list(self._episodes)
+
+    def begin_episode(self, metadata: Mapping[str, Any] | None = None) -> None:
+        """Starts a new episode (optional: a FIRST timestep starts one too); `metadata` is this episode's."""
+        self._check_open()
+        if self._buffer is not None and self._buffer.started:
+            self.end_episode()
+        self._pending_metadata = dict(metadata or {})
+
+    def record_step(self, timestep: dm_env.TimeStep, action: np.ndarray | None, env) -> None:
+        """Buffers one timestep: the reset (`timestep.first()`, action None) or a step and the action that led
+        to it. A LAST timestep writes the episode (as `end_episode` does)."""
+        self._check_open()
+        physics = env.physics
+        if timestep.first():
+            if self._buffer is not None and self._buffer.started:
+                self.end_episode()
+            self._start_episode(env, timestep)
+        elif self._buffer is None or not self._buffer.started:
+            raise RecordingError("record_step: an episode must start with its FIRST timestep (env.reset())")
+        buf = self._buffer
+        if not timestep.first():
+            if action is None:
+                raise RecordingError("record_step: a step after the reset needs the action that produced it")
+            buf.rewards.append(float(timestep.reward))
+            buf.actions.append(np.array(action, dtype=float).reshape(-1))
+        buf.sim_time.append(float(physics.data.time))
+        for key, value in self._probe.read(physics).items():
+            buf.diagnostics.setdefault(key, []).append(value)
+        for key, value in timestep.observation.items():
+            buf.observations.setdefault(key, []).append(np.array(value, dtype=float).reshape(-1))
+        if self._geoms is not None:
+            buf.geoms.append(self._geoms.read(physics))
+        if timestep.last():
+            success = getattr(env.task, "success", None)
+            buf.success = None if success is None else success(physics)
+            self.end_episode()
+
+    def end_episode(self) -> EpisodeSummary | None:
+        """Writes the buffered episode; returns its summary (the last one if there is nothing buffered)."""
+        self._check_open()
+        buf = self._buffer
+        if buf is None or not buf.started:
+            return self._episodes[-1] if self._episodes else None
+        summary = self._write(buf)
+        self._episodes.append(summary)
+        self._next_step = summary.last_step + 1
+        self._sim_offset = buf.sim_offset + buf.sim_time[-1] + self._control_timestep
+        self._buffer = None
+        return summary
+
+    def flush(self) -> None:
+        self.rec.flush()
+
+    def close(self) -> None:
+        """Writes a pending episode and finishes the file (a recorder is closed once; later calls do nothing)."""
+        if self._closed:
+            return
+        if self._buffer is not None and self._buffer.started:
+            self.end_episode()
+        self._closed = True
+        self.rec.flush()
+        self.rec.disconnect()
+
+    def __enter__(self) -> EpisodeRecorder:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- internals --
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RecordingError("this EpisodeRecorder is closed")
+
+    def _start_episode(self, env, timestep) -> None:
+        if self._env_id != id(env):
+            self._env_id = id(env)
+            self._probe = _make_probe(env)
+            self._control_timestep = float(env.control_timestep())
+            self._probe.episode_start(env.physics)
+            first = self._probe.read(env.physics)
+            exclude = []
+            if hasattr(env.task, "puck"):
+                exclude.append(env.physics.bind(env.task.puck.mjcf_model.find("body", "puck")).element_id)
+            self._geoms = None if all(k in first for k in _ARM_KEYS) else _GeomScene(env.physics, exclude)
+            if not self._static_done:
+                self._log_static(env, timestep, first)
+        metadata = self._pending_metadata or {}
+        self._pending_metadata = None
+        self._buffer = _EpisodeBuffer(len(self._episodes), self._next_step, self._sim_offset, metadata)
+        self._buffer.started = True
+        self._probe.episode_start(env.physics)
+
+    def _log_static(self, env, timestep, diagnostics: Mapping[str, np.ndarray]) -> None:
+        self._static_done = True
+        rec = self.rec
+        meta = {**_env_metadata(env), **self.metadata}
+        meta = {k: _as_value(v) for k, v in meta.items()}
+        self.metadata = meta
+        rec.log("metadata", rr.AnyValues(**meta), static=True)
+        table = "\n".join(f"| {k} | {v} |" for k, v in meta.items())
+        rec.log("metadata", rr.TextDocument(f"| field | value |\n|---|---|\n{table}\n", media_type="text/markdown"),
+                static=True)
+        rec.send_property("flexsuite", rr.AnyValues(**meta))
+        rec.log("scene", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        # Series names and colours: static, so the columns sent per episode carry only the values.
+        action_names = _action_names(env)
+        rec.log("action", rr.SeriesLines(names=action_names), static=True)
+        rec.log("reward/step", rr.SeriesLines(names="reward", colors=[_rgba((0.2, 0.4, 0.9, 1))]), static=True)
+        rec.log("reward/return", rr.SeriesLines(names="return so far", colors=[_rgba((0.9, 0.4, 0.1, 1))]),
+                static=True)
+        for key, value in diagnostics.items():
+            if not _is_scene_key(key):
+                size = int(np.size(value))
+                names = key if size == 1 else [f"{key}[{i}]" for i in range(size)]
+                rec.log(f"diagnostics/{key}", rr.SeriesLines(names=names), static=True)
+        for key, value in timestep.observation.items():
+            size = int(np.size(value))
+            names = key if size == 1 else [f"{key}[{i}]" for i in range(size)]
+            rec.log(f"observations/{key}", rr.SeriesLines(names=names), static=True)
+        self._log_scene_static(env, diagnostics)
+        rec.send_blueprint(self._blueprint(diagnostics, timestep.observation), make_active=True, make_default=True)
+
+    def _log_scene_static(self, env, diagnostics) -> None:
+        rec = self.rec
+        if all(k in diagnostics for k in _ARM_KEYS):
+            from flexsuite.entities.arm import LINK_RADIUS, SEGMENT_COLOURS
+
+            rec.log("scene/arm", rr.LineStrips3D.from_fields(
+                colors=[_rgba(c) for c in SEGMENT_COLOURS], radii=[LINK_RADIUS, LINK_RADIUS]), static=True)
+            rec.log("scene/rigid_arm", rr.LineStrips3D.from_fields(colors=[_rgba(RIGID_COLOUR)],
+                                                                   radii=[LINK_RADIUS / 4]), static=True)
+            rec.log("scene/tip", rr.Points3D.from_fields(colors=[_rgba(TIP_COLOUR)], radii=[LINK_RADIUS * 0.6]),
+                    static=True)
+            rec.log("scene/rigid_tip", rr.Points3D.from_fields(colors=[_rgba(RIGID_COLOUR)],
+                                                               radii=[LINK_RADIUS * 0.5]), static=True)
+            rec.log("scene/tip_path", rr.LineStrips3D.from_fields(colors=[_rgba(PATH_COLOUR)], radii=[0.0015]),
+                    static=True)
+            # The circle the straight arm's tip sweeps (goals lie on it in the reacher).
+            from flexsuite.entities.arm import LINK_LENGTH
+
+            base = diagnostics["base_position"]
+            theta = np.linspace(0.0, 2 * np.pi, 97)
+            circle = base + LINK_LENGTH * np.stack([np.cos(theta), np.sin(theta), 0 * theta], axis=1)
+            circle[:, 2] = 0.0005
+            rec.log("scene/reach_circle", rr.LineStrips3D([circle], colors=[_rgba((0.5, 0.5, 0.5, 0.4))],
+                                                          radii=[0.0008]), static=True)
+        if "goal_position" in diagnostics:
+            from flexsuite.tasks.rewards import GOAL_THRESHOLD
+
+            rec.log("scene/goal", rr.Points3D.from_fields(colors=[_rgba(GOAL_COLOUR)], radii=[GOAL_THRESHOLD]),
+                    static=True)
+        if "puck_position" in diagnostics:
+            from flexsuite.entities.puck import PUCK_HALF_HEIGHT, PUCK_RADIUS
+
+            rec.log("scene/puck", rr.Cylinders3D.from_fields(lengths=[2 * PUCK_HALF_HEIGHT], radii=[PUCK_RADIUS],
+                                                             colors=[_rgba((0.9, 0.8, 0.1, 1.0))]), static=True)
+            rec.log("scene/puck_start", rr.Points3D.from_fields(colors=[_rgba((0.9, 0.8, 0.1, 0.35))],
+                                                                radii=[PUCK_RADIUS]), static=True)
+            rec.log("scene/puck_path", rr.LineStrips3D.from_fields(colors=[_rgba(PUCK_PATH_COLOUR)],
+                                                                   radii=[0.0015]), static=True)
+        if self._geoms is not None and len(self._geoms.ids):
+            rec.log("scene/robot", rr.LineStrips3D.from_fields(
+                colors=[_rgba(c) for c in self._geoms.colours], radii=self._geoms.radii), static=True)
+
+    def _blueprint(self, diagnostics, observation) -> rrb.Blueprint:
+        arm = all(k in diagnostics for k in _ARM_KEYS)
+        eye = None
+        if arm:
+            base = np.asarray(diagnostics["base_position"], dtype=float)
+            eye = rrb.EyeControls3D(position=base + np.array([0.0, -0.33, 0.38]), look_target=base,
+                                    eye_up=(0.0, 0.0, 1.0))
+        else:
+            eye = rrb.EyeControls3D(eye_up=(0.0, 0.0, 1.0))
+        scene = rrb.Spatial3DView(origin="/scene", name="scene", eye_controls=eye)
+        plots = [rrb.TimeSeriesView(origin="/reward", name="reward and return so far")]
+        units = {"tip_deflection": "tip deflection (m)", "pseudo_joint_angles": "pseudo-joint angles (rad)",
+                 "tip_to_goal_distance": "tip to goal (m)", "puck_displacement": "puck displacement (m)",
+                 "forward_progress": "forward progress"}
+        for key in diagnostics:
+            if not _is_scene_key(key):
+                plots.append(rrb.TimeSeriesView(origin=f"/diagnostics/{key}", name=units.get(key, key)))
+        plots.append(rrb.TimeSeriesView(origin="/action", name="action"))
+        observations = rrb.Tabs(*[rrb.TimeSeriesView(origin=f"/observations/{key}", name=key)
+                                  for key in observation], name="observations")
+        return rrb.Blueprint(
+            rrb.Horizontal(
+                rrb.Vertical(scene, rrb.TextDocumentView(origin="/metadata", name="metadata"),
+                             rrb.TextLogView(origin="/episodes/log", name="episodes"), row_shares=[5, 2, 1]),
+                rrb.Vertical(rrb.Grid(*plots, grid_columns=2, name="signals"), observations, row_shares=[3, 1]),
+                column_shares=[2, 3],
+            ),
+            rrb.TimePanel(timeline=STEP, state="expanded"),
+            rrb.BlueprintPanel(state="collapsed"),
+            rrb.SelectionPanel(state="collapsed"),
+            collapse_panels=False,
+        )
+
+    def _write(self, buf: _EpisodeBuffer) -> EpisodeSummary:
+        rec = self.rec
+        n = buf.rows
+        steps = buf.first_step + np.arange(n)
+        sim = buf.sim_offset + np.asarray(buf.sim_time)
+        index = [rr.TimeColumn(STEP, sequence=steps), rr.TimeColumn(SIM_TIME, duration=sim)]
+        after = [rr.TimeColumn(STEP, sequence=steps[1:]), rr.TimeColumn(SIM_TIME, duration=sim[1:])]
+        rewards = np.asarray(buf.rewards, dtype=float)
+        returns = np.cumsum(rewards)
+        if n > 1:
+            rec.send_columns("reward/step", indexes=after, columns=rr.Scalars.columns(scalars=rewards))
+            rec.send_columns("reward/return", indexes=after, columns=rr.Scalars.columns(scalars=returns))
+            rec.send_columns("action", indexes=after, columns=rr.Scalars.columns(scalars=np.stack(buf.actions)))
+        diag = {k: np.stack(v) for k, v in buf.diagnostics.items()}
+        for key, values in diag.items():
+            if not _is_scene_key(key):
+                rec.send_columns(f"diagnostics/{key}", indexes=index,
+                                 columns=rr.Scalars.columns(scalars=values.reshape(n, -1)))
+        for key, values in buf.observations.items():
+            rec.send_columns(f"observations/{key}", indexes=index,
+                             columns=rr.Scalars.columns(scalars=np.stack(values)))
+        self._write_scene(buf, diag, index, n)
+        ret = float(returns[-1]) if len(returns) else 0.0
+        summary = EpisodeSummary(index=buf.index, first_step=int(steps[0]), last_step=int(steps[-1]),
+                                 steps=n - 1, episode_return=ret, success=buf.success,
+                                 first_sim_time=float(sim[0]), metadata=dict(buf.metadata))
+        self._log_episode(summary, float(sim[-1]))
+        return summary
+
+    def _write_scene(self, buf, diag, index, n) -> None:
+        rec = self.rec
+        first = [rr.TimeColumn(STEP, sequence=[buf.first_step]),
+                 rr.TimeColumn(SIM_TIME, duration=[buf.sim_offset + buf.sim_time[0]])]
+        if all(k in diag for k in _ARM_KEYS):
+            base, pseudo, tip = (diag[k] for k in _ARM_KEYS)
+            strips = np.stack([np.stack([base, pseudo], 1), np.stack([pseudo, tip], 1)], 1)  # (n, 2, 2, 3)
+            rec.send_columns("scene/arm", indexes=index,
+                             columns=rr.LineStrips3D.columns(strips=strips.reshape(2 * n, 2, 3)).partition([2] * n))
+            rec.send_columns("scene/tip", indexes=index, columns=rr.Points3D.columns(positions=tip))
+            rigid = diag["rigid_tip_position"]
+            rec.send_columns("scene/rigid_tip", indexes=index, columns=rr.Points3D.columns(positions=rigid))
+            rec.send_columns("scene/rigid_arm", indexes=index,
+                             columns=rr.LineStrips3D.columns(strips=np.stack([base, rigid], 1)))
+            rec.send_columns("scene/tip_path", indexes=first,
+                             columns=rr.LineStrips3D.columns(strips=tip[None]))
+        if "goal_position" in diag:
+            rec.send_columns("scene/goal", indexes=index, columns=rr.Points3D.columns(positions=diag["goal_position"]))
+        if "puck_position" in diag:
+            puck = diag["puck_position"]
+            rec.send_columns("scene/puck", indexes=index, columns=rr.Cylinders3D.columns(centers=puck))
+            rec.send_columns("scene/puck_start", indexes=first,
+                             columns=rr.Points3D.columns(positions=diag["puck_start_position"][:1]))
+            rec.send_columns("scene/puck_path", indexes=first, columns=rr.LineStrips3D.columns(strips=puck[None]))
+        for key, values in diag.items():
+            if key in _SCENE_ONLY_KEYS or not _is_position_key(key):
+                continue
+            name = key.removesuffix("_positions").removesuffix("_position")
+            points = values.reshape(n, -1, 3)
+            rec.send_columns(f"scene/{name}", indexes=index,
+                             columns=rr.Points3D.columns(positions=points.reshape(-1, 3)).partition(
+                                 [points.shape[1]] * n))
+        if self._geoms is not None and len(self._geoms.ids):
+            segments = np.stack(buf.geoms)  # (n, ngeoms, 2, 3)
+            k = segments.shape[1]
+            rec.send_columns("scene/robot", indexes=index,
+                             columns=rr.LineStrips3D.columns(strips=segments.reshape(n * k, 2, 3)).partition([k] * n))
+
+    def _log_episode(self, summary: EpisodeSummary, last_sim_time: float) -> None:
+        rec = self.rec
+        values = {
+            "episode": summary.index, "first_step": summary.first_step, "last_step": summary.last_step,
+            "steps": summary.steps, "return": summary.episode_return,
+            "success": "none" if summary.success is None else bool(summary.success),
+            "first_sim_time": summary.first_sim_time, "last_sim_time": last_sim_time,
+            **{k: _as_value(v) for k, v in summary.metadata.items()},
+        }
+        rec.log(f"episodes/{summary.index:03d}", rr.AnyValues(**values), static=True)
+        log = "episodes/log"
+        extra = "".join(f", {k}={v}" for k, v in summary.metadata.items())
+        rec.send_columns(log, indexes=[rr.TimeColumn(STEP, sequence=[summary.first_step, summary.last_step]),
+                                       rr.TimeColumn(SIM_TIME, duration=[summary.first_sim_time, last_sim_time])],
+                         columns=rr.TextLog.columns(text=[
+                             f"episode {summary.index} begins{extra}",
+                             f"episode {summary.index} ends: {summary.steps} steps, return "
+                             f"{summary.episode_return:.3f}, success {summary.success}"]))
+
+
+def _is_position_key(key: str) -> bool:
+    return key.endswith("_position") or key.endswith("_positions")
+
+
+def _is_scene_key(key: str) -> bool:
+    return _is_position_key(key)
+
+
+def _action_names(env) -> list[str]:
+    spec = env.action_spec()
+    size = int(np.prod(spec.shape)) if spec.shape else 1
+    names = (spec.name or "").split("\t")
+    if len(names) == size and all(names):
+        return names
+    return [f"action[{i}]" for i in range(size)]
+
+
+# --- policies and the one-call recorder -----------------------------------------------------------------------
+
+def random_policy(action_spec, seed: int | None = 0) -> Policy:
+    """A policy drawing actions uniformly within `action_spec`'s bounds from its own seeded generator."""
+    rng = np.random.default_rng(seed)
+    low = np.broadcast_to(np.asarray(action_spec.minimum, dtype=float), action_spec.shape)
+    high = np.broadcast_to(np.asarray(action_spec.maximum, dtype=float), action_spec.shape)
+
+    def policy(observation):
+        return rng.uniform(low, high).astype(action_spec.dtype)
+
+    return policy
+
+
+def record_episodes(env, policy: Policy | None, path: str | os.PathLike | None, episodes: int = 1,
+                    metadata: Mapping[str, Any] | None = None, spawn: bool = False,
+                    seed: int | None = 0) -> list[EpisodeSummary]:
+    """Runs `episodes` episodes of `policy` (obs dict -> action; None: uniform random actions from `seed`) on
+    `env` and records them to `path` (and/or a live viewer with ``spawn=True``; see `EpisodeRecorder`).
+
+    Returns the written episodes' summaries (return, steps, success, where they lie on the `step` timeline).
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    if policy is None:
+        policy = random_policy(env.action_spec(), seed)
+        metadata = {"policy": "random", **dict(metadata or {})}
+    with EpisodeRecorder(path, metadata=metadata, spawn=spawn) as recorder:
+        for _ in range(episodes):
+            timestep = env.reset()
+            recorder.record_step(timestep, None, env)
+            while not timestep.last():
+                action = policy(timestep.observation)
+                timestep = env.step(action)
+                recorder.record_step(timestep, action, env)
+            recorder.end_episode()
+        return recorder.episodes
+
+
+# --- training-loop helpers ----------------------------------------------------------------------------------
+
+def should_record_evaluation(evaluation_index: int, every: int) -> bool:
+    """Whether the `evaluation_index`-th evaluation (0-based) is recorded when every `every`-th one is
+    (the first one always; `every` <= 0 records none)."""
+    return every > 0 and evaluation_index % every == 0
+
+
+def evaluation_recording_path(run_dir: str | os.PathLike, evaluation_index: int, env_step: int) -> Path:
+    """Where `flexsuite-train --record eval` writes an evaluation's recording: ``run_dir/recordings/``."""
+    return Path(run_dir) / "recordings" / f"eval-{evaluation_index:04d}-step{env_step:08d}.rrd"
+
+
+__all__ = [
+    "APPLICATION_ID", "SIM_TIME", "STEP", "EpisodeRecorder", "EpisodeSummary", "RecordingError",
+    "ViewerUnavailableError", "check_writable", "evaluation_recording_path", "random_policy", "record_episodes",
+    "should_record_evaluation", "viewer_unavailable_reason",
+]
