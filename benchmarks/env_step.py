@@ -20,11 +20,11 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-from dm_control import suite as dm_suite  # noqa: E402
+import mujoco
+import numpy as np
+from dm_control import suite as dm_suite
 
-from flexsuite import suite  # noqa: E402
+from flexsuite import suite
 
 
 def env_step_seconds(env, steps: int, seed: int = 0) -> float:
