@@ -13,10 +13,12 @@ Before the search each column is transformed. The default, ``transform="gauss"``
 standard-normal quantiles of its ranks (a Gaussian copula transform): the estimate becomes exactly invariant
 to strictly monotone maps of any column, heavy-tailed signals such as contact spikes in accelerometers stop
 dominating the max-norm, and Gaussian data keep their shape (on 4-D x 2-D Gaussians it is as accurate as
-standardising). ``"rank"`` (ranks scaled to (0, 1), the empirical copula; invariant too, but biased low by
+standardising). ``"rank"`` (centred ranks over N, the empirical copula; invariant too, but biased low by
 about 0.02-0.03 bits there), ``"standardize"`` (divide by the standard deviation) and ``"none"`` are
-available. A jitter of 1e-10 then breaks ties, which Kraskov et al. assume absent (discrete values, such as a
-sparse reward, would otherwise give zero distances).
+available. Columns holding repeated values (a sparse reward, a saturated sensor) then get a jitter of 1e-10
+(standard deviation, after the transform) that breaks the ties Kraskov et al. assume absent (they would give
+zero distances); continuous columns get none. Equal distances between distinct points (the Gaussianised
+ranks of a column lie on a fixed lattice) need no jitter: eps and the strict counts are well defined.
 Needs scipy (``scipy.spatial.cKDTree``).
 """
 
@@ -36,10 +38,13 @@ __all__ = ["ksg_mutual_information", "prepare"]
 
 def _transform(a: np.ndarray, transform: str) -> np.ndarray:
     if transform in ("gauss", "rank"):
-        u = (rankdata(a, axis=0, method="average") - 0.5) / a.shape[0]
+        # Centred average ranks are exact multiples of 1/2 and flip sign exactly when a column is reversed, so
+        # both transforms are exactly invariant to strictly increasing and decreasing maps.
+        n = a.shape[0]
+        c = rankdata(a, axis=0, method="average") - (n + 1) / 2
         if transform == "rank":
-            return u
-        return ndtri(u)
+            return c / n
+        return np.sign(c) * ndtri((np.abs(c) + n / 2) / n)
     if transform == "standardize":
         return (a - a.mean(axis=0)) / a.std(axis=0)
     if transform == "none":
@@ -50,14 +55,19 @@ def _transform(a: np.ndarray, transform: str) -> np.ndarray:
 def prepare(
     x: object, y: object, *, transform: str = "gauss", jitter: float = 1e-10, seed: int = 0
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Validated, transformed and jittered copies of x and y, ready for `ksg_mutual_information(..., "none")`."""
+    """Validated, transformed copies of x and y, ready for ``ksg_mutual_information(..., transform="none")``.
+
+    Columns with repeated values get the tie-breaking jitter; the others none, so that for continuous data the
+    estimate is a deterministic function of the sample set (exactly symmetric, independent of sample order).
+    """
     x, y = check_pair(x, y)
     rng = np.random.default_rng(seed)
     out = []
     for a in (x, y):
+        tied = [j for j in range(a.shape[1]) if np.unique(a[:, j]).size < a.shape[0]]
         a = _transform(a, transform)
-        if jitter:
-            a = a + jitter * rng.standard_normal(a.shape)
+        if jitter and tied:
+            a[:, tied] += jitter * rng.standard_normal((a.shape[0], len(tied)))
         out.append(np.ascontiguousarray(a))
     return out[0], out[1]
 
@@ -78,7 +88,8 @@ def ksg_mutual_information(
       x, y: samples, shape (N,) or (N, d).
       k: neighbours (Kraskov et al. recommend 2-4; larger k lowers variance and raises bias).
       transform: "gauss" (default), "rank", "standardize" or "none" (see the module docstring).
-      jitter: standard deviation of the tie-breaking noise added after the transform (0: none).
+      jitter: standard deviation of the tie-breaking noise added, after the transform, to columns with
+        repeated values (0: none).
       seed: seeds the jitter.
       workers: threads for the neighbour searches (scipy's ``workers``; -1 for all cores).
 

@@ -37,6 +37,7 @@ import numpy as np
 __all__ = [
     "MIResult",
     "SparseCellsWarning",
+    "ash_counts",
     "ash_entropy",
     "ash_grids",
     "ash_mutual_information",
@@ -245,6 +246,20 @@ def _ash_entropy_from_keys(keys: np.ndarray) -> tuple[float, int]:
 # --------------------------------------------------------------------------------------------------------
 # The paper's estimator
 # --------------------------------------------------------------------------------------------------------
+
+
+def ash_counts(x: object, bins: int = 50, nreps: int = 3, ranges: object = None) -> np.ndarray:
+    """The grid-averaged counts of the occupied cells of x (N, d): what infotheory's plug-in sums run over.
+
+    Every grid holds all N samples, so the counts sum to N for any nreps and are multiples of 1 / grids.
+    """
+    x = as_samples(x, "x")
+    bins, nreps = _check_bins(bins), _check_nreps(nreps)
+    lo, hi = data_ranges(x, ranges)
+    if np.any(hi <= lo):
+        raise ValueError("x has a constant column; its bin width would be zero: drop it.")
+    keys, _ = _cell_keys(x, lo, hi, bins, nreps)
+    return _cell_counts(keys) / keys.shape[0]
 
 
 def ash_entropy(x: object, bins: int = 50, nreps: int = 3, ranges: object = None) -> float:

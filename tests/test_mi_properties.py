@@ -1,0 +1,75 @@
+"""Property-based checks of the MI estimators (hypothesis draws sizes, dimensions, bins, shifts and seeds)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from analysis.ksg import ksg_mutual_information
+from analysis.mi import ash_counts, ash_mutual_information, mutual_information
+
+FAST = settings(max_examples=25, deadline=None, database=None)
+# Statistical properties hold with a stated probability: fixed examples keep the suite deterministic.
+STAT = settings(max_examples=10, deadline=None, database=None, derandomize=True)
+
+
+def _pair(seed, n, dx, dy, coupling):
+    rng = np.random.default_rng(seed)
+    x = rng.normal(size=(n, dx))
+    y = coupling * x[:, :1] + rng.normal(size=(n, dy))
+    return x, y
+
+
+shapes = dict(seed=st.integers(0, 2**31), n=st.integers(40, 400), dx=st.integers(1, 4), dy=st.integers(1, 3),
+              coupling=st.sampled_from([0.0, 0.5, 2.0]))
+
+
+@FAST
+@given(bins=st.integers(3, 50), nreps=st.integers(0, 4), **shapes)
+def test_ash_symmetric_and_invariant_to_sample_order_and_column_order(seed, n, dx, dy, coupling, bins, nreps):
+    x, y = _pair(seed, n, dx, dy, coupling)
+    if n < bins:
+        bins = n
+    ref = ash_mutual_information(x, y, bins, nreps)
+    assert ash_mutual_information(y, x, bins, nreps) == pytest.approx(ref, abs=1e-9)
+    perm = np.random.default_rng(seed + 1).permutation(n)
+    assert ash_mutual_information(x[perm], y[perm], bins, nreps) == pytest.approx(ref, abs=1e-9)
+    cols = np.random.default_rng(seed + 2).permutation(dx)
+    assert ash_mutual_information(x[:, cols], y, bins, nreps) == pytest.approx(ref, abs=1e-9)
+    assert ref >= -1e-12  # a plug-in MI of one histogram and its own marginals is never negative
+
+
+@FAST
+@given(bins=st.integers(2, 40), nreps=st.integers(0, 6), seed=st.integers(0, 2**31), n=st.integers(1, 300),
+       d=st.integers(1, 5))
+def test_more_shifts_never_change_the_number_of_samples(bins, nreps, seed, n, d):
+    x = np.random.default_rng(seed).normal(size=(n, d))
+    if n > 1:
+        assert ash_counts(x, bins, nreps).sum() == pytest.approx(n, abs=1e-9)
+
+
+@FAST
+@given(**shapes)
+def test_ksg_symmetric_and_invariant_to_sample_order_and_monotone_maps(seed, n, dx, dy, coupling):
+    x, y = _pair(seed, n, dx, dy, coupling)
+    ref = ksg_mutual_information(x, y)
+    assert ksg_mutual_information(y, x) == pytest.approx(ref, abs=1e-9)
+    perm = np.random.default_rng(seed + 1).permutation(n)
+    assert ksg_mutual_information(x[perm], y[perm]) == pytest.approx(ref, abs=1e-9)
+    # strictly increasing and decreasing maps of single columns
+    xm = x.copy()
+    xm[:, 0] = np.exp(x[:, 0] / 3)
+    ym = -(y**3) - 2 * y
+    assert ksg_mutual_information(xm, ym) == pytest.approx(ref, abs=1e-9)
+
+
+@STAT
+@given(estimator=st.sampled_from(["ash", "ksg"]), **shapes)
+def test_corrected_mi_is_not_significantly_negative(seed, n, dx, dy, coupling, estimator):
+    x, y = _pair(seed, max(n, 200), dx, dy, coupling)
+    episodes = np.arange(x.shape[0]) // 10
+    r = mutual_information(x, y, estimator=estimator, bins=8, nreps=1, episodes=episodes, n_null=8, n_boot=10,
+                           confidence=0.99, seed=seed, warn=False)
+    assert r.ci_high >= 0
