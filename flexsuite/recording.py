@@ -89,7 +89,11 @@ class RecordingError(RuntimeError):
 
 
 class ViewerUnavailableError(RecordingError):
-    """`spawn=True` was asked for but no viewer can be shown here."""
+    """`spawn=True` was asked for but no viewer can be shown here, and there is no file to write instead."""
+
+
+class ViewerFallbackWarning(UserWarning):
+    """`spawn=True` was asked for but no viewer can be shown here: the recording goes to the file only."""
 
 
 # --- sinks ------------------------------------------------------------------------------------------------
@@ -131,91 +135,16 @@ def check_writable(path: str | os.PathLike) -> Path:
 # --- what is read from the physics each step ---------------------------------------------------------------
 
 class _Probe:
-    """Reads, each timestep, the quantities a recording holds, as a dict shaped like `task.diagnostics`."""
+    """Reads, each timestep, the task's `diagnostics(physics)` (positions, deflection, bend, distances) as
+    float arrays: one source of truth for what a recording calls tip deflection and the like."""
 
     def __init__(self, env) -> None:
         self.task = env.task
-
-    def episode_start(self, physics) -> None:
-        """Called at each episode's first timestep."""
+        if not callable(getattr(self.task, "diagnostics", None)):
+            raise RecordingError(f"{type(self.task).__name__} has no diagnostics(physics): not a flexsuite task")
 
     def read(self, physics) -> dict[str, np.ndarray]:
         return {k: np.asarray(v, dtype=float) for k, v in self.task.diagnostics(physics).items()}
-
-
-class _ArmProbe(_Probe):
-    """The `FlexArm` tasks' diagnostics from the physics arrays directly (indices resolved once).
-
-    `FlexTask.diagnostics` goes through `physics.bind` for each quantity, about 0.2 ms per call, as much as
-    a control step; this reads the same arrays with the same formulas (tests check it is equal to
-    `diagnostics` at every step).
-    """
-
-    def __init__(self, env) -> None:
-        super().__init__(env)
-        from flexsuite.entities.arm import LINK_LENGTH
-        from flexsuite.tasks import thrower
-
-        self._link_length = LINK_LENGTH
-        self._horizontal_displacement = thrower.horizontal_displacement
-        physics = env.physics
-        arm = env.task.arm
-        model = arm.mjcf_model
-        self._site_ids = np.array([physics.bind(model.find("site", name)).element_id
-                                   for name in ("base", "pseudo_joint", "tip")])
-        self._base_qpos = physics.bind(arm.base_joint).qposadr
-        self._pseudo_qpos = None if arm.pseudo_joint is None else physics.bind(arm.pseudo_joint).qposadr
-        self._goal_site = None
-        goal = env.task.root_entity.mjcf_model.find("site", "goal")
-        if goal is not None and hasattr(env.task, "goal_position"):
-            self._goal_site = physics.bind(goal).element_id
-        self._puck_body = None
-        if hasattr(env.task, "puck"):
-            self._puck_body = physics.bind(env.task.puck.mjcf_model.find("body", "puck")).element_id
-        self._puck_start = None
-
-    def episode_start(self, physics) -> None:
-        if self._puck_body is not None:
-            self._puck_start = np.asarray(self.task.diagnostics(physics)["puck_start_position"], dtype=float)
-
-    def read(self, physics) -> dict[str, np.ndarray]:
-        data = physics.data
-        base, pseudo, tip = np.array(data.site_xpos[self._site_ids])
-        angle = data.qpos[self._base_qpos]
-        rigid_tip = base + self._link_length * np.array([np.cos(angle), np.sin(angle), 0.0])
-        out = {
-            "base_position": base,
-            "pseudo_joint_position": pseudo,
-            "tip_position": tip,
-            "rigid_tip_position": rigid_tip,
-            "tip_deflection": np.asarray(np.linalg.norm(tip - rigid_tip)),
-            "pseudo_joint_angles": (np.zeros(1) if self._pseudo_qpos is None
-                                    else np.array(data.qpos[self._pseudo_qpos], dtype=float).reshape(1)),
-        }
-        if self._goal_site is not None:
-            goal = np.array(data.site_xpos[self._goal_site])
-            out["goal_position"] = goal
-            out["tip_to_goal_distance"] = np.asarray(float(np.linalg.norm((goal - tip)[:2])))
-        if self._puck_body is not None:
-            puck = np.array(data.xpos[self._puck_body])
-            out["puck_position"] = puck
-            out["puck_start_position"] = self._puck_start
-            out["puck_displacement"] = np.asarray(self._horizontal_displacement(self._puck_start, puck))
-        return out
-
-
-def _make_probe(env) -> _Probe:
-    task = env.task
-    if not hasattr(task, "diagnostics"):
-        raise RecordingError(f"{type(task).__name__} has no diagnostics(physics): not a flexsuite task")
-    try:
-        from flexsuite.entities.arm import FlexArm
-
-        if isinstance(getattr(task, "arm", None), FlexArm):
-            return _ArmProbe(env)
-    except ImportError:  # pragma: no cover
-        pass
-    return _Probe(env)
 
 
 class _GeomScene:
@@ -282,14 +211,15 @@ def _rgba(colour) -> np.ndarray:
     return np.round(np.asarray(colour, dtype=float) * 255).astype(np.uint8)
 
 
-def _as_value(value: Any) -> Any:
-    """A metadata value as something rerun's AnyValues and a markdown table show: str, int, float or bool."""
-    if isinstance(value, (bool, int, float, str)):
+def _as_text(value: Any) -> str:
+    """A metadata value as text. Metadata go to rerun as strings: rerun's AnyValues fixes a field's type at its
+    first use in a process, so a field that is an int in one recording and "none" in the next would be dropped."""
+    if isinstance(value, str):
         return value
     if isinstance(value, (np.integer, np.floating, np.bool_)):
-        return value.item()
-    if value is None:
-        return "none"
+        value = value.item()
+    if value is None or isinstance(value, (bool, int, float)):
+        return "none" if value is None else str(value)
     if isinstance(value, os.PathLike):
         return os.fspath(value)
     try:
@@ -366,7 +296,7 @@ class EpisodeRecorder:
                                              "instead and open it later with `rerun FILE.rrd`.")
             self.viewer_message = (f"no live viewer can be shown ({reason}); writing {self.path} instead "
                                    f"(open it with `rerun {self.path}`)")
-            warnings.warn(self.viewer_message, stacklevel=3)
+            warnings.warn(self.viewer_message, ViewerFallbackWarning, stacklevel=3)
             self.rec.save(self.path)
             return
         port = 9876
@@ -459,9 +389,8 @@ class EpisodeRecorder:
     def _start_episode(self, env, timestep) -> None:
         if self._env_id != id(env):
             self._env_id = id(env)
-            self._probe = _make_probe(env)
+            self._probe = _Probe(env)
             self._control_timestep = float(env.control_timestep())
-            self._probe.episode_start(env.physics)
             first = self._probe.read(env.physics)
             exclude = []
             if hasattr(env.task, "puck"):
@@ -473,13 +402,12 @@ class EpisodeRecorder:
         self._pending_metadata = None
         self._buffer = _EpisodeBuffer(len(self._episodes), self._next_step, self._sim_offset, metadata)
         self._buffer.started = True
-        self._probe.episode_start(env.physics)
 
     def _log_static(self, env, timestep, diagnostics: Mapping[str, np.ndarray]) -> None:
         self._static_done = True
         rec = self.rec
         meta = {**_env_metadata(env), **self.metadata}
-        meta = {k: _as_value(v) for k, v in meta.items()}
+        meta = {k: _as_text(v) for k, v in meta.items()}
         self.metadata = meta
         rec.log("metadata", rr.AnyValues(**meta), static=True)
         table = "\n".join(f"| {k} | {v} |" for k, v in meta.items())
@@ -574,7 +502,7 @@ class EpisodeRecorder:
                 rrb.Vertical(rrb.Grid(*plots, grid_columns=2, name="signals"), observations, row_shares=[3, 1]),
                 column_shares=[2, 3],
             ),
-            rrb.TimePanel(timeline=STEP, state="expanded"),
+            rrb.TimePanel(timeline=STEP, state="collapsed"),
             rrb.BlueprintPanel(state="collapsed"),
             rrb.SelectionPanel(state="collapsed"),
             collapse_panels=False,
@@ -652,10 +580,11 @@ class EpisodeRecorder:
         values = {
             "episode": summary.index, "first_step": summary.first_step, "last_step": summary.last_step,
             "steps": summary.steps, "return": summary.episode_return,
-            "success": "none" if summary.success is None else bool(summary.success),
             "first_sim_time": summary.first_sim_time, "last_sim_time": last_sim_time,
-            **{k: _as_value(v) for k, v in summary.metadata.items()},
+            **{k: _as_text(v) for k, v in summary.metadata.items()},
         }
+        if summary.success is not None:  # omitted where the task has no notion of success
+            values["success"] = bool(summary.success)
         rec.log(f"episodes/{summary.index:03d}", rr.AnyValues(**values), static=True)
         log = "episodes/log"
         extra = "".join(f", {k}={v}" for k, v in summary.metadata.items())
@@ -738,6 +667,6 @@ def evaluation_recording_path(run_dir: str | os.PathLike, evaluation_index: int,
 
 __all__ = [
     "APPLICATION_ID", "SIM_TIME", "STEP", "EpisodeRecorder", "EpisodeSummary", "RecordingError",
-    "ViewerUnavailableError", "check_writable", "evaluation_recording_path", "random_policy", "record_episodes",
-    "should_record_evaluation", "viewer_unavailable_reason",
+    "ViewerFallbackWarning", "ViewerUnavailableError", "check_writable", "evaluation_recording_path",
+    "random_policy", "record_episodes", "should_record_evaluation", "viewer_unavailable_reason",
 ]

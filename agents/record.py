@@ -1,0 +1,147 @@
+"""`flexsuite-record RUN_DIR --flex L --episodes 3 [--random] [--spawn] [--out PATH]`: record a saved policy.
+
+Loads the run's policy (`best` checkpoint by default) and records episodes of it at any flexibility level
+(the robustness experiment's "same policy, other flexibility", made visible) with `flexsuite.recording`. The
+run dir's `config.json` says the domain, task, sensors, level and seed; `--flex`, `--seed` override them.
+`--random` records uniform random actions instead, and needs no checkpoint. The default writes
+`RUN_DIR/recordings/record-<task>-flex<L>-<policy>-seed<S>.rrd` and needs no viewer or display; `--spawn`
+streams to a live viewer where one can be shown (and still writes `--out` if given), and otherwise says why
+and writes the file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import json
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "disable")
+
+CHECKPOINTS = ("best", "latest")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="flexsuite-record",
+        description="Record episodes of a saved policy (or random actions) to a rerun .rrd file.",
+    )
+    p.add_argument("run_dir", type=Path, help="a training run directory (holds config.json, best/, latest/)")
+    p.add_argument("--flex", type=int, default=None, help="flexibility level 0..8 to record at (default: the run's)")
+    p.add_argument("--episodes", type=int, default=3, help="episodes to record (default: 3)")
+    p.add_argument("--random", action="store_true", help="uniform random actions instead of the saved policy")
+    p.add_argument("--checkpoint", choices=CHECKPOINTS, default="best", help="which saved policy (default: best)")
+    p.add_argument("--seed", type=int, default=None, help="environment (and random-policy) seed (default: the run's)")
+    p.add_argument("--spawn", action="store_true", help="stream to a live rerun viewer where one can be shown")
+    p.add_argument("--out", type=Path, default=None, help="the .rrd file to write (default: RUN_DIR/recordings/...)")
+    return p
+
+
+def _fail(parser: argparse.ArgumentParser, message: str) -> None:
+    parser.exit(2, f"{parser.prog}: error: {message}\n")
+
+
+def read_config(run_dir: Path) -> dict:
+    """The run's config.json as a dict; ValueError naming the problem."""
+    if not run_dir.is_dir():
+        raise ValueError(f"run dir {run_dir} does not exist")
+    path = run_dir / "config.json"
+    if not path.exists():
+        raise ValueError(f"{run_dir} has no config.json: not a training run (flexsuite-train writes one)")
+    try:
+        config = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise ValueError(f"cannot read {path}: {e}") from e
+    missing = [k for k in ("domain", "task") if k not in config]
+    if missing:
+        raise ValueError(f"{path} lacks {missing}")
+    if config.get("suite", "flexsuite") != "flexsuite":
+        raise ValueError(f"{run_dir} trained on the {config.get('suite')!r} suite; flexsuite-record records "
+                         "flexsuite tasks only")
+    return config
+
+
+def _load_policy(run_dir: Path, which: str, env):
+    """The saved policy via the agents package (`agents.load_policy`, or `agents.loop.load_policy`)."""
+    import agents
+
+    load = getattr(agents, "load_policy", None)
+    if load is None:
+        try:
+            from agents.loop import load_policy as load
+        except ImportError as e:
+            raise ValueError(f"agents.load_policy is not available in this checkout ({e}); use --random") from e
+    params = inspect.signature(load).parameters
+    kwargs = {}
+    if "which" in params:
+        kwargs["which"] = which
+    if "action_spec" in params and "obs_spec" in params:
+        kwargs["action_spec"], kwargs["obs_spec"] = env.action_spec(), env.observation_spec()
+    return load(run_dir, **kwargs)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        _fail(parser, f"--episodes must be >= 1, got {args.episodes}")
+    run_dir: Path = args.run_dir
+    try:
+        config = read_config(run_dir)
+    except ValueError as e:
+        _fail(parser, str(e))
+    checkpoint_dir = None
+    if not args.random:
+        found = [run_dir / name for name in CHECKPOINTS if (run_dir / name).exists()]
+        if not (run_dir / args.checkpoint).exists():
+            hint = f" (there is {found[0].name}/: --checkpoint {found[0].name})" if found else ""
+            _fail(parser, f"no {args.checkpoint!r} checkpoint in {run_dir}{hint}; train with flexsuite-train, or "
+                          "record random actions with --random")
+        checkpoint_dir = (run_dir / args.checkpoint).resolve()
+
+    from flexsuite import suite
+    from flexsuite.recording import RecordingError, record_episodes
+
+    flex = config.get("flex") if args.flex is None else args.flex
+    seed = int(config.get("seed", 0) if args.seed is None else args.seed)
+    sensors = config.get("sensors") or "angles"
+    try:
+        env = suite.load(config["domain"], config["task"], task_kwargs=dict(flex=flex, sensors=sensors, random=seed))
+    except ValueError as e:
+        _fail(parser, str(e))
+
+    policy = None
+    if not args.random:
+        try:
+            policy = _load_policy(run_dir, args.checkpoint, env)
+        except Exception as e:  # a checkpoint that cannot be loaded, whatever the reason
+            _fail(parser, f"cannot load the {args.checkpoint!r} policy of {run_dir}: {e}")
+    kind = "random" if args.random else args.checkpoint
+    out = args.out
+    if out is None:
+        out = run_dir / "recordings" / f"record-{config['task']}-flex{flex}-{kind}-seed{seed}.rrd"
+    metadata = {
+        "task": f"{config['domain']}/{config['task']}", "flex": flex, "trained_flex": config.get("flex"),
+        "sensors": sensors, "seed": seed, "policy": kind, "run_dir": str(run_dir.resolve()),
+        "checkpoint": str(checkpoint_dir) if checkpoint_dir else "none", "training_seed": config.get("seed"),
+    }
+    if policy is not None:
+        import numpy as np
+
+        saved = policy
+        policy = lambda observation: np.asarray(saved(observation))  # noqa: E731 - jax/np arrays alike
+    try:
+        summaries = record_episodes(env, policy, out, episodes=args.episodes, metadata=metadata, spawn=args.spawn,
+                                    seed=seed)
+    except RecordingError as e:
+        _fail(parser, str(e))
+    for s in summaries:
+        print(f"episode {s.index}: {s.steps} steps, return {s.episode_return:.3f}, success {s.success}")
+    print(f"wrote {out}  (open it with: rerun {out})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
