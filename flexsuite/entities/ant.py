@@ -9,19 +9,22 @@ hip and knee and between knee and foot. At level 0 the halves are welded (no bal
 bodies are the same at every level. The pseudo-joints are never observed.
 
 Ball-joint springs: MuJoCo applies ``springdamper`` to ball joints, but it sizes the spring from the ball's
-``dof_invweight0``, which is the mean over the three rotational dofs and is dominated by the tiny inertia of
-twist about the segment's own axis; the bending period would come out several times longer than the level
-says. So this module computes the spring itself from the same `FlexLevel` period T and damping ratio zeta:
-``k = I (2 pi / T)^2`` and ``b = 2 zeta I (2 pi / T)``, where I is the ball's effective **bending** inertia,
-``1 / mean(a^T M^-1 a)`` over the two axes a perpendicular to the segment, M being the full joint-space
-inertia of the floating ant (MuJoCo's own `dof_invweight0` convention, with twist left out) in the standing
-pose. MuJoCo's ball spring is isotropic, so twist gets the same k (a shorter, better damped mode; see
-`docs/tasks.md`). Ball joints get ``limited=False`` and explicit ``armature=0``; the actuated hinges keep
-Gymnasium's armature and damping.
+``dof_invweight0``, the mean over the three rotational dofs, which the tiny inertia of twist about the
+segment's own axis dominates; and in this ant (hinges with Gymnasium's armature of 1 kg m^2, light links) the
+floating-base effective inertia ``1 / M^-1`` is 20 to 60 times below the inertia the spring swings, so the
+bending periods measured with the torso held came out 4 to 9 times the level's. This module therefore sizes
+each ball's spring from the same `FlexLevel` period T and damping ratio zeta as ``k = I (2 pi / T)^2`` and
+``b = 2 zeta I (2 pi / T)``, with I the ball's **bending** inertia: ``mean(a^T M_bb a)`` over the two axes a
+perpendicular to the segment, ``M_bb`` the ball's block of the joint-space inertia in the standing pose (the
+distal part swinging on the spring, the rest of the ant held). Measured with the torso held in the air, the
+dominant bending period is then 1.37 times the level's at levels 1, 4 and 8 (the remainder is coupling
+through the hinges). MuJoCo's ball spring is isotropic, so twist gets the same k (a shorter, better damped
+mode). Ball joints get ``limited=False`` and explicit ``armature=0``; the actuated hinges keep Gymnasium's
+armature and damping.
 
 Masses: Gymnasium's geometry with a geom density of `DENSITY` kg/m^3 and a `FOOT_MASS` kg ball at the end of
 every shin (see `FOOT_MASS` for why). Actuators: a motor on each of the 8 hinges, ``ctrl`` in [-1, 1],
-gear `GEAR` N m, in Gymnasium's order (hip, knee for legs 4, 1, 2, 3).
+gear `GEAR` N m, ordered hip, knee per leg in `LEG_NAMES` order (Gymnasium's legs 4, 1, 2, 3).
 """
 
 from __future__ import annotations
@@ -47,14 +50,21 @@ DENSITY = 5.0  # kg/m^3, Gymnasium's ant.xml
 # of the level table), and a Gymnasium ant's half-shin is so light (0.035 kg, against 0.93 kg of ant) that
 # at the floppiest level the ant would fold flat under its own weight. A foot mass comparable to the rest of
 # a leg keeps the static sag under body weight to a bend, not a fold (see docs/tasks.md for the numbers).
-FOOT_MASS = 0.25  # kg
+FOOT_MASS = 0.1  # kg
 FOOT_RADIUS = LIMB_RADIUS  # the foot ball fills the shin's end cap: contact geometry unchanged
 HIP_RANGE = (-math.radians(30.0), math.radians(30.0))  # Gymnasium's
 KNEE_RANGE = (math.radians(30.0), math.radians(70.0))  # Gymnasium's; positive bends the shin down
-STANDING_KNEE = KNEE_RANGE[0]  # radians: at rest with no torque the body weight holds the knees on this stop
+# Radians: the start pose's knees sit 0.1 rad above the lower stop, so that the start noise (Gymnasium's
+# +-0.1 rad) stays inside the range; with no torque the body weight then settles the knees onto the stop.
+STANDING_KNEE = KNEE_RANGE[0] + 0.1
 HINGE_ARMATURE = 1.0  # kg m^2, Gymnasium's
 HINGE_DAMPING = 1.0  # N m s / rad, Gymnasium's
-GEAR = 150.0  # N m at ctrl = 1, Gymnasium's (with armature 1: at most 150 rad/s^2 of joint acceleration)
+# N m at ctrl = 1. Ours (Gymnasium's 150 is 15 times the torque the body weight puts on a knee): with a foot
+# planted, the motor torque goes through the ball springs, and at 150 N m bang-bang actuation bends the
+# stiffest level by 0.3 rad. At 30 N m (still 10 times the knee's weight torque; with Gymnasium's armature of
+# 1 kg m^2 up to 30 rad/s^2 of joint acceleration, a full-range swing in about 0.25 s), bang-bang bends run
+# from about 0.08 rad (level 1) to about 1.3 rad (level 8); see docs/tasks.md.
+GEAR = 30.0
 FRICTION = (1.0, 0.5, 0.5)  # Gymnasium's
 ANT_COLLISION = dict(contype=1, conaffinity=0)  # collides with the floor (bit 1), never with itself
 
@@ -166,7 +176,7 @@ class FlexAnt(composer.Entity):
             [sensor.add("accelerometer", name=f"{s.name}_accelerometer", site=s) for s in self._foot_sites],
             [sensor.add("gyro", name=f"{s.name}_gyro", site=s) for s in self._foot_sites],
         )
-        self._actuated_joints = [joint for pair in zip(self._hips, self._knees) for joint in pair]
+        self._actuated_joints = [joint for pair in zip(self._hips, self._knees, strict=True) for joint in pair]
         self._actuators = tuple(
             root.actuator.add("motor", name=joint.name, joint=joint, gear=(GEAR,), ctrllimited=True,
                               ctrlrange=(-1.0, 1.0))
@@ -227,8 +237,9 @@ class FlexAnt(composer.Entity):
     def foot_sites(self) -> list[mjcf.Element]:
         return self._foot_sites
 
-    @property
+    @composer.cached_property
     def bodies(self) -> tuple[mjcf.Element, ...]:
+        """Every body of the ant (torso first); the same bodies at every level."""
         return tuple(self._mjcf_root.find_all("body"))
 
     # --- state -------------------------------------------------------------------------------------------
@@ -303,7 +314,7 @@ def ball_bending_inertias() -> tuple[float, ...]:
     full = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, full)
     inertias = []
-    for joint, (_, sx, sy) in zip(ant.pseudo_joints, [leg for leg in LEGS for _ in SEGMENTS]):
+    for joint, (_, sx, sy) in zip(ant.pseudo_joints, [leg for leg in LEGS for _ in SEGMENTS], strict=True):
         dof = int(physics.bind(joint).dofadr)
         block = full[dof:dof + 3, dof:dof + 3]
         u = _unit(sx, sy)  # the segment's axis in the ball's frame

@@ -1,5 +1,141 @@
-"""The `flex_ant` domain (being written)."""
+"""The `flex_ant` domain: the flexible ant walks along +x (`walk`).
 
+Reward per step (Gymnasium Ant-v5 terms, `rewards.ant_reward`): the torso's forward velocity along +x (its
+x displacement over the control step divided by the control timestep, as Gymnasium computes it), minus
+``0.5 * sum(action^2)``, minus ``5e-4 * sum(clip(cfrc_ext, -1, 1)^2)`` over the ant's bodies, plus 1 while the
+torso height is within (0.2, 1.0) m. No early termination: every episode lasts exactly 200 control steps
+with discount 1 (the healthy term rewards staying up; falling only forfeits it).
+
+Control timestep: 0.05 s (25 physics substeps of 0.002 s), Gymnasium's Ant ``dt`` (frame_skip 5 x 0.01 s),
+so an action persists as long as in the environment the paper modified and the per-step reward has the same
+scale; 200 steps are 10 s of walking. Faster control (0.02 s) would cost the same physics per second of
+simulated time but 2.5 times the agent calls, and the ant's motors (armature 1 kg m^2) barely change a joint's
+velocity within 0.02 s.
+
+Start: the torso upright at rest, hips at 0 and knees 0.1 rad above their lower stop plus independent uniform
+noise of +-0.1 rad on each of the 8 hinge angles (Gymnasium's reset noise scale), ball joints straight, every
+velocity zero, the torso lowered until the lowest foot touches the floor.
+
+Task observations (always on, in every sensor set): ``torso_height`` (m, shape (1,)), ``torso_velocity``
+(world-frame linear velocity of the torso, m/s, shape (3,): odometry) and ``torso_orientation`` (the torso's
+rotation matrix, row-major, shape (9,)): the reward is about world +x, so the policy must know its heading,
+and the rotation matrix is continuous where a quaternion's sign is not. The ball joints are in no sensor set.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from dm_control import composer, mjcf
+from dm_control.composer.observation import observable
 from dm_control.utils import containers
 
+from flexsuite.entities import FlexAnt, FlexArena
+from flexsuite.environment import make_environment
+from flexsuite.levels import FlexLevel
+from flexsuite.tasks import rewards
+from flexsuite.tasks.base import FlexTask
+
 SUITE = containers.TaggedTasks()
+
+CONTROL_TIMESTEP = 0.05  # seconds: 25 substeps of 0.002 s (Gymnasium's Ant dt)
+START_NOISE = 0.1  # radians: uniform noise on each hinge angle at the start (Gymnasium's reset noise scale)
+FLOOR_SIZE = 10.0  # metres, half-width of the drawn floor (the plane collides everywhere)
+
+
+class Walk(FlexTask):
+    """Walk along +x for 200 steps (0.05 s each)."""
+
+    def __init__(self, level: FlexLevel, sensors: str) -> None:
+        self._arena = FlexArena(floor_size=FLOOR_SIZE)
+        self._robot = FlexAnt(level)
+        self._arena.add_free_entity(self._robot)
+        self._root_joint = mjcf.get_frame_freejoint(self._robot.mjcf_model)
+        self._start_x = 0.0
+        self._x_before_step = 0.0
+        super().__init__(sensors, control_timestep=CONTROL_TIMESTEP)
+        self._task_observables = {
+            "torso_height": observable.Generic(lambda physics: self.torso_position(physics)[2:]),
+            "torso_velocity": observable.Generic(self.torso_velocity),
+            "torso_orientation": observable.Generic(self.torso_orientation),
+        }
+        for obs in self._task_observables.values():
+            obs.enabled = True
+
+    @property
+    def task_observables(self) -> dict[str, observable.Observable]:
+        return self._task_observables
+
+    @property
+    def ant(self) -> FlexAnt:
+        return self._robot
+
+    # --- quantities the task talks about --------------------------------------------------------------
+    def torso_position(self, physics) -> np.ndarray:
+        """World position of the torso centre, metres, shape (3,)."""
+        return self._robot.torso_position(physics)
+
+    def torso_height(self, physics) -> float:
+        return float(self.torso_position(physics)[2])
+
+    def torso_velocity(self, physics) -> np.ndarray:
+        """World-frame linear velocity of the torso centre, m/s, shape (3,)."""
+        return np.array(physics.bind(self._root_joint).qvel[:3])
+
+    def torso_orientation(self, physics) -> np.ndarray:
+        """The torso's rotation matrix (torso frame to world), row-major, shape (9,)."""
+        return np.array(physics.bind(self._robot.root_body).xmat)
+
+    def contact_forces(self, physics) -> np.ndarray:
+        """External contact wrenches (``cfrc_ext``: torque then force, N m and N) on the ant's bodies,
+        flattened, shape (6 * number of bodies,). MuJoCo fills ``cfrc_ext`` in the sensor stage of
+        ``mj_forward`` because the ant carries accelerometers."""
+        return np.array(physics.bind(self._robot.bodies).cfrc_ext).ravel()
+
+    def forward_velocity(self, physics) -> float:
+        """The torso's x displacement over the last control step divided by the control timestep, m/s."""
+        return (float(self.torso_position(physics)[0]) - self._x_before_step) / self.control_timestep
+
+    def forward_progress(self, physics) -> float:
+        """Metres along +x the torso has moved since the episode started."""
+        return float(self.torso_position(physics)[0]) - self._start_x
+
+    # --- episode -------------------------------------------------------------------------------------
+    def initialize_episode(self, physics, random_state) -> None:
+        super().initialize_episode(physics, random_state)
+        ant = self._robot
+        noise = random_state.uniform(-START_NOISE, START_NOISE, size=len(ant.actuated_joints))
+        ant.set_joint_state(physics, ant.standing_joint_angles() + noise)
+        identity = np.array([1.0, 0.0, 0.0, 0.0])
+        ant.set_pose(physics, position=np.zeros(3), quaternion=identity)
+        ant.set_velocity(physics, velocity=np.zeros(3), angular_velocity=np.zeros(3))
+        physics.forward()
+        ant.set_pose(physics, position=np.array([0.0, 0.0, -ant.lowest_point(physics)]), quaternion=identity)
+        physics.forward()
+        self._start_x = float(self.torso_position(physics)[0])
+        self._x_before_step = self._start_x
+
+    def before_step(self, physics, action, random_state) -> None:
+        self._x_before_step = float(self.torso_position(physics)[0])
+        super().before_step(physics, action, random_state)
+
+    def get_reward(self, physics) -> float:
+        return float(rewards.ant_reward(self.forward_velocity(physics), self._last_action,
+                                        self.contact_forces(physics), self.torso_height(physics)))
+
+    def success(self, physics) -> None:
+        """Walking has no notion of success."""
+        return None
+
+    def diagnostics(self, physics) -> dict[str, np.ndarray]:
+        return {
+            **self._robot.diagnostics(physics),
+            "forward_progress": np.asarray(self.forward_progress(physics)),
+            "forward_velocity": np.asarray(self.forward_velocity(physics)),
+            "healthy": np.asarray(rewards.ant_healthy(self.torso_height(physics))),
+        }
+
+
+@SUITE.add("benchmarking")
+def walk(level: FlexLevel, sensors: str, random=None, environment_kwargs=None) -> composer.Environment:
+    """Walk along +x: forward velocity minus energy and contact costs plus a healthy bonus; 200 steps."""
+    return make_environment(Walk(level, sensors), random, environment_kwargs)

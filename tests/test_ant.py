@@ -1,0 +1,349 @@
+"""Tests of the flexible ant (`flexsuite.entities.ant`) and its `flex_ant/walk` task."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from dm_control import mjcf
+
+from flexsuite import suite
+from flexsuite.entities import FlexAnt
+from flexsuite.entities import ant as ant_module
+from flexsuite.levels import LEVELS, VALID_LEVELS
+from flexsuite.sensors import SENSOR_SETS
+from flexsuite.tasks import ant as walk_module
+from flexsuite.tasks import rewards
+from flexsuite.tasks.base import EPISODE_STEPS
+
+GRAVITY = 9.81
+TASK_OBSERVATIONS = {"torso_height": (1,), "torso_velocity": (3,), "torso_orientation": (9,)}
+ANGLES = {"ant/joint_angles": (8,), "ant/joint_velocities": (8,)}
+IMU = {"ant/torso_accelerometer": (3,), "ant/torso_gyro": (3,), "ant/feet_accelerometers": (12,),
+       "ant/feet_gyros": (12,)}
+EXPECTED = {"angles": {**TASK_OBSERVATIONS, **ANGLES}, "imu": {**TASK_OBSERVATIONS, **IMU},
+            "both": {**TASK_OBSERVATIONS, **ANGLES, **IMU}}
+
+
+def make(level: int = 4, sensors: str = "angles", seed: int = 0):
+    return suite.load("flex_ant", "walk", task_kwargs=dict(flex=level, sensors=sensors, random=seed))
+
+
+def warnings(physics) -> int:
+    return int(np.sum(physics.data.warning.number))
+
+
+def bend(env) -> float:
+    return float(env.task.diagnostics(env.physics)["pseudo_joint_angles"].max())
+
+
+# --- registration, specs, sensor sets -------------------------------------------------------------------
+def test_registered_as_benchmarking():
+    assert ("flex_ant", "walk") in suite.BENCHMARKING
+    assert suite.TASKS_BY_DOMAIN["flex_ant"] == ("walk",)
+
+
+@pytest.mark.parametrize("sensors", SENSOR_SETS)
+@pytest.mark.parametrize("level", VALID_LEVELS)
+def test_builds_resets_steps_and_spec_matches(level, sensors):
+    env = make(level, sensors)
+    spec = env.observation_spec()
+    assert {name: s.shape for name, s in spec.items()} == EXPECTED[sensors]
+    action_spec = env.action_spec()
+    assert action_spec.shape == (8,)
+    np.testing.assert_array_equal(action_spec.minimum, -1.0)
+    np.testing.assert_array_equal(action_spec.maximum, 1.0)
+    timestep = env.reset()
+    for _ in range(3):
+        for name, value in timestep.observation.items():
+            assert value.shape == spec[name].shape and value.dtype == spec[name].dtype, name
+            assert np.all(np.isfinite(value)), name
+        timestep = env.step(np.full(8, 0.5))
+    assert np.isfinite(timestep.reward)
+
+
+def test_spec_does_not_change_with_level():
+    for sensors in SENSOR_SETS:
+        specs = [make(level, sensors).observation_spec() for level in (0, 1, 8)]
+        assert specs[0] == specs[1] == specs[2]
+
+
+def test_pseudo_joints_are_never_observed():
+    env = make(8, "both")
+    ant = env.task.ant
+    assert len(ant.pseudo_joints) == 8
+    # The only joint features observed are those of the 8 actuated hinges.
+    for observable in ant.observables.as_dict().values():
+        binding = getattr(observable, "_mjcf_element", None)
+        elements = binding if isinstance(binding, (list, tuple)) else [binding]
+        for element in elements:
+            assert element is None or element not in ant.pseudo_joints
+    assert {j.type for j in ant.actuated_joints} == {"hinge"}
+    # Moving only the ball joints changes no observation except the IMUs' (which sense the flex indirectly).
+    env.reset()
+    physics = env.physics
+    before = {k: v.copy() for k, v in env._observation_updater.get_observation().items()}
+    for joint in ant.pseudo_joints:
+        physics.bind(joint).qpos = (math.cos(0.1), math.sin(0.1), 0.0, 0.0)
+    physics.forward()
+    env._observation_updater.update()
+    after = env._observation_updater.get_observation()
+    for name in (*TASK_OBSERVATIONS, *ANGLES):
+        np.testing.assert_array_equal(before[name], after[name], err_msg=name)
+
+
+def test_control_timestep_and_episode_length():
+    env = make(0)
+    assert env.control_timestep() == pytest.approx(walk_module.CONTROL_TIMESTEP)
+    assert env.physics.timestep() == pytest.approx(0.002)
+    timestep = env.reset()
+    steps = 0
+    while not timestep.last():
+        timestep = env.step(np.zeros(8))
+        steps += 1
+        assert timestep.discount == 1.0
+    assert steps == EPISODE_STEPS
+
+
+# --- the model: ball joints and their springs ------------------------------------------------------------
+def test_level_zero_has_no_ball_joints_and_same_bodies():
+    envs = make(0), make(8)  # keep the environments alive: physics is a weak proxy
+    rigid, flexible = (env.physics for env in envs)
+    assert mujoco_joint_types(rigid).count("ball") == 0
+    assert mujoco_joint_types(flexible).count("ball") == 8
+    assert rigid.model.nbody == flexible.model.nbody
+    assert rigid.model.nu == flexible.model.nu == 8
+
+
+def mujoco_joint_types(physics) -> list[str]:
+    return [("free", "ball", "slide", "hinge")[t] for t in physics.model.jnt_type]
+
+
+@pytest.mark.parametrize("level", VALID_LEVELS[1:])
+def test_ball_springs_follow_the_level_table(level):
+    flex_level = LEVELS[level]
+    env = make(level)
+    physics, ant = env.physics, env.task.ant
+    joints = physics.bind(ant.pseudo_joints)
+    inertia = np.array(ant_module.ball_bending_inertias())
+    omega = 2 * math.pi / flex_level.period
+    np.testing.assert_allclose(joints.stiffness, inertia * omega**2, rtol=1e-9)
+    np.testing.assert_allclose(physics.model.jnt_stiffness[joints.element_id], inertia * omega**2, rtol=1e-9)
+    damping = physics.model.dof_damping.reshape(-1)
+    armature = physics.model.dof_armature.reshape(-1)
+    for joint, i in zip(ant.pseudo_joints, inertia, strict=True):
+        dofs = slice(int(physics.bind(joint).dofadr), int(physics.bind(joint).dofadr) + 3)
+        np.testing.assert_allclose(damping[dofs], 2 * flex_level.damping_ratio * i * omega, rtol=1e-9)
+        np.testing.assert_array_equal(armature[dofs], 0.0)
+        assert physics.model.jnt_limited[physics.bind(joint).element_id] == 0
+    # The period read back from the compiled model is the level's.
+    periods = 2 * math.pi * np.sqrt(inertia / physics.model.jnt_stiffness[joints.element_id])
+    np.testing.assert_allclose(periods, flex_level.period, rtol=1e-9)
+    # Explicit springs: the physics timestep is well under the stiffest period.
+    assert physics.timestep() <= flex_level.period / 20
+
+
+def test_bending_inertia_is_the_distal_inertia():
+    inertia = ant_module.ball_bending_inertias()
+    assert len(inertia) == 8 and all(i > 0 for i in inertia)
+    # The thigh's ball swings the shin and foot too; the four legs are alike.
+    thigh, shin = inertia[0::2], inertia[1::2]
+    assert min(thigh) > 2 * max(shin)
+    np.testing.assert_allclose(thigh, thigh[0], rtol=1e-6)
+    np.testing.assert_allclose(shin, shin[0], rtol=1e-6)
+    with pytest.raises(ValueError):
+        ant_module.ball_spring_constants(LEVELS[0])
+
+
+# --- physics: stability, bends, gravity --------------------------------------------------------------------
+def run_episode(env, policy) -> None:
+    """One whole episode; checks every step for NaN and the end for MuJoCo warnings and the length."""
+    timestep = env.reset()
+    steps = 0
+    while not timestep.last():
+        timestep = env.step(policy(steps))
+        steps += 1
+        assert np.isfinite(timestep.reward)
+        assert all(np.all(np.isfinite(v)) for v in timestep.observation.values())
+    assert steps == EPISODE_STEPS
+    assert warnings(env.physics) == 0
+    assert np.all(np.isfinite(env.physics.data.qpos)) and np.all(np.isfinite(env.physics.data.qvel))
+
+
+@pytest.mark.parametrize("level", VALID_LEVELS)
+def test_no_nan_or_warning_under_random_then_bang_bang(level):
+    """Fast: one episode per level, uniform random actions for 100 steps, then bang-bang for 100."""
+    rng = np.random.RandomState(level)
+    half = EPISODE_STEPS // 2
+    run_episode(make(level, "both", seed=level),
+                lambda step: rng.uniform(-1, 1, 8) if step < half else rng.choice([-1.0, 1.0], 8))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("level", VALID_LEVELS)
+def test_no_nan_or_warning_over_whole_random_and_bang_bang_episodes(level):
+    env = make(level, "both", seed=level)
+    rng = np.random.RandomState(level)
+    for _ in range(3):
+        run_episode(env, lambda step: rng.uniform(-1, 1, 8))
+        run_episode(env, lambda step: rng.choice([-1.0, 1.0], 8))
+
+
+def pulse_bend(level: int) -> float:
+    """Peak ball-joint bend (radians) when all 8 motors push at full torque for 0.1 s after 0.5 s at rest."""
+    env = make(level, seed=0)
+    env.reset()
+    for _ in range(10):
+        env.step(np.zeros(8))
+    peak = 0.0
+    for i in range(10):
+        env.step(np.ones(8) if i < 2 else np.zeros(8))
+        peak = max(peak, bend(env))
+    return peak
+
+
+def test_bend_under_the_same_actuation_grows_with_the_level():
+    bends = [pulse_bend(level) for level in VALID_LEVELS]
+    assert bends[0] == 0.0
+    assert all(b < a for b, a in itertools.pairwise(bends[1:])), bends
+    assert bends[1] < 0.05  # the stiffest level barely bends
+    assert 0.3 < bends[-1] < 1.5  # the floppiest bends a lot, but does not fold flat
+
+
+@pytest.mark.parametrize("level", (0, 4))
+def test_standing_at_rest_the_accelerometers_read_gravity(level):
+    env = make(level, "imu", seed=0)
+    env.reset()
+    for _ in range(40):  # 2 s with no torque: the ant settles onto its knee stops
+        timestep = env.step(np.zeros(8))
+    obs = timestep.observation
+    physics = env.physics
+    torso_to_world = obs["torso_orientation"].reshape(3, 3)
+    expected = torso_to_world.T @ np.array([0.0, 0.0, GRAVITY])
+    np.testing.assert_allclose(obs["ant/torso_accelerometer"], expected, atol=0.05)
+    np.testing.assert_allclose(obs["ant/torso_gyro"], 0.0, atol=0.05)  # a slow creep of the feet
+    feet = obs["ant/feet_accelerometers"].reshape(4, 3)
+    np.testing.assert_allclose(np.linalg.norm(feet, axis=1), GRAVITY, atol=0.05)
+    assert 0.3 < env.task.torso_height(physics) < 0.5
+    assert np.linalg.norm(obs["torso_velocity"]) < 0.05
+
+
+def test_start_state():
+    env = make(4, seed=3)
+    timestep = env.reset()
+    physics, ant = env.physics, env.task.ant
+    angles = timestep.observation["ant/joint_angles"]
+    np.testing.assert_array_less(np.abs(angles - ant.standing_joint_angles()), walk_module.START_NOISE + 1e-12)
+    np.testing.assert_array_equal(timestep.observation["ant/joint_velocities"], 0.0)
+    np.testing.assert_array_equal(physics.data.qvel, 0.0)
+    np.testing.assert_allclose(ant.pseudo_joint_angles(physics), 0.0, atol=1e-12)
+    assert ant.lowest_point(physics) == pytest.approx(0.0, abs=1e-9)
+    np.testing.assert_allclose(timestep.observation["torso_orientation"], np.eye(3).ravel(), atol=1e-12)
+
+
+# --- rewards, diagnostics, determinism --------------------------------------------------------------------
+def test_ant_reward_terms_on_hand_built_values():
+    healthy, low, high = 0.5, 0.1, 1.5
+    nothing = np.zeros(8)
+    no_contact = np.zeros(12)
+    assert rewards.ant_reward(1.5, nothing, no_contact, healthy) == pytest.approx(2.5)
+    assert rewards.ant_reward(1.5, nothing, no_contact, low) == pytest.approx(1.5)
+    assert rewards.ant_reward(1.5, nothing, no_contact, high) == pytest.approx(1.5)
+    assert rewards.ant_reward(-1.0, nothing, no_contact, healthy) == pytest.approx(0.0)
+    # Energy: 0.5 * sum(a^2).
+    assert rewards.ant_reward(0.0, np.ones(8), no_contact, healthy) == pytest.approx(1.0 - 4.0)
+    # Contact: 5e-4 * sum(clip(f, -1, 1)^2); big forces saturate at 1 each.
+    contact = np.array([0.5, -0.5, 10.0, -10.0] + [0.0] * 8)
+    assert rewards.ant_reward(0.0, nothing, contact, healthy) == pytest.approx(1.0 - 5e-4 * 2.5)
+    # Healthy range is inclusive at both ends.
+    np.testing.assert_array_equal(rewards.ant_healthy([0.19, 0.2, 1.0, 1.01]), [False, True, True, False])
+    # Batches broadcast.
+    batch = rewards.ant_reward(np.array([0.0, 1.0]), np.zeros((2, 8)), np.zeros((2, 12)), np.array([0.5, 0.1]))
+    np.testing.assert_allclose(batch, [1.0, 1.0])
+
+
+def test_task_reward_is_ant_reward_of_its_quantities():
+    env = make(8, seed=1)
+    env.reset()
+    task, physics = env.task, env.physics
+    rng = np.random.RandomState(0)
+    x_start = task.torso_position(physics)[0]
+    for _ in range(20):
+        x_before = task.torso_position(physics)[0]
+        action = rng.uniform(-1, 1, 8)
+        timestep = env.step(action)
+        velocity = (task.torso_position(physics)[0] - x_before) / walk_module.CONTROL_TIMESTEP
+        expected = rewards.ant_reward(velocity, action, task.contact_forces(physics), task.torso_height(physics))
+        assert timestep.reward == pytest.approx(float(expected))
+    diagnostics = task.diagnostics(physics)
+    assert float(diagnostics["forward_progress"]) == pytest.approx(task.torso_position(physics)[0] - x_start)
+
+
+def test_contact_forces_are_filled():
+    env = make(0)
+    env.reset()
+    env.step(np.zeros(8))
+    forces = env.task.contact_forces(env.physics)
+    assert forces.shape == (6 * env.physics.model.nbody - 6 * 2,)  # all ant bodies (not world, not the frame)
+    assert np.abs(forces).sum() > 1.0  # the feet stand on the floor
+
+
+@pytest.mark.parametrize("level", (0, 8))
+def test_diagnostics(level):
+    env = make(level)
+    env.reset()
+    diagnostics = env.task.diagnostics(env.physics)
+    assert diagnostics["torso_position"].shape == (3,)
+    assert diagnostics["feet_positions"].shape == (4, 3)
+    assert diagnostics["pseudo_joint_angles"].shape == (8,)
+    assert diagnostics["pseudo_joint_quaternions"].shape == (8, 4)
+    assert float(diagnostics["forward_progress"]) == 0.0
+    np.testing.assert_allclose(diagnostics["pseudo_joint_angles"], 0.0, atol=1e-12)
+    rng = np.random.RandomState(0)
+    for _ in range(20):
+        env.step(rng.choice([-1.0, 1.0], 8))
+    diagnostics = env.task.diagnostics(env.physics)
+    if level == 0:
+        np.testing.assert_array_equal(diagnostics["pseudo_joint_angles"], 0.0)
+    else:
+        assert diagnostics["pseudo_joint_angles"].max() > 0.01
+        quats = diagnostics["pseudo_joint_quaternions"]
+        np.testing.assert_allclose(ant_module.quaternion_angle(quats), diagnostics["pseudo_joint_angles"])
+    assert env.task.success(env.physics) is None
+
+
+def test_quaternion_angle():
+    half = 0.3
+    quats = np.array([[1.0, 0, 0, 0], [math.cos(half), math.sin(half), 0, 0], [-math.cos(half), 0, 0, math.sin(half)]])
+    np.testing.assert_allclose(ant_module.quaternion_angle(quats), [0.0, 2 * half, 2 * half])
+
+
+def test_deterministic_under_a_seed():
+    def rollout(seed):
+        env = make(8, "both", seed=seed)
+        out = [env.reset().observation]
+        rewards_ = []
+        rng = np.random.RandomState(7)
+        for _ in range(10):
+            timestep = env.step(rng.uniform(-1, 1, 8))
+            out.append(timestep.observation)
+            rewards_.append(timestep.reward)
+        return out, rewards_
+
+    a, ra = rollout(5)
+    b, rb = rollout(5)
+    c, _ = rollout(6)
+    assert ra == rb
+    for x, y in zip(a, b, strict=True):
+        for name in x:
+            np.testing.assert_array_equal(x[name], y[name])
+    assert not np.array_equal(a[0]["ant/joint_angles"], c[0]["ant/joint_angles"])
+
+
+def test_entity_builds_standalone():
+    ant = FlexAnt(LEVELS[2])
+    physics = mjcf.Physics.from_mjcf_model(ant.mjcf_model)
+    assert physics.model.nu == 8
+    assert len(ant.foot_sites) == 4
