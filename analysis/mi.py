@@ -341,7 +341,9 @@ def episode_permutation(blocks: Sequence[np.ndarray], rng: np.random.Generator) 
 
     Sample t of episode i is paired with sample t of episode pi(i), pi a random permutation within each group
     of equal-length episodes, so the within-episode autocorrelation of each variable is kept and only the
-    pairing between X and Y is destroyed.
+    pairing between X and Y is destroyed. pi is a derangement (no episode keeps its own Y: with few episodes a
+    plain permutation leaves some paired with themselves, and their real dependence leaks into the null);
+    an episode whose length no other episode shares cannot move.
     """
     n = sum(len(b) for b in blocks)
     perm = np.empty(n, dtype=np.int64)
@@ -349,10 +351,20 @@ def episode_permutation(blocks: Sequence[np.ndarray], rng: np.random.Generator) 
     for i, b in enumerate(blocks):
         by_len.setdefault(len(b), []).append(i)
     for members in by_len.values():
-        shuffled = rng.permutation(members)
+        shuffled = _derangement(np.asarray(members), rng)
         for dst, src in zip(members, shuffled, strict=True):
             perm[blocks[dst]] = blocks[src]
     return perm
+
+
+def _derangement(members: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A uniformly random permutation of ``members`` without fixed points (rejection; ~e tries)."""
+    if members.size < 2:
+        return members
+    while True:
+        shuffled = rng.permutation(members)
+        if not np.any(shuffled == members):
+            return shuffled
 
 
 def block_bootstrap(blocks: Sequence[np.ndarray], rng: np.random.Generator) -> np.ndarray:

@@ -236,7 +236,7 @@ def test_too_few_samples_and_bad_options():
 # ------------------------------------------------------------------------------------------------ resampling
 
 
-def test_episode_permutation_moves_whole_episodes_of_equal_length():
+def test_episode_permutation_moves_whole_episodes_of_equal_length_and_none_stays():
     episodes = np.r_[np.repeat([5, 3, 9, 1], 4), np.repeat([7], 3)]
     blocks = mi.episode_blocks(episodes)
     assert [len(b) for b in blocks] == [4, 4, 4, 4, 3]
@@ -247,7 +247,7 @@ def test_episode_permutation_moves_whole_episodes_of_equal_length():
         for b in blocks:
             src = perm[b]
             assert np.all(np.diff(src) == 1)  # kept whole and in order
-            assert episodes[src[0]] in ({7} if len(b) == 3 else {5, 3, 9, 1})
+            assert episodes[src[0]] in ({7} if len(b) == 3 else {5, 3, 9, 1} - {episodes[b[0]]})
 
 
 def test_block_resamples_draw_whole_episodes():

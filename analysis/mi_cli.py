@@ -1,0 +1,188 @@
+"""``flexsuite-mi``: the paper's information analysis (Fig. 4) with the paper's estimator and honest ones.
+
+    flexsuite-mi --robot flex_reacher --levels 0 4 8 --samples 200000
+
+For each robot, flexibility level and sensor set it rolls out a random policy (`analysis.mi_data`),
+measures I(observations; end-effector position) and I(observations; reward) with infotheory's ASH estimator
+(50 bins; nreps 3 = 7 grids and nreps 1 = 3 grids, the two readings of the paper's "3 shifts") and with KSG,
+each with a whole-episode shuffle null, the null-corrected estimate and an episode-block interval, and
+writes ``mi_<robots>.csv`` and ``mi_<robots>.png`` (top row: end-effector, bottom row: reward; corrected
+estimates with intervals on the left axis, the raw paper-style numbers on the right axis).
+
+Rollouts are collected once per (robot, level) with ``sensors="both"``: sensors do not change the physics,
+so each sensor set's observation is the subset of keys its own environment declares. Columns that are
+constant (to 1e-9 of their magnitude, e.g. the height of a planar arm's tip) are dropped and listed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import os
+import sys
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from analysis import mi_data
+from analysis.mi import mutual_information
+
+ROBOTS = ("flex_reacher", "flex_thrower", "flex_ant")
+TARGETS = ("end_effector", "reward")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="flexsuite-mi", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--robot", nargs="+", default=["flex_reacher"], choices=ROBOTS)
+    p.add_argument("--task", default=None, help="task (default per robot: reach, throw, walk)")
+    p.add_argument("--levels", nargs="+", type=int, default=[0, 4, 8])
+    p.add_argument("--sensors", nargs="+", default=None, help="sensor sets (default: all of SENSOR_SETS)")
+    p.add_argument("--samples", type=int, default=200_000, help="samples per (robot, level), whole episodes")
+    p.add_argument("--position", default=None,
+                   help="diagnostic used as end-effector position (default: tip, puck, feet per robot)")
+    p.add_argument("--obs", choices=["all", "sensors"], default="all",
+                   help="all: the agent's whole observation (the paper); sensors: only the sensor set's keys")
+    p.add_argument("--bins", nargs="+", type=int, default=[50])
+    p.add_argument("--nreps", nargs="+", type=int, default=[3, 1],
+                   help="ASH nreps (2*nreps+1 grids): 3 and 1 are the two readings of the paper's '3 shifts'")
+    p.add_argument("--null", type=int, default=20, help="episode shuffles for the binned null")
+    p.add_argument("--boot", type=int, default=20, help="episode-block bootstrap resamples (binned)")
+    p.add_argument("--ksg-k", type=int, default=3)
+    p.add_argument("--ksg-samples", type=int, default=10_000,
+                   help="KSG on every m-th step of every episode, at most this many samples")
+    p.add_argument("--ksg-null", type=int, default=3)
+    p.add_argument("--ksg-boot", type=int, default=6, help="KSG half-samples for its interval")
+    p.add_argument("--no-ksg", action="store_true")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="results/mi", help="output directory")
+    p.add_argument("--no-figure", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    return p
+
+
+def _drop_constant(a: np.ndarray, names: list[str]) -> tuple[np.ndarray, list[str], list[str]]:
+    span = a.max(axis=0) - a.min(axis=0)
+    scale = 1.0 + np.abs(a).max(axis=0)
+    keep = span > 1e-9 * scale
+    dropped = [n for n, k in zip(names, keep, strict=True) if not k]
+    return a[:, keep], [n for n, k in zip(names, keep, strict=True) if k], dropped
+
+
+def thin(step: np.ndarray, max_samples: int) -> np.ndarray:
+    """Indices of every m-th step of every episode, m the smallest stride leaving at most max_samples.
+
+    KSG assumes independent samples: in a dense rollout a sample's nearest neighbours are its own neighbours
+    in time, in X and in Y alike, and the estimate measures the smoothness of trajectories, not information.
+    Thinning in time, across all episodes, makes the neighbours come from other episodes.
+    """
+    stride = max(1, math.ceil(step.shape[0] / max_samples))
+    return np.flatnonzero(step % stride == 0)
+
+
+def analyse(args: argparse.Namespace, log=print) -> list[dict[str, object]]:
+    """Runs the analysis; returns the table rows (one per robot, level, sensors, target, estimator)."""
+    from flexsuite.sensors import SENSOR_SETS
+
+    sensor_sets = list(args.sensors or SENSOR_SETS)
+    rows: list[dict[str, object]] = []
+    for robot in args.robot:
+        task = args.task or mi_data.DEFAULT_TASK[robot]
+        position_key = args.position or mi_data.END_EFFECTOR[robot]
+        for level in args.levels:
+            t0 = time.perf_counter()
+            keys = {s: mi_data.observation_keys(robot, task, level, s) for s in SENSOR_SETS}
+            # task inputs are the keys every sensor set has; --obs sensors leaves them out
+            always = set.intersection(*map(set, keys.values())) if args.obs == "sensors" else set()
+            data = mi_data.collect_random_policy(robot, task, level, "both", max_samples=args.samples,
+                                                 seed=args.seed + level, progress=not args.quiet)
+            log(f"{robot}/{task} flex={level}: {len(data)} samples, {data.meta['episodes']} episodes "
+                f"in {time.perf_counter() - t0:.0f} s")
+            if position_key not in data.positions:
+                raise ValueError(f"{robot} has no diagnostic {position_key!r}; it has {sorted(data.positions)}.")
+            pos_raw = data.positions[position_key]
+            pos, _, pos_dropped = _drop_constant(pos_raw, [f"{position_key}[{i}]" for i in range(pos_raw.shape[1])])
+            targets = {"end_effector": (pos, position_key, pos_dropped), "reward": (data.reward[:, None], "reward", [])}
+            ksg_idx = thin(data.step, args.ksg_samples)
+            for s in sensor_sets:
+                obs_keys = [k for k in keys[s] if k not in always]
+                missing = [k for k in obs_keys if k not in data.observations]
+                if missing:
+                    raise ValueError(f"sensor set {s!r} has keys {missing} that sensors='both' does not record.")
+                x, _, dropped = _drop_constant(data.matrix(obs_keys), data.column_names(obs_keys))
+                for target, (y, y_name, y_dropped) in targets.items():
+                    base = dict(robot=robot, task=task, level=level, sensors=s, target=target, y=y_name,
+                                x_dims=x.shape[1], y_dims=y.shape[1],
+                                dropped="; ".join(dropped + y_dropped))
+                    if y.shape[1] == 0 or np.ptp(y) == 0:
+                        log(f"  {s} / {target}: {y_name} is constant, skipped")
+                        continue
+                    done = []
+                    for bins in args.bins:
+                        for nreps in args.nreps:
+                            t1 = time.perf_counter()
+                            r = mutual_information(x, y, estimator="ash", bins=bins, nreps=nreps,
+                                                   episodes=data.episode, n_null=args.null, n_boot=args.boot,
+                                                   seed=args.seed, warn=False)
+                            done.append({**base, **_row(r), "label": f"ash{bins}x{2 * nreps + 1}",
+                                         "seconds": time.perf_counter() - t1})
+                    if not args.no_ksg:
+                        t1 = time.perf_counter()
+                        r = mutual_information(x[ksg_idx], y[ksg_idx], estimator="ksg", k=args.ksg_k,
+                                               episodes=data.episode[ksg_idx], n_null=args.ksg_null,
+                                               n_boot=args.ksg_boot, seed=args.seed, warn=False)
+                        done.append({**base, **_row(r), "label": f"ksg{args.ksg_k}",
+                                     "seconds": time.perf_counter() - t1})
+                    log(f"  {s:>6} / {target:<12} {x.shape[1]:>2}-D x {y.shape[1]:>2}-D  " + "  ".join(
+                        f"{d['label']} {d['estimate']:.3f} (corr {d['corrected']:.3f})" for d in done))
+                    rows.extend(done)
+    return rows
+
+
+FIELDS = ("robot", "task", "level", "sensors", "target", "y", "label", "estimator", "estimate", "null_mean",
+          "null_std", "corrected", "ci_low", "ci_high", "miller_madow", "n", "n_episodes", "x_dims", "y_dims",
+          "bins", "nreps", "grids", "k", "occupied_cells", "n_null", "n_boot", "ci_method", "confidence",
+          "seconds", "dropped", "warnings")
+
+
+def _row(r) -> dict[str, object]:
+    d = r.as_dict()
+    d.pop("x_dims")
+    d.pop("y_dims")
+    return d
+
+
+def write_csv(rows: Sequence[dict[str, object]], path: str) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=FIELDS, extrasaction="ignore")
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) and not math.isnan(v) else
+                            ("" if isinstance(v, float) else v)) for k, v in row.items()})
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.samples < 1:
+        raise SystemExit("--samples must be >= 1")
+    os.makedirs(args.out, exist_ok=True)
+
+    def log(msg: str) -> None:
+        print(msg, file=sys.stderr, flush=True)
+
+    rows = analyse(args, log=log)
+    stem = os.path.join(args.out, "mi_" + "_".join(r.replace("flex_", "") for r in args.robot))
+    write_csv(rows, stem + ".csv")
+    log(f"wrote {stem}.csv ({len(rows)} rows)")
+    if not args.no_figure and rows:
+        from analysis.mi_figure import plot_fig4
+
+        plot_fig4(rows, stem + ".png")
+        log(f"wrote {stem}.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,151 @@
+"""Random-policy rollouts for the information analysis (the paper's Fig. 4), behind one function.
+
+`collect_random_policy` steps a flexsuite environment through ``dm_env`` with uniformly random actions and
+returns every step's observation (by key), reward, end-effector positions (from ``task.diagnostics``) and
+episode label. It is the only place that touches the environments, so a faster batched collector can replace
+it with the same return type.
+
+Pairing: sample t holds the observation and reward of the timestep returned by ``env.step`` and the
+diagnostics of the physics state that produced that observation; the reset timestep (no reward) is skipped.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+# Which diagnostic is "the position of the end-effector" for each robot (the paper's Fig. 4 top row): the arm
+# tip for the reacher; for the thrower the paper's panel B is about the *object*, i.e. the puck; the ant's
+# end-effectors are its feet. All recorded diagnostics are kept, so any of them can be chosen instead.
+END_EFFECTOR: Mapping[str, str] = {
+    "flex_reacher": "tip_position",
+    "flex_thrower": "puck_position",
+    "flex_ant": "feet_positions",
+}
+POSITION_KEYS = ("tip_position", "puck_position", "torso_position", "feet_positions")
+DEFAULT_TASK: Mapping[str, str] = {"flex_reacher": "reach", "flex_thrower": "throw", "flex_ant": "walk"}
+
+
+@dataclasses.dataclass
+class Rollouts:
+    """Samples of random-policy rollouts, one row per environment step.
+
+    Attributes:
+      observations: observation key -> (N, width) float array, in ``observation_spec()`` order.
+      positions: diagnostic key (see `POSITION_KEYS`) -> (N, width) float array (flattened, e.g. feet 4x3 -> 12).
+      reward: (N,) rewards.
+      episode: (N,) integer episode labels 0, 1, ...
+      step: (N,) step index within the episode (0 = first step after reset).
+      meta: domain, task, flex, sensors, seed.
+    """
+
+    observations: dict[str, np.ndarray]
+    positions: dict[str, np.ndarray]
+    reward: np.ndarray
+    episode: np.ndarray
+    step: np.ndarray
+    meta: dict[str, object]
+
+    def __len__(self) -> int:
+        return int(self.reward.shape[0])
+
+    def matrix(self, keys: Sequence[str]) -> np.ndarray:
+        """The observation columns of ``keys`` side by side, (N, sum of widths)."""
+        return np.concatenate([self.observations[k] for k in keys], axis=1)
+
+    def column_names(self, keys: Sequence[str]) -> list[str]:
+        return [f"{k}[{i}]" for k in keys for i in range(self.observations[k].shape[1])]
+
+    def select_episodes(self, keep: np.ndarray) -> Rollouts:
+        """The rollouts restricted to the episodes whose labels are in ``keep``."""
+        mask = np.isin(self.episode, keep)
+        return Rollouts({k: v[mask] for k, v in self.observations.items()},
+                        {k: v[mask] for k, v in self.positions.items()}, self.reward[mask], self.episode[mask],
+                        self.step[mask], dict(self.meta))
+
+
+def observation_keys(domain: str, task: str, flex: int, sensors: str) -> list[str]:
+    """The observation keys of a sensor set, in spec order (loads the environment, takes no step)."""
+    from flexsuite import suite  # dm_control is imported only when data is collected
+
+    env = suite.load(domain, task, task_kwargs=dict(flex=flex, sensors=sensors, random=0))
+    try:
+        return list(env.observation_spec())
+    finally:
+        env.close()
+
+
+def collect_random_policy(
+    domain: str,
+    task: str,
+    flex: int,
+    sensors: str,
+    episodes: int | None = None,
+    seed: int = 0,
+    *,
+    max_samples: int | None = None,
+    progress: bool = False,
+) -> Rollouts:
+    """Rolls out a uniformly random policy and records every step.
+
+    Args:
+      domain, task, flex, sensors: as for ``flexsuite.suite.load``.
+      episodes: number of episodes (None: as many as ``max_samples`` needs).
+      seed: seeds the task (``random=seed``) and the actions.
+      max_samples: stop after the episode during which this many samples were reached (whole episodes only).
+      progress: show a progress bar on stderr.
+
+    Raises:
+      ValueError: neither ``episodes`` nor ``max_samples`` given, or either < 1.
+    """
+    from flexsuite import suite
+
+    if episodes is None and max_samples is None:
+        raise ValueError("give episodes or max_samples.")
+    if (episodes is not None and episodes < 1) or (max_samples is not None and max_samples < 1):
+        raise ValueError(f"episodes and max_samples must be >= 1; got {episodes!r}, {max_samples!r}.")
+    env = suite.load(domain, task, task_kwargs=dict(flex=flex, sensors=sensors, random=seed))
+    spec = env.action_spec()
+    rng = np.random.default_rng(seed)
+    obs: dict[str, list[np.ndarray]] = {k: [] for k in env.observation_spec()}
+    pos: dict[str, list[np.ndarray]] = {}
+    reward, episode, step = [], [], []
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        total = max_samples if max_samples is not None else None
+        bar = tqdm(total=total, unit="step", file=sys.stderr, desc=f"{domain}/{task} flex={flex} {sensors}",
+                   leave=False, mininterval=1.0)
+    n = ep = 0
+    try:
+        while (episodes is None or ep < episodes) and (max_samples is None or n < max_samples):
+            ts = env.reset()
+            t = 0
+            while not ts.last():
+                ts = env.step(rng.uniform(spec.minimum, spec.maximum, size=spec.shape))
+                for k, v in ts.observation.items():
+                    obs[k].append(np.asarray(v, dtype=np.float64).reshape(-1))
+                diag = env.task.diagnostics(env.physics)
+                for k in POSITION_KEYS:
+                    if k in diag:
+                        pos.setdefault(k, []).append(np.asarray(diag[k], dtype=np.float64).reshape(-1))
+                reward.append(float(ts.reward))
+                episode.append(ep)
+                step.append(t)
+                t += 1
+            n += t
+            ep += 1
+            if bar is not None:
+                bar.update(t)
+    finally:
+        if bar is not None:
+            bar.close()
+        env.close()
+    meta = dict(domain=domain, task=task, flex=flex, sensors=sensors, seed=seed, episodes=ep)
+    return Rollouts({k: np.stack(v) for k, v in obs.items()}, {k: np.stack(v) for k, v in pos.items()},
+                    np.asarray(reward), np.asarray(episode, dtype=np.int64), np.asarray(step, dtype=np.int64),
+                    meta)
