@@ -1,0 +1,142 @@
+"""All settings of a DDPG run: one frozen dataclass, two named presets.
+
+`paper` reproduces the RL-Coach 0.11 `Mujoco_DDPG` settings the paper ran with (DESIGN.md section 5);
+`modern` swaps in the TD3-era exploration and target rate (Gaussian sigma 0.1, tau 0.005), which learns much
+faster. Any field can be overridden with `dataclasses.replace` or from the command line (`--field-name value`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import typing
+from dataclasses import dataclass, field
+
+SUITES = ("dm_control", "flexsuite")
+NOISES = ("ou", "gaussian")
+
+
+@dataclass(frozen=True)
+class Config:
+    # ---- what to train on ------------------------------------------------------------------------------
+    suite: str = "flexsuite"
+    domain: str = "flex_reacher"
+    task: str = "reach"
+    flex: int | None = 0  # flexsuite only: flexibility level 0..8
+    sensors: str | None = "angles"  # flexsuite only: "angles" | "imu" | "both"
+    seed: int = 0
+    steps: int = 100_000  # environment steps of training (heat-up included)
+
+    # ---- DDPG (RL-Coach 0.11 Mujoco_DDPG) ----------------------------------------------------------------
+    actor_hidden: tuple[int, ...] = (400, 300)
+    critic_hidden: tuple[int, ...] = (400, 300)  # the action joins the critic at the second layer
+    actor_lr: float = 1e-4
+    critic_lr: float = 1e-3
+    batch_size: int = 64
+    replay_size: int = 1_000_000
+    tau: float = 0.001  # soft target update rate, applied after every update
+    discount: float = 0.99  # multiplied by the dm_env discount (0 at a terminal goal, 1 at a time limit)
+    heatup_steps: int = 1000  # uniform random actions, no updates, no noise advance
+    noise: str = "ou"  # "ou" | "gaussian"
+    ou_theta: float = 0.15
+    ou_sigma: float = 0.2
+    ou_dt: float = 0.01
+    gaussian_sigma: float = 0.1
+    final_init: float = 3e-3  # output layers uniform in +-final_init (Lillicrap et al.)
+    batch_norm: bool = False  # Coach had batch norm on the hidden layers; off by default here
+    bn_momentum: float = 0.99  # running-statistics decay when batch_norm is on
+
+    # ---- how updates are scheduled ------------------------------------------------------------------------
+    # One update per environment step on average: every `update_every` steps after heat-up, `update_every`
+    # updates run in one jitted call (lax.scan). The count equals the paper's one update per step; the
+    # acting policy lags by at most update_every - 1 updates. update_every=1 is exactly one update per step.
+    update_every: int = 50
+
+    # ---- evaluation, checkpoints ----------------------------------------------------------------------------
+    eval_every_episodes: int = 10  # every N training episodes ...
+    eval_episodes: int = 5  # ... E noise-free evaluation episodes on a separately seeded environment
+    final_eval_episodes: int = 100  # the best policy is re-evaluated on this many episodes at the end
+    checkpoint_every_steps: int = 10_000  # latest/ is written at the first episode end past each multiple
+
+    preset: str = field(default="paper", compare=False)
+
+    def validate(self) -> Config:
+        """Raise ValueError naming the problem and the valid choices; return self."""
+        if self.suite not in SUITES:
+            raise ValueError(f"unknown suite {self.suite!r}; valid: {', '.join(SUITES)}")
+        if self.noise not in NOISES:
+            raise ValueError(f"unknown noise {self.noise!r}; valid: {', '.join(NOISES)}")
+        positive = ("batch_size", "replay_size", "update_every", "eval_every_episodes", "final_eval_episodes",
+                    "checkpoint_every_steps")
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        for name in ("steps", "heatup_steps", "eval_episodes"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not 0.0 < self.tau <= 1.0:
+            raise ValueError(f"tau must be in (0, 1], got {self.tau}")
+        if not 0.0 <= self.discount <= 1.0:
+            raise ValueError(f"discount must be in [0, 1], got {self.discount}")
+        if not all(h > 0 for h in self.actor_hidden + self.critic_hidden):
+            raise ValueError("hidden layer sizes must be positive")
+        if len(self.critic_hidden) < 2:
+            raise ValueError("critic_hidden needs at least 2 layers (the action joins at the second)")
+        if self.suite == "flexsuite":
+            if self.flex is None or self.sensors is None:
+                raise ValueError("flexsuite tasks need --flex (0..8) and --sensors (angles, imu, both)")
+        return self
+
+    # ---- serialisation --------------------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Config:
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise ValueError(f"unknown config fields {sorted(unknown)}; valid: {', '.join(sorted(names))}")
+        d = dict(d)
+        for k in ("actor_hidden", "critic_hidden"):
+            if k in d:
+                d[k] = tuple(d[k])
+        return cls(**d)
+
+    def env_key(self) -> dict:
+        """The fields that say which environment a run trains on (used to refuse a run dir of another task)."""
+        keys = ("suite", "domain", "task") + (("flex", "sensors") if self.suite == "flexsuite" else ())
+        return {k: getattr(self, k) for k in keys}
+
+
+PRESETS: dict[str, dict] = {
+    "paper": {},
+    "modern": {"noise": "gaussian", "gaussian_sigma": 0.1, "tau": 0.005},
+}
+
+
+def make_config(preset: str = "paper", **overrides) -> Config:
+    """A preset's Config with fields overridden; ValueError for an unknown preset or field."""
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; valid: {', '.join(PRESETS)}")
+    names = {f.name for f in dataclasses.fields(Config)}
+    unknown = set(overrides) - names
+    if unknown:
+        raise ValueError(f"unknown config fields {sorted(unknown)}; valid: {', '.join(sorted(names))}")
+    values = {**PRESETS[preset], **overrides, "preset": preset}
+    if values.get("suite") == "dm_control":
+        values.setdefault("flex", None)
+        values.setdefault("sensors", None)
+    return Config(**values).validate()
+
+
+def field_types() -> dict[str, type]:
+    """Field name -> the type the command line parses it as."""
+    hints = typing.get_type_hints(Config)
+    out = {}
+    for f in dataclasses.fields(Config):
+        out[f.name] = hints[f.name]
+    return out

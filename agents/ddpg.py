@@ -1,0 +1,118 @@
+"""DDPG as pure functions over pytrees: losses, one update (critic, actor, targets), many updates via lax.scan.
+
+State in, state out, no hidden mutation (optax style), so `jit`, `vmap` and `lax.scan` apply unchanged.
+
+    td_target  = r + gamma * d * Q'(s', mu'(s'))       d = the dm_env discount of s' (0 terminal, 1 time limit)
+    critic     : minimise mean (Q(s, a) - td_target)^2
+    actor      : maximise mean Q(s, mu(s))  (with the critic just updated)
+    targets    : theta' <- tau * theta + (1 - tau) * theta'
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from agents import networks
+from agents.config import Config
+
+
+class Batch(NamedTuple):
+    obs: jax.Array  # (B, obs_dim)
+    action: jax.Array  # (B, act_dim), normalised to [-1, 1]
+    reward: jax.Array  # (B,)
+    discount: jax.Array  # (B,) the environment's discount of the next timestep
+    next_obs: jax.Array  # (B, obs_dim)
+
+
+class Nets(NamedTuple):
+    params: dict
+    stats: list  # batch-norm running statistics ([] without batch norm)
+
+
+class DDPGState(NamedTuple):
+    actor: Nets
+    critic: Nets
+    actor_target: Nets
+    critic_target: Nets
+    actor_opt: optax.OptState
+    critic_opt: optax.OptState
+    updates: jax.Array  # number of updates done (int32 scalar)
+
+
+def optimisers(cfg: Config):
+    return optax.adam(cfg.actor_lr), optax.adam(cfg.critic_lr)
+
+
+def init(key, obs_dim: int, act_dim: int, cfg: Config) -> DDPGState:
+    ka, kc = jax.random.split(key)
+    actor = Nets(*networks.init_actor(ka, obs_dim, act_dim, cfg.actor_hidden, cfg.final_init, cfg.batch_norm))
+    critic = Nets(*networks.init_critic(kc, obs_dim, act_dim, cfg.critic_hidden, cfg.final_init,
+                                        cfg.batch_norm))
+    actor_tx, critic_tx = optimisers(cfg)
+    copy = functools.partial(jax.tree_util.tree_map, jnp.array)
+    return DDPGState(actor, critic, copy(actor), copy(critic), actor_tx.init(actor.params),
+                     critic_tx.init(critic.params), jnp.zeros((), jnp.int32))
+
+
+# ---- the maths, each a small pure function -------------------------------------------------------------------
+
+def td_target(reward, discount, next_q, gamma):
+    """r + gamma * d * Q'(s', mu'(s')); d = 0 cuts the bootstrap at a terminal goal, d = 1 keeps it."""
+    return reward + gamma * discount * next_q
+
+
+def soft_update(target, online, tau):
+    """theta' <- tau * theta + (1 - tau) * theta' on every leaf."""
+    return jax.tree_util.tree_map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)
+
+
+def critic_loss(critic_params, critic_stats, target_q, batch: Batch, momentum):
+    q, new_stats = networks.critic_forward(critic_params, batch.obs, batch.action, critic_stats,
+                                           train=True, momentum=momentum)
+    return jnp.mean((q - target_q) ** 2), (new_stats, jnp.mean(q))
+
+
+def actor_loss(actor_params, actor_stats, critic: Nets, obs, momentum):
+    action, new_stats = networks.actor_forward(actor_params, obs, actor_stats, train=True, momentum=momentum)
+    q, _ = networks.critic_forward(critic.params, obs, action, critic.stats, train=False)
+    return -jnp.mean(q), new_stats
+
+
+def update(state: DDPGState, batch: Batch, cfg: Config):
+    """One DDPG update: critic, then actor (against the updated critic), then both targets."""
+    actor_tx, critic_tx = optimisers(cfg)
+    m = cfg.bn_momentum
+
+    next_action, _ = networks.actor_forward(state.actor_target.params, batch.next_obs, state.actor_target.stats)
+    next_q, _ = networks.critic_forward(state.critic_target.params, batch.next_obs, next_action,
+                                        state.critic_target.stats)
+    target_q = jax.lax.stop_gradient(td_target(batch.reward, batch.discount, next_q, cfg.discount))
+
+    (c_loss, (c_stats, q_mean)), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(
+        state.critic.params, state.critic.stats, target_q, batch, m)
+    c_updates, critic_opt = critic_tx.update(c_grads, state.critic_opt, state.critic.params)
+    critic = Nets(optax.apply_updates(state.critic.params, c_updates), c_stats)
+
+    (a_loss, a_stats), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(
+        state.actor.params, state.actor.stats, critic, batch.obs, m)
+    a_updates, actor_opt = actor_tx.update(a_grads, state.actor_opt, state.actor.params)
+    actor = Nets(optax.apply_updates(state.actor.params, a_updates), a_stats)
+
+    new = DDPGState(actor, critic, soft_update(state.actor_target, actor, cfg.tau),
+                    soft_update(state.critic_target, critic, cfg.tau), actor_opt, critic_opt, state.updates + 1)
+    return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": q_mean}
+
+
+def update_many(state: DDPGState, batches: Batch, cfg: Config):
+    """K updates in one call: `batches` has a leading axis K (lax.scan over it); metrics are stacked (K,)."""
+    return jax.lax.scan(lambda s, b: update(s, b, cfg), state, batches)
+
+
+def make_update_fn(cfg: Config):
+    """The jitted K-update function; the state buffers are donated (updated in place, no copies)."""
+    return jax.jit(functools.partial(update_many, cfg=cfg), donate_argnums=0)

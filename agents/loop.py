@@ -1,0 +1,386 @@
+"""The DDPG training loop over any dm_env.Environment, with evaluation, checkpoints and exact resume.
+
+Acme-style: reset -> select_action -> step -> observe -> update. Acting uses a NumPy forward pass of the actor
+(one observation at a time, DESIGN.md section 8: about 18 us against 85 us for a jitted call). Updates run in
+chunks: every `update_every` (K) steps after heat-up, K updates in one jitted `lax.scan` call, so after t steps
+exactly t - heatup_steps updates were done, as with the paper's one update per step (the last partial chunk
+runs at the end). Heat-up draws uniform random actions, does no update and does not advance the noise.
+
+Checkpoints (`latest/`) are written at episode ends, so everything the run depends on is in them: networks,
+targets, optimiser states, replay, noise state, every RNG (agent and environments), counters and the byte offset
+of metrics.jsonl. A resumed run truncates metrics.jsonl to that offset and replays the same steps, so it ends
+with the same parameters, bit for bit, as a run that was never killed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from agents import checkpoint, ddpg, envs, networks
+from agents.config import Config
+from agents.noise import make_noise
+from agents.replay import Replay
+
+TIMING_FIELDS = ("steps_per_s", "time_s")  # the only fields of metrics rows that vary between identical runs
+
+
+def seeds(seed: int) -> dict[str, int]:
+    """Independent streams from one seed: agent init, actions, noise, replay, train/eval/final environments."""
+    names = ("init", "act", "noise", "replay", "train_env", "eval_env", "final_env")
+    children = np.random.SeedSequence(seed).spawn(len(names))
+    return {n: int(c.generate_state(1)[0]) for n, c in zip(names, children, strict=True)}
+
+
+def run_name(cfg: Config) -> str:
+    parts = [cfg.domain, cfg.task]
+    if cfg.suite == "flexsuite":
+        parts += [f"flex{cfg.flex}", cfg.sensors]
+    return "-".join([*parts, cfg.preset, f"s{cfg.seed}"])
+
+
+class Policy:
+    """A deterministic policy obs -> action (scaled to the action spec), evaluated with NumPy."""
+
+    def __init__(self, params, stats, action_spec, obs_spec):
+        self.params = networks.to_numpy(params)
+        self.stats = networks.to_numpy(stats)
+        self.scale, self.offset = networks.action_scaling(action_spec)
+        self.flatten = envs.ObsFlattener(obs_spec)
+        self._act = networks.numpy_actor(self.params, self.stats)
+
+    def normalised(self, flat_obs: np.ndarray) -> np.ndarray:
+        return self._act(flat_obs)
+
+    def __call__(self, obs) -> np.ndarray:
+        flat = obs if isinstance(obs, np.ndarray) and obs.ndim == 1 and obs.dtype == np.float32 \
+            else self.flatten(obs)
+        return networks.scale_action(self._act(flat), self.scale, self.offset)
+
+
+def evaluate(env, policy, episodes: int) -> dict:
+    """Noise-free episodes: mean/std return, success rate (None where the task has no `success`)."""
+    returns, successes = [], []
+    for _ in range(episodes):
+        ts = env.reset()
+        total = 0.0
+        while not ts.last():
+            ts = env.step(policy(ts.observation))
+            total += float(ts.reward)
+        returns.append(total)
+        successes.append(envs.success(env, ts))
+    rate = None if not successes or successes[0] is None else float(np.mean(successes))
+    return {"return": float(np.mean(returns)) if returns else float("nan"),
+            "return_std": float(np.std(returns)) if returns else float("nan"),
+            "success": rate, "episodes": episodes}
+
+
+class RunDirError(ValueError):
+    """A run directory that cannot be used as asked (another task's, or existing without --resume)."""
+
+
+def prepare_run_dir(run_dir: Path, cfg: Config, resume: bool) -> bool:
+    """Check the run dir against cfg; True if there is a checkpoint to resume. Writes config.json if fresh."""
+    run_dir = Path(run_dir)
+    cfg_path = run_dir / "config.json"
+    if cfg_path.exists():
+        try:
+            saved = Config.from_dict(json.loads(cfg_path.read_text()))
+        except (ValueError, TypeError) as e:
+            raise RunDirError(f"{cfg_path} is not a valid config ({e}); nothing was changed") from e
+        if saved.env_key() != cfg.env_key():
+            raise RunDirError(f"{run_dir} holds a run of {saved.env_key()}, not {cfg.env_key()}; "
+                              "choose another --run-dir (nothing was changed)")
+        if not resume:
+            raise RunDirError(f"{run_dir} already holds a run; pass --resume to continue it or choose another "
+                              "--run-dir (nothing was changed)")
+        diff = {k: (v, getattr(cfg, k)) for k, v in saved.to_dict().items()
+                if k != "preset" and v != getattr(cfg, k)}
+        if diff:
+            raise RunDirError(f"{run_dir} was started with other settings {diff} (saved, given); resume with "
+                              "the same settings (nothing was changed)")
+        return checkpoint.exists(run_dir, "latest")
+    if resume and run_dir.exists() and any(run_dir.iterdir()):
+        raise RunDirError(f"{run_dir} has no config.json: not a training run; nothing was changed")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    tmp = cfg_path.with_suffix(".json.tmp")
+    tmp.write_text(cfg.to_json())
+    os.replace(tmp, cfg_path)
+    return False
+
+
+class Trainer:
+    def __init__(self, cfg: Config, run_dir: Path | str, resume: bool = False, progress: bool | None = None,
+                 log=None, env_factory=None):
+        """`env_factory(seed) -> dm_env.Environment` replaces the suite lookup (any dm_env works)."""
+        self.cfg = cfg.validate()
+        self.run_dir = Path(run_dir)
+        self.progress = progress
+        self.log = log or (lambda msg: print(msg, file=sys.stderr))
+        self.seeds = seeds(cfg.seed)
+        # Environments first: a bad domain/task/flex fails before anything is written.
+        self.make_env = env_factory or (lambda seed: envs.make_env(cfg, seed))
+        self.env = self.make_env(self.seeds["train_env"])
+        self.eval_env = self.make_env(self.seeds["eval_env"])
+        self.obs_spec, self.action_spec = self.env.observation_spec(), self.env.action_spec()
+        self.flatten = envs.ObsFlattener(self.obs_spec)
+        self.obs_dim, self.act_dim = self.flatten.dim, int(np.prod(self.action_spec.shape))
+        self.scale, self.offset = networks.action_scaling(self.action_spec)
+        has_ckpt = prepare_run_dir(self.run_dir, cfg, resume)
+
+        self.state = ddpg.init(jax.random.PRNGKey(self.seeds["init"]), self.obs_dim, self.act_dim, cfg)
+        self.update_fn = ddpg.make_update_fn(cfg)
+        self.replay = Replay(min(cfg.replay_size, max(cfg.steps, 1)), self.obs_dim, self.act_dim)
+        self.act_rng = np.random.default_rng(self.seeds["act"])
+        self.replay_rng = np.random.default_rng(self.seeds["replay"])
+        self.noise = make_noise(cfg, self.act_dim, np.random.default_rng(self.seeds["noise"]))
+        self.step = self.episode = self.evals = 0
+        self.best_return, self.best_step = -math.inf, None
+        self.last_eval, self.last_eval_step = None, None
+        self.done = False  # training finished (only the final re-evaluation may be left)
+        self.elapsed = 0.0  # wall seconds of training across resumes (informational)
+        self._loss_sums = np.zeros(3)
+        self._loss_count = 0
+        self.metrics_path = self.run_dir / "metrics.jsonl"
+        if has_ckpt:
+            self._restore()
+        else:
+            self.metrics_path.write_text("")
+        self._refresh_actor()
+
+    # ---- acting ---------------------------------------------------------------------------------------------
+    def _refresh_actor(self):
+        self.actor_np = networks.to_numpy(self.state.actor.params)
+        self.actor_stats_np = networks.to_numpy(self.state.actor.stats)
+        self._act = networks.numpy_actor(self.actor_np, self.actor_stats_np)
+
+    def policy(self) -> Policy:
+        return Policy(self.state.actor.params, self.state.actor.stats, self.action_spec, self.obs_spec)
+
+    def _select(self, flat_obs):
+        if self.step < self.cfg.heatup_steps:
+            return self.act_rng.uniform(-1.0, 1.0, self.act_dim).astype(np.float32)
+        return np.clip(self._act(flat_obs) + self.noise(), -1.0, 1.0).astype(np.float32)
+
+    # ---- learning -------------------------------------------------------------------------------------------
+    def _updates(self, n: int):
+        b = self.replay.sample(self.replay_rng, self.cfg.batch_size, n)
+        batch = ddpg.Batch(b["obs"], b["action"], b["reward"], b["discount"], b["next_obs"])
+        self.state, m = self.update_fn(self.state, batch)
+        m = jax.device_get(m)
+        self._loss_sums += [m["critic_loss"].sum(), m["actor_loss"].sum(), m["q_mean"].sum()]
+        self._loss_count += n
+        self._refresh_actor()
+
+    def _owed_updates(self) -> int:
+        """Updates the schedule owes but has not run (the partial chunk since the last multiple of K)."""
+        return max(self.step - self.cfg.heatup_steps, 0) % self.cfg.update_every
+
+    # ---- metrics --------------------------------------------------------------------------------------------
+    def _write(self, row: dict):
+        with open(self.metrics_path, "a") as f:
+            f.write(json.dumps(row) + "\n")
+
+    def _train_row(self, ep_return, length, succ, wall):
+        losses = self._loss_sums / self._loss_count if self._loss_count else [None] * 3
+        row = {"kind": "train", "step": self.step, "episode": self.episode, "return": ep_return,
+               "length": length, "success": succ, "critic_loss": _f(losses[0]), "actor_loss": _f(losses[1]),
+               "q_mean": _f(losses[2]), "updates": int(self.state.updates),
+               "steps_per_s": length / wall if wall > 0 else None, "time_s": round(self.elapsed, 3)}
+        self._loss_sums[:] = 0
+        self._loss_count = 0
+        self._write(row)
+        return row
+
+    def _evaluate(self):
+        t = time.perf_counter()
+        res = evaluate(self.eval_env, self.policy(), self.cfg.eval_episodes)
+        self.evals += 1
+        self.last_eval, self.last_eval_step = res["return"], self.step
+        improved = res["return"] > self.best_return
+        if improved:
+            self.best_return, self.best_step = res["return"], self.step
+            self._save_best()
+        row = {"kind": "eval", "step": self.step, "episode": self.episode, "return": res["return"],
+               "return_std": res["return_std"], "success": res["success"], "episodes": res["episodes"],
+               "best": improved, "steps_per_s": None, "time_s": round(self.elapsed, 3)}
+        self._write(row)
+        self.elapsed += time.perf_counter() - t
+        return row
+
+    # ---- checkpoints ----------------------------------------------------------------------------------------
+    def _save_best(self):
+        arrays = {"actor": {**checkpoint.tree_to_arrays(self.state.actor, "actor")}}
+        meta = {"kind": "best", "step": self.step, "episode": self.episode, "eval_return": self.best_return,
+                "config": self.cfg.to_dict(), "obs_dim": self.obs_dim, "act_dim": self.act_dim}
+        checkpoint.write(self.run_dir, "best", arrays, meta)
+
+    def _save_latest(self, done=False):
+        meta = {"kind": "latest", "config": self.cfg.to_dict(), "obs_dim": self.obs_dim,
+                "act_dim": self.act_dim, "step": self.step, "episode": self.episode, "evals": self.evals,
+                "best_return": None if self.best_return == -math.inf else self.best_return,
+                "best_step": self.best_step, "last_eval": self.last_eval,
+                "last_eval_step": self.last_eval_step, "elapsed": self.elapsed,
+                "done": done, "metrics_offset": self.metrics_path.stat().st_size,
+                "rng": {"act": self.act_rng.bit_generator.state, "replay": self.replay_rng.bit_generator.state,
+                        "noise": self.noise.state_dict()},
+                "env_rng": {"train": envs.get_random_states(self.env),
+                            "eval": envs.get_random_states(self.eval_env)}}
+        arrays = {"agent": checkpoint.tree_to_arrays(self.state, "state"), "replay": self.replay.state_dict()}
+        checkpoint.write(self.run_dir, "latest", arrays, meta)
+
+    def _restore(self):
+        arrays, meta = checkpoint.read(self.run_dir, "latest")
+        if (meta.get("obs_dim"), meta.get("act_dim")) != (self.obs_dim, self.act_dim):
+            raise checkpoint.CheckpointError(
+                f"checkpoint in {self.run_dir} has obs/act dims {meta.get('obs_dim')}/{meta.get('act_dim')}, "
+                f"the environment {self.obs_dim}/{self.act_dim}: a run of another task")
+        self.state = checkpoint.arrays_to_tree(arrays["agent"], self.state, "state")
+        self.state = jax.tree_util.tree_map(jax.numpy.asarray, self.state)
+        self.replay.load_state_dict(arrays["replay"])
+        self.step, self.episode, self.evals = meta["step"], meta["episode"], meta["evals"]
+        self.best_return = -math.inf if meta["best_return"] is None else meta["best_return"]
+        self.best_step, self.last_eval, self.elapsed = meta["best_step"], meta["last_eval"], meta["elapsed"]
+        self.last_eval_step = meta["last_eval_step"]
+        self.act_rng.bit_generator.state = meta["rng"]["act"]
+        self.replay_rng.bit_generator.state = meta["rng"]["replay"]
+        self.noise.load_state_dict(meta["rng"]["noise"])
+        envs.set_random_states(self.env, meta["env_rng"]["train"])
+        envs.set_random_states(self.eval_env, meta["env_rng"]["eval"])
+        offset = meta["metrics_offset"]
+        with open(self.metrics_path, "r+b") as f:
+            f.truncate(offset)
+        self.done = meta["done"]
+        self.log(f"resumed {self.run_dir} at step {self.step}, episode {self.episode}")
+
+    # ---- the loop -------------------------------------------------------------------------------------------
+    def train(self) -> dict:
+        cfg = self.cfg
+        done = self.done
+        bar = _progress(cfg.steps, self.step, self.progress)
+        next_ckpt = (self.step // cfg.checkpoint_every_steps + 1) * cfg.checkpoint_every_steps
+        heat, k = cfg.heatup_steps, cfg.update_every
+        try:
+            while not done and self.step < cfg.steps:
+                t0 = time.perf_counter()
+                ts = self.env.reset()
+                self.noise.reset()
+                obs = self.flatten(ts.observation)
+                ep_return, length = 0.0, 0
+                while not ts.last() and self.step < cfg.steps:
+                    a = self._select(obs)
+                    ts = self.env.step(networks.scale_action(a, self.scale, self.offset))
+                    next_obs = self.flatten(ts.observation)
+                    self.replay.add(obs, a, ts.reward, ts.discount, next_obs)
+                    obs = next_obs
+                    ep_return += float(ts.reward)
+                    length += 1
+                    self.step += 1
+                    if self.step > heat and (self.step - heat) % k == 0:
+                        self._updates(k)
+                wall = time.perf_counter() - t0
+                self.elapsed += wall
+                bar.update(length)
+                if not ts.last():  # the step budget ended mid-episode: not a finished episode
+                    break
+                self.episode += 1
+                row = self._train_row(ep_return, length, envs.success(self.env, ts), wall)
+                if cfg.eval_episodes and self.episode % cfg.eval_every_episodes == 0:
+                    self._evaluate()
+                bar.set_postfix(ret=f"{row['return']:.1f}", eval=_fmt(self.last_eval),
+                                sps=_fmt(row["steps_per_s"], 0))
+                if self.step >= next_ckpt:
+                    self._save_latest()
+                    next_ckpt = (self.step // cfg.checkpoint_every_steps + 1) * cfg.checkpoint_every_steps
+            if not done:
+                owed = self._owed_updates()
+                if owed and self.step > heat:
+                    self._updates(owed)
+                if cfg.eval_episodes and (owed or self.last_eval_step != self.step):
+                    self._evaluate()  # the final policy competes for best too
+                self._save_latest(done=True)
+        finally:
+            bar.close()
+        return self.finish()
+
+    def finish(self) -> dict:
+        """Re-evaluate the best policy (the final one where none was kept) on final_eval_episodes episodes."""
+        cfg = self.cfg
+        if checkpoint.exists(self.run_dir, "best"):
+            policy = load_policy(self.run_dir, "best", action_spec=self.action_spec, obs_spec=self.obs_spec)
+        else:
+            policy = self.policy()
+        final_env = self.make_env(self.seeds["final_env"])
+        res = evaluate(final_env, policy, cfg.final_eval_episodes)
+        summary = {"run_dir": str(self.run_dir), "env": cfg.env_key(), "preset": cfg.preset, "seed": cfg.seed,
+                   "steps": self.step, "episodes": self.episode, "updates": int(self.state.updates),
+                   "best_eval_return": None if self.best_return == -math.inf else self.best_return,
+                   "best_step": self.best_step, "final_eval_return": res["return"],
+                   "final_eval_return_std": res["return_std"], "final_success_rate": res["success"],
+                   "final_eval_episodes": res["episodes"], "train_time_s": round(self.elapsed, 1)}
+        tmp = self.run_dir / "summary.json.tmp"
+        tmp.write_text(json.dumps(summary, indent=2))
+        os.replace(tmp, self.run_dir / "summary.json")
+        return summary
+
+
+def load_policy(run_dir, which: str = "best", action_spec=None, obs_spec=None) -> Policy:
+    """A saved policy as a callable obs -> action. `which`: "best" or "latest"; specs default to the run's env."""
+    run_dir = Path(run_dir)
+    cfg_path = run_dir / "config.json"
+    if not cfg_path.exists():
+        raise checkpoint.CheckpointError(f"{run_dir} has no config.json: not a training run")
+    cfg = Config.from_dict(json.loads(cfg_path.read_text()))
+    if which not in ("best", "latest"):
+        raise ValueError(f"unknown checkpoint {which!r}; valid: best, latest")
+    arrays, meta = checkpoint.read(run_dir, which)
+    if action_spec is None or obs_spec is None:
+        env = envs.make_env(cfg, 0)
+        action_spec, obs_spec = env.action_spec(), env.observation_spec()
+    obs_dim, act_dim = meta["obs_dim"], meta["act_dim"]
+    template = ddpg.Nets(*networks.init_actor(jax.random.PRNGKey(0), obs_dim, act_dim, cfg.actor_hidden,
+                                              cfg.final_init, cfg.batch_norm))
+    if which == "best":
+        actor = checkpoint.arrays_to_tree(arrays["actor"], template, "actor")
+    else:
+        full = ddpg.init(jax.random.PRNGKey(0), obs_dim, act_dim, cfg)
+        actor = checkpoint.arrays_to_tree(arrays["agent"], full, "state").actor
+    if envs.ObsFlattener(obs_spec).dim != obs_dim:
+        raise ValueError(f"the policy in {run_dir} takes {obs_dim} observation values, the environment gives "
+                         f"{envs.ObsFlattener(obs_spec).dim} (other sensors?)")
+    return Policy(actor.params, actor.stats, action_spec, obs_spec)
+
+
+def _f(x):
+    return None if x is None else float(x)
+
+
+def _fmt(x, digits=1):
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+class _NoBar:
+    def update(self, n):
+        pass
+
+    def set_postfix(self, **kw):
+        pass
+
+    def close(self):
+        pass
+
+
+def _progress(total, initial, enabled):
+    if enabled is False:
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="step", dynamic_ncols=True, disable=None if enabled is None
+                else not enabled, smoothing=0.1)
