@@ -148,27 +148,33 @@ class _Probe:
 
 
 class _GeomScene:
-    """Every capsule/cylinder geom of the robot (bodies other than the world) as a segment between its two
-    end centres, in its model colour: a scene drawn from the physics for any robot (the ant's legs)."""
+    """The robot drawn from the physics, for any robot (the ant): every capsule/cylinder geom of a body other
+    than the world as a segment between its end centres, every sphere geom as a point of its radius, in the
+    geoms' model colours."""
 
     def __init__(self, physics, exclude_bodies: Sequence[int] = ()) -> None:
         model = physics.model
         types = np.asarray(model.geom_type)
-        capsule, cylinder = 3, 5  # mjtGeom: mjGEOM_CAPSULE, mjGEOM_CYLINDER
-        keep = ((types == capsule) | (types == cylinder)) & (np.asarray(model.geom_bodyid) != 0)
-        keep &= ~np.isin(np.asarray(model.geom_bodyid), np.asarray(exclude_bodies, dtype=int))
-        self.ids = np.flatnonzero(keep)
-        self.half_lengths = np.asarray(model.geom_size)[self.ids, 1]
-        self.radii = np.asarray(model.geom_size)[self.ids, 0]
-        self.colours = np.asarray(model.geom_rgba)[self.ids]
+        bodies = np.asarray(model.geom_bodyid)
+        ours = (bodies != 0) & ~np.isin(bodies, np.asarray(exclude_bodies, dtype=int))
+        capsule, cylinder, sphere = 3, 5, 2  # mjtGeom
+        self.ids = np.flatnonzero(((types == capsule) | (types == cylinder)) & ours)
+        self.sphere_ids = np.flatnonzero((types == sphere) & ours)
+        size = np.asarray(model.geom_size)
+        rgba = np.asarray(model.geom_rgba)
+        self.half_lengths = size[self.ids, 1]
+        self.radii = size[self.ids, 0]
+        self.colours = rgba[self.ids]
+        self.sphere_radii = size[self.sphere_ids, 0]
+        self.sphere_colours = rgba[self.sphere_ids]
 
-    def read(self, physics) -> np.ndarray:
-        """(ngeoms, 2, 3) segment end points, metres."""
+    def read(self, physics) -> tuple[np.ndarray, np.ndarray]:
+        """(ncapsules, 2, 3) segment end points and (nspheres, 3) sphere centres, metres."""
         data = physics.data
         centres = np.asarray(data.geom_xpos)[self.ids]
         axes = np.asarray(data.geom_xmat)[self.ids].reshape(-1, 3, 3)[:, :, 2]
         offset = axes * self.half_lengths[:, None]
-        return np.stack([centres - offset, centres + offset], axis=1)
+        return np.stack([centres - offset, centres + offset], axis=1), np.array(data.geom_xpos[self.sphere_ids])
 
 
 # --- episodes ------------------------------------------------------------------------------------------------
@@ -187,24 +193,50 @@ class EpisodeSummary:
     metadata: dict = dataclasses.field(default_factory=dict)
 
 
+class _Layout:
+    """Where each recorded quantity lives in a buffer row: name -> (slice, shape)."""
+
+    def __init__(self, fields: Sequence[tuple[str, tuple[int, ...]]]) -> None:
+        self.slices: dict[str, tuple[slice, tuple[int, ...]]] = {}
+        start = 0
+        for name, shape in fields:
+            size = int(np.prod(shape, dtype=int))
+            self.slices[name] = (slice(start, start + size), tuple(shape))
+            start += size
+        self.width = start
+        self.diag_keys = [n.removeprefix("diagnostics/") for n in self.slices if n.startswith("diagnostics/")]
+        self.obs_keys = [n.removeprefix("observations/") for n in self.slices if n.startswith("observations/")]
+
+
 class _EpisodeBuffer:
-    def __init__(self, index: int, first_step: int, sim_offset: float, metadata: dict) -> None:
+    """An episode as one float64 row per timestep ([sim time, reward, action, diagnostics, observations,
+    robot geoms] as `_Layout` says) in a preallocated array that doubles when full: one concatenate and one
+    row copy per step, and columns are slices at the end (stacking thousands of small arrays cost more)."""
+
+    def __init__(self, layout: _Layout, index: int, first_step: int, sim_offset: float, metadata: dict) -> None:
+        self.layout = layout
         self.index = index
         self.first_step = first_step
         self.sim_offset = sim_offset
         self.metadata = metadata
-        self.sim_time: list[float] = []
-        self.rewards: list[float] = []
-        self.actions: list[np.ndarray] = []
-        self.diagnostics: dict[str, list[np.ndarray]] = {}
-        self.observations: dict[str, list[np.ndarray]] = {}
-        self.geoms: list[np.ndarray] = []
+        self.data = np.empty((256, layout.width))
+        self.rows = 0
         self.success: bool | None = None
         self.started = False
 
-    @property
-    def rows(self) -> int:
-        return len(self.sim_time)
+    def append(self, parts: Sequence[np.ndarray]) -> None:
+        row = np.concatenate(parts)
+        if row.size != self.layout.width:
+            raise RecordingError(f"record_step: this timestep has {row.size} values where the episode's first had "
+                                 f"{self.layout.width} (an action or observation of another shape?)")
+        if self.rows == len(self.data):
+            self.data = np.concatenate([self.data, np.empty_like(self.data)])
+        self.data[self.rows] = row
+        self.rows += 1
+
+    def column(self, name: str) -> np.ndarray:
+        where, shape = self.layout.slices[name]
+        return self.data[: self.rows, where].reshape(self.rows, *shape)
 
 
 def _rgba(colour) -> np.ndarray:
@@ -232,8 +264,11 @@ def _env_metadata(env) -> dict:
     """What the environment says about itself: flexibility level, sensors, task class."""
     task = env.task
     out: dict[str, Any] = {"task_class": type(task).__name__}
-    arm = getattr(task, "arm", None)
-    level = getattr(arm, "level", None) or getattr(task, "level", None)
+    level = None
+    for robot in (getattr(task, "arm", None), getattr(task, "ant", None), getattr(task, "_robot", None), task):
+        level = getattr(robot, "level", None)
+        if level is not None:
+            break
     if level is not None:
         out["flex"] = getattr(level, "level", level)
     if getattr(task, "sensors", None) is not None:
@@ -332,18 +367,24 @@ class EpisodeRecorder:
         elif self._buffer is None or not self._buffer.started:
             raise RecordingError("record_step: an episode must start with its FIRST timestep (env.reset())")
         buf = self._buffer
-        if not timestep.first():
-            if action is None:
-                raise RecordingError("record_step: a step after the reset needs the action that produced it")
-            buf.rewards.append(float(timestep.reward))
-            buf.actions.append(np.array(action, dtype=float).reshape(-1))
-        buf.sim_time.append(float(physics.data.time))
-        for key, value in self._probe.read(physics).items():
-            buf.diagnostics.setdefault(key, []).append(value)
-        for key, value in timestep.observation.items():
-            buf.observations.setdefault(key, []).append(np.array(value, dtype=float).reshape(-1))
+        layout = buf.layout
+        if timestep.first():
+            head = [np.array([physics.data.time, np.nan]), self._no_action]
+        elif action is None:
+            raise RecordingError("record_step: a step after the reset needs the action that produced it")
+        else:
+            head = [np.array([physics.data.time, timestep.reward], dtype=float), np.asarray(action).ravel()]
+        diagnostics = self._probe.task.diagnostics(physics)
+        observation = timestep.observation
+        try:
+            parts = [*head, *[np.asarray(diagnostics[k]).ravel() for k in layout.diag_keys],
+                     *[np.asarray(observation[k]).ravel() for k in layout.obs_keys]]
+        except KeyError as e:
+            raise RecordingError(f"record_step: {e} is missing from this timestep (it was in the first)") from None
         if self._geoms is not None:
-            buf.geoms.append(self._geoms.read(physics))
+            segments, spheres = self._geoms.read(physics)
+            parts += [segments.ravel(), spheres.ravel()]
+        buf.append(parts)
         if timestep.last():
             success = getattr(env.task, "success", None)
             buf.success = None if success is None else success(physics)
@@ -358,7 +399,7 @@ class EpisodeRecorder:
         summary = self._write(buf)
         self._episodes.append(summary)
         self._next_step = summary.last_step + 1
-        self._sim_offset = buf.sim_offset + buf.sim_time[-1] + self._control_timestep
+        self._sim_offset = buf.sim_offset + buf.column("sim_time")[-1] + self._control_timestep
         self._buffer = None
         return summary
 
@@ -396,11 +437,20 @@ class EpisodeRecorder:
             if hasattr(env.task, "puck"):
                 exclude.append(env.physics.bind(env.task.puck.mjcf_model.find("body", "puck")).element_id)
             self._geoms = None if all(k in first for k in _ARM_KEYS) else _GeomScene(env.physics, exclude)
+            action_size = int(np.prod(env.action_spec().shape, dtype=int))
+            self._no_action = np.full(action_size, np.nan)
+            fields = [("sim_time", ()), ("reward", ()), ("action", (action_size,))]
+            fields += [(f"diagnostics/{k}", np.shape(v)) for k, v in first.items()]
+            fields += [(f"observations/{k}", np.shape(v)) for k, v in timestep.observation.items()]
+            if self._geoms is not None:
+                fields += [("geom_segments", (len(self._geoms.ids), 2, 3)),
+                           ("geom_spheres", (len(self._geoms.sphere_ids), 3))]
+            self._layout = _Layout(fields)
             if not self._static_done:
                 self._log_static(env, timestep, first)
         metadata = self._pending_metadata or {}
         self._pending_metadata = None
-        self._buffer = _EpisodeBuffer(len(self._episodes), self._next_step, self._sim_offset, metadata)
+        self._buffer = _EpisodeBuffer(self._layout, len(self._episodes), self._next_step, self._sim_offset, metadata)
         self._buffer.started = True
 
     def _log_static(self, env, timestep, diagnostics: Mapping[str, np.ndarray]) -> None:
@@ -472,16 +522,21 @@ class EpisodeRecorder:
             rec.log("scene/puck_path", rr.LineStrips3D.from_fields(colors=[_rgba(PUCK_PATH_COLOUR)],
                                                                    radii=[0.0015]), static=True)
         if self._geoms is not None and len(self._geoms.ids):
-            rec.log("scene/robot", rr.LineStrips3D.from_fields(
+            rec.log("scene/robot/segments", rr.LineStrips3D.from_fields(
                 colors=[_rgba(c) for c in self._geoms.colours], radii=self._geoms.radii), static=True)
+        if self._geoms is not None and len(self._geoms.sphere_ids):
+            rec.log("scene/robot/spheres", rr.Points3D.from_fields(
+                colors=[_rgba(c) for c in self._geoms.sphere_colours], radii=self._geoms.sphere_radii), static=True)
 
     def _blueprint(self, diagnostics, observation) -> rrb.Blueprint:
-        arm = all(k in diagnostics for k in _ARM_KEYS)
-        eye = None
-        if arm:
+        if all(k in diagnostics for k in _ARM_KEYS):
             base = np.asarray(diagnostics["base_position"], dtype=float)
             eye = rrb.EyeControls3D(position=base + np.array([0.0, -0.33, 0.38]), look_target=base,
                                     eye_up=(0.0, 0.0, 1.0))
+        elif "torso_position" in diagnostics:  # a walker: follow its torso
+            torso = np.asarray(diagnostics["torso_position"], dtype=float)
+            eye = rrb.EyeControls3D(position=torso + np.array([-1.2, -2.0, 1.4]), look_target=torso,
+                                    eye_up=(0.0, 0.0, 1.0), tracking_entity="/scene/torso")
         else:
             eye = rrb.EyeControls3D(eye_up=(0.0, 0.0, 1.0))
         scene = rrb.Spatial3DView(origin="/scene", name="scene", eye_controls=eye)
@@ -512,23 +567,23 @@ class EpisodeRecorder:
         rec = self.rec
         n = buf.rows
         steps = buf.first_step + np.arange(n)
-        sim = buf.sim_offset + np.asarray(buf.sim_time)
+        sim = buf.sim_offset + buf.column("sim_time")
         index = [rr.TimeColumn(STEP, sequence=steps), rr.TimeColumn(SIM_TIME, duration=sim)]
         after = [rr.TimeColumn(STEP, sequence=steps[1:]), rr.TimeColumn(SIM_TIME, duration=sim[1:])]
-        rewards = np.asarray(buf.rewards, dtype=float)
+        rewards = buf.column("reward")[1:]
         returns = np.cumsum(rewards)
         if n > 1:
             rec.send_columns("reward/step", indexes=after, columns=rr.Scalars.columns(scalars=rewards))
             rec.send_columns("reward/return", indexes=after, columns=rr.Scalars.columns(scalars=returns))
-            rec.send_columns("action", indexes=after, columns=rr.Scalars.columns(scalars=np.stack(buf.actions)))
-        diag = {k: np.stack(v) for k, v in buf.diagnostics.items()}
+            rec.send_columns("action", indexes=after, columns=rr.Scalars.columns(scalars=buf.column("action")[1:]))
+        diag = {k: buf.column(f"diagnostics/{k}") for k in buf.layout.diag_keys}
         for key, values in diag.items():
             if not _is_scene_key(key):
                 rec.send_columns(f"diagnostics/{key}", indexes=index,
                                  columns=rr.Scalars.columns(scalars=values.reshape(n, -1)))
-        for key, values in buf.observations.items():
+        for key in buf.layout.obs_keys:
             rec.send_columns(f"observations/{key}", indexes=index,
-                             columns=rr.Scalars.columns(scalars=np.stack(values)))
+                             columns=rr.Scalars.columns(scalars=buf.column(f"observations/{key}").reshape(n, -1)))
         self._write_scene(buf, diag, index, n)
         ret = float(returns[-1]) if len(returns) else 0.0
         summary = EpisodeSummary(index=buf.index, first_step=int(steps[0]), last_step=int(steps[-1]),
@@ -540,7 +595,7 @@ class EpisodeRecorder:
     def _write_scene(self, buf, diag, index, n) -> None:
         rec = self.rec
         first = [rr.TimeColumn(STEP, sequence=[buf.first_step]),
-                 rr.TimeColumn(SIM_TIME, duration=[buf.sim_offset + buf.sim_time[0]])]
+                 rr.TimeColumn(SIM_TIME, duration=[buf.sim_offset + buf.column("sim_time")[0]])]
         if all(k in diag for k in _ARM_KEYS):
             base, pseudo, tip = (diag[k] for k in _ARM_KEYS)
             strips = np.stack([np.stack([base, pseudo], 1), np.stack([pseudo, tip], 1)], 1)  # (n, 2, 2, 3)
@@ -570,10 +625,15 @@ class EpisodeRecorder:
                              columns=rr.Points3D.columns(positions=points.reshape(-1, 3)).partition(
                                  [points.shape[1]] * n))
         if self._geoms is not None and len(self._geoms.ids):
-            segments = np.stack(buf.geoms)  # (n, ngeoms, 2, 3)
+            segments = buf.column("geom_segments")  # (n, ncapsules, 2, 3)
             k = segments.shape[1]
-            rec.send_columns("scene/robot", indexes=index,
+            rec.send_columns("scene/robot/segments", indexes=index,
                              columns=rr.LineStrips3D.columns(strips=segments.reshape(n * k, 2, 3)).partition([k] * n))
+        if self._geoms is not None and len(self._geoms.sphere_ids):
+            spheres = buf.column("geom_spheres")  # (n, nspheres, 3)
+            k = spheres.shape[1]
+            rec.send_columns("scene/robot/spheres", indexes=index,
+                             columns=rr.Points3D.columns(positions=spheres.reshape(n * k, 3)).partition([k] * n))
 
     def _log_episode(self, summary: EpisodeSummary, last_sim_time: float) -> None:
         rec = self.rec

@@ -245,10 +245,10 @@ def test_record_episodes_random_policy_and_generic_scene(tmp_path):
     summaries = record_episodes(env, None, tmp_path / "ant.rrd", episodes=1, metadata={"task": "fake_ant"})
     assert summaries[0].steps == 200 and summaries[0].success is None
     temporal, static, _ = read_recording(tmp_path / "ant.rrd")
-    assert {"/scene/robot", "/scene/torso", "/scene/feet", "/diagnostics/pseudo_joint_angles",
+    assert {"/scene/robot/segments", "/scene/torso", "/scene/feet", "/diagnostics/pseudo_joint_angles",
             "/diagnostics/forward_progress"} <= set(temporal)
     assert "/scene/arm" not in temporal
-    strips = np.array(temporal["/scene/robot"]["LineStrips3D:strips"])  # (rows, 2 capsules, 2 ends, 3)
+    strips = np.array(temporal["/scene/robot/segments"]["LineStrips3D:strips"])  # (rows, 2 capsules, 2 ends, 3)
     assert strips.shape == (201, 2, 2, 3)
     np.testing.assert_allclose(np.linalg.norm(strips[:, :, 1] - strips[:, :, 0], axis=-1), 0.1, atol=1e-5)
     assert np.array(temporal["/scene/feet"]["Points3D:positions"]).shape == (201, 4, 3)
@@ -264,7 +264,13 @@ def test_ant_walk(tmp_path):
         truth = run_and_record(env, recorder, 1, random_policy(env.action_spec(), seed=0))
     temporal, _, _ = read_recording(tmp_path / "ant.rrd")
     rows = truth[0]["rows"]
-    assert {"/scene/robot", "/scene/torso", "/scene/feet"} <= set(temporal)
+    assert {"/scene/robot/segments", "/scene/robot/spheres", "/scene/torso", "/scene/feet"} <= set(temporal)
+    segments = np.array(temporal["/scene/robot/segments"]["LineStrips3D:strips"])
+    model = env.physics.model
+    capsules = np.sum(np.isin(model.geom_type, (3, 5)) & (np.asarray(model.geom_bodyid) != 0))
+    assert capsules >= 8 and segments.shape[:2] == (len(rows), capsules)  # every leg capsule, every step
+    torso = np.array(temporal["/scene/torso"]["Points3D:positions"])[:, 0]
+    np.testing.assert_allclose(torso, [r["diag"]["torso_position"] for r in rows], atol=1e-6)
     np.testing.assert_array_equal(np.array(temporal["/diagnostics/pseudo_joint_angles"][SCALARS]),
                                   np.array([np.ravel(r["diag"]["pseudo_joint_angles"]) for r in rows]))
     np.testing.assert_array_equal(np.concatenate(temporal["/reward/step"][SCALARS]),
