@@ -403,3 +403,21 @@ def test_console_script_is_registered():
     setup_cfg = Path(__file__).resolve().parents[1] / "setup.cfg"
     assert "flexsuite-record = agents.record:main" in setup_cfg.read_text()
     assert os.environ.get("MUJOCO_GL") == "disable"
+
+
+@pytest.mark.slow
+def test_flexsuite_record_a_trained_policy(tmp_path):
+    """End to end: a tiny flexsuite-train run, then its best policy recorded at another level."""
+    from agents.record import main
+    from agents.train import main as train
+
+    run = tmp_path / "run"
+    train(["--run-dir", str(run), "--no-progress", "--domain", "flex_reacher", "--task", "stay", "--flex", "2",
+           "--sensors", "angles", "--steps", "600", "--heatup-steps", "200", "--eval-every-episodes", "1",
+           "--eval-episodes", "1", "--final-eval-episodes", "1", "--actor-hidden", "32,32", "--critic-hidden", "32,32"])
+    out = tmp_path / "best.rrd"
+    assert main([str(run), "--flex", "7", "--episodes", "1", "--out", str(out)]) == 0
+    temporal, static, _ = read_recording(out)
+    assert len(temporal["/reward/step"]["step"]) == 200
+    assert static["/metadata"]["policy"] == ["best"] and static["/metadata"]["flex"] == ["7"]
+    assert static["/metadata"]["checkpoint"][0].startswith(str(run.resolve()))
