@@ -74,13 +74,8 @@ def test_pseudo_joints_are_never_observed():
     env = make(8, "both")
     ant = env.task.ant
     assert len(ant.pseudo_joints) == 8
-    # The only joint features observed are those of the 8 actuated hinges.
-    for observable in ant.observables.as_dict().values():
-        binding = getattr(observable, "_mjcf_element", None)
-        elements = binding if isinstance(binding, (list, tuple)) else [binding]
-        for element in elements:
-            assert element is None or element not in ant.pseudo_joints
     assert {j.type for j in ant.actuated_joints} == {"hinge"}
+    assert not set(ant.actuated_joints) & set(ant.pseudo_joints)
     # Moving only the ball joints changes no observation except the IMUs' (which sense the flex indirectly).
     env.reset()
     physics = env.physics

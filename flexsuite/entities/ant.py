@@ -9,18 +9,18 @@ hip and knee and between knee and foot. At level 0 the halves are welded (no bal
 bodies are the same at every level. The pseudo-joints are never observed.
 
 Ball-joint springs: MuJoCo applies ``springdamper`` to ball joints, but it sizes the spring from the ball's
-``dof_invweight0``, the mean over the three rotational dofs, which the tiny inertia of twist about the
-segment's own axis dominates; and in this ant (hinges with Gymnasium's armature of 1 kg m^2, light links) the
-floating-base effective inertia ``1 / M^-1`` is 20 to 60 times below the inertia the spring swings, so the
-bending periods measured with the torso held came out 4 to 9 times the level's. This module therefore sizes
-each ball's spring from the same `FlexLevel` period T and damping ratio zeta as ``k = I (2 pi / T)^2`` and
-``b = 2 zeta I (2 pi / T)``, with I the ball's **bending** inertia: ``mean(a^T M_bb a)`` over the two axes a
-perpendicular to the segment, ``M_bb`` the ball's block of the joint-space inertia in the standing pose (the
-distal part swinging on the spring, the rest of the ant held). Measured with the torso held in the air, the
-dominant bending period is then 1.37 times the level's at levels 1, 4 and 8 (the remainder is coupling
-through the hinges). MuJoCo's ball spring is isotropic, so twist gets the same k (a shorter, better damped
-mode). Ball joints get ``limited=False`` and explicit ``armature=0``; the actuated hinges keep Gymnasium's
-armature and damping.
+``dof_invweight0``, the mean over the three rotational dofs, which the tiny inertia of twist about the segment's
+own axis dominates; and in this ant (hinges with Gymnasium's armature of 1 kg m^2, light links) the
+floating-base effective inertia ``1 / M^-1`` is 11 (shin) to 32 (thigh) times below the inertia the spring
+swings, so springs sized from it gave bending periods 4 to 9 times the level's (measured with the torso held).
+This module therefore sizes each ball's spring from the same `FlexLevel` period T and damping ratio zeta as
+``k = I (2 pi / T)^2`` and ``b = 2 zeta I (2 pi / T)``, with I the ball's **bending** inertia:
+``mean(a^T M_bb a)`` over the two axes a perpendicular to the segment, ``M_bb`` the ball's block of the
+joint-space inertia in the standing pose (the distal part swinging on the spring, the rest of the ant held).
+Measured with the torso held in the air, the dominant bending period is then 1.4 times the level's at levels 1,
+4 and 8 (the remainder is coupling through the hinges). MuJoCo's ball spring is isotropic, so twist gets the
+same k (a shorter, better damped mode). Ball joints get ``limited=False`` and explicit ``armature=0``; the
+actuated hinges keep Gymnasium's armature and damping.
 
 Masses: Gymnasium's geometry with a geom density of `DENSITY` kg/m^3 and a `FOOT_MASS` kg ball at the end of
 every shin (see `FOOT_MASS` for why). Actuators: a motor on each of the 8 hinges, ``ctrl`` in [-1, 1],
@@ -91,27 +91,27 @@ class FlexAntObservables(composer.Observables):
 
     @composer.observable
     def joint_angles(self):
-        return observable.MJCFFeature("qpos", self._entity.actuated_joints)
+        return observable.Generic(self._entity.joint_angles)
 
     @composer.observable
     def joint_velocities(self):
-        return observable.MJCFFeature("qvel", self._entity.actuated_joints)
+        return observable.Generic(self._entity.joint_velocities)
 
     @composer.observable
     def torso_accelerometer(self):
-        return observable.MJCFFeature("sensordata", self._entity.torso_sensors[0])
+        return observable.Generic(lambda physics: self._entity.sensor_reading(physics, "torso_accelerometer"))
 
     @composer.observable
     def torso_gyro(self):
-        return observable.MJCFFeature("sensordata", self._entity.torso_sensors[1])
+        return observable.Generic(lambda physics: self._entity.sensor_reading(physics, "torso_gyro"))
 
     @composer.observable
     def feet_accelerometers(self):
-        return observable.MJCFFeature("sensordata", self._entity.feet_sensors[0])
+        return observable.Generic(lambda physics: self._entity.sensor_reading(physics, "feet_accelerometers"))
 
     @composer.observable
     def feet_gyros(self):
-        return observable.MJCFFeature("sensordata", self._entity.feet_sensors[1])
+        return observable.Generic(lambda physics: self._entity.sensor_reading(physics, "feet_gyros"))
 
 
 def _unit(x: float, y: float) -> np.ndarray:
@@ -242,6 +242,46 @@ class FlexAnt(composer.Entity):
         """Every body of the ant (torso first); the same bodies at every level."""
         return tuple(self._mjcf_root.find_all("body"))
 
+    def after_compile(self, physics, random_state) -> None:
+        """Caches MuJoCo indices: reading ``physics.data`` by index is much cheaper than `physics.bind`.
+
+        composer calls this after compiling; call it yourself on a `mjcf.Physics` built by hand."""
+
+        def sensor_indices(sensors) -> np.ndarray:
+            bound = physics.bind(list(sensors))
+            return np.concatenate([np.arange(a, a + d) for a, d in zip(bound.adr, bound.dim, strict=True)])
+
+        self._ids = {
+            "torso": int(physics.bind(self._torso).element_id),
+            "feet": np.array(physics.bind(self._foot_sites).element_id),
+            "bodies": np.array(physics.bind(list(self.bodies)).element_id),
+            "hinge_qpos": np.array(physics.bind(self._actuated_joints).qposadr),
+            "hinge_dof": np.array(physics.bind(self._actuated_joints).dofadr),
+            "ball_qpos": (np.concatenate([np.arange(a, a + 4) for a in physics.bind(self._pseudo_joints).qposadr])
+                          if self._pseudo_joints else None),
+            "torso_accelerometer": sensor_indices(self._torso_sensors[:1]),
+            "torso_gyro": sensor_indices(self._torso_sensors[1:]),
+            "feet_accelerometers": sensor_indices(self._feet_sensors[0]),
+            "feet_gyros": sensor_indices(self._feet_sensors[1]),
+        }
+
+    def joint_angles(self, physics) -> np.ndarray:
+        """The 8 hinge angles, radians, actuator order, shape (8,)."""
+        return physics.data.qpos[self._ids["hinge_qpos"]]
+
+    def joint_velocities(self, physics) -> np.ndarray:
+        """The 8 hinge velocities, rad/s, actuator order, shape (8,)."""
+        return physics.data.qvel[self._ids["hinge_dof"]]
+
+    def sensor_reading(self, physics, name: str) -> np.ndarray:
+        """``torso_accelerometer``, ``torso_gyro`` (3,) or ``feet_accelerometers``, ``feet_gyros`` (12,)."""
+        return physics.data.sensordata[self._ids[name]]
+
+    def contact_forces(self, physics) -> np.ndarray:
+        """External contact wrenches ``cfrc_ext`` (torque then force) on every ant body, flattened, shape
+        (6 * len(bodies),)."""
+        return physics.data.cfrc_ext[self._ids["bodies"]].ravel()
+
     # --- state -------------------------------------------------------------------------------------------
     def standing_joint_angles(self) -> np.ndarray:
         """Hinge angles of the standing pose (radians, actuator order): hips 0, knees on their lower stop."""
@@ -258,24 +298,28 @@ class FlexAnt(composer.Entity):
 
     def lowest_point(self, physics) -> float:
         """Height of the ant's lowest surface point, metres (feet and torso; after `physics.forward()`)."""
-        feet = np.array(physics.bind(self._foot_sites).xpos)[:, 2] - FOOT_RADIUS
-        torso = physics.bind(self._torso).xpos[2] - TORSO_RADIUS
+        feet = physics.data.site_xpos[self._ids["feet"], 2] - FOOT_RADIUS
+        torso = physics.data.xpos[self._ids["torso"], 2] - TORSO_RADIUS
         return float(min(feet.min(), torso))
 
     # --- quantities for the task and for logging (never observations unless a task says so) -------------
+    def torso_orientation(self, physics) -> np.ndarray:
+        """The torso's rotation matrix (torso frame to world), row-major, shape (9,)."""
+        return physics.data.xmat[self._ids["torso"]].copy()
+
     def torso_position(self, physics) -> np.ndarray:
         """World position of the torso centre, metres, shape (3,)."""
-        return np.array(physics.bind(self._torso).xpos)
+        return physics.data.xpos[self._ids["torso"]].copy()
 
     def feet_positions(self, physics) -> np.ndarray:
         """World positions of the feet (shin ends), metres, shape (4, 3), legs in `LEG_NAMES` order."""
-        return np.array(physics.bind(self._foot_sites).xpos)
+        return physics.data.site_xpos[self._ids["feet"]]
 
     def pseudo_joint_quaternions(self, physics) -> np.ndarray:
         """Ball-joint rotations as unit quaternions (w, x, y, z), shape (8, 4); identity at level 0."""
         if not self._pseudo_joints:
             return np.tile([1.0, 0.0, 0.0, 0.0], (NUM_PSEUDO_JOINTS, 1))
-        return np.array(physics.bind(self._pseudo_joints).qpos).reshape(NUM_PSEUDO_JOINTS, 4)
+        return physics.data.qpos[self._ids["ball_qpos"]].reshape(NUM_PSEUDO_JOINTS, 4)
 
     def pseudo_joint_angles(self, physics) -> np.ndarray:
         """Ball-joint bends as rotation angles, radians in [0, pi], shape (8,); zeros at level 0."""

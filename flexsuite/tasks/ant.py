@@ -79,17 +79,17 @@ class Walk(FlexTask):
 
     def torso_velocity(self, physics) -> np.ndarray:
         """World-frame linear velocity of the torso centre, m/s, shape (3,)."""
-        return np.array(physics.bind(self._root_joint).qvel[:3])
+        return physics.data.qvel[self._root_dofs]
 
     def torso_orientation(self, physics) -> np.ndarray:
         """The torso's rotation matrix (torso frame to world), row-major, shape (9,)."""
-        return np.array(physics.bind(self._robot.root_body).xmat)
+        return self._robot.torso_orientation(physics)
 
     def contact_forces(self, physics) -> np.ndarray:
         """External contact wrenches (``cfrc_ext``: torque then force, N m and N) on the ant's bodies,
         flattened, shape (6 * number of bodies,). MuJoCo fills ``cfrc_ext`` in the sensor stage of
         ``mj_forward`` because the ant carries accelerometers."""
-        return np.array(physics.bind(self._robot.bodies).cfrc_ext).ravel()
+        return self._robot.contact_forces(physics)
 
     def forward_velocity(self, physics) -> float:
         """The torso's x displacement over the last control step divided by the control timestep, m/s."""
@@ -100,6 +100,11 @@ class Walk(FlexTask):
         return float(self.torso_position(physics)[0]) - self._start_x
 
     # --- episode -------------------------------------------------------------------------------------
+    def after_compile(self, physics, random_state) -> None:
+        super().after_compile(physics, random_state)
+        start = int(physics.bind(self._root_joint).dofadr)
+        self._root_dofs = np.arange(start, start + 3)  # the free joint's linear (world-frame) velocity
+
     def initialize_episode(self, physics, random_state) -> None:
         super().initialize_episode(physics, random_state)
         ant = self._robot
