@@ -174,11 +174,50 @@ def ash_grids(boundaries: np.ndarray, nreps: int, lo: float | None = None, hi: f
     return np.stack(rows)
 
 
+def _uniform_bin_index(values: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """``np.searchsorted(bounds, values, side="right")`` for nearly uniform ``bounds``, without a search.
+
+    A floor division by the mean width guesses the index; exact comparisons against the boundaries then fix
+    the rare off-by-one of the division (the loop runs until the guess satisfies the definition).
+    """
+    nb = bounds.shape[0]
+    padded = np.concatenate([[-np.inf], bounds, [np.inf]])
+    width = (bounds[-1] - bounds[0]) / (nb - 1) if nb > 1 else 1.0
+    with np.errstate(over="ignore", invalid="ignore"):
+        guess = np.floor((values - bounds[0]) / width) + 1
+    idx = np.clip(np.nan_to_num(guess, nan=0.0), 0, nb).astype(np.int64)
+    while True:  # invariant wanted: padded[idx] <= value < padded[idx + 1]
+        low = values < padded[idx]
+        idx -= low
+        high = values >= padded[idx + 1]
+        idx += high
+        if not (low.any() or high.any()):
+            return idx
+
+
 def bin_indices(values: np.ndarray, grids: np.ndarray) -> np.ndarray:
-    """Bin index (0..nbins-1) of each value on each grid, shape (grids, N); a boundary value goes up."""
+    """Bin index (0..nbins-1) of each value on each grid, shape (grids, N); a boundary value goes up.
+
+    Equal to ``np.searchsorted(grid, values, side="right")`` per grid (the number of boundaries <= value).
+    Grid 0 is indexed directly (`_uniform_bin_index`); a grid shifted by less than one bin width then moves
+    an index by at most one, so one comparison per sample decides it: a left-shifted grid adds
+    ``value >= shifted[idx]``, a right-shifted one subtracts ``value < shifted[idx - 1]``. infotheory's shifts
+    are all below one bin width (at most 2 nreps / (nreps + 1) half widths); other grids are searched.
+    """
+    values = np.asarray(values, dtype=np.float64)
     out = np.empty((grids.shape[0], values.shape[0]), dtype=np.int64)
-    for g, bounds in enumerate(grids):
-        out[g] = np.searchsorted(bounds, values, side="right")
+    base = grids[0]
+    idx0 = out[0] = _uniform_bin_index(values, base)
+    below = np.concatenate([[-np.inf], base[:-1]])  # boundary below each original boundary
+    above = np.concatenate([base[1:], [np.inf]])
+    for g in range(1, grids.shape[0]):
+        shifted = grids[g]
+        if np.all((shifted < base) & (shifted > below)):  # left shift by less than a bin
+            out[g] = idx0 + (values >= np.append(shifted, np.inf)[idx0])
+        elif np.all((shifted > base) & (shifted < above)):  # right shift by less than a bin
+            out[g] = idx0 - (values < np.concatenate([[-np.inf], shifted])[idx0])
+        else:
+            out[g] = np.searchsorted(shifted, values, side="right")
     return out
 
 

@@ -1,0 +1,60 @@
+"""Random-policy collection (analysis.mi_data) and the flexsuite-mi command, on tiny sample counts."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+suite = pytest.importorskip("flexsuite.suite", reason="flexsuite.suite is needed to collect rollouts")
+
+from analysis import mi_cli, mi_data  # noqa: E402
+
+
+def test_collect_random_policy_records_every_step_with_episode_labels():
+    r = mi_data.collect_random_policy("flex_reacher", "stay", 2, "both", episodes=2, seed=3)
+    assert len(r) == 400 and r.meta["episodes"] == 2
+    np.testing.assert_array_equal(r.episode, np.repeat([0, 1], 200))
+    np.testing.assert_array_equal(r.step, np.tile(np.arange(200), 2))
+    assert r.positions["tip_position"].shape == (400, 3)
+    assert np.all(np.isfinite(r.reward)) and r.reward.shape == (400,)
+    assert r.matrix(list(r.observations)).shape[0] == 400
+    assert len(r.column_names(["tip_to_goal"])) == r.observations["tip_to_goal"].shape[1]
+    again = mi_data.collect_random_policy("flex_reacher", "stay", 2, "both", episodes=1, seed=3)
+    np.testing.assert_array_equal(again.reward, r.reward[:200])  # seeded
+    assert len(r.select_episodes(np.array([1]))) == 200
+
+
+def test_max_samples_stops_after_whole_episodes_and_arguments_are_checked():
+    r = mi_data.collect_random_policy("flex_reacher", "stay", 0, "angles", max_samples=250, seed=0)
+    assert len(r) == 400
+    with pytest.raises(ValueError, match="episodes or max_samples"):
+        mi_data.collect_random_policy("flex_reacher", "stay", 0, "angles")
+
+
+def test_sensor_sets_are_subsets_of_both():
+    both = set(mi_data.observation_keys("flex_thrower", "throw", 4, "both"))
+    for s in ("angles", "imu"):
+        assert set(mi_data.observation_keys("flex_thrower", "throw", 4, s)) <= both
+
+
+def test_thinning_takes_every_mth_step_of_every_episode():
+    step = np.tile(np.arange(100), 30)
+    idx = mi_cli.thin(step, 600)
+    assert len(idx) == 600 and set(step[idx]) == set(range(0, 100, 5))
+
+
+def test_cli_writes_table_and_figure(tmp_path):
+    rc = mi_cli.main(["--robot", "flex_reacher", "--task", "stay", "--levels", "3", "--samples", "600",
+                      "--null", "2", "--boot", "2", "--ksg-samples", "300", "--ksg-null", "1", "--ksg-boot", "2",
+                      "--bins", "10", "--out", str(tmp_path), "--quiet"])
+    assert rc == 0
+    with open(tmp_path / "mi_reacher.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 3 * 2 * 3  # sensor sets x targets x (ash nreps 3, ash nreps 1, ksg)
+    assert {r["label"] for r in rows} == {"ash10x7", "ash10x3", "ksg3"}
+    assert {r["target"] for r in rows} == {"end_effector", "reward"}
+    assert all(r["dropped"] == "tip_position[2]" or "tip_position[2]" in r["dropped"]
+               for r in rows if r["target"] == "end_effector")
+    assert (tmp_path / "mi_reacher.png").stat().st_size > 10_000
