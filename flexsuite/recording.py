@@ -54,7 +54,11 @@ import dataclasses
 import json
 import os
 import shutil
+import socket
+import subprocess
 import sys
+import tempfile
+import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -68,6 +72,7 @@ import rerun.blueprint as rrb
 APPLICATION_ID = "flexsuite"
 STEP = "step"  # timeline: control steps since the start of the recording
 SIM_TIME = "sim_time"  # timeline: simulated seconds since the start of the recording
+VIEWER_PORT = 9876  # rerun's default: where --spawn starts (or finds) a live viewer
 
 Policy = Callable[[Mapping[str, np.ndarray]], np.ndarray]
 
@@ -77,7 +82,6 @@ RIGID_COLOUR = (0.6, 0.6, 0.6, 0.5)
 GOAL_COLOUR = (0.2, 0.8, 0.2, 0.35)
 PATH_COLOUR = (0.95, 0.2, 0.2, 0.6)
 PUCK_PATH_COLOUR = (0.9, 0.8, 0.1, 0.6)
-POINT_COLOUR = (0.3, 0.3, 0.9, 1.0)
 
 _ARM_KEYS = ("base_position", "pseudo_joint_position", "tip_position")
 _SCENE_ONLY_KEYS = {"rigid_tip_position", "puck_start_position", "goal_position", "base_position",
@@ -112,6 +116,38 @@ def _rerun_executable() -> str | None:
     if beside.exists():
         return str(beside)
     return shutil.which("rerun")
+
+
+def _port_open(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.settimeout(0.2)
+        return sock.connect_ex(("127.0.0.1", port)) == 0
+
+
+def _start_viewer(port: int, timeout: float = 15.0, grace: float = 1.5) -> str | None:
+    """Starts a rerun viewer listening on `port` (or finds one already there); None once it is up and still
+    alive `grace` seconds later, else why not (a viewer that cannot open a window exits soon after start)."""
+    if _port_open(port):
+        return None
+    with tempfile.TemporaryFile() as stderr:
+        proc = subprocess.Popen([_rerun_executable(), "--port", str(port), "--hide-welcome-screen"],
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=stderr,
+                                start_new_session=True)
+        deadline = time.monotonic() + timeout
+        up_since = None
+        while time.monotonic() < deadline:
+            if proc.poll() is not None:
+                stderr.seek(0)
+                lines = [ln for ln in stderr.read().decode(errors="replace").splitlines() if ln.strip()]
+                last = f": {lines[-1].strip()[-200:]}" if lines else ""
+                return f"it exited with status {proc.returncode}{last}"
+            if up_since is None and _port_open(port):
+                up_since = time.monotonic()
+            if up_since is not None and time.monotonic() - up_since >= grace:
+                return None
+            time.sleep(0.1)
+        proc.terminate()
+        return f"it did not listen on port {port} within {timeout:.0f} s"
 
 
 def check_writable(path: str | os.PathLike) -> Path:
@@ -283,6 +319,9 @@ def _env_metadata(env) -> dict:
 class EpisodeRecorder:
     """Records episodes to one rerun recording (a `.rrd` file, a live viewer, or both).
 
+    A recorder holds episodes of one kind of environment (its layout, scene and blueprint come from the first
+    episode); record another task to another file.
+
     Args:
       path: the `.rrd` file to write (its folder is created). None only with ``spawn=True``.
       metadata: recording-wide metadata (task, level, sensors, seed, checkpoint, run, training step ...),
@@ -334,8 +373,16 @@ class EpisodeRecorder:
             warnings.warn(self.viewer_message, ViewerFallbackWarning, stacklevel=3)
             self.rec.save(self.path)
             return
-        port = 9876
-        rr.spawn(port=port, connect=False, executable_path=_rerun_executable(), recording=self.rec)
+        port = VIEWER_PORT
+        failure = _start_viewer(port)
+        if failure is not None:
+            if self.path is None:
+                raise ViewerUnavailableError(f"--spawn: the rerun viewer did not start: {failure}")
+            self.viewer_message = (f"the rerun viewer did not start ({failure}); writing {self.path} instead "
+                                   f"(open it with `rerun {self.path}`)")
+            warnings.warn(self.viewer_message, ViewerFallbackWarning, stacklevel=3)
+            self.rec.save(self.path)
+            return
         sinks = [rr.GrpcSink(f"rerun+http://127.0.0.1:{port}/proxy")]
         if self.path is not None:
             sinks.append(rr.FileSink(self.path))
@@ -413,7 +460,11 @@ class EpisodeRecorder:
         if self._buffer is not None and self._buffer.started:
             self.end_episode()
         self._closed = True
-        self.rec.flush()
+        try:
+            self.rec.flush()
+        except RuntimeError as e:  # a live viewer that went away: the file (if any) is complete regardless
+            warnings.warn(f"the live viewer did not take the whole recording ({e})", ViewerFallbackWarning,
+                          stacklevel=2)
         self.rec.disconnect()
 
     def __enter__(self) -> EpisodeRecorder:

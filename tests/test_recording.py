@@ -421,3 +421,44 @@ def test_flexsuite_record_a_trained_policy(tmp_path):
     assert len(temporal["/reward/step"]["step"]) == 200
     assert static["/metadata"]["policy"] == ["best"] and static["/metadata"]["flex"] == ["7"]
     assert static["/metadata"]["checkpoint"][0].startswith(str(run.resolve()))
+
+
+def _vulkan_available() -> bool:
+    return any(Path(d).glob("*.json") for d in ("/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d"))
+
+
+@pytest.mark.skipif(not _vulkan_available(), reason="no Vulkan driver (e.g. mesa-vulkan-drivers) for a viewer")
+def test_spawn_streams_to_a_live_viewer_and_the_file(tmp_path, monkeypatch):
+    """--spawn where a viewer is up: rerun's own headless viewer stands in for one on a desktop."""
+    import socket
+
+    from rerun.experimental import ViewerClient
+
+    import flexsuite.recording as recording
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    monkeypatch.setattr(recording, "VIEWER_PORT", port)
+    monkeypatch.setenv("DISPLAY", ":0")
+    try:
+        viewer = ViewerClient.spawn(headless=True, port=port,
+                                    executable_path=str(Path(sys.executable).with_name("rerun")))
+    except Exception as e:  # a viewer that cannot start here: nothing to test against
+        pytest.skip(f"rerun's headless viewer does not start here: {e}")
+    try:
+        env = suite.load("flex_reacher", "reach", task_kwargs=dict(flex=1, random=0))
+        with EpisodeRecorder(tmp_path / "live.rrd", spawn=True) as recorder:
+            ts = env.reset()
+            recorder.record_step(ts, None, env)
+            for _ in range(10):
+                ts = env.step(np.array([0.5]))
+                recorder.record_step(ts, np.array([0.5]), env)
+        assert recorder.spawned
+        state = viewer.get_state()
+        timelines = {t.name: t for r in state.recordings for t in r.timelines}
+        assert timelines["step"].end == 10
+        temporal, _, _ = read_recording(tmp_path / "live.rrd")
+        assert len(temporal["/reward/step"]["step"]) == 10
+    finally:
+        viewer.quit()
