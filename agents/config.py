@@ -51,6 +51,9 @@ class Config:
     # updates run in one jitted call (lax.scan). The count equals the paper's one update per step; the
     # acting policy lags by at most update_every - 1 updates. update_every=1 is exactly one update per step.
     update_every: int = 50
+    # Let a chunk's updates run while the next chunk's environment steps are taken (acting with the actor of
+    # the chunk before: a lag of at most 2 * update_every - 1 updates). Uses the second core; off by default.
+    overlap_updates: bool = False
 
     # ---- evaluation, checkpoints ----------------------------------------------------------------------------
     eval_every_episodes: int = 10  # every N training episodes ...

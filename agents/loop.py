@@ -148,6 +148,7 @@ class Trainer:
         self.elapsed = 0.0  # wall seconds of training across resumes (informational)
         self._loss_sums = np.zeros(3)
         self._loss_count = 0
+        self._pending = None  # (metrics, actor) of the update call in flight
         self.metrics_path = self.run_dir / "metrics.jsonl"
         if has_ckpt:
             self._restore()
@@ -156,9 +157,10 @@ class Trainer:
         self._refresh_actor()
 
     # ---- acting ---------------------------------------------------------------------------------------------
-    def _refresh_actor(self):
-        self.actor_np = networks.to_numpy(self.state.actor.params)
-        self.actor_stats_np = networks.to_numpy(self.state.actor.stats)
+    def _refresh_actor(self, actor=None):
+        actor = self.state.actor if actor is None else actor
+        self.actor_np = networks.to_numpy(actor.params)
+        self.actor_stats_np = networks.to_numpy(actor.stats)
         self._act = networks.numpy_actor(self.actor_np, self.actor_stats_np)
 
     def policy(self) -> Policy:
@@ -171,13 +173,25 @@ class Trainer:
 
     # ---- learning -------------------------------------------------------------------------------------------
     def _updates(self, n: int):
+        """Dispatch n updates in one call. With overlap_updates the call runs (asynchronously, on XLA's threads)
+        while the next chunk of environment steps is taken with the actor of the previous chunk."""
+        self._sync()
         b = self.replay.sample(self.replay_rng, self.cfg.batch_size, n)
         batch = ddpg.Batch(b["obs"], b["action"], b["reward"], b["discount"], b["next_obs"])
         self.state, m = self.update_fn(self.state, batch)
-        m = jax.device_get(m)
+        self._pending = (m, self.state.actor)
+        if not self.cfg.overlap_updates:
+            self._sync()
+
+    def _sync(self):
+        """Wait for the dispatched updates, take their losses and act with their actor from now on."""
+        if self._pending is None:
+            return
+        m, actor = jax.device_get(self._pending)
+        self._pending = None
         self._loss_sums += [m["critic_loss"].sum(), m["actor_loss"].sum(), m["q_mean"].sum()]
-        self._loss_count += n
-        self._refresh_actor()
+        self._loss_count += len(m["critic_loss"])
+        self._refresh_actor(actor)
 
     def _owed_updates(self) -> int:
         """Updates the schedule owes but has not run (the partial chunk since the last multiple of K)."""
@@ -290,6 +304,7 @@ class Trainer:
                 bar.update(length)
                 if not ts.last():  # the step budget ended mid-episode: not a finished episode
                     break
+                self._sync()  # episode ends are deterministic sync points (evaluation, checkpoints)
                 self.episode += 1
                 row = self._train_row(ep_return, length, envs.success(self.env, ts), wall)
                 if cfg.eval_episodes and self.episode % cfg.eval_every_episodes == 0:
@@ -303,6 +318,7 @@ class Trainer:
                 owed = self._owed_updates()
                 if owed and self.step > heat:
                     self._updates(owed)
+                self._sync()
                 if cfg.eval_episodes and (owed or self.last_eval_step != self.step):
                     self._evaluate()  # the final policy competes for best too
                 self._save_latest(done=True)

@@ -95,3 +95,17 @@ def test_flex_reacher_reach_success(tmp_path, preset, flex, seed):
     s = _train(tmp_path, "--suite", "flexsuite", "--domain", "flex_reacher", "--task", "reach", "--flex",
                str(flex), "--sensors", "angles", "--preset", preset, "--seed", str(seed), "--steps", "100000")
     assert s["final_success_rate"] >= 0.9, s
+
+
+def test_overlap_mode_is_deterministic_and_counts_updates(tmp_path):
+    cfg = make_config("modern", suite="dm_control", domain="point", task="toy", steps=900, heatup_steps=100,
+                      actor_hidden=(16, 16), critic_hidden=(16, 16), update_every=30, overlap_updates=True,
+                      eval_every_episodes=5, eval_episodes=1, final_eval_episodes=2)
+    runs = []
+    for name in ("a", "b"):
+        s = loop.Trainer(cfg, tmp_path / name, progress=False, env_factory=PointEnv).train()
+        rows = [json.loads(x) for x in (tmp_path / name / "metrics.jsonl").read_text().splitlines()]
+        runs.append(([{k: v for k, v in r.items() if k not in loop.TIMING_FIELDS} for r in rows], s))
+        assert s["updates"] == 800
+    assert runs[0][0] == runs[1][0]
+    assert runs[0][1]["final_eval_return"] == runs[1][1]["final_eval_return"]
