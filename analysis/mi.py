@@ -341,8 +341,11 @@ class _BinnedMI:
         return t["hx"] + t["hy"] - t["hxy"]
 
     def mi_permuted(self, perm: np.ndarray, hx: float, hy: float) -> float:
-        """MI with Y's samples reordered by perm (marginals unchanged, so only H(X,Y) is recounted)."""
-        hxy, _ = _ash_entropy_from_keys(combine_keys(self.kx, self.sx, self.ky[:, perm], self.sy))
+        """MI with Y's samples re-indexed by perm; for a true permutation only H(X,Y) is recounted."""
+        ky = self.ky[:, perm]
+        if not is_permutation(perm):
+            hy, _ = _ash_entropy_from_keys(ky)
+        hxy, _ = _ash_entropy_from_keys(combine_keys(self.kx, self.sx, ky, self.sy))
         return hx + hy - hxy
 
 
@@ -376,24 +379,41 @@ def episode_blocks(episodes: np.ndarray) -> list[np.ndarray]:
 
 
 def episode_permutation(blocks: Sequence[np.ndarray], rng: np.random.Generator) -> np.ndarray:
-    """A sample permutation that maps whole episodes onto other whole episodes of the same length.
+    """Sample indices that re-pair every episode's X with the Y of another whole episode.
 
-    Sample t of episode i is paired with sample t of episode pi(i), pi a random permutation within each group
+    Sample t of episode i is paired with sample t of episode pi(i), pi a random derangement within each group
     of equal-length episodes, so the within-episode autocorrelation of each variable is kept and only the
-    pairing between X and Y is destroyed. pi is a derangement (no episode keeps its own Y: with few episodes a
-    plain permutation leaves some paired with themselves, and their real dependence leaks into the null);
-    an episode whose length no other episode shares cannot move.
+    pairing between X and Y is destroyed. A derangement, because with few episodes a plain permutation leaves
+    some paired with themselves and their real dependence leaks into the null. Episodes whose length no
+    other episode shares are deranged among themselves (or, if only one, paired with a random other
+    episode), taking sample ``t mod L`` of an episode of length L: then the result is not a permutation
+    and Y's marginal changes slightly (callers recount it; see `is_permutation`).
     """
     n = sum(len(b) for b in blocks)
     perm = np.empty(n, dtype=np.int64)
     by_len: dict[int, list[int]] = {}
     for i, b in enumerate(blocks):
         by_len.setdefault(len(b), []).append(i)
+    odd = [m[0] for m in by_len.values() if len(m) == 1]
     for members in by_len.values():
-        shuffled = _derangement(np.asarray(members), rng)
-        for dst, src in zip(members, shuffled, strict=True):
-            perm[blocks[dst]] = blocks[src]
+        if len(members) > 1:
+            shuffled = _derangement(np.asarray(members), rng)
+            for dst, src in zip(members, shuffled, strict=True):
+                perm[blocks[dst]] = blocks[src]
+    if len(odd) == 1 and len(blocks) > 1:
+        others = [i for i in range(len(blocks)) if i != odd[0]]
+        sources = [others[int(rng.integers(len(others)))]]
+    else:
+        sources = list(_derangement(np.asarray(odd, dtype=np.int64), rng))
+    for dst, src in zip(odd, sources, strict=True):
+        b_dst, b_src = blocks[dst], blocks[src]
+        perm[b_dst] = b_src[np.arange(len(b_dst)) % len(b_src)]
     return perm
+
+
+def is_permutation(index: np.ndarray) -> bool:
+    """Whether an index array of length n uses each of 0..n-1 exactly once."""
+    return bool(np.all(np.bincount(index, minlength=index.size) == 1))
 
 
 def _derangement(members: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -519,10 +539,10 @@ def _resampling_warnings(blocks: list[np.ndarray], n_null: int, n_boot: int) -> 
         lengths = np.array([len(b) for b in blocks])
         _, inv, cnt = np.unique(lengths, return_inverse=True, return_counts=True)
         alone = int(lengths[cnt[inv] == 1].sum())
-        if alone > lengths.sum() / 2:
+        if alone > lengths.sum() / 10:
             out.append(
-                "most samples are in episodes of a unique length, which the shuffle cannot move: the null "
-                "mean is then close to the estimate"
+                f"{alone} of {int(lengths.sum())} samples are in episodes of a unique length: the shuffle pairs "
+                "them with other episodes' Y wrapped around in time"
             )
     return out
 

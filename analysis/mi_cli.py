@@ -37,7 +37,7 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="flexsuite-mi", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--robot", nargs="+", default=["flex_reacher"], choices=ROBOTS)
-    p.add_argument("--task", default=None, help="task (default per robot: reach, throw, walk)")
+    p.add_argument("--task", default=None, help="task (default per robot: stay, throw, walk)")
     p.add_argument("--levels", nargs="+", type=int, default=[0, 4, 8])
     p.add_argument("--sensors", nargs="+", default=None, help="sensor sets (default: all of SENSOR_SETS)")
     p.add_argument("--samples", type=int, default=200_000, help="samples per (robot, level), whole episodes")

@@ -26,7 +26,10 @@ END_EFFECTOR: Mapping[str, str] = {
     "flex_ant": "feet_positions",
 }
 POSITION_KEYS = ("tip_position", "puck_position", "torso_position", "feet_positions")
-DEFAULT_TASK: Mapping[str, str] = {"flex_reacher": "reach", "flex_thrower": "throw", "flex_ant": "walk"}
+# The reacher's two tasks share the robot and the reward function (the paper's Fig. 4 shows one column for
+# both); "stay" always lasts 200 steps, so every episode can be shuffled against another of equal length,
+# while "reach" ends at the goal and leaves episodes of odd lengths.
+DEFAULT_TASK: Mapping[str, str] = {"flex_reacher": "stay", "flex_thrower": "throw", "flex_ant": "walk"}
 
 
 @dataclasses.dataclass

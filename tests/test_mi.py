@@ -243,11 +243,30 @@ def test_episode_permutation_moves_whole_episodes_of_equal_length_and_none_stays
     rng = np.random.default_rng(0)
     for _ in range(20):
         perm = mi.episode_permutation(blocks, rng)
-        assert sorted(perm) == list(range(19))
-        for b in blocks:
+        for b in blocks[:4]:
             src = perm[b]
             assert np.all(np.diff(src) == 1)  # kept whole and in order
-            assert episodes[src[0]] in ({7} if len(b) == 3 else {5, 3, 9, 1} - {episodes[b[0]]})
+            assert episodes[src[0]] in {5, 3, 9, 1} - {episodes[b[0]]}
+        # the only 3-step episode takes another episode's first 3 steps
+        src = perm[blocks[4]]
+        assert np.all(np.diff(src) == 1) and episodes[src[0]] != 7
+    equal = mi.episode_blocks(np.repeat(np.arange(6), 5))
+    assert mi.is_permutation(mi.episode_permutation(equal, rng))
+
+
+def test_unique_length_episodes_are_shuffled_with_wrap_around():
+    episodes = np.repeat(np.arange(4), [3, 5, 6, 2])
+    blocks = mi.episode_blocks(episodes)
+    perm = mi.episode_permutation(blocks, np.random.default_rng(1))
+    assert not mi.is_permutation(perm)
+    for b in blocks:
+        src_episodes = set(episodes[perm[b]])
+        assert len(src_episodes) == 1 and src_episodes != {episodes[b[0]]}
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=16)
+    r = mutual_information(x, x + rng.normal(size=16), bins=3, nreps=1, episodes=episodes, n_null=5, n_boot=0,
+                           warn=False)
+    assert np.isfinite(r.null_mean) and any("unique length" in w for w in r.warnings)
 
 
 def test_block_resamples_draw_whole_episodes():

@@ -8,7 +8,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from analysis.ksg import ksg_mutual_information
-from analysis.mi import ash_counts, ash_mutual_information, mutual_information
+from analysis.mi import (
+    ash_counts,
+    ash_grids,
+    ash_mutual_information,
+    bin_indices,
+    equal_interval_boundaries,
+    mutual_information,
+)
 
 FAST = settings(max_examples=25, deadline=None, database=None)
 # Statistical properties hold with a stated probability: fixed examples keep the suite deterministic.
@@ -73,3 +80,17 @@ def test_corrected_mi_is_not_significantly_negative(seed, n, dx, dy, coupling, e
     r = mutual_information(x, y, estimator=estimator, bins=8, nreps=1, episodes=episodes, n_null=8, n_boot=10,
                            confidence=0.99, seed=seed, warn=False)
     assert r.ci_high >= 0
+
+
+@FAST
+@given(bins=st.integers(2, 60), nreps=st.integers(0, 5), seed=st.integers(0, 2**31),
+       scale=st.floats(1e-3, 1e3), offset=st.floats(-1e3, 1e3))
+def test_fast_binning_equals_binary_search_including_values_on_boundaries(bins, nreps, seed, scale, offset):
+    rng = np.random.default_rng(seed)
+    lo, hi = offset, offset + scale
+    grids = ash_grids(equal_interval_boundaries(lo, hi, bins), nreps, lo, hi)
+    on = grids.ravel()
+    values = np.concatenate([rng.uniform(lo - scale, hi + scale, 300), on, np.nextafter(on, -np.inf),
+                             np.nextafter(on, np.inf), [lo, hi]])
+    expected = np.stack([np.searchsorted(g, values, side="right") for g in grids])
+    np.testing.assert_array_equal(bin_indices(values, grids), expected)
