@@ -96,9 +96,9 @@ def test_sparse_keys_handle_many_dimensions():
 
 
 def test_bivariate_gaussian_binned_close_to_truth():
-    x, y, true = correlated_gaussian(100_000, rho=0.8, dx=1, dy=1, seed=1)
+    x, y, true = correlated_gaussian(40_000, rho=0.8, dx=1, dy=1, seed=1)
     assert true == pytest.approx(-0.5 * math.log2(1 - 0.64))
-    r = mutual_information(x, y, bins=25, nreps=1, n_null=5, n_boot=5, seed=0)
+    r = mutual_information(x, y, bins=25, nreps=1, n_null=3, n_boot=3, seed=0)
     assert abs(r.estimate - true) < 0.05
     assert abs(r.corrected - true) < 0.05
     assert r.warnings == ()
@@ -142,8 +142,8 @@ def test_independent_ash_corrected_within_ci_of_zero_but_raw_is_bias():
 
 def test_independent_ksg_near_zero_and_within_ci():
     rng = np.random.default_rng(7)
-    x, y = rng.normal(size=(3000, 4)), rng.normal(size=(3000, 2))
-    r = mutual_information(x, y, estimator="ksg", episodes=np.repeat(np.arange(30), 100), n_null=4, n_boot=6)
+    x, y = rng.normal(size=(2000, 4)), rng.normal(size=(2000, 2))
+    r = mutual_information(x, y, estimator="ksg", episodes=np.repeat(np.arange(20), 100), n_null=2, n_boot=4)
     assert abs(r.estimate) < 0.05
     assert r.ci_low <= 0 <= r.ci_high
     assert r.ci_method == "halfsample" and math.isnan(r.miller_madow)

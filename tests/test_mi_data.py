@@ -46,14 +46,15 @@ def test_thinning_takes_every_mth_step_of_every_episode():
 
 
 def test_cli_writes_table_and_figure(tmp_path):
-    rc = mi_cli.main(["--robot", "flex_reacher", "--task", "stay", "--levels", "3", "--samples", "600",
-                      "--null", "2", "--boot", "2", "--ksg-samples", "300", "--ksg-null", "1", "--ksg-boot", "2",
-                      "--bins", "10", "--out", str(tmp_path), "--quiet"])
+    rc = mi_cli.main(["--robot", "flex_reacher", "--levels", "3", "--samples", "600", "--sensors", "angles",
+                      "both", "--nreps", "1", "--null", "2", "--boot", "2", "--ksg-samples", "300", "--ksg-null",
+                      "1", "--ksg-boot", "2", "--bins", "10", "--out", str(tmp_path), "--quiet"])
     assert rc == 0
     with open(tmp_path / "mi_reacher.csv") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 3 * 2 * 3  # sensor sets x targets x (ash nreps 3, ash nreps 1, ksg)
-    assert {r["label"] for r in rows} == {"ash10x7", "ash10x3", "ksg3"}
+    assert len(rows) == 2 * 2 * 2  # sensor sets x targets x (ash nreps 1, ksg)
+    assert {r["label"] for r in rows} == {"ash10x3", "ksg3"}
+    assert {r["task"] for r in rows} == {"stay"}
     assert {r["target"] for r in rows} == {"end_effector", "reward"}
     assert all(r["dropped"] == "tip_position[2]" or "tip_position[2]" in r["dropped"]
                for r in rows if r["target"] == "end_effector")
