@@ -7,8 +7,8 @@ same entities at every step, interleaved in one run so the ratios compare like w
 Prints a markdown table (median seconds per control step over repeats; ratios to no recording) and an
 estimate of the end-to-end slowdown of training with `--record eval` (see --train-steps-per-s). With
 `--train` it also measures it: `agents.loop.Trainer` runs the same seeded training twice, with and without
-every K-th evaluation recorded (through the `EpisodeRecorder` hook, wrapped around the evaluation
-environment exactly as `--record eval` would call it), and checks that both end with the same parameters.
+every K-th evaluation recorded (`RecordingEnvironment` around the evaluation environment, as
+`--record eval` would do it), and checks that both end with the same parameters.
 """
 
 from __future__ import annotations
@@ -173,32 +173,12 @@ def main(argv=None) -> int:
     return 0
 
 
-class _RecordedEnv:
-    """An environment whose reset/step also go to an `EpisodeRecorder` (what `--record eval` does)."""
-
-    def __init__(self, env, recorder):
-        self._env, self._recorder = env, recorder
-
-    def reset(self):
-        ts = self._env.reset()
-        self._recorder.record_step(ts, None, self._env)
-        return ts
-
-    def step(self, action):
-        ts = self._env.step(action)
-        self._recorder.record_step(ts, action, self._env)
-        return ts
-
-    def __getattr__(self, name):
-        return getattr(self._env, name)
-
-
 def train_benchmark(args) -> None:
     import jax
 
     from agents import loop
     from agents.config import make_config
-    from flexsuite.recording import evaluation_recording_path, should_record_evaluation
+    from flexsuite.recording import RecordingEnvironment, evaluation_recording_path, should_record_evaluation
 
     original = loop.evaluate
     cfg = make_config("paper", domain="flex_reacher", task="stay", flex=4, sensors="angles", seed=0,
@@ -217,7 +197,7 @@ def train_benchmark(args) -> None:
             path = evaluation_recording_path(run_dir, index, trainer.step)
             with EpisodeRecorder(path, metadata={**cfg.env_key(), "seed": cfg.seed, "env_step": trainer.step,
                                                  "evaluation": index, "checkpoint": "current policy"}) as rec:
-                return original(_RecordedEnv(env, rec), policy, episodes)
+                return original(RecordingEnvironment(env, rec), policy, episodes)
 
         loop.evaluate = evaluate
         try:

@@ -724,6 +724,33 @@ def _action_names(env) -> list[str]:
     return [f"action[{i}]" for i in range(size)]
 
 
+class RecordingEnvironment:
+    """`env` with every `reset` and `step` also going to `recorder` (the reset as a FIRST timestep, each step
+    with its action): hand it to an existing evaluation loop in place of `env` to record it unchanged. Every
+    other attribute (`task`, `physics`, specs) is `env`'s."""
+
+    def __init__(self, env, recorder: EpisodeRecorder) -> None:
+        self._env = env
+        self._recorder = recorder
+
+    @property
+    def unwrapped(self):
+        return self._env
+
+    def reset(self):
+        timestep = self._env.reset()
+        self._recorder.record_step(timestep, None, self._env)
+        return timestep
+
+    def step(self, action):
+        timestep = self._env.step(action)
+        self._recorder.record_step(timestep, action, self._env)
+        return timestep
+
+    def __getattr__(self, name):
+        return getattr(self._env, name)
+
+
 # --- policies and the one-call recorder -----------------------------------------------------------------------
 
 def random_policy(action_spec, seed: int | None = 0) -> Policy:
@@ -777,7 +804,7 @@ def evaluation_recording_path(run_dir: str | os.PathLike, evaluation_index: int,
 
 
 __all__ = [
-    "APPLICATION_ID", "SIM_TIME", "STEP", "EpisodeRecorder", "EpisodeSummary", "RecordingError",
+    "APPLICATION_ID", "SIM_TIME", "STEP", "EpisodeRecorder", "EpisodeSummary", "RecordingEnvironment", "RecordingError",
     "ViewerFallbackWarning", "ViewerUnavailableError", "check_writable", "evaluation_recording_path",
     "random_policy", "record_episodes", "should_record_evaluation", "viewer_unavailable_reason",
 ]

@@ -19,6 +19,7 @@ from rerun.chunk import RrdReader
 from flexsuite import suite
 from flexsuite.recording import (
     EpisodeRecorder,
+    RecordingEnvironment,
     RecordingError,
     ViewerFallbackWarning,
     ViewerUnavailableError,
@@ -210,6 +211,25 @@ def test_recording_does_not_change_the_trajectory(tmp_path):
     with EpisodeRecorder(tmp_path / "a.rrd") as recorder:
         recorded = rollout(recorder)
     np.testing.assert_array_equal(recorded, rollout(None))
+
+
+def test_recording_environment_in_an_unchanged_evaluation_loop(tmp_path):
+    """The `--record eval` way: the training loop's own `evaluate` on a `RecordingEnvironment`."""
+    from agents.loop import evaluate
+
+    def make():
+        return suite.load("flex_thrower", "throw", task_kwargs=dict(flex=6, sensors="both", random=21))
+
+    plain = evaluate(make(), random_policy(make().action_spec(), seed=2), 2)
+    env = make()
+    with EpisodeRecorder(tmp_path / "eval.rrd") as recorder:
+        recorded = evaluate(RecordingEnvironment(env, recorder), random_policy(env.action_spec(), seed=2), 2)
+    assert recorded == plain
+    temporal, static, _ = read_recording(tmp_path / "eval.rrd")
+    assert {"/episodes/000", "/episodes/001"} <= set(static)
+    returns = [s.episode_return for s in recorder.episodes]
+    assert np.mean(returns) == pytest.approx(recorded["return"], abs=1e-9)
+    assert len(temporal["/reward/step"]["step"]) == 400
 
 
 def test_record_episodes_random_policy_and_generic_scene(tmp_path):
