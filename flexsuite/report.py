@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from flexsuite import suite
+from flexsuite.entities.ant import ball_bending_inertias, ball_spring_constants
 from flexsuite.levels import LEVELS, FlexLevel
 from flexsuite.sensors import SENSOR_SETS
 
@@ -93,6 +94,24 @@ def levels_markdown() -> str:
     return "\n".join(rows)
 
 
+def ant_springs_markdown() -> str:
+    """The ant's ball-joint springs per level (thigh and shin balls; the four legs are alike)."""
+    thigh_inertia, shin_inertia = ball_bending_inertias()[:2]
+    rows = [
+        f"Bending inertia about a ball (kg m^2): thigh {thigh_inertia:.4g}, shin {shin_inertia:.4g}.",
+        "",
+        "| level | natural period (s) | k thigh (N m/rad) | b thigh (N m s/rad) | k shin (N m/rad)"
+        " | b shin (N m s/rad) |",
+        "|---|---|---|---|---|---|",
+        "| 0 | rigid | - | - | - | - |",
+    ]
+    for level in LEVELS[1:]:
+        (k_thigh, b_thigh), (k_shin, b_shin) = ball_spring_constants(level)[:2]
+        rows.append(f"| {level.level} | {level.period:.4f} | {k_thigh:.4g} | {b_thigh:.4g} | {k_shin:.4g}"
+                    f" | {b_shin:.4g} |")
+    return "\n".join(rows)
+
+
 def observations_markdown() -> str:
     rows = ["| task | sensors | observation | shape |", "|---|---|---|---|"]
     for domain, task in suite.ALL_TASKS:
@@ -113,6 +132,8 @@ def generated_markdown() -> str:
         GENERATED_START,
         "### Flexibility levels of the arm (read back from the compiled models)",
         levels_markdown(),
+        "### Ball-joint springs of the ant",
+        ant_springs_markdown(),
         "### Observations per task and sensor set",
         observations_markdown(),
         GENERATED_END,
