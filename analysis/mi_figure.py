@@ -38,7 +38,8 @@ def plot_fig4(rows: Sequence[dict[str, object]], path: str) -> None:
     labels = list(dict.fromkeys(r["label"] for r in rows))
     ksg = [lab for lab in labels if lab.startswith("ksg")]
     ash = [lab for lab in labels if lab.startswith("ash")]
-    fig, axes = plt.subplots(2, len(robots), figsize=(5.2 * len(robots), 7.5), squeeze=False)
+    fig, axes = plt.subplots(2, len(robots), figsize=(max(6.0, 5.2 * len(robots)), 8.5), squeeze=False)
+    handles, names = [], []
     letters = "ABCDEFGHIJ"
     for j, robot in enumerate(robots):
         for i, target in enumerate(("end_effector", "reward")):
@@ -67,12 +68,15 @@ def plot_fig4(rows: Sequence[dict[str, object]], path: str) -> None:
             ax.set_xlabel("flexibility level")
             ax.set_ylabel("corrected MI (bits)")
             twin.set_ylabel("raw binned MI (bits, paper-style)", color="0.4")
+            levels = sorted({r["level"] for r in rows if r["robot"] == robot})
+            ax.set_xticks(levels)
             if i == 0 and j == 0:
                 h1, l1 = ax.get_legend_handles_labels()
                 h2, l2 = twin.get_legend_handles_labels()
-                ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="best")
-    fig.suptitle("Random-policy information by sensor set (solid: KSG, dashed: ASH null-corrected, "
-                 "dotted right axis: raw ASH as in the paper)", fontsize=9)
-    fig.tight_layout()
+                handles, names = h1 + h2, l1 + l2
+    fig.suptitle("Random-policy information by sensor set\nleft axis: KSG corrected (solid), ASH null-corrected "
+                 "(dashed), 95% intervals\nright axis: raw ASH as in the paper (dotted)", fontsize=9)
+    fig.legend(handles, names, loc="lower center", ncol=3, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.1, 1, 0.94))
     fig.savefig(path, dpi=110)
     plt.close(fig)
