@@ -29,7 +29,8 @@ from agents.config import Config
 from agents.noise import make_noise
 from agents.replay import Replay
 
-TIMING_FIELDS = ("steps_per_s", "time_s")  # the only fields of metrics rows that vary between identical runs
+# The only fields of metrics rows that vary between identical runs.
+TIMING_FIELDS = ("steps_per_s", "cpu_steps_per_s", "time_s")
 
 
 def seeds(seed: int) -> dict[str, int]:
@@ -106,7 +107,11 @@ def prepare_run_dir(run_dir: Path, cfg: Config, resume: bool) -> bool:
         if diff:
             raise RunDirError(f"{run_dir} was started with other settings {diff} (saved, given); resume with "
                               "the same settings (nothing was changed)")
-        return checkpoint.exists(run_dir, "latest")
+        link = run_dir / "latest"
+        if link.is_symlink() and not link.exists():
+            raise checkpoint.CheckpointError(f"checkpoint {link} points to a missing directory "
+                                             f"({os.readlink(link)}); nothing was changed")
+        return link.exists()
     if resume and run_dir.exists() and any(run_dir.iterdir()):
         raise RunDirError(f"{run_dir} has no config.json: not a training run; nothing was changed")
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -153,6 +158,8 @@ class Trainer:
         if has_ckpt:
             self._restore()
         else:
+            if resume:
+                self.log(f"{self.run_dir} has no checkpoint yet: starting from step 0")
             self.metrics_path.write_text("")
         self._refresh_actor()
 
@@ -202,12 +209,13 @@ class Trainer:
         with open(self.metrics_path, "a") as f:
             f.write(json.dumps(row) + "\n")
 
-    def _train_row(self, ep_return, length, succ, wall):
+    def _train_row(self, ep_return, length, succ, wall, cpu):
         losses = self._loss_sums / self._loss_count if self._loss_count else [None] * 3
         row = {"kind": "train", "step": self.step, "episode": self.episode, "return": ep_return,
                "length": length, "success": succ, "critic_loss": _f(losses[0]), "actor_loss": _f(losses[1]),
                "q_mean": _f(losses[2]), "updates": int(self.state.updates),
-               "steps_per_s": length / wall if wall > 0 else None, "time_s": round(self.elapsed, 3)}
+               "steps_per_s": length / wall if wall > 0 else None,
+               "cpu_steps_per_s": length / cpu if cpu > 0 else None, "time_s": round(self.elapsed, 3)}
         self._loss_sums[:] = 0
         self._loss_count = 0
         self._write(row)
@@ -283,7 +291,7 @@ class Trainer:
         heat, k = cfg.heatup_steps, cfg.update_every
         try:
             while not done and self.step < cfg.steps:
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 ts = self.env.reset()
                 self.noise.reset()
                 obs = self.flatten(ts.observation)
@@ -299,14 +307,14 @@ class Trainer:
                     self.step += 1
                     if self.step > heat and (self.step - heat) % k == 0:
                         self._updates(k)
-                wall = time.perf_counter() - t0
+                wall, cpu = time.perf_counter() - t0, time.process_time() - c0
                 self.elapsed += wall
                 bar.update(length)
                 if not ts.last():  # the step budget ended mid-episode: not a finished episode
                     break
                 self._sync()  # episode ends are deterministic sync points (evaluation, checkpoints)
                 self.episode += 1
-                row = self._train_row(ep_return, length, envs.success(self.env, ts), wall)
+                row = self._train_row(ep_return, length, envs.success(self.env, ts), wall, cpu)
                 if cfg.eval_episodes and self.episode % cfg.eval_every_episodes == 0:
                     self._evaluate()
                 bar.set_postfix(ret=f"{row['return']:.1f}", eval=_fmt(self.last_eval),

@@ -116,31 +116,37 @@ def bench_updates(obs_dim, act_dim, ks, n_updates, rounds, cfg):
         return max(1, n_updates // k) * k
 
     res = {"baseline": [], **{f"ours_k{k}": [] for k in ks}}
+    cpu = {name: [] for name in res}
     for _ in range(rounds):  # alternate, so that load from other users hits both alike
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         for _ in range(n_updates):
             b_state = b_step(b_state, replay, rng)
         jax.block_until_ready(b_state)
         res["baseline"].append(n_updates / (time.perf_counter() - t))
+        cpu["baseline"].append(n_updates / (time.process_time() - c))
         for k in ks:
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             n = run_ours(k)
             res[f"ours_k{k}"].append(n / (time.perf_counter() - t))
-    out = {name: {"median_updates_per_s": statistics.median(v), "rounds": [round(x, 1) for x in v]}
+            cpu[f"ours_k{k}"].append(n / (time.process_time() - c))
+    out = {name: {"median_updates_per_s": statistics.median(v), "rounds": [round(x, 1) for x in v],
+                  "median_updates_per_cpu_s": statistics.median(cpu[name])}
            for name, v in res.items()}
     for k in ks:
         ratios = [o / b for o, b in zip(res[f"ours_k{k}"], res["baseline"], strict=True)]
         out[f"ours_k{k}"]["ratio_to_baseline_median"] = statistics.median(ratios)
+        out[f"ours_k{k}"]["cpu_ratio_to_baseline"] = (out[f"ours_k{k}"]["median_updates_per_cpu_s"]
+                                                      / out["baseline"]["median_updates_per_cpu_s"])
     return out
 
 
-def bench_end_to_end(steps, k, task="stay"):
+def bench_end_to_end(steps, k, task="stay", overlap=False):
     """flexsuite-train's training-phase steps/s after heat-up (no evaluation), and the pure update rate."""
     from agents import loop
 
     cfg = make_config("paper", suite="flexsuite", domain="flex_reacher", task=task, flex=4, sensors="angles",
                       steps=steps, heatup_steps=1000, update_every=k, eval_episodes=0,
-                      final_eval_episodes=1, checkpoint_every_steps=10 * steps)
+                      final_eval_episodes=1, checkpoint_every_steps=10 * steps, overlap_updates=overlap)
     with tempfile.TemporaryDirectory() as d:
         tr = loop.Trainer(cfg, Path(d) / "run", progress=False)
         tr.train()
@@ -148,8 +154,10 @@ def bench_end_to_end(steps, k, task="stay"):
     train_rows = [r for r in rows if r["kind"] == "train" and r["step"] - r["length"] >= 1000]
     # skip the first post-heat-up episode (it holds the jit compilation)
     sps = [r["steps_per_s"] for r in train_rows[1:]]
-    return {"task": f"flex_reacher/{task}", "steps": steps, "update_every": k,
-            "median_train_steps_per_s": statistics.median(sps), "episodes": [round(x, 1) for x in sps]}
+    cps = [r["cpu_steps_per_s"] for r in train_rows[1:]]
+    return {"task": f"flex_reacher/{task}", "steps": steps, "update_every": k, "overlap_updates": overlap,
+            "median_train_steps_per_s": statistics.median(sps), "episodes": [round(x, 1) for x in sps],
+            "median_train_steps_per_cpu_s": statistics.median(cps)}
 
 
 def env_only_rate(steps=2000, task="stay"):
@@ -196,11 +204,14 @@ def main(argv=None):
     if not args.skip_e2e:
         pure = report["updates"][f"ours_k{args.e2e_k}"]["median_updates_per_s"] \
             if f"ours_k{args.e2e_k}" in report["updates"] else None
-        e2e = bench_end_to_end(args.e2e_steps, args.e2e_k)
-        e2e["env_act_replay_only_steps_per_s"] = env_only_rate()
-        if pure:
-            e2e["ratio_to_pure_update_rate"] = e2e["median_train_steps_per_s"] / pure
-        report["end_to_end"] = e2e
+        pure_cpu = report["updates"].get(f"ours_k{args.e2e_k}", {}).get("median_updates_per_cpu_s")
+        report["env_act_replay_only_steps_per_s"] = env_only_rate()
+        for overlap in (False, True):
+            e2e = bench_end_to_end(args.e2e_steps, args.e2e_k, overlap=overlap)
+            if pure:
+                e2e["ratio_to_pure_update_rate"] = e2e["median_train_steps_per_s"] / pure
+                e2e["cpu_ratio_to_pure_update_rate"] = e2e["median_train_steps_per_cpu_s"] / pure_cpu
+            report[f"end_to_end{'_overlap' if overlap else ''}"] = e2e
     report["load_avg_after"] = os.getloadavg()
     print(json.dumps(report, indent=2))
 

@@ -163,6 +163,11 @@ def test_corrupt_or_missing_checkpoint(reference, tmp_path, capsys):
     with pytest.raises(checkpoint.CheckpointError, match="no checkpoint 'best'"):
         shutil.rmtree(run_dir / os.readlink(run_dir / "best"))
         load_policy(run_dir)
+    shutil.rmtree(run_dir / os.readlink(run_dir / "latest"))
+    before = _snapshot(run_dir)
+    assert train.main([*TINY, "--run-dir", str(run_dir), "--resume"]) == 2
+    assert "points to a missing directory" in capsys.readouterr().err
+    assert _snapshot(run_dir) == before
     assert train.main(["--run-dir", str(tmp_path / "nothing"), "--resume"]) == 2
     assert "no config.json" in capsys.readouterr().err
 
