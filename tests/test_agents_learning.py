@@ -67,34 +67,41 @@ def test_ddpg_learns_toy_task_and_critic_loss_falls(tmp_path):
 
 
 # ---- the issue's learning claims: minutes to hours each (run with `pytest -m slow`) ----------------------------
+# Runs go to $FLEXSUITE_LEARNING_LOGDIR (default: a temporary directory) under the names
+# benchmarks/learning_runs.sh uses, so finished runs of that script are reused, and killed ones resumed.
 
-def _train(tmp_path, *args):
-    run_dir = tmp_path / "run"
-    env = {**os.environ, "MUJOCO_GL": "disable"}
-    subprocess.run([sys.executable, "-m", "agents.train", "--no-progress", "--run-dir", str(run_dir), *args],
-                   check=True, cwd=ROOT, env=env, stdout=subprocess.DEVNULL)
+
+def _train(tmp_path, name, *args):
+    logdir = Path(os.environ.get("FLEXSUITE_LEARNING_LOGDIR", tmp_path))
+    run_dir = logdir / name
+    if not (run_dir / "summary.json").exists():
+        resume = ["--resume"] if (run_dir / "config.json").exists() else []
+        env = {**os.environ, "MUJOCO_GL": "disable"}
+        subprocess.run([sys.executable, "-m", "agents.train", "--no-progress", "--run-dir", str(run_dir), *resume,
+                        *args, "--steps", "100000"], check=True, cwd=ROOT, env=env, stdout=subprocess.DEVNULL)
     return json.loads((run_dir / "summary.json").read_text())
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("preset,threshold", [("paper", 600), ("modern", 850)])
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_cartpole_balance_best_eval(tmp_path, preset, threshold, seed):
-    """Issue 3: paper >= 600 for 3 of 3 seeds; modern >= 850 for 2 of 3 (each seed is one test here)."""
-    s = _train(tmp_path, "--suite", "dm_control", "--domain", "cartpole", "--task", "balance", "--preset", preset,
-               "--seed", str(seed), "--steps", "100000")
-    assert s["best_eval_return"] >= threshold, s
+@pytest.mark.parametrize("preset,threshold,needed", [("paper", 600, 3), ("modern", 850, 2)])
+def test_cartpole_balance_best_eval(tmp_path, preset, threshold, needed):
+    """Issue 3: best mean eval return within 100k steps >= 600 for 3 of 3 seeds (paper), >= 850 for 2 of 3
+    (modern)."""
+    best = [_train(tmp_path, f"cartpole-balance-{preset}-s{seed}", "--suite", "dm_control", "--domain",
+                   "cartpole", "--task", "balance", "--preset", preset, "--seed", str(seed))["best_eval_return"]
+            for seed in range(3)]
+    assert sum(b >= threshold for b in best) >= needed, best
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", ["paper", "modern"])
 @pytest.mark.parametrize("flex", [0, 4, 8])
-@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4])
-def test_flex_reacher_reach_success(tmp_path, preset, flex, seed):
-    """Issue 3: final 100-episode success rate >= 90% within 100k steps (4 of 5 seeds: each seed one test)."""
-    s = _train(tmp_path, "--suite", "flexsuite", "--domain", "flex_reacher", "--task", "reach", "--flex",
-               str(flex), "--sensors", "angles", "--preset", preset, "--seed", str(seed), "--steps", "100000")
-    assert s["final_success_rate"] >= 0.9, s
+def test_flex_reacher_reach_success(tmp_path, preset, flex):
+    """Issue 3: final 100-episode success rate >= 90% within 100k steps for at least 4 of 5 seeds."""
+    rates = [_train(tmp_path, f"flex_reacher-reach-flex{flex}-angles-{preset}-s{seed}", "--suite", "flexsuite",
+                    "--domain", "flex_reacher", "--task", "reach", "--flex", str(flex), "--sensors", "angles",
+                    "--preset", preset, "--seed", str(seed))["final_success_rate"] for seed in range(5)]
+    assert sum(r >= 0.9 for r in rates) >= 4, rates
 
 
 def test_overlap_mode_is_deterministic_and_counts_updates(tmp_path):
