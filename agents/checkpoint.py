@@ -130,9 +130,11 @@ def read(run_dir: Path, name: str) -> tuple[dict[str, dict[str, np.ndarray]], di
     arrays = {}
     for fname, digest in meta.get("files", {}).items():
         fpath = path / fname
-        if not fpath.exists():
-            raise CheckpointError(f"checkpoint {path} is incomplete: {fname} is missing")
-        if _sha256(fpath) != digest:
+        try:
+            actual = _sha256(fpath)
+        except OSError as e:
+            raise CheckpointError(f"checkpoint {path} is incomplete: {fname} is missing ({e})") from e
+        if actual != digest:
             raise CheckpointError(f"checkpoint {path} is corrupt: {fname} does not match its SHA-256 digest")
         try:
             with np.load(fpath, allow_pickle=False) as z:
