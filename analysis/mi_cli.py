@@ -6,8 +6,9 @@ For each robot, flexibility level and sensor set it rolls out a random policy (`
 measures I(observations; end-effector position) and I(observations; reward) with infotheory's ASH estimator
 (50 bins; nreps 3 = 7 grids and nreps 1 = 3 grids, the two readings of the paper's "3 shifts") and with KSG,
 each with a whole-episode shuffle null, the null-corrected estimate and an episode-block interval, and
-writes ``mi_<robots>.csv`` and ``mi_<robots>.png`` (top row: end-effector, bottom row: reward; corrected
-estimates with intervals on the left axis, the raw paper-style numbers on the right axis).
+writes ``mi_<robots>.csv`` (every field), ``mi_<robots>.md`` (summary tables) and ``mi_<robots>.png`` (top
+row: end-effector, bottom row: reward; corrected estimates with intervals on the left axis, the raw
+paper-style numbers on the right axis).
 
 Rollouts are collected once per (robot, level) with ``sensors="both"``: sensors do not change the physics,
 so each sensor set's observation is the subset of keys its own environment declares. Columns that are
@@ -163,6 +164,44 @@ def write_csv(rows: Sequence[dict[str, object]], path: str) -> None:
                             ("" if isinstance(v, float) else v)) for k, v in row.items()})
 
 
+def markdown_tables(rows: Sequence[dict[str, object]]) -> str:
+    """Per robot and target: raw paper-style ASH, its null and corrected value, and KSG corrected (bits)."""
+    ash = next((r["label"] for r in rows if str(r["label"]).startswith("ash")), None)
+    ksg = next((r["label"] for r in rows if str(r["label"]).startswith("ksg")), None)
+    index = {(r["robot"], r["level"], r["sensors"], r["target"], r["label"]): r for r in rows}
+
+    def ci(r) -> str:
+        return "" if math.isnan(r["ci_low"]) else f" [{r['ci_low']:.2f}, {r['ci_high']:.2f}]"
+
+    out = []
+    for robot in dict.fromkeys(r["robot"] for r in rows):
+        for target in TARGETS:
+            keys = [k for k in index if k[0] == robot and k[3] == target]
+            if not keys:
+                continue
+            out.append(f"\n{robot}, I(observations; {target}):\n")
+            head = "| level | sensors | dims |"
+            if ash:
+                head += f" raw {ash} (paper) | {ash} null | {ash} corrected [CI] |"
+            if ksg:
+                head += f" {ksg} corrected [CI] |"
+            out += [head, "|" + "---|" * (head.count("|") - 1)]
+            for level in sorted({k[1] for k in keys}):
+                for s in dict.fromkeys(k[2] for k in keys):
+                    a, k = index.get((robot, level, s, target, ash)), index.get((robot, level, s, target, ksg))
+                    some = a or k
+                    if some is None:
+                        continue
+                    line = f"| {level} | {s} | {some['x_dims']}x{some['y_dims']} |"
+                    if ash:
+                        line += (f" {a['estimate']:.2f} | {a['null_mean']:.2f} | {a['corrected']:.2f}{ci(a)} |"
+                                 if a else " | | |")
+                    if ksg:
+                        line += f" {k['corrected']:.2f}{ci(k)} |" if k else " |"
+                    out.append(line)
+    return "\n".join(out) + "\n"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.samples < 1:
@@ -176,6 +215,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     stem = os.path.join(args.out, "mi_" + "_".join(r.replace("flex_", "") for r in args.robot))
     write_csv(rows, stem + ".csv")
     log(f"wrote {stem}.csv ({len(rows)} rows)")
+    with open(stem + ".md", "w") as f:
+        f.write(markdown_tables(rows))
+    log(f"wrote {stem}.md")
     if not args.no_figure and rows:
         from analysis.mi_figure import plot_fig4
 

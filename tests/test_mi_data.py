@@ -59,3 +59,4 @@ def test_cli_writes_table_and_figure(tmp_path):
     assert all(r["dropped"] == "tip_position[2]" or "tip_position[2]" in r["dropped"]
                for r in rows if r["target"] == "end_effector")
     assert (tmp_path / "mi_reacher.png").stat().st_size > 10_000
+    assert "| 3 | angles |" in (tmp_path / "mi_reacher.md").read_text()
