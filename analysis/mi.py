@@ -397,9 +397,9 @@ def episode_permutation(blocks: Sequence[np.ndarray], rng: np.random.Generator) 
     odd = [m[0] for m in by_len.values() if len(m) == 1]
     for members in by_len.values():
         if len(members) > 1:
-            shuffled = _derangement(np.asarray(members), rng)
-            for dst, src in zip(members, shuffled, strict=True):
-                perm[blocks[dst]] = blocks[src]
+            table = np.stack([blocks[i] for i in members])  # (episodes, length) sample indices
+            order = _derangement(np.arange(len(members)), rng)
+            perm[table] = table[order]
     if len(odd) == 1 and len(blocks) > 1:
         others = [i for i in range(len(blocks)) if i != odd[0]]
         sources = [others[int(rng.integers(len(others)))]]
