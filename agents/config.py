@@ -45,6 +45,9 @@ class Config:
     final_init: float = 3e-3  # output layers uniform in +-final_init (Lillicrap et al.)
     batch_norm: bool = False  # Coach had batch norm on the hidden layers; off by default here
     bn_momentum: float = 0.99  # running-statistics decay when batch_norm is on
+    # False: the actor's gradient uses the critic before this update's critic step (RL-Coach's order);
+    # True: the critic just updated (CleanRL / Spinning Up order).
+    actor_uses_updated_critic: bool = False
 
     # ---- how updates are scheduled ------------------------------------------------------------------------
     # One update per environment step on average: every `update_every` steps after heat-up, `update_every`
@@ -117,7 +120,7 @@ class Config:
 
 PRESETS: dict[str, dict] = {
     "paper": {},
-    "modern": {"noise": "gaussian", "gaussian_sigma": 0.1, "tau": 0.005},
+    "modern": {"noise": "gaussian", "gaussian_sigma": 0.1, "tau": 0.005, "actor_uses_updated_critic": True},
 }
 
 

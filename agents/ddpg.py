@@ -4,7 +4,7 @@ State in, state out, no hidden mutation (optax style), so `jit`, `vmap` and `lax
 
     td_target  = r + gamma * d * Q'(s', mu'(s'))       d = the dm_env discount of s' (0 terminal, 1 time limit)
     critic     : minimise mean (Q(s, a) - td_target)^2
-    actor      : maximise mean Q(s, mu(s))  (with the critic just updated)
+    actor      : maximise mean Q(s, mu(s))  (the critic before this update's step, as RL-Coach; option: after)
     targets    : theta' <- tau * theta + (1 - tau) * theta'
 """
 
@@ -84,7 +84,13 @@ def actor_loss(actor_params, actor_stats, critic: Nets, obs, momentum):
 
 
 def update(state: DDPGState, batch: Batch, cfg: Config):
-    """One DDPG update: critic, then actor (against the updated critic), then both targets."""
+    """One DDPG update: critic, actor, then both targets.
+
+    The actor's gradient is taken against the critic as it was *before* this update's critic step, as RL-Coach's
+    DDPG does (it computes the action gradients, then trains the critic, then applies them); the critic and
+    actor gradients are then independent and XLA can compute them concurrently. `actor_uses_updated_critic`
+    takes it against the updated critic instead (CleanRL, Spinning Up).
+    """
     actor_tx, critic_tx = optimisers(cfg)
     m = cfg.bn_momentum
 
@@ -98,8 +104,9 @@ def update(state: DDPGState, batch: Batch, cfg: Config):
     c_updates, critic_opt = critic_tx.update(c_grads, state.critic_opt, state.critic.params)
     critic = Nets(optax.apply_updates(state.critic.params, c_updates), c_stats)
 
+    actor_critic = critic if cfg.actor_uses_updated_critic else state.critic
     (a_loss, a_stats), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(
-        state.actor.params, state.actor.stats, critic, batch.obs, m)
+        state.actor.params, state.actor.stats, actor_critic, batch.obs, m)
     a_updates, actor_opt = actor_tx.update(a_grads, state.actor_opt, state.actor.params)
     actor = Nets(optax.apply_updates(state.actor.params, a_updates), a_stats)
 
