@@ -171,3 +171,22 @@ def _batch(rng, k, obs_dim, act_dim, b=8):
     return ddpg.Batch(rng.standard_normal((k, b, obs_dim)).astype(f), rng.uniform(-1, 1, (k, b, act_dim)).astype(f),
                       rng.standard_normal((k, b)).astype(f), np.ones((k, b), f),
                       rng.standard_normal((k, b, obs_dim)).astype(f))
+
+
+@pytest.mark.parametrize("updated", [False, True])
+def test_actor_step_uses_the_critic_the_config_names(updated):
+    """RL-Coach order (default): the actor's gradient against the critic before this update's critic step."""
+    import optax
+
+    cfg = dataclasses.replace(CFG, actor_uses_updated_critic=updated)
+    state = ddpg.init(jax.random.PRNGKey(8), 3, 1, cfg)
+    batch = _batch(np.random.default_rng(8), 1, 3, 1)
+    new, _ = ddpg.make_update_fn(cfg)(jax.tree_util.tree_map(jnp.copy, state), batch)  # the input is donated
+    critic = new.critic if updated else state.critic
+    obs = jnp.asarray(batch.obs[0])
+    grads = jax.grad(lambda p: ddpg.actor_loss(p, [], critic, obs, 0.99)[0])(state.actor.params)
+    tx = optax.adam(cfg.actor_lr)
+    upd, _ = tx.update(grads, tx.init(state.actor.params), state.actor.params)
+    expected = optax.apply_updates(state.actor.params, upd)
+    for a, b in zip(jax.tree_util.tree_leaves(new.actor.params), jax.tree_util.tree_leaves(expected), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-7)
