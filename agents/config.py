@@ -14,6 +14,10 @@ from dataclasses import dataclass, field
 
 SUITES = ("dm_control", "flexsuite")
 NOISES = ("ou", "gaussian")
+RECORD_MODES = ("none", "eval")
+# Settings that only say what is written beside a run, never how it learns: a run may be resumed with
+# other values of these.
+OUTPUT_ONLY_FIELDS = ("preset", "record", "record_every")
 
 
 @dataclass(frozen=True)
@@ -64,6 +68,10 @@ class Config:
     final_eval_episodes: int = 100  # the best policy is re-evaluated on this many episodes at the end
     checkpoint_every_steps: int = 10_000  # latest/ is written at the first episode end past each multiple
 
+    # ---- recordings (rerun .rrd files; they never change learning) ------------------------------------------
+    record: str = "none"  # "none" | "eval": record evaluation episodes to <run>/recordings/
+    record_every: int = 5  # record every Kth evaluation (the first one included)
+
     preset: str = field(default="paper", compare=False)
 
     def validate(self) -> Config:
@@ -72,6 +80,8 @@ class Config:
             raise ValueError(f"unknown suite {self.suite!r}; valid: {', '.join(SUITES)}")
         if self.noise not in NOISES:
             raise ValueError(f"unknown noise {self.noise!r}; valid: {', '.join(NOISES)}")
+        if self.record not in RECORD_MODES:
+            raise ValueError(f"unknown record mode {self.record!r}; valid: {', '.join(RECORD_MODES)}")
         positive = ("batch_size", "replay_size", "update_every", "eval_every_episodes", "final_eval_episodes",
                     "checkpoint_every_steps")
         for name in positive:

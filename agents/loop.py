@@ -25,9 +25,10 @@ import jax
 import numpy as np
 
 from agents import checkpoint, ddpg, envs, networks
-from agents.config import Config
+from agents.config import OUTPUT_ONLY_FIELDS, Config
 from agents.noise import make_noise
 from agents.replay import Replay
+from flexsuite import recording
 
 # The only fields of metrics rows that vary between identical runs.
 TIMING_FIELDS = ("steps_per_s", "cpu_steps_per_s", "time_s")
@@ -103,7 +104,7 @@ def prepare_run_dir(run_dir: Path, cfg: Config, resume: bool) -> bool:
             raise RunDirError(f"{run_dir} already holds a run; pass --resume to continue it or choose another "
                               "--run-dir (nothing was changed)")
         diff = {k: (v, getattr(cfg, k)) for k, v in saved.to_dict().items()
-                if k != "preset" and v != getattr(cfg, k)}
+                if k not in OUTPUT_ONLY_FIELDS and v != getattr(cfg, k)}
         if diff:
             raise RunDirError(f"{run_dir} was started with other settings {diff} (saved, given); resume with "
                               "the same settings (nothing was changed)")
@@ -221,9 +222,24 @@ class Trainer:
         self._write(row)
         return row
 
+    def _evaluation_recorder(self):
+        """An EpisodeRecorder for this evaluation when `--record eval` asks for one, else None."""
+        if self.cfg.record != "eval" or not recording.should_record_evaluation(self.evals, self.cfg.record_every):
+            return None
+        path = recording.evaluation_recording_path(self.run_dir, self.evals, self.step)
+        metadata = {**self.cfg.env_key(), "seed": self.cfg.seed, "env_step": self.step, "evaluation": self.evals,
+                    "checkpoint": "current policy", "preset": self.cfg.preset}
+        return recording.EpisodeRecorder(path, metadata=metadata)
+
     def _evaluate(self):
         t = time.perf_counter()
-        res = evaluate(self.eval_env, self.policy(), self.cfg.eval_episodes)
+        recorder = self._evaluation_recorder()
+        env = self.eval_env if recorder is None else recording.RecordingEnvironment(self.eval_env, recorder)
+        try:
+            res = evaluate(env, self.policy(), self.cfg.eval_episodes)
+        finally:
+            if recorder is not None:
+                recorder.close()
         self.evals += 1
         self.last_eval, self.last_eval_step = res["return"], self.step
         improved = res["return"] > self.best_return
