@@ -4,7 +4,8 @@
 
 For each task at levels 0 and 8 it measures, in the same run: the `dm_env` step time of the flexsuite task
 (random actions, resets included), the raw `mujoco.mj_step` time of one physics substep of the same model,
-and the step time of `dm_control.suite.load("reacher", "easy")` (1 substep per control step). The budget of
+the step time of `dm_control.suite.load("reacher", "easy")` (1 substep per control step), and the same
+flexsuite task stepped by composer's own substep loop (``stock_composer_stepping=True``). The budget of
 a flexsuite arm task is "dm_control's reacher step plus the raw cost of our extra substeps":
 ``budget = t_reacher + (n_substeps - 1) * t_raw_substep``; the goal is ``t_flexsuite / budget <= 1.5``.
 Times are medians over `--repeats` repeats.
@@ -72,20 +73,30 @@ def main(argv: list[str] | None = None) -> int:
     t_reacher_raw = median_of(lambda: raw_substep_seconds(reacher.physics, 20 * args.steps), args.repeats)
     print(f"# {cpu_name()}, {os.cpu_count()} cores, mujoco {mujoco.__version__}, "
           f"{time.strftime('%Y-%m-%d')}, steps={args.steps} repeats={args.repeats}")
-    print(f"dm_control reacher/easy: {1 / t_reacher:,.0f} control steps/s (1 substep); "
+    print(f"dm_control reacher/easy (at the start): {1 / t_reacher:,.0f} control steps/s (1 substep); "
           f"raw mj_step {1 / t_reacher_raw:,.0f} substeps/s")
-    print("| task | level | control steps/s | substeps | raw substeps/s | budget steps/s | cost / budget |")
-    print("|---|---|---|---|---|---|---|")
+    print("| task | level | control steps/s | composer's substep loop, steps/s | fused speed-up | substeps"
+          " | raw substeps/s | dm_control reacher steps/s (same row) | budget steps/s | cost / budget |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for domain, task in suite.ALL_TASKS:
         for flex in (0, 8):
             env = suite.load(domain, task, task_kwargs=dict(flex=flex, random=0))
             substeps = env.task.physics_steps_per_control_step
-            t_env = median_of(lambda env=env: env_step_seconds(env, args.steps), args.repeats)
+            # The baseline is measured again, interleaved with each row, so that a change of machine load
+            # during the run moves both sides of the ratio.
+            pairs = [(env_step_seconds(env, args.steps), env_step_seconds(reacher, args.steps))
+                     for _ in range(args.repeats)]
+            t_env = statistics.median(p[0] for p in pairs)
+            t_row_reacher = statistics.median(p[1] for p in pairs)
             t_raw = median_of(lambda env=env, n=substeps: raw_substep_seconds(env.physics, n * args.steps),
                               args.repeats)
-            budget = t_reacher + (substeps - 1) * t_raw
-            print(f"| {domain}/{task} | {flex} | {1 / t_env:,.0f} | {substeps} | {1 / t_raw:,.0f} |"
-                  f" {1 / budget:,.0f} | {t_env / budget:.2f} |")
+            stock = suite.load(domain, task, task_kwargs=dict(flex=flex, random=0),
+                               environment_kwargs={"stock_composer_stepping": True})
+            t_stock = median_of(lambda env=stock: env_step_seconds(env, args.steps), args.repeats)
+            budget = t_row_reacher + (substeps - 1) * t_raw
+            print(f"| {domain}/{task} | {flex} | {1 / t_env:,.0f} | {1 / t_stock:,.0f} | {t_stock / t_env:.2f}"
+                  f" | {substeps} | {1 / t_raw:,.0f} | {1 / t_row_reacher:,.0f} | {1 / budget:,.0f}"
+                  f" | {t_env / budget:.2f} |")
     return 0
 
 
