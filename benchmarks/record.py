@@ -6,9 +6,8 @@ same entities at every step, interleaved in one run so the ratios compare like w
 
 Prints a markdown table (median seconds per control step over repeats; ratios to no recording) and an
 estimate of the end-to-end slowdown of training with `--record eval` (see --train-steps-per-s). With
-`--train` it also measures it: `agents.loop.Trainer` runs the same seeded training twice, with and without
-every K-th evaluation recorded (`RecordingEnvironment` around the evaluation environment, as
-`--record eval` would do it), and checks that both end with the same parameters.
+`--train` it also measures it: `agents.loop.Trainer` runs the same seeded training with `--record eval
+--record-every K` and without recording, alternated, and checks that both end with the same parameters.
 """
 
 from __future__ import annotations
@@ -174,39 +173,25 @@ def main(argv=None) -> int:
 
 
 def train_benchmark(args) -> None:
+    import dataclasses
+
     import jax
 
     from agents import loop
     from agents.config import make_config
-    from flexsuite.recording import RecordingEnvironment, evaluation_recording_path, should_record_evaluation
 
-    original = loop.evaluate
     cfg = make_config("paper", domain="flex_reacher", task="stay", flex=4, sensors="angles", seed=0,
                       steps=args.train_steps, heatup_steps=1000, eval_every_episodes=args.eval_every,
                       eval_episodes=args.eval_episodes, final_eval_episodes=1, checkpoint_every_steps=10**9)
 
     def one(tmp: Path, every: int):
-        state = {"evaluations": 0}
+        """One training run: `--record eval --record-every every` (every > 0), or no recording (every = 0)."""
         run_dir = tmp / f"run-{every}"
-
-        def evaluate(env, policy, episodes):
-            index = state["evaluations"]
-            state["evaluations"] += 1
-            if not should_record_evaluation(index, every):
-                return original(env, policy, episodes)
-            path = evaluation_recording_path(run_dir, index, trainer.step)
-            with EpisodeRecorder(path, metadata={**cfg.env_key(), "seed": cfg.seed, "env_step": trainer.step,
-                                                 "evaluation": index, "checkpoint": "current policy"}) as rec:
-                return original(RecordingEnvironment(env, rec), policy, episodes)
-
-        loop.evaluate = evaluate
-        try:
-            trainer = loop.Trainer(cfg, run_dir, progress=False, log=lambda msg: None)
-            t, c = time.perf_counter(), time.process_time()
-            trainer.train()
-            elapsed, cpu = time.perf_counter() - t, time.process_time() - c
-        finally:
-            loop.evaluate = original
+        run_cfg = dataclasses.replace(cfg, record="eval", record_every=every) if every else cfg
+        trainer = loop.Trainer(run_cfg, run_dir, progress=False, log=lambda msg: None)
+        t, c = time.perf_counter(), time.process_time()
+        trainer.train()
+        elapsed, cpu = time.perf_counter() - t, time.process_time() - c
         files = sorted((run_dir / "recordings").glob("*.rrd")) if every else []
         leaves = [np.asarray(x) for x in jax.tree_util.tree_leaves(trainer.state)]
         return elapsed, cpu, leaves, files
