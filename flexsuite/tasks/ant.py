@@ -53,17 +53,11 @@ class Walk(FlexTask):
         self._start_x = 0.0
         self._x_before_step = 0.0
         super().__init__(sensors, control_timestep=CONTROL_TIMESTEP)
-        self._task_observables = {
+        self._set_task_observables({
             "torso_height": observable.Generic(lambda physics: self.torso_position(physics)[2:]),
             "torso_velocity": observable.Generic(self.torso_velocity),
             "torso_orientation": observable.Generic(self.torso_orientation),
-        }
-        for obs in self._task_observables.values():
-            obs.enabled = True
-
-    @property
-    def task_observables(self) -> dict[str, observable.Observable]:
-        return self._task_observables
+        })
 
     @property
     def ant(self) -> FlexAnt:

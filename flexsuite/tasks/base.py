@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 from dm_control import composer
+from dm_control.composer.observation import observable
 
 from flexsuite.sensors import groups_for
 
@@ -26,6 +27,7 @@ class FlexTask(composer.Task):
     def __init__(self, sensors: str, control_timestep: float = CONTROL_TIMESTEP,
                  physics_timestep: float | None = None) -> None:
         self._sensors = sensors
+        self._task_observables: dict[str, observable.Observable] = {}
         self._steps = 0
         self._last_action = np.zeros(0)
         physics_timestep = physics_timestep or self._arena.mjcf_model.option.timestep
@@ -38,6 +40,16 @@ class FlexTask(composer.Task):
         for group in groups_for(sensors):
             for name in type(robot_observables).GROUPS[group]:
                 robot_observables.get_observable(name).enabled = True
+
+    def _set_task_observables(self, observables: dict[str, observable.Observable]) -> None:
+        """The task's own observations (tip-to-goal and the like): always on, under every sensor set."""
+        for obs in observables.values():
+            obs.enabled = True
+        self._task_observables = observables
+
+    @property
+    def task_observables(self) -> dict[str, observable.Observable]:
+        return self._task_observables
 
     @property
     def root_entity(self) -> composer.Entity:

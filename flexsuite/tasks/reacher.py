@@ -46,13 +46,7 @@ class Reacher(FlexTask):
         self._goal_position = np.array([GOAL_RADIUS, 0.0, 0.0])  # until the first episode places it
         self._terminate_at_goal = terminate_at_goal
         super().__init__(sensors)
-        self._task_observables = {"tip_to_goal": observable.Generic(self.tip_to_goal)}
-        for obs in self._task_observables.values():
-            obs.enabled = True
-
-    @property
-    def task_observables(self) -> dict[str, observable.Observable]:
-        return self._task_observables
+        self._set_task_observables({"tip_to_goal": observable.Generic(self.tip_to_goal)})
 
     @property
     def arm(self) -> FlexArm:

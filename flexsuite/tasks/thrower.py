@@ -40,13 +40,7 @@ class Thrower(FlexTask):
         self._arena.add_free_entity(self._puck)
         self._puck_start = PUCK_START.copy()
         super().__init__(sensors)
-        self._task_observables = {"tip_to_puck": observable.Generic(self.tip_to_puck)}
-        for obs in self._task_observables.values():
-            obs.enabled = True
-
-    @property
-    def task_observables(self) -> dict[str, observable.Observable]:
-        return self._task_observables
+        self._set_task_observables({"tip_to_puck": observable.Generic(self.tip_to_puck)})
 
     @property
     def arm(self) -> FlexArm:
