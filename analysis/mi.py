@@ -287,29 +287,29 @@ def _ash_entropy_from_keys(keys: np.ndarray) -> tuple[float, int]:
 # --------------------------------------------------------------------------------------------------------
 
 
+def _single_variable_keys(x: object, bins: int, nreps: int, ranges: object) -> np.ndarray:
+    """Validated samples of one variable x (N, d) binned into the cell keys of every shifted grid."""
+    x = as_samples(x, "x")
+    bins, nreps = _check_bins(bins), _check_nreps(nreps)
+    lo, hi = data_ranges(x, ranges)
+    if np.any(hi <= lo):
+        raise ValueError("x has a constant column; its bin width would be zero: drop it.")
+    keys, _ = _cell_keys(x, lo, hi, bins, nreps)
+    return keys
+
+
 def ash_counts(x: object, bins: int = 50, nreps: int = 3, ranges: object = None) -> np.ndarray:
     """The grid-averaged counts of the occupied cells of x (N, d): what infotheory's plug-in sums run over.
 
     Every grid holds all N samples, so the counts sum to N for any nreps and are multiples of 1 / grids.
     """
-    x = as_samples(x, "x")
-    bins, nreps = _check_bins(bins), _check_nreps(nreps)
-    lo, hi = data_ranges(x, ranges)
-    if np.any(hi <= lo):
-        raise ValueError("x has a constant column; its bin width would be zero: drop it.")
-    keys, _ = _cell_keys(x, lo, hi, bins, nreps)
+    keys = _single_variable_keys(x, bins, nreps, ranges)
     return _cell_counts(keys) / keys.shape[0]
 
 
 def ash_entropy(x: object, bins: int = 50, nreps: int = 3, ranges: object = None) -> float:
     """Entropy in bits of x (N, d) under infotheory's ASH (``InfoTools.entropy``)."""
-    x = as_samples(x, "x")
-    bins, nreps = _check_bins(bins), _check_nreps(nreps)
-    lo, hi = data_ranges(x, ranges)
-    if np.any(hi <= lo):
-        raise ValueError("x has a constant column; its bin width would be zero: drop it.")
-    keys, _ = _cell_keys(x, lo, hi, bins, nreps)
-    return _ash_entropy_from_keys(keys)[0]
+    return _ash_entropy_from_keys(_single_variable_keys(x, bins, nreps, ranges))[0]
 
 
 class _BinnedMI:
