@@ -129,7 +129,6 @@ class FlexArm(composer.Entity):
             "pseudo_site": physics.bind(self._pseudo_site).element_id,
             "tip_site": physics.bind(self._tip_site).element_id,
             "base_qpos": physics.bind(self._base_joint).qposadr,
-            "base_dof": physics.bind(self._base_joint).dofadr,
             "pseudo_qpos": None if self._pseudo_joint is None else physics.bind(self._pseudo_joint).qposadr,
         }
 
