@@ -2,6 +2,7 @@
 # Reproduces the learning table of docs/agents.md (issue 3's claims): every (task, preset, seed) run of
 # 100k steps, one after another (each takes 5-15 minutes on 2 CPU cores), then prints the summaries.
 # Usage: benchmarks/learning_runs.sh [cartpole|reacher|all] [SEEDS...]    (default: all, seeds 0 1 2 3 4)
+# PRESETS="paper modern" and FLEXES="0 4 8" (the defaults) pick a subset, e.g. to split the runs over two shells.
 # Runs resume where they stopped: rerun the same command after an interruption.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -9,6 +10,8 @@ PY=${PY:-.venv/bin/python}
 WHAT=${1:-all}; shift || true
 SEEDS=${*:-0 1 2 3 4}
 LOGDIR=${LOGDIR:-logs/learning}
+PRESETS=${PRESETS:-paper modern}
+FLEXES=${FLEXES:-0 4 8}
 export MUJOCO_GL=${MUJOCO_GL:-disable}
 
 run() {  # run NAME ARGS...
@@ -19,13 +22,13 @@ run() {  # run NAME ARGS...
 }
 
 for seed in $SEEDS; do
-  for preset in paper modern; do
+  for preset in $PRESETS; do
     if [ "$WHAT" = cartpole ] || [ "$WHAT" = all ]; then
       [ "$seed" -le 2 ] && run "cartpole-balance-$preset-s$seed" --suite dm_control --domain cartpole \
         --task balance --preset "$preset" --seed "$seed"
     fi
     if [ "$WHAT" = reacher ] || [ "$WHAT" = all ]; then
-      for flex in 0 4 8; do
+      for flex in $FLEXES; do
         run "flex_reacher-reach-flex$flex-angles-$preset-s$seed" --suite flexsuite --domain flex_reacher \
           --task reach --flex "$flex" --sensors angles --preset "$preset" --seed "$seed"
       done
