@@ -95,13 +95,29 @@ def actor_forward(params, obs, stats=(), *, train=False, momentum=0.99, xp=jnp):
     return out, (new_stats if "bn" in params else [])
 
 
+def _action_join(layer, h, action):
+    """[h, action] @ w + b, computed as h @ w_h + action @ w_a (the same numbers as the concatenation).
+
+    Two products instead of one concatenation: the actor's gradient then flows through the small action block
+    only (differentiating a concatenation materialises the cotangent of all of it, a wasted batch x 400 x 300
+    product per update), and the `h @ w_h` of the critic and actor losses, which see the same observations and
+    critic, is one expression XLA computes once.
+    """
+    n = h.shape[-1]
+    return h @ layer["w"][:n] + action @ layer["w"][n:] + layer["b"]
+
+
 def critic_forward(params, obs, action, stats=(), *, train=False, momentum=0.99, xp=jnp):
     """Q(obs, action) with shape (batch,), and the new batch-norm statistics."""
     new_stats = []
     h, s = _hidden(params, stats, 0, obs, train, momentum, xp)
     new_stats.append(s)
-    h = xp.concatenate([h, action], axis=-1)
-    for i in range(1, len(params["layers"]) - 1):
+    h = _action_join(params["layers"][1], h, action)
+    if "bn" in params:
+        h, s = _bn(h, params["bn"][1], stats[1], train, momentum, xp)
+        new_stats.append(s)
+    h = xp.maximum(h, 0.0)
+    for i in range(2, len(params["layers"]) - 1):
         h, s = _hidden(params, stats, i, h, train, momentum, xp)
         new_stats.append(s)
     last = params["layers"][-1]

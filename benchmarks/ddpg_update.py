@@ -28,7 +28,7 @@ import numpy as np
 import optax
 
 from agents import ddpg, networks
-from agents.config import make_config
+from agents.config import PRESETS, make_config
 from agents.replay import Replay
 
 
@@ -140,11 +140,11 @@ def bench_updates(obs_dim, act_dim, ks, n_updates, rounds, cfg):
     return out
 
 
-def bench_end_to_end(steps, k, task="stay", overlap=False):
+def bench_end_to_end(steps, k, task="stay", overlap=False, preset="paper"):
     """flexsuite-train's training-phase steps/s after heat-up (no evaluation), and the pure update rate."""
     from agents import loop
 
-    cfg = make_config("paper", suite="flexsuite", domain="flex_reacher", task=task, flex=4, sensors="angles",
+    cfg = make_config(preset, suite="flexsuite", domain="flex_reacher", task=task, flex=4, sensors="angles",
                       steps=steps, heatup_steps=1000, update_every=k, eval_episodes=0,
                       final_eval_episodes=1, checkpoint_every_steps=10 * steps, overlap_updates=overlap)
     with tempfile.TemporaryDirectory() as d:
@@ -195,9 +195,12 @@ def main(argv=None):
     p.add_argument("--e2e-steps", type=int, default=5000)
     p.add_argument("--e2e-k", type=int, default=50)
     p.add_argument("--skip-e2e", action="store_true")
+    p.add_argument("--preset", default="paper", choices=sorted(PRESETS),
+                   help="our update's settings (paper: the actor steps against the critic before its update)")
     args = p.parse_args(argv)
-    cfg = make_config("paper", suite="flexsuite", domain="flex_reacher", task="stay")
-    report = {"machine": f"{platform.node()} {os.cpu_count()} CPUs, {platform.processor() or platform.machine()}",
+    cfg = make_config(args.preset, suite="flexsuite", domain="flex_reacher", task="stay")
+    report = {"preset": args.preset,
+              "machine": f"{platform.node()} {os.cpu_count()} CPUs, {platform.processor() or platform.machine()}",
               "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "jax": jax.__version__,
               "load_avg_before": os.getloadavg(), "obs_dim": args.obs_dim, "act_dim": args.act_dim,
               "updates": bench_updates(args.obs_dim, args.act_dim, args.ks, args.updates, args.rounds, cfg)}
@@ -207,7 +210,7 @@ def main(argv=None):
         pure_cpu = report["updates"].get(f"ours_k{args.e2e_k}", {}).get("median_updates_per_cpu_s")
         report["env_act_replay_only_steps_per_s"] = env_only_rate()
         for overlap in (False, True):
-            e2e = bench_end_to_end(args.e2e_steps, args.e2e_k, overlap=overlap)
+            e2e = bench_end_to_end(args.e2e_steps, args.e2e_k, overlap=overlap, preset=args.preset)
             if pure:
                 e2e["ratio_to_pure_update_rate"] = e2e["median_train_steps_per_s"] / pure
                 e2e["cpu_ratio_to_pure_update_rate"] = e2e["median_train_steps_per_cpu_s"] / pure_cpu

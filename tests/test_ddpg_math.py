@@ -136,6 +136,43 @@ def test_numpy_actor_matches_jax_actor():
         np.testing.assert_allclose(np_out, jax_out, rtol=1e-5, atol=1e-6)
 
 
+def _critic_by_concatenation(params, obs, action, stats, bn):
+    """The critic written the textbook way: [h1, action] concatenated, one product per layer (running stats)."""
+    def hidden(h, i):
+        layer = params["layers"][i]
+        h = h @ layer["w"] + layer["b"]
+        if bn:
+            h = (h - stats[i]["mean"]) / np.sqrt(stats[i]["var"] + networks.BN_EPS) * params["bn"][i]["scale"] \
+                + params["bn"][i]["offset"]
+        return np.maximum(h, 0.0)
+
+    h = np.concatenate([hidden(obs, 0), action], axis=-1)
+    for i in range(1, len(params["layers"]) - 1):
+        h = hidden(h, i)
+    return (h @ params["layers"][-1]["w"] + params["layers"][-1]["b"])[:, 0]
+
+
+@pytest.mark.parametrize("bn", [False, True])
+def test_critic_action_join_equals_concatenation(bn):
+    """critic_forward's h @ w_h + a @ w_a is the textbook [h, a] @ w, on JAX and NumPy, 2 and 3 hidden layers."""
+    rng = np.random.default_rng(9)
+    for hidden in ((400, 300), (32, 16, 8)):
+        params, stats = networks.init_critic(jax.random.PRNGKey(9), 7, 2, hidden, 0.5, bn)
+        params, stats = networks.to_numpy(params), networks.to_numpy(stats)
+        if bn:  # non-trivial running statistics
+            stats = [{"mean": rng.standard_normal(h).astype(np.float32),
+                      "var": rng.uniform(0.5, 2, h).astype(np.float32)} for h in hidden]
+        obs = rng.standard_normal((20, 7)).astype(np.float32)
+        action = rng.uniform(-1, 1, (20, 2)).astype(np.float32)
+        expected = _critic_by_concatenation(params, obs, action, stats, bn)
+        jax_q = np.asarray(jax.jit(lambda p, o, a, s: networks.critic_forward(p, o, a, s)[0])(
+            params, obs, action, stats))
+        np_q = networks.critic_forward(params, obs, action, stats, xp=np)[0]
+        assert jax_q.shape == np_q.shape == (20,)
+        np.testing.assert_allclose(jax_q, expected, rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(np_q, expected, rtol=1e-5, atol=1e-5)
+
+
 def test_scan_of_k_updates_equals_k_single_updates():
     rng = np.random.default_rng(5)
     batches = _batch(rng, 4, 3, 1)
