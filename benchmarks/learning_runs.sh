@@ -35,20 +35,4 @@ for seed in $SEEDS; do
     fi
   done
 done
-"$PY" - "$LOGDIR" <<'PYEOF'
-# A markdown table: one row per run, with the learning curve (last evaluation return in each 10k-step window).
-import json, sys, pathlib
-print("| run | best mean eval return (step) | final 100-ep return | final success | eval return at 10k, 20k, ... 100k |")
-print("| --- | --- | --- | --- | --- |")
-for p in sorted(pathlib.Path(sys.argv[1]).glob("*/summary.json")):
-    s = json.loads(p.read_text())
-    rows = [json.loads(x) for x in (p.parent / "metrics.jsonl").read_text().splitlines()]
-    curve = {}
-    for r in rows:
-        if r["kind"] == "eval":
-            curve[min((r["step"] - 1) // 10000, 9)] = r["return"]
-    pts = ", ".join(f"{curve[i]:.0f}" if i in curve else "-" for i in range(10))
-    succ = "null" if s["final_success_rate"] is None else f"{100 * s['final_success_rate']:.0f}%"
-    print(f"| {p.parent.name} | {s['best_eval_return']:.1f} ({s['best_step']}) | "
-          f"{s['final_eval_return']:.1f} +- {s['final_eval_return_std']:.1f} | {succ} | {pts} |")
-PYEOF
+"$PY" benchmarks/learning_table.py "$LOGDIR"

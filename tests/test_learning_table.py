@@ -1,0 +1,51 @@
+"""benchmarks/learning_table.py: the k-of-n counts of docs/agents.md's learning tables, from run directories."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location("learning_table", ROOT / "benchmarks" / "learning_table.py")
+learning_table = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(learning_table)
+
+
+def _run(logdir, name, preset, best, success, evals):
+    d = logdir / name
+    d.mkdir(parents=True)
+    rows = [{"kind": "train", "step": 1000, "return": -1.0}]
+    rows += [{"kind": "eval", "step": step, "return": ret} for step, ret in evals]
+    (d / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    (d / "summary.json").write_text(json.dumps({
+        "preset": preset, "best_eval_return": best, "best_step": evals[-1][0], "final_eval_return": best - 1,
+        "final_eval_return_std": 0.5, "final_success_rate": success}))
+
+
+def test_setting_rows_count_seeds_at_the_thresholds(tmp_path):
+    for seed, rate in enumerate([1.0, 0.95, 0.89, 0.9, 0.2]):
+        _run(tmp_path, f"flex_reacher-reach-flex4-angles-paper-s{seed}", "paper", -20.0 - seed, rate,
+             [(10_000, -50.0), (100_000, -30.0)])
+    for seed, best in enumerate([599.0, 600.0, 900.0]):
+        _run(tmp_path, f"cartpole-balance-paper-s{seed}", "paper", best, None, [(5_000, 100.0)])
+    _run(tmp_path, "unfinished-s0", "paper", 0.0, None, [(1, 0.0)])
+    (tmp_path / "unfinished-s0" / "summary.json").unlink()
+    rows = learning_table.per_setting_table(learning_table.load_runs(tmp_path))
+    assert len(rows) == 4  # header, separator, two settings (the unfinished run is left out)
+    cart, reach = rows[2].split(" | "), rows[3].split(" | ")
+    assert cart[0] == "| cartpole-balance-paper" and cart[1] == "0, 1, 2"
+    assert cart[5] == "2 of 3 (>= 600) |"
+    assert reach[2] == "100%, 95%, 89%, 90%, 20%" and reach[3] == "3 of 5"
+    assert reach[4] == "-20.0, -21.0, -22.0, -23.0, -24.0 (mean -22.0)"
+
+
+def test_curve_takes_the_last_evaluation_of_each_window():
+    rows = [{"kind": "eval", "step": s, "return": r} for s, r in [(5_000, 1.0), (9_000, 2.0), (10_001, 3.0),
+                                                                  (100_000, 9.0)]]
+    assert learning_table.curve(rows) == [2.0, 3.0, None, None, None, None, None, None, None, 9.0]
+
+
+def test_missing_logdir_is_a_clear_error(tmp_path):
+    with pytest.raises(SystemExit, match="not a directory of learning runs"):
+        learning_table.main([str(tmp_path / "nope")])
