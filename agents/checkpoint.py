@@ -72,8 +72,11 @@ def arrays_to_tree(arrays, template, prefix: str):
 def write(run_dir: Path, name: str, arrays: dict[str, dict[str, np.ndarray]], meta: dict) -> Path:
     """Atomically replace `run_dir/name` with a checkpoint of `arrays` ({file stem: {key: array}}) + `meta`."""
     run_dir = Path(run_dir)
-    for stale in run_dir.glob(f".{name}.tmp-*"):
-        shutil.rmtree(stale, ignore_errors=True)
+    for stale in run_dir.glob(f".{name}.tmp-*"):  # left by a killed writer: a directory or a link
+        if stale.is_symlink():
+            stale.unlink()
+        else:
+            shutil.rmtree(stale, ignore_errors=True)
     link = run_dir / name
     old_target = Path(os.readlink(link)).name if link.is_symlink() else None
     n = 0 if old_target is None else int(old_target.rsplit("-", 1)[1]) + 1

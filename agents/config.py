@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import types
 import typing
 from dataclasses import dataclass, field
 
@@ -101,6 +102,9 @@ class Config:
         if self.suite == "flexsuite":
             if self.flex is None or self.sensors is None:
                 raise ValueError("flexsuite tasks need --flex (0..8) and --sensors (angles, imu, both)")
+        elif self.flex is not None or self.sensors is not None:
+            raise ValueError(f"--flex and --sensors apply to flexsuite tasks only; {self.suite}'s "
+                             f"{self.domain}/{self.task} has neither (got flex={self.flex}, sensors={self.sensors})")
         return self
 
     # ---- serialisation --------------------------------------------------------------------------------------
@@ -118,14 +122,39 @@ class Config:
             raise ValueError(f"unknown config fields {sorted(unknown)}; valid: {', '.join(sorted(names))}")
         d = dict(d)
         for k in ("actor_hidden", "critic_hidden"):
-            if k in d:
+            if isinstance(d.get(k), list):
                 d[k] = tuple(d[k])
-        return cls(**d)
+        hints = typing.get_type_hints(cls)
+        for k, v in d.items():
+            if not _has_type(v, hints[k]):
+                raise ValueError(f"config field {k!r} must be {_type_name(hints[k])}, got {v!r}")
+        return cls(**d).validate()
 
     def env_key(self) -> dict:
         """The fields that say which environment a run trains on (used to refuse a run dir of another task)."""
         keys = ("suite", "domain", "task") + (("flex", "sensors") if self.suite == "flexsuite" else ())
         return {k: getattr(self, k) for k in keys}
+
+
+def _has_type(value, tp) -> bool:
+    """isinstance for the field types Config uses: int, float (an int will do), bool, str, tuple[int, ...],
+    and X | None."""
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        return any(_has_type(value, a) for a in typing.get_args(tp))
+    if tp is type(None):
+        return value is None
+    if origin is tuple:
+        return isinstance(value, tuple) and all(_has_type(x, int) for x in value)
+    if tp is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if tp is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, tp)
+
+
+def _type_name(tp) -> str:
+    return str(tp) if typing.get_origin(tp) else tp.__name__
 
 
 PRESETS: dict[str, dict] = {

@@ -62,8 +62,11 @@ class Policy:
         return self._act(flat_obs)
 
     def __call__(self, obs) -> np.ndarray:
-        flat = obs if isinstance(obs, np.ndarray) and obs.ndim == 1 and obs.dtype == np.float32 \
-            else self.flatten(obs)
+        """obs: a dm_env observation (dict or array, flattened in spec order) or an already flat 1-D array."""
+        if isinstance(obs, np.ndarray) and obs.ndim == 1 and obs.size == self.flatten.dim:
+            flat = obs.astype(np.float32, copy=False)
+        else:
+            flat = self.flatten(obs)
         return networks.scale_action(self._act(flat), self.scale, self.offset)
 
 
@@ -112,6 +115,10 @@ def prepare_run_dir(run_dir: Path, cfg: Config, resume: bool) -> bool:
         if link.is_symlink() and not link.exists():
             raise checkpoint.CheckpointError(f"checkpoint {link} points to a missing directory "
                                              f"({os.readlink(link)}); nothing was changed")
+        if not link.exists() and _had_checkpoint(run_dir, saved.checkpoint_every_steps):
+            raise checkpoint.CheckpointError(
+                f"{run_dir} has no latest/ checkpoint, but its summary.json or metrics.jsonl show it wrote one: "
+                "restarting would overwrite them; choose another --run-dir (nothing was changed)")
         return link.exists()
     if resume and run_dir.exists() and any(run_dir.iterdir()):
         raise RunDirError(f"{run_dir} has no config.json: not a training run; nothing was changed")
@@ -119,6 +126,29 @@ def prepare_run_dir(run_dir: Path, cfg: Config, resume: bool) -> bool:
     tmp = cfg_path.with_suffix(".json.tmp")
     tmp.write_text(cfg.to_json())
     os.replace(tmp, cfg_path)
+    return False
+
+
+def _had_checkpoint(run_dir: Path, every: int) -> bool:
+    """True if the run must have written a latest checkpoint: it finished (summary.json), or metrics.jsonl has a
+    training episode at step >= `every` followed by a later episode (the checkpoint is saved between them)."""
+    if (run_dir / "summary.json").exists():
+        return True
+    metrics = run_dir / "metrics.jsonl"
+    if not metrics.exists():
+        return False
+    first_due = None  # the episode at whose end the first checkpoint was due
+    for line in metrics.read_text().splitlines():
+        try:
+            row = json.loads(line)
+        except ValueError:
+            continue  # a line cut short by a kill
+        if row.get("kind") != "train":
+            continue
+        if first_due is not None and row["episode"] > first_due:
+            return True
+        if first_due is None and row["step"] >= every:
+            first_due = row["episode"]
     return False
 
 

@@ -70,6 +70,8 @@ def config_from_args(args, saved: Config | None = None) -> Config:
     if saved is not None:
         if args.preset is not None and args.preset != saved.preset:
             raise ValueError(f"the run was started with --preset {saved.preset}, not {args.preset}")
+        if explicit.get("suite") == "dm_control":  # a dm_control task has no level or sensors to keep
+            explicit = {"flex": None, "sensors": None, **explicit}
         return dataclasses.replace(saved, **explicit).validate()
     if explicit.get("suite") == "dm_control" and "domain" not in explicit:
         raise ValueError("--suite dm_control needs --domain and --task (e.g. --domain cartpole --task balance)")
@@ -88,7 +90,10 @@ def main(argv=None) -> int:
             cfg_path = args.run_dir / "config.json"
             if not cfg_path.exists():
                 raise ValueError(f"--resume: {args.run_dir} has no config.json (not a training run)")
-            saved = Config.from_dict(json.loads(cfg_path.read_text()))
+            try:
+                saved = Config.from_dict(json.loads(cfg_path.read_text()))
+            except (ValueError, TypeError) as e:
+                raise ValueError(f"{cfg_path} is not a valid config ({e}); nothing was changed") from e
         cfg = config_from_args(args, saved)
         run_dir = args.run_dir or args.logdir / loop.run_name(cfg)
         trainer = loop.Trainer(cfg, run_dir, resume=args.resume, progress=False if args.no_progress else None)

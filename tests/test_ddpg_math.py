@@ -53,6 +53,32 @@ def test_critic_target_uses_target_networks_and_discount():
     assert float(loss2) == pytest.approx(4.0, rel=1e-5)
 
 
+def test_update_bootstraps_from_the_target_networks_with_the_batch_discount():
+    """The critic loss `update` reports is mean (Q(s, a) - (r + 0.99 d Q'(s', mu'(s'))))^2 with the *target*
+    networks and each transition's own discount (0 cuts the bootstrap, 1 keeps it)."""
+    state = ddpg.init(jax.random.PRNGKey(2), 3, 1, CFG)
+    far = ddpg.init(jax.random.PRNGKey(3), 3, 1, CFG)  # targets unlike the online networks
+    state = state._replace(actor_target=far.actor, critic_target=jax.tree_util.tree_map(lambda x: 5 * x, far.critic))
+    b = _batch(np.random.default_rng(2), 1, 3, 1)
+    b = b._replace(discount=np.array([[0, 1, 0, 1, 1, 0, 1, 0]], np.float32))
+    flat = ddpg.Batch(*(x[0] for x in b))
+
+    def loss_with(actor_t, critic_t, discount):
+        next_q, _ = networks.critic_forward(critic_t.params, flat.next_obs,
+                                            networks.actor_forward(actor_t.params, flat.next_obs)[0])
+        q, _ = networks.critic_forward(state.critic.params, flat.obs, flat.action)
+        return float(np.mean((np.asarray(q) - (flat.reward + 0.99 * discount * np.asarray(next_q))) ** 2))
+
+    expected = loss_with(state.actor_target, state.critic_target, flat.discount)
+    _, m = ddpg.make_update_fn(CFG)(jax.tree_util.tree_map(jnp.copy, state), b)
+    assert float(m["critic_loss"][0]) == pytest.approx(expected, rel=1e-5)
+    # the alternatives differ, so the check above can tell them apart
+    for wrong in (loss_with(state.actor, state.critic, flat.discount),
+                  loss_with(state.actor_target, state.critic_target, np.ones(8, np.float32)),
+                  loss_with(state.actor_target, state.critic_target, np.zeros(8, np.float32))):
+        assert abs(wrong - expected) > 1e-3 * abs(expected)
+
+
 def test_actor_gradient_sign_moves_action_up_the_critic():
     """With a critic Q(s, a) = a (the action weight only), the actor update must raise the action."""
     cfg = dataclasses.replace(CFG, actor_lr=1e-2)

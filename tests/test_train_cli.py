@@ -113,7 +113,7 @@ def _snapshot(run_dir):
 @pytest.mark.parametrize("args,message", [
     (["--domain", "no_such_domain"], "flex_reacher"),
     (["--task", "no_such_task"], "reach"),
-    (["--flex", "9"], "flex"),
+    (["--flex", "9"], "valid levels are the integers 0..8"),
     (["--sensors", "sonar"], "angles"),
     (["--steps", "-5"], "steps must be >= 0"),
     (["--preset", "modern"], "preset paper, not modern"),
@@ -172,6 +172,59 @@ def test_corrupt_or_missing_checkpoint(reference, tmp_path, capsys):
     assert "no config.json" in capsys.readouterr().err
 
 
+def test_missing_latest_of_a_run_that_had_one_is_refused(reference, tmp_path, capsys):
+    """latest/ removed entirely (link and directory): resuming would restart and overwrite the finished run."""
+    import shutil
+
+    run_dir = tmp_path / "nolatest"
+    shutil.copytree(reference, run_dir, symlinks=True)
+    shutil.rmtree(run_dir / os.readlink(run_dir / "latest"))
+    (run_dir / "latest").unlink()
+    before = _snapshot(run_dir)
+    assert train.main([*TINY, "--run-dir", str(run_dir), "--resume"]) == 2
+    assert "has no latest/ checkpoint" in capsys.readouterr().err
+    assert _snapshot(run_dir) == before
+    (run_dir / "summary.json").unlink()  # metrics.jsonl alone still shows checkpoints were written
+    before = _snapshot(run_dir)
+    assert train.main([*TINY, "--run-dir", str(run_dir), "--resume"]) == 2
+    assert "has no latest/ checkpoint" in capsys.readouterr().err
+    assert _snapshot(run_dir) == before
+
+
+def test_had_checkpoint_reads_the_episode_after_the_first_due_checkpoint(tmp_path):
+    from agents.loop import _had_checkpoint
+
+    rows = [{"kind": "train", "step": 150, "episode": 1}, {"kind": "eval", "step": 150, "episode": 1},
+            {"kind": "train", "step": 300, "episode": 2}]  # the checkpoint due at step >= 200 comes after this row
+    (tmp_path / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows) + '{"kind": "tr')
+    assert not _had_checkpoint(tmp_path, 200)  # killed before (or while) writing it: restarting loses nothing
+    with open(tmp_path / "metrics.jsonl", "a") as f:
+        f.write("\n" + json.dumps({"kind": "train", "step": 450, "episode": 3}) + "\n")
+    assert _had_checkpoint(tmp_path, 200)
+    assert not _had_checkpoint(tmp_path, 1000)
+
+
+def test_corrupt_config_on_resume_names_the_file(reference, tmp_path, capsys):
+    import shutil
+
+    run_dir = tmp_path / "badcfg"
+    shutil.copytree(reference, run_dir, symlinks=True)
+    for text in ("{not json", json.dumps({"steps": "many"})):
+        (run_dir / "config.json").write_text(text)
+        before = _snapshot(run_dir)
+        assert train.main(["--run-dir", str(run_dir), "--resume"]) == 2
+        err = capsys.readouterr().err
+        assert f"{run_dir / 'config.json'} is not a valid config" in err, err
+        assert _snapshot(run_dir) == before
+
+
+def test_flex_and_sensors_on_a_dm_control_task_are_refused(tmp_path, capsys):
+    assert train.main(["--suite", "dm_control", "--domain", "cartpole", "--task", "balance", "--flex", "4",
+                       "--run-dir", str(tmp_path / "x")]) == 2
+    assert "--flex and --sensors apply to flexsuite tasks only" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
 def test_load_policy_and_eval_cli(reference, capsys):
     policy = load_policy(reference)
     from agents.config import Config
@@ -182,8 +235,19 @@ def test_load_policy_and_eval_cli(reference, capsys):
     ts = env.reset()
     a = policy(ts.observation)
     assert a.shape == env.action_spec().shape and np.all(np.abs(a) <= 1.0)
+    # the saved best actor, by hand: flatten in spec order, run the network, scale to the spec
+    from agents import networks
+
+    saved = checkpoint.read(reference, "best")[0]["actor"]
+    w = [saved[f"actor.params['layers'][{i}]['w']"] for i in range(3)]
+    b = [saved[f"actor.params['layers'][{i}]['b']"] for i in range(3)]
+    flat = np.concatenate([np.asarray(ts.observation[k], np.float64).ravel() for k in env.observation_spec()])
+    h = np.maximum(np.maximum(flat @ w[0] + b[0], 0) @ w[1] + b[1], 0)
+    scale, offset = networks.action_scaling(env.action_spec())
+    np.testing.assert_allclose(a, offset + scale * np.tanh(h @ w[2] + b[2]), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(policy(flat), a, rtol=1e-6)  # a flat float64 array is accepted as well
     assert evaluate.main([str(reference), "--flex", "8", "--episodes", "2"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["flex"] == 8 and out["episodes"] == 2 and 0.0 <= out["success_rate"] <= 1.0
     assert evaluate.main([str(reference), "--flex", "12", "--episodes", "2"]) == 2
-    assert "flex" in capsys.readouterr().err
+    assert "unknown flex level 12; valid levels are the integers 0..8" in capsys.readouterr().err
