@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -32,6 +33,21 @@ from flexsuite import recording
 
 # The only fields of metrics rows that vary between identical runs.
 TIMING_FIELDS = ("steps_per_s", "cpu_steps_per_s", "time_s")
+# Tests set this to "step:<n>" to SIGKILL the run right after environment step n (before the updates due then),
+# or to "final" to SIGKILL it after the final re-evaluation, before summary.json is written.
+KILL_ENV = "FLEXSUITE_KILL_AT"
+
+
+def _kill_point() -> tuple[int | None, bool]:
+    """(step to die after, die before the summary) from $FLEXSUITE_KILL_AT."""
+    value = os.environ.get(KILL_ENV, "")
+    if value.startswith("step:"):
+        return int(value[5:]), False
+    return None, value == "final"
+
+
+def _die() -> None:
+    os.kill(os.getpid(), signal.SIGKILL)
 
 
 def seeds(seed: int) -> dict[str, int]:
@@ -185,6 +201,7 @@ class Trainer:
         self._loss_sums = np.zeros(3)
         self._loss_count = 0
         self._pending = None  # (metrics, actor) of the update call in flight
+        self._kill_at_step, self._kill_before_summary = _kill_point()
         self.metrics_path = self.run_dir / "metrics.jsonl"
         if has_ckpt:
             self._restore()
@@ -351,6 +368,8 @@ class Trainer:
                     ep_return += float(ts.reward)
                     length += 1
                     self.step += 1
+                    if self.step == self._kill_at_step:
+                        _die()
                     if self.step > heat and (self.step - heat) % k == 0:
                         self._updates(k)
                 wall, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -389,6 +408,8 @@ class Trainer:
             policy = self.policy()
         final_env = self.make_env(self.seeds["final_env"])
         res = evaluate(final_env, policy, cfg.final_eval_episodes)
+        if self._kill_before_summary:
+            _die()
         summary = {"run_dir": str(self.run_dir), "env": cfg.env_key(), "preset": cfg.preset, "seed": cfg.seed,
                    "steps": self.step, "episodes": self.episode, "updates": int(self.state.updates),
                    "best_eval_return": None if self.best_return == -math.inf else self.best_return,

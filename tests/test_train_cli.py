@@ -93,6 +93,26 @@ def test_sigkill_mid_run_then_resume_is_bit_identical(reference, tmp_path):
     _assert_same_params(_final_arrays(run_dir), _final_arrays(reference))
 
 
+@pytest.mark.parametrize("when", [
+    "step:150",  # in the heat-up, before the first checkpoint: the resume starts again from step 0
+    "step:610",  # after the step that makes an update chunk due, before those updates run
+    "final",  # after the final re-evaluation, before summary.json
+])
+def test_sigkill_at_chosen_moments_then_resume_is_bit_identical(reference, tmp_path, when):
+    from agents.loop import KILL_ENV
+
+    run_dir = tmp_path / "killed"
+    r = _cli(run_dir, env_extra={KILL_ENV: when})
+    assert r.returncode == -signal.SIGKILL, r.stderr
+    assert not (run_dir / "summary.json").exists()
+    r = _cli(run_dir, "--resume")
+    assert r.returncode == 0, r.stderr
+    assert _rows(run_dir) == _rows(reference)
+    _assert_same_params(_final_arrays(run_dir), _final_arrays(reference))
+    assert json.loads((run_dir / "summary.json").read_text())["final_eval_return"] == \
+        json.loads((reference / "summary.json").read_text())["final_eval_return"]
+
+
 def test_sigkill_mid_checkpoint_write_then_resume_is_bit_identical(reference, tmp_path):
     run_dir = tmp_path / "torn"
     r = _cli(run_dir, env_extra={checkpoint.CRASH_ENV: "latest:3"})
