@@ -49,3 +49,18 @@ def test_curve_takes_the_last_evaluation_of_each_window():
 def test_missing_logdir_is_a_clear_error(tmp_path):
     with pytest.raises(SystemExit, match="not a directory of learning runs"):
         learning_table.main([str(tmp_path / "nope")])
+
+
+def test_median_curve_holds_each_runs_last_evaluation():
+    spec = importlib.util.spec_from_file_location("learning_curves", ROOT / "benchmarks" / "learning_curves.py")
+    learning_curves = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(learning_curves)
+    import numpy as np
+
+    a = (np.array([10.0, 30.0]), np.array([1.0, 5.0]))
+    b = (np.array([20.0]), np.array([3.0]))
+    c = (np.array([10.0, 20.0]), np.array([0.0, 10.0]))
+    out = learning_curves.median_curve([a, b, c], np.array([0.0, 10.0, 25.0, 30.0]))
+    assert np.isnan(out[0])  # before any evaluation
+    np.testing.assert_array_equal(out[1:], [0.5, 3.0, 5.0])  # median of (1, 0); of (1, 3, 10); of (5, 3, 10)
+    assert learning_curves._title("flex_reacher-reach-flex4-angles") == "flex_reacher/reach, flex 4, angles"
