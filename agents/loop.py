@@ -131,11 +131,12 @@ def prepare_run_dir(run_dir: Path, cfg: Config, resume: bool) -> bool:
         if link.is_symlink() and not link.exists():
             raise checkpoint.CheckpointError(f"checkpoint {link} points to a missing directory "
                                              f"({os.readlink(link)}); nothing was changed")
-        if not link.exists() and _had_checkpoint(run_dir, saved.checkpoint_every_steps):
+        has_latest = checkpoint.exists(run_dir, "latest")
+        if not has_latest and _had_checkpoint(run_dir, saved.checkpoint_every_steps):
             raise checkpoint.CheckpointError(
                 f"{run_dir} has no latest/ checkpoint, but its summary.json or metrics.jsonl show it wrote one: "
                 "restarting would overwrite them; choose another --run-dir (nothing was changed)")
-        return link.exists()
+        return has_latest
     if resume and run_dir.exists() and any(run_dir.iterdir()):
         raise RunDirError(f"{run_dir} has no config.json: not a training run; nothing was changed")
     run_dir.mkdir(parents=True, exist_ok=True)

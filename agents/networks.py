@@ -74,13 +74,17 @@ def _bn(h, p, s, train, momentum, xp):
     return (h - mean) / xp.sqrt(var + BN_EPS) * p["scale"] + p["offset"], new
 
 
-def _hidden(params, stats, i, h, train, momentum, xp):
-    layer = params["layers"][i]
-    h = h @ layer["w"] + layer["b"]
+def _activate(params, stats, i, z, train, momentum, xp):
+    """Hidden layer i's pre-activation z -> (batch norm when on) -> ReLU; and its new batch-norm statistics."""
     new = None
     if "bn" in params:
-        h, new = _bn(h, params["bn"][i], stats[i], train, momentum, xp)
-    return xp.maximum(h, 0.0), new
+        z, new = _bn(z, params["bn"][i], stats[i], train, momentum, xp)
+    return xp.maximum(z, 0.0), new
+
+
+def _hidden(params, stats, i, h, train, momentum, xp):
+    layer = params["layers"][i]
+    return _activate(params, stats, i, h @ layer["w"] + layer["b"], train, momentum, xp)
 
 
 def actor_forward(params, obs, stats=(), *, train=False, momentum=0.99, xp=jnp):
@@ -112,11 +116,8 @@ def critic_forward(params, obs, action, stats=(), *, train=False, momentum=0.99,
     new_stats = []
     h, s = _hidden(params, stats, 0, obs, train, momentum, xp)
     new_stats.append(s)
-    h = _action_join(params["layers"][1], h, action)
-    if "bn" in params:
-        h, s = _bn(h, params["bn"][1], stats[1], train, momentum, xp)
-        new_stats.append(s)
-    h = xp.maximum(h, 0.0)
+    h, s = _activate(params, stats, 1, _action_join(params["layers"][1], h, action), train, momentum, xp)
+    new_stats.append(s)
     for i in range(2, len(params["layers"]) - 1):
         h, s = _hidden(params, stats, i, h, train, momentum, xp)
         new_stats.append(s)

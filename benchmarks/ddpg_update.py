@@ -205,15 +205,14 @@ def main(argv=None):
               "load_avg_before": os.getloadavg(), "obs_dim": args.obs_dim, "act_dim": args.act_dim,
               "updates": bench_updates(args.obs_dim, args.act_dim, args.ks, args.updates, args.rounds, cfg)}
     if not args.skip_e2e:
-        pure = report["updates"][f"ours_k{args.e2e_k}"]["median_updates_per_s"] \
-            if f"ours_k{args.e2e_k}" in report["updates"] else None
-        pure_cpu = report["updates"].get(f"ours_k{args.e2e_k}", {}).get("median_updates_per_cpu_s")
+        ours = report["updates"].get(f"ours_k{args.e2e_k}")  # None when --ks leaves out --e2e-k
         report["env_act_replay_only_steps_per_s"] = env_only_rate()
         for overlap in (False, True):
             e2e = bench_end_to_end(args.e2e_steps, args.e2e_k, overlap=overlap, preset=args.preset)
-            if pure:
-                e2e["ratio_to_pure_update_rate"] = e2e["median_train_steps_per_s"] / pure
-                e2e["cpu_ratio_to_pure_update_rate"] = e2e["median_train_steps_per_cpu_s"] / pure_cpu
+            if ours:
+                e2e["ratio_to_pure_update_rate"] = e2e["median_train_steps_per_s"] / ours["median_updates_per_s"]
+                e2e["cpu_ratio_to_pure_update_rate"] = (e2e["median_train_steps_per_cpu_s"]
+                                                        / ours["median_updates_per_cpu_s"])
             report[f"end_to_end{'_overlap' if overlap else ''}"] = e2e
     report["load_avg_after"] = os.getloadavg()
     print(json.dumps(report, indent=2))
