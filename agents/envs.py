@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
-os.environ.setdefault("MUJOCO_GL", "disable")
+from flexsuite._gl import configure_mujoco_gl
+
+configure_mujoco_gl()  # before dm_control is imported
 
 
 def make_env(cfg, seed: int, flex: int | None = None):

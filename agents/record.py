@@ -14,11 +14,12 @@ from __future__ import annotations
 import argparse
 import inspect
 import json
-import os
 import sys
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "disable")
+from flexsuite._gl import configure_mujoco_gl
+
+configure_mujoco_gl()  # before dm_control is imported
 
 CHECKPOINTS = ("best", "latest")
 

@@ -3,14 +3,14 @@
     from flexsuite import suite
     env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=4, sensors="angles"))
 
-On a machine with no display and no ``MUJOCO_GL`` set, rendering is switched off before dm_control loads
-(``MUJOCO_GL=disable``), which keeps dm_control from printing GLFW errors; set ``MUJOCO_GL=egl`` yourself to
-render headlessly on a GPU.
+Importing flexsuite applies `flexsuite._gl.configure_mujoco_gl` before dm_control loads: with ``MUJOCO_GL``
+unset and no display (``DISPLAY``, ``WAYLAND_DISPLAY``), rendering is switched off (``MUJOCO_GL=disable``),
+which keeps dm_control from printing GLFW errors; a value you set (``MUJOCO_GL=egl`` to render headlessly on a
+GPU, ``osmesa`` in software) is never overwritten.
 """
 
-import os
+from flexsuite._gl import configure_mujoco_gl
 
-if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-    os.environ["MUJOCO_GL"] = "disable"
+configure_mujoco_gl()
 
 __version__ = "0.1.0"

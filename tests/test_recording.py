@@ -422,7 +422,6 @@ def test_flexsuite_record_corrupt_checkpoint(tmp_path, capsys):
 def test_console_script_is_registered():
     setup_cfg = Path(__file__).resolve().parents[1] / "setup.cfg"
     assert "flexsuite-record = agents.record:main" in setup_cfg.read_text()
-    assert os.environ.get("MUJOCO_GL") == "disable"
 
 
 @pytest.mark.slow
@@ -443,11 +442,44 @@ def test_flexsuite_record_a_trained_policy(tmp_path):
     assert static["/metadata"]["checkpoint"][0].startswith(str(run.resolve()))
 
 
-def _vulkan_available() -> bool:
-    return any(Path(d).glob("*.json") for d in ("/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d"))
+VULKAN_ICD_DIRS = ("/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d", "/usr/local/share/vulkan/icd.d")
 
 
-@pytest.mark.skipif(not _vulkan_available(), reason="no Vulkan driver (e.g. mesa-vulkan-drivers) for a viewer")
+def vulkan_icd_files(environ=os.environ, icd_dirs=VULKAN_ICD_DIRS) -> list[Path]:
+    """The Vulkan driver manifests (ICD JSON files) the Vulkan loader would find.
+
+    ``VK_DRIVER_FILES`` (or the older ``VK_ICD_FILENAMES``), a ``os.pathsep``-separated list of JSON files or
+    folders, replaces the search of the standard folders, as it does for the loader.
+    """
+    listed = environ.get("VK_DRIVER_FILES") or environ.get("VK_ICD_FILENAMES")
+    entries = [Path(p) for p in listed.split(os.pathsep) if p] if listed else [Path(d) for d in icd_dirs]
+    found = []
+    for entry in entries:
+        if entry.is_dir():
+            found += sorted(entry.glob("*.json"))
+        elif entry.is_file() and entry.suffix == ".json":
+            found.append(entry)
+    return found
+
+
+def test_vulkan_guard_finds_only_real_driver_manifests(tmp_path):
+    empty, full = tmp_path / "empty", tmp_path / "full"
+    empty.mkdir()
+    full.mkdir()
+    (full / "lvp_icd.x86_64.json").write_text("{}")
+    (full / "README").write_text("")
+    assert vulkan_icd_files({}, (str(empty), str(tmp_path / "missing"))) == []
+    assert vulkan_icd_files({}, (str(empty), str(full))) == [full / "lvp_icd.x86_64.json"]
+    # the variables replace the standard folders, and may name files or folders
+    assert vulkan_icd_files({"VK_ICD_FILENAMES": str(full / "lvp_icd.x86_64.json")}, (str(empty),)) == [
+        full / "lvp_icd.x86_64.json"]
+    assert vulkan_icd_files({"VK_DRIVER_FILES": str(empty)}, (str(full),)) == []
+    assert vulkan_icd_files({"VK_DRIVER_FILES": f"{empty}{os.pathsep}{full}"}, ()) == [full / "lvp_icd.x86_64.json"]
+
+
+@pytest.mark.skipif(not vulkan_icd_files(), reason="no Vulkan driver (an ICD JSON in "
+                    f"{', '.join(VULKAN_ICD_DIRS)} or VK_DRIVER_FILES / VK_ICD_FILENAMES; on Debian: "
+                    "apt-get install mesa-vulkan-drivers) for rerun's viewer")
 def test_spawn_streams_to_a_live_viewer_and_the_file(tmp_path, monkeypatch):
     """--spawn where a viewer is up: rerun's own headless viewer stands in for one on a desktop."""
     import socket
