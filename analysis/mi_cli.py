@@ -29,9 +29,17 @@ import numpy as np
 
 from analysis import mi_data
 from analysis.mi import mutual_information
+from flexsuite.argtypes import MAX_SEED, bounded_int, seed
+from flexsuite.levels import VALID_LEVELS
+from flexsuite.sensors import SENSOR_SETS
 
 ROBOTS = ("flex_reacher", "flex_thrower", "flex_ant")
 TARGETS = ("end_effector", "reward")
+# Upper bound of --samples. Collecting the rollouts peaks at about 4.8 kB per sample for the ant (74 float64
+# columns kept as per-step arrays, then stacked; tracemalloc, 2000 samples, sensors "both") and 2.3 kB for the
+# reacher, so 10^6 samples need about 5 GB; the paper's analysis uses 2 x 10^5.
+MAX_SAMPLES = 1_000_000
+PEAK_BYTES_PER_SAMPLE = 4_800
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -39,25 +47,29 @@ def _parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--robot", nargs="+", default=["flex_reacher"], choices=ROBOTS)
     p.add_argument("--task", default=None, help="task (default per robot: stay, throw, walk)")
-    p.add_argument("--levels", nargs="+", type=int, default=[0, 4, 8])
-    p.add_argument("--sensors", nargs="+", default=None, help="sensor sets (default: all of SENSOR_SETS)")
-    p.add_argument("--samples", type=int, default=200_000, help="samples per (robot, level), whole episodes")
+    p.add_argument("--levels", nargs="+", type=int, default=[0, 4, 8], choices=VALID_LEVELS, metavar="LEVEL",
+                   help=f"flexibility levels {VALID_LEVELS[0]}..{VALID_LEVELS[-1]}")
+    p.add_argument("--sensors", nargs="+", default=None, choices=SENSOR_SETS,
+                   help="sensor sets (default: all of SENSOR_SETS)")
+    p.add_argument("--samples", type=bounded_int(1), default=200_000,
+                   help=f"samples per (robot, level), whole episodes; at most {MAX_SAMPLES}")
     p.add_argument("--position", default=None,
                    help="diagnostic used as end-effector position (default: tip, puck, feet per robot)")
     p.add_argument("--obs", choices=["all", "sensors"], default="all",
                    help="all: the agent's whole observation (the paper); sensors: only the sensor set's keys")
-    p.add_argument("--bins", nargs="+", type=int, default=[50])
-    p.add_argument("--nreps", nargs="+", type=int, default=[3, 1],
+    p.add_argument("--bins", nargs="+", type=bounded_int(2), default=[50])
+    p.add_argument("--nreps", nargs="+", type=bounded_int(0, why="2 * nreps + 1 grids"), default=[3, 1],
                    help="ASH nreps (2*nreps+1 grids): 3 and 1 are the two readings of the paper's '3 shifts'")
-    p.add_argument("--null", type=int, default=20, help="episode shuffles for the binned null")
-    p.add_argument("--boot", type=int, default=20, help="episode-block bootstrap resamples (binned)")
-    p.add_argument("--ksg-k", type=int, default=3)
-    p.add_argument("--ksg-samples", type=int, default=10_000,
+    p.add_argument("--null", type=bounded_int(0), default=20, help="episode shuffles for the binned null")
+    p.add_argument("--boot", type=bounded_int(0), default=20, help="episode-block bootstrap resamples (binned)")
+    p.add_argument("--ksg-k", type=bounded_int(1), default=3)
+    p.add_argument("--ksg-samples", type=bounded_int(1), default=10_000,
                    help="KSG on every m-th step of every episode, at most this many samples")
-    p.add_argument("--ksg-null", type=int, default=3)
-    p.add_argument("--ksg-boot", type=int, default=6, help="KSG half-samples for its interval")
+    p.add_argument("--ksg-null", type=bounded_int(0), default=3)
+    p.add_argument("--ksg-boot", type=bounded_int(0), default=6, help="KSG half-samples for its interval")
     p.add_argument("--no-ksg", action="store_true")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed(MAX_SEED - VALID_LEVELS[-1], "level L's rollouts use seed + L"), default=0,
+                   help="level L's rollouts use seed + L")
     p.add_argument("--out", default="results/mi", help="output directory")
     p.add_argument("--no-figure", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -85,8 +97,6 @@ def thin(step: np.ndarray, max_samples: int) -> np.ndarray:
 
 def analyse(args: argparse.Namespace, log=print) -> list[dict[str, object]]:
     """Runs the analysis; returns the table rows (one per robot, level, sensors, target, estimator)."""
-    from flexsuite.sensors import SENSOR_SETS
-
     sensor_sets = list(args.sensors or SENSOR_SETS)
     rows: list[dict[str, object]] = []
     for robot in args.robot:
@@ -202,16 +212,46 @@ def markdown_tables(rows: Sequence[dict[str, object]]) -> str:
     return "\n".join(out) + "\n"
 
 
+def check_args(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """The checks between arguments, before any work: ``p.error`` (one line, exit 2) naming the valid choices."""
+    from flexsuite import suite
+    from flexsuite.tasks.base import EPISODE_STEPS
+
+    for robot in args.robot:
+        tasks = suite.TASKS_BY_DOMAIN[robot]
+        if args.task is not None and args.task not in tasks:
+            p.error(f"argument --task: {args.task!r} is not a task of {robot}; valid: {', '.join(tasks)}")
+    if args.position is not None and args.position not in mi_data.POSITION_KEYS:
+        p.error(f"argument --position: unknown diagnostic {args.position!r}; valid: "
+                f"{', '.join(mi_data.POSITION_KEYS)}")
+    if args.samples > MAX_SAMPLES:
+        p.error(f"argument --samples: {args.samples} samples would need about "
+                f"{args.samples * PEAK_BYTES_PER_SAMPLE / 1e9:.3g} GB of memory ({PEAK_BYTES_PER_SAMPLE} bytes per "
+                f"sample); the limit is {MAX_SAMPLES}")
+    resampling = ("null", "boot") + (() if args.no_ksg else ("ksg_null", "ksg_boot"))
+    resampled = [f"--{name.replace('_', '-')} {getattr(args, name)}" for name in resampling if getattr(args, name)]
+    if resampled and args.samples <= EPISODE_STEPS:
+        p.error(f"argument --samples: {args.samples} samples may be a single episode ({EPISODE_STEPS} steps), but "
+                f"{' '.join(resampled)} need at least 2 episodes: give --samples {EPISODE_STEPS + 1} or more, or "
+                "--null 0 --boot 0 --ksg-null 0 --ksg-boot 0")
+    if args.samples < max(args.bins):
+        p.error(f"argument --samples: {args.samples} samples are fewer than --bins {max(args.bins)} (ASH needs one "
+                "sample per bin)")
+    if not args.no_ksg and min(args.samples, args.ksg_samples) <= args.ksg_k + 1:
+        p.error(f"argument --ksg-samples: KSG with --ksg-k {args.ksg_k} needs more than {args.ksg_k + 1} samples; "
+                f"got --samples {args.samples}, --ksg-samples {args.ksg_samples}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    if args.samples < 1:
-        raise SystemExit("--samples must be >= 1")
-    os.makedirs(args.out, exist_ok=True)
+    p = _parser()
+    args = p.parse_args(argv)
+    check_args(p, args)
 
     def log(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
     rows = analyse(args, log=log)
+    os.makedirs(args.out, exist_ok=True)  # only once there is something to write
     stem = os.path.join(args.out, "mi_" + "_".join(r.replace("flex_", "") for r in args.robot))
     write_csv(rows, stem + ".csv")
     log(f"wrote {stem}.csv ({len(rows)} rows)")

@@ -12,6 +12,7 @@ import time
 import numpy as np
 
 from flexsuite import suite
+from flexsuite.argtypes import bounded_int, seed
 from flexsuite.levels import DEFAULT_LEVEL, VALID_LEVELS
 from flexsuite.sensors import DEFAULT_SENSORS, SENSOR_SETS
 
@@ -35,12 +36,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--flex", type=int, nargs="+", default=[DEFAULT_LEVEL], choices=VALID_LEVELS,
                         help=f"flexibility levels (default {DEFAULT_LEVEL}; 0 is rigid)")
     parser.add_argument("--sensors", nargs="+", default=[DEFAULT_SENSORS], choices=SENSOR_SETS)
-    parser.add_argument("--episodes", type=int, default=2, help="episodes per task (default 2)")
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv)
-    if args.episodes < 1:
-        parser.error(f"--episodes must be at least 1, got {args.episodes}")
-    return args
+    parser.add_argument("--episodes", type=bounded_int(1), default=2, help="episodes per task (default 2)")
+    parser.add_argument("--seed", type=seed(), default=0)
+    return parser.parse_args(argv)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,35 @@
+"""argparse ``type=`` helpers shared by the command-line tools: integers checked against a range, so a bad
+value is one ``prog: error: argument --x: ...`` line (exit 2) before any work starts."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+
+MAX_SEED = 2**32 - 1  # numpy's RandomState takes seeds in [0, 2**32 - 1]
+
+
+def bounded_int(minimum: int, maximum: int | None = None, why: str = "") -> Callable[[str], int]:
+    """An argparse type: an integer in [minimum, maximum] (no upper bound when maximum is None).
+
+    ``why`` (e.g. "2 * nreps + 1 grids") is appended to the error message.
+    """
+    valid = f"an integer >= {minimum}" if maximum is None else f"an integer in [{minimum}, {maximum}]"
+    valid += f" ({why})" if why else ""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {valid}; got {text!r}") from None
+        if value < minimum or (maximum is not None and value > maximum):
+            raise argparse.ArgumentTypeError(f"must be {valid}; got {value}")
+        return value
+
+    parse.__name__ = "integer"  # argparse names the type in its own messages
+    return parse
+
+
+def seed(maximum: int = MAX_SEED, why: str = "") -> Callable[[str], int]:
+    """An argparse type for a random seed: an integer in [0, maximum] (at most numpy's RandomState range)."""
+    return bounded_int(0, maximum, "; ".join(filter(None, ["a numpy RandomState seed", why])))

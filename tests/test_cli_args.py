@@ -1,0 +1,79 @@
+"""flexsuite-mi and flexsuite-demo check every argument before any work: one ``prog: error: ...`` line naming
+the problem and the valid choices, exit 2, no traceback, nothing written."""
+
+from __future__ import annotations
+
+import pytest
+
+from analysis import mi_cli
+from flexsuite import demo
+
+
+def _no_work(*args, **kwargs):
+    raise AssertionError("work started before the arguments were checked")
+
+
+MI_CASES = [  # (arguments, what the error line must say)
+    (["--levels", "9"], "argument --levels: invalid choice: 9 (choose from 0, 1, 2, 3, 4, 5, 6, 7, 8)"),
+    (["--levels", "4", "-1"], "argument --levels: invalid choice: -1"),
+    (["--task", "bogus"], "argument --task: 'bogus' is not a task of flex_reacher; valid: reach, stay"),
+    (["--robot", "flex_ant", "--task", "stay"], "'stay' is not a task of flex_ant; valid: walk"),
+    (["--sensors", "bogus"], "argument --sensors: invalid choice: 'bogus' (choose from 'angles', 'imu', 'both')"),
+    (["--bins", "50", "0"], "argument --bins: must be an integer >= 2; got 0"),
+    (["--nreps", "-1"], "argument --nreps: must be an integer >= 0"),
+    (["--ksg-k", "0"], "argument --ksg-k: must be an integer >= 1; got 0"),
+    (["--null", "-1"], "argument --null: must be an integer >= 0; got -1"),
+    (["--boot", "x"], "argument --boot: must be an integer >= 0; got 'x'"),
+    (["--samples", "0"], "argument --samples: must be an integer >= 1; got 0"),
+    (["--samples", "200"], "--null 20 --boot 20 --ksg-null 3 --ksg-boot 6 need at least 2 episodes: give "
+                           "--samples 201 or more, or --null 0 --boot 0 --ksg-null 0 --ksg-boot 0"),
+    (["--samples", "200", "--null", "0", "--boot", "0", "--no-ksg", "--bins", "300"],
+     "200 samples are fewer than --bins 300"),
+    (["--samples", "1000000000000"], "1000000000000 samples would need about 4.8e+06 GB of memory (4800 bytes "
+                                     "per sample); the limit is 1000000"),
+    (["--samples", "400", "--ksg-samples", "3"], "KSG with --ksg-k 3 needs more than 4 samples"),
+    (["--seed", "-1"], "argument --seed: must be an integer in [0, 4294967287]"),
+    (["--position", "elbow"], "unknown diagnostic 'elbow'; valid: tip_position, puck_position"),
+]
+
+
+@pytest.mark.parametrize(("argv", "message"), MI_CASES)
+def test_flexsuite_mi_refuses_bad_arguments_before_any_work(argv, message, tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(mi_cli, "analyse", _no_work)
+    monkeypatch.setattr(mi_cli.mi_data, "collect_random_policy", _no_work)
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as e:
+        mi_cli.main([*argv, "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2
+    assert err.splitlines()[-1].startswith("flexsuite-mi: error: ") and message in err.splitlines()[-1]
+    assert "Traceback" not in err
+    assert not out.exists()
+
+
+def test_flexsuite_mi_accepts_the_bounds(monkeypatch):
+    """The smallest valid values pass the checks (and then the work starts)."""
+    monkeypatch.setattr(mi_cli, "analyse", _no_work)
+    with pytest.raises(AssertionError, match="work started"):
+        mi_cli.main(["--samples", "201", "--bins", "2", "--nreps", "0", "--ksg-k", "1", "--seed",
+                     str(2**32 - 1 - 8), "--levels", "0", "8", "--robot", "flex_reacher", "--task", "reach"])
+
+
+DEMO_CASES = [
+    (["--seed", "-1"], "argument --seed: must be an integer in [0, 4294967295] (a numpy RandomState seed); got -1"),
+    (["--seed", str(2**32)], "got 4294967296"),
+    (["--episodes", "0"], "argument --episodes: must be an integer >= 1; got 0"),
+    (["--flex", "9"], "argument --flex: invalid choice: 9 (choose from 0, 1, 2, 3, 4, 5, 6, 7, 8)"),
+    (["--sensors", "gps"], "argument --sensors: invalid choice: 'gps' (choose from 'angles', 'imu', 'both')"),
+]
+
+
+@pytest.mark.parametrize(("argv", "message"), DEMO_CASES)
+def test_flexsuite_demo_refuses_bad_arguments_before_any_work(argv, message, monkeypatch, capsys):
+    monkeypatch.setattr(demo.suite, "load", _no_work)
+    with pytest.raises(SystemExit) as e:
+        demo.main(argv)
+    err = capsys.readouterr().err
+    assert e.value.code == 2
+    assert err.splitlines()[-1].startswith("flexsuite-demo: error: ") and message in err.splitlines()[-1]
+    assert "Traceback" not in err
