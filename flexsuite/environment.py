@@ -110,4 +110,5 @@ def make_environment(
             )
         kwargs[key] = value
     environment_class = composer.Environment if kwargs.pop("stock_composer_stepping", False) else FlexEnvironment
+    task.raise_exception_on_physics_error = bool(kwargs.get("raise_exception_on_physics_error", True))
     return environment_class(task, random_state=random, **kwargs)

@@ -3,10 +3,19 @@
 Episodes are counted in control steps (exactly `EPISODE_STEPS`), since composer's float time limit can give
 one extra step. A time-limit end is a LAST timestep with discount 1; a task that terminates early (reach)
 returns discount 0 there.
+
+Actions: the energy and control costs of the rewards use the action as the motors apply it, clipped to the
+action spec (MuJoCo clamps ``ctrl`` to the actuators' ``ctrlrange``, so ``[5.0]`` moves the arm exactly as
+``[1.0]`` does and costs the same). A non-finite action (NaN, inf) raises ValueError before it reaches the
+physics, unless the environment was made with ``raise_exception_on_physics_error=False``: then, as dm_control
+does, the (clipped) action is passed on: an infinite entry is the bound MuJoCo would clamp it to, while a NaN
+makes MuJoCo's bad-control warning, which the environment logs as a physics error, ending the episode (LAST,
+reward 0, discount 0; the next ``step`` resets).
 """
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 from dm_control import composer
 from dm_control.composer.observation import observable
@@ -30,6 +39,9 @@ class FlexTask(composer.Task):
         self._task_observables: dict[str, observable.Observable] = {}
         self._steps = 0
         self._last_action = np.zeros(0)
+        self._action_bounds = (np.zeros(0), np.zeros(0))  # the action spec's (minimum, maximum), per episode
+        # Set by `flexsuite.environment.make_environment` from the environment's flag of the same name.
+        self.raise_exception_on_physics_error = True
         physics_timestep = physics_timestep or self._arena.mjcf_model.option.timestep
         self.set_timesteps(control_timestep=control_timestep, physics_timestep=physics_timestep)
         self._enable_sensors(sensors)
@@ -70,16 +82,36 @@ class FlexTask(composer.Task):
 
     def initialize_episode(self, physics, random_state) -> None:
         self._steps = 0
-        self._last_action = np.zeros(self.action_spec(physics).shape)
+        spec = self.action_spec(physics)
+        self._last_action = np.zeros(spec.shape)
+        self._action_bounds = (spec.minimum, spec.maximum)
 
     def before_step(self, physics, action, random_state) -> None:
-        self._last_action = np.asarray(action, dtype=float).copy()
-        super().before_step(physics, action, random_state)
+        """Stores the applied action (clipped to the action spec) for the rewards and sets the controls.
+
+        Raises:
+          ValueError: for a non-finite action, naming the offending entries, unless
+            ``raise_exception_on_physics_error`` is False (see the module docstring).
+        """
+        action = np.asarray(action, dtype=float)
+        bad = ~np.isfinite(action)
+        if bad.any() and self.raise_exception_on_physics_error:
+            raise ValueError(f"the action must be finite; got {action.tolist()} (non-finite at indices "
+                             f"{np.flatnonzero(bad).tolist()}). Valid actions are finite, and clipped to the "
+                             "action spec; environment_kwargs=dict(raise_exception_on_physics_error=False) hands it "
+                             "to the physics as dm_control does.")
+        self._last_action = np.clip(action, *self._action_bounds)
+        super().before_step(physics, self._last_action, random_state)
 
     def after_step(self, physics, random_state) -> None:
         # With legacy_step=False, mj_step leaves positions and sensors one substep behind qpos/qvel; one
-        # mj_forward makes every observation, reward and diagnostic describe the same instant.
-        physics.forward()
+        # mj_forward makes every observation, reward and diagnostic describe the same instant. With
+        # raise_exception_on_physics_error=False, a state the step found invalid has been reported by the
+        # environment (logged, episode ended), so here the forward pass runs unchecked instead of raising.
+        if self.raise_exception_on_physics_error:
+            physics.forward()
+        else:
+            mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
         self._steps += 1
 
     def should_terminate_episode(self, physics) -> bool:

@@ -1,7 +1,8 @@
 """Rewards as pure functions of arrays.
 
 Each function broadcasts over leading batch dimensions, so the composer tasks and any batched path use the
-same code. Units: distances in metres, actions in the actuators' control units ([-1, 1]).
+same code. Units: distances in metres, actions in the actuators' control units ([-1, 1]); the tasks pass the
+action as the motors apply it, clipped to the action spec (`flexsuite.tasks.base.FlexTask.before_step`).
 """
 
 from __future__ import annotations
