@@ -29,8 +29,9 @@ import numpy as np
 
 from analysis import mi_data
 from analysis.mi import mutual_information
-from flexsuite.argtypes import MAX_SEED, bounded_int, seed
+from flexsuite.argtypes import bounded_int, seed
 from flexsuite.levels import VALID_LEVELS
+from flexsuite.seeding import MAX_SEED
 from flexsuite.sensors import SENSOR_SETS
 
 ROBOTS = ("flex_reacher", "flex_thrower", "flex_ant")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-MAX_SEED = 2**32 - 1  # numpy's RandomState takes seeds in [0, 2**32 - 1]
+from flexsuite.seeding import MAX_SEED
 
 
 def bounded_int(minimum: int, maximum: int | None = None, why: str = "") -> Callable[[str], int]:

@@ -11,6 +11,8 @@ from dm_control import composer
 from dm_control.composer.observation import updater as observation_updater
 from dm_control.rl import control
 
+from flexsuite.seeding import check_random
+
 # Settings we fix: all sensors describe the same instant (legacy_step=False), observation shapes without the
 # singleton buffer axis, the MJCF compiled once (it does not change between episodes), and episodes ended by
 # the task's own step count (no float time limit).
@@ -100,8 +102,10 @@ def make_environment(
         and ``stock_composer_stepping=True`` to step substeps one by one with composer's own loop.
 
     Raises:
-      ValueError: for an environment_kwargs key outside `ALLOWED_ENVIRONMENT_KWARGS`.
+      ValueError: for an environment_kwargs key outside `ALLOWED_ENVIRONMENT_KWARGS`, or a ``random`` that
+        `check_random` refuses.
     """
+    random = check_random(random)
     kwargs = dict(FIXED_ENVIRONMENT_KWARGS)
     for key, value in dict(environment_kwargs or {}).items():
         if key not in ALLOWED_ENVIRONMENT_KWARGS:

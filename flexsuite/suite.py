@@ -4,9 +4,9 @@
     env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=4, sensors="angles", random=0))
 
 `task_kwargs`: ``flex`` (flexibility level 0..8, default `flexsuite.levels.DEFAULT_LEVEL` = 4; 0 is rigid),
-``sensors`` (``"angles"`` default, ``"imu"``, ``"both"``), ``random`` (an integer seed, a
-`np.random.RandomState`, or None). `environment_kwargs` are passed to the composer Environment (see
-`flexsuite.environment.ALLOWED_ENVIRONMENT_KWARGS`).
+``sensors`` (``"angles"`` default, ``"imu"``, ``"both"``), ``random`` (an integer seed in [0, 2**32 - 1],
+a `np.random.RandomState`, used and advanced in place, or None). `environment_kwargs` are passed to the
+composer Environment (see `flexsuite.environment.ALLOWED_ENVIRONMENT_KWARGS`).
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from collections.abc import Mapping
 from dm_control import composer
 
 from flexsuite.levels import DEFAULT_LEVEL, get_level
+from flexsuite.seeding import check_random
 from flexsuite.sensors import DEFAULT_SENSORS, groups_for
 from flexsuite.tasks import ant, reacher, thrower
 
@@ -52,8 +53,8 @@ def load(
     """Returns a `dm_env.Environment` for a flexsuite task.
 
     Raises:
-      ValueError: for an unknown domain, task, task_kwargs key, flexibility level or sensor set; the
-        message names the valid choices.
+      ValueError: for an unknown domain, task, task_kwargs key, flexibility level, sensor set or ``random``
+        (`flexsuite.seeding.check_random`); the message names the valid choices.
     """
     if domain_name not in _DOMAINS:
         raise ValueError(f"unknown domain {domain_name!r}; valid domains are {list(_DOMAINS)}.")
@@ -67,8 +68,9 @@ def load(
     level = get_level(kwargs.get("flex", DEFAULT_LEVEL))
     sensors = kwargs.get("sensors", DEFAULT_SENSORS)
     groups_for(sensors)  # validates
+    random = check_random(kwargs.get("random"))
     factory = _DOMAINS[domain_name].SUITE[task_name]
-    return factory(level, sensors, random=kwargs.get("random"), environment_kwargs=environment_kwargs)
+    return factory(level, sensors, random=random, environment_kwargs=environment_kwargs)
 
 
 def describe(domain_name: str, task_name: str) -> str:

@@ -141,11 +141,29 @@ def test_different_seeds_give_different_starts(domain, task):
 
 
 def test_a_random_state_object_is_accepted_and_advanced():
+    """The RandomState passed is the one the episodes draw from: it advances, and an identical copy gives the
+    same episodes while another seed does not."""
+
+    def starts(random, episodes=3):
+        env = suite.load("flex_reacher", "stay", task_kwargs=dict(random=random))
+        assert random is None or not isinstance(random, np.random.RandomState) or env.random_state is random
+        return [env.reset().observation["tip_to_goal"].copy() for _ in range(episodes)]
+
     rng = np.random.RandomState(5)
-    env = suite.load("flex_reacher", "stay", task_kwargs=dict(random=rng))
-    first = env.reset().observation["tip_to_goal"]
-    second = env.reset().observation["tip_to_goal"]
-    assert not np.array_equal(first, second)
+    before = rng.get_state()[1].copy()
+    episodes = starts(rng)
+    assert not np.array_equal(rng.get_state()[1], before)  # drawn from this very object
+    assert not np.array_equal(episodes[0], episodes[1])
+    np.testing.assert_array_equal(episodes, starts(np.random.RandomState(5)))
+    assert not np.array_equal(episodes, starts(np.random.RandomState(6)))
+
+
+def test_numpy_integer_seeds_equal_python_integer_seeds():
+    def start(random):
+        return suite.load("flex_reacher", "stay", task_kwargs=dict(random=random)).reset().observation["tip_to_goal"]
+
+    np.testing.assert_array_equal(start(np.int64(7)), start(7))
+    np.testing.assert_array_equal(start(np.uint32(2**32 - 1)), start(2**32 - 1))
 
 
 def test_defaults_are_documented_level_and_sensor_set():
@@ -167,6 +185,8 @@ def test_defaults_are_documented_level_and_sensor_set():
         (("flex_reacher", "reach"), {"flex": True}, ["integer", "0..8"]),
         (("flex_reacher", "reach"), {"sensors": "lidar"}, ["unknown sensor set", "angles", "imu", "both"]),
         (("flex_reacher", "reach"), {"sensor": "imu"}, ["unknown task_kwargs", "flex", "sensors", "random"]),
+        *[(("flex_reacher", "reach"), {"random": bad}, ["random", "seed in [0, 4294967295]", "RandomState", "None"])
+          for bad in (2.5, "abc", -1, True, False, 2**32, np.float64(3.0), [1, 2])],
     ],
 )
 def test_bad_input_raises_value_error_naming_the_valid_choices(args, kwargs, fragments):
