@@ -26,8 +26,14 @@ def _series(rows, robot, target, sensors, label, field):
     return a[:, 0], a[:, 1], a[:, 2], a[:, 3]
 
 
-def plot_fig4(rows: Sequence[dict[str, object]], path: str) -> None:
-    """Writes the figure to ``path`` (format from the extension)."""
+def plot_fig4(rows: Sequence[dict[str, object]], path: str | None = None):
+    """Draws the figure and returns it (a `matplotlib.figure.Figure`); writes it to ``path`` if given (format
+    from the extension).
+
+    Layout: axes ``[row * n_robots + column]`` are the panels (row 0 end-effector, row 1 reward), each with
+    its right-hand twin after them; per panel one errorbar series per sensor set and corrected estimator, one
+    dotted raw-ASH line per sensor set on the twin; one figure legend with the first panel's series.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -78,5 +84,7 @@ def plot_fig4(rows: Sequence[dict[str, object]], path: str) -> None:
                  "(dashed), 95% intervals\nright axis: raw ASH as in the paper (dotted)", fontsize=9)
     fig.legend(handles, names, loc="lower center", ncol=3, fontsize=7, frameon=False)
     fig.tight_layout(rect=(0, 0.1, 1, 0.94))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    if path is not None:
+        fig.savefig(path, dpi=110)
+    plt.close(fig)  # out of pyplot's figure list; the returned Figure stays usable
+    return fig
