@@ -74,12 +74,50 @@ def test_ksg_symmetric_and_invariant_to_sample_order_and_monotone_maps(seed, n, 
 
 @STAT
 @given(estimator=st.sampled_from(["ash", "ksg"]), **shapes)
-def test_corrected_mi_is_not_significantly_negative(seed, n, dx, dy, coupling, estimator):
+def test_the_interval_brackets_the_corrected_estimate_and_is_not_significantly_negative(
+        seed, n, dx, dy, coupling, estimator):
     x, y = _pair(seed, max(n, 200), dx, dy, coupling)
     episodes = np.arange(x.shape[0]) // 10
     r = mutual_information(x, y, estimator=estimator, bins=8, nreps=1, episodes=episodes, n_null=8, n_boot=10,
                            confidence=0.99, seed=seed, warn=False)
+    assert r.corrected == pytest.approx(r.estimate - r.null_mean)
+    assert r.ci_low < r.corrected < r.ci_high  # a real interval around the reported number
     assert r.ci_high >= 0
+
+
+@pytest.mark.parametrize("estimator", ["ash", "ksg"])
+def test_the_interval_covers_zero_for_independent_data(estimator):
+    """I(X; Y) = 0 for independent X, Y: the 99% interval of the corrected estimate covers 0 in (nearly)
+    every one of 20 data sets (seen: 20 of 20 for ash, 19 of 20 for ksg)."""
+    covered = 0
+    for seed in range(20):
+        x, y = _pair(seed, 300, 2, 2, 0.0)
+        r = mutual_information(x, y, estimator=estimator, bins=8, nreps=1, episodes=np.arange(300) // 10,
+                               n_null=8, n_boot=10, confidence=0.99, seed=seed, warn=False)
+        covered += r.ci_low <= 0 <= r.ci_high
+    assert covered >= 17
+
+
+@pytest.mark.parametrize("estimator", ["ash", "ksg"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_interval_narrows_with_more_data_and_ksg_covers_the_true_value(estimator, seed):
+    """x ~ N(0, 1), y = x + N(0, 1): I(X; Y) = 0.5 log2(2) = 0.5 bits. Ten times the episodes shrink the
+    interval by about sqrt(10) (seen: 0.25..0.47 of the width); KSG's 95% interval covers 0.5 bits at N = 4000
+    (8-bin ASH measures the binned variables, about 0.45 bits, below the continuous value)."""
+    truth = 0.5 * np.log2(2.0)
+    results = []
+    for n in (400, 4000):
+        x, y = _pair(seed, n, 1, 1, 1.0)
+        results.append(mutual_information(x, y, estimator=estimator, bins=8, nreps=1, episodes=np.arange(n) // 10,
+                                          n_null=5, n_boot=30, seed=seed, warn=False))
+    small, large = results
+    for r in results:
+        assert r.ci_low < r.corrected < r.ci_high
+    assert large.ci_high - large.ci_low < 0.6 * (small.ci_high - small.ci_low)
+    if estimator == "ksg":
+        assert large.ci_low <= truth <= large.ci_high
+    else:
+        assert large.ci_high < truth  # binning loses information
 
 
 @FAST
