@@ -5,7 +5,8 @@
 
 `task_kwargs`: ``flex`` (flexibility level 0..8, default `flexsuite.levels.DEFAULT_LEVEL` = 4; 0 is rigid),
 ``sensors`` (``"angles"`` default, ``"imu"``, ``"both"``), ``random`` (an integer seed, a
-`np.random.RandomState`, or None). `environment_kwargs` are passed to the composer Environment (see
+`np.random.RandomState`, or None); for `flex_ant/walk` also ``terminate_when_unhealthy`` (True default, or
+False). `environment_kwargs` are passed to the composer Environment (see
 `flexsuite.environment.ALLOWED_ENVIRONMENT_KWARGS`).
 """
 
@@ -25,7 +26,9 @@ _DOMAINS = {
     "flex_thrower": thrower,
     "flex_ant": ant,
 }
-TASK_KWARGS = ("flex", "sensors", "random")
+COMMON_TASK_KWARGS = ("flex", "sensors", "random")
+# Task-specific kwargs, passed to the task factories that take them (flex_ant/walk: terminate_when_unhealthy).
+TASK_KWARGS = (*COMMON_TASK_KWARGS, "terminate_when_unhealthy")
 
 
 def _tasks_with_tag(tag: str | None) -> tuple[tuple[str, str], ...]:
@@ -68,7 +71,13 @@ def load(
     sensors = kwargs.get("sensors", DEFAULT_SENSORS)
     groups_for(sensors)  # validates
     factory = _DOMAINS[domain_name].SUITE[task_name]
-    return factory(level, sensors, random=kwargs.get("random"), environment_kwargs=environment_kwargs)
+    specific = {name: value for name, value in kwargs.items() if name not in COMMON_TASK_KWARGS}
+    accepted = [name for name in TASK_KWARGS if name in COMMON_TASK_KWARGS
+                or name in inspect.signature(factory).parameters]
+    if set(specific) - set(accepted):
+        raise ValueError(f"task_kwargs {sorted(set(specific) - set(accepted))} do not apply to "
+                         f"{domain_name}/{task_name}; its valid task_kwargs are {accepted}.")
+    return factory(level, sensors, random=kwargs.get("random"), environment_kwargs=environment_kwargs, **specific)
 
 
 def describe(domain_name: str, task_name: str) -> str:

@@ -27,8 +27,9 @@ EXPECTED = {"angles": {**TASK_OBSERVATIONS, **ANGLES}, "imu": {**TASK_OBSERVATIO
             "both": {**TASK_OBSERVATIONS, **ANGLES, **IMU}}
 
 
-def make(level: int = 4, sensors: str = "angles", seed: int = 0):
-    return suite.load("flex_ant", "walk", task_kwargs=dict(flex=level, sensors=sensors, random=seed))
+def make(level: int = 4, sensors: str = "angles", seed: int = 0, terminate: bool = True):
+    return suite.load("flex_ant", "walk", task_kwargs=dict(flex=level, sensors=sensors, random=seed,
+                                                           terminate_when_unhealthy=terminate))
 
 
 def warnings(physics) -> int:
@@ -132,7 +133,9 @@ def test_ball_springs_follow_the_level_table(level):
         dofs = slice(int(physics.bind(joint).dofadr), int(physics.bind(joint).dofadr) + 3)
         np.testing.assert_allclose(damping[dofs], 2 * flex_level.damping_ratio * i * omega, rtol=1e-9)
         np.testing.assert_array_equal(armature[dofs], 0.0)
-        assert physics.model.jnt_limited[physics.bind(joint).element_id] == 0
+        joint_id = physics.bind(joint).element_id
+        assert physics.model.jnt_limited[joint_id] == 1  # the cone stop on the rotation angle
+        np.testing.assert_allclose(physics.model.jnt_range[joint_id], (0.0, ant_module.BALL_STOP))
     # The period read back from the compiled model is the level's.
     periods = 2 * math.pi * np.sqrt(inertia / physics.model.jnt_stiffness[joints.element_id])
     np.testing.assert_allclose(periods, flex_level.period, rtol=1e-9)
@@ -172,14 +175,14 @@ def test_no_nan_or_warning_under_random_then_bang_bang(level):
     """Fast: one episode per level, uniform random actions for 100 steps, then bang-bang for 100."""
     rng = np.random.RandomState(level)
     half = EPISODE_STEPS // 2
-    run_episode(make(level, "both", seed=level),
+    run_episode(make(level, "both", seed=level, terminate=False),
                 lambda step: rng.uniform(-1, 1, 8) if step < half else rng.choice([-1.0, 1.0], 8))
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("level", VALID_LEVELS)
 def test_no_nan_or_warning_over_whole_random_and_bang_bang_episodes(level):
-    env = make(level, "both", seed=level)
+    env = make(level, "both", seed=level, terminate=False)
     rng = np.random.RandomState(level)
     for _ in range(3):
         run_episode(env, lambda step: rng.uniform(-1, 1, 8))
@@ -243,24 +246,28 @@ def test_ant_reward_terms_on_hand_built_values():
     healthy, low, high = 0.5, 0.1, 1.5
     nothing = np.zeros(8)
     no_contact = np.zeros(12)
-    assert rewards.ant_reward(1.5, nothing, no_contact, healthy) == pytest.approx(2.5)
-    assert rewards.ant_reward(1.5, nothing, no_contact, low) == pytest.approx(1.5)
-    assert rewards.ant_reward(1.5, nothing, no_contact, high) == pytest.approx(1.5)
-    assert rewards.ant_reward(-1.0, nothing, no_contact, healthy) == pytest.approx(0.0)
-    # Energy: 0.5 * sum(a^2).
-    assert rewards.ant_reward(0.0, np.ones(8), no_contact, healthy) == pytest.approx(1.0 - 4.0)
+    assert rewards.ant_reward(1.5, nothing, no_contact, healthy, 1.0) == pytest.approx(2.5)
+    assert rewards.ant_reward(1.5, nothing, no_contact, low, 1.0) == pytest.approx(1.5)
+    assert rewards.ant_reward(1.5, nothing, no_contact, high, 1.0) == pytest.approx(1.5)
+    assert rewards.ant_reward(-1.0, nothing, no_contact, healthy, 1.0) == pytest.approx(0.0)
+    # Energy: 0.02 * sum(a^2) (Gymnasium's 0.5 scaled by (30 / 150)^2).
+    assert rewards.ant_reward(0.0, np.ones(8), no_contact, healthy, 1.0) == pytest.approx(1.0 - 0.16)
     # Contact: 5e-4 * sum(clip(f, -1, 1)^2); big forces saturate at 1 each.
     contact = np.array([0.5, -0.5, 10.0, -10.0] + [0.0] * 8)
-    assert rewards.ant_reward(0.0, nothing, contact, healthy) == pytest.approx(1.0 - 5e-4 * 2.5)
-    # Healthy range is inclusive at both ends.
-    np.testing.assert_array_equal(rewards.ant_healthy([0.19, 0.2, 1.0, 1.01]), [False, True, True, False])
+    assert rewards.ant_reward(0.0, nothing, contact, healthy, 1.0) == pytest.approx(1.0 - 5e-4 * 2.5)
+    # Healthy: height in [0.28, 1.0] m (inclusive) and the torso's up component at least cos(60 deg).
+    np.testing.assert_array_equal(rewards.ant_healthy([0.25, 0.279, 0.28, 1.0, 1.01], 1.0),
+                                  [False, False, True, True, False])
+    np.testing.assert_array_equal(rewards.ant_healthy(0.4, [-1.0, 0.0, 0.49, 0.5, 1.0]),
+                                  [False, False, False, True, True])
     # Batches broadcast.
-    batch = rewards.ant_reward(np.array([0.0, 1.0]), np.zeros((2, 8)), np.zeros((2, 12)), np.array([0.5, 0.1]))
+    batch = rewards.ant_reward(np.array([0.0, 1.0]), np.zeros((2, 8)), np.zeros((2, 12)), np.array([0.5, 0.1]),
+                               np.array([1.0, 1.0]))
     np.testing.assert_allclose(batch, [1.0, 1.0])
 
 
 def test_task_reward_is_ant_reward_of_its_quantities():
-    env = make(8, seed=1)
+    env = make(8, seed=1, terminate=False)
     env.reset()
     task, physics = env.task, env.physics
     rng = np.random.RandomState(0)
@@ -270,7 +277,9 @@ def test_task_reward_is_ant_reward_of_its_quantities():
         action = rng.uniform(-1, 1, 8)
         timestep = env.step(action)
         velocity = (task.torso_position(physics)[0] - x_before) / walk_module.CONTROL_TIMESTEP
-        expected = rewards.ant_reward(velocity, action, task.contact_forces(physics), task.torso_height(physics))
+        up = task.torso_orientation(physics)[8]
+        expected = rewards.ant_reward(velocity, action, task.contact_forces(physics), task.torso_height(physics),
+                                      up)
         assert timestep.reward == pytest.approx(float(expected))
     diagnostics = task.diagnostics(physics)
     assert float(diagnostics["forward_progress"]) == pytest.approx(task.torso_position(physics)[0] - x_start)

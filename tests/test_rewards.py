@@ -44,16 +44,36 @@ def test_thrower_reward_is_energy_only_until_the_last_step_then_proportional_to_
 def test_ant_reward_terms():
     action = np.full(8, 0.5)
     contact = np.zeros(10)
-    healthy = rewards.ant_reward(1.5, action, contact, torso_height=0.55)
-    assert healthy == pytest.approx(1.5 - 0.5 * 8 * 0.25 + 1.0)
-    fallen = rewards.ant_reward(1.5, action, contact, torso_height=0.1)
+    healthy = rewards.ant_reward(1.5, action, contact, torso_height=0.55, torso_up=1.0)
+    assert healthy == pytest.approx(1.5 - 0.02 * 8 * 0.25 + 1.0)
+    fallen = rewards.ant_reward(1.5, action, contact, torso_height=0.1, torso_up=1.0)
     assert fallen == pytest.approx(healthy - 1.0)
-    too_high = rewards.ant_reward(0.0, np.zeros(8), contact, torso_height=1.2)
+    lying = rewards.ant_reward(1.5, action, contact, torso_height=0.25, torso_up=1.0)  # on the torso sphere
+    assert lying == pytest.approx(healthy - 1.0)
+    flipped = rewards.ant_reward(1.5, action, contact, torso_height=0.55, torso_up=-1.0)
+    assert flipped == pytest.approx(healthy - 1.0)
+    too_high = rewards.ant_reward(0.0, np.zeros(8), contact, torso_height=1.2, torso_up=1.0)
     assert too_high == 0.0
     big_contacts = np.array([5.0, -3.0, 0.5])  # clipped to 1, -1, 0.5
-    assert rewards.ant_reward(0.0, np.zeros(8), big_contacts, 0.5) == pytest.approx(1.0 - 5e-4 * 2.25)
-    backwards = rewards.ant_reward(-0.5, np.zeros(8), contact, 0.5)
+    assert rewards.ant_reward(0.0, np.zeros(8), big_contacts, 0.5, 1.0) == pytest.approx(1.0 - 5e-4 * 2.25)
+    backwards = rewards.ant_reward(-0.5, np.zeros(8), contact, 0.5, 1.0)
     assert backwards == pytest.approx(0.5)
+
+
+def test_ant_control_weight_charges_gymnasiums_cost_per_squared_torque():
+    from flexsuite.entities import ant
+
+    # Gymnasium: 0.5 per squared ctrl at 150 N m; ours: the same per squared N m at 30 N m.
+    assert rewards.ant_control_weight(150.0) == pytest.approx(0.5)
+    assert rewards.ANT_CONTROL_WEIGHT == pytest.approx(0.5 * (30.0 / 150.0) ** 2) == pytest.approx(0.02)
+    assert rewards.ANT_CONTROL_WEIGHT == pytest.approx(rewards.ant_control_weight(ant.GEAR))
+    for gear in (15.0, 30.0, 75.0):
+        torque = 0.7 * gear  # N m, from ctrl = 0.7 on every motor
+        cost = rewards.ant_reward(0.0, np.full(8, 0.7), np.zeros(6), 0.5, 1.0) if gear == ant.GEAR else None
+        per_torque = rewards.ant_control_weight(gear) * 0.7**2 / torque**2
+        assert per_torque == pytest.approx(0.5 / 150.0**2)
+        if cost is not None:
+            assert cost == pytest.approx(1.0 - 8 * 0.02 * 0.49)
 
 
 # --- the tasks use these functions on their own state -----------------------------------------------------

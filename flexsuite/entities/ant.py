@@ -19,8 +19,9 @@ This module therefore sizes each ball's spring from the same `FlexLevel` period 
 joint-space inertia in the standing pose (the distal part swinging on the spring, the rest of the ant held).
 Measured with the torso held in the air, the dominant bending period is then 1.4 times the level's at levels 1,
 4 and 8 (the remainder is coupling through the hinges). MuJoCo's ball spring is isotropic, so twist gets the
-same k (a shorter, better damped mode). Ball joints get ``limited=False`` and explicit ``armature=0``; the
-actuated hinges keep Gymnasium's armature and damping.
+same k (a shorter, better damped mode). Ball joints get explicit ``armature=0`` and a cone stop at `BALL_STOP`
+radians of rotation (``limited=True``, ``range=(0, BALL_STOP)``); the actuated hinges keep Gymnasium's
+armature and damping.
 
 Masses: Gymnasium's geometry with a geom density of `DENSITY` kg/m^3 and a `FOOT_MASS` kg ball at the end of
 every shin (see `FOOT_MASS` for why). Actuators: a motor on each of the 8 hinges, ``ctrl`` in [-1, 1],
@@ -63,8 +64,19 @@ HINGE_DAMPING = 1.0  # N m s / rad, Gymnasium's
 # planted, the motor torque goes through the ball springs, and at 150 N m bang-bang actuation bends the
 # stiffest level by 0.3 rad. At 30 N m (still 10 times the knee's weight torque; with Gymnasium's armature of
 # 1 kg m^2 up to 30 rad/s^2 of joint acceleration, a full-range swing in about 0.25 s), bang-bang bends run
-# from about 0.08 rad (level 1) to about 1.3 rad (level 8); see docs/tasks.md.
+# from about 0.08 rad (level 1) to the stop (levels 7-8); see docs/tasks.md. The ant's control cost is scaled
+# to this gear (`flexsuite.tasks.rewards.ant_control_weight`).
 GEAR = 30.0
+GYMNASIUM_GEAR = 150.0  # N m at ctrl = 1 in Gymnasium's ant.xml
+# Radians: every ball joint has a cone stop on its rotation angle (MuJoCo's ball ``range``, second value, with
+# limited=True). Without stops, an open-loop trot bent the floppiest level's balls to 1.6 rad and bang-bang at
+# resonance to 2.2 rad (folded legs). At 0.75 rad with a stiff stop (`BALL_STOP_SOLREF`) the peak bend under
+# random, bang-bang, resonant and trotting actions stays under 0.9 rad at every level (docs/tasks.md). A stop
+# keeps each level's spring (its period, from the level table) unchanged, where stiffer springs would not.
+BALL_STOP = 0.75
+# (time constant s, damping ratio) of the stop: 5 physics steps, stiffer than MuJoCo's default (0.02 s), so
+# that a fast fold presses at most about 0.15 rad past the stop; 2 steps is MuJoCo's stability floor.
+BALL_STOP_SOLREF = (0.01, 1.0)
 FRICTION = (1.0, 0.5, 0.5)  # Gymnasium's
 ANT_COLLISION = dict(contype=1, conaffinity=0)  # collides with the floor (bit 1), never with itself
 
@@ -189,7 +201,8 @@ class FlexAnt(composer.Entity):
         body = parent.add("body", name=f"{name}_distal", pos=offset)
         if ball_springs is not None:
             stiffness, damping = ball_springs[len(self._pseudo_joints)]
-            joint = body.add("joint", name=f"{name}_pseudo", type="ball", limited=False, armature=0.0,
+            joint = body.add("joint", name=f"{name}_pseudo", type="ball", limited=True,
+                             range=(0.0, BALL_STOP), solreflimit=BALL_STOP_SOLREF, armature=0.0,
                              stiffness=stiffness, damping=damping)
             self._pseudo_joints.append(joint)
         self._segment_bodies.append((parent, body))

@@ -1,10 +1,15 @@
 """The `flex_ant` domain: the flexible ant walks along +x (`walk`).
 
-Reward per step (Gymnasium Ant-v5 terms, `rewards.ant_reward`): the torso's forward velocity along +x (its
-x displacement over the control step divided by the control timestep, as Gymnasium computes it), minus
-``0.5 * sum(action^2)``, minus ``5e-4 * sum(clip(cfrc_ext, -1, 1)^2)`` over the ant's bodies, plus 1 while the
-torso height is within (0.2, 1.0) m. No early termination: every episode lasts exactly 200 control steps
-with discount 1 (the healthy term rewards staying up; falling only forfeits it).
+Reward per step (`rewards.ant_reward`): the torso's forward velocity along +x (its x displacement over the
+control step divided by the control timestep, as Gymnasium computes it), minus ``0.02 * sum(action^2)``
+(Gymnasium's ``0.5`` per squared ctrl at its gear of 150 N m, scaled by ``(30 / 150)^2`` to charge the same per
+squared N m of torque at our gear, `rewards.ant_control_weight`), minus ``5e-4 * sum(clip(cfrc_ext, -1, 1)^2)``
+over the ant's bodies, plus 1 while healthy: torso height within (0.28, 1.0) m and the torso's z axis within
+60 degrees of world up (`rewards.ant_healthy`). Lying on the torso (0.25 m) or flipped is unhealthy.
+
+Termination (task kwarg ``terminate_when_unhealthy``, default True as Gymnasium's Ant): the episode ends at
+the first unhealthy step with discount 0 (dm_env's terminal convention); otherwise (and with False) it lasts
+exactly 200 control steps and ends with discount 1 (a time limit).
 
 Control timestep: 0.05 s (25 physics substeps of 0.002 s), Gymnasium's Ant ``dt`` (frame_skip 5 x 0.01 s),
 so an action persists as long as in the environment the paper modified and the per-step reward has the same
@@ -40,12 +45,21 @@ SUITE = containers.TaggedTasks()
 CONTROL_TIMESTEP = 0.05  # seconds: 25 substeps of 0.002 s (Gymnasium's Ant dt)
 START_NOISE = 0.1  # radians: uniform noise on each hinge angle at the start (Gymnasium's reset noise scale)
 FLOOR_SIZE = 10.0  # metres, half-width of the drawn floor (the plane collides everywhere)
+TERMINATE_CHOICES = (True, False)  # valid values of `terminate_when_unhealthy`
+
+
+def check_terminate_when_unhealthy(value: object) -> bool:
+    """Returns `value` if it is True or False (Python or NumPy booleans); else raises ValueError."""
+    if not isinstance(value, bool | np.bool_):
+        raise ValueError(f"terminate_when_unhealthy must be one of {list(TERMINATE_CHOICES)}, got {value!r}.")
+    return bool(value)
 
 
 class Walk(FlexTask):
-    """Walk along +x for 200 steps (0.05 s each)."""
+    """Walk along +x for 200 steps (0.05 s each), ending early when unhealthy if `terminate_when_unhealthy`."""
 
-    def __init__(self, level: FlexLevel, sensors: str) -> None:
+    def __init__(self, level: FlexLevel, sensors: str, terminate_when_unhealthy: bool = True) -> None:
+        self._terminate_when_unhealthy = check_terminate_when_unhealthy(terminate_when_unhealthy)
         self._arena = FlexArena(floor_size=FLOOR_SIZE)
         self._robot = FlexAnt(level)
         self._arena.add_free_entity(self._robot)
@@ -70,6 +84,18 @@ class Walk(FlexTask):
 
     def torso_height(self, physics) -> float:
         return float(self.torso_position(physics)[2])
+
+    def torso_up(self, physics) -> float:
+        """World-z component of the torso's z axis: 1 upright, -1 upside down."""
+        return float(self.torso_orientation(physics)[8])
+
+    def healthy(self, physics) -> bool:
+        """`rewards.ant_healthy` of the torso's height and up component."""
+        return bool(rewards.ant_healthy(self.torso_height(physics), self.torso_up(physics)))
+
+    @property
+    def terminate_when_unhealthy(self) -> bool:
+        return self._terminate_when_unhealthy
 
     def torso_velocity(self, physics) -> np.ndarray:
         """World-frame linear velocity of the torso centre, m/s, shape (3,)."""
@@ -119,7 +145,18 @@ class Walk(FlexTask):
 
     def get_reward(self, physics) -> float:
         return float(rewards.ant_reward(self.forward_velocity(physics), self._last_action,
-                                        self.contact_forces(physics), self.torso_height(physics)))
+                                        self.contact_forces(physics), self.torso_height(physics),
+                                        self.torso_up(physics)))
+
+    def _fell(self, physics) -> bool:
+        return self._terminate_when_unhealthy and not self.healthy(physics)
+
+    def should_terminate_episode(self, physics) -> bool:
+        return self.last_step or self._fell(physics)
+
+    def get_discount(self, physics) -> float:
+        """0 at an unhealthy end (terminal), else 1 (the time limit included)."""
+        return 0.0 if self._fell(physics) else 1.0
 
     def success(self, physics) -> None:
         """Walking has no notion of success."""
@@ -130,11 +167,13 @@ class Walk(FlexTask):
             **self._robot.diagnostics(physics),
             "forward_progress": np.asarray(self.forward_progress(physics)),
             "forward_velocity": np.asarray(self.forward_velocity(physics)),
-            "healthy": np.asarray(rewards.ant_healthy(self.torso_height(physics))),
+            "healthy": np.asarray(self.healthy(physics)),
         }
 
 
 @SUITE.add("benchmarking")
-def walk(level: FlexLevel, sensors: str, random=None, environment_kwargs=None) -> composer.Environment:
-    """Walk along +x: forward velocity minus energy and contact costs plus a healthy bonus; 200 steps."""
-    return make_environment(Walk(level, sensors), random, environment_kwargs)
+def walk(level: FlexLevel, sensors: str, random=None, environment_kwargs=None,
+         terminate_when_unhealthy: bool = True) -> composer.Environment:
+    """Walk along +x: forward velocity minus energy and contact costs plus a healthy bonus; 200 steps, or
+    until the ant is unhealthy (lying on its torso, flipped) if `terminate_when_unhealthy` (default)."""
+    return make_environment(Walk(level, sensors, terminate_when_unhealthy), random, environment_kwargs)
