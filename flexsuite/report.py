@@ -11,10 +11,11 @@ import math
 
 import numpy as np
 
-from flexsuite import suite
-from flexsuite.entities.ant import ball_bending_inertias, ball_spring_constants
+from flexsuite import ant_dynamics, suite
+from flexsuite.entities.ant import BALL_STOP, ball_bending_inertias, ball_spring_constants
 from flexsuite.levels import LEVELS, FlexLevel
 from flexsuite.sensors import SENSOR_SETS
+from flexsuite.tasks.ant_gait import ant_reference_scores
 
 PULSE_STEPS = 5  # control steps of full torque (0.1 s at 0.02 s per step)
 SETTLE_STEPS = 50  # control steps observed after the pulse starts
@@ -112,6 +113,51 @@ def ant_springs_markdown() -> str:
     return "\n".join(rows)
 
 
+def ant_dynamics_markdown() -> str:
+    """The ant's ball joints measured per level: free bending (torso held), peak bends, time at the stop."""
+    rows = [
+        f"Stop at {BALL_STOP} rad; \"near\" is within 10% of it. Free bending: every ball released from a"
+        f" {ant_dynamics.RELEASE_BEND} rad bend, torso held in the air, no gravity, no torque (thigh and shin"
+        " balls move in one mode). Peaks over every ball in `walk` (seed 0): a 0.1 s full-torque pulse of all"
+        " motors, then 1 s; 200 steps of bang-bang at the measured period (half-period in control steps;"
+        " levels 1-3 are faster than 2 steps); 200 steps of the reference trot.",
+        "",
+        "| level | table period (s) | measured period (s) | measured damping ratio | peak bend, pulse (rad)"
+        " | bang-bang half-period (steps) | peak bend, bang-bang (rad) | peak bend, trot (rad)"
+        " | near the stop, bang-bang | near the stop, trot |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+        "| 0 | rigid | - | - | 0 | - | 0 | 0 | 0 | 0 |",
+    ]
+    for level in LEVELS[1:]:
+        thigh, _ = ant_dynamics.free_bending(level.level)
+        bends = ant_dynamics.bend_summary(level.level)
+        rows.append(
+            f"| {level.level} | {level.period:.4f} | {thigh.period:.4f} | {thigh.damping_ratio:.3f}"
+            f" | {bends['pulse']:.3f} | {ant_dynamics.resonant_half_period(level.level)} | {bends['resonant']:.3f}"
+            f" | {bends['trot']:.3f} | {bends['resonant_near_stop']:.0%} | {bends['trot_near_stop']:.0%} |")
+    return "\n".join(rows)
+
+
+ANT_REFERENCE_LEVELS = (0, 4, 8)
+ANT_REFERENCE_EPISODES = 3
+
+
+def ant_references_markdown() -> str:
+    """Mean return, distance and length of the zero, random and trot references at a few levels."""
+    rows = [
+        f"Means over {ANT_REFERENCE_EPISODES} episodes (seed 0; early termination on) of"
+        " `flexsuite.tasks.ant_gait.ant_reference_scores`.",
+        "",
+        "| level | policy | return | forward distance (m) | episode length (steps) |",
+        "|---|---|---|---|---|",
+    ]
+    for level in ANT_REFERENCE_LEVELS:
+        for name, score in ant_reference_scores(level, ANT_REFERENCE_EPISODES, seed=0).items():
+            rows.append(f"| {level} | {name} | {score['return']:.1f} | {score['distance']:.2f}"
+                        f" | {score['steps']:.0f} |")
+    return "\n".join(rows)
+
+
 def observations_markdown() -> str:
     rows = ["| task | sensors | observation | shape |", "|---|---|---|---|"]
     for domain, task in suite.ALL_TASKS:
@@ -134,6 +180,10 @@ def generated_markdown() -> str:
         levels_markdown(),
         "### Ball-joint springs of the ant",
         ant_springs_markdown(),
+        "### Ball-joint dynamics of the ant (measured)",
+        ant_dynamics_markdown(),
+        "### Reference scores of the ant",
+        ant_references_markdown(),
         "### Observations per task and sensor set",
         observations_markdown(),
         GENERATED_END,

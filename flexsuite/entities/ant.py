@@ -126,7 +126,8 @@ class FlexAntObservables(composer.Observables):
         return observable.Generic(lambda physics: self._entity.sensor_reading(physics, "feet_gyros"))
 
 
-def _unit(x: float, y: float) -> np.ndarray:
+def horizontal_unit(x: float, y: float) -> np.ndarray:
+    """The horizontal unit vector along (x, y), shape (3,): a leg's direction from its x and y signs."""
     return np.array([x, y, 0.0]) / math.hypot(x, y)
 
 
@@ -158,7 +159,7 @@ class FlexAnt(composer.Entity):
         self._hips, self._knees, self._pseudo_joints, self._foot_sites = [], [], [], []
         self._segment_bodies = []  # per pseudo-joint: (proximal body, distal body)
         for leg, sx, sy in LEGS:
-            u = _unit(sx, sy)
+            u = horizontal_unit(sx, sy)
             capsule = dict(type="capsule", size=(LIMB_RADIUS,), density=DENSITY, friction=FRICTION,
                            **ANT_COLLISION)
             aux = np.array([sx, sy, 0.0]) * AUX_REACH
@@ -374,7 +375,7 @@ def ball_bending_inertias() -> tuple[float, ...]:
     for joint, (_, sx, sy) in zip(ant.pseudo_joints, [leg for leg in LEGS for _ in SEGMENTS], strict=True):
         dof = int(physics.bind(joint).dofadr)
         block = full[dof:dof + 3, dof:dof + 3]
-        u = _unit(sx, sy)  # the segment's axis in the ball's frame
+        u = horizontal_unit(sx, sy)  # the segment's axis in the ball's frame
         a1 = np.cross((0.0, 0.0, 1.0), u)
         a2 = np.cross(u, a1)
         inertias.append(np.mean([a @ block @ a for a in (a1, a2)]))

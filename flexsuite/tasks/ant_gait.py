@@ -1,0 +1,108 @@
+"""Scripted references for `flex_ant/walk`: an open-loop trot, zero actions and uniform-random actions.
+
+The trot drives every hip and knee with one sinusoid of `TROT_FREQUENCY` Hz at full amplitude (ctrl in
+[-1, 1]); the two diagonal leg pairs run half a cycle apart, each knee a quarter cycle behind its hip, and the
+hip signs make the feet push backwards on the ground. One parameter set serves every level: it was chosen
+from a grid of 16 hip-sign patterns x 3 frequencies x 2 knee phases, then 5 frequencies (0.5-1.5 Hz) x 3
+hip amplitudes x 2 knee amplitudes x 3 knee offsets, as the set with the best worst return over levels 0, 4
+and 8 (seed 0). docs/tasks.md lists `ant_reference_scores` at levels 0, 4 and 8.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import dm_env
+import numpy as np
+
+from flexsuite import suite
+from flexsuite.levels import get_level
+from flexsuite.tasks.ant import CONTROL_TIMESTEP
+
+TROT_FREQUENCY = 0.75  # Hz: one stride per 1.33 s (27 control steps)
+TROT_HIP_SIGNS = (1.0, -1.0, -1.0, 1.0)  # per leg, `LEG_NAMES` order
+TROT_LEG_PHASES = (0.0, math.pi, 0.0, math.pi)  # radians: diagonal pairs (legs 0, 2 and 1, 3) in phase
+TROT_KNEE_PHASE = -math.pi / 2  # radians, knee relative to its hip
+NUM_ACTIONS = 8
+
+Policy = Callable[[dm_env.TimeStep], np.ndarray]
+
+
+def trot_action(step: int) -> np.ndarray:
+    """The trot's action (shape (8,), hip, knee per leg) at control step `step` of an episode."""
+    phase = 2.0 * math.pi * TROT_FREQUENCY * step * CONTROL_TIMESTEP + np.asarray(TROT_LEG_PHASES)
+    action = np.empty(NUM_ACTIONS)
+    action[0::2] = np.asarray(TROT_HIP_SIGNS) * np.sin(phase)
+    action[1::2] = np.sin(phase + TROT_KNEE_PHASE)
+    return action
+
+
+class _OpenLoop:
+    """A policy that plays `action(step)`, counting control steps from each episode's FIRST timestep."""
+
+    def __init__(self, action: Callable[[int], np.ndarray]) -> None:
+        self._action = action
+        self._step = 0
+
+    def __call__(self, timestep: dm_env.TimeStep) -> np.ndarray:
+        if timestep.first():
+            self._step = 0
+        action = self._action(self._step)
+        self._step += 1
+        return action
+
+
+def trot_policy(level: int) -> Policy:
+    """The open-loop trot at flexibility `level` (0..8; the same gait at every level): a callable from the
+    current timestep to the next action, shape (8,). It restarts its clock at every FIRST timestep."""
+    get_level(level)  # validates
+    return _OpenLoop(trot_action)
+
+
+def zero_policy(level: int) -> Policy:
+    """No torque at all: the ant stands (and at level 8 sinks onto its torso within about 7 s)."""
+    get_level(level)
+    return _OpenLoop(lambda step: np.zeros(NUM_ACTIONS))
+
+
+def random_policy(level: int, seed: int = 0) -> Policy:
+    """Independent uniform actions in [-1, 1]^8 every control step, from `np.random.RandomState(seed)`."""
+    get_level(level)
+    rng = np.random.RandomState(seed)
+    return _OpenLoop(lambda step: rng.uniform(-1.0, 1.0, NUM_ACTIONS))
+
+
+def run_episode(env, policy: Policy, on_step: Callable[[], None] | None = None) -> dict[str, float]:
+    """One episode of `policy` in a `flex_ant/walk` environment: its return, forward distance (metres of
+    torso x displacement) and length (control steps). `on_step` is called after every step."""
+    timestep = env.reset()
+    x_start = env.task.torso_position(env.physics)[0]
+    total, steps = 0.0, 0
+    while not timestep.last():
+        timestep = env.step(policy(timestep))
+        total += timestep.reward
+        steps += 1
+        if on_step is not None:
+            on_step()
+    distance = float(env.task.torso_position(env.physics)[0] - x_start)
+    return {"return": float(total), "distance": distance, "steps": float(steps)}
+
+
+def ant_reference_scores(level: int, episodes: int = 3, seed: int = 0) -> dict[str, dict[str, float]]:
+    """Mean return, forward distance (metres per episode) and episode length (control steps) of the zero,
+    uniform-random and trot references on `flex_ant/walk` at `level` (defaults: early termination on),
+    over `episodes` episodes whose start noise is drawn from `seed`.
+
+    Returns:
+      ``{"zero": {...}, "random": {...}, "trot": {...}}``, each ``{"return", "distance", "steps"}``.
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes must be a positive integer, got {episodes!r}.")
+    policies = {"zero": zero_policy(level), "random": random_policy(level, seed), "trot": trot_policy(level)}
+    scores = {}
+    for name, policy in policies.items():
+        env = suite.load("flex_ant", "walk", task_kwargs=dict(flex=level, random=seed))
+        runs = [run_episode(env, policy) for _ in range(episodes)]
+        scores[name] = {key: float(np.mean([run[key] for run in runs])) for key in runs[0]}
+    return scores
