@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 from dm_control import mjcf
 
-from flexsuite import suite
+from flexsuite import ant_dynamics, suite
 from flexsuite.entities import FlexAnt
 from flexsuite.entities import ant as ant_module
 from flexsuite.levels import LEVELS, VALID_LEVELS
 from flexsuite.sensors import SENSOR_SETS
 from flexsuite.tasks import ant as walk_module
-from flexsuite.tasks import rewards
+from flexsuite.tasks import ant_gait, rewards
 from flexsuite.tasks.base import EPISODE_STEPS
 
 GRAVITY = 9.81
@@ -351,3 +351,134 @@ def test_entity_builds_standalone():
     physics = mjcf.Physics.from_mjcf_model(ant.mjcf_model)
     assert physics.model.nu == 8
     assert len(ant.foot_sites) == 4
+
+
+# --- a reward that pays for walking, the healthy rule and early termination --------------------------------
+@pytest.mark.parametrize("level", (0, 4, 8))
+def test_the_trot_walks_forward_and_outscores_standing_still(level):
+    scores = ant_gait.ant_reference_scores(level, episodes=2, seed=0)
+    zero, trot = scores["zero"], scores["trot"]
+    assert abs(zero["distance"]) < 0.1
+    assert trot["distance"] > 1.0  # metres per 10 s episode
+    assert trot["steps"] == EPISODE_STEPS  # the trot never falls
+    assert trot["return"] > zero["return"] + 50.0
+    assert scores["random"]["return"] < trot["return"]
+
+
+def test_trot_policy_restarts_its_clock_every_episode():
+    env = make(0)
+    policy = ant_gait.trot_policy(0)
+    first = [policy(timestep) for timestep in (env.reset(), env.step(np.zeros(8)))]
+    again = policy(env.reset())
+    np.testing.assert_array_equal(again, first[0])
+    np.testing.assert_array_equal(first[0], ant_gait.trot_action(0))
+    np.testing.assert_array_equal(first[1], ant_gait.trot_action(1))
+    with pytest.raises(ValueError, match="valid levels"):
+        ant_gait.trot_policy(9)
+    with pytest.raises(ValueError, match="episodes"):
+        ant_gait.ant_reference_scores(0, episodes=0)
+
+
+def place_torso(env, height: float, quaternion) -> None:
+    env.task.ant.set_pose(env.physics, position=np.array([0.0, 0.0, height]), quaternion=np.asarray(quaternion))
+    env.physics.forward()
+
+
+@pytest.mark.parametrize("level", (0, 8))
+def test_lying_on_the_torso_or_flipped_is_unhealthy_and_terminates(level):
+    env = make(level)
+    env.reset()
+    task, physics = env.task, env.physics
+    assert task.healthy(physics) and not task.should_terminate_episode(physics)
+    upright, upside_down = (1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0)
+    on_its_side = (math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0, 0.0)
+    for height, quaternion in ((ant_module.TORSO_RADIUS, upright), (ant_module.TORSO_RADIUS, upside_down),
+                               (0.4, upside_down), (0.4, on_its_side)):
+        place_torso(env, height, quaternion)
+        assert not task.healthy(physics), (height, quaternion)
+        assert task.should_terminate_episode(physics) and task.get_discount(physics) == 0.0
+    place_torso(env, 0.4, upright)
+    assert task.healthy(physics) and task.get_discount(physics) == 1.0
+    # Flipped onto its back: the very next step is terminal, with discount 0 and no healthy bonus.
+    place_torso(env, ant_module.TORSO_RADIUS + 0.01, upside_down)
+    timestep = env.step(np.zeros(8))
+    assert timestep.last() and timestep.discount == 0.0
+    assert timestep.reward < 0.5
+    assert not bool(task.diagnostics(physics)["healthy"])
+
+
+def test_the_unpowered_floppiest_ant_lies_down_and_the_episode_ends_early():
+    env = make(8)
+    timestep, steps = env.reset(), 0
+    while not timestep.last():
+        timestep = env.step(np.zeros(8))
+        steps += 1
+    assert steps < EPISODE_STEPS and timestep.discount == 0.0
+    assert env.task.torso_height(env.physics) < rewards.ANT_HEALTHY_Z_RANGE[0]
+
+
+def test_without_termination_the_episode_lasts_200_steps_and_lying_forfeits_the_bonus():
+    env = make(8, terminate=False)
+    assert not env.task.terminate_when_unhealthy
+    timestep, steps, last_rewards = env.reset(), 0, []
+    while not timestep.last():
+        timestep = env.step(np.zeros(8))
+        steps += 1
+        assert timestep.discount == 1.0
+        last_rewards.append(timestep.reward)
+    assert steps == EPISODE_STEPS
+    assert not env.task.healthy(env.physics)  # it lies on its torso
+    assert max(last_rewards[-10:]) < 0.1 and min(last_rewards[:10]) > 0.9
+
+
+@pytest.mark.parametrize("value", ["yes", 1, 0, None, 1.0, "True"])
+def test_bad_terminate_when_unhealthy_is_a_value_error_naming_the_choices(value):
+    with pytest.raises(ValueError, match=r"terminate_when_unhealthy must be one of \[True, False\]"):
+        suite.load("flex_ant", "walk", task_kwargs=dict(terminate_when_unhealthy=value))
+
+
+def test_terminate_when_unhealthy_is_only_for_the_ant():
+    assert make(4, terminate=np.bool_(True)).task.terminate_when_unhealthy is True
+    with pytest.raises(ValueError, match=r"do not apply to flex_reacher/reach.*\['flex', 'sensors', 'random'\]"):
+        suite.load("flex_reacher", "reach", task_kwargs=dict(terminate_when_unhealthy=False))
+
+
+# --- the ball joints' stops ----------------------------------------------------------------------------------
+@pytest.mark.parametrize("level", (0, 4, 8))
+def test_no_ball_joint_passes_one_radian_under_any_gait(level):
+    rng = np.random.RandomState(level)
+    actions = {
+        "random": lambda step: rng.uniform(-1, 1, 8),
+        "bang-bang": lambda step: rng.choice([-1.0, 1.0], 8),
+        "trot": ant_gait.trot_action,
+        **{f"square wave, {h} steps": ant_dynamics.bang_bang_action(h) for h in (2, 5, 7)},
+    }
+    for name, action in actions.items():
+        peak = ant_dynamics.bends_under(level, action, EPISODE_STEPS).max()
+        assert peak < 1.0, (name, peak)
+        if level == 0:
+            assert peak == 0.0
+    # The floppiest level does reach its stop: the stop, not the spring, bounds the bend.
+    if level == 8:
+        assert ant_dynamics.bends_under(level, ant_gait.trot_action, EPISODE_STEPS).max() > ant_module.BALL_STOP
+
+
+def test_measured_free_bending_follows_the_level_table():
+    for level in (1, 4, 8):
+        thigh, shin = ant_dynamics.free_bending(level)
+        for mode in (thigh, shin):
+            # One coupled thigh-shin mode, 1.41 times the table's period at every level (docs/tasks.md).
+            assert mode.period / LEVELS[level].period == pytest.approx(1.41, abs=0.03)
+            assert mode.damping_ratio == pytest.approx(LEVELS[level].damping_ratio / 1.41, abs=0.005)
+
+
+def test_oscillation_fit_recovers_a_damped_sinusoid():
+    dt, period, zeta = 0.001, 0.3, 0.05
+    omega = 2 * math.pi / period
+    t = np.arange(0, 3.0, dt)
+    signal = np.exp(-zeta * omega * t) * np.sin(omega * math.sqrt(1 - zeta**2) * t + 0.3)
+    fit = ant_dynamics._oscillation(signal, dt)
+    assert fit.period == pytest.approx(period / math.sqrt(1 - zeta**2), rel=1e-3)
+    assert fit.damping_ratio == pytest.approx(zeta, rel=1e-2)
+    with pytest.raises(RuntimeError):
+        ant_dynamics._oscillation(np.exp(-t), dt)
