@@ -63,17 +63,14 @@ def test_ant_reward_terms():
 def test_ant_control_weight_charges_gymnasiums_cost_per_squared_torque():
     from flexsuite.entities import ant
 
-    # Gymnasium: 0.5 per squared ctrl at 150 N m; ours: the same per squared N m at 30 N m.
+    # Gymnasium: 0.5 per squared ctrl at 150 N m; ours: the same per squared N m of torque at 30 N m.
     assert rewards.ant_control_weight(150.0) == pytest.approx(0.5)
-    assert rewards.ANT_CONTROL_WEIGHT == pytest.approx(0.5 * (30.0 / 150.0) ** 2) == pytest.approx(0.02)
-    assert rewards.ANT_CONTROL_WEIGHT == pytest.approx(rewards.ant_control_weight(ant.GEAR))
+    assert rewards.ANT_CONTROL_WEIGHT == pytest.approx(rewards.ant_control_weight(ant.GEAR)) == pytest.approx(0.02)
     for gear in (15.0, 30.0, 75.0):
-        torque = 0.7 * gear  # N m, from ctrl = 0.7 on every motor
-        cost = rewards.ant_reward(0.0, np.full(8, 0.7), np.zeros(6), 0.5, 1.0) if gear == ant.GEAR else None
-        per_torque = rewards.ant_control_weight(gear) * 0.7**2 / torque**2
-        assert per_torque == pytest.approx(0.5 / 150.0**2)
-        if cost is not None:
-            assert cost == pytest.approx(1.0 - 8 * 0.02 * 0.49)
+        ctrl = 0.7
+        assert rewards.ant_control_weight(gear) * ctrl**2 / (ctrl * gear) ** 2 == pytest.approx(0.5 / 150.0**2)
+    # The reward charges it: full ctrl on the 8 motors costs 8 * 0.02.
+    assert rewards.ant_reward(0.0, np.ones(8), np.zeros(6), 0.5, 1.0) == pytest.approx(1.0 - 8 * 0.02)
 
 
 # --- the tasks use these functions on their own state -----------------------------------------------------
