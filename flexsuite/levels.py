@@ -2,8 +2,10 @@
 
 Level 0 is rigid (no pseudo-joint in the model). Levels 1..8 give the hidden pseudo-joint a spring whose
 natural period runs on a geometric ladder from 0.05 s (stiff) to 0.5 s (floppy), lightly damped
-(damping ratio 0.1), so that a full-torque 0.1 s pulse bends the arm from about 0.01 rad (level 1) to about
-0.5 rad (level 8). The paper scanned flexibility "by adjusting the time-constant on the middle joint"; we use
+(damping ratio 0.1). The arm's motor is sized (`flexsuite.entities.arm`) so that the worst open-loop input,
+full-torque bang-bang at the bending resonance, bends level 8 to about 0.7 rad, short of its 1 rad stop; a
+full-torque 0.1 s pulse then bends it from 0.002 rad (level 1) to 0.12 rad (level 8). The paper scanned
+flexibility "by adjusting the time-constant on the middle joint"; we use
 MuJoCo's ``springdamper="timeconst dampratio"`` joint attribute, which makes the compiler choose stiffness
 and damping from the joint's effective inertia so the mass-spring-damper has that time constant and damping
 ratio. In MuJoCo's convention the natural period is ``2 * pi * timeconst * dampratio``.

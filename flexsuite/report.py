@@ -9,15 +9,11 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import numpy as np
-
 from flexsuite import suite
+from flexsuite.dynamics import pulse_response
 from flexsuite.entities.ant import ball_bending_inertias, ball_spring_constants
 from flexsuite.levels import LEVELS, FlexLevel
 from flexsuite.sensors import SENSOR_SETS
-
-PULSE_STEPS = 5  # control steps of full torque (0.1 s at 0.02 s per step)
-SETTLE_STEPS = 50  # control steps observed after the pulse starts
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,23 +47,6 @@ def compiled_arm_spring(level: FlexLevel) -> CompiledSpring | None:
         inertia=inertia,
         period=2 * math.pi * math.sqrt(inertia / stiffness),
     )
-
-
-def pulse_response(level: int, pulse_steps: int = PULSE_STEPS, steps: int = SETTLE_STEPS) -> dict[str, float]:
-    """Peak pseudo-joint bend (radians) and tip deflection (metres) after a full-torque base pulse.
-
-    The arm starts at rest (seed 0 of `stay`), the base motor gets ctrl = +1 for `pulse_steps` control
-    steps and 0 after, and the peaks are taken over `steps` control steps.
-    """
-    env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=level, random=0))
-    env.reset()
-    peak_bend = peak_deflection = 0.0
-    for i in range(steps):
-        env.step(np.array([1.0 if i < pulse_steps else 0.0]))
-        diagnostics = env.task.diagnostics(env.physics)
-        peak_bend = max(peak_bend, float(np.max(np.abs(diagnostics["pseudo_joint_angles"]))))
-        peak_deflection = max(peak_deflection, float(diagnostics["tip_deflection"]))
-    return {"peak_bend": peak_bend, "peak_tip_deflection": peak_deflection}
 
 
 def levels_markdown() -> str:

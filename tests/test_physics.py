@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from flexsuite import suite
+from flexsuite.dynamics import pulse_response
 from flexsuite.levels import LEVELS, VALID_LEVELS
-from flexsuite.report import compiled_arm_spring, pulse_response
+from flexsuite.report import compiled_arm_spring
 from tests.helpers import bang_bang_actions, make, random_actions, rollout, warning_counts
 
 
@@ -36,9 +37,9 @@ def test_tip_deflection_under_a_torque_pulse_grows_with_the_level():
     bends = [r["peak_bend"] for r in responses]
     assert deflections[0] < 1e-12 and bends[0] == 0.0
     assert all(b > a for a, b in itertools.pairwise(deflections))
-    assert 0.005 <= bends[1] <= 0.02  # level 1: a hundredth of a radian, about 1 mm at the tip
-    assert deflections[1] < 0.002
-    assert 0.3 <= bends[8] <= 0.7  # level 8 bends, it does not fold
+    assert 0.001 <= bends[1] <= 0.004  # level 1: a few thousandths of a radian, under 1 mm at the tip
+    assert deflections[1] < 0.001
+    assert 0.08 <= bends[8] <= 0.2  # level 8 bends, it does not fold
 
 
 @pytest.mark.parametrize("flex", VALID_LEVELS)

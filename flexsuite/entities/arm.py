@@ -5,6 +5,17 @@ horizontal plane (gravity along -z does not load the spring). A torque motor dri
 with ``ctrl`` in [-1, 1] and gear `MOTOR_GEAR` N m. At flexibility levels 1..8 the distal half hangs on a
 passive hinge (the pseudo-joint) with the spring of `flexsuite.levels`; at level 0 the distal half is welded
 (no pseudo-joint in the model). The pseudo-joint is never observed.
+
+The motor (ours) is frictionless with a rotor inertia: base damping 0 and armature `BASE_ARMATURE`.
+* Base damping would also damp the bending mode (the base swings in it): at 1e-3 N m s/rad it raised the
+  measured damping ratio of a free release from the table's 0.1 to 0.15 (level 1) and 0.32 (level 8), so
+  the floppy arm stopped vibrating by itself. With none, the measured ratio is the table's (docs/tasks.md).
+* The rotor inertia (5 times the link's, about 1e-3 kg m^2) makes the base nearly still in the bending mode:
+  MuJoCo's effective inertia of the pseudo-joint (``dof_invweight0``, from which ``springdamper`` sizes the
+  spring) is then close to the held-base one, so the table's period holds whether the base is free (motor
+  off) or held by a stiff controller (within 7%; without a rotor the held period was 2.02 times the table's).
+  It also lets the gear be large enough to throw the puck about a metre while resonant bang-bang, the
+  worst open-loop input, still bends the floppiest level to no more than about 0.7 rad of its 1 rad stop.
 """
 
 from __future__ import annotations
@@ -21,9 +32,10 @@ from flexsuite.levels import FlexLevel
 LINK_LENGTH = 0.2  # metres, base to tip
 HALF_LENGTH = LINK_LENGTH / 2
 LINK_RADIUS = 0.01  # metres
-MOTOR_GEAR = 0.01  # N m of base torque at ctrl = 1
-BASE_DAMPING = 1e-3  # N m s / rad on the base hinge
-PSEUDO_JOINT_RANGE = 1.0  # radians; a soft physical stop well past the largest bend of a full-torque pulse
+MOTOR_GEAR = 0.04  # N m of base torque at ctrl = 1
+BASE_DAMPING = 0.0  # N m s / rad on the base hinge: a frictionless motor (see the module docstring)
+BASE_ARMATURE = 5e-3  # kg m^2 of motor rotor inertia on the base hinge (reflected through the gearbox)
+PSEUDO_JOINT_RANGE = 1.0  # radians; a soft physical stop past the largest bend of resonant bang-bang
 ARM_COLLISION_BITS = 2  # collides with free objects (bits 1|2), not with the floor (bit 1)
 SEGMENT_COLOURS = ((0.85, 0.45, 0.1, 1.0), (0.1, 0.55, 0.85, 1.0))  # proximal, distal
 
@@ -71,7 +83,8 @@ class FlexArm(composer.Entity):
         root.compiler.angle = "radian"
         self._mjcf_root = root
         link = root.worldbody.add("body", name="proximal", pos=(0, 0, mount_height))
-        self._base_joint = link.add("joint", name="base", type="hinge", axis=(0, 0, 1), damping=BASE_DAMPING)
+        self._base_joint = link.add("joint", name="base", type="hinge", axis=(0, 0, 1), damping=BASE_DAMPING,
+                                    armature=BASE_ARMATURE)
         collision = dict(contype=ARM_COLLISION_BITS, conaffinity=ARM_COLLISION_BITS)
         link.add("geom", name="proximal", type="capsule", fromto=(0, 0, 0, HALF_LENGTH, 0, 0),
                  size=(LINK_RADIUS,), rgba=SEGMENT_COLOURS[0], **collision)
