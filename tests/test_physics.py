@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from flexsuite import suite
-from flexsuite.dynamics import pulse_response
+from flexsuite.dynamics import pulse_response, worst_bang_bang
 from flexsuite.levels import LEVELS, VALID_LEVELS
 from flexsuite.report import compiled_arm_spring
 from tests.helpers import bang_bang_actions, make, random_actions, rollout, warning_counts
@@ -45,8 +45,12 @@ def test_tip_deflection_under_a_torque_pulse_grows_with_the_level():
 @pytest.mark.parametrize("flex", VALID_LEVELS)
 @pytest.mark.parametrize(("domain", "task"), suite.ALL_TASKS)
 def test_random_and_bang_bang_episodes_are_stable(domain, task, flex):
+    """Random actions and bang-bang: for the arm at its worst (resonant) switching period, else every 7 steps."""
     env = make(domain, task, flex, "both")
-    for actions in (random_actions(env, 200, seed=flex), bang_bang_actions(env, 200)):
+    period = 7
+    if domain != "flex_ant" and flex > 0:
+        period = max(1, round(worst_bang_bang(flex).half_period))
+    for actions in (random_actions(env, 200, seed=flex), bang_bang_actions(env, 200, period)):
         timesteps = rollout(env, actions)
         for timestep in timesteps:
             for name, value in timestep.observation.items():
