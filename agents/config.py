@@ -29,6 +29,7 @@ class Config:
     task: str = "reach"
     flex: int | None = 0  # flexsuite only: flexibility level 0..8
     sensors: str | None = "angles"  # flexsuite only: "angles" | "imu" | "both"
+    task_inputs: str | None = "tip"  # flexsuite arm tasks only: "tip" (the paper's) | "goal" (hides the bend)
     seed: int = 0
     steps: int = 100_000  # environment steps of training (heat-up included)
 
@@ -132,7 +133,7 @@ class Config:
 
     def env_key(self) -> dict:
         """The fields that say which environment a run trains on (used to refuse a run dir of another task)."""
-        keys = ("suite", "domain", "task") + (("flex", "sensors") if self.suite == "flexsuite" else ())
+        keys = ("suite", "domain", "task") + (("flex", "sensors", "task_inputs") if self.suite == "flexsuite" else ())
         return {k: getattr(self, k) for k in keys}
 
 
@@ -175,6 +176,7 @@ def make_config(preset: str = "paper", **overrides) -> Config:
     if values.get("suite") == "dm_control":
         values.setdefault("flex", None)
         values.setdefault("sensors", None)
+        values.setdefault("task_inputs", None)
     return Config(**values).validate()
 
 

@@ -61,6 +61,8 @@ def run_name(cfg: Config) -> str:
     parts = [cfg.domain, cfg.task]
     if cfg.suite == "flexsuite":
         parts += [f"flex{cfg.flex}", cfg.sensors]
+        if cfg.task_inputs not in (None, "tip"):
+            parts.append(f"inputs-{cfg.task_inputs}")
     return "-".join([*parts, cfg.preset, f"s{cfg.seed}"])
 
 

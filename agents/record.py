@@ -107,8 +107,11 @@ def main(argv: list[str] | None = None) -> int:
     flex = config.get("flex") if args.flex is None else args.flex
     seed = int(config.get("seed", 0) if args.seed is None else args.seed)
     sensors = config.get("sensors") or "angles"
+    task_kwargs = dict(flex=flex, sensors=sensors, random=seed)
+    if config.get("task_inputs") not in (None, "tip"):  # the observation the policy was trained on
+        task_kwargs["task_inputs"] = config["task_inputs"]
     try:
-        env = suite.load(config["domain"], config["task"], task_kwargs=dict(flex=flex, sensors=sensors, random=seed))
+        env = suite.load(config["domain"], config["task"], task_kwargs=task_kwargs)
     except ValueError as e:
         _fail(parser, str(e))
 

@@ -15,7 +15,7 @@ from flexsuite.dynamics import pulse_response
 from flexsuite.entities.ant import ball_bending_inertias, ball_spring_constants
 from flexsuite.entities.arm import PSEUDO_JOINT_RANGE
 from flexsuite.levels import LEVELS, FlexLevel
-from flexsuite.sensors import SENSOR_SETS
+from flexsuite.sensors import SENSOR_SETS, constant_channels
 from flexsuite.tasks.base import CONTROL_TIMESTEP
 
 
@@ -105,6 +105,31 @@ def arm_dynamics_markdown() -> str:
     return "\n".join(rows)
 
 
+def task_inputs_markdown(level: int = 8, episodes: int = 5) -> str:
+    """How much of the bend each variant of the arm tasks' inputs gives away (`flexsuite.leak`)."""
+    from flexsuite import leak
+
+    rows = [
+        f"Level {level}, sensors `angles`, a uniformly random policy ({episodes} episodes, seed 0). Moved by a"
+        " 0.1 rad bend: how far the inputs move when the arm is bent in place. Pinned: share of steps where"
+        f" the base angle plus the inputs leave one candidate bend, within {leak.PINNED:g} rad of the true one"
+        " (thrower: while the puck rests); two: two candidates, one of them right.",
+        "",
+        "| task | task_inputs | observation | moved by a 0.1 rad bend (mm) | pinned (%) | two candidates (%)"
+        " | median error (rad) | bend spread (rad) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for domain, task, tip_key, goal_key in (("flex_reacher", "stay", "tip_to_goal", "goal_in_base"),
+                                            ("flex_thrower", "throw", "tip_to_puck", "puck_in_base")):
+        found = leak.closed_form_recovery(domain, task, level=level, episodes=episodes, seed=0)
+        moved = 1000 * leak.input_bend_sensitivity(domain, task, "tip", level=level)
+        rows.append(f"| {domain}/{task} | tip | `{tip_key}` | {moved:.1f} | {100 * found.pinned:.0f}"
+                    f" | {100 * found.two_candidates:.0f} | {found.median_error:.1e} | {found.bend_std:.3f} |")
+        moved = 1000 * leak.input_bend_sensitivity(domain, task, "goal", level=level)
+        rows.append(f"| {domain}/{task} | goal | `{goal_key}` | {moved:.1f} | 0 | 0 | - | {found.bend_std:.3f} |")
+    return "\n".join(rows)
+
+
 def ant_springs_markdown() -> str:
     """The ant's ball-joint springs per level (thigh and shin balls; the four legs are alike)."""
     thigh_inertia, shin_inertia = ball_bending_inertias()[:2]
@@ -124,12 +149,16 @@ def ant_springs_markdown() -> str:
 
 
 def observations_markdown() -> str:
-    rows = ["| task | sensors | observation | shape |", "|---|---|---|---|"]
+    """Every observation per task and sensor set, with the channels constant by construction (declared by the
+    entity, `flexsuite.sensors.constant_channels`)."""
+    rows = ["| task | sensors | observation | shape | constant channels |", "|---|---|---|---|---|"]
     for domain, task in suite.ALL_TASKS:
         for sensors in SENSOR_SETS:
-            spec = suite.load(domain, task, task_kwargs=dict(sensors=sensors, random=0)).observation_spec()
-            for name, array_spec in spec.items():
-                rows.append(f"| {domain}/{task} | {sensors} | `{name}` | {array_spec.shape} |")
+            env = suite.load(domain, task, task_kwargs=dict(sensors=sensors, random=0))
+            constant = constant_channels(env)
+            for name, array_spec in env.observation_spec().items():
+                indices = ", ".join(map(str, constant.get(name, ()))) or "-"
+                rows.append(f"| {domain}/{task} | {sensors} | `{name}` | {array_spec.shape} | {indices} |")
     return "\n".join(rows)
 
 
@@ -148,6 +177,7 @@ ANT_SECTIONS: tuple[tuple[str, Callable[[], str]], ...] = (
 )
 TASK_SECTIONS: tuple[tuple[str, Callable[[], str]], ...] = (
     ("Observations per task and sensor set", observations_markdown),
+    ("The bend in the arm tasks' inputs (`task_inputs`)", task_inputs_markdown),
 )
 
 

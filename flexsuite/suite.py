@@ -5,7 +5,8 @@
 
 `task_kwargs`: ``flex`` (flexibility level 0..8, default `flexsuite.levels.DEFAULT_LEVEL` = 4; 0 is rigid),
 ``sensors`` (``"angles"`` default, ``"imu"``, ``"both"``), ``random`` (an integer seed, a
-`np.random.RandomState`, or None). `environment_kwargs` are passed to the composer Environment (see
+`np.random.RandomState`, or None), ``task_inputs`` (arm tasks only: ``"tip"`` default, ``"goal"``; see
+`flexsuite.sensors.TASK_INPUTS`). `environment_kwargs` are passed to the composer Environment (see
 `flexsuite.environment.ALLOWED_ENVIRONMENT_KWARGS`).
 """
 
@@ -17,7 +18,7 @@ from collections.abc import Mapping
 from dm_control import composer
 
 from flexsuite.levels import DEFAULT_LEVEL, get_level
-from flexsuite.sensors import DEFAULT_SENSORS, groups_for
+from flexsuite.sensors import DEFAULT_SENSORS, check_task_inputs, groups_for
 from flexsuite.tasks import ant, reacher, thrower
 
 _DOMAINS = {
@@ -25,7 +26,7 @@ _DOMAINS = {
     "flex_thrower": thrower,
     "flex_ant": ant,
 }
-TASK_KWARGS = ("flex", "sensors", "random")
+TASK_KWARGS = ("flex", "sensors", "random", "task_inputs")
 
 
 def _tasks_with_tag(tag: str | None) -> tuple[tuple[str, str], ...]:
@@ -52,8 +53,8 @@ def load(
     """Returns a `dm_env.Environment` for a flexsuite task.
 
     Raises:
-      ValueError: for an unknown domain, task, task_kwargs key, flexibility level or sensor set; the
-        message names the valid choices.
+      ValueError: for an unknown domain, task, task_kwargs key, flexibility level, sensor set or task inputs
+        (or task inputs for a task without the choice); the message names the valid choices.
     """
     if domain_name not in _DOMAINS:
         raise ValueError(f"unknown domain {domain_name!r}; valid domains are {list(_DOMAINS)}.")
@@ -68,7 +69,14 @@ def load(
     sensors = kwargs.get("sensors", DEFAULT_SENSORS)
     groups_for(sensors)  # validates
     factory = _DOMAINS[domain_name].SUITE[task_name]
-    return factory(level, sensors, random=kwargs.get("random"), environment_kwargs=environment_kwargs)
+    extra = {}
+    if "task_inputs" in kwargs:
+        if "task_inputs" not in inspect.signature(factory).parameters:
+            with_inputs = [f"{d}/{t}" for d, t in ALL_TASKS
+                           if "task_inputs" in inspect.signature(_DOMAINS[d].SUITE[t]).parameters]
+            raise ValueError(f"task_inputs does not apply to {domain_name}/{task_name}; it applies to {with_inputs}.")
+        extra["task_inputs"] = check_task_inputs(kwargs["task_inputs"])
+    return factory(level, sensors, random=kwargs.get("random"), environment_kwargs=environment_kwargs, **extra)
 
 
 def describe(domain_name: str, task_name: str) -> str:

@@ -46,11 +46,18 @@ class FlexArmObservables(composer.Observables):
     ``angles``: ``base_angle`` (cos, sin of the base hinge angle; shape (2,)) and ``base_velocity``
     (rad/s; shape (1,)). ``imu``: ``tip_accelerometer`` (m/s^2, tip-site frame; shape (3,)) and
     ``tip_gyro`` (rad/s, tip-site frame; shape (3,)).
+
+    ``CONSTANT_CHANNELS``: the arm turns about the vertical only, so the tip site's z axis stays vertical:
+    the accelerometer's z reads gravity (9.81 m/s^2) and the gyro's x and y read 0, always.
     """
 
     GROUPS: ClassVar[dict[str, tuple[str, ...]]] = {
         "angles": ("base_angle", "base_velocity"),
         "imu": ("tip_accelerometer", "tip_gyro"),
+    }
+    CONSTANT_CHANNELS: ClassVar[dict[str, tuple[int, ...]]] = {
+        "tip_accelerometer": (2,),
+        "tip_gyro": (0, 1),
     }
 
     @composer.observable
@@ -148,6 +155,15 @@ class FlexArm(composer.Entity):
     def base_angle(self, physics) -> float:
         """Base hinge angle, radians."""
         return float(physics.data.qpos[self._ids["base_qpos"]])
+
+    def in_base_frame(self, physics, point: np.ndarray) -> np.ndarray:
+        """A world point in the base frame (x along the straight arm, z up), horizontal part, metres, (2,).
+
+        Depends on the base angle and the point only, not on the bend."""
+        angle = self.base_angle(physics)
+        dx, dy = (np.asarray(point) - self.base_position(physics))[:2]
+        cos, sin = math.cos(angle), math.sin(angle)
+        return np.array([cos * dx + sin * dy, -sin * dx + cos * dy])
 
     # --- state -------------------------------------------------------------------------------------------
     def set_state(self, physics, base_angle: float) -> None:

@@ -13,6 +13,7 @@ from flexsuite.entities import FlexArena, FlexArm
 from flexsuite.entities.arm import LINK_LENGTH
 from flexsuite.environment import make_environment
 from flexsuite.levels import FlexLevel
+from flexsuite.sensors import DEFAULT_TASK_INPUTS, TIP, check_task_inputs
 from flexsuite.tasks import rewards
 from flexsuite.tasks.base import FlexTask
 
@@ -32,10 +33,13 @@ class Reacher(FlexTask):
     """Reach a goal on the tip's circle; `terminate_at_goal` makes it `reach`, otherwise `stay`.
 
     The goal angle is uniform on the full circle, redrawn while the start tip is already within the goal
-    threshold, so no episode starts solved.
+    threshold, so no episode starts solved. ``task_inputs`` (`flexsuite.sensors.TASK_INPUTS`): ``"tip"``
+    observes ``tip_to_goal`` (the paper's), ``"goal"`` observes ``goal_in_base`` (hides the bend).
     """
 
-    def __init__(self, level: FlexLevel, sensors: str, terminate_at_goal: bool) -> None:
+    def __init__(self, level: FlexLevel, sensors: str, terminate_at_goal: bool,
+                 task_inputs: str = DEFAULT_TASK_INPUTS) -> None:
+        self._task_inputs = check_task_inputs(task_inputs)
         self._arena = FlexArena()
         self._robot = FlexArm(level)
         self._arena.attach(self._robot)
@@ -46,7 +50,10 @@ class Reacher(FlexTask):
         self._goal_position = np.array([GOAL_RADIUS, 0.0, 0.0])  # until the first episode places it
         self._terminate_at_goal = terminate_at_goal
         super().__init__(sensors)
-        self._set_task_observables({"tip_to_goal": observable.Generic(self.tip_to_goal)})
+        if task_inputs == TIP:
+            self._set_task_observables({"tip_to_goal": observable.Generic(self.tip_to_goal)})
+        else:
+            self._set_task_observables({"goal_in_base": observable.Generic(self.goal_in_base)})
 
     @property
     def arm(self) -> FlexArm:
@@ -60,6 +67,10 @@ class Reacher(FlexTask):
     def tip_to_goal(self, physics) -> np.ndarray:
         """Goal minus tip in the horizontal plane, metres, shape (2,)."""
         return (self.goal_position(physics) - self._robot.tip_position(physics))[:2]
+
+    def goal_in_base(self, physics) -> np.ndarray:
+        """The goal in the arm's base frame (x along the straight arm), metres, shape (2,); no bend in it."""
+        return self._robot.in_base_frame(physics, self.goal_position(physics))
 
     def tip_to_goal_distance(self, physics) -> float:
         """Horizontal tip-to-goal distance, metres."""
@@ -104,12 +115,16 @@ class Reacher(FlexTask):
 
 
 @SUITE.add("benchmarking")
-def reach(level: FlexLevel, sensors: str, random=None, environment_kwargs=None) -> composer.Environment:
+def reach(level: FlexLevel, sensors: str, random=None, environment_kwargs=None,
+          task_inputs: str = DEFAULT_TASK_INPUTS) -> composer.Environment:
     """Reach the goal as soon as possible; the episode ends (discount 0) on reaching it, else at 200 steps."""
-    return make_environment(Reacher(level, sensors, terminate_at_goal=True), random, environment_kwargs)
+    task = Reacher(level, sensors, terminate_at_goal=True, task_inputs=task_inputs)
+    return make_environment(task, random, environment_kwargs)
 
 
 @SUITE.add("benchmarking")
-def stay(level: FlexLevel, sensors: str, random=None, environment_kwargs=None) -> composer.Environment:
+def stay(level: FlexLevel, sensors: str, random=None, environment_kwargs=None,
+         task_inputs: str = DEFAULT_TASK_INPUTS) -> composer.Environment:
     """Reach the goal and stay there; episodes always last 200 steps."""
-    return make_environment(Reacher(level, sensors, terminate_at_goal=False), random, environment_kwargs)
+    task = Reacher(level, sensors, terminate_at_goal=False, task_inputs=task_inputs)
+    return make_environment(task, random, environment_kwargs)

@@ -11,6 +11,7 @@ from flexsuite.entities import FlexArena, FlexArm, Puck
 from flexsuite.entities.puck import PUCK_HALF_HEIGHT
 from flexsuite.environment import make_environment
 from flexsuite.levels import FlexLevel
+from flexsuite.sensors import DEFAULT_TASK_INPUTS, TIP, check_task_inputs
 from flexsuite.tasks import rewards
 from flexsuite.tasks.base import FlexTask
 from flexsuite.tasks.reacher import start_angle
@@ -30,9 +31,12 @@ def horizontal_displacement(start: np.ndarray, now: np.ndarray) -> float:
 
 class Thrower(FlexTask):
     """Throw the puck: only the energy penalty per step, and at the last of 200 steps a reward of
-    `rewards.THROW_REWARD_PER_METRE` per metre of horizontal puck displacement."""
+    `rewards.THROW_REWARD_PER_METRE` per metre of horizontal puck displacement. ``task_inputs``
+    (`flexsuite.sensors.TASK_INPUTS`): ``"tip"`` observes ``tip_to_puck`` (the paper's), ``"goal"``
+    observes ``puck_in_base`` (hides the bend)."""
 
-    def __init__(self, level: FlexLevel, sensors: str) -> None:
+    def __init__(self, level: FlexLevel, sensors: str, task_inputs: str = DEFAULT_TASK_INPUTS) -> None:
+        self._task_inputs = check_task_inputs(task_inputs)
         self._arena = FlexArena()
         self._robot = FlexArm(level)
         self._arena.attach(self._robot)
@@ -40,7 +44,10 @@ class Thrower(FlexTask):
         self._arena.add_free_entity(self._puck)
         self._puck_start = PUCK_START.copy()
         super().__init__(sensors)
-        self._set_task_observables({"tip_to_puck": observable.Generic(self.tip_to_puck)})
+        if task_inputs == TIP:
+            self._set_task_observables({"tip_to_puck": observable.Generic(self.tip_to_puck)})
+        else:
+            self._set_task_observables({"puck_in_base": observable.Generic(self.puck_in_base)})
 
     @property
     def arm(self) -> FlexArm:
@@ -53,6 +60,10 @@ class Thrower(FlexTask):
     def tip_to_puck(self, physics) -> np.ndarray:
         """Puck minus tip in the horizontal plane, metres, shape (2,)."""
         return (self._puck.position(physics) - self._robot.tip_position(physics))[:2]
+
+    def puck_in_base(self, physics) -> np.ndarray:
+        """The puck in the arm's base frame (x along the straight arm), metres, shape (2,); no bend in it."""
+        return self._robot.in_base_frame(physics, self._puck.position(physics))
 
     def puck_displacement(self, physics) -> float:
         """Horizontal distance of the puck from where it started this episode, metres."""
@@ -82,6 +93,7 @@ class Thrower(FlexTask):
 
 
 @SUITE.add("benchmarking")
-def throw(level: FlexLevel, sensors: str, random=None, environment_kwargs=None) -> composer.Environment:
+def throw(level: FlexLevel, sensors: str, random=None, environment_kwargs=None,
+          task_inputs: str = DEFAULT_TASK_INPUTS) -> composer.Environment:
     """Strike the puck as far as possible; 200 steps; energy penalty per step, distance reward at the end."""
-    return make_environment(Thrower(level, sensors), random, environment_kwargs)
+    return make_environment(Thrower(level, sensors, task_inputs=task_inputs), random, environment_kwargs)
