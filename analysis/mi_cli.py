@@ -12,7 +12,8 @@ paper-style numbers on the right axis).
 
 Rollouts are collected once per (robot, level) with ``sensors="both"``: sensors do not change the physics,
 so each sensor set's observation is the subset of keys its own environment declares. Columns that are
-constant (to 1e-9 of their magnitude, e.g. the height of a planar arm's tip) are dropped and listed.
+constant (to 1e-9 of their magnitude, e.g. the height of a planar arm's tip) or declared constant by their
+entity (the arm's vertical acceleration, its gyro about the horizontal axes) are dropped and listed.
 """
 
 from __future__ import annotations
@@ -64,14 +65,6 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _drop_constant(a: np.ndarray, names: list[str]) -> tuple[np.ndarray, list[str], list[str]]:
-    span = a.max(axis=0) - a.min(axis=0)
-    scale = 1.0 + np.abs(a).max(axis=0)
-    keep = span > 1e-9 * scale
-    dropped = [n for n, k in zip(names, keep, strict=True) if not k]
-    return a[:, keep], [n for n, k in zip(names, keep, strict=True) if k], dropped
-
-
 def thin(step: np.ndarray, max_samples: int) -> np.ndarray:
     """Indices of every m-th step of every episode, m the smallest stride leaving at most max_samples.
 
@@ -104,7 +97,8 @@ def analyse(args: argparse.Namespace, log=print) -> list[dict[str, object]]:
             if position_key not in data.positions:
                 raise ValueError(f"{robot} has no diagnostic {position_key!r}; it has {sorted(data.positions)}.")
             pos_raw = data.positions[position_key]
-            pos, _, pos_dropped = _drop_constant(pos_raw, [f"{position_key}[{i}]" for i in range(pos_raw.shape[1])])
+            pos, _, pos_dropped = mi_data.drop_constant_columns(
+                pos_raw, [f"{position_key}[{i}]" for i in range(pos_raw.shape[1])])
             targets = {"end_effector": (pos, position_key, pos_dropped), "reward": (data.reward[:, None], "reward", [])}
             ksg_idx = thin(data.step, args.ksg_samples)
             for s in sensor_sets:
@@ -112,7 +106,7 @@ def analyse(args: argparse.Namespace, log=print) -> list[dict[str, object]]:
                 missing = [k for k in obs_keys if k not in data.observations]
                 if missing:
                     raise ValueError(f"sensor set {s!r} has keys {missing} that sensors='both' does not record.")
-                x, _, dropped = _drop_constant(data.matrix(obs_keys), data.column_names(obs_keys))
+                x, _, dropped = data.informative_matrix(obs_keys)
                 for target, (y, y_name, y_dropped) in targets.items():
                     base = dict(robot=robot, task=task, level=level, sensors=s, target=target, y=y_name,
                                 x_dims=x.shape[1], y_dims=y.shape[1],

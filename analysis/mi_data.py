@@ -5,6 +5,11 @@ returns every step's observation (by key), reward, end-effector positions (from 
 episode label. It is the only place that touches the environments, so a faster batched collector can replace
 it with the same return type.
 
+Constant channels: some observation channels are constant by construction (the planar arm's vertical
+acceleration and its gyro about the horizontal axes, declared by the entity and listed by
+`flexsuite.sensors.constant_channels`). They carry no information and make a bin width zero, so
+`Rollouts.informative_matrix` drops them, and any other column without spread in the data, before binning.
+
 Pairing: sample t holds the observation and reward of the timestep returned by ``env.step`` and the
 diagnostics of the physics state that produced that observation; the reset timestep (no reward) is skipped.
 """
@@ -43,6 +48,7 @@ class Rollouts:
       episode: (N,) integer episode labels 0, 1, ...
       step: (N,) step index within the episode (0 = first step after reset).
       meta: domain, task, flex, sensors, seed.
+      constant: observation key -> indices of its channels that are constant by construction (declared).
     """
 
     observations: dict[str, np.ndarray]
@@ -51,6 +57,7 @@ class Rollouts:
     episode: np.ndarray
     step: np.ndarray
     meta: dict[str, object]
+    constant: dict[str, tuple[int, ...]] = dataclasses.field(default_factory=dict)
 
     def __len__(self) -> int:
         return int(self.reward.shape[0])
@@ -62,12 +69,38 @@ class Rollouts:
     def column_names(self, keys: Sequence[str]) -> list[str]:
         return [f"{k}[{i}]" for k in keys for i in range(self.observations[k].shape[1])]
 
+    def declared_constant_names(self, keys: Sequence[str]) -> list[str]:
+        """Column names (as `column_names`) of the channels of ``keys`` declared constant by construction."""
+        return [f"{k}[{i}]" for k in keys for i in self.constant.get(k, ())]
+
+    def informative_matrix(self, keys: Sequence[str]) -> tuple[np.ndarray, list[str], list[str]]:
+        """`matrix(keys)` without the declared-constant channels and any other column without spread:
+        (matrix (N, kept), kept column names, dropped column names)."""
+        return drop_constant_columns(self.matrix(keys), self.column_names(keys),
+                                     declared=self.declared_constant_names(keys))
+
     def select_episodes(self, keep: np.ndarray) -> Rollouts:
         """The rollouts restricted to the episodes whose labels are in ``keep``."""
         mask = np.isin(self.episode, keep)
         return Rollouts({k: v[mask] for k, v in self.observations.items()},
                         {k: v[mask] for k, v in self.positions.items()}, self.reward[mask], self.episode[mask],
-                        self.step[mask], dict(self.meta))
+                        self.step[mask], dict(self.meta), dict(self.constant))
+
+
+def constant_columns(a: np.ndarray, rtol: float = 1e-9) -> np.ndarray:
+    """True for each column of ``a`` (N, d) whose span is within ``rtol`` of its magnitude (plus 1)."""
+    a = np.asarray(a, dtype=np.float64)
+    span = a.max(axis=0) - a.min(axis=0)
+    return span <= rtol * (1.0 + np.abs(a).max(axis=0))
+
+
+def drop_constant_columns(a: np.ndarray, names: Sequence[str], declared: Sequence[str] = ()
+                          ) -> tuple[np.ndarray, list[str], list[str]]:
+    """Drops the columns named in ``declared`` and every column without spread (`constant_columns`):
+    (kept matrix, kept names, dropped names)."""
+    keep = ~constant_columns(a) & np.array([n not in set(declared) for n in names], dtype=bool)
+    return (np.asarray(a)[:, keep], [n for n, k in zip(names, keep, strict=True) if k],
+            [n for n, k in zip(names, keep, strict=True) if not k])
 
 
 def observation_keys(domain: str, task: str, flex: int, sensors: str) -> list[str]:
@@ -105,12 +138,14 @@ def collect_random_policy(
       ValueError: neither ``episodes`` nor ``max_samples`` given, or either < 1.
     """
     from flexsuite import suite
+    from flexsuite.sensors import constant_channels
 
     if episodes is None and max_samples is None:
         raise ValueError("give episodes or max_samples.")
     if (episodes is not None and episodes < 1) or (max_samples is not None and max_samples < 1):
         raise ValueError(f"episodes and max_samples must be >= 1; got {episodes!r}, {max_samples!r}.")
     env = suite.load(domain, task, task_kwargs=dict(flex=flex, sensors=sensors, random=seed))
+    constant = constant_channels(env)
     spec = env.action_spec()
     rng = np.random.default_rng(seed)
     obs: dict[str, list[np.ndarray]] = {k: [] for k in env.observation_spec()}
@@ -151,4 +186,4 @@ def collect_random_policy(
     meta = dict(domain=domain, task=task, flex=flex, sensors=sensors, seed=seed, episodes=ep)
     return Rollouts({k: np.stack(v) for k, v in obs.items()}, {k: np.stack(v) for k, v in pos.items()},
                     np.asarray(reward), np.asarray(episode, dtype=np.int64), np.asarray(step, dtype=np.int64),
-                    meta)
+                    meta, constant)
