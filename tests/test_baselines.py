@@ -1,0 +1,89 @@
+"""Reference scores (flexsuite.baselines): the scripted controllers beat doing nothing and acting at random."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from flexsuite import baselines
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("level", [0, 8])
+def test_pd_stay_beats_random_and_zero(level):
+    scores = baselines.reference_scores("flex_reacher", "stay", level, episodes=5, seed=0)
+    assert set(scores) == {"zero", "random", "pd"}
+    assert scores["pd"]["return"] > scores["random"]["return"] + 50
+    assert scores["pd"]["return"] > scores["zero"]["return"] + 50
+    assert scores["pd"]["success"] == 1.0 and scores["zero"]["success"] == 0.0
+    assert scores["zero"]["return"] == -200.0  # no episode starts at the goal, and nothing moves
+
+
+@pytest.mark.parametrize("level", [0, 4, 8])
+def test_best_open_loop_throw_goes_further_than_30_cm(level):
+    scores = baselines.reference_scores("flex_thrower", "throw", level, episodes=3, seed=0)
+    assert scores["open_loop_throw"]["throw_distance"] > 0.3
+    assert scores["open_loop_throw"]["success"] == 1.0
+    assert scores["open_loop_throw"]["return"] > scores["random"]["return"] + 20
+    assert scores["zero"]["throw_distance"] < 1e-3 and scores["zero"]["return"] == pytest.approx(
+        100 * scores["zero"]["throw_distance"])
+
+
+def test_scores_are_seeded():
+    first = baselines.reference_scores("flex_reacher", "reach", 3, episodes=2, seed=7)
+    assert baselines.reference_scores("flex_reacher", "reach", 3, episodes=2, seed=7) == first
+    assert baselines.reference_scores("flex_reacher", "reach", 3, episodes=2, seed=8) != first
+
+
+def test_pd_gains_cover_every_level_and_the_schedule_is_as_documented():
+    assert set(baselines.PD_GAINS) == set(range(9))
+    schedule = baselines.throw_schedule(2, 3, steps=7)[:, 0].tolist()
+    assert schedule == [1, 1, -1, -1, -1, 0, 0]
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (("flex_ant", "run", 0, 1), "valid tasks are ['flex_reacher/reach', 'flex_reacher/stay', 'flex_thrower/throw']"),
+    (("flex_reacher", "stay", 9, 1), "valid levels are the integers 0..8"),
+    (("flex_reacher", "stay", 1.0, 1), "valid levels"),
+    (("flex_reacher", "stay", 1, 0), "positive integer"),
+])
+def test_bad_arguments_name_the_valid_choices(args, message):
+    with pytest.raises(ValueError, match=r"valid|positive") as info:
+        baselines.reference_scores(*args)
+    assert message in str(info.value)
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "flexsuite.baselines", *args], cwd=ROOT, capture_output=True,
+                          text=True, env={"PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable", "PATH": ""})
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--tasks", "flex_reacher/throw"], "unknown task 'flex_reacher/throw'; valid tasks are"),
+    (["--levels", "9"], "valid levels are the integers 0..8"),
+    (["--episodes", "0"], "must be a positive integer"),
+])
+def test_cli_errors_are_one_line_with_exit_code_2(args, message, tmp_path):
+    target = tmp_path / "out.md"
+    result = _cli(*args, "--write", str(target))
+    assert result.returncode == 2 and message in result.stderr
+    assert result.stderr.strip().splitlines()[-1].startswith("flexsuite-baselines: error:")
+    assert "Traceback" not in result.stderr and not target.exists()
+
+
+def test_cli_prints_and_writes_the_table(tmp_path):
+    args = ["--tasks", "flex_reacher/reach", "--levels", "0", "--episodes", "1"]
+    printed = _cli(*args)
+    assert printed.returncode == 0, printed.stderr
+    assert "| flex_reacher/reach | 0 | pd |" in printed.stdout and baselines.GENERATED_START in printed.stdout
+    target = tmp_path / "b.md"
+    target.write_text("# Baselines\n\nintro\n", encoding="utf-8")
+    assert _cli(*args, "--write", str(target)).returncode == 0
+    assert _cli(*args, "--write", str(target)).returncode == 0  # rewriting replaces the block
+    text = target.read_text(encoding="utf-8")
+    assert text.startswith("# Baselines\n\nintro\n") and text.count(baselines.GENERATED_START) == 1
+    assert printed.stdout.strip() in text
