@@ -259,15 +259,6 @@ def generated_block(tasks: Sequence[tuple[str, str]], levels: Sequence[int], epi
     return "\n\n".join([GENERATED_START, settings, table_markdown(tasks, levels, episodes, seed), GENERATED_END])
 
 
-def splice(document: str, generated: str) -> str:
-    """Replaces the generated block of `document` (or appends one) with `generated`."""
-    if GENERATED_START in document and GENERATED_END in document:
-        head = document[: document.index(GENERATED_START)]
-        tail = document[document.index(GENERATED_END) + len(GENERATED_END):]
-        return head + generated + tail
-    return document.rstrip("\n") + "\n\n" + generated + "\n"
-
-
 def _task(text: str) -> tuple[str, str]:
     domain, _, task = text.partition("/")
     if (domain, task) not in BASELINES:
@@ -324,9 +315,11 @@ def main(argv: list[str] | None = None) -> int:
     if not args.write:
         print(block)
         return 0
+    from flexsuite.report import splice
+
     try:
         with open(args.write, "w", encoding="utf-8") as f:
-            f.write(splice(document, block))
+            f.write(splice(document, block, GENERATED_START, GENERATED_END))
     except OSError as e:
         print(f"flexsuite-baselines: error: cannot write {args.write}: {e.strerror}", file=sys.stderr)
         return 2

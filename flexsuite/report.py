@@ -188,11 +188,12 @@ def generated_markdown() -> str:
     return "\n\n".join([GENERATED_START, *sections, GENERATED_END])
 
 
-def splice(document: str, generated: str) -> str:
-    """Replaces the generated block of `document` (or appends one) with `generated`."""
-    if GENERATED_START in document and GENERATED_END in document:
-        head = document[: document.index(GENERATED_START)]
-        tail = document[document.index(GENERATED_END) + len(GENERATED_END):]
+def splice(document: str, generated: str, start: str = GENERATED_START, end: str = GENERATED_END) -> str:
+    """Replaces the generated block of `document`, from the marker `start` to `end` (or appends one), with
+    `generated`."""
+    if start in document and end in document:
+        head = document[: document.index(start)]
+        tail = document[document.index(end) + len(end):]
         return head + generated + tail
     return document.rstrip("\n") + "\n\n" + generated + "\n"
 
