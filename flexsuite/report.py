@@ -8,17 +8,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 
-import numpy as np
-
-from flexsuite import ant_dynamics, suite
+from flexsuite import ant_dynamics, dynamics, suite
+from flexsuite.dynamics import pulse_response
 from flexsuite.entities.ant import BALL_STOP, ball_bending_inertias, ball_spring_constants
+from flexsuite.entities.arm import PSEUDO_JOINT_RANGE
 from flexsuite.levels import LEVELS, FlexLevel
-from flexsuite.sensors import SENSOR_SETS
+from flexsuite.sensors import SENSOR_SETS, constant_channels
 from flexsuite.tasks.ant_gait import ant_reference_scores
-
-PULSE_STEPS = 5  # control steps of full torque (0.1 s at 0.02 s per step)
-SETTLE_STEPS = 50  # control steps observed after the pulse starts
+from flexsuite.tasks.base import CONTROL_TIMESTEP
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,23 +53,6 @@ def compiled_arm_spring(level: FlexLevel) -> CompiledSpring | None:
     )
 
 
-def pulse_response(level: int, pulse_steps: int = PULSE_STEPS, steps: int = SETTLE_STEPS) -> dict[str, float]:
-    """Peak pseudo-joint bend (radians) and tip deflection (metres) after a full-torque base pulse.
-
-    The arm starts at rest (seed 0 of `stay`), the base motor gets ctrl = +1 for `pulse_steps` control
-    steps and 0 after, and the peaks are taken over `steps` control steps.
-    """
-    env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=level, random=0))
-    env.reset()
-    peak_bend = peak_deflection = 0.0
-    for i in range(steps):
-        env.step(np.array([1.0 if i < pulse_steps else 0.0]))
-        diagnostics = env.task.diagnostics(env.physics)
-        peak_bend = max(peak_bend, float(np.max(np.abs(diagnostics["pseudo_joint_angles"]))))
-        peak_deflection = max(peak_deflection, float(diagnostics["tip_deflection"]))
-    return {"peak_bend": peak_bend, "peak_tip_deflection": peak_deflection}
-
-
 def levels_markdown() -> str:
     rows = [
         "| level | natural period (s) | damping ratio | timeconst (s) | stiffness k (N m/rad)"
@@ -92,6 +74,60 @@ def levels_markdown() -> str:
             f"| {level.level} | {physical} | {response['peak_bend']:.4f}"
             f" | {1000 * response['peak_tip_deflection']:.2f} |"
         )
+    return "\n".join(rows)
+
+
+def arm_dynamics_markdown() -> str:
+    """The arm's measured dynamics per level (`flexsuite.dynamics`) beside the table's promise."""
+    rows = [
+        "Free: base free, motor off; held: base hinge locked. Both released from a 0.1 rad bend; period from"
+        " successive peaks, damping ratio from their logarithmic decrement. Pulse: 0.1 s of full torque from"
+        f" rest. Bang-bang: full torque for one episode, switching sign every half-period (searched in"
+        f" steps of {dynamics.BANG_BANG_STEP * CONTROL_TIMESTEP:.2f} s, the worst shown); near stop: share of the"
+        f" episode with |bend| above {dynamics.NEAR_STOP_FRACTION:g} of the {PSEUDO_JOINT_RANGE:g} rad stop.",
+        "",
+        "| level | table period (s) | table damping ratio | free period (s) | free damping ratio"
+        " | held period (s) | held damping ratio | pulse peak bend (rad) | bang-bang half-period (s)"
+        " | bang-bang peak bend (rad) | bang-bang near stop (%) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for level in LEVELS:
+        pulse = pulse_response(level.level)["peak_bend"]
+        if level.rigid:
+            rows.append(f"| 0 | rigid | - | - | - | - | - | {pulse:.4f} | - | 0 | 0 |")
+            continue
+        free, held = dynamics.free_release(level.level), dynamics.held_release(level.level)
+        worst = dynamics.worst_bang_bang(level.level)
+        rows.append(
+            f"| {level.level} | {level.period:.4f} | {level.damping_ratio:.3f} | {free.period:.4f}"
+            f" | {free.damping_ratio:.3f} | {held.period:.4f} | {held.damping_ratio:.3f} | {pulse:.4f}"
+            f" | {worst.half_period * CONTROL_TIMESTEP:.2f} | {worst.peak_bend:.3f} | {100 * worst.near_stop:.1f} |"
+        )
+    return "\n".join(rows)
+
+
+def task_inputs_markdown(level: int = 8, episodes: int = 5) -> str:
+    """How much of the bend each variant of the arm tasks' inputs gives away (`flexsuite.leak`)."""
+    from flexsuite import leak
+
+    rows = [
+        f"Level {level}, sensors `angles`, a uniformly random policy ({episodes} episodes, seed 0). Moved by a"
+        " 0.1 rad bend: how far the inputs move when the arm is bent in place. Pinned: share of steps where"
+        f" the base angle plus the inputs leave one candidate bend, within {leak.PINNED:g} rad of the true one"
+        " (thrower: while the puck rests); two: two candidates, one of them right.",
+        "",
+        "| task | task_inputs | observation | moved by a 0.1 rad bend (mm) | pinned (%) | two candidates (%)"
+        " | median error (rad) | bend spread (rad) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for domain, task, tip_key, goal_key in (("flex_reacher", "stay", "tip_to_goal", "goal_in_base"),
+                                            ("flex_thrower", "throw", "tip_to_puck", "puck_in_base")):
+        found = leak.closed_form_recovery(domain, task, level=level, episodes=episodes, seed=0)
+        moved = 1000 * leak.input_bend_sensitivity(domain, task, "tip", level=level)
+        rows.append(f"| {domain}/{task} | tip | `{tip_key}` | {moved:.1f} | {100 * found.pinned:.0f}"
+                    f" | {100 * found.two_candidates:.0f} | {found.median_error:.1e} | {found.bend_std:.3f} |")
+        moved = 1000 * leak.input_bend_sensitivity(domain, task, "goal", level=level)
+        rows.append(f"| {domain}/{task} | goal | `{goal_key}` | {moved:.1f} | 0 | 0 | - | {found.bend_std:.3f} |")
     return "\n".join(rows)
 
 
@@ -159,12 +195,16 @@ def ant_references_markdown() -> str:
 
 
 def observations_markdown() -> str:
-    rows = ["| task | sensors | observation | shape |", "|---|---|---|---|"]
+    """Every observation per task and sensor set, with the channels constant by construction (declared by the
+    entity, `flexsuite.sensors.constant_channels`)."""
+    rows = ["| task | sensors | observation | shape | constant channels |", "|---|---|---|---|---|"]
     for domain, task in suite.ALL_TASKS:
         for sensors in SENSOR_SETS:
-            spec = suite.load(domain, task, task_kwargs=dict(sensors=sensors, random=0)).observation_spec()
-            for name, array_spec in spec.items():
-                rows.append(f"| {domain}/{task} | {sensors} | `{name}` | {array_spec.shape} |")
+            env = suite.load(domain, task, task_kwargs=dict(sensors=sensors, random=0))
+            constant = constant_channels(env)
+            for name, array_spec in env.observation_spec().items():
+                indices = ", ".join(map(str, constant.get(name, ()))) or "-"
+                rows.append(f"| {domain}/{task} | {sensors} | `{name}` | {array_spec.shape} | {indices} |")
     return "\n".join(rows)
 
 
@@ -172,29 +212,36 @@ GENERATED_START = "<!-- generated by `python -m flexsuite.report --write docs/ta
 GENERATED_END = "<!-- end of generated tables -->"
 
 
+# The generated sections, robot by robot: (heading, function returning the Markdown). A robot's measured
+# dynamics go in its own entries (the arm's from `flexsuite.dynamics`); add the ant's beside its springs.
+ARM_SECTIONS: tuple[tuple[str, Callable[[], str]], ...] = (
+    ("Flexibility levels of the arm (read back from the compiled models)", levels_markdown),
+    ("Measured dynamics of the arm", arm_dynamics_markdown),
+)
+ANT_SECTIONS: tuple[tuple[str, Callable[[], str]], ...] = (
+    ("Ball-joint springs of the ant", ant_springs_markdown),
+    ("Ball-joint dynamics of the ant (measured)", ant_dynamics_markdown),
+    ("Reference scores of the ant", ant_references_markdown),
+)
+TASK_SECTIONS: tuple[tuple[str, Callable[[], str]], ...] = (
+    ("Observations per task and sensor set", observations_markdown),
+    ("The bend in the arm tasks' inputs (`task_inputs`)", task_inputs_markdown),
+)
+
+
 def generated_markdown() -> str:
     """The generated part of docs/tasks.md, between `GENERATED_START` and `GENERATED_END`."""
-    return "\n\n".join([
-        GENERATED_START,
-        "### Flexibility levels of the arm (read back from the compiled models)",
-        levels_markdown(),
-        "### Ball-joint springs of the ant",
-        ant_springs_markdown(),
-        "### Ball-joint dynamics of the ant (measured)",
-        ant_dynamics_markdown(),
-        "### Reference scores of the ant",
-        ant_references_markdown(),
-        "### Observations per task and sensor set",
-        observations_markdown(),
-        GENERATED_END,
-    ])
+    sections = [part for heading, make in (*ARM_SECTIONS, *ANT_SECTIONS, *TASK_SECTIONS)
+                for part in (f"### {heading}", make())]
+    return "\n\n".join([GENERATED_START, *sections, GENERATED_END])
 
 
-def splice(document: str, generated: str) -> str:
-    """Replaces the generated block of `document` (or appends one) with `generated`."""
-    if GENERATED_START in document and GENERATED_END in document:
-        head = document[: document.index(GENERATED_START)]
-        tail = document[document.index(GENERATED_END) + len(GENERATED_END):]
+def splice(document: str, generated: str, start: str = GENERATED_START, end: str = GENERATED_END) -> str:
+    """Replaces the generated block of `document`, from the marker `start` to `end` (or appends one), with
+    `generated`."""
+    if start in document and end in document:
+        head = document[: document.index(start)]
+        tail = document[document.index(end) + len(end):]
         return head + generated + tail
     return document.rstrip("\n") + "\n\n" + generated + "\n"
 

@@ -5,7 +5,8 @@
 
 `task_kwargs`: ``flex`` (flexibility level 0..8, default `flexsuite.levels.DEFAULT_LEVEL` = 4; 0 is rigid),
 ``sensors`` (``"angles"`` default, ``"imu"``, ``"both"``), ``random`` (an integer seed in [0, 2**32 - 1],
-a `np.random.RandomState`, used and advanced in place, or None); for `flex_ant/walk` also
+a `np.random.RandomState`, used and advanced in place, or None), ``task_inputs`` (arm tasks only: ``"tip"``
+default, ``"goal"``; see `flexsuite.sensors.TASK_INPUTS`); for `flex_ant/walk` also
 ``terminate_when_unhealthy`` (True default, or False). `environment_kwargs` are passed to the composer
 Environment (see `flexsuite.environment.ALLOWED_ENVIRONMENT_KWARGS`).
 """
@@ -19,7 +20,7 @@ from dm_control import composer
 
 from flexsuite.levels import DEFAULT_LEVEL, get_level
 from flexsuite.seeding import check_random
-from flexsuite.sensors import DEFAULT_SENSORS, groups_for
+from flexsuite.sensors import DEFAULT_SENSORS, check_task_inputs, groups_for
 from flexsuite.tasks import ant, reacher, thrower
 
 _DOMAINS = {
@@ -28,8 +29,9 @@ _DOMAINS = {
     "flex_ant": ant,
 }
 COMMON_TASK_KWARGS = ("flex", "sensors", "random")
-# Task-specific kwargs, passed to the task factories that take them (flex_ant/walk: terminate_when_unhealthy).
-TASK_KWARGS = (*COMMON_TASK_KWARGS, "terminate_when_unhealthy")
+# Task-specific kwargs, passed to the task factories that take them (arm tasks: task_inputs; flex_ant/walk:
+# terminate_when_unhealthy).
+TASK_KWARGS = (*COMMON_TASK_KWARGS, "task_inputs", "terminate_when_unhealthy")
 
 
 def _tasks_with_tag(tag: str | None) -> tuple[tuple[str, str], ...]:
@@ -56,8 +58,9 @@ def load(
     """Returns a `dm_env.Environment` for a flexsuite task.
 
     Raises:
-      ValueError: for an unknown domain, task, task_kwargs key, flexibility level, sensor set or ``random``
-        (`flexsuite.seeding.check_random`); the message names the valid choices.
+      ValueError: for an unknown domain, task, task_kwargs key (or one that does not apply to the task),
+        flexibility level, sensor set, task inputs or ``random`` (`flexsuite.seeding.check_random`); the
+        message names the valid choices.
     """
     if domain_name not in _DOMAINS:
         raise ValueError(f"unknown domain {domain_name!r}; valid domains are {list(_DOMAINS)}.")
@@ -76,10 +79,17 @@ def load(
     specific = {name: value for name, value in kwargs.items() if name not in COMMON_TASK_KWARGS}
     accepted = [name for name in TASK_KWARGS if name in COMMON_TASK_KWARGS
                 or name in inspect.signature(factory).parameters]
-    if set(specific) - set(accepted):
-        raise ValueError(f"task_kwargs {sorted(set(specific) - set(accepted))} do not apply to "
-                         f"{domain_name}/{task_name}; its valid task_kwargs are {accepted}.")
+    for name in sorted(set(specific) - set(accepted)):
+        raise ValueError(f"task_kwargs {name!r} does not apply to {domain_name}/{task_name} (its valid task_kwargs "
+                         f"are {accepted}); it applies to {_tasks_taking(name)}.")
+    if "task_inputs" in specific:
+        specific["task_inputs"] = check_task_inputs(specific["task_inputs"])
     return factory(level, sensors, random=random, environment_kwargs=environment_kwargs, **specific)
+
+
+def _tasks_taking(kwarg: str) -> list[str]:
+    """The "domain/task" names whose factories take a task-specific kwarg."""
+    return [f"{d}/{t}" for d, t in ALL_TASKS if kwarg in inspect.signature(_DOMAINS[d].SUITE[t]).parameters]
 
 
 def describe(domain_name: str, task_name: str) -> str:

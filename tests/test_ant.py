@@ -439,7 +439,8 @@ def test_bad_terminate_when_unhealthy_is_a_value_error_naming_the_choices(value)
 
 def test_terminate_when_unhealthy_is_only_for_the_ant():
     assert make(4, terminate=np.bool_(True)).task.terminate_when_unhealthy is True
-    with pytest.raises(ValueError, match=r"do not apply to flex_reacher/reach.*\['flex', 'sensors', 'random'\]"):
+    with pytest.raises(ValueError, match=r"does not apply to flex_reacher/reach.*\['flex', 'sensors', 'random', 'task_inputs'\].*"
+                       r"applies to \['flex_ant/walk'\]"):
         suite.load("flex_reacher", "reach", task_kwargs=dict(terminate_when_unhealthy=False))
 
 

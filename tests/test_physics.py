@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from flexsuite import suite
+from flexsuite.dynamics import pulse_response, worst_bang_bang
 from flexsuite.levels import LEVELS, VALID_LEVELS
-from flexsuite.report import compiled_arm_spring, pulse_response
+from flexsuite.report import compiled_arm_spring
 from tests.helpers import bang_bang_actions, make, random_actions, rollout, warning_counts
 
 
@@ -36,16 +37,20 @@ def test_tip_deflection_under_a_torque_pulse_grows_with_the_level():
     bends = [r["peak_bend"] for r in responses]
     assert deflections[0] < 1e-12 and bends[0] == 0.0
     assert all(b > a for a, b in itertools.pairwise(deflections))
-    assert 0.005 <= bends[1] <= 0.02  # level 1: a hundredth of a radian, about 1 mm at the tip
-    assert deflections[1] < 0.002
-    assert 0.3 <= bends[8] <= 0.7  # level 8 bends, it does not fold
+    assert 0.001 <= bends[1] <= 0.004  # level 1: a few thousandths of a radian, under 1 mm at the tip
+    assert deflections[1] < 0.001
+    assert 0.08 <= bends[8] <= 0.2  # level 8 bends, it does not fold
 
 
 @pytest.mark.parametrize("flex", VALID_LEVELS)
 @pytest.mark.parametrize(("domain", "task"), suite.ALL_TASKS)
 def test_random_and_bang_bang_episodes_are_stable(domain, task, flex):
+    """Random actions and bang-bang: for the arm at its worst (resonant) switching period, else every 7 steps."""
     env = make(domain, task, flex, "both")
-    for actions in (random_actions(env, 200, seed=flex), bang_bang_actions(env, 200)):
+    period = 7
+    if domain != "flex_ant" and flex > 0:
+        period = max(1, round(worst_bang_bang(flex).half_period))
+    for actions in (random_actions(env, 200, seed=flex), bang_bang_actions(env, 200, period)):
         timesteps = rollout(env, actions)
         for timestep in timesteps:
             for name, value in timestep.observation.items():
