@@ -15,13 +15,13 @@ import numpy as np
 from dm_control import mjcf
 
 from flexsuite import suite
-from flexsuite.entities.ant import BALL_STOP, LEGS, SEGMENTS, FlexAnt, horizontal_unit
+from flexsuite.entities.ant import BALL_STOP, LEGS, SEGMENTS, FlexAnt, ball_period, horizontal_unit
 from flexsuite.levels import get_level
 from flexsuite.tasks.ant import CONTROL_TIMESTEP
 from flexsuite.tasks.ant_gait import trot_action
 
 RELEASE_BEND = 0.1  # radians: the initial bend of every ball in `free_bending`
-RELEASE_PERIODS = 5  # level periods simulated after the release
+RELEASE_PERIODS = 5  # ball periods (`ball_period`) simulated after the release
 PULSE_STEPS = 2  # control steps of full torque: 0.1 s at 0.05 s per step
 NEAR_STOP = 0.9 * BALL_STOP  # radians: a bend this large counts as "at the stop"
 
@@ -71,7 +71,7 @@ def free_bending(level: int) -> tuple[FreeBending, FreeBending]:
         physics.bind(joint).qpos = (math.cos(half), *(math.sin(half) * axis))
     physics.forward()
     ball_qpos = np.concatenate([np.arange(a, a + 4) for a in physics.bind(ant.pseudo_joints).qposadr])
-    steps = int(RELEASE_PERIODS * flex_level.period / physics.timestep()) * 2  # the coupled mode is slower
+    steps = int(RELEASE_PERIODS * ball_period(flex_level) / physics.timestep()) * 2  # the coupled mode is slower
     bends = np.empty((steps, 2))
     for i in range(steps):
         physics.step()
@@ -94,6 +94,16 @@ def bends_under(level: int, action: Callable[[int], np.ndarray], steps: int) -> 
         env.step(action(i))
         peaks[i] = env.task.ant.pseudo_joint_angles(env.physics).max()
     return peaks
+
+
+def standing_height(level: int, steps: int = 200) -> float:
+    """Torso-centre height (metres) after `steps` control steps with no torque in `walk` at `level` (seed 0,
+    no early termination): where the unpowered ant settles (the knees on their stops, the balls sagging)."""
+    env = _walk(level)
+    env.reset()
+    for _ in range(steps):
+        env.step(np.zeros(8))
+    return env.task.torso_height(env.physics)
 
 
 def pulse_action(step: int) -> np.ndarray:

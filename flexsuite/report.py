@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from flexsuite import ant_dynamics, suite
-from flexsuite.entities.ant import BALL_STOP, ball_bending_inertias, ball_spring_constants
+from flexsuite.entities.ant import BALL_STOP, ball_bending_inertias, ball_period, ball_spring_constants
 from flexsuite.levels import LEVELS, FlexLevel
 from flexsuite.sensors import SENSOR_SETS
 from flexsuite.tasks.ant_gait import ant_reference_scores
@@ -99,17 +99,19 @@ def ant_springs_markdown() -> str:
     """The ant's ball-joint springs per level (thigh and shin balls; the four legs are alike)."""
     thigh_inertia, shin_inertia = ball_bending_inertias()[:2]
     rows = [
-        f"Bending inertia about a ball (kg m^2): thigh {thigh_inertia:.4g}, shin {shin_inertia:.4g}.",
+        f"Bending inertia about a ball (kg m^2): thigh {thigh_inertia:.4g}, shin {shin_inertia:.4g}. Ant period:"
+        " `flexsuite.entities.ant.ball_period`, the level table's geometric ladder compressed to"
+        f" {ball_period(LEVELS[1]):.2f}-{ball_period(LEVELS[-1]):.2f} s.",
         "",
-        "| level | natural period (s) | k thigh (N m/rad) | b thigh (N m s/rad) | k shin (N m/rad)"
+        "| level | table period (s) | ant period (s) | k thigh (N m/rad) | b thigh (N m s/rad) | k shin (N m/rad)"
         " | b shin (N m s/rad) |",
-        "|---|---|---|---|---|---|",
-        "| 0 | rigid | - | - | - | - |",
+        "|---|---|---|---|---|---|---|",
+        "| 0 | rigid | rigid | - | - | - | - |",
     ]
     for level in LEVELS[1:]:
         (k_thigh, b_thigh), (k_shin, b_shin) = ball_spring_constants(level)[:2]
-        rows.append(f"| {level.level} | {level.period:.4f} | {k_thigh:.4g} | {b_thigh:.4g} | {k_shin:.4g}"
-                    f" | {b_shin:.4g} |")
+        rows.append(f"| {level.level} | {level.period:.4f} | {ball_period(level):.4f} | {k_thigh:.4g}"
+                    f" | {b_thigh:.4g} | {k_shin:.4g} | {b_shin:.4g} |")
     return "\n".join(rows)
 
 
@@ -120,21 +122,23 @@ def ant_dynamics_markdown() -> str:
         f" {ant_dynamics.RELEASE_BEND} rad bend, torso held in the air, no gravity, no torque (thigh and shin"
         " balls move in one mode). Peaks over every ball in `walk` (seed 0): a 0.1 s full-torque pulse of all"
         " motors, then 1 s; 200 steps of bang-bang at the measured period (half-period in control steps;"
-        " levels 1-3 are faster than 2 steps); 200 steps of the reference trot.",
+        " at least 1: the stiff levels' periods are shorter than 2 steps); 200 steps of the reference trot."
+        " Standing height: the torso centre after 10 s with no torque (the healthy band starts at 0.28 m).",
         "",
-        "| level | table period (s) | measured period (s) | measured damping ratio | peak bend, pulse (rad)"
+        "| level | ant period (s) | measured period (s) | measured damping ratio | peak bend, pulse (rad)"
         " | bang-bang half-period (steps) | peak bend, bang-bang (rad) | peak bend, trot (rad)"
-        " | near the stop, bang-bang | near the stop, trot |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-        "| 0 | rigid | - | - | 0 | - | 0 | 0 | 0 | 0 |",
+        " | near the stop, bang-bang | near the stop, trot | standing height (m) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+        f"| 0 | rigid | - | - | 0 | - | 0 | 0 | 0 | 0 | {ant_dynamics.standing_height(0):.3f} |",
     ]
     for level in LEVELS[1:]:
         thigh, _ = ant_dynamics.free_bending(level.level)
         bends = ant_dynamics.bend_summary(level.level)
         rows.append(
-            f"| {level.level} | {level.period:.4f} | {thigh.period:.4f} | {thigh.damping_ratio:.3f}"
+            f"| {level.level} | {ball_period(level):.4f} | {thigh.period:.4f} | {thigh.damping_ratio:.3f}"
             f" | {bends['pulse']:.3f} | {ant_dynamics.resonant_half_period(level.level)} | {bends['resonant']:.3f}"
-            f" | {bends['trot']:.3f} | {bends['resonant_near_stop']:.0%} | {bends['trot_near_stop']:.0%} |")
+            f" | {bends['trot']:.3f} | {bends['resonant_near_stop']:.0%} | {bends['trot_near_stop']:.0%}"
+            f" | {ant_dynamics.standing_height(level.level):.3f} |")
     return "\n".join(rows)
 
 

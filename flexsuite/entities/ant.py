@@ -13,12 +13,13 @@ Ball-joint springs: MuJoCo applies ``springdamper`` to ball joints, but it sizes
 own axis dominates; and in this ant (hinges with Gymnasium's armature of 1 kg m^2, light links) the
 floating-base effective inertia ``1 / M^-1`` is 11 (shin) to 32 (thigh) times below the inertia the spring
 swings, so springs sized from it gave bending periods 4 to 9 times the level's (measured with the torso held).
-This module therefore sizes each ball's spring from the same `FlexLevel` period T and damping ratio zeta as
-``k = I (2 pi / T)^2`` and ``b = 2 zeta I (2 pi / T)``, with I the ball's **bending** inertia:
+This module therefore sizes each ball's spring from the ant's period T for the level (`ball_period`, derived
+from the level table) and the level's damping ratio zeta as ``k = I (2 pi / T)^2`` and
+``b = 2 zeta I (2 pi / T)``, with I the ball's **bending** inertia:
 ``mean(a^T M_bb a)`` over the two axes a perpendicular to the segment, ``M_bb`` the ball's block of the
 joint-space inertia in the standing pose (the distal part swinging on the spring, the rest of the ant held).
-Measured with the torso held in the air, the dominant bending period is then 1.4 times the level's at levels 1,
-4 and 8 (the remainder is coupling through the hinges). MuJoCo's ball spring is isotropic, so twist gets the
+Measured with the torso held in the air, the dominant bending period is then 1.4 times T at levels 1, 4 and 8
+(the remainder is coupling through the hinges). MuJoCo's ball spring is isotropic, so twist gets the
 same k (a shorter, better damped mode). Ball joints get explicit ``armature=0`` and a cone stop at `BALL_STOP`
 radians of rotation (``limited=True``, ``range=(0, BALL_STOP)``); the actuated hinges keep Gymnasium's
 armature and damping.
@@ -39,7 +40,7 @@ import numpy as np
 from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
 
-from flexsuite.levels import LEVELS, FlexLevel
+from flexsuite.levels import FLOPPIEST_PERIOD, LEVELS, STIFFEST_PERIOD, FlexLevel
 
 TORSO_RADIUS = 0.25  # metres
 LIMB_RADIUS = 0.08  # metres, every leg capsule
@@ -47,9 +48,9 @@ AUX_REACH = 0.2  # metres along x and along y from the torso centre to the hip (
 THIGH_REACH = 0.2  # metres along x and y from hip to knee (0.28 m)
 SHIN_REACH = 0.4  # metres along x and y from knee to foot (0.57 m)
 DENSITY = 5.0  # kg/m^3, Gymnasium's ant.xml
-# Ours: a dense ball at each foot. The ball springs are sized from the inertia they swing (the brief's mapping
-# of the level table), and a Gymnasium ant's half-shin is so light (0.035 kg, against 0.93 kg of ant) that
-# at the floppiest level the ant would fold flat under its own weight. A foot mass comparable to the rest of
+# Ours: a dense ball at each foot. The ball springs are sized from the inertia they swing (`ball_period`),
+# and a Gymnasium ant's half-shin is so light (0.035 kg, against 0.93 kg of ant) that with the level table's
+# 0.5 s springs at the floppiest level the ant folded flat under its own weight. A foot mass comparable to the rest of
 # a leg keeps the static sag under body weight to a bend, not a fold (see docs/tasks.md for the numbers).
 FOOT_MASS = 0.1  # kg
 FOOT_RADIUS = LIMB_RADIUS  # the foot ball fills the shin's end cap: contact geometry unchanged
@@ -63,20 +64,28 @@ HINGE_DAMPING = 1.0  # N m s / rad, Gymnasium's
 # N m at ctrl = 1. Ours (Gymnasium's 150 is 15 times the torque the body weight puts on a knee): with a foot
 # planted, the motor torque goes through the ball springs, and at 150 N m bang-bang actuation bends the
 # stiffest level by 0.3 rad. At 30 N m (still 10 times the knee's weight torque; with Gymnasium's armature of
-# 1 kg m^2 up to 30 rad/s^2 of joint acceleration, a full-range swing in about 0.25 s), bang-bang bends run
-# from about 0.08 rad (level 1) to the stop (levels 7-8); see docs/tasks.md. The ant's control cost is scaled
-# to this gear (`flexsuite.tasks.rewards.ant_control_weight`).
+# 1 kg m^2 up to 30 rad/s^2 of joint acceleration, a full-range swing in about 0.25 s), the peak bends under
+# resonant bang-bang and the trot run from 0.03-0.12 rad (level 1) to about 0.5 rad (level 8; docs/tasks.md).
+# The ant's control cost is scaled to this gear (`flexsuite.tasks.rewards.ant_control_weight`).
 GEAR = 30.0
 GYMNASIUM_GEAR = 150.0  # N m at ctrl = 1 in Gymnasium's ant.xml
 # Radians: every ball joint has a cone stop on its rotation angle (MuJoCo's ball ``range``, second value, with
-# limited=True). Without stops, an open-loop trot bent the floppiest level's balls to 1.6 rad and bang-bang at
-# resonance to 2.2 rad (folded legs). At 0.75 rad with a stiff stop (`BALL_STOP_SOLREF`) the peak bend under
-# random, bang-bang, resonant and trotting actions stays under 0.9 rad at every level (docs/tasks.md). A stop
-# keeps each level's spring (its period, from the level table) unchanged, where stiffer springs would not.
+# limited=True): a safety limit. The springs (`ball_period`) bound the bend under resonant bang-bang and the
+# reference trot below two thirds of the stop at every level; only brief impacts (slow full-torque square
+# waves at the floppiest levels, a few per cent of an episode) reach it. With the shared table's 0.5 s
+# springs at level 8 and no stop, an open-loop trot bent the balls to 1.6 rad and resonant bang-bang to 2.2.
 BALL_STOP = 0.75
 # (time constant s, damping ratio) of the stop: 5 physics steps, stiffer than MuJoCo's default (0.02 s), so
 # that a fast fold presses at most about 0.15 rad past the stop; 2 steps is MuJoCo's stability floor.
 BALL_STOP_SOLREF = (0.01, 1.0)
+# Seconds: the natural period of the ant's ball springs at level 8 (`ball_period`). Ours: with the shared
+# table's 0.5 s the level-8 ant spent 81% of resonant bang-bang and 88% of the trot at its stops (the stops,
+# not the springs, bounded the bend; levels 6-8 reached them) and, unpowered, sank onto its torso in 7 s. The
+# paper's pseudo-joints model material bending below its proportionality limit: it bends, it does not fold.
+# 0.18 s is the longest level-8 period, in 0.01 s steps, whose peak bends under resonant bang-bang and the
+# trot stay below two thirds of `BALL_STOP` (0.46 and 0.48 rad; 0.19 s gave a 0.60 rad trot, 0.2 s 0.66 rad
+# of bang-bang, at the 0.675 rad "near the stop" mark); see docs/tasks.md for every level.
+ANT_FLOPPIEST_PERIOD = 0.18
 FRICTION = (1.0, 0.5, 0.5)  # Gymnasium's
 ANT_COLLISION = dict(contype=1, conaffinity=0)  # collides with the floor (bit 1), never with itself
 
@@ -382,11 +391,21 @@ def ball_bending_inertias() -> tuple[float, ...]:
     return tuple(float(i) for i in inertias)
 
 
-def ball_spring_constants(level: FlexLevel) -> tuple[tuple[float, float], ...]:
-    """``(stiffness N m/rad, damping N m s/rad)`` per ball joint at a flexible level, from the level's natural
-    period T and damping ratio zeta: ``k = I w^2``, ``b = 2 zeta I w`` with ``w = 2 pi / T``."""
+def ball_period(level: FlexLevel) -> float:
+    """The natural period (seconds) of the ant's ball springs at a flexible level: the shared table's
+    geometric ladder from `STIFFEST_PERIOD` with its ratio compressed so that level 8 lands on
+    `ANT_FLOPPIEST_PERIOD`, ``T_ant = T_1 (T / T_1) ** e`` with ``e = log(T_ant,8 / T_1) / log(T_8 / T_1)``.
+    Level 1 keeps the table's period and every level is floppier than the one before."""
     if level.rigid:
         raise ValueError("level 0 is rigid: it has no ball joints.")
-    omega = 2.0 * math.pi / level.period
+    exponent = math.log(ANT_FLOPPIEST_PERIOD / STIFFEST_PERIOD) / math.log(FLOPPIEST_PERIOD / STIFFEST_PERIOD)
+    return STIFFEST_PERIOD * (level.period / STIFFEST_PERIOD) ** exponent
+
+
+def ball_spring_constants(level: FlexLevel) -> tuple[tuple[float, float], ...]:
+    """``(stiffness N m/rad, damping N m s/rad)`` per ball joint at a flexible level, from the ant's natural
+    period T (`ball_period`) and the level's damping ratio zeta: ``k = I w^2``, ``b = 2 zeta I w`` with
+    ``w = 2 pi / T``."""
+    omega = 2.0 * math.pi / ball_period(level)
     return tuple((inertia * omega**2, 2.0 * level.damping_ratio * inertia * omega)
                  for inertia in ball_bending_inertias())
