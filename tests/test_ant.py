@@ -117,14 +117,28 @@ def mujoco_joint_types(physics) -> list[str]:
     return [("free", "ball", "slide", "hinge")[t] for t in physics.model.jnt_type]
 
 
+def test_the_ant_period_ladder_is_the_level_table_compressed():
+    periods = [ant_module.ball_period(LEVELS[level]) for level in VALID_LEVELS[1:]]
+    assert periods[0] == pytest.approx(LEVELS[1].period)  # level 1 keeps the table's stiffest period
+    assert periods[-1] == pytest.approx(ant_module.ANT_FLOPPIEST_PERIOD)
+    assert ant_module.ANT_FLOPPIEST_PERIOD < LEVELS[-1].period
+    # Geometric, as the table: one ratio from level to level, each level floppier than the last.
+    ratios = np.array(periods[1:]) / np.array(periods[:-1])
+    np.testing.assert_allclose(ratios, ratios[0], rtol=1e-12)
+    assert ratios[0] > 1.0
+    with pytest.raises(ValueError, match="rigid"):
+        ant_module.ball_period(LEVELS[0])
+
+
 @pytest.mark.parametrize("level", VALID_LEVELS[1:])
-def test_ball_springs_follow_the_level_table(level):
+def test_ball_springs_follow_the_ant_period_ladder(level):
     flex_level = LEVELS[level]
+    period = ant_module.ball_period(flex_level)
     env = make(level)
     physics, ant = env.physics, env.task.ant
     joints = physics.bind(ant.pseudo_joints)
     inertia = np.array(ant_module.ball_bending_inertias())
-    omega = 2 * math.pi / flex_level.period
+    omega = 2 * math.pi / period
     np.testing.assert_allclose(joints.stiffness, inertia * omega**2, rtol=1e-9)
     np.testing.assert_allclose(physics.model.jnt_stiffness[joints.element_id], inertia * omega**2, rtol=1e-9)
     damping = physics.model.dof_damping.reshape(-1)
@@ -136,11 +150,11 @@ def test_ball_springs_follow_the_level_table(level):
         joint_id = physics.bind(joint).element_id
         assert physics.model.jnt_limited[joint_id] == 1  # the cone stop on the rotation angle
         np.testing.assert_allclose(physics.model.jnt_range[joint_id], (0.0, ant_module.BALL_STOP))
-    # The period read back from the compiled model is the level's.
+    # The period read back from the compiled model is the ant's for this level.
     periods = 2 * math.pi * np.sqrt(inertia / physics.model.jnt_stiffness[joints.element_id])
-    np.testing.assert_allclose(periods, flex_level.period, rtol=1e-9)
+    np.testing.assert_allclose(periods, period, rtol=1e-9)
     # Explicit springs: the physics timestep is well under the stiffest period.
-    assert physics.timestep() <= flex_level.period / 20
+    assert physics.timestep() <= period / 20
 
 
 def test_bending_inertia_is_the_distal_inertia():
@@ -207,7 +221,8 @@ def test_bend_under_the_same_actuation_grows_with_the_level():
     assert bends[0] == 0.0
     assert all(b < a for b, a in itertools.pairwise(bends[1:])), bends
     assert bends[1] < 0.05  # the stiffest level barely bends
-    assert 0.3 < bends[-1] < 1.5  # the floppiest bends a lot, but does not fold flat
+    assert bends[-1] > 4 * bends[1]  # the floppiest bends several times as much
+    assert bends[-1] < 2 / 3 * ant_module.BALL_STOP  # and its spring, not its stop, holds it
 
 
 @pytest.mark.parametrize("level", (0, 4))
@@ -354,8 +369,10 @@ def test_entity_builds_standalone():
 
 
 # --- a reward that pays for walking, the healthy rule and early termination --------------------------------
-@pytest.mark.parametrize("level", (0, 4, 8))
+@pytest.mark.parametrize("level", [level if level in (0, 1, 4, 8) else pytest.param(level, marks=pytest.mark.slow)
+                                   for level in VALID_LEVELS])
 def test_the_trot_walks_forward_and_outscores_standing_still(level):
+    """At every level; level 1 is where a full-amplitude trot hopped out of the healthy band."""
     scores = ant_gait.ant_reference_scores(level, episodes=2, seed=0)
     zero, trot = scores["zero"], scores["trot"]
     assert abs(zero["distance"]) < 0.1
@@ -407,14 +424,18 @@ def test_lying_on_the_torso_or_flipped_is_unhealthy_and_terminates(level):
     assert not bool(task.diagnostics(physics)["healthy"])
 
 
-def test_the_unpowered_floppiest_ant_lies_down_and_the_episode_ends_early():
-    env = make(8)
+@pytest.mark.parametrize("level", (0, 4, 8))
+def test_the_unpowered_ant_stands_through_a_whole_episode(level):
+    """With no torque the knees settle onto their stops and the balls sag, but the springs hold the torso well
+    inside the healthy band at every level (0.34-0.36 m, docs/tasks.md): standing is not a task."""
+    env = make(level)
     timestep, steps = env.reset(), 0
     while not timestep.last():
         timestep = env.step(np.zeros(8))
         steps += 1
-    assert steps < EPISODE_STEPS and timestep.discount == 0.0
-    assert env.task.torso_height(env.physics) < rewards.ANT_HEALTHY_Z_RANGE[0]
+    assert steps == EPISODE_STEPS and timestep.discount == 1.0
+    assert env.task.torso_height(env.physics) > rewards.ANT_HEALTHY_Z_RANGE[0] + 0.05
+    assert ant_dynamics.standing_height(level) == pytest.approx(env.task.torso_height(env.physics), abs=0.01)
 
 
 def test_without_termination_the_episode_lasts_200_steps_and_lying_forfeits_the_bonus():
@@ -422,12 +443,14 @@ def test_without_termination_the_episode_lasts_200_steps_and_lying_forfeits_the_
     assert not env.task.terminate_when_unhealthy
     timestep, steps, last_rewards = env.reset(), 0, []
     while not timestep.last():
+        if steps == EPISODE_STEPS // 2:  # flipped onto its back: it cannot right itself without torque
+            place_torso(env, ant_module.TORSO_RADIUS + 0.01, (0.0, 1.0, 0.0, 0.0))
         timestep = env.step(np.zeros(8))
         steps += 1
         assert timestep.discount == 1.0
         last_rewards.append(timestep.reward)
     assert steps == EPISODE_STEPS
-    assert not env.task.healthy(env.physics)  # it lies on its torso
+    assert not env.task.healthy(env.physics)
     assert max(last_rewards[-10:]) < 0.1 and min(last_rewards[:10]) > 0.9
 
 
@@ -444,7 +467,7 @@ def test_terminate_when_unhealthy_is_only_for_the_ant():
 
 
 # --- the ball joints' stops ----------------------------------------------------------------------------------
-@pytest.mark.parametrize("level", (0, 4, 8))
+@pytest.mark.parametrize("level", VALID_LEVELS)
 def test_no_ball_joint_passes_one_radian_under_any_gait(level):
     rng = np.random.RandomState(level)
     actions = {
@@ -458,17 +481,26 @@ def test_no_ball_joint_passes_one_radian_under_any_gait(level):
         assert peak < 1.0, (name, peak)
         if level == 0:
             assert peak == 0.0
-    # The floppiest level does reach its stop: the stop, not the spring, bounds the bend.
-    if level == 8:
-        assert ant_dynamics.bends_under(level, ant_gait.trot_action, EPISODE_STEPS).max() > ant_module.BALL_STOP
 
 
-def test_measured_free_bending_follows_the_level_table():
+@pytest.mark.parametrize("level", VALID_LEVELS)
+def test_the_springs_not_the_stops_bound_the_bend(level):
+    """The paper's pseudo-joints bend below the material's proportionality limit; they do not fold. Under
+    bang-bang at the bending resonance and under the reference trot, no level spends more than 5% of an
+    episode within 10% of its stop, and no ball reaches the stop."""
+    bends = ant_dynamics.bend_summary(level)
+    assert bends["resonant_near_stop"] <= 0.05 and bends["trot_near_stop"] <= 0.05, bends
+    assert bends["resonant"] < ant_module.BALL_STOP and bends["trot"] < ant_module.BALL_STOP, bends
+    if level > 0:
+        assert bends["resonant"] > 0.01 and bends["trot"] > 0.01  # the balls do bend
+
+
+def test_measured_free_bending_follows_the_ant_period_ladder():
     for level in (1, 4, 8):
         thigh, shin = ant_dynamics.free_bending(level)
         for mode in (thigh, shin):
-            # One coupled thigh-shin mode, 1.41 times the table's period at every level (docs/tasks.md).
-            assert mode.period / LEVELS[level].period == pytest.approx(1.41, abs=0.03)
+            # One coupled thigh-shin mode, 1.41 times the ant's period at every level (docs/tasks.md).
+            assert mode.period / ant_module.ball_period(LEVELS[level]) == pytest.approx(1.41, abs=0.03)
             assert mode.damping_ratio == pytest.approx(LEVELS[level].damping_ratio / 1.41, abs=0.005)
 
 

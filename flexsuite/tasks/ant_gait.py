@@ -1,11 +1,14 @@
 """Scripted references for `flex_ant/walk`: an open-loop trot, zero actions and uniform-random actions.
 
-The trot drives every hip and knee with one sinusoid of `TROT_FREQUENCY` Hz at full amplitude (ctrl in
-[-1, 1]); the two diagonal leg pairs run half a cycle apart, each knee a quarter cycle behind its hip, and the
-hip signs make the feet push backwards on the ground. One parameter set serves every level: it was chosen
-from a grid of 16 hip-sign patterns x 3 frequencies x 2 knee phases, then 5 frequencies (0.5-1.5 Hz) x 3
-hip amplitudes x 2 knee amplitudes x 3 knee offsets, as the set with the best worst return over levels 0, 4
-and 8 (seed 0). docs/tasks.md lists `ant_reference_scores` at levels 0, 4 and 8.
+The trot drives every hip and knee with one sinusoid of `TROT_FREQUENCY` Hz and amplitude `TROT_AMPLITUDE`
+(ctrl in [-1, 1]); the two diagonal leg pairs run half a cycle apart, each knee a quarter cycle behind its hip,
+and the hip signs make the feet push backwards on the ground. One parameter set serves every level: it was
+chosen from a grid of 16 hip-sign patterns x 3 frequencies x 2 knee phases, then 5 frequencies (0.5-1.5 Hz) x
+3 hip amplitudes x 2 knee amplitudes x 3 knee offsets, as the set with the best worst return over levels 0, 4
+and 8 (seed 0). At full amplitude that trot hopped the torso above the healthy band (1.0 m) within 22 steps in
+one of three episodes at the stiff levels 1 and 2; of 8 variants (0.5, 0.75, 1 Hz; hip and knee amplitudes
+0.75 or 1; knee offsets +-0.25) over levels 0, 1, 2, 4 and 8, amplitude 0.75 on every hinge had the best worst
+mean return (259, at level 1) and never fell. docs/tasks.md lists `ant_reference_scores` at levels 0, 4, 8.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ TROT_FREQUENCY = 0.75  # Hz: one stride per 1.33 s (27 control steps)
 TROT_HIP_SIGNS = (1.0, -1.0, -1.0, 1.0)  # per leg, `LEG_NAMES` order
 TROT_LEG_PHASES = (0.0, math.pi, 0.0, math.pi)  # radians: diagonal pairs (legs 0, 2 and 1, 3) in phase
 TROT_KNEE_PHASE = -math.pi / 2  # radians, knee relative to its hip
+TROT_AMPLITUDE = 0.75  # ctrl, every hinge
 NUM_ACTIONS = 8
 
 Policy = Callable[[dm_env.TimeStep], np.ndarray]
@@ -35,7 +39,7 @@ def trot_action(step: int) -> np.ndarray:
     action = np.empty(NUM_ACTIONS)
     action[0::2] = np.asarray(TROT_HIP_SIGNS) * np.sin(phase)
     action[1::2] = np.sin(phase + TROT_KNEE_PHASE)
-    return action
+    return TROT_AMPLITUDE * action
 
 
 class _OpenLoop:
@@ -61,7 +65,7 @@ def trot_policy(level: int) -> Policy:
 
 
 def zero_policy(level: int) -> Policy:
-    """No torque at all: the ant stands (and at level 8 sinks onto its torso within about 7 s)."""
+    """No torque at all: the ant stands, its knees on their stops (at 0.34-0.36 m at every level)."""
     get_level(level)
     return _OpenLoop(lambda step: np.zeros(NUM_ACTIONS))
 
