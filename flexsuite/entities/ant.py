@@ -83,8 +83,8 @@ BALL_STOP_SOLREF = (0.01, 1.0)
 # not the springs, bounded the bend; levels 6-8 reached them) and, unpowered, sank onto its torso in 7 s. The
 # paper's pseudo-joints model material bending below its proportionality limit: it bends, it does not fold.
 # 0.18 s is the longest level-8 period, in 0.01 s steps, whose peak bends under resonant bang-bang and the
-# trot stay below two thirds of `BALL_STOP` (0.46 and 0.48 rad; 0.19 s gave a 0.60 rad trot, 0.2 s 0.66 rad
-# of bang-bang, at the 0.675 rad "near the stop" mark); see docs/tasks.md for every level.
+# trot stay below two thirds of `BALL_STOP` (0.46 and 0.47 rad; 0.19 s gave 0.60 rad under a full-amplitude
+# trot, 0.2 s 0.66 rad under bang-bang, at the 0.675 rad "near the stop" mark); docs/tasks.md has every level.
 ANT_FLOPPIEST_PERIOD = 0.18
 FRICTION = (1.0, 0.5, 0.5)  # Gymnasium's
 ANT_COLLISION = dict(contype=1, conaffinity=0)  # collides with the floor (bit 1), never with itself
