@@ -1,14 +1,19 @@
 """Atomic checkpoints: write everything into a fresh directory, fsync, then swap a symlink onto it.
 
 A checkpoint `run_dir/latest` (or `best`) is a symlink to a hidden directory `run_dir/.latest-<n>` holding
-`arrays.npz` files and a `meta.json` with their SHA-256 digests. The new directory is complete and fsynced
+`arrays.npz` files, a `meta.json` with their SHA-256 digests and `meta.json.sha256`, the digest of `meta.json`'s
+bytes (so an edited counter or metrics offset is caught too). `meta.json` says `"format": 2` since the digest
+was added; a checkpoint without the digest is accepted only where its `meta.json` has no `format` (written
+before), and refused where it has one (the digest was removed). The new directory is complete and fsynced
 before `os.replace` swaps the link (atomic on POSIX), so a reader, or a run killed with SIGKILL at any moment,
 sees either the old checkpoint or the new one, never a mix. Leftovers of a killed write are removed on the next
-write. A checkpoint whose files are missing or do not match their digests raises `CheckpointError`.
+write. A checkpoint whose files are missing or do not match their digests raises `CheckpointError`; so does a
+write that fails (a full disk), after removing its partial directory: the previous checkpoint stays intact.
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
@@ -20,6 +25,8 @@ import jax
 import numpy as np
 
 META = "meta.json"
+META_DIGEST = "meta.json.sha256"
+FORMAT = 2  # meta.json's "format": 2 since META_DIGEST exists; older checkpoints have no "format"
 # Tests set this to "<name>:<k>" to SIGKILL the process in the middle of writing the k-th `name` checkpoint
 # (after its first file is written, before the link is swapped).
 CRASH_ENV = "FLEXSUITE_CRASH_IN_CHECKPOINT"
@@ -28,6 +35,10 @@ _writes: dict[str, int] = {}
 
 class CheckpointError(ValueError):
     """A checkpoint that is missing, incomplete, corrupt or from another run."""
+
+
+class CheckpointWriteError(CheckpointError):
+    """A checkpoint that could not be written (a full disk, say); the previous one is intact."""
 
 
 def _fsync_path(path: Path) -> None:
@@ -44,6 +55,13 @@ def _sha256(path: Path) -> str:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+def _write_synced(path: Path, data: bytes) -> None:
+    with open(path, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
 
 
 def tree_to_arrays(tree, prefix: str) -> dict[str, np.ndarray]:
@@ -81,34 +99,44 @@ def write(run_dir: Path, name: str, arrays: dict[str, dict[str, np.ndarray]], me
     old_target = Path(os.readlink(link)).name if link.is_symlink() else None
     n = 0 if old_target is None else int(old_target.rsplit("-", 1)[1]) + 1
     tmp = run_dir / f".{name}.tmp-{os.getpid()}"
-    tmp.mkdir()
-    digests = {}
-    crash = os.environ.get(CRASH_ENV, "")
-    _writes[name] = _writes.get(name, 0) + 1
-    for i, (stem, arrs) in enumerate(arrays.items()):
-        path = tmp / f"{stem}.npz"
-        with open(path, "wb") as f:
-            np.savez(f, **arrs)
-            f.flush()
-            os.fsync(f.fileno())
-        digests[path.name] = _sha256(path)
-        if i == 0 and crash == f"{name}:{_writes[name]}":
-            os.kill(os.getpid(), signal.SIGKILL)
-    meta = {**meta, "files": digests}
-    with open(tmp / META, "w") as f:
-        json.dump(meta, f, indent=1, sort_keys=True)
-        f.flush()
-        os.fsync(f.fileno())
-    _fsync_path(tmp)
-    final = run_dir / f".{name}-{n:06d}"
-    if final.exists():
-        shutil.rmtree(final)
-    os.replace(tmp, final)
     tmp_link = run_dir / f".{name}.tmp-link-{os.getpid()}"
-    if tmp_link.is_symlink() or tmp_link.exists():
-        tmp_link.unlink()
-    os.symlink(final.name, tmp_link)
-    os.replace(tmp_link, link)
+    final = run_dir / f".{name}-{n:06d}"
+    try:
+        tmp.mkdir()
+        digests = {}
+        crash = os.environ.get(CRASH_ENV, "")
+        _writes[name] = _writes.get(name, 0) + 1
+        for i, (stem, arrs) in enumerate(arrays.items()):
+            path = tmp / f"{stem}.npz"
+            with open(path, "wb") as f:
+                np.savez(f, **arrs)
+                f.flush()
+                os.fsync(f.fileno())
+            digests[path.name] = _sha256(path)
+            if i == 0 and crash == f"{name}:{_writes[name]}":
+                os.kill(os.getpid(), signal.SIGKILL)
+        meta_bytes = json.dumps({**meta, "files": digests, "format": FORMAT}, indent=1, sort_keys=True).encode()
+        _write_synced(tmp / META, meta_bytes)
+        _write_synced(tmp / META_DIGEST, (hashlib.sha256(meta_bytes).hexdigest() + "\n").encode())
+        _fsync_path(tmp)
+        if final.exists():
+            shutil.rmtree(final)
+        os.replace(tmp, final)
+        if tmp_link.is_symlink() or tmp_link.exists():
+            tmp_link.unlink()
+        os.symlink(final.name, tmp_link)
+        os.replace(tmp_link, link)
+    except OSError as e:
+        for leftover in (tmp, tmp_link):
+            if leftover.is_symlink():
+                leftover.unlink()
+            elif leftover.exists():
+                shutil.rmtree(leftover, ignore_errors=True)
+        if final.exists() and not (link.is_symlink() and os.readlink(link) == final.name):
+            shutil.rmtree(final, ignore_errors=True)
+        hint = " (the disk is full)" if e.errno == errno.ENOSPC else ""
+        raise CheckpointWriteError(f"cannot write checkpoint {link}: {e.strerror or e}{hint}; the previous {name}/ "
+                              "is intact") from e
     _fsync_path(run_dir)
     for old in run_dir.glob(f".{name}-*"):
         if old.name != final.name:
@@ -123,13 +151,28 @@ def exists(run_dir: Path, name: str) -> bool:
 def read(run_dir: Path, name: str) -> tuple[dict[str, dict[str, np.ndarray]], dict]:
     """({file stem: {key: array}}, meta) of `run_dir/name`; CheckpointError if missing or corrupt."""
     path = Path(run_dir) / name
+    if path.is_symlink() and not path.exists():
+        raise CheckpointError(f"no checkpoint {name!r} in {run_dir}: {path} points to a missing directory "
+                              f"({os.readlink(path)}); nothing was changed")
     if not path.exists():
         raise CheckpointError(f"no checkpoint {name!r} in {run_dir} (missing {path})")
     try:
-        with open(path / META) as f:
-            meta = json.load(f)
-    except (OSError, json.JSONDecodeError) as e:
+        meta_bytes = (path / META).read_bytes()
+    except OSError as e:
         raise CheckpointError(f"checkpoint {path} is corrupt: cannot read {META} ({e})") from e
+    digest_path = path / META_DIGEST
+    has_digest = digest_path.exists()
+    if has_digest and digest_path.read_text().strip() != hashlib.sha256(meta_bytes).hexdigest():
+        raise CheckpointError(f"checkpoint {path} is corrupt: {path / META} does not match its SHA-256 digest "
+                              f"({META_DIGEST}): it was edited or damaged")
+    try:
+        meta = json.loads(meta_bytes)
+    except ValueError as e:
+        raise CheckpointError(f"checkpoint {path} is corrupt: cannot read {META} ({e})") from e
+    if not isinstance(meta, dict):
+        raise CheckpointError(f"checkpoint {path} is corrupt: {META} is not a JSON object")
+    if not has_digest and "format" in meta:  # written with a digest, which is gone
+        raise CheckpointError(f"checkpoint {path} is incomplete: {META_DIGEST} is missing")
     arrays = {}
     for fname, digest in meta.get("files", {}).items():
         fpath = path / fname

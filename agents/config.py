@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import types
 import typing
 from dataclasses import dataclass, field
+
+from flexsuite.levels import DEFAULT_LEVEL
 
 SUITES = ("dm_control", "flexsuite")
 NOISES = ("ou", "gaussian")
@@ -27,7 +30,7 @@ class Config:
     suite: str = "flexsuite"
     domain: str = "flex_reacher"
     task: str = "reach"
-    flex: int | None = 0  # flexsuite only: flexibility level 0..8
+    flex: int | None = DEFAULT_LEVEL  # flexsuite only: flexibility level 0..8 (suite.load's default)
     sensors: str | None = "angles"  # flexsuite only: "angles" | "imu" | "both"
     seed: int = 0
     steps: int = 100_000  # environment steps of training (heat-up included)
@@ -83,22 +86,18 @@ class Config:
             raise ValueError(f"unknown noise {self.noise!r}; valid: {', '.join(NOISES)}")
         if self.record not in RECORD_MODES:
             raise ValueError(f"unknown record mode {self.record!r}; valid: {', '.join(RECORD_MODES)}")
-        positive = ("batch_size", "replay_size", "update_every", "eval_every_episodes", "final_eval_episodes",
-                    "checkpoint_every_steps")
-        for name in positive:
-            if getattr(self, name) <= 0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-        for name in ("steps", "heatup_steps", "eval_episodes"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-        if not 0.0 < self.tau <= 1.0:
-            raise ValueError(f"tau must be in (0, 1], got {self.tau}")
-        if not 0.0 <= self.discount <= 1.0:
-            raise ValueError(f"discount must be in [0, 1], got {self.discount}")
-        if not all(h > 0 for h in self.actor_hidden + self.critic_hidden):
-            raise ValueError("hidden layer sizes must be positive")
+        for name, low, high, low_open, high_open in _RANGES:
+            _check_range(name, getattr(self, name), low, high, low_open, high_open)
+        if self.replay_size < self.batch_size:
+            raise ValueError(f"--replay-size must be >= --batch-size ({self.batch_size}), got {self.replay_size}")
+        for name in ("actor_hidden", "critic_hidden"):
+            sizes = getattr(self, name)
+            if not sizes or not all(isinstance(h, int) and not isinstance(h, bool) and h > 0 for h in sizes):
+                raise ValueError(f"{_flag(name)} must be a non-empty comma-separated list of positive layer "
+                                 f"sizes (e.g. 400,300), got {','.join(map(str, sizes)) or 'nothing'}")
         if len(self.critic_hidden) < 2:
-            raise ValueError("critic_hidden needs at least 2 layers (the action joins at the second)")
+            raise ValueError("--critic-hidden needs at least 2 layers (the action joins at the second), got "
+                             f"{','.join(map(str, self.critic_hidden))}")
         if self.suite == "flexsuite":
             if self.flex is None or self.sensors is None:
                 raise ValueError("flexsuite tasks need --flex (0..8) and --sensors (angles, imu, both)")
@@ -134,6 +133,53 @@ class Config:
         """The fields that say which environment a run trains on (used to refuse a run dir of another task)."""
         keys = ("suite", "domain", "task") + (("flex", "sensors") if self.suite == "flexsuite" else ())
         return {k: getattr(self, k) for k in keys}
+
+
+# (field, low, high, low open, high open): every numeric setting's valid range; None is unbounded. All must
+# also be finite (a NaN learning rate passes `nan > 0 is False` checks the wrong way round).
+_RANGES = (
+    ("seed", 0, None, False, False),
+    ("steps", 1, None, False, False),
+    ("actor_lr", 0.0, None, True, False),
+    ("critic_lr", 0.0, None, True, False),
+    ("batch_size", 1, None, False, False),
+    ("replay_size", 1, None, False, False),
+    ("tau", 0.0, 1.0, True, False),
+    ("discount", 0.0, 1.0, False, False),
+    ("heatup_steps", 0, None, False, False),
+    ("ou_theta", 0.0, None, False, False),
+    ("ou_sigma", 0.0, None, False, False),
+    ("ou_dt", 0.0, None, True, False),
+    ("gaussian_sigma", 0.0, None, False, False),
+    ("final_init", 0.0, None, True, False),
+    ("bn_momentum", 0.0, 1.0, False, False),
+    ("update_every", 1, None, False, False),
+    ("eval_every_episodes", 1, None, False, False),
+    ("eval_episodes", 0, None, False, False),
+    ("final_eval_episodes", 1, None, False, False),
+    ("checkpoint_every_steps", 1, None, False, False),
+    ("record_every", 1, None, False, False),
+)
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def _check_range(name: str, value, low, high, low_open: bool, high_open: bool) -> None:
+    """ValueError naming the flag and its valid range unless `value` is a finite number in it."""
+    left = "(" if low_open else "["
+    right = ")" if high_open or high is None else "]"
+    valid = f"{left}{low}, {'inf' if high is None else high}{right}"
+    kind = "an integer" if isinstance(low, int) else "a finite number"
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{_flag(name)} must be {kind} in {valid}, got {value!r}")
+    if isinstance(low, int) and not isinstance(value, int):
+        raise ValueError(f"{_flag(name)} must be {kind} in {valid}, got {value!r}")
+    too_low = value <= low if low_open else value < low
+    too_high = high is not None and (value >= high if high_open else value > high)
+    if too_low or too_high:
+        raise ValueError(f"{_flag(name)} must be {kind} in {valid}, got {value!r}")
 
 
 def _has_type(value, tp) -> bool:

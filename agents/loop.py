@@ -14,7 +14,6 @@ with the same parameters, bit for bit, as a run that was never killed.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import signal
@@ -26,9 +25,11 @@ import jax
 import numpy as np
 
 from agents import checkpoint, ddpg, envs, networks
-from agents.config import OUTPUT_ONLY_FIELDS, Config
+from agents import run_dir as rundir
+from agents.config import Config
 from agents.noise import make_noise
 from agents.replay import Replay
+from agents.run_dir import RunDirError, WriteError  # noqa: F401 - RunDirError is re-exported
 from flexsuite import recording
 
 # The only fields of metrics rows that vary between identical runs.
@@ -103,70 +104,20 @@ def evaluate(env, policy, episodes: int) -> dict:
             "success": rate, "episodes": episodes}
 
 
-class RunDirError(ValueError):
-    """A run directory that cannot be used as asked (another task's, or existing without --resume)."""
+class DivergedError(ValueError):
+    """Learning produced a non-finite loss, Q value, parameter or action: the run stops, saving nothing."""
 
 
 def prepare_run_dir(run_dir: Path, cfg: Config, resume: bool) -> bool:
-    """Check the run dir against cfg; True if there is a checkpoint to resume. Writes config.json if fresh."""
-    run_dir = Path(run_dir)
-    cfg_path = run_dir / "config.json"
-    if cfg_path.exists():
-        try:
-            saved = Config.from_dict(json.loads(cfg_path.read_text()))
-        except (ValueError, TypeError) as e:
-            raise RunDirError(f"{cfg_path} is not a valid config ({e}); nothing was changed") from e
-        if saved.env_key() != cfg.env_key():
-            raise RunDirError(f"{run_dir} holds a run of {saved.env_key()}, not {cfg.env_key()}; "
-                              "choose another --run-dir (nothing was changed)")
-        if not resume:
-            raise RunDirError(f"{run_dir} already holds a run; pass --resume to continue it or choose another "
-                              "--run-dir (nothing was changed)")
-        diff = {k: (v, getattr(cfg, k)) for k, v in saved.to_dict().items()
-                if k not in OUTPUT_ONLY_FIELDS and v != getattr(cfg, k)}
-        if diff:
-            raise RunDirError(f"{run_dir} was started with other settings {diff} (saved, given); resume with "
-                              "the same settings (nothing was changed)")
-        link = run_dir / "latest"
-        if link.is_symlink() and not link.exists():
-            raise checkpoint.CheckpointError(f"checkpoint {link} points to a missing directory "
-                                             f"({os.readlink(link)}); nothing was changed")
-        has_latest = checkpoint.exists(run_dir, "latest")
-        if not has_latest and _had_checkpoint(run_dir, saved.checkpoint_every_steps):
-            raise checkpoint.CheckpointError(
-                f"{run_dir} has no latest/ checkpoint, but its summary.json or metrics.jsonl show it wrote one: "
-                "restarting would overwrite them; choose another --run-dir (nothing was changed)")
-        return has_latest
-    if resume and run_dir.exists() and any(run_dir.iterdir()):
-        raise RunDirError(f"{run_dir} has no config.json: not a training run; nothing was changed")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    tmp = cfg_path.with_suffix(".json.tmp")
-    tmp.write_text(cfg.to_json())
-    os.replace(tmp, cfg_path)
-    return False
+    """Check (and for a fresh run create) the run dir for cfg, as a trainer would, then let it go; True if
+    there is a checkpoint to resume. See `agents.run_dir.open_run`."""
+    opened = rundir.open_run(run_dir, cfg, resume)
+    opened.release()
+    return opened.latest is not None
 
 
 def _had_checkpoint(run_dir: Path, every: int) -> bool:
-    """True if the run must have written a latest checkpoint: it finished (summary.json), or metrics.jsonl has a
-    training episode at step >= `every` followed by a later episode (the checkpoint is saved between them)."""
-    if (run_dir / "summary.json").exists():
-        return True
-    metrics = run_dir / "metrics.jsonl"
-    if not metrics.exists():
-        return False
-    first_due = None  # the episode at whose end the first checkpoint was due
-    for line in metrics.read_text().splitlines():
-        try:
-            row = json.loads(line)
-        except ValueError:
-            continue  # a line cut short by a kill
-        if row.get("kind") != "train":
-            continue
-        if first_due is not None and row["episode"] > first_due:
-            return True
-        if first_due is None and row["step"] >= every:
-            first_due = row["episode"]
-    return False
+    return rundir.had_checkpoint(run_dir, every)
 
 
 class Trainer:
@@ -186,7 +137,14 @@ class Trainer:
         self.flatten = envs.ObsFlattener(self.obs_spec)
         self.obs_dim, self.act_dim = self.flatten.dim, int(np.prod(self.action_spec.shape))
         self.scale, self.offset = networks.action_scaling(self.action_spec)
-        has_ckpt = prepare_run_dir(self.run_dir, cfg, resume)
+        self._run = rundir.open_run(self.run_dir, cfg, resume, self.log)  # held until train() ends
+        try:
+            self._init_state(cfg)
+        except BaseException:
+            self.close()
+            raise
+
+    def _init_state(self, cfg: Config) -> None:
 
         self.state = ddpg.init(jax.random.PRNGKey(self.seeds["init"]), self.obs_dim, self.act_dim, cfg)
         self.update_fn = ddpg.make_update_fn(cfg)
@@ -201,16 +159,20 @@ class Trainer:
         self.elapsed = 0.0  # wall seconds of training across resumes (informational)
         self._loss_sums = np.zeros(3)
         self._loss_count = 0
-        self._pending = None  # (metrics, actor) of the update call in flight
+        self._pending = None  # (metrics, actor, env step, updates) of the update call in flight
         self._kill_at_step, self._kill_before_summary = _kill_point()
-        self.metrics_path = self.run_dir / "metrics.jsonl"
-        if has_ckpt:
-            self._restore()
+        self.metrics_path = self.run_dir / rundir.METRICS
+        self.checkpoint_step = None  # env step of the last latest/ checkpoint
+        if self._run.latest is not None:
+            self._restore(*self._run.latest)
+            self._run.latest = None
         else:
-            if resume:
-                self.log(f"{self.run_dir} has no checkpoint yet: starting from step 0")
-            self.metrics_path.write_text("")
+            rundir.write_text(self.metrics_path, "")
         self._refresh_actor()
+
+    def close(self) -> None:
+        """Let the run directory go (train() does at its end; the process's death does too)."""
+        self._run.release()
 
     # ---- acting ---------------------------------------------------------------------------------------------
     def _refresh_actor(self, actor=None):
@@ -225,7 +187,10 @@ class Trainer:
     def _select(self, flat_obs):
         if self.step < self.cfg.heatup_steps:
             return self.act_rng.uniform(-1.0, 1.0, self.act_dim).astype(np.float32)
-        return np.clip(self._act(flat_obs) + self.noise(), -1.0, 1.0).astype(np.float32)
+        out = self._act(flat_obs)
+        if not np.all(np.isfinite(out)):
+            self._diverged(f"the actor's output is {out.tolist()} for the observation of env step {self.step}")
+        return np.clip(out + self.noise(), -1.0, 1.0).astype(np.float32)
 
     # ---- learning -------------------------------------------------------------------------------------------
     def _updates(self, n: int):
@@ -235,7 +200,7 @@ class Trainer:
         b = self.replay.sample(self.replay_rng, self.cfg.batch_size, n)
         batch = ddpg.Batch(b["obs"], b["action"], b["reward"], b["discount"], b["next_obs"])
         self.state, m = self.update_fn(self.state, batch)
-        self._pending = (m, self.state.actor)
+        self._pending = (m, self.state.actor, self.step, n)
         if not self.cfg.overlap_updates:
             self._sync()
 
@@ -243,11 +208,33 @@ class Trainer:
         """Wait for the dispatched updates, take their losses and act with their actor from now on."""
         if self._pending is None:
             return
-        m, actor = jax.device_get(self._pending)
+        m, actor, step, n = jax.device_get(self._pending)
         self._pending = None
+        self._check_finite(m, actor, step, n)
         self._loss_sums += [m["critic_loss"].sum(), m["actor_loss"].sum(), m["q_mean"].sum()]
         self._loss_count += len(m["critic_loss"])
         self._refresh_actor(actor)
+
+    def _check_finite(self, m, actor, step: int, n: int) -> None:
+        """DivergedError naming the first non-finite quantity of the n updates dispatched at env step `step`."""
+        for key, what in (("critic_loss", "the critic loss"), ("actor_loss", "the actor loss"),
+                          ("q_mean", "the mean Q value")):
+            values = np.asarray(m[key])
+            bad = ~np.isfinite(values)
+            if bad.any():
+                i = int(np.argmax(bad))
+                self._diverged(f"{what} is {values[i]} in update {i + 1} of the {n} run at env step {step}")
+        for path, leaf in jax.tree_util.tree_flatten_with_path(actor.params)[0]:
+            if not np.all(np.isfinite(leaf)):
+                self._diverged(f"the actor's parameters {jax.tree_util.keystr(path)} are not finite after the {n} "
+                               f"updates run at env step {step}")
+
+    def _diverged(self, what: str):
+        saved = (f"latest/ still holds env step {self.checkpoint_step}, which --resume continues from"
+                 if self.checkpoint_step is not None else "no checkpoint was written yet")
+        raise DivergedError(f"learning diverged: {what}; stopped, saving nothing ({saved}); try lower learning "
+                            f"rates (--actor-lr {self.cfg.actor_lr:g}, --critic-lr {self.cfg.critic_lr:g}) or "
+                            "another --seed")
 
     def _owed_updates(self) -> int:
         """Updates the schedule owes but has not run (the partial chunk since the last multiple of K)."""
@@ -255,8 +242,7 @@ class Trainer:
 
     # ---- metrics --------------------------------------------------------------------------------------------
     def _write(self, row: dict):
-        with open(self.metrics_path, "a") as f:
-            f.write(json.dumps(row) + "\n")
+        rundir.append_row(self.metrics_path, row)
 
     def _train_row(self, ep_return, length, succ, wall, cpu):
         losses = self._loss_sums / self._loss_count if self._loss_count else [None] * 3
@@ -321,9 +307,10 @@ class Trainer:
                             "eval": envs.get_random_states(self.eval_env)}}
         arrays = {"agent": checkpoint.tree_to_arrays(self.state, "state"), "replay": self.replay.state_dict()}
         checkpoint.write(self.run_dir, "latest", arrays, meta)
+        self.checkpoint_step = self.step
 
-    def _restore(self):
-        arrays, meta = checkpoint.read(self.run_dir, "latest")
+    def _restore(self, arrays: dict, meta: dict):
+        """Load the latest checkpoint (read and verified by `run_dir.open_run`), then cut metrics.jsonl to it."""
         if (meta.get("obs_dim"), meta.get("act_dim")) != (self.obs_dim, self.act_dim):
             raise checkpoint.CheckpointError(
                 f"checkpoint in {self.run_dir} has obs/act dims {meta.get('obs_dim')}/{meta.get('act_dim')}, "
@@ -340,14 +327,31 @@ class Trainer:
         self.noise.load_state_dict(meta["rng"]["noise"])
         envs.set_random_states(self.env, meta["env_rng"]["train"])
         envs.set_random_states(self.eval_env, meta["env_rng"]["eval"])
-        offset = meta["metrics_offset"]
-        with open(self.metrics_path, "r+b") as f:
-            f.truncate(offset)
+        rundir.truncate(self.metrics_path, meta["metrics_offset"])
+        self.checkpoint_step = self.step
         self.done = meta["done"]
         self.log(f"resumed {self.run_dir} at step {self.step}, episode {self.episode}")
 
     # ---- the loop -------------------------------------------------------------------------------------------
     def train(self) -> dict:
+        """Train to cfg.steps (from the restored checkpoint, if any), then `finish`; summary.json's contents.
+
+        Raises DivergedError (non-finite learning), WriteError or checkpoint.CheckpointWriteError (a file could
+        not be written, a full disk, say), each saying which checkpoint is intact; the run dir is let go."""
+        try:
+            return self._train()
+        except (WriteError, checkpoint.CheckpointWriteError) as e:
+            saved = (f"latest/ (env step {self.checkpoint_step}) is intact" if self.checkpoint_step is not None
+                     else "no checkpoint was written yet")
+            raise type(e)(f"{e}; the run stopped at env step {self.step}: {saved}, --resume continues from it "
+                          "once the file can be written") from e
+        except _physics_error() as e:
+            raise DivergedError(f"the simulation became invalid at env step {self.step} ({e}); the actions were "
+                                "finite, so the physics is unstable at these settings") from e
+        finally:
+            self.close()
+
+    def _train(self) -> dict:
         cfg = self.cfg
         done = self.done
         bar = _progress(cfg.steps, self.step, self.progress)
@@ -417,19 +421,22 @@ class Trainer:
                    "best_step": self.best_step, "final_eval_return": res["return"],
                    "final_eval_return_std": res["return_std"], "final_success_rate": res["success"],
                    "final_eval_episodes": res["episodes"], "train_time_s": round(self.elapsed, 1)}
-        tmp = self.run_dir / "summary.json.tmp"
-        tmp.write_text(json.dumps(summary, indent=2))
-        os.replace(tmp, self.run_dir / "summary.json")
+        rundir.write_json(self.run_dir / rundir.SUMMARY, summary)
         return summary
+
+
+def _physics_error() -> type[Exception]:
+    try:
+        from dm_control.rl.control import PhysicsError
+    except ImportError:  # any dm_env works; only dm_control raises this
+        return ()
+    return PhysicsError
 
 
 def load_policy(run_dir, which: str = "best", action_spec=None, obs_spec=None) -> Policy:
     """A saved policy as a callable obs -> action. `which`: "best" or "latest"; specs default to the run's env."""
     run_dir = Path(run_dir)
-    cfg_path = run_dir / "config.json"
-    if not cfg_path.exists():
-        raise checkpoint.CheckpointError(f"{run_dir} has no config.json: not a training run")
-    cfg = Config.from_dict(json.loads(cfg_path.read_text()))
+    cfg = rundir.read_config(run_dir)
     if which not in ("best", "latest"):
         raise ValueError(f"unknown checkpoint {which!r}; valid: best, latest")
     arrays, meta = checkpoint.read(run_dir, which)

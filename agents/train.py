@@ -4,6 +4,9 @@
     flexsuite-train --suite dm_control --domain cartpole --task balance --preset modern
     flexsuite-train --run-dir logs/my-run --resume          # continue a killed run exactly
 
+A run directory is used by one trainer at a time and never started afresh once it holds run output; --resume
+first verifies everything the run depends on (docs/agents.md, "Run directory").
+
 Every Config field is a flag (`--actor-lr 3e-4`, `--update-every 1`, `--batch-norm true`, ...), applied on top of
 `--preset` (paper: the RL-Coach settings the paper used; modern: Gaussian 0.1 exploration and tau 0.005).
 """
@@ -18,7 +21,9 @@ import types
 import typing
 from pathlib import Path
 
+from agents import run_dir as rundir
 from agents.config import PRESETS, SUITES, Config, field_types, make_config
+from flexsuite.levels import DEFAULT_LEVEL
 
 _EXPLICIT = ("suite", "domain", "task", "flex", "sensors", "seed", "steps")
 
@@ -31,6 +36,14 @@ def _parse_bool(s: str) -> bool:
     raise argparse.ArgumentTypeError(f"expected true or false, got {s!r}")
 
 
+def _int_list(s: str) -> tuple[int, ...]:
+    """'400,300' -> (400, 300); empty items are dropped (Config.validate refuses an empty list)."""
+    return tuple(int(x) for x in s.split(",") if x.strip())
+
+
+_int_list.__name__ = "comma-separated integer list"  # argparse names the type in its error
+
+
 def _parser_for(tp):
     """A string -> value converter for a Config field type."""
     origin = typing.get_origin(tp)
@@ -39,7 +52,7 @@ def _parser_for(tp):
         conv = _parser_for(inner)
         return lambda s: None if s.lower() == "none" else conv(s)
     if origin is tuple:
-        return lambda s: tuple(int(x) for x in s.split(",") if x)
+        return _int_list
     if tp is bool:
         return _parse_bool
     return tp
@@ -54,7 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its latest checkpoint")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     types_ = field_types()
-    helps = {"suite": f"one of {', '.join(SUITES)}", "flex": "flexibility level 0..8 (flexsuite)",
+    helps = {"suite": f"one of {', '.join(SUITES)}",
+             "flex": f"flexibility level 0..8 (flexsuite; default {DEFAULT_LEVEL})",
              "sensors": "angles, imu or both (flexsuite)", "steps": "training environment steps"}
     for f in dataclasses.fields(Config):
         if f.name == "preset":
@@ -87,18 +101,13 @@ def main(argv=None) -> int:
         if args.resume:
             if args.run_dir is None:
                 raise ValueError("--resume needs --run-dir")
-            cfg_path = args.run_dir / "config.json"
-            if not cfg_path.exists():
-                raise ValueError(f"--resume: {args.run_dir} has no config.json (not a training run)")
-            try:
-                saved = Config.from_dict(json.loads(cfg_path.read_text()))
-            except (ValueError, TypeError) as e:
-                raise ValueError(f"{cfg_path} is not a valid config ({e}); nothing was changed") from e
+            saved = rundir.read_config(args.run_dir)
         cfg = config_from_args(args, saved)
         run_dir = args.run_dir or args.logdir / loop.run_name(cfg)
+        rundir.check_location(run_dir)
         trainer = loop.Trainer(cfg, run_dir, resume=args.resume, progress=False if args.no_progress else None)
         summary = trainer.train()
-    except ValueError as e:
+    except (ValueError, OSError) as e:  # OSError: whatever the run dir checks could not foresee
         print(f"flexsuite-train: error: {e}", file=sys.stderr)
         return 2
     print(json.dumps(summary, indent=2))

@@ -135,7 +135,7 @@ def _snapshot(run_dir):
     (["--task", "no_such_task"], "reach"),
     (["--flex", "9"], "valid levels are the integers 0..8"),
     (["--sensors", "sonar"], "angles"),
-    (["--steps", "-5"], "steps must be >= 0"),
+    (["--steps", "-5"], "--steps must be an integer in [1, inf), got -5"),
     (["--preset", "modern"], "preset paper, not modern"),
     (["--actor-lr", "0.5"], "other settings"),
     (["--suite", "dm_control", "--domain", "cartpole", "--task", "balance", "--flex", "none",
