@@ -1,7 +1,8 @@
 """`flexsuite-eval RUN_DIR --flex L --episodes 100`: evaluate a saved policy, at any flexibility level.
 
-Prints one JSON object (mean/std return, success rate) and optionally writes it to --out. The environment is
-seeded with --seed (default 0), separately from the training run's environments.
+Prints one JSON object (mean/std return, success rate) and optionally writes it to --out (an existing file only
+with --force). The environment is seeded with --seed (default 0), separately from the training run's
+environments. Every argument is checked before the evaluation starts.
 """
 
 from __future__ import annotations
@@ -11,20 +12,19 @@ import json
 import sys
 from pathlib import Path
 
+from agents import run_dir as rundir
+
 
 def evaluate_run(run_dir, flex=None, episodes=100, seed=0, which="best") -> dict:
     from agents import envs, loop
-    from agents.config import Config
 
     run_dir = Path(run_dir)
-    cfg_path = run_dir / "config.json"
-    if not cfg_path.exists():
-        raise ValueError(f"{run_dir} has no config.json: not a training run")
-    cfg = Config.from_dict(json.loads(cfg_path.read_text()))
+    cfg = rundir.read_config(run_dir)
     if flex is not None and cfg.suite != "flexsuite":
         raise ValueError(f"--flex applies to flexsuite tasks only; {run_dir} trained on {cfg.suite}")
     if episodes <= 0:
         raise ValueError(f"--episodes must be positive, got {episodes}")
+    rundir.check_seed(seed)
     env = envs.make_env(cfg, seed, flex=flex)
     policy = loop.load_policy(run_dir, which, action_spec=env.action_spec(), obs_spec=env.observation_spec())
     res = loop.evaluate(env, policy, episodes)
@@ -38,18 +38,22 @@ def main(argv=None) -> int:
     p.add_argument("run_dir", type=Path)
     p.add_argument("--flex", type=int, default=None, help="flexibility level (default: the training level)")
     p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help=f"environment seed, 0..{rundir.SEED_LIMIT - 1}")
     p.add_argument("--checkpoint", choices=("best", "latest"), default="best")
-    p.add_argument("--out", type=Path, default=None, help="also write the result as JSON here")
+    p.add_argument("--out", type=Path, default=None, help="also write the result as JSON here (a new file)")
+    p.add_argument("--force", action="store_true", help="let --out overwrite an existing file")
     args = p.parse_args(argv)
     try:
+        if args.out is not None:
+            rundir.check_new_file(args.out, args.force, "the result")
         result = evaluate_run(args.run_dir, args.flex, args.episodes, args.seed, args.checkpoint)
-    except ValueError as e:
+        text = json.dumps(result, indent=2)
+        if args.out is not None:
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            rundir.write_text(args.out, text + "\n")
+    except (ValueError, OSError) as e:
         print(f"flexsuite-eval: error: {e}", file=sys.stderr)
         return 2
-    text = json.dumps(result, indent=2)
-    if args.out:
-        args.out.write_text(text + "\n")
     print(text)
     return 0
 

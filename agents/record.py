@@ -6,14 +6,14 @@ run dir's `config.json` says the domain, task, sensors, level and seed; `--flex`
 `--random` records uniform random actions instead, and needs no checkpoint. The default writes
 `RUN_DIR/recordings/record-<task>-flex<L>-<policy>-seed<S>.rrd` and needs no viewer or display; `--spawn`
 streams to a live viewer where one can be shown (and still writes `--out` if given), and otherwise says why
-and writes the file.
+and writes the file. An existing output file is refused unless `--force` is given (a recording is never
+overwritten silently); every argument is checked before anything is loaded or written.
 """
 
 from __future__ import annotations
 
 import argparse
 import inspect
-import json
 import os
 import sys
 from pathlib import Path
@@ -33,9 +33,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=3, help="episodes to record (default: 3)")
     p.add_argument("--random", action="store_true", help="uniform random actions instead of the saved policy")
     p.add_argument("--checkpoint", choices=CHECKPOINTS, default="best", help="which saved policy (default: best)")
-    p.add_argument("--seed", type=int, default=None, help="environment (and random-policy) seed (default: the run's)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="environment (and random-policy) seed, 0..2**32-1 (default: the run's)")
     p.add_argument("--spawn", action="store_true", help="stream to a live rerun viewer where one can be shown")
     p.add_argument("--out", type=Path, default=None, help="the .rrd file to write (default: RUN_DIR/recordings/...)")
+    p.add_argument("--force", action="store_true", help="overwrite the output file if it exists")
     return p
 
 
@@ -43,22 +45,13 @@ def _fail(parser: argparse.ArgumentParser, message: str) -> None:
     parser.exit(2, f"{parser.prog}: error: {message}\n")
 
 
-def read_config(run_dir: Path) -> dict:
-    """The run's config.json as a dict; ValueError naming the problem."""
-    if not run_dir.is_dir():
-        raise ValueError(f"run dir {run_dir} does not exist")
-    path = run_dir / "config.json"
-    if not path.exists():
-        raise ValueError(f"{run_dir} has no config.json: not a training run (flexsuite-train writes one)")
-    try:
-        config = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise ValueError(f"cannot read {path}: {e}") from e
-    missing = [k for k in ("domain", "task") if k not in config]
-    if missing:
-        raise ValueError(f"{path} lacks {missing}")
-    if config.get("suite", "flexsuite") != "flexsuite":
-        raise ValueError(f"{run_dir} trained on the {config.get('suite')!r} suite; flexsuite-record records "
+def read_config(run_dir: Path):
+    """The run's Config (`agents.run_dir.read_config`), for a flexsuite task; ValueError naming the problem."""
+    from agents import run_dir as rundir
+
+    config = rundir.read_config(run_dir)
+    if config.suite != "flexsuite":
+        raise ValueError(f"{run_dir} trained on the {config.suite!r} suite; flexsuite-record records "
                          "flexsuite tasks only")
     return config
 
@@ -88,8 +81,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.episodes < 1:
         _fail(parser, f"--episodes must be >= 1, got {args.episodes}")
     run_dir: Path = args.run_dir
+    from agents import run_dir as rundir
+
     try:
         config = read_config(run_dir)
+        if args.seed is not None:
+            rundir.check_seed(args.seed)
     except ValueError as e:
         _fail(parser, str(e))
     checkpoint_dir = None
@@ -100,15 +97,23 @@ def main(argv: list[str] | None = None) -> int:
             _fail(parser, f"no {args.checkpoint!r} checkpoint in {run_dir}{hint}; train with flexsuite-train, or "
                           "record random actions with --random")
         checkpoint_dir = (run_dir / args.checkpoint).resolve()
+    flex = config.flex if args.flex is None else args.flex
+    seed = config.seed if args.seed is None else args.seed
+    kind = "random" if args.random else args.checkpoint
+    out = args.out
+    if out is None:
+        out = run_dir / "recordings" / f"record-{config.task}-flex{flex}-{kind}-seed{seed}.rrd"
+    try:
+        rundir.check_new_file(out, args.force, "a recording")
+    except ValueError as e:
+        _fail(parser, str(e))
 
     from flexsuite import suite
     from flexsuite.recording import RecordingError, record_episodes
 
-    flex = config.get("flex") if args.flex is None else args.flex
-    seed = int(config.get("seed", 0) if args.seed is None else args.seed)
-    sensors = config.get("sensors") or "angles"
+    sensors = config.sensors or "angles"
     try:
-        env = suite.load(config["domain"], config["task"], task_kwargs=dict(flex=flex, sensors=sensors, random=seed))
+        env = suite.load(config.domain, config.task, task_kwargs=dict(flex=flex, sensors=sensors, random=seed))
     except ValueError as e:
         _fail(parser, str(e))
 
@@ -118,14 +123,10 @@ def main(argv: list[str] | None = None) -> int:
             policy = _load_policy(run_dir, args.checkpoint, env)
         except Exception as e:  # a checkpoint that cannot be loaded, whatever the reason
             _fail(parser, f"cannot load the {args.checkpoint!r} policy of {run_dir}: {e}")
-    kind = "random" if args.random else args.checkpoint
-    out = args.out
-    if out is None:
-        out = run_dir / "recordings" / f"record-{config['task']}-flex{flex}-{kind}-seed{seed}.rrd"
     metadata = {
-        "task": f"{config['domain']}/{config['task']}", "flex": flex, "trained_flex": config.get("flex"),
+        "task": f"{config.domain}/{config.task}", "flex": flex, "trained_flex": config.flex,
         "sensors": sensors, "seed": seed, "policy": kind, "run_dir": str(run_dir.resolve()),
-        "checkpoint": str(checkpoint_dir) if checkpoint_dir else "none", "training_seed": config.get("seed"),
+        "checkpoint": str(checkpoint_dir) if checkpoint_dir else "none", "training_seed": config.seed,
     }
     if policy is not None:
         import numpy as np
