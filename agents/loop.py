@@ -116,10 +116,6 @@ def prepare_run_dir(run_dir: Path, cfg: Config, resume: bool) -> bool:
     return opened.latest is not None
 
 
-def _had_checkpoint(run_dir: Path, every: int) -> bool:
-    return rundir.had_checkpoint(run_dir, every)
-
-
 class Trainer:
     def __init__(self, cfg: Config, run_dir: Path | str, resume: bool = False, progress: bool | None = None,
                  log=None, env_factory=None):
@@ -224,10 +220,11 @@ class Trainer:
             if bad.any():
                 i = int(np.argmax(bad))
                 self._diverged(f"{what} is {values[i]} in update {i + 1} of the {n} run at env step {step}")
-        for path, leaf in jax.tree_util.tree_flatten_with_path(actor.params)[0]:
+        for path, leaf in jax.tree_util.tree_flatten_with_path((actor.params, actor.stats))[0]:
             if not np.all(np.isfinite(leaf)):
-                self._diverged(f"the actor's parameters {jax.tree_util.keystr(path)} are not finite after the {n} "
-                               f"updates run at env step {step}")
+                self._diverged(f"the actor's {('parameters', 'batch-norm statistics')[path[0].idx]} "
+                               f"{jax.tree_util.keystr(path[1:])} are not finite after the {n} updates run at env "
+                               f"step {step}")
 
     def _diverged(self, what: str):
         saved = (f"latest/ still holds env step {self.checkpoint_step}, which --resume continues from"

@@ -2,4 +2,17 @@
 
 import os
 
+import pytest
+
 os.environ.setdefault("MUJOCO_GL", "disable")
+
+
+@pytest.fixture(scope="session")
+def reference(tmp_path_factory):
+    """A finished `flexsuite-train` run of tests/test_train_cli.py's TINY settings; tests only read it (or copy it)."""
+    from tests.test_train_cli import _cli
+
+    run_dir = tmp_path_factory.mktemp("ref") / "run"
+    r = _cli(run_dir)
+    assert r.returncode == 0, r.stderr
+    return run_dir

@@ -1,5 +1,7 @@
 """Checkpoint, replay and noise state round trips (no training)."""
 
+import errno
+import json
 import os
 
 import jax
@@ -69,3 +71,37 @@ def test_noise_state_round_trip(cls):
     b = cls(2, np.random.default_rng(99))
     b.load_state_dict(a.state_dict())
     np.testing.assert_array_equal(np.stack([a() for _ in range(5)]), np.stack([b() for _ in range(5)]))
+
+
+def test_meta_json_is_covered_by_its_digest_and_legacy_checkpoints_still_load(tmp_path):
+    checkpoint.write(tmp_path, "latest", {"a": {"x": np.arange(3.0)}}, {"metrics_offset": 120})
+    meta_path = tmp_path / "latest" / checkpoint.META
+    meta = json.loads(meta_path.read_text())
+    assert meta["format"] == checkpoint.FORMAT and (tmp_path / "latest" / checkpoint.META_DIGEST).exists()
+    meta_path.write_text(json.dumps({**meta, "metrics_offset": 0}, indent=1, sort_keys=True))  # valid JSON, edited
+    with pytest.raises(checkpoint.CheckpointError, match=r"meta\.json does not match its SHA-256 digest"):
+        checkpoint.read(tmp_path, "latest")
+    os.remove(tmp_path / "latest" / checkpoint.META_DIGEST)  # the digest removed, "format" still there
+    with pytest.raises(checkpoint.CheckpointError, match=r"meta\.json\.sha256 is missing"):
+        checkpoint.read(tmp_path, "latest")
+    del meta["format"]  # as written before the digest existed: accepted
+    meta_path.write_text(json.dumps(meta, indent=1, sort_keys=True))
+    arrays, back = checkpoint.read(tmp_path, "latest")
+    assert back["metrics_offset"] == 120 and np.array_equal(arrays["a"]["x"], np.arange(3.0))
+
+
+def test_a_failed_write_leaves_the_previous_checkpoint_and_no_leftovers(tmp_path, monkeypatch):
+    checkpoint.write(tmp_path, "latest", {"a": {"x": np.arange(3.0)}}, {"i": 0})
+    real = checkpoint._write_synced
+
+    def full_disk(path, data):
+        if path.name == checkpoint.META_DIGEST:  # the last file: everything else was written
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real(path, data)
+
+    monkeypatch.setattr(checkpoint, "_write_synced", full_disk)
+    with pytest.raises(checkpoint.CheckpointWriteError, match=r"No space left on device .*previous latest/ is intact"):
+        checkpoint.write(tmp_path, "latest", {"a": {"x": np.arange(4.0)}}, {"i": 1})
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".latest-000000", "latest"]
+    arrays, meta = checkpoint.read(tmp_path, "latest")
+    assert meta["i"] == 0 and np.array_equal(arrays["a"]["x"], np.arange(3.0))

@@ -28,15 +28,6 @@ from tests.test_train_cli import ROOT, TINY, _assert_same_params, _cli, _final_a
 
 
 @pytest.fixture(scope="module")
-def finished(tmp_path_factory):
-    """A finished tiny run (the same as tests/test_train_cli.py's reference)."""
-    path = tmp_path_factory.mktemp("finished") / "run"
-    r = _cli(path)
-    assert r.returncode == 0, r.stderr
-    return path
-
-
-@pytest.fixture(scope="module")
 def killed(tmp_path_factory):
     """A tiny run SIGKILLed after step 610: latest/ at step 600 (3 episodes), best/ from the step-400
     evaluation, metrics.jsonl a little longer than latest's offset."""
@@ -82,7 +73,7 @@ def test_a_second_trainer_on_a_run_in_use_is_refused_naming_its_pid(tmp_path, ca
         assert f"is in use by another trainer (pid {owner.pid}" in line, line
         assert train.main([*TINY, "--steps", "3000", "--run-dir", str(path)]) == 2  # nor a fresh start beside it
         assert "flexsuite-train: error:" in capsys.readouterr().err
-        assert owner.poll() is None, "the owner finished before the test could compete with it"
+        assert owner.poll() is None, "the owner reference before the test could compete with it"
     finally:
         rc = owner.wait(timeout=300)
     assert rc == 0, owner.stderr.read().decode()
@@ -118,8 +109,8 @@ def test_a_sigkilled_run_resumes_and_the_lock_is_let_go_in_process(killed, tmp_p
 
 # ---- 2. never a fresh start over run output -------------------------------------------------------------------
 
-def test_a_run_without_config_json_is_not_overwritten(finished, tmp_path, capsys):
-    path = _copy(finished, tmp_path / "run")
+def test_a_run_without_config_json_is_not_overwritten(reference, tmp_path, capsys):
+    path = _copy(reference, tmp_path / "run")
     (path / "config.json").unlink()
     before = _snapshot(path)
     assert train.main([*TINY, "--seed", "1", "--run-dir", str(path)]) == 2
@@ -133,18 +124,18 @@ def test_a_run_without_config_json_is_not_overwritten(finished, tmp_path, capsys
 
 
 @pytest.mark.parametrize("keep", ["metrics.jsonl", "summary.json", "latest", "best", "recordings"])
-def test_any_one_run_output_alone_refuses_a_fresh_start(finished, tmp_path, keep, capsys):
+def test_any_one_run_output_alone_refuses_a_fresh_start(reference, tmp_path, keep, capsys):
     path = tmp_path / "run"
     path.mkdir()
     if keep == "recordings":
         (path / "recordings").mkdir()
         (path / "recordings" / "eval-0000-step00000400.rrd").write_bytes(b"data")
     elif keep in ("latest", "best"):
-        target = os.readlink(finished / keep)
-        shutil.copytree(finished / target, path / target)
+        target = os.readlink(reference / keep)
+        shutil.copytree(reference / target, path / target)
         os.symlink(target, path / keep)
     else:
-        shutil.copy(finished / keep, path / keep)
+        shutil.copy(reference / keep, path / keep)
     before = _snapshot(path)
     assert train.main([*TINY, "--run-dir", str(path)]) == 2
     assert f"already holds run output ({keep}" in _one_line_error(capsys.readouterr().err)
@@ -238,7 +229,7 @@ def test_damaged_metrics_or_meta_is_refused_and_never_padded(killed, tmp_path, d
     assert _snapshot(path) == before  # no NUL padding, no rows dropped
 
 
-def test_a_run_written_before_the_meta_digest_still_resumes(killed, finished, tmp_path):
+def test_a_run_written_before_the_meta_digest_still_resumes(killed, reference, tmp_path):
     """Checkpoints from before meta.json.sha256 have no "format" in meta.json: accepted as they are."""
     path = _copy(killed, tmp_path / "run")
     for name in ("latest", "best"):
@@ -248,8 +239,8 @@ def test_a_run_written_before_the_meta_digest_still_resumes(killed, finished, tm
         meta_path.write_text(json.dumps(meta, indent=1, sort_keys=True))
         (path / name / "meta.json.sha256").unlink()
     assert _resume(path) == 0
-    assert _rows(path) == _rows(finished)
-    _assert_same_params(_final_arrays(path), _final_arrays(finished))
+    assert _rows(path) == _rows(reference)
+    _assert_same_params(_final_arrays(path), _final_arrays(reference))
 
 
 # ---- 6. settings in range; divergence stops the run ---------------------------------------------------------------
@@ -323,7 +314,7 @@ def _enospc(*_args, **_kwargs):
     raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
 
-def test_a_full_disk_while_writing_a_checkpoint_keeps_the_previous_one(finished, tmp_path, monkeypatch, capsys):
+def test_a_full_disk_while_writing_a_checkpoint_keeps_the_previous_one(reference, tmp_path, monkeypatch, capsys):
     path = tmp_path / "run"
     real_savez, calls = np.savez, []
 
@@ -343,11 +334,11 @@ def test_a_full_disk_while_writing_a_checkpoint_keeps_the_previous_one(finished,
     assert checkpoint.read(path, "latest")[1]["step"] == 400
     assert not list(path.glob(".latest.tmp*")) and [p.name for p in path.glob(".latest-*")] == [".latest-000001"]
     assert _resume(path) == 0
-    assert _rows(path) == _rows(finished)
-    _assert_same_params(_final_arrays(path), _final_arrays(finished))
+    assert _rows(path) == _rows(reference)
+    _assert_same_params(_final_arrays(path), _final_arrays(reference))
 
 
-def test_a_full_disk_while_writing_metrics_keeps_the_checkpoint(finished, tmp_path, monkeypatch, capsys):
+def test_a_full_disk_while_writing_metrics_keeps_the_checkpoint(reference, tmp_path, monkeypatch, capsys):
     from agents import run_dir
 
     path = tmp_path / "run"
@@ -368,31 +359,31 @@ def test_a_full_disk_while_writing_metrics_keeps_the_checkpoint(finished, tmp_pa
     assert "latest/ (env step 400) is intact" in line
     monkeypatch.undo()
     assert _resume(path) == 0
-    assert _rows(path) == _rows(finished)
+    assert _rows(path) == _rows(reference)
 
 
-def test_eval_out_and_seed_are_checked_before_the_evaluation(finished, tmp_path, capsys):
-    assert evaluate.main([str(finished), "--episodes", "1", "--out", str(tmp_path)]) == 2
+def test_eval_out_and_seed_are_checked_before_the_evaluation(reference, tmp_path, capsys):
+    assert evaluate.main([str(reference), "--episodes", "1", "--out", str(tmp_path)]) == 2
     assert "it is a directory" in _one_line_error(capsys.readouterr().err, "flexsuite-eval")
-    assert evaluate.main([str(finished), "--episodes", "1", "--seed", "-1"]) == 2
+    assert evaluate.main([str(reference), "--episodes", "1", "--seed", "-1"]) == 2
     assert "--seed must be an integer in [0, 4294967295], got -1" in _one_line_error(
         capsys.readouterr().err, "flexsuite-eval")
     mine = tmp_path / "result.json"
     mine.write_text("mine")
-    assert evaluate.main([str(finished), "--episodes", "1", "--out", str(mine)]) == 2
+    assert evaluate.main([str(reference), "--episodes", "1", "--out", str(mine)]) == 2
     assert "the file exists (pass --force" in _one_line_error(capsys.readouterr().err, "flexsuite-eval")
     assert mine.read_text() == "mine"
-    assert evaluate.main([str(finished), "--flex", "12", "--out", str(tmp_path / "new" / "r.json")]) == 2
+    assert evaluate.main([str(reference), "--flex", "12", "--out", str(tmp_path / "new" / "r.json")]) == 2
     _one_line_error(capsys.readouterr().err, "flexsuite-eval")
     assert not (tmp_path / "new").exists()  # nothing left behind
-    assert evaluate.main([str(finished), "--episodes", "1", "--out", str(mine), "--force"]) == 0
+    assert evaluate.main([str(reference), "--episodes", "1", "--out", str(mine), "--force"]) == 0
     assert json.loads(mine.read_text())["episodes"] == 1
 
 
-def test_record_refuses_existing_files_and_bad_seeds(finished, tmp_path, capsys):
+def test_record_refuses_existing_files_and_bad_seeds(reference, tmp_path, capsys):
     def fails(*args: str) -> str:
         with pytest.raises(SystemExit) as e:
-            record.main([str(finished), "--random", "--episodes", "1", *args])
+            record.main([str(reference), "--random", "--episodes", "1", *args])
         assert e.value.code == 2
         return _one_line_error(capsys.readouterr().err, "flexsuite-record")
 
@@ -400,7 +391,7 @@ def test_record_refuses_existing_files_and_bad_seeds(finished, tmp_path, capsys)
     mine = tmp_path / "existing.txt"
     mine.write_text("mine")
     assert "cannot write a recording to" in fails("--out", str(mine)) and mine.read_text() == "mine"
-    assert record.main([str(finished), "--random", "--episodes", "1", "--out", str(mine), "--force"]) == 0
+    assert record.main([str(reference), "--random", "--episodes", "1", "--out", str(mine), "--force"]) == 0
     assert mine.stat().st_size > 4
 
 

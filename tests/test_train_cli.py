@@ -47,12 +47,7 @@ def _assert_same_params(a, b):
         assert np.array_equal(a[k], b[k]), k
 
 
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("ref") / "run"
-    r = _cli(run_dir)
-    assert r.returncode == 0, r.stderr
-    return run_dir
+# `reference` (tests/conftest.py): a finished run of TINY, shared by the test modules and never changed.
 
 
 def test_reference_run_writes_everything(reference):
@@ -212,7 +207,7 @@ def test_missing_latest_of_a_run_that_had_one_is_refused(reference, tmp_path, ca
 
 
 def test_had_checkpoint_reads_the_episode_after_the_first_due_checkpoint(tmp_path):
-    from agents.loop import _had_checkpoint
+    from agents.run_dir import had_checkpoint as _had_checkpoint
 
     rows = [{"kind": "train", "step": 150, "episode": 1}, {"kind": "eval", "step": 150, "episode": 1},
             {"kind": "train", "step": 300, "episode": 2}]  # the checkpoint due at step >= 200 comes after this row
