@@ -141,7 +141,7 @@ class Trainer:
             raise
 
     def _init_state(self, cfg: Config) -> None:
-
+        """Networks, replay, RNGs and counters: fresh, or restored from the verified latest checkpoint."""
         self.state = ddpg.init(jax.random.PRNGKey(self.seeds["init"]), self.obs_dim, self.act_dim, cfg)
         self.update_fn = ddpg.make_update_fn(cfg)
         self.replay = Replay(min(cfg.replay_size, max(cfg.steps, 1)), self.obs_dim, self.act_dim)
@@ -185,7 +185,7 @@ class Trainer:
             return self.act_rng.uniform(-1.0, 1.0, self.act_dim).astype(np.float32)
         out = self._act(flat_obs)
         if not np.all(np.isfinite(out)):
-            self._diverged(f"the actor's output is {out.tolist()} for the observation of env step {self.step}")
+            self._diverged(f"the actor's output is {out.tolist()} for env step {self.step + 1}")
         return np.clip(out + self.noise(), -1.0, 1.0).astype(np.float32)
 
     # ---- learning -------------------------------------------------------------------------------------------
@@ -422,12 +422,13 @@ class Trainer:
         return summary
 
 
-def _physics_error() -> type[Exception]:
+def _physics_error() -> tuple[type[Exception], ...]:
+    """dm_control's PhysicsError (an invalid MuJoCo state), as a tuple for `except`."""
     try:
         from dm_control.rl.control import PhysicsError
     except ImportError:  # any dm_env works; only dm_control raises this
         return ()
-    return PhysicsError
+    return (PhysicsError,)
 
 
 def load_policy(run_dir, which: str = "best", action_spec=None, obs_spec=None) -> Policy:
