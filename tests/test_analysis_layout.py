@@ -1,0 +1,63 @@
+"""The layout of analysis/ and benchmarks/: one job per module, imports without cycles, old import paths kept."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+# Every name other modules, tests and docs import from analysis.mi (its __all__ and the helpers they use).
+MI_NAMES = ("MIResult", "SparseCellsWarning", "ash_counts", "ash_entropy", "ash_grids", "ash_mutual_information",
+            "bin_indices", "equal_interval_boundaries", "mutual_information", "plugin_entropy_bits", "SPARSE_RATIO",
+            "as_samples", "check_pair", "check_episodes", "data_ranges", "combine_keys", "episode_blocks",
+            "episode_permutation", "is_permutation", "block_bootstrap", "block_halfsample")
+
+
+def _imported_modules(path: Path) -> set[str]:
+    """Every module a file imports (top level or inside functions)."""
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            out.add(node.module)
+    return out
+
+
+@pytest.mark.parametrize("module", ["analysis.mi.ksg", "analysis.mi.ash", "analysis.ksg", "analysis.mi"])
+def test_each_module_imports_alone_in_a_fresh_interpreter(module):
+    proc = subprocess.run([sys.executable, "-c", f"import {module}"], cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_binned_estimator_needs_no_scipy():
+    code = "import sys, analysis.mi; analysis.mi.mutual_information([0, 1, 2, 3], [1, 0, 3, 2], bins=2, " \
+           "n_null=0, n_boot=0); print('scipy' in sys.modules)"
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert proc.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("name", ["ash", "ksg", "checks", "resampling"])
+def test_estimators_and_helpers_never_import_the_front_door(name):
+    imported = {m for m in _imported_modules(ROOT / "analysis" / "mi" / f"{name}.py") if m.startswith("analysis")}
+    allowed = {"analysis.mi.checks", "analysis.mi.resampling"} - {f"analysis.mi.{name}"}
+    assert imported <= allowed, imported - allowed
+
+
+def test_old_import_paths_reach_the_same_objects():
+    from analysis import ksg, mi
+    from analysis.mi import api, ash, checks, resampling
+    from analysis.mi import ksg as mi_ksg
+
+    assert mi.__all__ == ["MIResult", "SparseCellsWarning", "ash_counts", "ash_entropy", "ash_grids",
+                          "ash_mutual_information", "bin_indices", "equal_interval_boundaries",
+                          "mutual_information", "plugin_entropy_bits"]
+    homes = (api, ash, checks, resampling)
+    for name in MI_NAMES:
+        assert any(getattr(m, name, None) is getattr(mi, name) for m in homes), name
+    assert ksg.ksg_mutual_information is mi_ksg.ksg_mutual_information and ksg.prepare is mi_ksg.prepare
+    assert ksg.__all__ == ["ksg_mutual_information", "prepare"]
