@@ -2,7 +2,7 @@
 
     flexsuite-mi --robot flex_reacher --levels 0 4 8 --samples 200000
 
-For each robot, flexibility level and sensor set it rolls out a random policy (`analysis.mi_data`),
+For each robot, flexibility level and sensor set it rolls out a random policy (`analysis.rollouts`),
 measures I(observations; end-effector position) and I(observations; reward) with infotheory's ASH estimator
 (50 bins; nreps 3 = 7 grids and nreps 1 = 3 grids, the two readings of the paper's "3 shifts") and with KSG,
 each with a whole-episode shuffle null, the null-corrected estimate and an episode-block interval, and
@@ -28,14 +28,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from analysis import mi_data
+from analysis import rollouts
 from analysis.mi import mutual_information
 from flexsuite.argtypes import bounded_int, seed
 from flexsuite.levels import VALID_LEVELS
 from flexsuite.seeding import MAX_SEED
 from flexsuite.sensors import SENSOR_SETS
 
-ROBOTS = ("flex_reacher", "flex_thrower", "flex_ant")
 TARGETS = ("end_effector", "reward")
 # Upper bound of --samples. Collecting the rollouts peaks at about 4.8 kB per sample for the ant (74 float64
 # columns kept as per-step arrays, then stacked; tracemalloc, 2000 samples, sensors "both") and 2.3 kB for the
@@ -45,10 +44,14 @@ PEAK_BYTES_PER_SAMPLE = 4_800
 
 
 def _parser() -> argparse.ArgumentParser:
+    from flexsuite import suite  # the robots are the suite's domains
+
+    robots = list(suite.TASKS_BY_DOMAIN)
     p = argparse.ArgumentParser(prog="flexsuite-mi", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--robot", nargs="+", default=["flex_reacher"], choices=ROBOTS)
-    p.add_argument("--task", default=None, help="task (default per robot: stay, throw, walk)")
+    p.add_argument("--robot", nargs="+", default=[robots[0]], choices=robots)
+    p.add_argument("--task", default=None,
+                   help=f"task (default per robot: {', '.join(map(rollouts.default_task, robots))})")
     p.add_argument("--levels", nargs="+", type=int, default=[0, 4, 8], choices=VALID_LEVELS, metavar="LEVEL",
                    help=f"flexibility levels {VALID_LEVELS[0]}..{VALID_LEVELS[-1]}")
     p.add_argument("--sensors", nargs="+", default=None, choices=SENSOR_SETS,
@@ -56,7 +59,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=bounded_int(1), default=200_000,
                    help=f"samples per (robot, level), whole episodes; at most {MAX_SAMPLES}")
     p.add_argument("--position", default=None,
-                   help="diagnostic used as end-effector position (default: tip, puck, feet per robot)")
+                   help="diagnostic used as end-effector position (default: the task's end-effector, "
+                        "analysis.rollouts.end_effector)")
     p.add_argument("--obs", choices=["all", "sensors"], default="all",
                    help="all: the agent's whole observation (the paper); sensors: only the sensor set's keys")
     p.add_argument("--bins", nargs="+", type=bounded_int(2), default=[50])
@@ -94,21 +98,21 @@ def analyse(args: argparse.Namespace, log=print) -> list[dict[str, object]]:
     sensor_sets = list(args.sensors or SENSOR_SETS)
     rows: list[dict[str, object]] = []
     for robot in args.robot:
-        task = args.task or mi_data.DEFAULT_TASK[robot]
-        position_key = args.position or mi_data.END_EFFECTOR[robot]
+        task = args.task or rollouts.default_task(robot)
         for level in args.levels:
             t0 = time.perf_counter()
-            keys = {s: mi_data.observation_keys(robot, task, level, s) for s in SENSOR_SETS}
+            keys = {s: rollouts.observation_keys(robot, task, level, s) for s in SENSOR_SETS}
             # task inputs are the keys every sensor set has; --obs sensors leaves them out
             always = set.intersection(*map(set, keys.values())) if args.obs == "sensors" else set()
-            data = mi_data.collect_random_policy(robot, task, level, "both", max_samples=args.samples,
-                                                 seed=args.seed + level, progress=not args.quiet)
+            data = rollouts.collect_random_policy(robot, task, level, "both", max_samples=args.samples,
+                                                   seed=args.seed + level, progress=not args.quiet)
             log(f"{robot}/{task} flex={level}: {len(data)} samples, {data.meta['episodes']} episodes "
                 f"in {time.perf_counter() - t0:.0f} s")
+            position_key = args.position or data.meta["end_effector"]
             if position_key not in data.positions:
                 raise ValueError(f"{robot} has no diagnostic {position_key!r}; it has {sorted(data.positions)}.")
             pos_raw = data.positions[position_key]
-            pos, _, pos_dropped = mi_data.drop_constant_columns(
+            pos, _, pos_dropped = rollouts.drop_constant_columns(
                 pos_raw, [f"{position_key}[{i}]" for i in range(pos_raw.shape[1])])
             targets = {"end_effector": (pos, position_key, pos_dropped), "reward": (data.reward[:, None], "reward", [])}
             ksg_idx = thin(data.step, args.ksg_samples)
@@ -216,9 +220,9 @@ def check_args(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
         tasks = suite.TASKS_BY_DOMAIN[robot]
         if args.task is not None and args.task not in tasks:
             p.error(f"argument --task: {args.task!r} is not a task of {robot}; valid: {', '.join(tasks)}")
-    if args.position is not None and args.position not in mi_data.POSITION_KEYS:
+    if args.position is not None and args.position not in rollouts.POSITION_KEYS:
         p.error(f"argument --position: unknown diagnostic {args.position!r}; valid: "
-                f"{', '.join(mi_data.POSITION_KEYS)}")
+                f"{', '.join(rollouts.POSITION_KEYS)}")
     if args.samples > MAX_SAMPLES:
         p.error(f"argument --samples: {args.samples} samples would need about "
                 f"{args.samples * PEAK_BYTES_PER_SAMPLE / 1e9:.3g} GB of memory ({PEAK_BYTES_PER_SAMPLE} bytes per "
@@ -254,7 +258,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f.write(markdown_tables(rows))
     log(f"wrote {stem}.md")
     if not args.no_figure and rows:
-        from analysis.mi_figure import plot_fig4
+        from analysis.figure import plot_fig4
 
         plot_fig4(rows, stem + ".png")
         log(f"wrote {stem}.png")

@@ -61,3 +61,12 @@ def test_old_import_paths_reach_the_same_objects():
         assert any(getattr(m, name, None) is getattr(mi, name) for m in homes), name
     assert ksg.ksg_mutual_information is mi_ksg.ksg_mutual_information and ksg.prepare is mi_ksg.prepare
     assert ksg.__all__ == ["ksg_mutual_information", "prepare"]
+
+
+def test_moved_modules_keep_their_old_paths():
+    from analysis import figure, mi_data, mi_figure, rollouts
+
+    for name in ("collect_random_policy", "Rollouts", "observation_keys", "constant_columns",
+                 "drop_constant_columns", "POSITION_KEYS"):
+        assert getattr(mi_data, name) is getattr(rollouts, name), name
+    assert mi_figure.plot_fig4 is figure.plot_fig4

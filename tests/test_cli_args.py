@@ -40,7 +40,7 @@ MI_CASES = [  # (arguments, what the error line must say)
 @pytest.mark.parametrize(("argv", "message"), MI_CASES)
 def test_flexsuite_mi_refuses_bad_arguments_before_any_work(argv, message, tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(mi_cli, "analyse", _no_work)
-    monkeypatch.setattr(mi_cli.mi_data, "collect_random_policy", _no_work)
+    monkeypatch.setattr(mi_cli.rollouts, "collect_random_policy", _no_work)
     out = tmp_path / "out"
     with pytest.raises(SystemExit) as e:
         mi_cli.main([*argv, "--out", str(out), "--quiet"])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis import mi_data
+from analysis import rollouts
 from analysis.ksg import ksg_mutual_information
 from analysis.mi import ash_mutual_information, mutual_information
 from flexsuite import suite
@@ -17,10 +17,10 @@ from flexsuite.sensors import constant_channels
 def test_declared_constant_channels_are_exactly_the_measured_constant_ones(domain, task, flex):
     """On random-policy rollouts (plus a full-torque swing that strikes the puck) the columns without spread
     are the declared ones: the arm's accelerometer z and gyro x, y."""
-    data = mi_data.collect_random_policy(domain, task, flex, "both", episodes=2, seed=flex)
+    data = rollouts.collect_random_policy(domain, task, flex, "both", episodes=2, seed=flex)
     assert data.constant == {"arm/tip_accelerometer": (2,), "arm/tip_gyro": (0, 1)}
     keys = list(data.observations)
-    measured = {name for name, const in zip(data.column_names(keys), mi_data.constant_columns(data.matrix(keys)),
+    measured = {name for name, const in zip(data.column_names(keys), rollouts.constant_columns(data.matrix(keys)),
                                             strict=True) if const}
     assert measured == set(data.declared_constant_names(keys))
     np.testing.assert_allclose(data.observations["arm/tip_accelerometer"][:, 2], 9.81, atol=1e-6)
@@ -47,7 +47,7 @@ def test_a_constant_column_does_not_change_binned_mi_or_ksg():
     with_constant = np.column_stack([x[:, 0], np.full(2000, 9.81), x[:, 1], np.zeros(2000)])
     with pytest.raises(ValueError, match="constant"):
         mutual_information(with_constant, y, n_null=0, n_boot=0)  # unfiltered, it cannot be binned
-    kept, names, dropped = mi_data.drop_constant_columns(with_constant, ["a", "g", "b", "z"], declared=["z"])
+    kept, names, dropped = rollouts.drop_constant_columns(with_constant, ["a", "g", "b", "z"], declared=["z"])
     assert names == ["a", "b"] and dropped == ["g", "z"]
     np.testing.assert_array_equal(kept, x)
     assert ash_mutual_information(kept, y, bins=10) == ash_mutual_information(x, y, bins=10)
@@ -55,11 +55,11 @@ def test_a_constant_column_does_not_change_binned_mi_or_ksg():
     # declared channels go even when the data happen to vary (noise on a channel that carries nothing)
     noisy = with_constant.copy()
     noisy[:, 3] = 1e-3 * rng.normal(size=2000)
-    assert mi_data.drop_constant_columns(noisy, ["a", "g", "b", "z"], declared=["z"])[1] == ["a", "b"]
+    assert rollouts.drop_constant_columns(noisy, ["a", "g", "b", "z"], declared=["z"])[1] == ["a", "b"]
 
 
 def test_rollouts_informative_matrix_drops_the_declared_channels():
-    data = mi_data.collect_random_policy("flex_reacher", "stay", 4, "imu", episodes=1, seed=0)
+    data = rollouts.collect_random_policy("flex_reacher", "stay", 4, "imu", episodes=1, seed=0)
     matrix, names, dropped = data.informative_matrix(list(data.observations))
     assert dropped == ["arm/tip_accelerometer[2]", "arm/tip_gyro[0]", "arm/tip_gyro[1]"]
     assert matrix.shape == (200, 2 + 3 + 3 - 3) and "arm/tip_gyro[2]" in names

@@ -1,4 +1,4 @@
-"""Random-policy collection (analysis.mi_data) and the flexsuite-mi command, on tiny sample counts."""
+"""Random-policy collection (analysis.rollouts) and the flexsuite-mi command, on tiny sample counts."""
 
 from __future__ import annotations
 
@@ -9,11 +9,11 @@ import pytest
 
 suite = pytest.importorskip("flexsuite.suite", reason="flexsuite.suite is needed to collect rollouts")
 
-from analysis import mi_cli, mi_data  # noqa: E402
+from analysis import mi_cli, rollouts  # noqa: E402
 
 
 def test_collect_random_policy_records_every_step_with_episode_labels():
-    r = mi_data.collect_random_policy("flex_reacher", "stay", 2, "both", episodes=2, seed=3)
+    r = rollouts.collect_random_policy("flex_reacher", "stay", 2, "both", episodes=2, seed=3)
     assert len(r) == 400 and r.meta["episodes"] == 2
     np.testing.assert_array_equal(r.episode, np.repeat([0, 1], 200))
     np.testing.assert_array_equal(r.step, np.tile(np.arange(200), 2))
@@ -21,22 +21,22 @@ def test_collect_random_policy_records_every_step_with_episode_labels():
     assert np.all(np.isfinite(r.reward)) and r.reward.shape == (400,)
     assert r.matrix(list(r.observations)).shape[0] == 400
     assert len(r.column_names(["tip_to_goal"])) == r.observations["tip_to_goal"].shape[1]
-    again = mi_data.collect_random_policy("flex_reacher", "stay", 2, "both", episodes=1, seed=3)
+    again = rollouts.collect_random_policy("flex_reacher", "stay", 2, "both", episodes=1, seed=3)
     np.testing.assert_array_equal(again.reward, r.reward[:200])  # seeded
     assert len(r.select_episodes(np.array([1]))) == 200
 
 
 def test_max_samples_stops_after_whole_episodes_and_arguments_are_checked():
-    r = mi_data.collect_random_policy("flex_reacher", "stay", 0, "angles", max_samples=250, seed=0)
+    r = rollouts.collect_random_policy("flex_reacher", "stay", 0, "angles", max_samples=250, seed=0)
     assert len(r) == 400
     with pytest.raises(ValueError, match="episodes or max_samples"):
-        mi_data.collect_random_policy("flex_reacher", "stay", 0, "angles")
+        rollouts.collect_random_policy("flex_reacher", "stay", 0, "angles")
 
 
 def test_sensor_sets_are_subsets_of_both():
-    both = set(mi_data.observation_keys("flex_thrower", "throw", 4, "both"))
+    both = set(rollouts.observation_keys("flex_thrower", "throw", 4, "both"))
     for s in ("angles", "imu"):
-        assert set(mi_data.observation_keys("flex_thrower", "throw", 4, s)) <= both
+        assert set(rollouts.observation_keys("flex_thrower", "throw", 4, s)) <= both
 
 
 def test_thinning_takes_every_mth_step_of_every_episode():
@@ -60,3 +60,42 @@ def test_cli_writes_table_and_figure(tmp_path):
                for r in rows if r["target"] == "end_effector")
     assert (tmp_path / "mi_reacher.png").stat().st_size > 10_000
     assert "| 3 | angles |" in (tmp_path / "mi_reacher.md").read_text()
+
+
+@pytest.mark.parametrize("domain,task,name,width", [("flex_reacher", "stay", "tip_position", 3),
+                                                    ("flex_thrower", "throw", "puck_position", 3),
+                                                    ("flex_ant", "walk", "feet_positions", 12)])
+def test_end_effector_is_the_tip_the_puck_or_the_feet(domain, task, name, width):
+    env = suite.load(domain, task, task_kwargs=dict(flex=4, random=0))
+    try:
+        env.reset()
+        got, pos = rollouts.end_effector(env)
+        assert (got, pos.shape) == (name, (width,))
+        np.testing.assert_array_equal(pos, np.ravel(env.task.diagnostics(env.physics)[name]))
+    finally:
+        env.close()
+    assert rollouts.default_task(domain) == task
+
+
+def test_end_effector_prefers_the_tasks_own():
+    class Task:
+        def end_effector(self, physics):
+            return np.array([[1.0, 2.0], [3.0, 4.0]]) * physics
+
+        def diagnostics(self, physics):
+            return {"tip_position": np.zeros(3)}
+
+    class Env:
+        task, physics = Task(), 2.0
+
+    name, pos = rollouts.end_effector(Env())
+    assert name == "end_effector"
+    np.testing.assert_array_equal(pos, [2.0, 4.0, 6.0, 8.0])
+    Env.task = type("Bare", (), {"diagnostics": lambda self, physics: {"torso_position": np.zeros(3)}})()
+    with pytest.raises(ValueError, match=r"Bare has no end_effector.*tip_position.*reports \['torso_position'\]"):
+        rollouts.end_effector(Env())
+
+
+def test_collection_records_the_end_effector_name():
+    r = rollouts.collect_random_policy("flex_thrower", "throw", 0, "angles", episodes=1, seed=0)
+    assert r.meta["end_effector"] == "puck_position" and r.positions["puck_position"].shape == (200, 3)

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from analysis.mi_figure import plot_fig4
+from analysis.figure import plot_fig4
 
 ROBOTS = ("flex_reacher", "flex_thrower", "flex_ant")
 LEVELS = (0, 4, 8)
@@ -79,3 +79,14 @@ def test_fig4_draws_one_column_per_robot_and_only_the_estimators_present():
     for ax, twin in zip(panels, twins, strict=True):
         assert [c.get_label() for c in ax.containers] == ["angles: ksg3 corrected", "both: ksg3 corrected"]
         assert twin.get_lines() == []
+
+
+def test_columns_titles_and_colours_come_from_the_rows():
+    """Any robot in the rows gets a column titled by its domain name; a sensor set keeps its colour when the
+    others are absent."""
+    rows = [dict(r, robot="flex_newbot") for r in _rows() if r["robot"] == "flex_ant" and r["sensors"] != "angles"]
+    fig = plot_fig4(rows)
+    assert [ax.get_title() for ax in fig.axes[:2]] == ["A  Newbot: I(obs; end-effector position)",
+                                                       "B  Newbot: I(obs; reward)"]
+    imu, both = (c.lines[0].get_color() for c in fig.axes[0].containers[::2])
+    assert (imu, both) == ("C1", "C2")  # imu orange and both green, as in the full figure

@@ -1,0 +1,219 @@
+"""Random-policy rollouts for the information analysis (the paper's Fig. 4), behind one function.
+
+`collect_random_policy` steps a flexsuite environment through ``dm_env`` with uniformly random actions and
+returns every step's observation (by key), reward, positions (from ``task.diagnostics``, and the end-effector
+from `end_effector`) and episode label. It is the only place that touches the environments, so a faster
+batched collector can replace it with the same return type.
+
+Constant channels: some observation channels are constant by construction (the planar arm's vertical
+acceleration and its gyro about the horizontal axes, declared by the entity and listed by
+`flexsuite.sensors.constant_channels`). They carry no information and make a bin width zero, so
+`Rollouts.informative_matrix` drops them, and any other column without spread in the data, before binning.
+
+Pairing: sample t holds the observation and reward of the timestep returned by ``env.step`` and the
+diagnostics of the physics state that produced that observation; the reset timestep (no reward) is skipped.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+POSITION_KEYS = ("tip_position", "puck_position", "torso_position", "feet_positions")
+# Diagnostics that locate an end-effector, in order of preference: the puck where there is one (about the
+# thrower the paper's Fig. 4B reports "information about object position"), else the ant's feet, else the
+# arm's tip.
+END_EFFECTOR_DIAGNOSTICS = ("puck_position", "feet_positions", "tip_position")
+# The reacher's two tasks share the robot and the reward function (the paper's Fig. 4 shows one column for
+# both, "Reacher and Reacher Stay are the same"); "stay" always lasts 200 steps, so every episode can be
+# shuffled against another of equal length, while "reach" ends at the goal and leaves episodes of odd
+# lengths. Every other domain's default is its first task in `flexsuite.suite.TASKS_BY_DOMAIN`.
+FIXED_LENGTH_TASK: Mapping[str, str] = {"flex_reacher": "stay"}
+
+
+def default_task(domain: str) -> str:
+    """The task a domain's information analysis uses by default (`FIXED_LENGTH_TASK`, else its first)."""
+    from flexsuite import suite  # dm_control is imported only when it is needed
+
+    return FIXED_LENGTH_TASK.get(domain) or suite.TASKS_BY_DOMAIN[domain][0]
+
+
+def end_effector(env) -> tuple[str, np.ndarray]:
+    """The end-effector of ``env``'s current physics state: (name, position flattened to (width,), metres).
+
+    Uses the task's ``end_effector(physics)`` when it has one (name "end_effector"), else the first
+    diagnostic of `END_EFFECTOR_DIAGNOSTICS` the task reports (name: that diagnostic's key), e.g. the ant's
+    four feet as (12,).
+
+    Raises:
+      ValueError: the task has neither.
+    """
+    task, physics = env.task, env.physics
+    if callable(getattr(task, "end_effector", None)):
+        return "end_effector", np.asarray(task.end_effector(physics), dtype=np.float64).reshape(-1)
+    diag = task.diagnostics(physics)
+    for key in END_EFFECTOR_DIAGNOSTICS:
+        if key in diag:
+            return key, np.asarray(diag[key], dtype=np.float64).reshape(-1)
+    raise ValueError(f"{type(task).__name__} has no end_effector and none of the diagnostics "
+                     f"{list(END_EFFECTOR_DIAGNOSTICS)}; it reports {sorted(diag)}.")
+
+
+@dataclasses.dataclass
+class Rollouts:
+    """Samples of random-policy rollouts, one row per environment step.
+
+    Attributes:
+      observations: observation key -> (N, width) float array, in ``observation_spec()`` order.
+      positions: diagnostic key (see `POSITION_KEYS`) -> (N, width) float array (flattened, e.g. feet 4x3 -> 12),
+        and the end-effector under the name `end_effector` gives it (``meta["end_effector"]``).
+      reward: (N,) rewards.
+      episode: (N,) integer episode labels 0, 1, ...
+      step: (N,) step index within the episode (0 = first step after reset).
+      meta: domain, task, flex, sensors, seed, episodes, end_effector (the key of its positions).
+      constant: observation key -> indices of its channels that are constant by construction (declared).
+    """
+
+    observations: dict[str, np.ndarray]
+    positions: dict[str, np.ndarray]
+    reward: np.ndarray
+    episode: np.ndarray
+    step: np.ndarray
+    meta: dict[str, object]
+    constant: dict[str, tuple[int, ...]] = dataclasses.field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.reward.shape[0])
+
+    def matrix(self, keys: Sequence[str]) -> np.ndarray:
+        """The observation columns of ``keys`` side by side, (N, sum of widths)."""
+        return np.concatenate([self.observations[k] for k in keys], axis=1)
+
+    def column_names(self, keys: Sequence[str]) -> list[str]:
+        return [f"{k}[{i}]" for k in keys for i in range(self.observations[k].shape[1])]
+
+    def declared_constant_names(self, keys: Sequence[str]) -> list[str]:
+        """Column names (as `column_names`) of the channels of ``keys`` declared constant by construction."""
+        return [f"{k}[{i}]" for k in keys for i in self.constant.get(k, ())]
+
+    def informative_matrix(self, keys: Sequence[str]) -> tuple[np.ndarray, list[str], list[str]]:
+        """`matrix(keys)` without the declared-constant channels and any other column without spread:
+        (matrix (N, kept), kept column names, dropped column names)."""
+        return drop_constant_columns(self.matrix(keys), self.column_names(keys),
+                                     declared=self.declared_constant_names(keys))
+
+    def select_episodes(self, keep: np.ndarray) -> Rollouts:
+        """The rollouts restricted to the episodes whose labels are in ``keep``."""
+        mask = np.isin(self.episode, keep)
+        return Rollouts({k: v[mask] for k, v in self.observations.items()},
+                        {k: v[mask] for k, v in self.positions.items()}, self.reward[mask], self.episode[mask],
+                        self.step[mask], dict(self.meta), dict(self.constant))
+
+
+def constant_columns(a: np.ndarray, rtol: float = 1e-9) -> np.ndarray:
+    """True for each column of ``a`` (N, d) whose span is within ``rtol`` of its magnitude (plus 1)."""
+    a = np.asarray(a, dtype=np.float64)
+    span = a.max(axis=0) - a.min(axis=0)
+    return span <= rtol * (1.0 + np.abs(a).max(axis=0))
+
+
+def drop_constant_columns(a: np.ndarray, names: Sequence[str], declared: Sequence[str] = ()
+                          ) -> tuple[np.ndarray, list[str], list[str]]:
+    """Drops the columns named in ``declared`` and every column without spread (`constant_columns`):
+    (kept matrix, kept names, dropped names)."""
+    keep = ~constant_columns(a) & np.array([n not in set(declared) for n in names], dtype=bool)
+    return (np.asarray(a)[:, keep], [n for n, k in zip(names, keep, strict=True) if k],
+            [n for n, k in zip(names, keep, strict=True) if not k])
+
+
+def observation_keys(domain: str, task: str, flex: int, sensors: str) -> list[str]:
+    """The observation keys of a sensor set, in spec order (loads the environment, takes no step)."""
+    from flexsuite import suite  # dm_control is imported only when data is collected
+
+    env = suite.load(domain, task, task_kwargs=dict(flex=flex, sensors=sensors, random=0))
+    try:
+        return list(env.observation_spec())
+    finally:
+        env.close()
+
+
+def collect_random_policy(
+    domain: str,
+    task: str,
+    flex: int,
+    sensors: str,
+    episodes: int | None = None,
+    seed: int = 0,
+    *,
+    max_samples: int | None = None,
+    progress: bool = False,
+) -> Rollouts:
+    """Rolls out a uniformly random policy and records every step.
+
+    Args:
+      domain, task, flex, sensors: as for ``flexsuite.suite.load``.
+      episodes: number of episodes (None: as many as ``max_samples`` needs).
+      seed: seeds the task (``random=seed``) and the actions.
+      max_samples: stop after the episode during which this many samples were reached (whole episodes only).
+      progress: show a progress bar on stderr.
+
+    Raises:
+      ValueError: neither ``episodes`` nor ``max_samples`` given, or either < 1.
+    """
+    from flexsuite import suite
+    from flexsuite.sensors import constant_channels
+
+    if episodes is None and max_samples is None:
+        raise ValueError("give episodes or max_samples.")
+    if (episodes is not None and episodes < 1) or (max_samples is not None and max_samples < 1):
+        raise ValueError(f"episodes and max_samples must be >= 1; got {episodes!r}, {max_samples!r}.")
+    env = suite.load(domain, task, task_kwargs=dict(flex=flex, sensors=sensors, random=seed))
+    constant = constant_channels(env)
+    spec = env.action_spec()
+    rng = np.random.default_rng(seed)
+    obs: dict[str, list[np.ndarray]] = {k: [] for k in env.observation_spec()}
+    pos: dict[str, list[np.ndarray]] = {}
+    reward, episode, step = [], [], []
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        total = max_samples if max_samples is not None else None
+        bar = tqdm(total=total, unit="step", file=sys.stderr, desc=f"{domain}/{task} flex={flex} {sensors}",
+                   leave=False, mininterval=1.0)
+    n = ep = 0
+    ee_name = None
+    try:
+        while (episodes is None or ep < episodes) and (max_samples is None or n < max_samples):
+            ts = env.reset()
+            t = 0
+            while not ts.last():
+                ts = env.step(rng.uniform(spec.minimum, spec.maximum, size=spec.shape))
+                for k, v in ts.observation.items():
+                    obs[k].append(np.asarray(v, dtype=np.float64).reshape(-1))
+                diag = env.task.diagnostics(env.physics)
+                row = {k: np.asarray(diag[k], dtype=np.float64).reshape(-1) for k in POSITION_KEYS if k in diag}
+                ee_name, ee = end_effector(env)
+                row.setdefault(ee_name, ee)
+                for k, v in row.items():
+                    pos.setdefault(k, []).append(v)
+                reward.append(float(ts.reward))
+                episode.append(ep)
+                step.append(t)
+                t += 1
+            n += t
+            ep += 1
+            if bar is not None:
+                bar.update(t)
+    finally:
+        if bar is not None:
+            bar.close()
+        env.close()
+    meta = dict(domain=domain, task=task, flex=flex, sensors=sensors, seed=seed, episodes=ep,
+                end_effector=ee_name)
+    return Rollouts({k: np.stack(v) for k, v in obs.items()}, {k: np.stack(v) for k, v in pos.items()},
+                    np.asarray(reward), np.asarray(episode, dtype=np.int64), np.asarray(step, dtype=np.int64),
+                    meta, constant)
