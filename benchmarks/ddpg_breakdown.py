@@ -4,7 +4,7 @@ as a concatenation beside ours (the split `h1 @ w_h + a @ w_a`), in alternating 
 per-step costs of the training loop's environment, acting and replay; and benchmarks/ddpg_update.py's
 ours-vs-baseline ratio with each critic join (both sides traced with it), alternated in one run.
 
-    .venv/bin/python benchmarks/ddpg_breakdown.py [--rounds 5] [--k 50]
+    .venv/bin/python -m benchmarks.ddpg_breakdown [--rounds 5] [--k 50]
 """
 
 from __future__ import annotations
@@ -15,14 +15,10 @@ import json
 import os
 import platform
 import statistics
-import sys
 import time
 import timeit
-from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "disable")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # benchmarks/ddpg_update.py
 
 import jax
 import jax.numpy as jnp
@@ -142,7 +138,7 @@ def time_parts(cfg, k, rounds, obs_dim=5, act_dim=1):
 
 def ratio_to_baseline_by_join(cfg, rounds, reps=2):
     """benchmarks/ddpg_update.py's ours-vs-baseline ratio (K = 50) with each critic join, alternated in one run."""
-    import ddpg_update
+    from benchmarks import ddpg_update
 
     out = {"split (ours)": [], "concatenated (textbook)": []}
     for _ in range(reps):

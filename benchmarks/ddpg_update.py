@@ -3,8 +3,8 @@ against a baseline written the common way (separate jitted critic and actor upda
 step, as in single-file JAX DDPGs), same networks, batch and replay sampling, measured in alternating rounds in
 the same process; then end-to-end `flexsuite-train` steps/s on flex_reacher/stay against the pure update rate.
 
-    .venv/bin/python benchmarks/ddpg_update.py                       # both parts, prints a JSON report
-    .venv/bin/python benchmarks/ddpg_update.py --skip-e2e --rounds 5
+    .venv/bin/python -m benchmarks.ddpg_update                       # both parts, prints a JSON report
+    .venv/bin/python -m benchmarks.ddpg_update --skip-e2e --rounds 5
 """
 
 from __future__ import annotations
@@ -14,13 +14,11 @@ import json
 import os
 import platform
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "disable")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import jax
 import jax.numpy as jnp

@@ -1,6 +1,6 @@
 """Control steps per second of every flexsuite task, beside dm_control's reacher and raw mj_step.
 
-    python benchmarks/env_step.py [--steps 4000] [--repeats 5]
+    python -m benchmarks.env_step [--steps 4000] [--repeats 5]
 
 For each task at levels 0 and 8 it measures, in the same run: the `dm_env` step time of the flexsuite task
 (random actions, resets included), the raw `mujoco.mj_step` time of one physics substep of the same model,

@@ -1,21 +1,19 @@
 """Learning curves of the runs benchmarks/learning_runs.sh writes: evaluation return against training steps,
 one thin line per seed and the median over seeds, one panel per task and flexibility level.
 
-    .venv/bin/python benchmarks/learning_curves.py [LOGDIR] [--out docs/images/learning_curves.png]
+    .venv/bin/python -m benchmarks.learning_curves [LOGDIR] [--out docs/images/learning_curves.png]
 """
 
 from __future__ import annotations
 
 import argparse
 import re
-import sys
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from learning_table import load_runs
+from benchmarks.learning_table import load_runs
 
 COLOURS = {"paper": "tab:blue", "modern": "tab:orange"}
 RUN_NAME = re.compile(r"(?P<task>.+)-(?P<preset>paper|modern)-s(?P<seed>\d+)")

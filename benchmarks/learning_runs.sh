@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reproduces the learning table of docs/agents.md (issue 3's claims): every (task, preset, seed) run of
+# Reproduces the learning table of docs/agents.md (its "claims" paragraph): every (task, preset, seed) run of
 # 100k steps, one after another (each takes 5-15 minutes on 2 CPU cores), then prints the summaries.
 # Usage: benchmarks/learning_runs.sh [cartpole|reacher|all] [SEEDS...]    (default: all, seeds 0 1 2 3 4)
 # PRESETS="paper modern" and FLEXES="0 4 8" (the defaults) pick a subset, e.g. to split the runs over two shells.
@@ -35,4 +35,4 @@ for seed in $SEEDS; do
     fi
   done
 done
-"$PY" benchmarks/learning_table.py "$LOGDIR"
+"$PY" -m benchmarks.learning_table "$LOGDIR"

@@ -1,10 +1,11 @@
 """The learning tables of docs/agents.md from finished runs: one row per run, then one row per setting over seeds.
 
-    .venv/bin/python benchmarks/learning_table.py [LOGDIR]          (default logs/learning)
+    .venv/bin/python -m benchmarks.learning_table [LOGDIR]          (default logs/learning)
 
 Run names follow benchmarks/learning_runs.sh: `<setting>-s<seed>`; a setting's row lists every seed's final
 100-episode success rate (or, for tasks without success, the best mean evaluation return) and how many seeds
-reach the issue's thresholds (success >= 90%; cartpole best eval >= 600 with paper, >= 850 with modern).
+reach the thresholds of docs/agents.md's claims (success >= 90%; cartpole best eval >= 600 with paper, >= 850
+with modern).
 """
 
 from __future__ import annotations

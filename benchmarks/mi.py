@@ -1,10 +1,10 @@
 """Benchmark: our ASH estimator (analysis.mi) against infotheory's InfoTools on the same data.
 
-    python benchmarks/mi.py                      # N = 2k..32k (infotheory up to 8k), then ours at N = 10^6
-    python benchmarks/mi.py --infotheory-max 32000  # infotheory at 32k: many minutes (quadratic)
+    python -m benchmarks.mi                      # N = 2k..32k (infotheory up to 8k), then ours at N = 10^6
+    python -m benchmarks.mi --infotheory-max 32000  # infotheory at 32k: many minutes (quadratic)
 
 Data: 6-D correlated Gaussian (X 4-D, Y 2-D, true MI 0.644 bits), 50 bins, nreps 3 (7 grids), data ranges.
-infotheory runs in a subprocess (tests/infotheory_ref.py, ctypes.PyDLL workaround); its time is measured
+infotheory runs in a subprocess (`benchmarks.infotheory_ref`, ctypes.PyDLL workaround); its time is measured
 inside that process around add_data + mutual_info (import excluded); ours is the best of ``--repeats`` runs
 of `analysis.mi.ash_mutual_information`. Ours at N = 10^6 runs in a fresh subprocess that reports wall time,
 tracemalloc peak of the estimator (numpy allocations included) and the process's peak RSS.
@@ -23,10 +23,8 @@ import time
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-
-from analysis.mi import ash_mutual_information  # noqa: E402
+from analysis.mi import ash_mutual_information
+from benchmarks.infotheory_ref import ROOT, reference_values, unavailable_reason
 
 
 def gaussian(n: int, seed: int = 0, rho: float = 0.6) -> tuple[np.ndarray, np.ndarray]:
@@ -39,7 +37,6 @@ def gaussian(n: int, seed: int = 0, rho: float = 0.6) -> tuple[np.ndarray, np.nd
 _BIG = """
 import json, resource, sys, time, tracemalloc
 import numpy as np
-sys.path.insert(0, {root!r})
 from analysis.mi import ash_mutual_information
 rng = np.random.default_rng({seed})
 x = rng.standard_normal(({n}, 4))
@@ -87,11 +84,9 @@ def main(argv=None) -> int:
     p.add_argument("--json", default=None)
     args = p.parse_args(argv)
 
-    from tests.infotheory_ref import reference_values, unavailable_reason
-
     reason = unavailable_reason()
     out = dict(machine=machine(), date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-               command="python benchmarks/mi.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+               command="python -m benchmarks.mi " + " ".join(argv if argv is not None else sys.argv[1:]),
                bins=args.bins, nreps=args.nreps, grids=2 * args.nreps + 1, rows=[])
     print(f"# {out['machine']}\n# {out['date']}\n# {out['command']}")
     if reason:
@@ -118,8 +113,8 @@ def main(argv=None) -> int:
                   f"{row['infotheory_s'] / row['ours_s']:,.0f}x | {ours:.9f} | {row['infotheory']:.9f} | "
                   f"{abs(ours - row['infotheory']):.1e} |", flush=True)
     if args.big:
-        code = _BIG.format(root=ROOT, seed=args.seed, n=args.big, bins=args.bins, nreps=args.nreps)
-        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        code = _BIG.format(seed=args.seed, n=args.big, bins=args.bins, nreps=args.nreps)
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
         big = json.loads(proc.stdout.strip().splitlines()[-1])
         out["big"] = dict(n=args.big, **big)
         print(f"\nours at N = {args.big:,} (6-D, {args.bins} bins, {2 * args.nreps + 1} grids): "

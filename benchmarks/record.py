@@ -2,7 +2,7 @@
 (buffer, one `send_columns` per entity and episode) and with a naive recorder that calls `rec.log` for the
 same entities at every step, interleaved in one run so the ratios compare like with like.
 
-    MUJOCO_GL=disable .venv/bin/python benchmarks/record.py [--episodes 3] [--repeats 3] [--tasks ...] [--train]
+    MUJOCO_GL=disable .venv/bin/python -m benchmarks.record [--episodes 3] [--repeats 3] [--tasks ...] [--train]
 
 Prints a markdown table (median seconds per control step over repeats; ratios to no recording) and an
 estimate of the end-to-end slowdown of training with `--record eval` (see --train-steps-per-s). With
@@ -113,7 +113,8 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=int, default=3, help="interleaved repeats (medians reported)")
     p.add_argument("--tasks", nargs="*", default=list(TASKS), help=f"any of {list(TASKS)}")
     p.add_argument("--train-steps-per-s", type=float, default=350.0,
-                   help="end-to-end training speed for the estimate (DESIGN.md section 8: about 350 env steps/s)")
+                   help="end-to-end training speed for the estimate, env steps/s (below the 542-624 measured "
+                        "in benchmarks/RESULTS.md, so the estimated overhead errs high)")
     p.add_argument("--eval-every", type=int, default=10, help="training episodes between evaluations")
     p.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation")
     p.add_argument("--train", action="store_true", help="also measure training end to end (agents.loop.Trainer)")

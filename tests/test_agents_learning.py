@@ -1,4 +1,4 @@
-"""Fast: DDPG learns a toy dm_env task on a tiny budget. Slow (`-m slow`): the issue's learning claims."""
+"""Fast: DDPG learns a toy dm_env task on a tiny budget. Slow (`-m slow`): the learning claims of docs/agents.md."""
 
 import json
 import os
@@ -66,7 +66,7 @@ def test_ddpg_learns_toy_task_and_critic_loss_falls(tmp_path):
     assert np.mean(losses[-10:]) < np.mean(losses[:10])
 
 
-# ---- the issue's learning claims: minutes to hours each (run with `pytest -m slow`) ----------------------------
+# ---- docs/agents.md's learning claims: minutes to hours each (run with `pytest -m slow`) ------------------------
 # Runs go to $FLEXSUITE_LEARNING_LOGDIR (default: a temporary directory) under the names
 # benchmarks/learning_runs.sh uses, so finished runs of that script are reused, and killed ones resumed.
 
@@ -85,8 +85,8 @@ def _train(tmp_path, name, *args):
 @pytest.mark.slow
 @pytest.mark.parametrize("preset,threshold,needed", [("paper", 600, 3), ("modern", 850, 2)])
 def test_cartpole_balance_best_eval(tmp_path, preset, threshold, needed):
-    """Issue 3: best mean eval return within 100k steps >= 600 for 3 of 3 seeds (paper), >= 850 for 2 of 3
-    (modern)."""
+    """docs/agents.md's claim: best mean eval return within 100k steps >= 600 for 3 of 3 seeds (paper), >= 850
+    for 2 of 3 (modern)."""
     best = [_train(tmp_path, f"cartpole-balance-{preset}-s{seed}", "--suite", "dm_control", "--domain",
                    "cartpole", "--task", "balance", "--preset", preset, "--seed", str(seed))["best_eval_return"]
             for seed in range(3)]
@@ -97,7 +97,7 @@ def test_cartpole_balance_best_eval(tmp_path, preset, threshold, needed):
 @pytest.mark.parametrize("preset", ["paper", "modern"])
 @pytest.mark.parametrize("flex", [0, 4, 8])
 def test_flex_reacher_reach_success(tmp_path, preset, flex):
-    """Issue 3: final 100-episode success rate >= 90% within 100k steps for at least 4 of 5 seeds."""
+    """docs/agents.md's claim: final 100-episode success rate >= 90% within 100k steps for at least 4 of 5 seeds."""
     rates = [_train(tmp_path, f"flex_reacher-reach-flex{flex}-angles-{preset}-s{seed}", "--suite", "flexsuite",
                     "--domain", "flex_reacher", "--task", "reach", "--flex", str(flex), "--sensors", "angles",
                     "--preset", preset, "--seed", str(seed))["final_success_rate"] for seed in range(5)]

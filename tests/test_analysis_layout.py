@@ -70,3 +70,12 @@ def test_moved_modules_keep_their_old_paths():
                  "drop_constant_columns", "POSITION_KEYS"):
         assert getattr(mi_data, name) is getattr(rollouts, name), name
     assert mi_figure.plot_fig4 is figure.plot_fig4
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "benchmarks").glob("*.py")), ids=lambda p: p.name)
+def test_benchmarks_are_modules_that_never_edit_sys_path_or_import_tests(path):
+    """Benchmarks run as ``python -m benchmarks.<name>``: imports resolve from the repository root, and code
+    both they and the tests use lives in benchmarks/ or analysis/, never in tests/."""
+    text = path.read_text()
+    assert "sys.path" not in text
+    assert not {m for m in _imported_modules(path) if m == "tests" or m.startswith("tests.")}

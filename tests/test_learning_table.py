@@ -1,15 +1,10 @@
-"""benchmarks/learning_table.py: the k-of-n counts of docs/agents.md's learning tables, from run directories."""
+"""benchmarks.learning_table: the k-of-n counts of docs/agents.md's learning tables, from run directories."""
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("learning_table", ROOT / "benchmarks" / "learning_table.py")
-learning_table = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(learning_table)
+from benchmarks import learning_curves, learning_table
 
 
 def _run(logdir, name, preset, best, success, evals):
@@ -52,9 +47,6 @@ def test_missing_logdir_is_a_clear_error(tmp_path):
 
 
 def test_median_curve_holds_each_runs_last_evaluation():
-    spec = importlib.util.spec_from_file_location("learning_curves", ROOT / "benchmarks" / "learning_curves.py")
-    learning_curves = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(learning_curves)
     import numpy as np
 
     a = (np.array([10.0, 30.0]), np.array([1.0, 5.0]))

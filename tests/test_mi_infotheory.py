@@ -1,7 +1,7 @@
 """analysis.mi reproduces infotheory's InfoTools numbers (same bins, same shifts) to 1e-9.
 
 infotheory is a test-only dependency (``pip install infotheory==1.0.01``); it runs in a subprocess through
-``tests/infotheory_ref.py`` (ctypes.PyDLL workaround of its Python 3.10+ crash, DESIGN.md section 7).
+``benchmarks/infotheory_ref.py`` (a ctypes.PyDLL workaround of its crash on Python 3.10+, explained there).
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from analysis.mi import ash_entropy, ash_mutual_information
-from tests.infotheory_ref import reference_values, unavailable_reason
+from benchmarks.infotheory_ref import reference_values, unavailable_reason
 
 _reason = unavailable_reason()
 pytestmark = pytest.mark.skipif(_reason is not None, reason=f"infotheory reference unavailable: {_reason}")

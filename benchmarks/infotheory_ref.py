@@ -1,12 +1,13 @@
-"""The ``infotheory`` package (Candadai & Izquierdo 2019) as a reference for `analysis.mi`, test-only.
+"""The ``infotheory`` package (Candadai & Izquierdo 2019) as a reference for `analysis.mi`.
 
+Used by ``tests/test_mi_infotheory.py`` (our ASH equals it to 1e-9) and ``benchmarks/mi.py`` (speed).
 infotheory 1.0.1 segfaults on every result call on Python 3.10+ as shipped: its C++ returns a Python object
 (``PyFloat_FromDouble``) while its Python wrapper loads the library with ``ctypes.cdll`` (GIL released) and
 declares the result ``c_double``. Here the same ``.so`` is loaded with ``ctypes.PyDLL`` and the result
-functions declared ``restype = ctypes.py_object`` (DESIGN.md section 7). Misuse makes its C++ call
-``exit(1)``, so `reference_values` runs it in a subprocess:
+functions declared ``restype = ctypes.py_object``. Misuse makes its C++ call ``exit(1)``, so
+`reference_values` runs it in a subprocess, from the repository root:
 
-    python tests/infotheory_ref.py CASES.npz OUT.json
+    python -m benchmarks.infotheory_ref CASES.npz OUT.json
 
 Install: ``pip install infotheory==1.0.01`` (builds from source in about 10 s).
 """
@@ -25,6 +26,8 @@ import tempfile
 import time
 
 import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # the repository root
 
 
 def library_path() -> str:
@@ -107,8 +110,8 @@ def reference_values(cases: list[dict], timeout: float = 600.0) -> list[dict]:
         meta = [{k: v for k, v in c.items() if k != "data"} for c in cases]
         np.savez(cases_path, meta=json.dumps(meta), **arrays)
         try:
-            proc = subprocess.run([sys.executable, os.path.abspath(__file__), cases_path, out_path],
-                                  capture_output=True, text=True, timeout=timeout)
+            proc = subprocess.run([sys.executable, "-m", "benchmarks.infotheory_ref", cases_path, out_path],
+                                  capture_output=True, text=True, timeout=timeout, cwd=ROOT)
         except subprocess.TimeoutExpired as e:
             raise RuntimeError(f"infotheory timed out after {timeout} s") from e
         if proc.returncode != 0:
