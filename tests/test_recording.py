@@ -233,12 +233,20 @@ def test_recording_environment_in_an_unchanged_evaluation_loop(tmp_path):
 
 
 def test_record_episodes_random_policy_and_generic_scene(tmp_path):
-    """A robot without a FlexArm (the ant's shape of diagnostics) is drawn from its geoms generically."""
+    """A task that is no FlexTask and declares its scene with the generic vocabulary of `flexsuite.drawables`
+    (its robot's geoms, two diagnostics as points) is drawn as declared; the rest of its diagnostics plotted."""
+    from flexsuite.drawables import Drawable, diagnostic_point, geom_drawables
+
     base = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=2, random=0))
 
     class AntLikeTask:  # the ant's diagnostics keys, computed from the arm's physics
         def __init__(self, task):
             self._task = task
+
+        def scene(self, physics):
+            return (*geom_drawables(physics),
+                    Drawable("torso", "points", diagnostic_point("torso_position", self), sources=("torso_position",)),
+                    Drawable("feet", "points", diagnostic_point("feet_positions", self), sources=("feet_positions",)))
 
         def diagnostics(self, physics):
             d = self._task.diagnostics(physics)
@@ -268,6 +276,7 @@ def test_record_episodes_random_policy_and_generic_scene(tmp_path):
     assert {"/scene/robot/segments", "/scene/torso", "/scene/feet", "/diagnostics/pseudo_joint_angles",
             "/diagnostics/forward_progress"} <= set(temporal)
     assert "/scene/arm" not in temporal
+    assert "/diagnostics/torso_position" not in temporal and "/diagnostics/feet_positions" not in temporal
     strips = np.array(temporal["/scene/robot/segments"]["LineStrips3D:strips"])  # (rows, 2 capsules, 2 ends, 3)
     assert strips.shape == (201, 2, 2, 3)
     np.testing.assert_allclose(np.linalg.norm(strips[:, :, 1] - strips[:, :, 0], axis=-1), 0.1, atol=1e-5)
@@ -491,7 +500,7 @@ def test_spawn_streams_to_a_live_viewer_and_the_file(tmp_path, monkeypatch):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    monkeypatch.setattr(recording, "VIEWER_PORT", port)
+    monkeypatch.setattr(recording.viewer, "VIEWER_PORT", port)
     monkeypatch.setenv("DISPLAY", ":0")
     try:
         viewer = ViewerClient.spawn(headless=True, port=port,

@@ -40,6 +40,7 @@ import numpy as np
 from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
 
+from flexsuite.drawables import Drawable, geom_drawables
 from flexsuite.levels import FLOPPIEST_PERIOD, LEVELS, STIFFEST_PERIOD, FlexLevel
 
 TORSO_RADIUS = 0.25  # metres
@@ -94,6 +95,13 @@ LEGS = (("back_right", 1, -1), ("front_left", 1, 1), ("front_right", -1, 1), ("b
 LEG_NAMES = tuple(leg[0] for leg in LEGS)
 SEGMENTS = ("thigh", "shin")  # each split in halves by one ball joint
 NUM_PSEUDO_JOINTS = len(LEGS) * len(SEGMENTS)
+TORSO_COLOUR = (0.95, 0.2, 0.2, 1.0)  # a recording's torso-centre point
+FEET_COLOUR = (0.2, 0.8, 0.2, 1.0)  # a recording's foot points
+# Units of the ant's diagnostics (`FlexAnt.diagnostics`) and observables (`FlexAntObservables`, by name).
+DIAGNOSTIC_UNITS = {"torso_position": "m", "feet_positions": "m", "pseudo_joint_angles": "rad",
+                    "pseudo_joint_quaternions": "unit quaternion (w, x, y, z)"}
+OBSERVABLE_UNITS = {"joint_angles": "rad", "joint_velocities": "rad/s", "torso_accelerometer": "m/s^2",
+                    "torso_gyro": "rad/s", "feet_accelerometers": "m/s^2", "feet_gyros": "rad/s"}
 
 
 class FlexAntObservables(composer.Observables):
@@ -347,6 +355,20 @@ class FlexAnt(composer.Entity):
     def pseudo_joint_angles(self, physics) -> np.ndarray:
         """Ball-joint bends as rotation angles, radians in [0, pi], shape (8,); zeros at level 0."""
         return quaternion_angle(self.pseudo_joint_quaternions(physics))
+
+    def units(self) -> dict[str, str]:
+        """The unit of each diagnostic and of each observation key (``<name>/<observable>``)."""
+        name = self._mjcf_root.model
+        return {**DIAGNOSTIC_UNITS, **{f"{name}/{k}": unit for k, unit in OBSERVABLE_UNITS.items()}}
+
+    def drawables(self, physics) -> tuple[Drawable, ...]:
+        """The ant as a recording draws it: every capsule and sphere geom (`flexsuite.drawables.geom_drawables`),
+        the torso centre and the feet as points."""
+        return (*geom_drawables(physics),
+                Drawable("torso", "points", lambda physics: self.torso_position(physics)[None],
+                         colours=(TORSO_COLOUR,), radii=(0.03,), sources=("torso_position",)),
+                Drawable("feet", "points", self.feet_positions, colours=(FEET_COLOUR,), radii=(0.03,),
+                         sources=("feet_positions",)))
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
         return {

@@ -27,6 +27,7 @@ import numpy as np
 from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
 
+from flexsuite.drawables import Drawable
 from flexsuite.levels import FlexLevel
 
 LINK_LENGTH = 0.2  # metres, base to tip
@@ -38,6 +39,16 @@ BASE_ARMATURE = 5e-3  # kg m^2 of motor rotor inertia on the base hinge (reflect
 PSEUDO_JOINT_RANGE = 1.0  # radians; a soft physical stop past the largest bend of resonant bang-bang
 ARM_COLLISION_BITS = 2  # collides with free objects (bits 1|2), not with the floor (bit 1)
 SEGMENT_COLOURS = ((0.85, 0.45, 0.1, 1.0), (0.1, 0.55, 0.85, 1.0))  # proximal, distal
+# Colours (RGBA, 0..1) a recording draws what the model does not colour itself in.
+TIP_COLOUR = (0.95, 0.2, 0.2, 1.0)
+RIGID_COLOUR = (0.6, 0.6, 0.6, 0.5)  # where a rigid arm would be
+PATH_COLOUR = (0.95, 0.2, 0.2, 0.6)  # the tip's path over an episode
+CIRCLE_COLOUR = (0.5, 0.5, 0.5, 0.4)  # the circle the straight arm's tip sweeps
+# Units of the arm's diagnostics (`FlexArm.diagnostics`) and observables (`FlexArmObservables`, by name).
+DIAGNOSTIC_UNITS = {"base_position": "m", "pseudo_joint_position": "m", "tip_position": "m",
+                    "rigid_tip_position": "m", "tip_deflection": "m", "pseudo_joint_angles": "rad"}
+OBSERVABLE_UNITS = {"base_angle": "cos, sin", "base_velocity": "rad/s", "tip_accelerometer": "m/s^2",
+                    "tip_gyro": "rad/s"}
 
 
 class FlexArmObservables(composer.Observables):
@@ -197,6 +208,41 @@ class FlexArm(composer.Entity):
         if self._pseudo_joint is None:
             return np.zeros(1)
         return physics.data.qpos[self._ids["pseudo_qpos"]].reshape(1).copy()
+
+    def units(self) -> dict[str, str]:
+        """The unit of each diagnostic and of each observation key (``<name>/<observable>``)."""
+        name = self._mjcf_root.model
+        return {**DIAGNOSTIC_UNITS, **{f"{name}/{k}": unit for k, unit in OBSERVABLE_UNITS.items()}}
+
+    def drawables(self) -> tuple[Drawable, ...]:
+        """The arm as a recording draws it (`flexsuite.drawables`): its two segments in their model colours,
+        the tip, where a rigid arm's tip would be and the rigid arm as a faint line, the tip's path over the
+        episode, and the circle the straight arm's tip sweeps (the reacher's goals lie on it)."""
+        def segments(physics):
+            base, pseudo, tip = (self.base_position(physics), self.pseudo_joint_position(physics),
+                                 self.tip_position(physics))
+            return np.array([[base, pseudo], [pseudo, tip]])
+
+        def circle(physics):
+            theta = np.linspace(0.0, 2 * np.pi, 97)
+            points = self.base_position(physics) + LINK_LENGTH * np.stack([np.cos(theta), np.sin(theta),
+                                                                           0 * theta], axis=1)
+            points[:, 2] = 0.0005
+            return points[None]
+
+        return (
+            Drawable("arm", "strips", segments, colours=SEGMENT_COLOURS, radii=(LINK_RADIUS, LINK_RADIUS),
+                     sources=("base_position", "pseudo_joint_position", "tip_position")),
+            Drawable("rigid_arm", "strips",
+                     lambda physics: np.array([[self.base_position(physics), self.rigid_tip_position(physics)]]),
+                     colours=(RIGID_COLOUR,), radii=(LINK_RADIUS / 4,)),
+            Drawable("tip", "points", lambda physics: self.tip_position(physics)[None], colours=(TIP_COLOUR,),
+                     radii=(LINK_RADIUS * 0.6,)),
+            Drawable("rigid_tip", "points", lambda physics: self.rigid_tip_position(physics)[None],
+                     colours=(RIGID_COLOUR,), radii=(LINK_RADIUS * 0.5,), sources=("rigid_tip_position",)),
+            Drawable("tip_path", "trail", self.tip_position, colours=(PATH_COLOUR,), radii=(0.0015,)),
+            Drawable("reach_circle", "strips", circle, colours=(CIRCLE_COLOUR,), radii=(0.0008,), when="static"),
+        )
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
         """Positions (metres), tip deflection (metres, shape ()) and bend (radians) for logging."""

@@ -5,10 +5,15 @@ from __future__ import annotations
 import numpy as np
 from dm_control import composer, mjcf
 
+from flexsuite.drawables import Drawable
+
 PUCK_RADIUS = 0.02  # metres
 PUCK_HALF_HEIGHT = 0.01  # metres
 PUCK_MASS = 0.02  # kg
 PUCK_SLIDING_FRICTION = 0.1  # a smooth puck; priority=1 makes its friction win over the floor's
+PUCK_COLOUR = (0.9, 0.8, 0.1, 1.0)
+START_COLOUR = (0.9, 0.8, 0.1, 0.35)  # where the puck started
+PATH_COLOUR = (0.9, 0.8, 0.1, 0.6)  # the puck's path over an episode
 
 
 class Puck(composer.Entity):
@@ -21,7 +26,7 @@ class Puck(composer.Entity):
         self._geom = body.add(
             "geom", name="puck", type="cylinder", size=(PUCK_RADIUS, PUCK_HALF_HEIGHT), mass=PUCK_MASS,
             friction=(PUCK_SLIDING_FRICTION, 0.005, 0.0001), contype=3, conaffinity=3, priority=1,
-            rgba=(0.9, 0.8, 0.1, 1.0),
+            rgba=PUCK_COLOUR,
         )
         self._body = body
 
@@ -32,3 +37,14 @@ class Puck(composer.Entity):
     def position(self, physics) -> np.ndarray:
         """World position of the puck's centre, metres, shape (3,)."""
         return np.array(physics.bind(self._body).xpos)
+
+    def drawables(self, start_position) -> tuple[Drawable, ...]:
+        """The puck as a recording draws it: the cylinder, where it started this episode (`start_position`:
+        physics -> (3,) metres, drawn at the episode's first step) and its path over the episode."""
+        return (
+            Drawable("puck", "cylinders", lambda physics: self.position(physics)[None], colours=(PUCK_COLOUR,),
+                     radii=(PUCK_RADIUS,), lengths=(2 * PUCK_HALF_HEIGHT,), sources=("puck_position",)),
+            Drawable("puck_start", "points", lambda physics: np.asarray(start_position(physics))[None],
+                     colours=(START_COLOUR,), radii=(PUCK_RADIUS,), when="first", sources=("puck_start_position",)),
+            Drawable("puck_path", "trail", self.position, colours=(PATH_COLOUR,), radii=(0.0015,)),
+        )

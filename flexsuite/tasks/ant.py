@@ -29,11 +29,14 @@ and the rotation matrix is continuous where a quaternion's sign is not. The ball
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
 from dm_control.utils import containers
 
+from flexsuite.drawables import Camera, Drawable
 from flexsuite.entities import FlexAnt, FlexArena
 from flexsuite.environment import make_environment
 from flexsuite.levels import FlexLevel
@@ -41,6 +44,8 @@ from flexsuite.tasks import rewards
 from flexsuite.tasks.base import FlexTask
 
 SUITE = containers.TaggedTasks()
+MI_TASK = "walk"  # the task the information analysis samples
+CAMERA_OFFSET = np.array([-1.2, -2.0, 1.4])  # metres from the torso: a recording's view follows the torso
 
 CONTROL_TIMESTEP = 0.05  # seconds: 25 substeps of 0.002 s (Gymnasium's Ant dt)
 START_NOISE = 0.1  # radians: uniform noise on each hinge angle at the start (Gymnasium's reset noise scale)
@@ -57,6 +62,11 @@ def check_terminate_when_unhealthy(value: object) -> bool:
 
 class Walk(FlexTask):
     """Walk along +x for 200 steps (0.05 s each), ending early when unhealthy if `terminate_when_unhealthy`."""
+
+    UNITS: ClassVar[dict[str, str]] = {  # the task's own diagnostics and observations
+        "forward_progress": "m", "forward_velocity": "m/s", "healthy": "bool", "torso_height": "m",
+             "torso_velocity": "m/s", "torso_orientation": "rotation matrix, row-major"}
+    END_EFFECTOR = "feet"
 
     def __init__(self, level: FlexLevel, sensors: str, terminate_when_unhealthy: bool = True) -> None:
         self._terminate_when_unhealthy = check_terminate_when_unhealthy(terminate_when_unhealthy)
@@ -161,6 +171,18 @@ class Walk(FlexTask):
     def success(self, physics) -> None:
         """Walking has no notion of success."""
         return None
+
+    def end_effector(self, physics) -> np.ndarray:
+        """The four feet, metres, shape (4, 3), legs in `flexsuite.entities.ant.LEG_NAMES` order."""
+        return np.array(self._robot.feet_positions(physics))
+
+    def scene(self, physics) -> tuple[Drawable, ...]:
+        """The ant's geoms, torso centre and feet (`FlexAnt.drawables`)."""
+        return self._robot.drawables(physics)
+
+    def camera(self, physics) -> Camera:
+        torso = self.torso_position(physics)
+        return Camera(position=torso + CAMERA_OFFSET, look_target=torso, tracking="torso")
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
         return {

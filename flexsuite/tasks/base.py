@@ -15,11 +15,14 @@ reward 0, discount 0; the next ``step`` resets).
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import mujoco
 import numpy as np
 from dm_control import composer
 from dm_control.composer.observation import observable
 
+from flexsuite.drawables import Camera, Drawable, geom_drawables
 from flexsuite.sensors import groups_for
 
 EPISODE_STEPS = 200  # control steps per episode (the paper's)
@@ -27,11 +30,35 @@ CONTROL_TIMESTEP = 0.02  # seconds: 10 physics substeps of 0.002 s
 
 
 class FlexTask(composer.Task):
-    """Base class: step counting, the energy term's action, and sensor-set selection.
+    """Base class: step counting, the energy term's action, sensor-set selection, and the interface through
+    which recordings, rollouts and the information analysis ask a task about itself (they guess nothing).
 
     Subclasses set ``self._arena`` and ``self._robot`` (an entity whose observables class has ``GROUPS``)
-    and implement ``get_reward``, ``diagnostics`` and ``success``.
+    before calling ``super().__init__`` and implement ``get_reward`` and the interface below.
+
+    Interface (everything about a task is declared here, in its own module):
+
+    * ``robot`` (property): the robot entity (`FlexArm`, `FlexAnt`, ...); its ``level`` is the `FlexLevel`.
+    * ``diagnostics(physics) -> dict[str, np.ndarray]``: quantities for logging that are never observations.
+    * ``units() -> dict[str, str]``: the unit of every diagnostic and every observation key ("m", "rad",
+      "m/s", "rad/s", "m/s^2", "cos, sin", ...): the robot's (``robot.units()``) plus the task's own
+      (`UNITS`, declared beside the quantities in the task module).
+    * ``success(physics) -> bool | None``: whether the episode, judged at its LAST timestep, achieved the
+      task; None where the task has no notion of success (`flexsuite.rollout.success` asks it).
+    * ``end_effector(physics) -> np.ndarray``: world positions, metres, shape (k, 3), of what the
+      information analysis calls the end-effector (the paper's Fig. 4 top row: the reacher's tip, the
+      thrower's puck, the ant's feet); ``END_EFFECTOR`` names it for figure labels.
+    * ``scene(physics) -> tuple[Drawable, ...]``: what a recording draws (`flexsuite.drawables`; the default:
+      every capsule, cylinder and sphere geom of the model); ``camera(physics) -> Camera | None``: where the
+      recording's 3D view looks from (None: the viewer's default).
+
+    The domain module holds the registry (``SUITE = TaggedTasks()`` of factories
+    ``(level, sensors, random=None, environment_kwargs=None, **task_specific) -> Environment``) and
+    ``MI_TASK``, the task the information analysis samples for the domain (`flexsuite.suite.mi_task`).
     """
+
+    UNITS: ClassVar[dict[str, str]] = {}  # units of the task's own diagnostics and observations
+    END_EFFECTOR: ClassVar[str] = "end-effector"  # what `end_effector` returns, for labels
 
     def __init__(self, sensors: str, control_timestep: float = CONTROL_TIMESTEP,
                  physics_timestep: float | None = None) -> None:
@@ -66,6 +93,11 @@ class FlexTask(composer.Task):
     @property
     def root_entity(self) -> composer.Entity:
         return self._arena
+
+    @property
+    def robot(self) -> composer.Entity:
+        """The robot entity; ``robot.level`` is its `FlexLevel`."""
+        return self._robot
 
     @property
     def sensors(self) -> str:
@@ -121,10 +153,26 @@ class FlexTask(composer.Task):
         return 1.0
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
-        """Quantities for logging that are never observations (positions in metres, angles in radians)."""
+        """Quantities for logging that are never observations (units: `units`)."""
         raise NotImplementedError
+
+    def units(self) -> dict[str, str]:
+        """The unit of every diagnostic and observation key: the robot's and the task's own `UNITS`."""
+        return {**self._robot.units(), **self.UNITS}
 
     def success(self, physics) -> bool | None:
         """Whether the episode (judged at its LAST step) achieved the task; None where the task has no
         notion of success."""
+        return None
+
+    def end_effector(self, physics) -> np.ndarray:
+        """World positions (metres, shape (k, 3)) of the task's end-effector (`END_EFFECTOR`)."""
+        raise NotImplementedError(f"{type(self).__name__} declares no end_effector(physics)")
+
+    def scene(self, physics) -> tuple[Drawable, ...]:
+        """What a recording draws (default: every capsule, cylinder and sphere geom of the model)."""
+        return geom_drawables(physics)
+
+    def camera(self, physics) -> Camera | None:
+        """Where a recording's 3D view looks from; None: the viewer's default."""
         return None

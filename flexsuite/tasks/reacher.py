@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 import numpy as np
 from dm_control import composer
 from dm_control.composer.observation import observable
 from dm_control.utils import containers
 
+from flexsuite.drawables import Camera, Drawable
 from flexsuite.entities import FlexArena, FlexArm
 from flexsuite.entities.arm import LINK_LENGTH
 from flexsuite.environment import make_environment
@@ -18,6 +20,19 @@ from flexsuite.tasks import rewards
 from flexsuite.tasks.base import FlexTask
 
 SUITE = containers.TaggedTasks()
+# The task the information analysis samples: the reacher's two tasks share the robot and the reward function
+# (the paper's Fig. 4 shows one column for both); "stay" always lasts 200 steps, so every episode can be
+# shuffled against another of equal length, while "reach" ends at the goal and leaves episodes of odd lengths.
+MI_TASK = "stay"
+GOAL_COLOUR = (0.2, 0.8, 0.2, 0.35)  # a recording's goal: a sphere of the goal threshold
+# The arm's camera for a recording: above and in front of the base, metres.
+ARM_CAMERA_OFFSET = np.array([0.0, -0.33, 0.38])
+
+
+def arm_camera(arm: FlexArm, physics) -> Camera:
+    """A recording's view of an arm task: from `ARM_CAMERA_OFFSET` above the base, looking at it."""
+    base = arm.base_position(physics)
+    return Camera(position=base + ARM_CAMERA_OFFSET, look_target=base)
 
 REFERENCE_ANGLE = 0.0  # radians: the arm's reference position points along +x
 START_ANGLE_RANGE = 0.2  # radians: the arm starts uniformly within +-0.2 rad of the reference (the paper's)
@@ -36,6 +51,10 @@ class Reacher(FlexTask):
     threshold, so no episode starts solved. ``task_inputs`` (`flexsuite.sensors.TASK_INPUTS`): ``"tip"``
     observes ``tip_to_goal`` (the paper's), ``"goal"`` observes ``goal_in_base`` (hides the bend).
     """
+
+    UNITS: ClassVar[dict[str, str]] = {  # the task's own diagnostics and observations
+        "goal_position": "m", "tip_to_goal_distance": "m", "tip_to_goal": "m", "goal_in_base": "m"}
+    END_EFFECTOR = "tip"
 
     def __init__(self, level: FlexLevel, sensors: str, terminate_at_goal: bool,
                  task_inputs: str = DEFAULT_TASK_INPUTS) -> None:
@@ -105,6 +124,19 @@ class Reacher(FlexTask):
     def success(self, physics) -> bool:
         """True while the tip is within the goal threshold."""
         return bool(rewards.at_goal(self.tip_to_goal_distance(physics)))
+
+    def end_effector(self, physics) -> np.ndarray:
+        """The arm's tip, metres, shape (1, 3)."""
+        return self._robot.tip_position(physics)[None]
+
+    def scene(self, physics) -> tuple[Drawable, ...]:
+        """The arm (`FlexArm.drawables`) and the goal as a sphere of the goal threshold."""
+        return (*self._robot.drawables(),
+                Drawable("goal", "points", lambda physics: self.goal_position(physics)[None], colours=(GOAL_COLOUR,),
+                         radii=(rewards.GOAL_THRESHOLD,), sources=("goal_position",)))
+
+    def camera(self, physics) -> Camera:
+        return arm_camera(self._robot, physics)
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
         return {

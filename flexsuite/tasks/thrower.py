@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 from dm_control import composer
 from dm_control.composer.observation import observable
 from dm_control.utils import containers
 
+from flexsuite.drawables import Camera, Drawable
 from flexsuite.entities import FlexArena, FlexArm, Puck
 from flexsuite.entities.puck import PUCK_HALF_HEIGHT
 from flexsuite.environment import make_environment
@@ -14,9 +17,10 @@ from flexsuite.levels import FlexLevel
 from flexsuite.sensors import DEFAULT_TASK_INPUTS, TIP, check_task_inputs
 from flexsuite.tasks import rewards
 from flexsuite.tasks.base import FlexTask
-from flexsuite.tasks.reacher import start_angle
+from flexsuite.tasks.reacher import arm_camera, start_angle
 
 SUITE = containers.TaggedTasks()
+MI_TASK = "throw"  # the task the information analysis samples
 
 # Ours (the paper says only "a fixed position"): a quarter turn counter-clockwise from the arm's reference,
 # under the distal half of the link, so a swing of about 1.4 rad reaches it.
@@ -34,6 +38,11 @@ class Thrower(FlexTask):
     `rewards.THROW_REWARD_PER_METRE` per metre of horizontal puck displacement. ``task_inputs``
     (`flexsuite.sensors.TASK_INPUTS`): ``"tip"`` observes ``tip_to_puck`` (the paper's), ``"goal"``
     observes ``puck_in_base`` (hides the bend)."""
+
+    UNITS: ClassVar[dict[str, str]] = {  # the task's own diagnostics and observations
+        "puck_position": "m", "puck_start_position": "m", "puck_displacement": "m", "tip_to_puck": "m",
+             "puck_in_base": "m"}
+    END_EFFECTOR = "puck"  # the paper's Fig. 4 panel B is about the object the arm throws
 
     def __init__(self, level: FlexLevel, sensors: str, task_inputs: str = DEFAULT_TASK_INPUTS) -> None:
         self._task_inputs = check_task_inputs(task_inputs)
@@ -82,6 +91,17 @@ class Thrower(FlexTask):
 
     def success(self, physics) -> bool:
         return self.puck_displacement(physics) >= SUCCESS_DISPLACEMENT
+
+    def end_effector(self, physics) -> np.ndarray:
+        """The puck's centre, metres, shape (1, 3)."""
+        return self._puck.position(physics)[None]
+
+    def scene(self, physics) -> tuple[Drawable, ...]:
+        """The arm (`FlexArm.drawables`) and the puck (`Puck.drawables`)."""
+        return (*self._robot.drawables(), *self._puck.drawables(lambda physics: self._puck_start))
+
+    def camera(self, physics) -> Camera:
+        return arm_camera(self._robot, physics)
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
         return {
