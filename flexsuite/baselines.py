@@ -34,6 +34,7 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
+from flexsuite import rollout
 from flexsuite.levels import VALID_LEVELS
 
 Policy = Callable[[object], np.ndarray]  # a dm_env.TimeStep -> an action
@@ -67,10 +68,8 @@ def zero_policy(env, level: int, seed: int) -> Policy:
 
 
 def random_policy(env, level: int, seed: int) -> Policy:
-    """Uniform in the action spec, from `np.random.default_rng(seed)`."""
-    spec = env.action_spec()
-    rng = np.random.default_rng(seed)
-    return lambda timestep: rng.uniform(spec.minimum, spec.maximum, size=spec.shape)
+    """Uniform in the action spec, from `np.random.default_rng(seed)` (`flexsuite.rollout.random_policy`)."""
+    return rollout.random_policy(env.action_spec(), seed)
 
 
 def wrap_angle(angle: float) -> float:
@@ -143,24 +142,19 @@ def _no_metrics(env) -> dict[str, float]:
 
 def reacher_metrics(env) -> dict[str, float]:
     """``success``: 1 if the tip is at the goal at the episode's last step (reach: it got there), else 0."""
-    return {"success": float(env.task.success(env.physics))}
+    return {"success": float(rollout.success(env))}
 
 
 def thrower_metrics(env) -> dict[str, float]:
     """``throw_distance`` (metres of horizontal puck displacement) and ``success`` (at least 0.1 m)."""
-    return {"throw_distance": env.task.puck_displacement(env.physics),
-            "success": float(env.task.success(env.physics))}
+    return {"throw_distance": env.task.puck_displacement(env.physics), "success": float(rollout.success(env))}
 
 
 def _play(env, policy: Policy, episodes: int, metrics: Callable) -> list[tuple[float, dict[str, float]]]:
     out = []
     for _ in range(episodes):
-        timestep = env.reset()
-        total = 0.0
-        while not timestep.last():
-            timestep = env.step(policy(timestep))
-            total += float(timestep.reward)
-        out.append((total, metrics(env)))
+        result = rollout.run_episode(env, policy)
+        out.append((result.episode_return, metrics(env)))
     return out
 
 

@@ -14,21 +14,15 @@ import numpy as np
 from flexsuite import suite
 from flexsuite.argtypes import bounded_int, seed
 from flexsuite.levels import DEFAULT_LEVEL, VALID_LEVELS
+from flexsuite.rollout import random_policy, run_episodes
 from flexsuite.sensors import DEFAULT_SENSORS, SENSOR_SETS
 
 
-def random_policy_returns(env, episodes: int, rng: np.random.RandomState) -> tuple[list[float], int]:
-    """Undiscounted returns of a uniform-random policy over `episodes` episodes, and the steps taken."""
-    spec = env.action_spec()
-    returns, steps = [], 0
-    for _ in range(episodes):
-        timestep, total = env.reset(), 0.0
-        while not timestep.last():
-            timestep = env.step(rng.uniform(spec.minimum, spec.maximum))
-            total += timestep.reward
-            steps += 1
-        returns.append(total)
-    return returns, steps
+def random_policy_returns(env, episodes: int, seed: int) -> tuple[list[float], int]:
+    """Undiscounted returns of a uniform-random policy (`flexsuite.rollout.random_policy` of `seed`) over
+    `episodes` episodes, and the steps taken."""
+    results = run_episodes(env, random_policy(env.action_spec(), seed), episodes)
+    return [r.episode_return for r in results], sum(r.length for r in results)
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -49,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
             for sensors in args.sensors:
                 env = suite.load(domain, task, task_kwargs=dict(flex=flex, sensors=sensors, random=args.seed))
                 start = time.perf_counter()
-                returns, steps = random_policy_returns(env, args.episodes, np.random.RandomState(args.seed))
+                returns, steps = random_policy_returns(env, args.episodes, args.seed)
                 rate = steps / (time.perf_counter() - start)
                 print(f"{domain + '/' + task:<22}{flex:>5}  {sensors:<8}{np.mean(returns):>13.2f}"
                       f"{np.std(returns):>9.2f}{rate:>10.0f}")

@@ -80,22 +80,23 @@ def random_rollout(domain: str, task: str, level: int, task_inputs: str, episode
     """Per step of a uniformly random policy (sensors ``angles``): (observation dict of (N, d) arrays,
     true bends (N,) radians, puck displacement (N,) metres or zeros)."""
     from flexsuite import suite
+    from flexsuite.rollout import random_policy, run_episodes
 
     env = suite.load(domain, task, task_kwargs=dict(flex=level, sensors="angles", task_inputs=task_inputs,
                                                     random=seed))
-    spec = env.action_spec()
-    rng = np.random.default_rng(seed)
     obs: dict[str, list[np.ndarray]] = {k: [] for k in env.observation_spec()}
     bends, moved = [], []
-    for _ in range(episodes):
-        timestep = env.reset()
-        while not timestep.last():
-            timestep = env.step(rng.uniform(spec.minimum, spec.maximum, size=spec.shape))
-            for key, value in timestep.observation.items():
-                obs[key].append(np.array(value, dtype=float).ravel())
-            diagnostics = env.task.diagnostics(env.physics)
-            bends.append(float(diagnostics["pseudo_joint_angles"][0]))
-            moved.append(float(diagnostics.get("puck_displacement", 0.0)))
+
+    def collect(timestep, action) -> None:
+        if action is None:  # the reset: no step taken yet
+            return
+        for key, value in timestep.observation.items():
+            obs[key].append(np.array(value, dtype=float).ravel())
+        diagnostics = env.task.diagnostics(env.physics)
+        bends.append(float(diagnostics["pseudo_joint_angles"][0]))
+        moved.append(float(diagnostics.get("puck_displacement", 0.0)))
+
+    run_episodes(env, random_policy(env.action_spec(), seed), episodes, on_step=collect)
     return {k: np.array(v) for k, v in obs.items()}, np.array(bends), np.array(moved)
 
 

@@ -9,12 +9,20 @@ a `np.random.RandomState`, used and advanced in place, or None), ``task_inputs``
 default, ``"goal"``; see `flexsuite.sensors.TASK_INPUTS`); for `flex_ant/walk` also
 ``terminate_when_unhealthy`` (True default, or False). `environment_kwargs` are passed to the composer
 Environment (see `flexsuite.environment.ALLOWED_ENVIRONMENT_KWARGS`).
+
+A domain is a module (or any object) with a ``SUITE = containers.TaggedTasks()`` of task factories
+``(level, sensors, random=None, environment_kwargs=None, **task_specific) -> Environment`` and, optionally,
+``MI_TASK`` (the task `mi_task` names). The three built-in ones live in `flexsuite.tasks`; a new one is added
+with one call, `register(domain_name, domain)` (or, undone on exit, ``with registered(domain_name, domain):``),
+after which `load`, `ALL_TASKS`, `BENCHMARKING` and `TASKS_BY_DOMAIN` include it (read them as
+``suite.ALL_TASKS``: `register` rebinds them).
 """
 
 from __future__ import annotations
 
+import contextlib
 import inspect
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 
 from dm_control import composer
 
@@ -23,11 +31,12 @@ from flexsuite.seeding import check_random
 from flexsuite.sensors import DEFAULT_SENSORS, check_task_inputs, groups_for
 from flexsuite.tasks import ant, reacher, thrower
 
-_DOMAINS = {
+BUILTIN_DOMAINS = {
     "flex_reacher": reacher,
     "flex_thrower": thrower,
     "flex_ant": ant,
 }
+_DOMAINS = dict(BUILTIN_DOMAINS)
 COMMON_TASK_KWARGS = ("flex", "sensors", "random")
 # Task-specific kwargs, passed to the task factories that take them (arm tasks: task_inputs; flex_ant/walk:
 # terminate_when_unhealthy).
@@ -42,11 +51,70 @@ def _tasks_with_tag(tag: str | None) -> tuple[tuple[str, str], ...]:
     )
 
 
-ALL_TASKS: tuple[tuple[str, str], ...] = _tasks_with_tag(None)
-BENCHMARKING: tuple[tuple[str, str], ...] = _tasks_with_tag("benchmarking")
-TASKS_BY_DOMAIN: dict[str, tuple[str, ...]] = {
-    domain_name: tuple(module.SUITE) for domain_name, module in _DOMAINS.items()
-}
+ALL_TASKS: tuple[tuple[str, str], ...] = ()
+BENCHMARKING: tuple[tuple[str, str], ...] = ()
+TASKS_BY_DOMAIN: dict[str, tuple[str, ...]] = {}
+
+
+def _refresh() -> None:
+    global ALL_TASKS, BENCHMARKING, TASKS_BY_DOMAIN
+    ALL_TASKS = _tasks_with_tag(None)
+    BENCHMARKING = _tasks_with_tag("benchmarking")
+    TASKS_BY_DOMAIN = {domain_name: tuple(module.SUITE) for domain_name, module in _DOMAINS.items()}
+
+
+_refresh()
+
+
+def register(domain_name: str, domain) -> None:
+    """Adds a domain (an object with a non-empty ``SUITE`` `TaggedTasks` of task factories, see the module
+    docstring) under `domain_name`; `unregister` removes it.
+
+    Raises:
+      ValueError: if `domain_name` is taken (naming the registered domains) or `domain` has no tasks.
+    """
+    if domain_name in _DOMAINS:
+        raise ValueError(f"domain {domain_name!r} is already registered; registered domains are {list(_DOMAINS)}.")
+    tasks = getattr(domain, "SUITE", None)
+    if tasks is None or not len(tuple(tasks)):
+        raise ValueError(f"domain {domain_name!r} needs a non-empty SUITE (dm_control.utils.containers.TaggedTasks "
+                         "of task factories)")
+    _DOMAINS[domain_name] = domain
+    _refresh()
+
+
+def unregister(domain_name: str) -> None:
+    """Removes a domain added with `register`.
+
+    Raises:
+      ValueError: for a built-in or unknown domain, naming the domains that can be removed.
+    """
+    removable = [name for name in _DOMAINS if name not in BUILTIN_DOMAINS]
+    if domain_name not in removable:
+        raise ValueError(f"cannot unregister {domain_name!r}: registered (removable) domains are {removable}.")
+    del _DOMAINS[domain_name]
+    _refresh()
+
+
+@contextlib.contextmanager
+def registered(domain_name: str, domain) -> Iterator[None]:
+    """`register` for the duration of a ``with`` block (tests, experiments): unregistered on exit."""
+    register(domain_name, domain)
+    try:
+        yield
+    finally:
+        unregister(domain_name)
+
+
+def mi_task(domain_name: str) -> str:
+    """The task the information analysis samples for a domain: its ``MI_TASK``, else its first task.
+
+    Raises:
+      ValueError: for an unknown domain, naming the valid ones.
+    """
+    if domain_name not in _DOMAINS:
+        raise ValueError(f"unknown domain {domain_name!r}; valid domains are {list(_DOMAINS)}.")
+    return getattr(_DOMAINS[domain_name], "MI_TASK", TASKS_BY_DOMAIN[domain_name][0])
 
 
 def load(

@@ -523,3 +523,15 @@ def test_spawn_streams_to_a_live_viewer_and_the_file(tmp_path, monkeypatch):
         assert len(temporal["/reward/step"]["step"]) == 10
     finally:
         viewer.quit()
+
+
+def test_moved_colours_still_import_with_a_deprecation_warning():
+    import flexsuite.recording as recording
+    from flexsuite.entities import arm, puck
+
+    with pytest.warns(DeprecationWarning, match="flexsuite.entities.puck.PATH_COLOUR"):
+        assert recording.PUCK_PATH_COLOUR == puck.PATH_COLOUR
+    with pytest.warns(DeprecationWarning, match="flexsuite.entities.arm.TIP_COLOUR"):
+        assert recording.TIP_COLOUR == arm.TIP_COLOUR == (0.95, 0.2, 0.2, 1.0)
+    with pytest.raises(AttributeError):
+        recording.NO_SUCH_NAME  # noqa: B018

@@ -65,3 +65,24 @@ __all__ = [
     "evaluation_recording_path", "random_policy", "record_episodes", "should_record_evaluation",
     "viewer_unavailable_reason",
 ]
+
+# Colours that lived here before the tasks declared their own scenes: old name -> (module, new name).
+_MOVED = {
+    "TIP_COLOUR": ("flexsuite.entities.arm", "TIP_COLOUR"),
+    "RIGID_COLOUR": ("flexsuite.entities.arm", "RIGID_COLOUR"),
+    "PATH_COLOUR": ("flexsuite.entities.arm", "PATH_COLOUR"),
+    "PUCK_PATH_COLOUR": ("flexsuite.entities.puck", "PATH_COLOUR"),
+    "GOAL_COLOUR": ("flexsuite.tasks.reacher", "GOAL_COLOUR"),
+}
+
+
+def __getattr__(name: str):
+    if name in _MOVED:
+        import importlib
+        import warnings
+
+        module, new = _MOVED[name]
+        warnings.warn(f"flexsuite.recording.{name} is deprecated: use {module}.{new}", DeprecationWarning,
+                      stacklevel=2)
+        return getattr(importlib.import_module(module), new)
+    raise AttributeError(f"module 'flexsuite.recording' has no attribute {name!r}")

@@ -18,8 +18,9 @@ from collections.abc import Callable
 
 import dm_env
 import numpy as np
+from dm_env import specs
 
-from flexsuite import suite
+from flexsuite import rollout, suite
 from flexsuite.levels import get_level
 from flexsuite.tasks.ant import CONTROL_TIMESTEP
 
@@ -29,6 +30,7 @@ TROT_LEG_PHASES = (0.0, math.pi, 0.0, math.pi)  # radians: diagonal pairs (legs 
 TROT_KNEE_PHASE = -math.pi / 2  # radians, knee relative to its hip
 TROT_AMPLITUDE = 0.75  # ctrl, every hinge
 NUM_ACTIONS = 8
+ACTION_SPEC = specs.BoundedArray((NUM_ACTIONS,), float, -1.0, 1.0)  # the walk's: ctrl in [-1, 1] per hinge
 
 Policy = Callable[[dm_env.TimeStep], np.ndarray]
 
@@ -71,26 +73,27 @@ def zero_policy(level: int) -> Policy:
 
 
 def random_policy(level: int, seed: int = 0) -> Policy:
-    """Independent uniform actions in [-1, 1]^8 every control step, from `np.random.RandomState(seed)`."""
+    """Independent uniform actions in [-1, 1]^8 every control step (`flexsuite.rollout.random_policy`, from
+    ``np.random.default_rng(seed)``)."""
     get_level(level)
-    rng = np.random.RandomState(seed)
-    return _OpenLoop(lambda step: rng.uniform(-1.0, 1.0, NUM_ACTIONS))
+    return rollout.random_policy(ACTION_SPEC, seed)
 
 
 def run_episode(env, policy: Policy, on_step: Callable[[], None] | None = None) -> dict[str, float]:
-    """One episode of `policy` in a `flex_ant/walk` environment: its return, forward distance (metres of
-    torso x displacement) and length (control steps). `on_step` is called after every step."""
-    timestep = env.reset()
-    x_start = env.task.torso_position(env.physics)[0]
-    total, steps = 0.0, 0
-    while not timestep.last():
-        timestep = env.step(policy(timestep))
-        total += timestep.reward
-        steps += 1
-        if on_step is not None:
+    """One episode of `policy` in a `flex_ant/walk` environment (`flexsuite.rollout.run_episode`): its return,
+    forward distance (metres of torso x displacement) and length (control steps). `on_step` is called after
+    every step."""
+    start = {}
+
+    def observe(timestep, action) -> None:
+        if action is None:
+            start["x"] = env.task.torso_position(env.physics)[0]
+        elif on_step is not None:
             on_step()
-    distance = float(env.task.torso_position(env.physics)[0] - x_start)
-    return {"return": float(total), "distance": distance, "steps": float(steps)}
+
+    result = rollout.run_episode(env, policy, observe)
+    distance = float(env.task.torso_position(env.physics)[0] - start["x"])
+    return {"return": result.episode_return, "distance": distance, "steps": float(result.length)}
 
 
 def ant_reference_scores(level: int, episodes: int = 3, seed: int = 0) -> dict[str, dict[str, float]]:

@@ -1,0 +1,54 @@
+"""`FlexAntObservables`: what the ant's sensors observe, in the sensor groups of `flexsuite.sensors`, and the
+units of the ant's diagnostics and observables."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+from dm_control import composer
+from dm_control.composer.observation import observable
+
+# Units of the ant's diagnostics (`FlexAnt.diagnostics`) and observables (`FlexAntObservables`, by name).
+DIAGNOSTIC_UNITS = {"torso_position": "m", "feet_positions": "m", "pseudo_joint_angles": "rad",
+                    "pseudo_joint_quaternions": "unit quaternion (w, x, y, z)"}
+OBSERVABLE_UNITS = {"joint_angles": "rad", "joint_velocities": "rad/s", "torso_accelerometer": "m/s^2",
+                    "torso_gyro": "rad/s", "feet_accelerometers": "m/s^2", "feet_gyros": "rad/s"}
+
+
+class FlexAntObservables(composer.Observables):
+    """Observables of the ant, in the sensor groups of `flexsuite.sensors`.
+
+    ``angles``: ``joint_angles`` (the 8 actuated hinges, radians, in actuator order; shape (8,)) and
+    ``joint_velocities`` (rad/s; shape (8,)). ``imu``: ``torso_accelerometer`` and ``torso_gyro`` (torso-site
+    frame; m/s^2 and rad/s; shape (3,) each) and ``feet_accelerometers`` and ``feet_gyros`` (one site per foot
+    at the end of each shin, in the foot-site frame, legs in `LEG_NAMES` order; shape (12,) each).
+    """
+
+    GROUPS: ClassVar[dict[str, tuple[str, ...]]] = {
+        "angles": ("joint_angles", "joint_velocities"),
+        "imu": ("torso_accelerometer", "torso_gyro", "feet_accelerometers", "feet_gyros"),
+    }
+
+    @composer.observable
+    def joint_angles(self):
+        return observable.Generic(self._entity.joint_angles)
+
+    @composer.observable
+    def joint_velocities(self):
+        return observable.Generic(self._entity.joint_velocities)
+
+    @composer.observable
+    def torso_accelerometer(self):
+        return observable.Generic(lambda physics: self._entity.sensor_reading(physics, "torso_accelerometer"))
+
+    @composer.observable
+    def torso_gyro(self):
+        return observable.Generic(lambda physics: self._entity.sensor_reading(physics, "torso_gyro"))
+
+    @composer.observable
+    def feet_accelerometers(self):
+        return observable.Generic(lambda physics: self._entity.sensor_reading(physics, "feet_accelerometers"))
+
+    @composer.observable
+    def feet_gyros(self):
+        return observable.Generic(lambda physics: self._entity.sensor_reading(physics, "feet_gyros"))
