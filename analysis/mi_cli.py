@@ -220,9 +220,14 @@ def check_args(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
         tasks = suite.TASKS_BY_DOMAIN[robot]
         if args.task is not None and args.task not in tasks:
             p.error(f"argument --task: {args.task!r} is not a task of {robot}; valid: {', '.join(tasks)}")
-    if args.position is not None and args.position not in rollouts.POSITION_KEYS:
-        p.error(f"argument --position: unknown diagnostic {args.position!r}; valid: "
-                f"{', '.join(rollouts.POSITION_KEYS)}")
+    if args.position is not None:
+        for robot in args.robot:
+            env = suite.load(robot, args.task or rollouts.default_task(robot))
+            env.reset()
+            valid = rollouts.position_keys(env)
+            if args.position not in valid:
+                p.error(f"argument --position: {args.position!r} is not a position of {robot}; valid: "
+                        f"{', '.join(valid)}")
     if args.samples > MAX_SAMPLES:
         p.error(f"argument --samples: {args.samples} samples would need about "
                 f"{args.samples * PEAK_BYTES_PER_SAMPLE / 1e9:.3g} GB of memory ({PEAK_BYTES_PER_SAMPLE} bytes per "

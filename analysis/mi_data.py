@@ -1,8 +1,6 @@
 """The rollout collector's former import path: it lives in `analysis.rollouts` (re-exported here unchanged)."""
 
 from analysis.rollouts import (  # noqa: F401
-    END_EFFECTOR_DIAGNOSTICS,
-    POSITION_KEYS,
     Rollouts,
     collect_random_policy,
     constant_columns,
@@ -10,4 +8,5 @@ from analysis.rollouts import (  # noqa: F401
     drop_constant_columns,
     end_effector,
     observation_keys,
+    position_keys,
 )

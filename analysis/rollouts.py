@@ -18,48 +18,42 @@ from __future__ import annotations
 
 import dataclasses
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
-POSITION_KEYS = ("tip_position", "puck_position", "torso_position", "feet_positions")
-# Diagnostics that locate an end-effector, in order of preference: the puck where there is one (about the
-# thrower the paper's Fig. 4B reports "information about object position"), else the ant's feet, else the
-# arm's tip.
-END_EFFECTOR_DIAGNOSTICS = ("puck_position", "feet_positions", "tip_position")
-# The reacher's two tasks share the robot and the reward function (the paper's Fig. 4 shows one column for
-# both, "Reacher and Reacher Stay are the same"); "stay" always lasts 200 steps, so every episode can be
-# shuffled against another of equal length, while "reach" ends at the goal and leaves episodes of odd
-# lengths. Every other domain's default is its first task in `flexsuite.suite.TASKS_BY_DOMAIN`.
-FIXED_LENGTH_TASK: Mapping[str, str] = {"flex_reacher": "stay"}
-
 
 def default_task(domain: str) -> str:
-    """The task a domain's information analysis uses by default (`FIXED_LENGTH_TASK`, else its first)."""
+    """The task a domain's information analysis samples (the domain module's ``MI_TASK``,
+    `flexsuite.suite.mi_task`)."""
     from flexsuite import suite  # dm_control is imported only when it is needed
 
-    return FIXED_LENGTH_TASK.get(domain) or suite.TASKS_BY_DOMAIN[domain][0]
+    return suite.mi_task(domain)
+
+
+def position_keys(env) -> tuple[str, ...]:
+    """The diagnostics of ``env``'s task that are positions in metres (their unit, from ``task.units()``, is
+    "m" and their name ends in ``_position`` or ``_positions``): what ``--position`` may name."""
+    units = env.task.units()
+    return tuple(k for k in env.task.diagnostics(env.physics)
+                 if units.get(k) == "m" and k.endswith(("_position", "_positions")))
 
 
 def end_effector(env) -> tuple[str, np.ndarray]:
-    """The end-effector of ``env``'s current physics state: (name, position flattened to (width,), metres).
-
-    Uses the task's ``end_effector(physics)`` when it has one (name "end_effector"), else the first
-    diagnostic of `END_EFFECTOR_DIAGNOSTICS` the task reports (name: that diagnostic's key), e.g. the ant's
-    four feet as (12,).
+    """The end-effector of ``env``'s current physics state, as the task declares it: (name, position flattened
+    to (width,), metres). The name is ``<task.END_EFFECTOR>_position`` ("tip_position", "puck_position",
+    "feet_position"): about the thrower the paper's Fig. 4B reports "information about object position", the
+    puck.
 
     Raises:
-      ValueError: the task has neither.
+      ValueError: the task declares no ``end_effector(physics)``.
     """
     task, physics = env.task, env.physics
-    if callable(getattr(task, "end_effector", None)):
-        return "end_effector", np.asarray(task.end_effector(physics), dtype=np.float64).reshape(-1)
-    diag = task.diagnostics(physics)
-    for key in END_EFFECTOR_DIAGNOSTICS:
-        if key in diag:
-            return key, np.asarray(diag[key], dtype=np.float64).reshape(-1)
-    raise ValueError(f"{type(task).__name__} has no end_effector and none of the diagnostics "
-                     f"{list(END_EFFECTOR_DIAGNOSTICS)}; it reports {sorted(diag)}.")
+    if not callable(getattr(task, "end_effector", None)):
+        raise ValueError(f"{type(task).__name__} has no end_effector(physics); a flexsuite task declares one "
+                         "(see flexsuite.tasks.base.FlexTask).")
+    name = f"{getattr(task, 'END_EFFECTOR', 'end_effector')}_position"
+    return name, np.asarray(task.end_effector(physics), dtype=np.float64).reshape(-1)
 
 
 @dataclasses.dataclass
@@ -68,7 +62,7 @@ class Rollouts:
 
     Attributes:
       observations: observation key -> (N, width) float array, in ``observation_spec()`` order.
-      positions: diagnostic key (see `POSITION_KEYS`) -> (N, width) float array (flattened, e.g. feet 4x3 -> 12),
+      positions: diagnostic key (`position_keys`) -> (N, width) float array (flattened, e.g. feet 4x3 -> 12),
         and the end-effector under the name `end_effector` gives it (``meta["end_effector"]``).
       reward: (N,) rewards.
       episode: (N,) integer episode labels 0, 1, ...
@@ -164,6 +158,7 @@ def collect_random_policy(
       ValueError: neither ``episodes`` nor ``max_samples`` given, or either < 1.
     """
     from flexsuite import suite
+    from flexsuite.rollout import random_policy, run_episode
     from flexsuite.sensors import constant_channels
 
     if episodes is None and max_samples is None:
@@ -173,7 +168,6 @@ def collect_random_policy(
     env = suite.load(domain, task, task_kwargs=dict(flex=flex, sensors=sensors, random=seed))
     constant = constant_channels(env)
     spec = env.action_spec()
-    rng = np.random.default_rng(seed)
     obs: dict[str, list[np.ndarray]] = {k: [] for k in env.observation_spec()}
     pos: dict[str, list[np.ndarray]] = {}
     reward, episode, step = [], [], []
@@ -186,24 +180,28 @@ def collect_random_policy(
                    leave=False, mininterval=1.0)
     n = ep = 0
     ee_name = None
+    policy = random_policy(spec, np.random.default_rng(seed))
+    keys = position_keys(env)
+
+    def record(ts, action) -> None:
+        nonlocal ee_name
+        if action is None:  # the reset: no step taken yet
+            return
+        for k, v in ts.observation.items():
+            obs[k].append(np.asarray(v, dtype=np.float64).reshape(-1))
+        diag = env.task.diagnostics(env.physics)
+        row = {k: np.asarray(diag[k], dtype=np.float64).reshape(-1) for k in keys}
+        ee_name, ee = end_effector(env)
+        row.setdefault(ee_name, ee)
+        for k, v in row.items():
+            pos.setdefault(k, []).append(v)
+        reward.append(float(ts.reward))
+        episode.append(ep)
+        step.append(len(step) - n)
+
     try:
         while (episodes is None or ep < episodes) and (max_samples is None or n < max_samples):
-            ts = env.reset()
-            t = 0
-            while not ts.last():
-                ts = env.step(rng.uniform(spec.minimum, spec.maximum, size=spec.shape))
-                for k, v in ts.observation.items():
-                    obs[k].append(np.asarray(v, dtype=np.float64).reshape(-1))
-                diag = env.task.diagnostics(env.physics)
-                row = {k: np.asarray(diag[k], dtype=np.float64).reshape(-1) for k in POSITION_KEYS if k in diag}
-                ee_name, ee = end_effector(env)
-                row.setdefault(ee_name, ee)
-                for k, v in row.items():
-                    pos.setdefault(k, []).append(v)
-                reward.append(float(ts.reward))
-                episode.append(ep)
-                step.append(t)
-                t += 1
+            t = run_episode(env, policy, record).length
             n += t
             ep += 1
             if bar is not None:

@@ -67,7 +67,7 @@ def test_moved_modules_keep_their_old_paths():
     from analysis import figure, mi_data, mi_figure, rollouts
 
     for name in ("collect_random_policy", "Rollouts", "observation_keys", "constant_columns",
-                 "drop_constant_columns", "POSITION_KEYS"):
+                 "drop_constant_columns", "position_keys", "end_effector", "default_task"):
         assert getattr(mi_data, name) is getattr(rollouts, name), name
     assert mi_figure.plot_fig4 is figure.plot_fig4
 

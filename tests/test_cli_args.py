@@ -33,7 +33,8 @@ MI_CASES = [  # (arguments, what the error line must say)
                                      "per sample); the limit is 1000000"),
     (["--samples", "400", "--ksg-samples", "3"], "KSG with --ksg-k 3 needs more than 4 samples"),
     (["--seed", "-1"], "argument --seed: must be an integer in [0, 4294967287]"),
-    (["--position", "elbow"], "unknown diagnostic 'elbow'; valid: tip_position, puck_position"),
+    (["--position", "elbow"], "'elbow' is not a position of flex_reacher; valid: base_position, "
+                              "pseudo_joint_position, tip_position, rigid_tip_position, goal_position"),
 ]
 
 

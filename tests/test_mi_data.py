@@ -62,23 +62,27 @@ def test_cli_writes_table_and_figure(tmp_path):
     assert "| 3 | angles |" in (tmp_path / "mi_reacher.md").read_text()
 
 
-@pytest.mark.parametrize("domain,task,name,width", [("flex_reacher", "stay", "tip_position", 3),
-                                                    ("flex_thrower", "throw", "puck_position", 3),
-                                                    ("flex_ant", "walk", "feet_positions", 12)])
-def test_end_effector_is_the_tip_the_puck_or_the_feet(domain, task, name, width):
+@pytest.mark.parametrize("domain,task,name,diagnostic,width", [
+    ("flex_reacher", "stay", "tip_position", "tip_position", 3),
+    ("flex_thrower", "throw", "puck_position", "puck_position", 3),
+    ("flex_ant", "walk", "feet_position", "feet_positions", 12)])
+def test_end_effector_is_the_tip_the_puck_or_the_feet(domain, task, name, diagnostic, width):
     env = suite.load(domain, task, task_kwargs=dict(flex=4, random=0))
     try:
         env.reset()
         got, pos = rollouts.end_effector(env)
         assert (got, pos.shape) == (name, (width,))
-        np.testing.assert_array_equal(pos, np.ravel(env.task.diagnostics(env.physics)[name]))
+        np.testing.assert_array_equal(pos, np.ravel(env.task.diagnostics(env.physics)[diagnostic]))
+        assert diagnostic in rollouts.position_keys(env)
     finally:
         env.close()
     assert rollouts.default_task(domain) == task
 
 
-def test_end_effector_prefers_the_tasks_own():
+def test_end_effector_is_what_the_task_declares_and_nothing_is_guessed():
     class Task:
+        END_EFFECTOR = "hand"
+
         def end_effector(self, physics):
             return np.array([[1.0, 2.0], [3.0, 4.0]]) * physics
 
@@ -89,10 +93,10 @@ def test_end_effector_prefers_the_tasks_own():
         task, physics = Task(), 2.0
 
     name, pos = rollouts.end_effector(Env())
-    assert name == "end_effector"
+    assert name == "hand_position"
     np.testing.assert_array_equal(pos, [2.0, 4.0, 6.0, 8.0])
-    Env.task = type("Bare", (), {"diagnostics": lambda self, physics: {"torso_position": np.zeros(3)}})()
-    with pytest.raises(ValueError, match=r"Bare has no end_effector.*tip_position.*reports \['torso_position'\]"):
+    Env.task = type("Bare", (), {"diagnostics": lambda self, physics: {"tip_position": np.zeros(3)}})()
+    with pytest.raises(ValueError, match=r"Bare has no end_effector\(physics\)"):
         rollouts.end_effector(Env())
 
 
