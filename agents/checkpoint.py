@@ -18,19 +18,16 @@ import hashlib
 import json
 import os
 import shutil
-import signal
 from pathlib import Path
 
 import jax
 import numpy as np
 
+from agents.faults import NO_FAULTS, Faults
+
 META = "meta.json"
 META_DIGEST = "meta.json.sha256"
 FORMAT = 2  # meta.json's "format": 2 since META_DIGEST exists; older checkpoints have no "format"
-# Tests set this to "<name>:<k>" to SIGKILL the process in the middle of writing the k-th `name` checkpoint
-# (after its first file is written, before the link is swapped).
-CRASH_ENV = "FLEXSUITE_CRASH_IN_CHECKPOINT"
-_writes: dict[str, int] = {}
 
 
 class CheckpointError(ValueError):
@@ -87,8 +84,10 @@ def arrays_to_tree(arrays, template, prefix: str):
     return jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(template), out)
 
 
-def write(run_dir: Path, name: str, arrays: dict[str, dict[str, np.ndarray]], meta: dict) -> Path:
-    """Atomically replace `run_dir/name` with a checkpoint of `arrays` ({file stem: {key: array}}) + `meta`."""
+def write(run_dir: Path, name: str, arrays: dict[str, dict[str, np.ndarray]], meta: dict,
+          faults: Faults = NO_FAULTS) -> Path:
+    """Atomically replace `run_dir/name` with a checkpoint of `arrays` ({file stem: {key: array}}) + `meta`.
+    `faults.point("checkpoint_file_written", ...)` is called after each array file (`agents.faults`)."""
     run_dir = Path(run_dir)
     for stale in run_dir.glob(f".{name}.tmp-*"):  # left by a killed writer: a directory or a link
         if stale.is_symlink():
@@ -104,8 +103,6 @@ def write(run_dir: Path, name: str, arrays: dict[str, dict[str, np.ndarray]], me
     try:
         tmp.mkdir()
         digests = {}
-        crash = os.environ.get(CRASH_ENV, "")
-        _writes[name] = _writes.get(name, 0) + 1
         for i, (stem, arrs) in enumerate(arrays.items()):
             path = tmp / f"{stem}.npz"
             with open(path, "wb") as f:
@@ -113,8 +110,7 @@ def write(run_dir: Path, name: str, arrays: dict[str, dict[str, np.ndarray]], me
                 f.flush()
                 os.fsync(f.fileno())
             digests[path.name] = _sha256(path)
-            if i == 0 and crash == f"{name}:{_writes[name]}":
-                os.kill(os.getpid(), signal.SIGKILL)
+            faults.point("checkpoint_file_written", checkpoint=name, index=i)
         meta_bytes = json.dumps({**meta, "files": digests, "format": FORMAT}, indent=1, sort_keys=True).encode()
         _write_synced(tmp / META, meta_bytes)
         _write_synced(tmp / META_DIGEST, (hashlib.sha256(meta_bytes).hexdigest() + "\n").encode())

@@ -1,17 +1,23 @@
 """All settings of a DDPG run: one frozen dataclass, two named presets.
 
-`paper` reproduces the RL-Coach 0.11 `Mujoco_DDPG` settings the paper ran with (DESIGN.md section 5);
-`modern` swaps in the TD3-era exploration and target rate (Gaussian sigma 0.1, tau 0.005), which learns much
-faster. Any field can be overridden with `dataclasses.replace` or from the command line (`--field-name value`).
+`paper` reproduces the RL-Coach 0.11 `Mujoco_DDPG` preset, the settings the paper ran with (the paper's
+Methods section: "Intel's RL-Coach implementation of DDPG was employed"); `modern` swaps in the TD3-era
+exploration and target rate (Gaussian sigma 0.1, tau 0.005), which learns much faster (docs/agents.md, "Learning
+results"). Any field can be overridden with `dataclasses.replace` or from the command line (`--field-name value`).
+
+Every Config is checked when it is made (`__post_init__`: field types, ranges, choices), however it is made
+(`Config(...)`, `make_config`, `Config.from_dict`, `dataclasses.replace`), so code holding a Config trusts it.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import types
 import typing
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from flexsuite.levels import DEFAULT_LEVEL
@@ -79,8 +85,19 @@ class Config:
 
     preset: str = field(default="paper", compare=False)
 
+    def __post_init__(self):
+        self._check()
+
     def validate(self) -> Config:
-        """Raise ValueError naming the problem and the valid choices; return self."""
+        """Self (a Config is checked when it is made, see `__post_init__`); kept for callers that ask."""
+        return self
+
+    def _check(self) -> None:
+        """ValueError naming the problem and the valid choices (every field's type first, then the values)."""
+        for name, kind in field_kinds().items():
+            value = getattr(self, name)
+            if not kind.check(value):
+                raise ValueError(f"config field {name!r} must be {kind.name}, got {value!r}")
         if self.suite not in SUITES:
             raise ValueError(f"unknown suite {self.suite!r}; valid: {', '.join(SUITES)}")
         if self.noise not in NOISES:
@@ -93,7 +110,7 @@ class Config:
             raise ValueError(f"--replay-size must be >= --batch-size ({self.batch_size}), got {self.replay_size}")
         for name in ("actor_hidden", "critic_hidden"):
             sizes = getattr(self, name)
-            if not sizes or not all(isinstance(h, int) and not isinstance(h, bool) and h > 0 for h in sizes):
+            if not sizes or not all(h > 0 for h in sizes):
                 raise ValueError(f"{_flag(name)} must be a non-empty comma-separated list of positive layer "
                                  f"sizes (e.g. 400,300), got {','.join(map(str, sizes)) or 'nothing'}")
         if len(self.critic_hidden) < 2:
@@ -105,7 +122,6 @@ class Config:
         elif self.flex is not None or self.sensors is not None:
             raise ValueError(f"--flex and --sensors apply to flexsuite tasks only; {self.suite}'s "
                              f"{self.domain}/{self.task} has neither (got flex={self.flex}, sensors={self.sensors})")
-        return self
 
     # ---- serialisation --------------------------------------------------------------------------------------
     def to_dict(self) -> dict:
@@ -116,19 +132,17 @@ class Config:
 
     @classmethod
     def from_dict(cls, d: dict) -> Config:
+        """The Config of `to_dict` output (a config.json); ValueError for an unknown field or a bad value. A
+        field missing from `d` (a config written before the field existed) takes its default."""
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = set(d) - names
         if unknown:
             raise ValueError(f"unknown config fields {sorted(unknown)}; valid: {', '.join(sorted(names))}")
         d = dict(d)
-        for k in ("actor_hidden", "critic_hidden"):
+        for k in ("actor_hidden", "critic_hidden"):  # JSON has lists, not tuples
             if isinstance(d.get(k), list):
                 d[k] = tuple(d[k])
-        hints = typing.get_type_hints(cls)
-        for k, v in d.items():
-            if not _has_type(v, hints[k]):
-                raise ValueError(f"config field {k!r} must be {_type_name(hints[k])}, got {v!r}")
-        return cls(**d).validate()
+        return cls(**d)
 
     def env_key(self) -> dict:
         """The fields that say which environment a run trains on (used to refuse a run dir of another task)."""
@@ -183,27 +197,6 @@ def _check_range(name: str, value, low, high, low_open: bool, high_open: bool) -
         raise ValueError(f"{_flag(name)} must be {kind} in {valid}, got {value!r}")
 
 
-def _has_type(value, tp) -> bool:
-    """isinstance for the field types Config uses: int, float (an int will do), bool, str, tuple[int, ...],
-    and X | None."""
-    origin = typing.get_origin(tp)
-    if origin in (typing.Union, types.UnionType):
-        return any(_has_type(value, a) for a in typing.get_args(tp))
-    if tp is type(None):
-        return value is None
-    if origin is tuple:
-        return isinstance(value, tuple) and all(_has_type(x, int) for x in value)
-    if tp is float:
-        return isinstance(value, (int, float)) and not isinstance(value, bool)
-    if tp is int:
-        return isinstance(value, int) and not isinstance(value, bool)
-    return isinstance(value, tp)
-
-
-def _type_name(tp) -> str:
-    return str(tp) if typing.get_origin(tp) else tp.__name__
-
-
 PRESETS: dict[str, dict] = {
     "paper": {},
     "modern": {"noise": "gaussian", "gaussian_sigma": 0.1, "tau": 0.005, "actor_uses_updated_critic": True},
@@ -223,13 +216,59 @@ def make_config(preset: str = "paper", **overrides) -> Config:
         values.setdefault("flex", None)
         values.setdefault("sensors", None)
         values.setdefault("task_inputs", None)
-    return Config(**values).validate()
+    return Config(**values)
 
 
-def field_types() -> dict[str, type]:
-    """Field name -> the type the command line parses it as."""
+# ---- field types: the one table of how a field is checked (a value) and parsed (a command-line string) -------
+
+@dataclass(frozen=True)
+class FieldKind:
+    """How values of one Config field type are checked and parsed from the command line."""
+
+    name: str  # for errors: "an integer", "a comma-separated list of integers or none", ...
+    check: Callable[[object], bool]
+    parse: Callable[[str], object]  # ValueError for a string that is not one
+
+
+def _parse_bool(text: str) -> bool:
+    if text.lower() in ("1", "true", "yes", "on"):
+        return True
+    if text.lower() in ("0", "false", "no", "off"):
+        return False
+    raise ValueError(f"expected true or false, got {text!r}")
+
+
+def _parse_int_list(text: str) -> tuple[int, ...]:
+    """'400,300' -> (400, 300); empty items are dropped (an empty list is refused when the Config is made)."""
+    return tuple(int(x) for x in text.split(",") if x.strip())
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+_KINDS = {
+    int: FieldKind("an integer", _is_int, int),
+    float: FieldKind("a number", lambda v: _is_int(v) or isinstance(v, float), float),  # an int will do
+    bool: FieldKind("true or false", lambda v: isinstance(v, bool), _parse_bool),
+    str: FieldKind("a string", lambda v: isinstance(v, str), str),
+    tuple: FieldKind("a comma-separated list of integers", lambda v: isinstance(v, tuple) and all(map(_is_int, v)),
+                     _parse_int_list),
+}
+
+
+def _kind(tp) -> FieldKind:
+    """The FieldKind of a field annotation: one of _KINDS' types, `tuple[int, ...]`, or `X | None`."""
+    args = typing.get_args(tp)
+    if typing.get_origin(tp) in (typing.Union, types.UnionType) and type(None) in args:
+        inner = _kind(next(a for a in args if a is not type(None)))
+        return FieldKind(f"{inner.name} or none", lambda v: v is None or inner.check(v),
+                         lambda s: None if s.lower() == "none" else inner.parse(s))
+    return _KINDS[typing.get_origin(tp) or tp]
+
+
+@functools.cache
+def field_kinds() -> dict[str, FieldKind]:
+    """Field name -> its FieldKind, for every Config field."""
     hints = typing.get_type_hints(Config)
-    out = {}
-    for f in dataclasses.fields(Config):
-        out[f.name] = hints[f.name]
-    return out
+    return {f.name: _kind(hints[f.name]) for f in dataclasses.fields(Config)}

@@ -10,6 +10,7 @@ State in, state out, no hidden mutation (optax style), so `jit`, `vmap` and `lax
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from typing import NamedTuple
 
@@ -19,6 +20,34 @@ import optax
 
 from agents import networks
 from agents.config import Config
+
+
+@dataclasses.dataclass(frozen=True)
+class DDPGHyperparams:
+    """What the maths of DDPG depend on: the networks, the optimisers, the targets (the rest of a run's Config,
+    suite, schedule, recording, is the trainer's). Frozen and hashable, so a jitted function closes over it."""
+
+    # No defaults: a run's values come from its Config (`from_config`), the one place they are set.
+    actor_hidden: tuple[int, ...]  # hidden layer sizes
+    critic_hidden: tuple[int, ...]  # the action joins the critic at the second layer
+    actor_lr: float  # Adam step sizes
+    critic_lr: float
+    tau: float  # soft target update rate, applied after every update
+    discount: float  # gamma; multiplied by the dm_env discount of the next timestep
+    final_init: float  # output layers uniform in +-final_init
+    batch_norm: bool
+    bn_momentum: float  # running-statistics decay with batch norm
+    actor_uses_updated_critic: bool  # False: the actor steps against the critic before this update's step
+
+    @classmethod
+    def from_config(cls, cfg: Config) -> DDPGHyperparams:
+        """The hyperparameters of a run's Config (its fields of the same names)."""
+        return cls(**{f.name: getattr(cfg, f.name) for f in dataclasses.fields(cls)})
+
+
+def hyperparams(hp: DDPGHyperparams | Config) -> DDPGHyperparams:
+    """`hp` itself, or the DDPGHyperparams of a run Config (the functions below accept either)."""
+    return hp if isinstance(hp, DDPGHyperparams) else DDPGHyperparams.from_config(hp)
 
 
 class Batch(NamedTuple):
@@ -44,16 +73,25 @@ class DDPGState(NamedTuple):
     updates: jax.Array  # number of updates done (int32 scalar)
 
 
-def optimisers(cfg: Config):
-    return optax.adam(cfg.actor_lr), optax.adam(cfg.critic_lr)
+def optimisers(hp: DDPGHyperparams | Config):
+    """(actor, critic) optax Adam optimisers."""
+    hp = hyperparams(hp)
+    return optax.adam(hp.actor_lr), optax.adam(hp.critic_lr)
 
 
-def init(key, obs_dim: int, act_dim: int, cfg: Config) -> DDPGState:
+def init_actor(key, obs_dim: int, act_dim: int, hp: DDPGHyperparams | Config) -> Nets:
+    """A fresh actor (parameters and batch-norm statistics)."""
+    hp = hyperparams(hp)
+    return Nets(*networks.init_actor(key, obs_dim, act_dim, hp.actor_hidden, hp.final_init, hp.batch_norm))
+
+
+def init(key, obs_dim: int, act_dim: int, hp: DDPGHyperparams | Config) -> DDPGState:
+    """Fresh networks, targets equal to them, fresh optimiser states, 0 updates."""
+    hp = hyperparams(hp)
     ka, kc = jax.random.split(key)
-    actor = Nets(*networks.init_actor(ka, obs_dim, act_dim, cfg.actor_hidden, cfg.final_init, cfg.batch_norm))
-    critic = Nets(*networks.init_critic(kc, obs_dim, act_dim, cfg.critic_hidden, cfg.final_init,
-                                        cfg.batch_norm))
-    actor_tx, critic_tx = optimisers(cfg)
+    actor = init_actor(ka, obs_dim, act_dim, hp)
+    critic = Nets(*networks.init_critic(kc, obs_dim, act_dim, hp.critic_hidden, hp.final_init, hp.batch_norm))
+    actor_tx, critic_tx = optimisers(hp)
     copy = functools.partial(jax.tree_util.tree_map, jnp.array)
     return DDPGState(actor, critic, copy(actor), copy(critic), actor_tx.init(actor.params),
                      critic_tx.init(critic.params), jnp.zeros((), jnp.int32))
@@ -83,7 +121,7 @@ def actor_loss(actor_params, actor_stats, critic: Nets, obs, momentum):
     return -jnp.mean(q), new_stats
 
 
-def update(state: DDPGState, batch: Batch, cfg: Config):
+def update(state: DDPGState, batch: Batch, hp: DDPGHyperparams | Config):
     """One DDPG update: critic, actor, then both targets.
 
     The actor's gradient is taken against the critic as it was *before* this update's critic step, as RL-Coach's
@@ -91,35 +129,38 @@ def update(state: DDPGState, batch: Batch, cfg: Config):
     actor gradients are then independent and XLA can compute them concurrently. `actor_uses_updated_critic`
     takes it against the updated critic instead (CleanRL, Spinning Up).
     """
-    actor_tx, critic_tx = optimisers(cfg)
-    m = cfg.bn_momentum
+    hp = hyperparams(hp)
+    actor_tx, critic_tx = optimisers(hp)
+    m = hp.bn_momentum
 
     next_action, _ = networks.actor_forward(state.actor_target.params, batch.next_obs, state.actor_target.stats)
     next_q, _ = networks.critic_forward(state.critic_target.params, batch.next_obs, next_action,
                                         state.critic_target.stats)
-    target_q = jax.lax.stop_gradient(td_target(batch.reward, batch.discount, next_q, cfg.discount))
+    target_q = jax.lax.stop_gradient(td_target(batch.reward, batch.discount, next_q, hp.discount))
 
     (c_loss, (c_stats, q_mean)), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(
         state.critic.params, state.critic.stats, target_q, batch, m)
     c_updates, critic_opt = critic_tx.update(c_grads, state.critic_opt, state.critic.params)
     critic = Nets(optax.apply_updates(state.critic.params, c_updates), c_stats)
 
-    actor_critic = critic if cfg.actor_uses_updated_critic else state.critic
+    actor_critic = critic if hp.actor_uses_updated_critic else state.critic
     (a_loss, a_stats), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(
         state.actor.params, state.actor.stats, actor_critic, batch.obs, m)
     a_updates, actor_opt = actor_tx.update(a_grads, state.actor_opt, state.actor.params)
     actor = Nets(optax.apply_updates(state.actor.params, a_updates), a_stats)
 
-    new = DDPGState(actor, critic, soft_update(state.actor_target, actor, cfg.tau),
-                    soft_update(state.critic_target, critic, cfg.tau), actor_opt, critic_opt, state.updates + 1)
+    new = DDPGState(actor, critic, soft_update(state.actor_target, actor, hp.tau),
+                    soft_update(state.critic_target, critic, hp.tau), actor_opt, critic_opt, state.updates + 1)
     return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": q_mean}
 
 
-def update_many(state: DDPGState, batches: Batch, cfg: Config):
+def update_many(state: DDPGState, batches: Batch, hp: DDPGHyperparams | Config):
     """K updates in one call: `batches` has a leading axis K (lax.scan over it); metrics are stacked (K,)."""
-    return jax.lax.scan(lambda s, b: update(s, b, cfg), state, batches)
+    hp = hyperparams(hp)
+    return jax.lax.scan(lambda s, b: update(s, b, hp), state, batches)
 
 
-def make_update_fn(cfg: Config):
-    """The jitted K-update function; the state buffers are donated (updated in place, no copies)."""
-    return jax.jit(functools.partial(update_many, cfg=cfg), donate_argnums=0)
+def make_update_fn(hp: DDPGHyperparams | Config):
+    """The jitted K-update function (state, batches) -> (state, metrics); the state buffers are donated
+    (updated in place, no copies)."""
+    return jax.jit(functools.partial(update_many, hp=hyperparams(hp)), donate_argnums=0)

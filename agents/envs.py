@@ -1,4 +1,7 @@
-"""Making environments from a Config, and the small glue between any dm_env.Environment and the agent."""
+"""Making environments from a Config, and the small glue between any dm_env.Environment and the agent.
+
+`make_env` is the one place agents turns a Config into an environment (flexsuite's `suite.load` or dm_control's).
+"""
 
 from __future__ import annotations
 
@@ -25,7 +28,7 @@ def make_env(cfg, seed: int, flex: int | None = None):
     if cfg.suite == "flexsuite":
         try:
             from flexsuite import suite
-        except ImportError as e:  # the suite module is written by another engineer
+        except ImportError as e:  # a flexsuite install without its suite (dm_control still works)
             raise ValueError(f"flexsuite.suite is not available ({e}); use --suite dm_control") from e
         level = cfg.flex if flex is None else flex
         task_kwargs = {"flex": level, "sensors": cfg.sensors, "random": seed}
@@ -88,11 +91,12 @@ def set_random_states(env, states) -> None:
         rs.set_state((name, np.asarray(keys, np.uint32), pos, has_gauss, cached))
 
 
-def success(env, timestep):
-    """True/False from `env.task.success(env.physics)` on the last timestep where the task has it, else None."""
-    task = getattr(env, "task", None)
-    fn = getattr(task, "success", None)
-    if fn is None:
-        return None
-    result = fn(env.physics)
-    return None if result is None else bool(result)
+def success(env, timestep=None):
+    """Deprecated: `agents.policy.episode_success(env)` (the timestep was never used)."""
+    import warnings
+
+    from agents.policy import episode_success
+
+    warnings.warn("agents.envs.success(env, timestep) is deprecated; use agents.policy.episode_success(env)",
+                  DeprecationWarning, stacklevel=2)
+    return episode_success(env)

@@ -7,16 +7,20 @@ environments. Every argument is checked before the evaluation starts.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
+from agents import cli
 from agents import run_dir as rundir
+
+PROG = "flexsuite-eval"
 
 
 def evaluate_run(run_dir, flex=None, episodes=100, seed=0, which="best") -> dict:
-    from agents import envs, loop
+    """The evaluation flexsuite-eval prints; ValueError for a bad argument or run directory."""
+    from agents import envs
+    from agents.policy import evaluate, load_policy
 
     run_dir = Path(run_dir)
     cfg = rundir.read_config(run_dir)
@@ -26,15 +30,15 @@ def evaluate_run(run_dir, flex=None, episodes=100, seed=0, which="best") -> dict
         raise ValueError(f"--episodes must be positive, got {episodes}")
     rundir.check_seed(seed)
     env = envs.make_env(cfg, seed, flex=flex)
-    policy = loop.load_policy(run_dir, which, action_spec=env.action_spec(), obs_spec=env.observation_spec())
-    res = loop.evaluate(env, policy, episodes)
+    policy = load_policy(run_dir, which, action_spec=env.action_spec(), obs_spec=env.observation_spec())
+    res = evaluate(env, policy, episodes)
     return {"run_dir": str(run_dir), "checkpoint": which, "env": cfg.env_key(),
             "flex": cfg.flex if flex is None else flex, "seed": seed, "episodes": episodes,
             "return": res["return"], "return_std": res["return_std"], "success_rate": res["success"]}
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="flexsuite-eval", description=__doc__.split("\n\n")[0])
+def build_parser() -> cli.Parser:
+    p = cli.Parser(prog=PROG, description=__doc__.split("\n\n")[0])
     p.add_argument("run_dir", type=Path)
     p.add_argument("--flex", type=int, default=None, help="flexibility level (default: the training level)")
     p.add_argument("--episodes", type=int, default=100)
@@ -42,18 +46,22 @@ def main(argv=None) -> int:
     p.add_argument("--checkpoint", choices=("best", "latest"), default="best")
     p.add_argument("--out", type=Path, default=None, help="also write the result as JSON here (a new file)")
     p.add_argument("--force", action="store_true", help="let --out overwrite an existing file")
-    args = p.parse_args(argv)
-    try:
-        if args.out is not None:
-            rundir.check_new_file(args.out, args.force, "the result")
-        result = evaluate_run(args.run_dir, args.flex, args.episodes, args.seed, args.checkpoint)
-        text = json.dumps(result, indent=2)
-        if args.out is not None:
-            args.out.parent.mkdir(parents=True, exist_ok=True)
-            rundir.write_text(args.out, text + "\n")
-    except (ValueError, OSError) as e:
-        print(f"flexsuite-eval: error: {e}", file=sys.stderr)
-        return 2
+    return p
+
+
+def main(argv=None) -> int:
+    return cli.run(PROG, lambda: _main(argv))
+
+
+def _main(argv) -> int:
+    args = build_parser().parse_args(argv)
+    if args.out is not None:
+        rundir.check_new_file(args.out, args.force, "the result")
+    result = evaluate_run(args.run_dir, args.flex, args.episodes, args.seed, args.checkpoint)
+    text = json.dumps(result, indent=2)
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        rundir.write_text(args.out, text + "\n")
     print(text)
     return 0
 

@@ -12,44 +12,34 @@ overwritten silently); every argument is checked before anything is loaded or wr
 
 from __future__ import annotations
 
-import argparse
-import inspect
 import sys
 from pathlib import Path
 
-from flexsuite._gl import configure_mujoco_gl
+from agents import cli
+from agents import run_dir as rundir
+from agents.config import Config
+from agents.policy import CHECKPOINTS
 
-configure_mujoco_gl()  # before dm_control is imported
-
-CHECKPOINTS = ("best", "latest")
+PROG = "flexsuite-record"
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="flexsuite-record",
-        description="Record episodes of a saved policy (or random actions) to a rerun .rrd file.",
-    )
+def build_parser() -> cli.Parser:
+    p = cli.Parser(prog=PROG, description="Record episodes of a saved policy (or random actions) to a rerun .rrd file.")
     p.add_argument("run_dir", type=Path, help="a training run directory (holds config.json, best/, latest/)")
     p.add_argument("--flex", type=int, default=None, help="flexibility level 0..8 to record at (default: the run's)")
     p.add_argument("--episodes", type=int, default=3, help="episodes to record (default: 3)")
     p.add_argument("--random", action="store_true", help="uniform random actions instead of the saved policy")
     p.add_argument("--checkpoint", choices=CHECKPOINTS, default="best", help="which saved policy (default: best)")
     p.add_argument("--seed", type=int, default=None,
-                   help="environment (and random-policy) seed, 0..2**32-1 (default: the run's)")
+                   help=f"environment (and random-policy) seed, 0..{rundir.SEED_LIMIT - 1} (default: the run's)")
     p.add_argument("--spawn", action="store_true", help="stream to a live rerun viewer where one can be shown")
     p.add_argument("--out", type=Path, default=None, help="the .rrd file to write (default: RUN_DIR/recordings/...)")
     p.add_argument("--force", action="store_true", help="overwrite the output file if it exists")
     return p
 
 
-def _fail(parser: argparse.ArgumentParser, message: str) -> None:
-    parser.exit(2, f"{parser.prog}: error: {message}\n")
-
-
-def read_config(run_dir: Path):
+def read_config(run_dir: Path) -> Config:
     """The run's Config (`agents.run_dir.read_config`), for a flexsuite task; ValueError naming the problem."""
-    from agents import run_dir as rundir
-
     config = rundir.read_config(run_dir)
     if config.suite != "flexsuite":
         raise ValueError(f"{run_dir} trained on the {config.suite!r} suite; flexsuite-record records "
@@ -57,91 +47,57 @@ def read_config(run_dir: Path):
     return config
 
 
-def _load_policy(run_dir: Path, which: str, env):
-    """The saved policy via the agents package (`agents.load_policy`, or `agents.loop.load_policy`)."""
-    import agents
-
-    load = getattr(agents, "load_policy", None)
-    if load is None:
-        try:
-            from agents.loop import load_policy as load
-        except ImportError as e:
-            raise ValueError(f"agents.load_policy is not available in this checkout ({e}); use --random") from e
-    params = inspect.signature(load).parameters
-    kwargs = {}
-    if "which" in params:
-        kwargs["which"] = which
-    if "action_spec" in params and "obs_spec" in params:
-        kwargs["action_spec"], kwargs["obs_spec"] = env.action_spec(), env.observation_spec()
-    return load(run_dir, **kwargs)
-
-
 def main(argv: list[str] | None = None) -> int:
-    parser = _parser()
-    args = parser.parse_args(argv)
-    if args.episodes < 1:
-        _fail(parser, f"--episodes must be >= 1, got {args.episodes}")
-    run_dir: Path = args.run_dir
-    from agents import run_dir as rundir
+    return cli.run(PROG, lambda: _main(argv))
 
-    try:
-        config = read_config(run_dir)
-        if args.seed is not None:
-            rundir.check_seed(args.seed)
-    except ValueError as e:
-        _fail(parser, str(e))
+
+def _main(argv) -> int:
+    args = build_parser().parse_args(argv)
+    if args.episodes < 1:
+        raise cli.UsageError(f"--episodes must be >= 1, got {args.episodes}")
+    run_dir: Path = args.run_dir
+    config = read_config(run_dir)
+    if args.seed is not None:
+        rundir.check_seed(args.seed)
     checkpoint_dir = None
     if not args.random:
         found = [run_dir / name for name in CHECKPOINTS if (run_dir / name).exists()]
         if not (run_dir / args.checkpoint).exists():
             hint = f" (there is {found[0].name}/: --checkpoint {found[0].name})" if found else ""
-            _fail(parser, f"no {args.checkpoint!r} checkpoint in {run_dir}{hint}; train with flexsuite-train, or "
-                          "record random actions with --random")
+            raise ValueError(f"no {args.checkpoint!r} checkpoint in {run_dir}{hint}; train with flexsuite-train, "
+                             "or record random actions with --random")
         checkpoint_dir = (run_dir / args.checkpoint).resolve()
     flex = config.flex if args.flex is None else args.flex
     seed = config.seed if args.seed is None else args.seed
     kind = "random" if args.random else args.checkpoint
     out = args.out
     if out is None:
-        out = run_dir / "recordings" / f"record-{config.task}-flex{flex}-{kind}-seed{seed}.rrd"
-    try:
-        rundir.check_new_file(out, args.force, "a recording")
-    except ValueError as e:
-        _fail(parser, str(e))
+        out = run_dir / rundir.RECORDINGS / f"record-{config.task}-flex{flex}-{kind}-seed{seed}.rrd"
+    rundir.check_new_file(out, args.force, "a recording")
 
-    from flexsuite import suite
+    from agents import envs
     from flexsuite.recording import RecordingError, record_episodes
 
-    sensors = config.sensors or "angles"
-    task_kwargs = dict(flex=flex, sensors=sensors, random=seed)
-    if config.task_inputs not in (None, "tip"):  # the observation the policy was trained on
-        task_kwargs["task_inputs"] = config.task_inputs
-    try:
-        env = suite.load(config.domain, config.task, task_kwargs=task_kwargs)
-    except ValueError as e:
-        _fail(parser, str(e))
-
+    env = envs.make_env(config, seed, flex=flex)  # the observation the policy was trained on, at level `flex`
     policy = None
     if not args.random:
+        from agents.policy import load_policy
+
         try:
-            policy = _load_policy(run_dir, args.checkpoint, env)
+            policy = load_policy(run_dir, args.checkpoint, action_spec=env.action_spec(),
+                                 obs_spec=env.observation_spec())
         except Exception as e:  # a checkpoint that cannot be loaded, whatever the reason
-            _fail(parser, f"cannot load the {args.checkpoint!r} policy of {run_dir}: {e}")
+            raise ValueError(f"cannot load the {args.checkpoint!r} policy of {run_dir}: {e}") from e
     metadata = {
         "task": f"{config.domain}/{config.task}", "flex": flex, "trained_flex": config.flex,
-        "sensors": sensors, "seed": seed, "policy": kind, "run_dir": str(run_dir.resolve()),
+        "sensors": config.sensors, "seed": seed, "policy": kind, "run_dir": str(run_dir.resolve()),
         "checkpoint": str(checkpoint_dir) if checkpoint_dir else "none", "training_seed": config.seed,
     }
-    if policy is not None:
-        import numpy as np
-
-        saved = policy
-        policy = lambda observation: np.asarray(saved(observation))  # noqa: E731 - jax/np arrays alike
     try:
         summaries = record_episodes(env, policy, out, episodes=args.episodes, metadata=metadata, spawn=args.spawn,
                                     seed=seed)
     except RecordingError as e:
-        _fail(parser, str(e))
+        raise ValueError(str(e)) from e
     for s in summaries:
         print(f"episode {s.index}: {s.steps} steps, return {s.episode_return:.3f}, success {s.success}")
     print(f"wrote {out}  (open it with: rerun {out})")

@@ -419,3 +419,11 @@ def _check(run_dir: Path, cfg: Config, resume: bool, log) -> tuple[dict, dict] |
         log(f"{run_dir} has no checkpoint yet: starting from step 0")
     return latest
 
+
+
+def prepare_run_dir(run_dir: Path | str, cfg: Config, resume: bool) -> bool:
+    """Check (and for a fresh run create) the run dir for cfg, as a trainer would, then let it go; True if
+    there is a checkpoint to resume (`open_run`)."""
+    opened = open_run(run_dir, cfg, resume)
+    opened.release()
+    return opened.latest is not None

@@ -380,23 +380,18 @@ def test_flexsuite_record_bad_input(tmp_path, capsys, monkeypatch):
     from agents.record import main
 
     run = fake_run_dir(tmp_path)
-    with pytest.raises(SystemExit) as e:
-        main([str(run), "--flex", "3"])
-    assert e.value.code == 2 and "no 'best' checkpoint in" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        main([str(tmp_path / "nowhere"), "--random"])
+    assert main([str(run), "--flex", "3"]) == 2
+    assert "no 'best' checkpoint in" in capsys.readouterr().err
+    assert main([str(tmp_path / "nowhere"), "--random"]) == 2
     assert "does not exist" in capsys.readouterr().err
     (tmp_path / "empty").mkdir()
-    with pytest.raises(SystemExit):
-        main([str(tmp_path / "empty"), "--random"])
+    assert main([str(tmp_path / "empty"), "--random"]) == 2
     assert "no config.json" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        main([str(run), "--random", "--flex", "9"])
+    assert main([str(run), "--random", "--flex", "9"]) == 2
     assert "level" in capsys.readouterr().err
     blocker = tmp_path / "blocker"
     blocker.write_text("")
-    with pytest.raises(SystemExit):
-        main([str(run), "--random", "--out", str(blocker / "x.rrd")])
+    assert main([str(run), "--random", "--out", str(blocker / "x.rrd")]) == 2
     assert "cannot write a recording to" in capsys.readouterr().err
     # --spawn with no display: says so and writes the file
     monkeypatch.delenv("DISPLAY", raising=False)
@@ -414,9 +409,8 @@ def test_flexsuite_record_corrupt_checkpoint(tmp_path, capsys):
 
     run = fake_run_dir(tmp_path)
     (run / "best").mkdir()  # a checkpoint folder with nothing in it
-    with pytest.raises(SystemExit) as e:
-        main([str(run), "--episodes", "1"])
-    assert e.value.code == 2 and "cannot load the 'best' policy" in capsys.readouterr().err
+    assert main([str(run), "--episodes", "1"]) == 2
+    assert "cannot load the 'best' policy" in capsys.readouterr().err
 
 
 def test_console_script_is_registered():

@@ -22,7 +22,6 @@ import pytest
 
 from agents import checkpoint, evaluate, record, train
 from agents.config import Config, make_config
-from agents.loop import KILL_ENV
 from flexsuite.levels import DEFAULT_LEVEL
 from tests.test_train_cli import ROOT, TINY, _assert_same_params, _cli, _final_arrays, _rows, _snapshot
 
@@ -32,7 +31,7 @@ def killed(tmp_path_factory):
     """A tiny run SIGKILLed after step 610: latest/ at step 600 (3 episodes), best/ from the step-400
     evaluation, metrics.jsonl a little longer than latest's offset."""
     path = tmp_path_factory.mktemp("killed") / "run"
-    r = _cli(path, env_extra={KILL_ENV: "step:610"})
+    r = _cli(path, kill="step:610")
     assert r.returncode == -signal.SIGKILL, r.stderr
     meta = checkpoint.read(path, "latest")[1]
     assert (meta["step"], meta["best_step"]) == (600, 400)
@@ -382,9 +381,7 @@ def test_eval_out_and_seed_are_checked_before_the_evaluation(reference, tmp_path
 
 def test_record_refuses_existing_files_and_bad_seeds(reference, tmp_path, capsys):
     def fails(*args: str) -> str:
-        with pytest.raises(SystemExit) as e:
-            record.main([str(reference), "--random", "--episodes", "1", *args])
-        assert e.value.code == 2
+        assert record.main([str(reference), "--random", "--episodes", "1", *args]) == 2
         return _one_line_error(capsys.readouterr().err, "flexsuite-record")
 
     assert "--seed must be an integer in [0, 4294967295], got -1" in fails("--seed", "-1")

@@ -22,9 +22,11 @@ TINY = ["--suite", "flexsuite", "--domain", "flex_reacher", "--task", "stay", "-
         "--final-eval-episodes", "2", "--checkpoint-every-steps", "200", "--no-progress"]
 
 
-def _cli(run_dir, *extra, env_extra=None, wait=True):
-    env = {**os.environ, "MUJOCO_GL": "disable", "JAX_PLATFORMS": "cpu", **(env_extra or {})}
-    cmd = [sys.executable, "-m", "agents.train", *TINY, "--run-dir", str(run_dir), *extra]
+def _cli(run_dir, *extra, kill=None, wait=True):
+    """flexsuite-train TINY in a subprocess; `kill`: SIGKILL it at that point (tests/kill_launcher.py)."""
+    env = {**os.environ, "MUJOCO_GL": "disable", "JAX_PLATFORMS": "cpu"}
+    launcher = ["agents.train"] if kill is None else ["tests.kill_launcher", kill]
+    cmd = [sys.executable, "-m", *launcher, *TINY, "--run-dir", str(run_dir), *extra]
     if not wait:
         return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
@@ -94,10 +96,8 @@ def test_sigkill_mid_run_then_resume_is_bit_identical(reference, tmp_path):
     "final",  # after the final re-evaluation, before summary.json
 ])
 def test_sigkill_at_chosen_moments_then_resume_is_bit_identical(reference, tmp_path, when):
-    from agents.loop import KILL_ENV
-
     run_dir = tmp_path / "killed"
-    r = _cli(run_dir, env_extra={KILL_ENV: when})
+    r = _cli(run_dir, kill=when)
     assert r.returncode == -signal.SIGKILL, r.stderr
     assert not (run_dir / "summary.json").exists()
     r = _cli(run_dir, "--resume")
@@ -110,7 +110,7 @@ def test_sigkill_at_chosen_moments_then_resume_is_bit_identical(reference, tmp_p
 
 def test_sigkill_mid_checkpoint_write_then_resume_is_bit_identical(reference, tmp_path):
     run_dir = tmp_path / "torn"
-    r = _cli(run_dir, env_extra={checkpoint.CRASH_ENV: "latest:3"})
+    r = _cli(run_dir, kill="checkpoint:latest:3")
     assert r.returncode == -signal.SIGKILL
     assert list(run_dir.glob(".latest.tmp-*")), "the crash should leave a half-written checkpoint behind"
     assert checkpoint.read(run_dir, "latest")[1]["step"] == 400  # the previous checkpoint is intact

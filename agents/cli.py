@@ -1,0 +1,97 @@
+"""What the three commands (flexsuite-train, -eval, -record) share: one error style, and Config's flags.
+
+Every error a command finds, in its arguments or later (a run directory it refuses, a file it cannot write),
+is one line `prog: error: message` on stderr and exit status 2, with no traceback and nothing written: `main`
+returns `run(prog, body)`, and an argument error of `Parser` is raised as a `UsageError` that `run` reports.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from collections.abc import Callable
+
+from agents.config import PRESETS, SUITES, Config, field_kinds
+
+EXIT_ERROR = 2
+
+
+class UsageError(ValueError):
+    """A command-line argument that cannot be used."""
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse, raising UsageError for a bad argument (reported by `run`) instead of printing usage and
+    exiting; --help still prints the help and exits 0."""
+
+    def error(self, message: str):
+        raise UsageError(message)
+
+
+def fail(prog: str, message: str) -> int:
+    """Print `prog: error: message` (one line) on stderr; the exit status of an error, 2."""
+    print(f"{prog}: error: {' '.join(str(message).split())}", file=sys.stderr)
+    return EXIT_ERROR
+
+
+def run(prog: str, body: Callable[[], int]) -> int:
+    """`body()`'s exit status, or `fail`'s for the ValueError (bad input, a refused run directory or
+    checkpoint) or OSError (whatever the checks could not foresee) it raises."""
+    try:
+        return body()
+    except (ValueError, OSError) as e:
+        return fail(prog, str(e))
+
+
+# ---- Config's fields as flags ----------------------------------------------------------------------------------
+
+FLAG_HELP = {"suite": f"one of {', '.join(SUITES)}", "flex": "flexibility level 0..8 (flexsuite)",
+             "sensors": "angles, imu or both (flexsuite)", "task_inputs": "tip or goal (flexsuite arm tasks)",
+             "steps": "training environment steps"}
+
+
+def config_fields() -> list[dataclasses.Field]:
+    """The Config fields that are flags (all but `preset`, which is --preset)."""
+    return [f for f in dataclasses.fields(Config) if f.name != "preset"]
+
+
+def _converter(name: str):
+    kind = field_kinds()[name]
+
+    def parse(text: str):
+        try:
+            return kind.parse(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {kind.name}, got {text!r}") from None
+
+    return parse
+
+
+def _show(value) -> str:
+    if isinstance(value, tuple):
+        return ",".join(map(str, value))
+    return "none" if value is None else str(value).lower() if isinstance(value, bool) else str(value)
+
+
+def preset_values(name: str) -> str:
+    """Each preset's value of field `name`: "(default: 64)", or "(paper: 0.001, modern: 0.005)" where they
+    differ."""
+    default = next(f.default for f in dataclasses.fields(Config) if f.name == name)
+    values = {p: PRESETS[p].get(name, default) for p in PRESETS}
+    if len(set(map(_show, values.values()))) == 1:
+        return f"(default: {_show(default)})"
+    return "(" + ", ".join(f"{p}: {_show(v)}" for p, v in values.items()) + ")"
+
+
+def add_config_flags(parser: argparse.ArgumentParser) -> None:
+    """A `--field-name` flag per Config field (default None: not given), its help naming the presets' values."""
+    for f in config_fields():
+        help_ = " ".join(x for x in (FLAG_HELP.get(f.name), preset_values(f.name)) if x)
+        parser.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=_converter(f.name), default=None,
+                            metavar=f.name.upper(), help=help_)
+
+
+def given_fields(args: argparse.Namespace) -> dict:
+    """{field: value} of the Config flags given on the command line."""
+    return {f.name: getattr(args, f.name) for f in config_fields() if getattr(args, f.name) is not None}
