@@ -9,12 +9,16 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
 from collections.abc import Callable
+from pathlib import Path
 
 from agents.config import PRESETS, SUITES, Config, field_kinds
 
 EXIT_ERROR = 2
+# The largest seed np.random.RandomState (dm_control's task_kwargs random) accepts, plus one.
+SEED_LIMIT = 2**32
 
 
 class UsageError(ValueError):
@@ -42,6 +46,31 @@ def run(prog: str, body: Callable[[], int]) -> int:
         return body()
     except (ValueError, OSError) as e:
         return fail(prog, str(e))
+
+
+# ---- argument checks ------------------------------------------------------------------------------------------
+
+def check_new_file(path: Path | str, force: bool, what: str) -> None:
+    """UsageError unless `what` can be written to the file `path`: not a directory, not an existing file
+    (unless `force`), under a writable directory (missing folders are made when it is written). Creates
+    nothing."""
+    path = Path(path)
+    if path.is_dir():
+        raise UsageError(f"cannot write {what} to {path}: it is a directory (give a file name)")
+    if os.path.lexists(path) and not force:
+        raise UsageError(f"cannot write {what} to {path}: the file exists (pass --force to overwrite it, or "
+                         "choose another path)")
+    probe = next(p for p in path.absolute().parents if os.path.lexists(p))
+    if not probe.is_dir():
+        raise UsageError(f"cannot write {what} to {path}: {probe} is not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise UsageError(f"cannot write {what} to {path}: {probe} is not writable")
+
+
+def check_seed(seed: int, flag: str = "--seed") -> None:
+    """UsageError unless `seed` is an environment seed (a numpy RandomState's, 0..2**32-1)."""
+    if not 0 <= seed < SEED_LIMIT:
+        raise UsageError(f"{flag} must be an integer in [0, {SEED_LIMIT - 1}], got {seed}")
 
 
 # ---- Config's fields as flags ----------------------------------------------------------------------------------

@@ -32,9 +32,8 @@ def make_env(cfg, seed: int, flex: int | None = None):
             raise ValueError(f"flexsuite.suite is not available ({e}); use --suite dm_control") from e
         level = cfg.flex if flex is None else flex
         task_kwargs = {"flex": level, "sensors": cfg.sensors, "random": seed}
-        task_inputs = getattr(cfg, "task_inputs", None)
-        if task_inputs not in (None, "tip"):  # "tip", the default, is also right for tasks without the choice
-            task_kwargs["task_inputs"] = task_inputs
+        if cfg.task_inputs not in (None, "tip"):  # "tip", the default, is also right for tasks without the choice
+            task_kwargs["task_inputs"] = cfg.task_inputs
         return suite.load(cfg.domain, cfg.task, task_kwargs=task_kwargs)
     raise ValueError(f"unknown suite {cfg.suite!r}; valid: dm_control, flexsuite")
 

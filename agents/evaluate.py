@@ -28,7 +28,7 @@ def evaluate_run(run_dir, flex=None, episodes=100, seed=0, which="best") -> dict
         raise ValueError(f"--flex applies to flexsuite tasks only; {run_dir} trained on {cfg.suite}")
     if episodes <= 0:
         raise ValueError(f"--episodes must be positive, got {episodes}")
-    rundir.check_seed(seed)
+    cli.check_seed(seed)
     env = envs.make_env(cfg, seed, flex=flex)
     policy = load_policy(run_dir, which, action_spec=env.action_spec(), obs_spec=env.observation_spec())
     res = evaluate(env, policy, episodes)
@@ -42,7 +42,7 @@ def build_parser() -> cli.Parser:
     p.add_argument("run_dir", type=Path)
     p.add_argument("--flex", type=int, default=None, help="flexibility level (default: the training level)")
     p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--seed", type=int, default=0, help=f"environment seed, 0..{rundir.SEED_LIMIT - 1}")
+    p.add_argument("--seed", type=int, default=0, help=f"environment seed, 0..{cli.SEED_LIMIT - 1}")
     p.add_argument("--checkpoint", choices=("best", "latest"), default="best")
     p.add_argument("--out", type=Path, default=None, help="also write the result as JSON here (a new file)")
     p.add_argument("--force", action="store_true", help="let --out overwrite an existing file")
@@ -56,7 +56,7 @@ def main(argv=None) -> int:
 def _main(argv) -> int:
     args = build_parser().parse_args(argv)
     if args.out is not None:
-        rundir.check_new_file(args.out, args.force, "the result")
+        cli.check_new_file(args.out, args.force, "the result")
     result = evaluate_run(args.run_dir, args.flex, args.episodes, args.seed, args.checkpoint)
     text = json.dumps(result, indent=2)
     if args.out is not None:

@@ -31,7 +31,7 @@ def build_parser() -> cli.Parser:
     p.add_argument("--random", action="store_true", help="uniform random actions instead of the saved policy")
     p.add_argument("--checkpoint", choices=CHECKPOINTS, default="best", help="which saved policy (default: best)")
     p.add_argument("--seed", type=int, default=None,
-                   help=f"environment (and random-policy) seed, 0..{rundir.SEED_LIMIT - 1} (default: the run's)")
+                   help=f"environment (and random-policy) seed, 0..{cli.SEED_LIMIT - 1} (default: the run's)")
     p.add_argument("--spawn", action="store_true", help="stream to a live rerun viewer where one can be shown")
     p.add_argument("--out", type=Path, default=None, help="the .rrd file to write (default: RUN_DIR/recordings/...)")
     p.add_argument("--force", action="store_true", help="overwrite the output file if it exists")
@@ -58,7 +58,7 @@ def _main(argv) -> int:
     run_dir: Path = args.run_dir
     config = read_config(run_dir)
     if args.seed is not None:
-        rundir.check_seed(args.seed)
+        cli.check_seed(args.seed)
     checkpoint_dir = None
     if not args.random:
         found = [run_dir / name for name in CHECKPOINTS if (run_dir / name).exists()]
@@ -73,7 +73,7 @@ def _main(argv) -> int:
     out = args.out
     if out is None:
         out = run_dir / rundir.RECORDINGS / f"record-{config.task}-flex{flex}-{kind}-seed{seed}.rrd"
-    rundir.check_new_file(out, args.force, "a recording")
+    cli.check_new_file(out, args.force, "a recording")
 
     from agents import envs
     from flexsuite.recording import RecordingError, record_episodes

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from agents import checkpoint
+from agents.cli import SEED_LIMIT, check_new_file, check_seed  # noqa: F401 - re-exported (they lived here)
 from agents.config import OUTPUT_ONLY_FIELDS, Config
 
 CONFIG = "config.json"
@@ -38,8 +39,6 @@ CHECKPOINTS = ("latest", "best")
 # (part of) a run.
 OUTPUTS = (CONFIG, METRICS, SUMMARY, *CHECKPOINTS, RECORDINGS)
 ROW_KINDS = ("train", "eval")
-# The largest seed np.random.RandomState (dm_control's task_kwargs random) accepts, plus one.
-SEED_LIMIT = 2**32
 
 
 class RunDirError(ValueError):
@@ -78,28 +77,6 @@ def check_location(run_dir: Path | str) -> None:
             raise RunDirError(f"--run-dir {run_dir} lies under {probe}, which is not a directory")
     if not os.access(probe, os.W_OK | os.X_OK):
         raise RunDirError(f"--run-dir {run_dir}: {probe} is not writable")
-
-
-def check_new_file(path: Path | str, force: bool, what: str) -> None:
-    """RunDirError unless `what` can be written to the file `path`: not a directory, not an existing file
-    (unless `force`), under a writable directory (missing folders are made when it is written). Creates
-    nothing."""
-    path = Path(path)
-    if path.is_dir():
-        raise RunDirError(f"cannot write {what} to {path}: it is a directory (give a file name)")
-    if os.path.lexists(path) and not force:
-        raise RunDirError(f"cannot write {what} to {path}: the file exists (pass --force to overwrite it, or "
-                          "choose another path)")
-    probe = next(p for p in path.absolute().parents if os.path.lexists(p))
-    if not probe.is_dir():
-        raise RunDirError(f"cannot write {what} to {path}: {probe} is not a directory")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise RunDirError(f"cannot write {what} to {path}: {probe} is not writable")
-
-
-def check_seed(seed: int, flag: str = "--seed") -> None:
-    if not 0 <= seed < SEED_LIMIT:
-        raise RunDirError(f"{flag} must be an integer in [0, {SEED_LIMIT - 1}], got {seed}")
 
 
 # ---- reading ---------------------------------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""Fast: DDPG learns a toy dm_env task on a tiny budget. Slow (`-m slow`): the issue's learning claims."""
+"""Fast: DDPG learns a toy dm_env task on a tiny budget. Slow (`-m slow`): the learning claims of docs/agents.md."""
 
 import json
 import os
@@ -66,7 +66,7 @@ def test_ddpg_learns_toy_task_and_critic_loss_falls(tmp_path):
     assert np.mean(losses[-10:]) < np.mean(losses[:10])
 
 
-# ---- the issue's learning claims: minutes to hours each (run with `pytest -m slow`) ----------------------------
+# ---- docs/agents.md's learning claims: minutes to hours each (run with `pytest -m slow`) ----------------------------
 # Runs go to $FLEXSUITE_LEARNING_LOGDIR (default: a temporary directory) under the names
 # benchmarks/learning_runs.sh uses, so finished runs of that script are reused, and killed ones resumed.
 

@@ -1,0 +1,107 @@
+"""The agents package's seams: a Config is checked however it is made, the learner takes its own
+hyperparameters, the commands share one error style and show each preset's values, what a resume restores is
+one record, and the old import paths keep working."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import warnings
+
+import jax
+import numpy as np
+import pytest
+
+from agents import cli, ddpg, evaluate, record, resumable, train
+from agents.config import Config, make_config
+
+CFG = make_config("paper", suite="dm_control", domain="cartpole", task="balance", actor_hidden=(16, 8),
+                  critic_hidden=(16, 8))
+
+
+@pytest.mark.parametrize("make", [
+    lambda: dataclasses.replace(Config(), tau=2.0),
+    lambda: Config(actor_lr=float("nan")),
+    lambda: Config.from_dict({**Config().to_dict(), "tau": 2.0}),
+    lambda: make_config("paper", tau=2.0),
+])
+def test_a_config_is_checked_however_it_is_made(make):
+    with pytest.raises(ValueError, match=r"--tau must be a finite number in \(0.0, 1.0\], got 2.0|--actor-lr"):
+        make()
+
+
+def test_a_config_of_the_wrong_type_is_refused_when_made():
+    with pytest.raises(ValueError, match="config field 'batch_norm' must be true or false, got 1"):
+        dataclasses.replace(Config(), batch_norm=1)
+    with pytest.raises(ValueError, match="config field 'steps' must be an integer, got 'many'"):
+        Config(steps="many")
+
+
+def test_the_update_takes_its_hyperparameters_or_a_config_alike():
+    hp = ddpg.DDPGHyperparams.from_config(CFG)
+    assert hp.tau == CFG.tau and hp.actor_hidden == (16, 8) and hash(hp) == hash(ddpg.hyperparams(CFG))
+    rng = np.random.default_rng(0)
+    batch = ddpg.Batch(*(rng.standard_normal(s).astype(np.float32) for s in ((2, 4, 3), (2, 4, 1), (2, 4))),
+                       np.ones((2, 4), np.float32), rng.standard_normal((2, 4, 3)).astype(np.float32))
+    a, ma = ddpg.make_update_fn(hp)(ddpg.init(jax.random.PRNGKey(0), 3, 1, hp), batch)
+    b, mb = ddpg.make_update_fn(CFG)(ddpg.init(jax.random.PRNGKey(0), 3, 1, CFG), batch)
+    for x, y in zip(jax.tree_util.tree_leaves((a, ma)), jax.tree_util.tree_leaves((b, mb)), strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_flag_help_shows_each_presets_value():
+    text = " ".join(train.build_parser().format_help().split())
+    assert "(paper: 0.001, modern: 0.005)" in text  # --tau
+    assert "(paper: ou, modern: gaussian)" in text  # --noise
+    assert "(default: 64)" in text  # --batch-size, the same in both
+
+
+@pytest.mark.parametrize(("main", "prog", "argv", "message"), [
+    (train.main, "flexsuite-train", ["--steps", "many"], "argument --steps: expected an integer, got 'many'"),
+    (train.main, "flexsuite-train", ["--no-such-flag"], "unrecognized arguments: --no-such-flag"),
+    (evaluate.main, "flexsuite-eval", ["x", "--episodes", "many"], "argument --episodes: invalid int value"),
+    (record.main, "flexsuite-record", [], "the following arguments are required: run_dir"),
+    (record.main, "flexsuite-record", ["x", "--episodes", "0"], "--episodes must be >= 1, got 0"),
+])
+def test_every_command_reports_an_error_in_one_line_with_status_2(main, prog, argv, message, capsys):
+    assert main(argv) == cli.EXIT_ERROR == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"{prog}: error: ") and message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_resumable_parts_save_and_restore_one_record():
+    state, other = resumable.TrainerState(step=7, best_return=-3.5, done=True), resumable.TrainerState()
+    box = {"rng": {"s": 1}, "a": np.arange(3)}
+    got = {}
+    parts = [*resumable.counter_parts(state),
+             resumable.Part(("rng", "act"), lambda: box["rng"], lambda v: got.update(r=v)),
+             resumable.Part(("agent",), lambda: {"x": box["a"]}, lambda v: got.update(a=v), array=True)]
+    arrays, meta = resumable.save(parts)
+    assert meta["step"] == 7 and meta["best_return"] == -3.5 and meta["rng"] == {"act": {"s": 1}}
+    assert json.loads(json.dumps(meta)) == meta and set(arrays) == {"agent"}
+    resumable.restore([*resumable.counter_parts(other), *parts[-2:]], arrays, meta)
+    assert other == state and got["r"] == {"s": 1} and np.array_equal(got["a"]["x"], np.arange(3))
+
+
+def test_the_old_import_paths_keep_working():
+    from agents import loop, policy, run_dir, trainer
+
+    assert loop.Trainer is trainer.Trainer and loop.Policy is policy.Policy and loop.evaluate is policy.evaluate
+    assert loop.load_policy is policy.load_policy and loop.RunDirError is run_dir.RunDirError
+    assert loop.run_name is trainer.run_name and loop.seeds is trainer.seeds
+    assert loop.prepare_run_dir is run_dir.prepare_run_dir and loop.TIMING_FIELDS == trainer.TIMING_FIELDS
+    assert run_dir.check_seed is cli.check_seed and run_dir.SEED_LIMIT == 2**32
+
+
+def test_envs_success_is_deprecated_for_episode_success():
+    from agents import envs
+
+    class Task:
+        def success(self, physics):
+            return physics == "at goal"
+
+    env = type("Env", (), {"task": Task(), "physics": "at goal"})()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert envs.success(env, None) is True
+    assert any(issubclass(w.category, DeprecationWarning) for w in caught)
