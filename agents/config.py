@@ -272,3 +272,12 @@ def field_kinds() -> dict[str, FieldKind]:
     """Field name -> its FieldKind, for every Config field."""
     hints = typing.get_type_hints(Config)
     return {f.name: _kind(hints[f.name]) for f in dataclasses.fields(Config)}
+
+
+def field_types() -> dict[str, type]:
+    """Deprecated: `field_kinds()` (how each field is checked and parsed). Field name -> its annotation."""
+    import warnings
+
+    warnings.warn("agents.config.field_types() is deprecated; use field_kinds()", DeprecationWarning, stacklevel=2)
+    hints = typing.get_type_hints(Config)
+    return {f.name: hints[f.name] for f in dataclasses.fields(Config)}
