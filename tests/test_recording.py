@@ -23,10 +23,8 @@ from flexsuite.recording import (
     RecordingError,
     ViewerFallbackWarning,
     ViewerUnavailableError,
-    evaluation_recording_path,
     random_policy,
     record_episodes,
-    should_record_evaluation,
 )
 
 SCALARS = "Scalars:scalars"
@@ -353,9 +351,14 @@ def test_misuse_of_the_hook(tmp_path):
 
 
 def test_training_helpers(tmp_path):
+    from agents.eval_recording import evaluation_recording_path, should_record_evaluation
+
     assert [should_record_evaluation(i, 3) for i in range(7)] == [True, False, False, True, False, False, True]
     assert not should_record_evaluation(0, 0)
     assert evaluation_recording_path(tmp_path, 12, 34000) == tmp_path / "recordings" / "eval-0012-step00034000.rrd"
+    with pytest.warns(DeprecationWarning, match="agents.eval_recording"):
+        from flexsuite.recording import should_record_evaluation as old
+    assert old is should_record_evaluation
 
 
 # --- flexsuite-record -------------------------------------------------------------------------------------------
@@ -389,23 +392,18 @@ def test_flexsuite_record_bad_input(tmp_path, capsys, monkeypatch):
     from agents.record import main
 
     run = fake_run_dir(tmp_path)
-    with pytest.raises(SystemExit) as e:
-        main([str(run), "--flex", "3"])
-    assert e.value.code == 2 and "no 'best' checkpoint in" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        main([str(tmp_path / "nowhere"), "--random"])
+    assert main([str(run), "--flex", "3"]) == 2
+    assert "no 'best' checkpoint in" in capsys.readouterr().err
+    assert main([str(tmp_path / "nowhere"), "--random"]) == 2
     assert "does not exist" in capsys.readouterr().err
     (tmp_path / "empty").mkdir()
-    with pytest.raises(SystemExit):
-        main([str(tmp_path / "empty"), "--random"])
+    assert main([str(tmp_path / "empty"), "--random"]) == 2
     assert "no config.json" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        main([str(run), "--random", "--flex", "9"])
+    assert main([str(run), "--random", "--flex", "9"]) == 2
     assert "level" in capsys.readouterr().err
     blocker = tmp_path / "blocker"
     blocker.write_text("")
-    with pytest.raises(SystemExit):
-        main([str(run), "--random", "--out", str(blocker / "x.rrd")])
+    assert main([str(run), "--random", "--out", str(blocker / "x.rrd")]) == 2
     assert "cannot write a recording to" in capsys.readouterr().err
     # --spawn with no display: says so and writes the file
     monkeypatch.delenv("DISPLAY", raising=False)
@@ -423,9 +421,8 @@ def test_flexsuite_record_corrupt_checkpoint(tmp_path, capsys):
 
     run = fake_run_dir(tmp_path)
     (run / "best").mkdir()  # a checkpoint folder with nothing in it
-    with pytest.raises(SystemExit) as e:
-        main([str(run), "--episodes", "1"])
-    assert e.value.code == 2 and "cannot load the 'best' policy" in capsys.readouterr().err
+    assert main([str(run), "--episodes", "1"]) == 2
+    assert "cannot load the 'best' policy" in capsys.readouterr().err
 
 
 def test_console_script_is_registered():

@@ -52,7 +52,6 @@ What a recording holds (entity paths; see `docs/recording.md`):
   diagnostic with its unit from ``task.units()``, actions, observations), the metadata below the 3D view.
 """
 
-from flexsuite.recording._training import evaluation_recording_path, should_record_evaluation
 from flexsuite.recording.errors import RecordingError, ViewerFallbackWarning, ViewerUnavailableError
 from flexsuite.recording.layout import APPLICATION_ID, SIM_TIME, STEP
 from flexsuite.recording.recorder import EpisodeRecorder, EpisodeSummary, RecordingEnvironment, record_episodes
@@ -62,17 +61,20 @@ from flexsuite.rollout import random_policy
 __all__ = [
     "APPLICATION_ID", "SIM_TIME", "STEP", "VIEWER_PORT", "EpisodeRecorder", "EpisodeSummary",
     "RecordingEnvironment", "RecordingError", "ViewerFallbackWarning", "ViewerUnavailableError", "check_writable",
-    "evaluation_recording_path", "random_policy", "record_episodes", "should_record_evaluation",
-    "viewer_unavailable_reason",
+    "random_policy", "record_episodes", "viewer_unavailable_reason",
 ]
 
-# Colours that lived here before the tasks declared their own scenes: old name -> (module, new name).
+# Names that lived here before the tasks declared their own scenes and the trainer owned its recording
+# schedule: old name -> (module, new name).
 _MOVED = {
     "TIP_COLOUR": ("flexsuite.entities.arm", "TIP_COLOUR"),
     "RIGID_COLOUR": ("flexsuite.entities.arm", "RIGID_COLOUR"),
     "PATH_COLOUR": ("flexsuite.entities.arm", "PATH_COLOUR"),
     "PUCK_PATH_COLOUR": ("flexsuite.entities.puck", "PATH_COLOUR"),
     "GOAL_COLOUR": ("flexsuite.tasks.reacher", "GOAL_COLOUR"),
+    # The training helpers belong to the trainer (flexsuite-train --record eval); kept here for old imports.
+    "should_record_evaluation": ("agents.eval_recording", "should_record_evaluation"),
+    "evaluation_recording_path": ("agents.eval_recording", "evaluation_recording_path"),
 }
 
 
