@@ -1,7 +1,8 @@
 """`flexsuite-eval RUN_DIR --flex L --episodes 100`: evaluate a saved policy, at any flexibility level.
 
-Prints one JSON object (mean/std return, success rate) and optionally writes it to --out (an existing file only
-with --force). The environment is seeded with --seed (default 0), separately from the training run's
+Prints one JSON object (mean/std return, success rate, the mean of each of the task's result measures, e.g.
+the thrower's puck displacement in metres) and optionally writes it to --out (an existing file only with
+--force). The environment is seeded with --seed (default 0), separately from the training run's
 environments. Every argument is checked before the evaluation starts.
 """
 
@@ -34,7 +35,8 @@ def evaluate_run(run_dir, flex=None, episodes=100, seed=0, which="best") -> dict
     res = evaluate(env, policy, episodes)
     return {"run_dir": str(run_dir), "checkpoint": which, "env": cfg.env_key(),
             "flex": cfg.flex if flex is None else flex, "seed": seed, "episodes": episodes,
-            "return": res["return"], "return_std": res["return_std"], "success_rate": res["success"]}
+            "return": res["return"], "return_std": res["return_std"], "success_rate": res["success"],
+            "outcomes": res["outcomes"]}
 
 
 def build_parser() -> cli.Parser:

@@ -14,6 +14,7 @@ import numpy as np
 
 from agents import checkpoint, ddpg, envs, networks
 from agents import run_dir as rundir
+from flexsuite import rollout
 
 CHECKPOINTS = ("best", "latest")
 
@@ -39,29 +40,23 @@ class Policy:
 
 def episode_success(env) -> bool | None:
     """`env.task.success(env.physics)` (call it on an episode's last timestep) where the task has a `success`
-    (flexsuite's tasks), else None (dm_control's, any other dm_env)."""
-    success = getattr(getattr(env, "task", None), "success", None)
-    if success is None:
-        return None
-    result = success(env.physics)
-    return None if result is None else bool(result)
+    (flexsuite's tasks), else None (dm_control's, any other dm_env): `flexsuite.rollout.success`."""
+    return rollout.success(env)
 
 
 def evaluate(env, policy, episodes: int) -> dict:
-    """Noise-free episodes: mean/std return, success rate (None where the task has no `success`)."""
-    returns, successes = [], []
-    for _ in range(episodes):
-        ts = env.reset()
-        total = 0.0
-        while not ts.last():
-            ts = env.step(policy(ts.observation))
-            total += float(ts.reward)
-        returns.append(total)
-        successes.append(episode_success(env))
+    """Noise-free episodes (`flexsuite.rollout.run_episode`): mean/std return, success rate (None where the
+    task has no `success`) and the mean of each of the task's result measures (``outcomes``, e.g. the
+    thrower's ``puck_displacement`` in metres; {} where the task declares none)."""
+    results = [rollout.run_episode(env, rollout.observation_policy(policy)) for _ in range(episodes)]
+    returns = [r.episode_return for r in results]
+    successes = [r.success for r in results]
     rate = None if not successes or successes[0] is None else float(np.mean(successes))
+    names = results[0].outcomes.keys() if results else ()
     return {"return": float(np.mean(returns)) if returns else float("nan"),
             "return_std": float(np.std(returns)) if returns else float("nan"),
-            "success": rate, "episodes": episodes}
+            "success": rate, "episodes": episodes,
+            "outcomes": {k: float(np.mean([r.outcomes[k] for r in results])) for k in names}}
 
 
 def load_policy(run_dir, which: str = "best", action_spec=None, obs_spec=None) -> Policy:

@@ -220,6 +220,7 @@ class Trainer:
             self._save_best()
         row = {"kind": "eval", "step": c.step, "episode": c.episode, "return": res["return"],
                "return_std": res["return_std"], "success": res["success"], "episodes": res["episodes"],
+               "outcomes": res["outcomes"],
                "best": improved, "steps_per_s": None, "time_s": round(c.elapsed, 3)}
         rundir.append_row(self.metrics_path, row)
         c.elapsed += time.perf_counter() - t
@@ -362,7 +363,8 @@ class Trainer:
                    "steps": c.step, "episodes": c.episode, "updates": int(self.state.updates),
                    "best_eval_return": c.best_return, "best_step": c.best_step, "final_eval_return": res["return"],
                    "final_eval_return_std": res["return_std"], "final_success_rate": res["success"],
-                   "final_eval_episodes": res["episodes"], "train_time_s": round(c.elapsed, 1)}
+                   "final_eval_episodes": res["episodes"], "final_outcomes": res["outcomes"],
+                   "train_time_s": round(c.elapsed, 1)}
         rundir.write_json(self.run_dir / rundir.SUMMARY, summary)
         return summary
 

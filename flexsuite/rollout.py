@@ -28,12 +28,14 @@ OnStep = Callable[[dm_env.TimeStep, "np.ndarray | None"], None]
 @dataclasses.dataclass(frozen=True)
 class EpisodeResult:
     """One episode: its undiscounted return, length (control steps after the reset), `success` (the task's
-    verdict at the LAST timestep, None where it has none) and the LAST timestep itself."""
+    verdict at the LAST timestep, None where it has none), `outcomes` (the task's result measures at the LAST
+    timestep, `FlexTask.OUTCOMES`; empty where it has none) and the LAST timestep itself."""
 
     episode_return: float
     length: int
     success: bool | None
     last: dm_env.TimeStep
+    outcomes: Mapping[str, float] = dataclasses.field(default_factory=dict)
 
 
 def success(env) -> bool | None:
@@ -44,6 +46,13 @@ def success(env) -> bool | None:
         return None
     value = verdict(env.physics)
     return None if value is None else bool(value)
+
+
+def outcomes(env) -> dict[str, float]:
+    """The task's result measures of the current state (ask at an episode's LAST timestep):
+    ``env.task.outcomes(env.physics)``, or {} where the environment's task declares none."""
+    measure = getattr(getattr(env, "task", None), "outcomes", None)
+    return {} if measure is None else dict(measure(env.physics))
 
 
 def run_episode(env, policy: Policy, on_step: OnStep | None = None) -> EpisodeResult:
@@ -59,7 +68,8 @@ def run_episode(env, policy: Policy, on_step: OnStep | None = None) -> EpisodeRe
         length += 1
         if on_step is not None:
             on_step(timestep, action)
-    return EpisodeResult(episode_return=total, length=length, success=success(env), last=timestep)
+    return EpisodeResult(episode_return=total, length=length, success=success(env), last=timestep,
+                         outcomes=outcomes(env))
 
 
 def run_episodes(env, policy: Policy, episodes: int, on_step: OnStep | None = None) -> list[EpisodeResult]:

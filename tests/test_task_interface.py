@@ -98,3 +98,38 @@ def test_success_is_none_without_a_notion_of_success():
     env = suite.load("flex_thrower", "throw", task_kwargs=dict(random=0))
     env.reset()
     assert rollout.success(env) is False
+
+
+@pytest.mark.parametrize(("domain", "task", "outcome"), [("flex_reacher", "reach", "tip_to_goal_distance"),
+                                                         ("flex_reacher", "stay", "tip_to_goal_distance"),
+                                                         ("flex_thrower", "throw", "puck_displacement"),
+                                                         ("flex_ant", "walk", "forward_progress")])
+def test_each_task_measures_its_episode_result_and_run_episode_records_it(domain, task, outcome):
+    env = suite.load(domain, task, task_kwargs=dict(flex=4, random=1))
+    assert env.task.OUTCOMES == (outcome,)
+    assert env.task.units()[outcome] == "m"
+    result = rollout.run_episode(env, rollout.random_policy(env.action_spec(), seed=1))
+    diagnostics = env.task.diagnostics(env.physics)  # the LAST timestep's state: nothing was reset since
+    assert result.outcomes == {outcome: float(diagnostics[outcome])}
+    assert rollout.outcomes(env) == result.outcomes
+
+
+def test_evaluate_averages_the_outcomes_over_episodes():
+    from agents.policy import evaluate
+
+    env = suite.load("flex_thrower", "throw", task_kwargs=dict(flex=4, random=2))
+    push = lambda obs: np.array([-1.0])  # noqa: E731  full torque the long way round: the puck moves
+    res = evaluate(env, push, episodes=2)
+    again = suite.load("flex_thrower", "throw", task_kwargs=dict(flex=4, random=2))
+    distances = [rollout.run_episode(again, rollout.observation_policy(push)).outcomes["puck_displacement"]
+                 for _ in range(2)]
+    assert res["outcomes"]["puck_displacement"] == pytest.approx(np.mean(distances), rel=0, abs=1e-12)
+    assert min(distances) > 0.1  # a real throw, so the test would see a wrong average
+
+
+def test_a_task_without_outcomes_gives_none():
+    class Plain:
+        task = object()
+        physics = None
+
+    assert rollout.outcomes(Plain()) == {}

@@ -67,6 +67,7 @@ class Walk(FlexTask):
         "forward_progress": "m", "forward_velocity": "m/s", "healthy": "bool", "torso_height": "m",
              "torso_velocity": "m/s", "torso_orientation": "rotation matrix, row-major"}
     END_EFFECTOR = "feet"
+    OUTCOMES = ("forward_progress",)  # the episode's result, metres
 
     def __init__(self, level: FlexLevel, sensors: str, terminate_when_unhealthy: bool = True) -> None:
         self._terminate_when_unhealthy = check_terminate_when_unhealthy(terminate_when_unhealthy)

@@ -45,6 +45,10 @@ class FlexTask(composer.Task):
       (`UNITS`, declared beside the quantities in the task module).
     * ``success(physics) -> bool | None``: whether the episode, judged at its LAST timestep, achieved the
       task; None where the task has no notion of success (`flexsuite.rollout.success` asks it).
+    * ``OUTCOMES``: the scalar diagnostics that measure an episode's result at its LAST timestep (the
+      reacher's final tip-to-goal distance, the thrower's puck displacement, the ant's forward progress, in
+      metres); ``outcomes(physics) -> dict[str, float]`` reads them (`flexsuite.rollout.run_episode` records
+      them, evaluations average them).
     * ``end_effector(physics) -> np.ndarray``: world positions, metres, shape (k, 3), of what the
       information analysis calls the end-effector (the paper's Fig. 4 top row: the reacher's tip, the
       thrower's puck, the ant's feet); ``END_EFFECTOR`` names it for figure labels.
@@ -59,6 +63,7 @@ class FlexTask(composer.Task):
 
     UNITS: ClassVar[dict[str, str]] = {}  # units of the task's own diagnostics and observations
     END_EFFECTOR: ClassVar[str] = "end-effector"  # what `end_effector` returns, for labels
+    OUTCOMES: ClassVar[tuple[str, ...]] = ()  # scalar diagnostics that measure an episode's result
 
     def __init__(self, sensors: str, control_timestep: float = CONTROL_TIMESTEP,
                  physics_timestep: float | None = None) -> None:
@@ -164,6 +169,11 @@ class FlexTask(composer.Task):
         """Whether the episode (judged at its LAST step) achieved the task; None where the task has no
         notion of success."""
         return None
+
+    def outcomes(self, physics) -> dict[str, float]:
+        """The `OUTCOMES` diagnostics (units: `units`) of the current state; ask at an episode's LAST step."""
+        diagnostics = self.diagnostics(physics)
+        return {name: float(diagnostics[name]) for name in self.OUTCOMES}
 
     def end_effector(self, physics) -> np.ndarray:
         """World positions (metres, shape (k, 3)) of the task's end-effector (`END_EFFECTOR`)."""

@@ -55,6 +55,7 @@ class Reacher(FlexTask):
     UNITS: ClassVar[dict[str, str]] = {  # the task's own diagnostics and observations
         "goal_position": "m", "tip_to_goal_distance": "m", "tip_to_goal": "m", "goal_in_base": "m"}
     END_EFFECTOR = "tip"
+    OUTCOMES = ("tip_to_goal_distance",)  # the episode's result, metres
 
     def __init__(self, level: FlexLevel, sensors: str, terminate_at_goal: bool,
                  task_inputs: str = DEFAULT_TASK_INPUTS) -> None:

@@ -43,6 +43,7 @@ class Thrower(FlexTask):
         "puck_position": "m", "puck_start_position": "m", "puck_displacement": "m", "tip_to_puck": "m",
              "puck_in_base": "m"}
     END_EFFECTOR = "puck"  # the paper's Fig. 4 panel B is about the object the arm throws
+    OUTCOMES = ("puck_displacement",)  # the episode's result, metres
 
     def __init__(self, level: FlexLevel, sensors: str, task_inputs: str = DEFAULT_TASK_INPUTS) -> None:
         self._task_inputs = check_task_inputs(task_inputs)
