@@ -1,5 +1,6 @@
 """Reference scores for the flexsuite tasks: what doing nothing, acting at random and a simple scripted
-controller score, per task and flexibility level.
+controller score, per task and flexibility level, with the task's result measure (metres: the final
+tip-to-goal distance, the throw's puck displacement, the ant's forward progress).
 
     from flexsuite.baselines import reference_scores
     reference_scores("flex_reacher", "stay", level=4, episodes=20, seed=0)
@@ -18,6 +19,7 @@ The scripted controllers (all **ours**):
   angle error wrapped to [-pi, pi), with the per-level gains of `PD_GAINS` (found by `tune_pd_gains`: the
   best mean `stay` return over a small grid). It reads the base angle, its velocity and the goal's angle
   about the base from the task; it never sees the bend.
+* ``trot`` (walk): the open-loop trot of `flexsuite.tasks.ant_gait` (the same gait at every level).
 * ``open_loop_throw`` (throw): a bang-bang schedule, ``+1`` for ``m`` steps (a back-swing towards the puck),
   then ``-1`` (the long way round, clockwise) for ``n`` steps, then 0, with ``(m, n)`` the best mean return
   of `THROW_SEARCH` on `SEARCH_EPISODES` episodes of another seed (`best_throw_schedule`).
@@ -27,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import inspect
 import itertools
 import math
 import sys
@@ -36,6 +39,7 @@ import numpy as np
 
 from flexsuite import rollout
 from flexsuite.levels import VALID_LEVELS
+from flexsuite.tasks import ant_gait
 
 Policy = Callable[[object], np.ndarray]  # a dm_env.TimeStep -> an action
 PolicyFactory = Callable[[object, int, int], Policy]  # (environment, level, seed) -> a policy
@@ -140,21 +144,20 @@ def _no_metrics(env) -> dict[str, float]:
     return {}
 
 
-def reacher_metrics(env) -> dict[str, float]:
-    """``success``: 1 if the tip is at the goal at the episode's last step (reach: it got there), else 0."""
-    return {"success": float(rollout.success(env))}
-
-
-def thrower_metrics(env) -> dict[str, float]:
-    """``throw_distance`` (metres of horizontal puck displacement) and ``success`` (at least 0.1 m)."""
-    return {"throw_distance": env.task.puck_displacement(env.physics), "success": float(rollout.success(env))}
+def episode_metrics(env) -> dict[str, float]:
+    """Ask at an episode's LAST timestep: ``success`` (1 or 0, where the task has a notion of success) and the
+    task's result measures (`FlexTask.OUTCOMES`, metres: the reacher's final ``tip_to_goal_distance``, the
+    thrower's ``puck_displacement``, the ant's ``forward_progress``)."""
+    verdict = rollout.success(env)
+    return {**({} if verdict is None else {"success": float(verdict)}), **rollout.outcomes(env)}
 
 
 def _play(env, policy: Policy, episodes: int, metrics: Callable) -> list[tuple[float, dict[str, float]]]:
+    """(return, {"length": control steps, **metrics(env) at the LAST timestep}) of each episode."""
     out = []
     for _ in range(episodes):
         result = rollout.run_episode(env, policy)
-        out.append((result.episode_return, metrics(env)))
+        out.append((result.episode_return, {"length": float(result.length), **metrics(env)}))
     return out
 
 
@@ -163,15 +166,22 @@ class TaskBaselines:
     """One task's reference policies (name -> factory) and its per-episode metrics (environment -> dict)."""
 
     policies: Mapping[str, PolicyFactory]
-    metrics: Callable[[object], dict[str, float]]
+    metrics: Callable[[object], dict[str, float]] = episode_metrics
 
 
-_ARM_COMMON = {"zero": zero_policy, "random": random_policy}
+def _ant(make: Callable[..., Policy]) -> PolicyFactory:
+    """A `flexsuite.tasks.ant_gait` policy (made from the level, and the seed where it takes one) as a factory."""
+    takes_seed = "seed" in inspect.signature(make).parameters
+    return lambda env, level, seed: make(level, seed) if takes_seed else make(level)
+
+
+_COMMON = {"zero": zero_policy, "random": random_policy}
 BASELINES: dict[tuple[str, str], TaskBaselines] = {
-    ("flex_reacher", "reach"): TaskBaselines({**_ARM_COMMON, "pd": pd_policy}, reacher_metrics),
-    ("flex_reacher", "stay"): TaskBaselines({**_ARM_COMMON, "pd": pd_policy}, reacher_metrics),
-    ("flex_thrower", "throw"): TaskBaselines({**_ARM_COMMON, "open_loop_throw": open_loop_throw_policy},
-                                             thrower_metrics),
+    ("flex_reacher", "reach"): TaskBaselines({**_COMMON, "pd": pd_policy}),
+    ("flex_reacher", "stay"): TaskBaselines({**_COMMON, "pd": pd_policy}),
+    ("flex_thrower", "throw"): TaskBaselines({**_COMMON, "open_loop_throw": open_loop_throw_policy}),
+    ("flex_ant", "walk"): TaskBaselines({"zero": _ant(ant_gait.zero_policy), "random": _ant(ant_gait.random_policy),
+                                         "trot": _ant(ant_gait.trot_policy)}),
 }
 
 
@@ -190,8 +200,10 @@ def reference_scores(domain: str, task: str, level: int, episodes: int = 20, see
                      ) -> dict[str, dict[str, float]]:
     """Mean scores of every reference policy of a task at a level over `episodes` seeded episodes.
 
-    Returns: policy name -> {"return": mean episode return, "return_std": its standard deviation, plus the
-    mean of each of the task's metrics (``success`` rate; ``throw_distance`` in metres for throw)}.
+    Returns: policy name -> {"return": mean episode return, "return_std": its standard deviation, "length":
+    mean episode length (control steps), plus the mean of each of `episode_metrics` (``success`` rate where
+    the task has one; its result measure in metres: ``tip_to_goal_distance``, ``puck_displacement``,
+    ``forward_progress``)}.
 
     Raises:
       ValueError: an unknown task, level or a non-positive episode count, naming the valid choices.
@@ -230,13 +242,15 @@ def table_rows(domain: str, task: str, level: int, episodes: int, seed: int) -> 
     """The Markdown rows of one task and level: one per policy."""
     rows = []
     for name, row in reference_scores(domain, task, level, episodes, seed).items():
-        distance = f"{row['throw_distance']:.3f}" if "throw_distance" in row else "-"
+        success = f"{100 * row['success']:.0f}" if "success" in row else "-"
+        measures = [key for key in row if key not in ("return", "return_std", "length", "success")]
+        results = ", ".join(f"{key} {row[key]:.3f}" for key in measures)
         rows.append(f"| {domain}/{task} | {level} | {name} | {row['return']:.1f} | {row['return_std']:.1f}"
-                    f" | {100 * row['success']:.0f} | {distance} |")
+                    f" | {success} | {results or '-'} |")
     return rows
 
 
-TABLE_HEADER = ("| task | level | policy | mean return | return std | success (%) | mean throw distance (m) |\n"
+TABLE_HEADER = ("| task | level | policy | mean return | return std | success (%) | mean result (m) |\n"
                 "|---|---|---|---|---|---|---|")
 
 

@@ -11,12 +11,12 @@ import math
 from collections.abc import Callable
 
 from flexsuite import ant_dynamics, dynamics, suite
+from flexsuite.baselines import reference_scores
 from flexsuite.dynamics import pulse_response
 from flexsuite.entities.ant import BALL_STOP, ball_bending_inertias, ball_period, ball_spring_constants
 from flexsuite.entities.arm import PSEUDO_JOINT_RANGE
 from flexsuite.levels import LEVELS, FlexLevel
 from flexsuite.sensors import SENSOR_SETS, constant_channels
-from flexsuite.tasks.ant_gait import ant_reference_scores
 from flexsuite.tasks.base import CONTROL_TIMESTEP
 
 
@@ -186,15 +186,15 @@ def ant_references_markdown() -> str:
     """Mean return, distance and length of the zero, random and trot references at a few levels."""
     rows = [
         f"Means over {ANT_REFERENCE_EPISODES} episodes (seed 0; early termination on) of"
-        " `flexsuite.tasks.ant_gait.ant_reference_scores`.",
+        " `flexsuite.baselines.reference_scores`.",
         "",
         "| level | policy | return | forward distance (m) | episode length (steps) |",
         "|---|---|---|---|---|",
     ]
     for level in ANT_REFERENCE_LEVELS:
-        for name, score in ant_reference_scores(level, ANT_REFERENCE_EPISODES, seed=0).items():
-            rows.append(f"| {level} | {name} | {score['return']:.1f} | {score['distance']:.2f}"
-                        f" | {score['steps']:.0f} |")
+        for name, score in reference_scores("flex_ant", "walk", level, ANT_REFERENCE_EPISODES, seed=0).items():
+            rows.append(f"| {level} | {name} | {score['return']:.1f} | {score['forward_progress']:.2f}"
+                        f" | {score['length']:.0f} |")
     return "\n".join(rows)
 
 

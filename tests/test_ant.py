@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from dm_control import mjcf
 
-from flexsuite import ant_dynamics, suite
+from flexsuite import ant_dynamics, baselines, suite
 from flexsuite.entities import FlexAnt
 from flexsuite.entities import ant as ant_module
 from flexsuite.levels import LEVELS, VALID_LEVELS
@@ -373,11 +373,11 @@ def test_entity_builds_standalone():
                                    for level in VALID_LEVELS])
 def test_the_trot_walks_forward_and_outscores_standing_still(level):
     """At every level; level 1 is where a full-amplitude trot hopped out of the healthy band."""
-    scores = ant_gait.ant_reference_scores(level, episodes=2, seed=0)
+    scores = baselines.reference_scores("flex_ant", "walk", level, episodes=2, seed=0)
     zero, trot = scores["zero"], scores["trot"]
-    assert abs(zero["distance"]) < 0.1
-    assert trot["distance"] > 1.0  # metres per 10 s episode
-    assert trot["steps"] == EPISODE_STEPS  # the trot never falls
+    assert abs(zero["forward_progress"]) < 0.1
+    assert trot["forward_progress"] > 1.0  # metres per 10 s episode
+    assert trot["length"] == EPISODE_STEPS  # the trot never falls
     assert trot["return"] > zero["return"] + 50.0
     assert scores["random"]["return"] < trot["return"]
 
@@ -393,7 +393,7 @@ def test_trot_policy_restarts_its_clock_every_episode():
     with pytest.raises(ValueError, match="valid levels"):
         ant_gait.trot_policy(9)
     with pytest.raises(ValueError, match="episodes"):
-        ant_gait.ant_reference_scores(0, episodes=0)
+        baselines.reference_scores("flex_ant", "walk", 0, episodes=0)
 
 
 def place_torso(env, height: float, quaternion) -> None:

@@ -26,11 +26,11 @@ def test_pd_stay_beats_random_and_zero(level):
 @pytest.mark.parametrize("level", [0, 4, 8])
 def test_best_open_loop_throw_goes_further_than_30_cm(level):
     scores = baselines.reference_scores("flex_thrower", "throw", level, episodes=3, seed=0)
-    assert scores["open_loop_throw"]["throw_distance"] > 0.3
+    assert scores["open_loop_throw"]["puck_displacement"] > 0.3
     assert scores["open_loop_throw"]["success"] == 1.0
     assert scores["open_loop_throw"]["return"] > scores["random"]["return"] + 20
-    assert scores["zero"]["throw_distance"] < 1e-3 and scores["zero"]["return"] == pytest.approx(
-        100 * scores["zero"]["throw_distance"])
+    assert scores["zero"]["puck_displacement"] < 1e-3 and scores["zero"]["return"] == pytest.approx(
+        100 * scores["zero"]["puck_displacement"])
 
 
 def test_scores_are_seeded():
@@ -46,7 +46,8 @@ def test_pd_gains_cover_every_level_and_the_schedule_is_as_documented():
 
 
 @pytest.mark.parametrize(("args", "message"), [
-    (("flex_ant", "run", 0, 1), "valid tasks are ['flex_reacher/reach', 'flex_reacher/stay', 'flex_thrower/throw']"),
+    (("flex_ant", "run", 0, 1),
+     "valid tasks are ['flex_reacher/reach', 'flex_reacher/stay', 'flex_thrower/throw', 'flex_ant/walk']"),
     (("flex_reacher", "stay", 9, 1), "valid levels are the integers 0..8"),
     (("flex_reacher", "stay", 1.0, 1), "valid levels"),
     (("flex_reacher", "stay", 1, 0), "positive integer"),
@@ -87,3 +88,15 @@ def test_cli_prints_and_writes_the_table(tmp_path):
     text = target.read_text(encoding="utf-8")
     assert text.startswith("# Baselines\n\nintro\n") and text.count(baselines.GENERATED_START) == 1
     assert printed.stdout.strip() in text
+
+
+def test_every_task_has_references_and_each_row_carries_its_result_measure():
+    from flexsuite import suite
+
+    assert set(baselines.BASELINES) == set(suite.ALL_TASKS)
+    ant = baselines.reference_scores("flex_ant", "walk", 0, episodes=1, seed=0)
+    assert set(ant) == {"zero", "random", "trot"}
+    assert set(ant["trot"]) == {"return", "return_std", "length", "forward_progress"}  # the ant has no success
+    assert ant["trot"]["forward_progress"] > 1.0 > abs(ant["zero"]["forward_progress"])
+    row = baselines.table_rows("flex_ant", "walk", 0, 1, 0)[2]
+    assert row.startswith("| flex_ant/walk | 0 | trot |") and "| - | forward_progress " in row

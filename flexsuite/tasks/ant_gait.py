@@ -8,7 +8,8 @@ chosen from a grid of 16 hip-sign patterns x 3 frequencies x 2 knee phases, then
 and 8 (seed 0). At full amplitude that trot hopped the torso above the healthy band (1.0 m) within 22 steps in
 one of three episodes at the stiff levels 1 and 2; of 8 variants (0.5, 0.75, 1 Hz; hip and knee amplitudes
 0.75 or 1; knee offsets +-0.25) over levels 0, 1, 2, 4 and 8, amplitude 0.75 on every hinge had the best worst
-mean return (259, at level 1) and never fell. docs/tasks.md lists `ant_reference_scores` at levels 0, 4, 8.
+mean return (259, at level 1) and never fell. docs/tasks.md lists their scores at levels 0, 4, 8
+(`flexsuite.baselines.reference_scores`).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import dm_env
 import numpy as np
 from dm_env import specs
 
-from flexsuite import rollout, suite
+from flexsuite import rollout
 from flexsuite.levels import get_level
 from flexsuite.tasks.ant import CONTROL_TIMESTEP
 
@@ -77,39 +78,3 @@ def random_policy(level: int, seed: int = 0) -> Policy:
     ``np.random.default_rng(seed)``)."""
     get_level(level)
     return rollout.random_policy(ACTION_SPEC, seed)
-
-
-def run_episode(env, policy: Policy, on_step: Callable[[], None] | None = None) -> dict[str, float]:
-    """One episode of `policy` in a `flex_ant/walk` environment (`flexsuite.rollout.run_episode`): its return,
-    forward distance (metres of torso x displacement) and length (control steps). `on_step` is called after
-    every step."""
-    start = {}
-
-    def observe(timestep, action) -> None:
-        if action is None:
-            start["x"] = env.task.torso_position(env.physics)[0]
-        elif on_step is not None:
-            on_step()
-
-    result = rollout.run_episode(env, policy, observe)
-    distance = float(env.task.torso_position(env.physics)[0] - start["x"])
-    return {"return": result.episode_return, "distance": distance, "steps": float(result.length)}
-
-
-def ant_reference_scores(level: int, episodes: int = 3, seed: int = 0) -> dict[str, dict[str, float]]:
-    """Mean return, forward distance (metres per episode) and episode length (control steps) of the zero,
-    uniform-random and trot references on `flex_ant/walk` at `level` (defaults: early termination on),
-    over `episodes` episodes whose start noise is drawn from `seed`.
-
-    Returns:
-      ``{"zero": {...}, "random": {...}, "trot": {...}}``, each ``{"return", "distance", "steps"}``.
-    """
-    if episodes < 1:
-        raise ValueError(f"episodes must be a positive integer, got {episodes!r}.")
-    policies = {"zero": zero_policy(level), "random": random_policy(level, seed), "trot": trot_policy(level)}
-    scores = {}
-    for name, policy in policies.items():
-        env = suite.load("flex_ant", "walk", task_kwargs=dict(flex=level, random=seed))
-        runs = [run_episode(env, policy) for _ in range(episodes)]
-        scores[name] = {key: float(np.mean([run[key] for run in runs])) for key in runs[0]}
-    return scores
