@@ -1,6 +1,13 @@
 """The learning tables of docs/agents.md from finished runs: one row per run, then one row per setting over seeds.
 
-    .venv/bin/python -m benchmarks.learning_table [LOGDIR]          (default logs/learning)
+    .venv/bin/python -m benchmarks.learning_table [LOGDIR] [--claims]          (default logs/learning)
+
+`--claims` adds the table of the task claims: for `flex_thrower/throw`, `flex_reacher/stay` and
+`flex_ant/walk`, each seed's final result (the best policy's 100-episode re-evaluation: its mean puck
+displacement, return, or forward progress) against the reference policy of `flexsuite.baselines` at the same
+level (the best scripted throw's distance x 0.8; the PD controller's return; the trot's forward progress).
+Runs whose `summary.json` predates `final_outcomes` are re-evaluated exactly as their trainer did (best policy,
+the trainer's final-evaluation seed), and the re-evaluation's return is checked against the summary's.
 
 Run names follow benchmarks/learning_runs.sh: `<setting>-s<seed>`; a setting's row lists every seed's final
 100-episode success rate (or, for tasks without success, the best mean evaluation return) and how many seeds
@@ -18,6 +25,14 @@ from collections import defaultdict
 from pathlib import Path
 
 CARTPOLE_THRESHOLDS = {"paper": 600.0, "modern": 850.0}
+# The task claims: (domain, task) -> (what is compared, the reference policy, the factor on its score). A seed
+# meets the claim when its final result is at least factor x the reference's (above it, for factor 1).
+TASK_CLAIMS = {
+    ("flex_thrower", "throw"): ("puck_displacement", "open_loop_throw", 0.8),
+    ("flex_reacher", "stay"): ("return", "pd", 1.0),
+    ("flex_ant", "walk"): ("forward_progress", "trot", 1.0),
+}
+RUN_SETTING = re.compile(r"(?P<domain>[a-z_]+)-(?P<task>[a-z]+)-flex(?P<flex>\d)-.+-s(?P<seed>\d+)")
 
 
 def load_runs(logdir: Path) -> list[tuple[str, dict, list[dict]]]:
@@ -73,8 +88,69 @@ def per_setting_table(runs) -> list[str]:
     return lines
 
 
+def final_result(run_dir: Path, summary: dict, measure: str) -> float:
+    """A finished run's final result: its summary's ``final_eval_return`` or ``final_outcomes[measure]``; a
+    summary written before outcomes existed gets the same final evaluation again (best policy, the trainer's
+    final-evaluation seed and episode count), whose return must equal the summary's."""
+    if measure == "return":
+        return summary["final_eval_return"]
+    if measure in summary.get("final_outcomes", {}):
+        return summary["final_outcomes"][measure]
+    from agents.evaluate import evaluate_run
+    from agents.trainer import seeds
+
+    res = evaluate_run(run_dir, episodes=summary["final_eval_episodes"], seed=seeds(summary["seed"])["final_env"],
+                       which="best" if (run_dir / "best").exists() else "latest")
+    if abs(res["return"] - summary["final_eval_return"]) > 1e-6 * max(1.0, abs(res["return"])):
+        raise ValueError(f"{run_dir}: the re-evaluation returned {res['return']}, the summary says "
+                         f"{summary['final_eval_return']}: not the same evaluation")
+    return res["outcomes"][measure]
+
+
+def claim_rows(results: dict[str, dict[int, float]], references: dict[str, float], factors: dict[str, float]
+               ) -> list[str]:
+    """The claims table from {setting: {seed: final result}}, {setting: reference score} and {setting: factor}:
+    a seed meets the claim when its result >= factor x the reference (> the reference where the factor is 1)."""
+    lines = ["| setting | seeds | final result per seed | reference | claim | seeds meeting it |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for setting in sorted(results):
+        seeds_ = sorted(results[setting])
+        values = [results[setting][k] for k in seeds_]
+        ref, factor = references[setting], factors[setting]
+        bar = factor * ref
+        ok = sum(v > bar if factor == 1 else v >= bar for v in values)
+        claim = f"> {ref:.3g}" if factor == 1 else f">= {factor:g} x {ref:.3g} = {bar:.3g}"
+        lines.append(f"| {setting} | {', '.join(map(str, seeds_))} | {', '.join(f'{v:.3g}' for v in values)} | "
+                     f"{ref:.3g} | {claim} | {ok} of {len(values)} |")
+    return lines
+
+
+def claims_table(logdir: Path, runs) -> list[str]:
+    """The task claims of every finished thrower, stay and ant run in `logdir` (see the module docstring)."""
+    from flexsuite.baselines import reference_scores
+
+    results: dict[str, dict[int, float]] = defaultdict(dict)
+    references: dict[str, float] = {}
+    factors: dict[str, float] = {}
+    cache: dict[tuple, dict] = {}
+    for name, summary, _ in runs:
+        m = RUN_SETTING.fullmatch(name)
+        if not m or (m["domain"], m["task"]) not in TASK_CLAIMS:
+            continue
+        measure, policy, factor = TASK_CLAIMS[m["domain"], m["task"]]
+        setting = name[: name.rindex("-s")]
+        results[setting][int(m["seed"])] = final_result(logdir / name, summary, measure)
+        key = (m["domain"], m["task"], int(m["flex"]))
+        if key not in cache:
+            cache[key] = reference_scores(*key, episodes=20, seed=0)
+        references[setting], factors[setting] = cache[key][policy][measure], factor
+    return claim_rows(results, references, factors)
+
+
 def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
+    claims = "--claims" in argv
+    argv = [a for a in argv if a != "--claims"]
     logdir = Path(argv[0] if argv else "logs/learning")
     if not logdir.is_dir():
         raise SystemExit(f"{logdir} is not a directory of learning runs (benchmarks/learning_runs.sh writes one)")
@@ -82,6 +158,9 @@ def main(argv: list[str] | None = None) -> None:
     print("\n".join(per_setting_table(runs)))
     print()
     print("\n".join(per_run_table(runs)))
+    if claims:
+        print()
+        print("\n".join(claims_table(logdir, runs)))
 
 
 if __name__ == "__main__":

@@ -56,3 +56,22 @@ def test_median_curve_holds_each_runs_last_evaluation():
     assert np.isnan(out[0])  # before any evaluation
     np.testing.assert_array_equal(out[1:], [0.5, 3.0, 5.0])  # median of (1, 0); of (1, 3, 10); of (5, 3, 10)
     assert learning_curves._title("flex_reacher-reach-flex4-angles") == "flex_reacher/reach, flex 4, angles"
+
+
+def test_claim_rows_count_seeds_against_the_reference():
+    results = {"flex_thrower-throw-flex4-angles-paper": {0: 1.5, 1: 1.59, 2: 1.6},
+               "flex_reacher-stay-flex0-angles-paper": {0: -30.0, 1: -40.0}}
+    references = {"flex_thrower-throw-flex4-angles-paper": 2.0, "flex_reacher-stay-flex0-angles-paper": -40.0}
+    factors = {"flex_thrower-throw-flex4-angles-paper": 0.8, "flex_reacher-stay-flex0-angles-paper": 1.0}
+    rows = learning_table.claim_rows(results, references, factors)
+    stay, throw = rows[2].split(" | "), rows[3].split(" | ")
+    assert stay[0] == "| flex_reacher-stay-flex0-angles-paper" and stay[-1] == "1 of 2 |"  # -40 is not above -40
+    assert stay[4] == "> -40"
+    assert throw[2] == "1.5, 1.59, 1.6" and throw[4] == ">= 0.8 x 2 = 1.6" and throw[-1] == "1 of 3 |"
+
+
+def test_final_result_reads_the_summary_first(tmp_path):
+    summary = {"final_eval_return": -12.5, "final_outcomes": {"puck_displacement": 1.25}}
+    assert learning_table.final_result(tmp_path, summary, "return") == -12.5
+    assert learning_table.final_result(tmp_path, summary, "puck_displacement") == 1.25
+    assert learning_table.RUN_SETTING.fullmatch("flex_ant-walk-flex4-angles-modern-s2")["flex"] == "4"
