@@ -56,6 +56,14 @@ class FlexEnvironment(composer.Environment):
         self._fuse_substeps = self._substeps_can_be_fused()  # observables are fixed within an episode
         return timestep
 
+    def reset_with_random_state(self, random_state: np.random.RandomState) -> dm_env.TimeStep:
+        """`reset`, drawing the episode's start from `random_state` (used and advanced in place), which stays
+        this environment's random state. An environment made with ``random=seed`` draws its episodes from
+        ``np.random.RandomState(seed)``, so one environment can serve several seeds' episode streams, each as
+        its own environment would draw it (`flexsuite.batched` resets its simulations so)."""
+        self._random_state = random_state
+        return self.reset()
+
     def step(self, action) -> dm_env.TimeStep:
         if self._reset_next_step or not self._fuse_substeps:
             return super().step(action)

@@ -251,22 +251,32 @@ class FlexAnt(composer.Entity):
             "feet_gyros": sensor_indices(self._feet_sensors[1]),
         }
 
+    @property
+    def indices(self) -> dict:
+        """MuJoCo indices of the compiled model (after ``after_compile``): the ``ids`` of this module's
+        readers (`READERS`, `diagnostics`)."""
+        return self._ids
+
+    def observe(self, physics, name: str) -> np.ndarray:
+        """The observable `name` of `READERS` from ``physics.data``."""
+        return READERS[name](physics.data, self._ids)
+
     def joint_angles(self, physics) -> np.ndarray:
         """The 8 hinge angles, radians, actuator order, shape (8,)."""
-        return physics.data.qpos[self._ids["hinge_qpos"]]
+        return joint_angles(physics.data, self._ids)
 
     def joint_velocities(self, physics) -> np.ndarray:
         """The 8 hinge velocities, rad/s, actuator order, shape (8,)."""
-        return physics.data.qvel[self._ids["hinge_dof"]]
+        return joint_velocities(physics.data, self._ids)
 
     def sensor_reading(self, physics, name: str) -> np.ndarray:
         """``torso_accelerometer``, ``torso_gyro`` (3,) or ``feet_accelerometers``, ``feet_gyros`` (12,)."""
-        return physics.data.sensordata[self._ids[name]]
+        return sensor_reading(physics.data, self._ids, name)
 
     def contact_forces(self, physics) -> np.ndarray:
         """External contact wrenches ``cfrc_ext`` (torque then force) on every ant body, flattened, shape
         (6 * len(bodies),)."""
-        return physics.data.cfrc_ext[self._ids["bodies"]].ravel()
+        return contact_forces(physics.data, self._ids)
 
     # --- state -------------------------------------------------------------------------------------------
     def standing_joint_angles(self) -> np.ndarray:
@@ -291,21 +301,19 @@ class FlexAnt(composer.Entity):
     # --- quantities for the task and for logging (never observations unless a task says so) -------------
     def torso_orientation(self, physics) -> np.ndarray:
         """The torso's rotation matrix (torso frame to world), row-major, shape (9,)."""
-        return physics.data.xmat[self._ids["torso"]].copy()
+        return torso_orientation(physics.data, self._ids)
 
     def torso_position(self, physics) -> np.ndarray:
         """World position of the torso centre, metres, shape (3,)."""
-        return physics.data.xpos[self._ids["torso"]].copy()
+        return torso_position(physics.data, self._ids)
 
     def feet_positions(self, physics) -> np.ndarray:
         """World positions of the feet (shin ends), metres, shape (4, 3), legs in `LEG_NAMES` order."""
-        return physics.data.site_xpos[self._ids["feet"]]
+        return feet_positions(physics.data, self._ids)
 
     def pseudo_joint_quaternions(self, physics) -> np.ndarray:
         """Ball-joint rotations as unit quaternions (w, x, y, z), shape (8, 4); identity at level 0."""
-        if not self._pseudo_joints:
-            return np.tile([1.0, 0.0, 0.0, 0.0], (NUM_PSEUDO_JOINTS, 1))
-        return physics.data.qpos[self._ids["ball_qpos"]].reshape(NUM_PSEUDO_JOINTS, 4)
+        return pseudo_joint_quaternions(physics.data, self._ids)
 
     def pseudo_joint_angles(self, physics) -> np.ndarray:
         """Ball-joint bends as rotation angles, radians in [0, pi], shape (8,); zeros at level 0."""
@@ -326,12 +334,75 @@ class FlexAnt(composer.Entity):
                          sources=("feet_positions",)))
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
-        return {
-            "torso_position": self.torso_position(physics),
-            "feet_positions": self.feet_positions(physics),
-            "pseudo_joint_angles": self.pseudo_joint_angles(physics),
-            "pseudo_joint_quaternions": self.pseudo_joint_quaternions(physics),
-        }
+        """Positions (metres) and ball-joint bends for logging (the module's `diagnostics`)."""
+        return diagnostics(physics.data, self._ids)
+
+
+# --- readers: the ant's quantities from MjData-like fields (`flexsuite.tasks.observations`), shared by the
+# composer entity (one simulation's ``physics.data``) and `flexsuite.batched` (a batch's (N, ...) fields),
+# with the entity's `FlexAnt.indices`.
+def joint_angles(data, ids: dict) -> np.ndarray:
+    """The 8 hinge angles, radians, actuator order, shape (..., 8)."""
+    return data.qpos[..., ids["hinge_qpos"]]
+
+
+def joint_velocities(data, ids: dict) -> np.ndarray:
+    """The 8 hinge velocities, rad/s, actuator order, shape (..., 8)."""
+    return data.qvel[..., ids["hinge_dof"]]
+
+
+def sensor_reading(data, ids: dict, name: str) -> np.ndarray:
+    """``torso_accelerometer``, ``torso_gyro`` (..., 3) or ``feet_accelerometers``, ``feet_gyros`` (..., 12)."""
+    return data.sensordata[..., ids[name]]
+
+
+def contact_forces(data, ids: dict) -> np.ndarray:
+    """External contact wrenches ``cfrc_ext`` (torque then force, N m and N) on every ant body, flattened per
+    simulation, shape (..., 6 * len(bodies))."""
+    forces = data.cfrc_ext[..., ids["bodies"], :]
+    return forces.reshape(*forces.shape[:-2], -1)
+
+
+def torso_orientation(data, ids: dict) -> np.ndarray:
+    """The torso's rotation matrix (torso frame to world), row-major, shape (..., 9)."""
+    return np.array(data.xmat[..., ids["torso"], :])
+
+
+def torso_position(data, ids: dict) -> np.ndarray:
+    """World position of the torso centre, metres, shape (..., 3)."""
+    return np.array(data.xpos[..., ids["torso"], :])
+
+
+def feet_positions(data, ids: dict) -> np.ndarray:
+    """World positions of the feet (shin ends), metres, shape (..., 4, 3), legs in `LEG_NAMES` order."""
+    return data.site_xpos[..., ids["feet"], :]
+
+
+def pseudo_joint_quaternions(data, ids: dict) -> np.ndarray:
+    """Ball-joint rotations as unit quaternions (w, x, y, z), shape (..., 8, 4); identity at level 0."""
+    lead = np.shape(data.qpos)[:-1]
+    if ids["ball_qpos"] is None:
+        return np.broadcast_to([1.0, 0.0, 0.0, 0.0], (*lead, NUM_PSEUDO_JOINTS, 4)).copy()
+    return data.qpos[..., ids["ball_qpos"]].reshape(*lead, NUM_PSEUDO_JOINTS, 4)
+
+
+READERS = {  # observable name -> reader(data, ids), shape (..., k)
+    "joint_angles": joint_angles,
+    "joint_velocities": joint_velocities,
+    **{name: functools.partial(sensor_reading, name=name)
+       for name in ("torso_accelerometer", "torso_gyro", "feet_accelerometers", "feet_gyros")},
+}
+
+
+def diagnostics(data, ids: dict) -> dict[str, np.ndarray]:
+    """Torso and feet positions (metres) and the ball joints' quaternions and bends (radians)."""
+    quaternions = pseudo_joint_quaternions(data, ids)
+    return {
+        "torso_position": torso_position(data, ids),
+        "feet_positions": feet_positions(data, ids),
+        "pseudo_joint_angles": quaternion_angle(quaternions),
+        "pseudo_joint_quaternions": quaternions,
+    }
 
 
 def quaternion_angle(quaternions: np.ndarray) -> np.ndarray:

@@ -29,26 +29,30 @@ class FlexAntObservables(composer.Observables):
         "imu": ("torso_accelerometer", "torso_gyro", "feet_accelerometers", "feet_gyros"),
     }
 
+    def _reader(self, name: str) -> observable.Generic:
+        """The entity's reader of `name` (`flexsuite.entities.ant.READERS`), shared with `flexsuite.batched`."""
+        return observable.Generic(lambda physics: self._entity.observe(physics, name))
+
     @composer.observable
     def joint_angles(self):
-        return observable.Generic(self._entity.joint_angles)
+        return self._reader("joint_angles")
 
     @composer.observable
     def joint_velocities(self):
-        return observable.Generic(self._entity.joint_velocities)
+        return self._reader("joint_velocities")
 
     @composer.observable
     def torso_accelerometer(self):
-        return observable.Generic(lambda physics: self._entity.sensor_reading(physics, "torso_accelerometer"))
+        return self._reader("torso_accelerometer")
 
     @composer.observable
     def torso_gyro(self):
-        return observable.Generic(lambda physics: self._entity.sensor_reading(physics, "torso_gyro"))
+        return self._reader("torso_gyro")
 
     @composer.observable
     def feet_accelerometers(self):
-        return observable.Generic(lambda physics: self._entity.sensor_reading(physics, "feet_accelerometers"))
+        return self._reader("feet_accelerometers")
 
     @composer.observable
     def feet_gyros(self):
-        return observable.Generic(lambda physics: self._entity.sensor_reading(physics, "feet_gyros"))
+        return self._reader("feet_gyros")

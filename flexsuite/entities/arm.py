@@ -20,7 +20,6 @@ The motor (ours) is frictionless with a rotor inertia: base damping 0 and armatu
 
 from __future__ import annotations
 
-import math
 from typing import ClassVar
 
 import numpy as np
@@ -29,6 +28,7 @@ from dm_control.composer.observation import observable
 
 from flexsuite.drawables import Drawable
 from flexsuite.levels import FlexLevel
+from flexsuite.tasks import observations
 
 LINK_LENGTH = 0.2  # metres, base to tip
 HALF_LENGTH = LINK_LENGTH / 2
@@ -71,25 +71,70 @@ class FlexArmObservables(composer.Observables):
         "tip_gyro": (0, 1),
     }
 
+    def _reader(self, name: str) -> observable.Generic:
+        return observable.Generic(lambda physics: READERS[name](physics.data, self._entity.indices))
+
     @composer.observable
     def base_angle(self):
-        def cos_sin(physics):
-            angle = self._entity.base_angle(physics)
-            return np.array([math.cos(angle), math.sin(angle)])
-
-        return observable.Generic(cos_sin)
+        return self._reader("base_angle")
 
     @composer.observable
     def base_velocity(self):
-        return observable.MJCFFeature("qvel", self._entity.base_joint)
+        return self._reader("base_velocity")
 
     @composer.observable
     def tip_accelerometer(self):
-        return observable.MJCFFeature("sensordata", self._entity.mjcf_model.sensor.accelerometer[0])
+        return self._reader("tip_accelerometer")
 
     @composer.observable
     def tip_gyro(self):
-        return observable.MJCFFeature("sensordata", self._entity.mjcf_model.sensor.gyro[0])
+        return self._reader("tip_gyro")
+
+
+# --- readers: the arm's quantities from MjData-like fields (`flexsuite.tasks.observations`), shared by the
+# composer entity (one simulation's ``physics.data``) and `flexsuite.batched` (a batch's (N, ...) fields).
+def base_angle(data, ids: dict) -> np.ndarray:
+    """Base hinge angle, radians, shape (...)."""
+    return data.qpos[..., ids["base_qpos"]]
+
+
+def site_position(data, ids: dict, site: str) -> np.ndarray:
+    """World position of the arm's ``base_site``, ``pseudo_site`` or ``tip_site``, metres, (..., 3)."""
+    return np.array(data.site_xpos[..., ids[site], :])
+
+
+READERS = {  # observable name -> reader(data, ids), shape (..., k)
+    "base_angle": lambda data, ids: observations.cos_sin(base_angle(data, ids)),
+    "base_velocity": lambda data, ids: data.qvel[..., ids["base_dof"]],
+    "tip_accelerometer": lambda data, ids: data.sensordata[..., ids["tip_accelerometer"]],
+    "tip_gyro": lambda data, ids: data.sensordata[..., ids["tip_gyro"]],
+}
+
+
+def rigid_tip_position(data, ids: dict) -> np.ndarray:
+    """Where a rigid arm's tip would be at the current base angle, metres, shape (..., 3)."""
+    return observations.point_along(site_position(data, ids, "base_site"), base_angle(data, ids), LINK_LENGTH)
+
+
+def pseudo_joint_angles(data, ids: dict) -> np.ndarray:
+    """Bend of the pseudo-joint, radians, shape (..., 1); zero at level 0."""
+    if ids["pseudo_qpos"] is None:
+        return np.zeros((*np.shape(data.qpos)[:-1], 1))
+    return data.qpos[..., [ids["pseudo_qpos"]]]
+
+
+def diagnostics(data, ids: dict) -> dict[str, np.ndarray]:
+    """Positions (metres, (..., 3)), tip deflection (metres, (...)) and bend (radians, (..., 1))."""
+    tip = site_position(data, ids, "tip_site")
+    rigid_tip = rigid_tip_position(data, ids)
+    return {
+        "base_position": site_position(data, ids, "base_site"),
+        "pseudo_joint_position": site_position(data, ids, "pseudo_site"),
+        "tip_position": tip,
+        "rigid_tip_position": rigid_tip,
+        "tip_deflection": observations.euclidean_norm(tip - rigid_tip),
+        "pseudo_joint_angles": pseudo_joint_angles(data, ids),
+    }
 
 
 class FlexArm(composer.Entity):
@@ -155,26 +200,36 @@ class FlexArm(composer.Entity):
 
     def after_compile(self, physics, random_state) -> None:
         """Caches MuJoCo indices: reading ``physics.data`` by index is ~10x cheaper than `physics.bind`."""
+        def sensor_indices(sensor) -> np.ndarray:
+            bound = physics.bind(sensor)
+            return np.arange(int(bound.adr), int(bound.adr) + int(bound.dim))
+
         self._ids = {
-            "base_site": physics.bind(self._base_site).element_id,
-            "pseudo_site": physics.bind(self._pseudo_site).element_id,
-            "tip_site": physics.bind(self._tip_site).element_id,
-            "base_qpos": physics.bind(self._base_joint).qposadr,
-            "pseudo_qpos": None if self._pseudo_joint is None else physics.bind(self._pseudo_joint).qposadr,
+            "base_site": int(physics.bind(self._base_site).element_id),
+            "pseudo_site": int(physics.bind(self._pseudo_site).element_id),
+            "tip_site": int(physics.bind(self._tip_site).element_id),
+            "base_qpos": int(physics.bind(self._base_joint).qposadr),
+            "base_dof": np.array([int(physics.bind(self._base_joint).dofadr)]),
+            "pseudo_qpos": None if self._pseudo_joint is None else int(physics.bind(self._pseudo_joint).qposadr),
+            "tip_accelerometer": sensor_indices(self._mjcf_root.sensor.accelerometer[0]),
+            "tip_gyro": sensor_indices(self._mjcf_root.sensor.gyro[0]),
         }
+
+    @property
+    def indices(self) -> dict:
+        """MuJoCo indices of the compiled model (after ``after_compile``): the ``ids`` of this module's
+        readers (`READERS`, `diagnostics`)."""
+        return self._ids
 
     def base_angle(self, physics) -> float:
         """Base hinge angle, radians."""
-        return float(physics.data.qpos[self._ids["base_qpos"]])
+        return float(base_angle(physics.data, self._ids))
 
     def in_base_frame(self, physics, point: np.ndarray) -> np.ndarray:
         """A world point in the base frame (x along the straight arm, z up), horizontal part, metres, (2,).
 
         Depends on the base angle and the point only, not on the bend."""
-        angle = self.base_angle(physics)
-        dx, dy = (np.asarray(point) - self.base_position(physics))[:2]
-        cos, sin = math.cos(angle), math.sin(angle)
-        return np.array([cos * dx + sin * dy, -sin * dx + cos * dy])
+        return observations.in_base_frame(base_angle(physics.data, self._ids), self.base_position(physics), point)
 
     # --- state -------------------------------------------------------------------------------------------
     def set_state(self, physics, base_angle: float) -> None:
@@ -188,26 +243,23 @@ class FlexArm(composer.Entity):
     # --- diagnostics (for logging; never observations) --------------------------------------------------
     def base_position(self, physics) -> np.ndarray:
         """World position of the base hinge, metres, shape (3,)."""
-        return physics.data.site_xpos[self._ids["base_site"]].copy()
+        return site_position(physics.data, self._ids, "base_site")
 
     def pseudo_joint_position(self, physics) -> np.ndarray:
         """World position of the pseudo-joint (mid-link), metres, shape (3,)."""
-        return physics.data.site_xpos[self._ids["pseudo_site"]].copy()
+        return site_position(physics.data, self._ids, "pseudo_site")
 
     def tip_position(self, physics) -> np.ndarray:
         """World position of the tip, metres, shape (3,)."""
-        return physics.data.site_xpos[self._ids["tip_site"]].copy()
+        return site_position(physics.data, self._ids, "tip_site")
 
     def rigid_tip_position(self, physics) -> np.ndarray:
         """Where a rigid arm's tip would be at the current base angle, metres, shape (3,)."""
-        angle = self.base_angle(physics)
-        return self.base_position(physics) + LINK_LENGTH * np.array([math.cos(angle), math.sin(angle), 0.0])
+        return rigid_tip_position(physics.data, self._ids)
 
     def pseudo_joint_angles(self, physics) -> np.ndarray:
         """Bend of the pseudo-joint, radians, shape (1,); zero at level 0."""
-        if self._pseudo_joint is None:
-            return np.zeros(1)
-        return physics.data.qpos[self._ids["pseudo_qpos"]].reshape(1).copy()
+        return pseudo_joint_angles(physics.data, self._ids)
 
     def units(self) -> dict[str, str]:
         """The unit of each diagnostic and of each observation key (``<name>/<observable>``)."""
@@ -245,14 +297,6 @@ class FlexArm(composer.Entity):
         )
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
-        """Positions (metres), tip deflection (metres, shape ()) and bend (radians) for logging."""
-        tip = self.tip_position(physics)
-        rigid_tip = self.rigid_tip_position(physics)
-        return {
-            "base_position": self.base_position(physics),
-            "pseudo_joint_position": self.pseudo_joint_position(physics),
-            "tip_position": tip,
-            "rigid_tip_position": rigid_tip,
-            "tip_deflection": np.asarray(np.linalg.norm(tip - rigid_tip)),
-            "pseudo_joint_angles": self.pseudo_joint_angles(physics),
-        }
+        """Positions (metres), tip deflection (metres, shape ()) and bend (radians) for logging
+        (the module's `diagnostics`)."""
+        return diagnostics(physics.data, self._ids)

@@ -34,9 +34,17 @@ class Puck(composer.Entity):
     def mjcf_model(self) -> mjcf.RootElement:
         return self._mjcf_root
 
+    def after_compile(self, physics, random_state) -> None:
+        self._body_id = int(physics.bind(self._body).element_id)
+
+    @property
+    def body_id(self) -> int:
+        """The puck body's MuJoCo id (after ``after_compile``), for `position_of`."""
+        return self._body_id
+
     def position(self, physics) -> np.ndarray:
         """World position of the puck's centre, metres, shape (3,)."""
-        return np.array(physics.bind(self._body).xpos)
+        return position_of(physics.data, self._body_id)
 
     def drawables(self, start_position) -> tuple[Drawable, ...]:
         """The puck as a recording draws it: the cylinder, where it started this episode (`start_position`:
@@ -48,3 +56,9 @@ class Puck(composer.Entity):
                      colours=(START_COLOUR,), radii=(PUCK_RADIUS,), when="first", sources=("puck_start_position",)),
             Drawable("puck_path", "trail", self.position, colours=(PATH_COLOUR,), radii=(0.0015,)),
         )
+
+
+def position_of(data, body_id: int) -> np.ndarray:
+    """World position of the puck's centre from MjData-like fields (`flexsuite.tasks.observations`), metres,
+    shape (..., 3)."""
+    return np.array(data.xpos[..., body_id, :])

@@ -37,10 +37,10 @@ from dm_control.composer.observation import observable
 from dm_control.utils import containers
 
 from flexsuite.drawables import Camera, Drawable
-from flexsuite.entities import FlexAnt, FlexArena
+from flexsuite.entities import FlexAnt, FlexArena, ant
 from flexsuite.environment import make_environment
 from flexsuite.levels import FlexLevel
-from flexsuite.tasks import rewards
+from flexsuite.tasks import observations, rewards
 from flexsuite.tasks.base import FlexTask
 
 SUITE = containers.TaggedTasks()
@@ -51,6 +51,58 @@ CONTROL_TIMESTEP = 0.05  # seconds: 25 substeps of 0.002 s (Gymnasium's Ant dt)
 START_NOISE = 0.1  # radians: uniform noise on each hinge angle at the start (Gymnasium's reset noise scale)
 FLOOR_SIZE = 10.0  # metres, half-width of the drawn floor (the plane collides everywhere)
 TERMINATE_CHOICES = (True, False)  # valid values of `terminate_when_unhealthy`
+
+
+# --- readers (`flexsuite.tasks.observations`): one simulation's ``physics.data`` or a batch's (N, ...) fields,
+# with the ant's `FlexAnt.indices` and the task's ``root_dofs`` (the free joint's linear velocity dofs).
+def torso_velocity(data, root_dofs: np.ndarray) -> np.ndarray:
+    """World-frame linear velocity of the torso centre, m/s, shape (..., 3)."""
+    return data.qvel[..., root_dofs]
+
+
+def torso_up(orientation: np.ndarray) -> np.ndarray:
+    """World-z component of the torso's z axis from its row-major rotation matrix (..., 9): 1 upright."""
+    return np.asarray(orientation)[..., 8]
+
+
+def healthy(data, ids: dict) -> np.ndarray:
+    """`rewards.ant_healthy` of the torso's height and up component, shape (...)."""
+    return rewards.ant_healthy(ant.torso_position(data, ids)[..., 2], torso_up(ant.torso_orientation(data, ids)))
+
+
+def fell(is_healthy: np.ndarray, terminate_when_unhealthy: bool) -> np.ndarray:
+    """Whether an unhealthy state ends the episode (a terminal state: discount 0)."""
+    return np.logical_and(terminate_when_unhealthy, np.logical_not(is_healthy))
+
+
+def walk_reward(data, ids: dict, root_dofs: np.ndarray, x_before_step: np.ndarray, control_timestep: float,
+                action: np.ndarray) -> np.ndarray:
+    """`rewards.ant_reward` of the state after a control step of `control_timestep` seconds that started
+    with the torso at x = `x_before_step` metres, under `action` (clipped to the spec), shape (...)."""
+    position = ant.torso_position(data, ids)
+    forward_velocity = observations.rate(position[..., 0], x_before_step, control_timestep)
+    return rewards.ant_reward(forward_velocity, action, ant.contact_forces(data, ids), position[..., 2],
+                              torso_up(ant.torso_orientation(data, ids)))
+
+
+def walk_diagnostics(data, ids: dict, x_before_step: np.ndarray, start_x: np.ndarray,
+                     control_timestep: float) -> dict[str, np.ndarray]:
+    """`FlexAnt`'s diagnostics and the walk's: forward progress since the start (m), forward velocity over
+    the last control step (m/s), healthy (bool); shapes (...)."""
+    x = ant.torso_position(data, ids)[..., 0]
+    return {
+        **ant.diagnostics(data, ids),
+        "forward_progress": observations.rate(x, start_x, 1.0),
+        "forward_velocity": observations.rate(x, x_before_step, control_timestep),
+        "healthy": np.asarray(healthy(data, ids)),
+    }
+
+
+OBSERVATIONS = {  # the task's own observation keys -> reader(data, ids, root_dofs), shape (..., k)
+    "torso_height": lambda data, ids, root_dofs: ant.torso_position(data, ids)[..., 2:],
+    "torso_velocity": lambda data, ids, root_dofs: torso_velocity(data, root_dofs),
+    "torso_orientation": lambda data, ids, root_dofs: ant.torso_orientation(data, ids),
+}
 
 
 def check_terminate_when_unhealthy(value: object) -> bool:
@@ -78,11 +130,11 @@ class Walk(FlexTask):
         self._start_x = 0.0
         self._x_before_step = 0.0
         super().__init__(sensors, control_timestep=CONTROL_TIMESTEP)
-        self._set_task_observables({
-            "torso_height": observable.Generic(lambda physics: self.torso_position(physics)[2:]),
-            "torso_velocity": observable.Generic(self.torso_velocity),
-            "torso_orientation": observable.Generic(self.torso_orientation),
-        })
+        self._set_task_observables({name: observable.Generic(self._reader(reader))
+                                    for name, reader in OBSERVATIONS.items()})
+
+    def _reader(self, reader):
+        return lambda physics: reader(physics.data, self._robot.indices, self._root_dofs)
 
     @property
     def ant(self) -> FlexAnt:
@@ -98,11 +150,11 @@ class Walk(FlexTask):
 
     def torso_up(self, physics) -> float:
         """World-z component of the torso's z axis: 1 upright, -1 upside down."""
-        return float(self.torso_orientation(physics)[8])
+        return float(torso_up(self.torso_orientation(physics)))
 
     def healthy(self, physics) -> bool:
         """`rewards.ant_healthy` of the torso's height and up component."""
-        return bool(rewards.ant_healthy(self.torso_height(physics), self.torso_up(physics)))
+        return bool(healthy(physics.data, self._robot.indices))
 
     @property
     def terminate_when_unhealthy(self) -> bool:
@@ -110,7 +162,17 @@ class Walk(FlexTask):
 
     def torso_velocity(self, physics) -> np.ndarray:
         """World-frame linear velocity of the torso centre, m/s, shape (3,)."""
-        return physics.data.qvel[self._root_dofs]
+        return torso_velocity(physics.data, self._root_dofs)
+
+    @property
+    def root_dofs(self) -> np.ndarray:
+        """The free joint's linear-velocity dofs (after ``after_compile``), for `torso_velocity`."""
+        return self._root_dofs
+
+    @property
+    def start_x(self) -> float:
+        """The torso's x at the episode's start, metres."""
+        return self._start_x
 
     def torso_orientation(self, physics) -> np.ndarray:
         """The torso's rotation matrix (torso frame to world), row-major, shape (9,)."""
@@ -124,11 +186,11 @@ class Walk(FlexTask):
 
     def forward_velocity(self, physics) -> float:
         """The torso's x displacement over the last control step divided by the control timestep, m/s."""
-        return (float(self.torso_position(physics)[0]) - self._x_before_step) / self.control_timestep
+        return float(self.diagnostics(physics)["forward_velocity"])
 
     def forward_progress(self, physics) -> float:
         """Metres along +x the torso has moved since the episode started."""
-        return float(self.torso_position(physics)[0]) - self._start_x
+        return float(self.diagnostics(physics)["forward_progress"])
 
     # --- episode -------------------------------------------------------------------------------------
     def after_compile(self, physics, random_state) -> None:
@@ -155,19 +217,12 @@ class Walk(FlexTask):
         super().before_step(physics, action, random_state)
 
     def get_reward(self, physics) -> float:
-        return float(rewards.ant_reward(self.forward_velocity(physics), self._last_action,
-                                        self.contact_forces(physics), self.torso_height(physics),
-                                        self.torso_up(physics)))
+        return float(walk_reward(physics.data, self._robot.indices, self._root_dofs, self._x_before_step,
+                                 self.control_timestep, self._last_action))
 
-    def _fell(self, physics) -> bool:
-        return self._terminate_when_unhealthy and not self.healthy(physics)
-
-    def should_terminate_episode(self, physics) -> bool:
-        return self.last_step or self._fell(physics)
-
-    def get_discount(self, physics) -> float:
-        """0 at an unhealthy end (terminal), else 1 (the time limit included)."""
-        return 0.0 if self._fell(physics) else 1.0
+    def terminal(self, physics) -> bool:
+        """True at an unhealthy state if `terminate_when_unhealthy` (discount 0)."""
+        return bool(fell(self.healthy(physics), self._terminate_when_unhealthy))
 
     def success(self, physics) -> None:
         """Walking has no notion of success."""
@@ -186,12 +241,8 @@ class Walk(FlexTask):
         return Camera(position=torso + CAMERA_OFFSET, look_target=torso, tracking="torso")
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
-        return {
-            **self._robot.diagnostics(physics),
-            "forward_progress": np.asarray(self.forward_progress(physics)),
-            "forward_velocity": np.asarray(self.forward_velocity(physics)),
-            "healthy": np.asarray(self.healthy(physics)),
-        }
+        return walk_diagnostics(physics.data, self._robot.indices, self._x_before_step, self._start_x,
+                                self.control_timestep)
 
 
 @SUITE.add("benchmarking")

@@ -29,6 +29,17 @@ EPISODE_STEPS = 200  # control steps per episode (the paper's)
 CONTROL_TIMESTEP = 0.02  # seconds: 10 physics substeps of 0.002 s
 
 
+def time_limit_reached(steps: np.ndarray) -> np.ndarray:
+    """True where an episode has taken its `EPISODE_STEPS` control steps; broadcasts over `steps`."""
+    return np.asarray(steps) >= EPISODE_STEPS
+
+
+def discount(terminal: np.ndarray) -> np.ndarray:
+    """dm_env's discount of a step: 0.0 where the episode terminated (a terminal state, such as the
+    reacher's goal or a fallen ant), else 1.0 (a time limit included); broadcasts over `terminal`."""
+    return np.where(terminal, 0.0, 1.0)
+
+
 class FlexTask(composer.Task):
     """Base class: step counting, the energy term's action, sensor-set selection, and the interface through
     which recordings, rollouts and the information analysis ask a task about itself (they guess nothing).
@@ -115,7 +126,7 @@ class FlexTask(composer.Task):
 
     @property
     def last_step(self) -> bool:
-        return self._steps >= EPISODE_STEPS
+        return bool(time_limit_reached(self._steps))
 
     def initialize_episode(self, physics, random_state) -> None:
         self._steps = 0
@@ -151,11 +162,15 @@ class FlexTask(composer.Task):
             mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
         self._steps += 1
 
+    def terminal(self, physics) -> bool:
+        """Whether the current state ends the episode as a terminal state (discount 0): none by default."""
+        return False
+
     def should_terminate_episode(self, physics) -> bool:
-        return self.last_step
+        return self.last_step or self.terminal(physics)
 
     def get_discount(self, physics) -> float:
-        return 1.0
+        return float(discount(self.terminal(physics)))
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
         """Quantities for logging that are never observations (units: `units`)."""

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import ClassVar
 
 import numpy as np
@@ -11,12 +10,12 @@ from dm_control.composer.observation import observable
 from dm_control.utils import containers
 
 from flexsuite.drawables import Camera, Drawable
-from flexsuite.entities import FlexArena, FlexArm
+from flexsuite.entities import FlexArena, FlexArm, arm
 from flexsuite.entities.arm import LINK_LENGTH
 from flexsuite.environment import make_environment
 from flexsuite.levels import FlexLevel
 from flexsuite.sensors import DEFAULT_TASK_INPUTS, TIP, check_task_inputs
-from flexsuite.tasks import rewards
+from flexsuite.tasks import observations, rewards
 from flexsuite.tasks.base import FlexTask
 
 SUITE = containers.TaggedTasks()
@@ -42,6 +41,35 @@ GOAL_RADIUS = LINK_LENGTH  # metres: goals lie on the circle the straight arm's 
 def start_angle(random_state: np.random.RandomState) -> float:
     """A start angle (radians) uniform within `START_ANGLE_RANGE` of `REFERENCE_ANGLE`."""
     return REFERENCE_ANGLE + random_state.uniform(-START_ANGLE_RANGE, START_ANGLE_RANGE)
+
+
+# --- readers (`flexsuite.tasks.observations`): one simulation's ``physics.data`` or a batch's (N, ...) fields,
+# with the arm's `FlexArm.indices` and a target (the goal, the puck) of shape (..., 3), metres.
+def tip_to_target(data, ids: dict, target: np.ndarray) -> np.ndarray:
+    """Target minus tip in the horizontal plane, metres, shape (..., 2)."""
+    return observations.planar_offset(arm.site_position(data, ids, "tip_site"), target)
+
+
+def target_in_base(data, ids: dict, target: np.ndarray) -> np.ndarray:
+    """The target in the arm's base frame (x along the straight arm), metres, shape (..., 2); no bend in it."""
+    return observations.in_base_frame(arm.base_angle(data, ids), arm.site_position(data, ids, "base_site"), target)
+
+
+def tip_to_target_distance(data, ids: dict, target: np.ndarray) -> np.ndarray:
+    """Horizontal tip-to-target distance, metres, shape (...)."""
+    return observations.planar_norm(tip_to_target(data, ids, target))
+
+
+def reacher_diagnostics(data, ids: dict, goal: np.ndarray) -> dict[str, np.ndarray]:
+    """The arm's diagnostics (`flexsuite.entities.arm.diagnostics`), the goal (m, (..., 3)) and the
+    horizontal tip-to-goal distance (m, (...))."""
+    return {**arm.diagnostics(data, ids), "goal_position": np.array(np.broadcast_to(goal, np.shape(goal))),
+            "tip_to_goal_distance": tip_to_target_distance(data, ids, goal)}
+
+
+def reached(distance: np.ndarray, terminate_at_goal: bool) -> np.ndarray:
+    """Whether a tip-to-goal distance (metres) ends a `reach` episode (a terminal state: discount 0)."""
+    return np.logical_and(terminate_at_goal, rewards.at_goal(distance))
 
 
 class Reacher(FlexTask):
@@ -86,15 +114,24 @@ class Reacher(FlexTask):
 
     def tip_to_goal(self, physics) -> np.ndarray:
         """Goal minus tip in the horizontal plane, metres, shape (2,)."""
-        return (self.goal_position(physics) - self._robot.tip_position(physics))[:2]
+        return tip_to_target(physics.data, self._robot.indices, self._goal_position)
 
     def goal_in_base(self, physics) -> np.ndarray:
         """The goal in the arm's base frame (x along the straight arm), metres, shape (2,); no bend in it."""
-        return self._robot.in_base_frame(physics, self.goal_position(physics))
+        return target_in_base(physics.data, self._robot.indices, self._goal_position)
 
     def tip_to_goal_distance(self, physics) -> float:
         """Horizontal tip-to-goal distance, metres."""
-        return math.hypot(*self.tip_to_goal(physics))
+        return float(tip_to_target_distance(physics.data, self._robot.indices, self._goal_position))
+
+    @property
+    def terminate_at_goal(self) -> bool:
+        """True for `reach` (the episode ends at the goal), False for `stay`."""
+        return self._terminate_at_goal
+
+    @property
+    def task_inputs(self) -> str:
+        return self._task_inputs
 
     # --- episode -------------------------------------------------------------------------------------
     def initialize_episode(self, physics, random_state) -> None:
@@ -106,7 +143,7 @@ class Reacher(FlexTask):
         while True:
             goal_angle = random_state.uniform(-np.pi, np.pi)
             goal = base + GOAL_RADIUS * np.array([np.cos(goal_angle), np.sin(goal_angle), 0.0])
-            if not rewards.at_goal(np.linalg.norm((goal - tip)[:2])):
+            if not rewards.at_goal(observations.planar_norm(observations.planar_offset(tip, goal))):
                 break
         physics.bind(self._goal).pos = goal
         physics.forward()
@@ -115,12 +152,9 @@ class Reacher(FlexTask):
     def get_reward(self, physics) -> float:
         return float(rewards.reacher_reward(self.tip_to_goal_distance(physics), self._last_action))
 
-    def should_terminate_episode(self, physics) -> bool:
-        return self.last_step or (self._terminate_at_goal and self.success(physics))
-
-    def get_discount(self, physics) -> float:
-        reached = self._terminate_at_goal and self.success(physics)
-        return 0.0 if reached else 1.0
+    def terminal(self, physics) -> bool:
+        """True at the goal in `reach` (discount 0), never in `stay`."""
+        return bool(reached(self.tip_to_goal_distance(physics), self._terminate_at_goal))
 
     def success(self, physics) -> bool:
         """True while the tip is within the goal threshold."""
@@ -140,11 +174,7 @@ class Reacher(FlexTask):
         return arm_camera(self._robot, physics)
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
-        return {
-            **self._robot.diagnostics(physics),
-            "goal_position": self.goal_position(physics),
-            "tip_to_goal_distance": np.asarray(self.tip_to_goal_distance(physics)),
-        }
+        return reacher_diagnostics(physics.data, self._robot.indices, self._goal_position)
 
 
 @SUITE.add("benchmarking")

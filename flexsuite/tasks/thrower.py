@@ -10,14 +10,14 @@ from dm_control.composer.observation import observable
 from dm_control.utils import containers
 
 from flexsuite.drawables import Camera, Drawable
-from flexsuite.entities import FlexArena, FlexArm, Puck
-from flexsuite.entities.puck import PUCK_HALF_HEIGHT
+from flexsuite.entities import FlexArena, FlexArm, Puck, arm
+from flexsuite.entities.puck import PUCK_HALF_HEIGHT, position_of
 from flexsuite.environment import make_environment
 from flexsuite.levels import FlexLevel
 from flexsuite.sensors import DEFAULT_TASK_INPUTS, TIP, check_task_inputs
-from flexsuite.tasks import rewards
+from flexsuite.tasks import observations, rewards
 from flexsuite.tasks.base import FlexTask
-from flexsuite.tasks.reacher import arm_camera, start_angle
+from flexsuite.tasks.reacher import arm_camera, start_angle, target_in_base, tip_to_target
 
 SUITE = containers.TaggedTasks()
 MI_TASK = "throw"  # the task the information analysis samples
@@ -28,9 +28,22 @@ PUCK_START = np.array([0.0, 0.15, PUCK_HALF_HEIGHT])  # metres, relative to the 
 SUCCESS_DISPLACEMENT = 0.1  # metres: ours, a throw that moves the puck at least this far "succeeds"
 
 
-def horizontal_displacement(start: np.ndarray, now: np.ndarray) -> float:
-    """Distance in the horizontal plane between two positions of shape (3,), metres."""
-    return float(np.linalg.norm((np.asarray(now) - np.asarray(start))[:2]))
+def horizontal_displacement(start: np.ndarray, now: np.ndarray) -> np.ndarray:
+    """Distance in the horizontal plane between positions of shape (..., 3), metres, shape (...)."""
+    return observations.planar_norm(observations.planar_offset(start, now))
+
+
+def throw_success(displacement: np.ndarray) -> np.ndarray:
+    """True where the puck moved at least `SUCCESS_DISPLACEMENT` metres (horizontal displacement)."""
+    return np.asarray(displacement) >= SUCCESS_DISPLACEMENT
+
+
+def thrower_diagnostics(data, ids: dict, puck_body: int, puck_start: np.ndarray) -> dict[str, np.ndarray]:
+    """The arm's diagnostics (`flexsuite.entities.arm.diagnostics`), the puck's position and start (m,
+    (..., 3)) and its horizontal displacement from the start (m, (...))."""
+    puck = position_of(data, puck_body)
+    return {**arm.diagnostics(data, ids), "puck_position": puck, "puck_start_position": np.array(puck_start),
+            "puck_displacement": horizontal_displacement(puck_start, puck)}
 
 
 class Thrower(FlexTask):
@@ -67,17 +80,25 @@ class Thrower(FlexTask):
     def puck(self) -> Puck:
         return self._puck
 
+    @property
+    def task_inputs(self) -> str:
+        return self._task_inputs
+
+    def puck_start(self, physics) -> np.ndarray:
+        """Where the puck started this episode, metres, shape (3,)."""
+        return np.array(self._puck_start)
+
     def tip_to_puck(self, physics) -> np.ndarray:
         """Puck minus tip in the horizontal plane, metres, shape (2,)."""
-        return (self._puck.position(physics) - self._robot.tip_position(physics))[:2]
+        return tip_to_target(physics.data, self._robot.indices, self._puck.position(physics))
 
     def puck_in_base(self, physics) -> np.ndarray:
         """The puck in the arm's base frame (x along the straight arm), metres, shape (2,); no bend in it."""
-        return self._robot.in_base_frame(physics, self._puck.position(physics))
+        return target_in_base(physics.data, self._robot.indices, self._puck.position(physics))
 
     def puck_displacement(self, physics) -> float:
         """Horizontal distance of the puck from where it started this episode, metres."""
-        return horizontal_displacement(self._puck_start, self._puck.position(physics))
+        return float(horizontal_displacement(self._puck_start, self._puck.position(physics)))
 
     def initialize_episode(self, physics, random_state) -> None:
         super().initialize_episode(physics, random_state)
@@ -91,7 +112,7 @@ class Thrower(FlexTask):
         return float(rewards.thrower_reward(self._last_action, self.puck_displacement(physics), self.last_step))
 
     def success(self, physics) -> bool:
-        return self.puck_displacement(physics) >= SUCCESS_DISPLACEMENT
+        return bool(throw_success(self.puck_displacement(physics)))
 
     def end_effector(self, physics) -> np.ndarray:
         """The puck's centre, metres, shape (1, 3)."""
@@ -105,12 +126,7 @@ class Thrower(FlexTask):
         return arm_camera(self._robot, physics)
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
-        return {
-            **self._robot.diagnostics(physics),
-            "puck_position": self._puck.position(physics),
-            "puck_start_position": np.array(self._puck_start),
-            "puck_displacement": np.asarray(self.puck_displacement(physics)),
-        }
+        return thrower_diagnostics(physics.data, self._robot.indices, self._puck.body_id, self._puck_start)
 
 
 @SUITE.add("benchmarking")

@@ -1,0 +1,65 @@
+"""N simulations of a flexsuite task stepped together through `mujoco.batch.Batch`.
+
+    from flexsuite.batched import BatchedEnv
+
+    env = BatchedEnv("flex_reacher", "reach", flex=[0, 4, 8, 8], sensors="angles", seeds=[0, 1, 2, 3])
+    timestep = env.reset()                        # all rows FIRST
+    timestep = env.step(np.zeros((4, 1)))         # (N, A) actions
+    timestep.step_type, timestep.reward, timestep.discount, timestep.observation["tip_to_goal"]  # (N,), (N, 2)
+    env.diagnostics(), env.outcomes(), env.success()   # (N, ...) arrays of the current states
+
+API:
+
+* ``BatchedEnv(domain, task, flex, sensors="angles", seeds=0, n=None, threads=1, **task_kwargs)``: ``flex`` one
+  level for all or one per simulation; ``seeds`` one integer seed per simulation, or an integer s for the seeds
+  s, s+1, ..., s+N-1; ``n`` the number of simulations where neither list gives it (default 1); ``threads`` the
+  batch's ``nthread`` (0: all CPUs); ``task_kwargs`` as `flexsuite.suite.load`'s task-specific ones
+  (``task_inputs``, ``terminate_when_unhealthy``). Levels and seeds mix freely in one object.
+* ``reset() -> BatchedTimeStep`` (every simulation's next episode, all FIRST), ``step(actions) ->
+  BatchedTimeStep`` with actions (N, *action_spec().shape), ``observation_spec()`` / ``action_spec()`` per
+  simulation as the suite's environment's, ``diagnostics()``, ``outcomes()`` (dicts of (N, ...) arrays),
+  ``success()`` ((N,) bool, or None where the task has no notion of success), ``close()``.
+* `BatchedTimeStep`: ``step_type`` (N,) int8 (dm_env's FIRST 0, MID 1, LAST 2), ``reward`` and ``discount``
+  (N,) float64, ``observation``: exactly the keys, dtypes and per-simulation shapes of the suite's
+  ``observation_spec()``, each (N, ...); ``first()``, ``mid()``, ``last()`` give (N,) bool.
+
+Auto-reset (dm_env semantics per simulation): the step after a simulation's LAST timestep returns that
+simulation's FIRST timestep of its next episode and ignores its action row (its non-finite entries included);
+in FIRST rows reward and discount are NaN (dm_env's None). LAST comes after 200 control steps (discount 1)
+or at a terminal state: the reacher's goal in ``reach``, the ant unhealthy in ``walk`` (discount 0). A
+simulation steps on while the others reset. Actions are clipped to the action spec (what the motors apply and
+the rewards charge), as `flexsuite.tasks.base.FlexTask` does.
+
+Equivalence: simulation i, with level L and seed s, runs exactly the episodes of ``suite.load(domain, task,
+task_kwargs=dict(flex=L, sensors=S, random=s))`` under the same actions: the same start states, observations,
+rewards, discounts, step types, diagnostics and success, bit for bit (tests/test_batched.py checks every task,
+sensor set and levels 0, 1 and 8, across resets, and threads 1 and 2 against each other).
+
+How:
+
+* Groups: the simulations of one level share a model (each level compiles its own; level 0 has no
+  pseudo-joint), so each level is one `mujoco.batch.Batch`; the group's rows are mapped back to the caller's
+  order in every result.
+* Resets: each group keeps one composer environment of its level, only to reset: a simulation's reset runs the
+  composer task's own episode initialisation (`FlexEnvironment.reset_with_random_state`) with that
+  simulation's ``np.random.RandomState(seed)``, the stream its own ``suite.load(random=seed)`` environment
+  would draw from, copies the integration state (``mj_getState``, ``mjSTATE_INTEGRATION``: time, qpos, qvel,
+  act, warm start, ctrl, applied forces, mocap) into its row and takes the task's per-episode values (goal,
+  puck start, the ant's start x) from the task. The goal is a model site that no physics depends on: the
+  batch's copy of the model keeps the first episode's, so ``get_model``/``get_data`` of the batch would draw a
+  stale goal.
+* Steps: the controls go into the rows and ``Batch.step(nstep=substeps, stage=mjSTAGE_ACC)`` runs the control
+  step's substeps and then mj_forward at the new state, as `FlexTask.after_step`'s ``physics.forward()`` does,
+  so derived fields (site and body positions, sensors, ``cfrc_ext``) describe the end of the step.
+* Formulas: observations, rewards, terminal states, success and diagnostics come from the same readers and
+  pure functions as the composer tasks (`flexsuite.tasks.observations`, `flexsuite.tasks.rewards`, the
+  readers of `flexsuite.entities.arm`, `flexsuite.entities.ant`, `flexsuite.tasks.reacher`, ``thrower``,
+  ``ant``), applied to the batch's (n, ...) fields (`flexsuite.batched.adapters`).
+
+A MuJoCo error or a new MuJoCo warning in a simulation raises `dm_control.rl.control.PhysicsError` naming it
+(as the suite's environments do by default).
+"""
+
+from flexsuite.batched.env import FIRST, LAST, MID, BatchedEnv, BatchedTimeStep
+
+__all__ = ["FIRST", "LAST", "MID", "BatchedEnv", "BatchedTimeStep"]

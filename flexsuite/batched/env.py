@@ -1,0 +1,294 @@
+"""`BatchedEnv`: N simulations of a flexsuite task stepped together through `mujoco.batch.Batch`."""
+
+from __future__ import annotations
+
+import dataclasses
+import numbers
+from collections.abc import Sequence
+
+import dm_env
+import mujoco
+import numpy as np
+from dm_control.rl.control import PhysicsError
+from mujoco import batch as mujoco_batch
+
+from flexsuite import suite
+from flexsuite.batched.adapters import FIELDS, Fields, adapter_for
+from flexsuite.levels import get_level
+from flexsuite.seeding import check_random
+from flexsuite.tasks.base import discount, time_limit_reached
+
+FIRST, MID, LAST = (int(t) for t in (dm_env.StepType.FIRST, dm_env.StepType.MID, dm_env.StepType.LAST))
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+_FORWARD = mujoco.mjtStage.mjSTAGE_ACC  # mj_forward at the new state, as FlexTask.after_step
+
+
+@dataclasses.dataclass(frozen=True)
+class BatchedTimeStep:
+    """One control step of N simulations, row i for simulation i (the caller's order).
+
+    ``step_type`` (N,) int8: `FIRST` (0), `MID` (1), `LAST` (2), dm_env's values. ``reward`` and ``discount``
+    (N,) float64: NaN in FIRST rows (dm_env's None). ``observation``: the keys of the task's observation spec,
+    each (N, *spec.shape) of the spec's dtype.
+    """
+
+    step_type: np.ndarray
+    reward: np.ndarray
+    discount: np.ndarray
+    observation: dict[str, np.ndarray]
+
+    def first(self) -> np.ndarray:
+        return self.step_type == FIRST
+
+    def mid(self) -> np.ndarray:
+        return self.step_type == MID
+
+    def last(self) -> np.ndarray:
+        return self.step_type == LAST
+
+
+class _Group:
+    """The simulations of one model (one flexibility level): one composer environment that resets them, one
+    `mujoco.batch.Batch` that steps them; group row j is the caller's simulation ``rows[j]``."""
+
+    def __init__(self, domain: str, task: str, level: int, sensors: str, task_kwargs: dict, rows: np.ndarray,
+                 seeds: list[int], threads: int) -> None:
+        self.rows = rows
+        self.env = suite.load(domain, task, task_kwargs=dict(flex=level, sensors=sensors, random=0, **task_kwargs))
+        self.env.reset()  # composer compiles its physics on the first reset; the batch copies that model
+        self.streams = [np.random.RandomState(seed) for seed in seeds]  # what suite.load(random=seed) draws from
+        physics = self.env.physics
+        self.batch = mujoco_batch.Batch(physics.model.ptr, len(rows), threads)
+        self.data = Fields({name: self.batch.bind(name) for name in FIELDS})
+        self.ctrl = self.batch.bind("ctrl")
+        self.spec = self.env.action_spec()
+        self.adapter = adapter_for(self.env.task, len(rows), tuple(self.env.observation_spec()))
+        self.n_substeps = self.env.task.physics_steps_per_control_step
+        self.steps = np.zeros(len(rows), dtype=np.int64)
+        self.action = np.zeros((len(rows), *self.spec.shape))  # the applied (clipped) action of each row
+
+    def reset(self, ids: np.ndarray) -> None:
+        """Starts simulations `ids` (group rows, sorted) on the next episode of their seed's stream."""
+        if not ids.size:
+            return
+        physics = self.env.physics
+        for j in ids:
+            self.env.reset_with_random_state(self.streams[j])
+            mujoco.mj_getState(physics.model.ptr, physics.data.ptr, self.batch.state[j], _STATE)
+            self.adapter.capture(j, self.env.task, physics)
+        self.steps[ids] = 0
+        self.action[ids] = 0.0
+        self._call(ids, lambda: self.batch.forward(ids))
+
+    def step(self, ids: np.ndarray, action: np.ndarray) -> None:
+        """One control step of simulations `ids` (group rows, sorted) under `action` ((len(ids), A))."""
+        if not ids.size:
+            return
+        self.adapter.before_step(self.data, ids)
+        self.action[ids] = np.clip(action, self.spec.minimum, self.spec.maximum)
+        self.ctrl[ids] = self.action[ids]
+        self._call(ids, lambda: self.batch.step(ids, nstep=self.n_substeps, stage=_FORWARD))
+        self.steps[ids] += 1
+
+    def _call(self, ids: np.ndarray, call) -> None:
+        """Runs a batch call; a MuJoCo error or a new MuJoCo warning (as dm_control's Physics checks) raises
+        PhysicsError naming the caller's simulations."""
+        before = self.batch.warning[ids, :, 0].copy()
+        try:
+            call()
+        except mujoco_batch.SimulationError as error:
+            raise PhysicsError(f"simulations {self.rows[error.ids].tolist()}: {error}") from error
+        warned = (self.batch.warning[ids, :, 0] > before).any(axis=1)
+        if warned.any():
+            bad = ids[warned]
+            names = [mujoco.mjtWarning(k).name for k in np.flatnonzero(
+                self.batch.warning[bad[0], :, 0] > before[np.flatnonzero(warned)[0]])]
+            raise PhysicsError(f"physics state is invalid in simulations {self.rows[bad].tolist()} "
+                               f"(warnings: {', '.join(names)})")
+
+    def outputs(self, reset: np.ndarray):
+        """Observation, reward, discount and step type of every group row; `reset` marks the FIRST rows."""
+        data = self.data
+        observation = self.adapter.observation(data)
+        last_step = time_limit_reached(self.steps)
+        reward = np.asarray(self.adapter.reward(data, self.action, last_step), dtype=float)
+        terminal = np.asarray(self.adapter.terminal(data), dtype=bool)
+        step_discount = discount(terminal)
+        step_type = np.where(last_step | terminal, LAST, MID)
+        step_type[reset] = FIRST
+        reward[reset] = np.nan
+        step_discount[reset] = np.nan
+        return observation, reward, step_discount, step_type
+
+
+def _simulation_count(flex, seeds, n) -> int:
+    sized = {name: len(value) for name, value in (("flex", flex), ("seeds", seeds))
+             if isinstance(value, Sequence) and not isinstance(value, str)}
+    if n is not None:
+        if isinstance(n, bool) or not isinstance(n, numbers.Integral):
+            raise ValueError(f"n must be a positive integer (the number of simulations), got {n!r}.")
+        sized["n"] = int(n)
+    if not sized:
+        return 1
+    if len(set(sized.values())) > 1:
+        raise ValueError(f"the number of simulations is given inconsistently: {sized}; a flex or seeds list has "
+                         "one entry per simulation and n, if given, must equal its length.")
+    count = next(iter(sized.values()))
+    if count < 1:
+        raise ValueError(f"a BatchedEnv needs at least one simulation, got {sized}: give one seed (and level) per "
+                         "simulation, or n >= 1.")
+    return count
+
+
+class BatchedEnv:
+    """N simulations of one flexsuite task (see the `flexsuite.batched` docstring).
+
+    Raises:
+      ValueError: for N < 1 (empty seeds), a level or seed list whose length is not N, a seed
+        `flexsuite.seeding.check_random` refuses (or None), ``threads`` < 0, and, with the suite's own
+        messages, an unknown domain, task, sensor set, level or task_kwargs key.
+    """
+
+    def __init__(self, domain: str, task: str, flex: int | Sequence[int], sensors: str = "angles",
+                 seeds: Sequence[int] | int = 0, n: int | None = None, threads: int = 1, **task_kwargs) -> None:
+        count = _simulation_count(flex, seeds, n)
+        levels = [get_level(level).level for level in (flex if isinstance(flex, Sequence) else [flex] * count)]
+        if isinstance(seeds, Sequence):
+            seed_list = list(seeds)
+        else:
+            first = check_random(seeds)
+            if not isinstance(first, int):
+                raise ValueError(f"seeds must be integer seeds, got {seeds!r}.")
+            seed_list = [first + i for i in range(count)]
+        for seed in seed_list:
+            if not isinstance(check_random(seed), int):
+                raise ValueError(f"seeds must be integer seeds (one per simulation), got {seed!r}.")
+        if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or threads < 0:
+            raise ValueError(f"threads must be an integer >= 1 (or 0: all CPUs), got {threads!r}.")
+        if "random" in task_kwargs:
+            raise ValueError("random is not a BatchedEnv argument: give seeds, one per simulation.")
+        levels_array = np.array(levels)
+        self._groups = []
+        for level in sorted(set(levels)):
+            rows = np.flatnonzero(levels_array == level)
+            self._groups.append(_Group(domain, task, level, sensors, task_kwargs, rows,
+                                       [seed_list[i] for i in rows], int(threads)))
+        self._n = count
+        self._levels = levels_array
+        self._seeds = tuple(int(s) for s in seed_list)
+        env = self._groups[0].env
+        self._observation_spec = env.observation_spec()
+        self._action_spec = env.action_spec()
+        self._needs_reset = np.ones(count, dtype=bool)
+        self._closed = False
+
+    # --- specs and sizes ----------------------------------------------------------------------------------
+    @property
+    def num_simulations(self) -> int:
+        return self._n
+
+    @property
+    def levels(self) -> np.ndarray:
+        """The flexibility level of each simulation, (N,)."""
+        return self._levels.copy()
+
+    @property
+    def seeds(self) -> tuple[int, ...]:
+        return self._seeds
+
+    def observation_spec(self) -> dict:
+        """Per simulation, as ``suite.load(...).observation_spec()``."""
+        return self._observation_spec
+
+    def action_spec(self):
+        """Per simulation, as ``suite.load(...).action_spec()``; `step` takes (N, *shape)."""
+        return self._action_spec
+
+    # --- episodes -----------------------------------------------------------------------------------------
+    def reset(self) -> BatchedTimeStep:
+        """Starts the next episode of every simulation; all rows FIRST."""
+        self._check_open()
+        self._needs_reset[:] = True
+        return self._advance(np.zeros((self._n, *self._action_spec.shape)), check=False)
+
+    def step(self, actions: np.ndarray) -> BatchedTimeStep:
+        """One control step of every simulation under ``actions`` (N, *action shape); a simulation whose
+        previous timestep was LAST (or that was never reset) instead starts its next episode (FIRST) and
+        ignores its action row.
+
+        Raises:
+          ValueError: for actions of another shape (naming the expected one) or non-finite entries in the
+            rows of stepping simulations (naming the simulations).
+          PhysicsError: if MuJoCo errs or warns in a simulation (naming them).
+        """
+        self._check_open()
+        expected = (self._n, *self._action_spec.shape)
+        actions = np.asarray(actions, dtype=float)
+        if actions.shape != expected:
+            raise ValueError(f"actions must have shape (N, A) = {expected} (one row per simulation, the action "
+                             f"spec's shape {self._action_spec.shape}), got {actions.shape}.")
+        return self._advance(actions, check=True)
+
+    def _advance(self, actions: np.ndarray, check: bool) -> BatchedTimeStep:
+        stepping = ~self._needs_reset
+        if check:
+            bad = np.flatnonzero(stepping & ~np.isfinite(actions).reshape(self._n, -1).all(axis=1))
+            if bad.size:
+                raise ValueError(f"actions must be finite; non-finite in the rows of simulations {bad.tolist()}. "
+                                 "Valid actions are finite and clipped to the action spec.")
+        step_type = np.empty(self._n, dtype=np.int8)
+        reward = np.empty(self._n)
+        step_discount = np.empty(self._n)
+        observation = {key: np.empty((self._n, *spec.shape), spec.dtype)
+                       for key, spec in self._observation_spec.items()}
+        for group in self._groups:
+            reset = self._needs_reset[group.rows]
+            group.reset(np.flatnonzero(reset).astype(np.int32))
+            group.step(np.flatnonzero(~reset).astype(np.int32), actions[group.rows[~reset]])
+            obs, rew, disc, kind = group.outputs(reset)
+            for key in observation:
+                observation[key][group.rows] = obs[key]
+            reward[group.rows], step_discount[group.rows], step_type[group.rows] = rew, disc, kind
+        self._needs_reset = step_type == LAST
+        return BatchedTimeStep(step_type, reward, step_discount, observation)
+
+    # --- the task's interface, per simulation ---------------------------------------------------------------
+    def diagnostics(self) -> dict[str, np.ndarray]:
+        """The task's diagnostics of every simulation's current state, (N, ...) each (units: the task's
+        ``units()``)."""
+        return self._gather(lambda group: group.adapter.diagnostics(group.data))
+
+    def outcomes(self) -> dict[str, np.ndarray]:
+        """The task's `OUTCOMES` diagnostics, (N,) each; ask at a simulation's LAST timestep."""
+        names = type(self._groups[0].env.task).OUTCOMES
+        diagnostics = self.diagnostics()
+        return {name: diagnostics[name] for name in names}
+
+    def success(self) -> np.ndarray | None:
+        """(N,) bool: the task's verdict on each simulation's current state (ask at its LAST timestep); None
+        where the task has no notion of success."""
+        if self._groups[0].adapter.success(self._groups[0].data) is None:
+            return None
+        return self._gather(lambda group: {"success": group.adapter.success(group.data)})["success"]
+
+    def _gather(self, per_group) -> dict[str, np.ndarray]:
+        self._check_open()
+        out: dict[str, np.ndarray] = {}
+        for group in self._groups:
+            for key, value in per_group(group).items():
+                value = np.asarray(value)
+                if key not in out:
+                    out[key] = np.zeros((self._n, *value.shape[1:]), value.dtype)
+                out[key][group.rows] = value
+        return out
+
+    def close(self) -> None:
+        """Frees the composer environments and batches; later calls raise."""
+        for group in self._groups:
+            group.env.close()
+        self._groups = []
+        self._closed = True
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise ValueError("this BatchedEnv is closed.")
