@@ -63,7 +63,7 @@ def tip_to_target_distance(data, ids: dict, target: np.ndarray) -> np.ndarray:
 def reacher_diagnostics(data, ids: dict, goal: np.ndarray) -> dict[str, np.ndarray]:
     """The arm's diagnostics (`flexsuite.entities.arm.diagnostics`), the goal (m, (..., 3)) and the
     horizontal tip-to-goal distance (m, (...))."""
-    return {**arm.diagnostics(data, ids), "goal_position": np.array(np.broadcast_to(goal, np.shape(goal))),
+    return {**arm.diagnostics(data, ids), "goal_position": np.array(goal),
             "tip_to_goal_distance": tip_to_target_distance(data, ids, goal)}
 
 

@@ -1,0 +1,194 @@
+"""`flexsuite.batched.BatchedEnv` against the suite's own environments: the same episodes, bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexsuite import suite
+from flexsuite.batched import FIRST, LAST, MID, BatchedEnv
+from flexsuite.tasks.base import EPISODE_STEPS
+
+# Levels and seeds mixed in one BatchedEnv: levels 0, 1 and 8, a level repeated, and a seed repeated at another
+# level. `reach` has more rigid arms: random actions reach the goal in about a quarter of level-0 episodes.
+MIXES = {
+    "reach": ([0, 8, 0, 1, 0, 0], [3, 4, 5, 6, 7, 8]),
+    "stay": ([0, 8, 1, 8], [3, 4, 5, 3]),
+    "throw": ([0, 8, 1, 8], [3, 4, 5, 3]),
+    "walk": ([8, 0, 1], [3, 4, 5]),
+}
+DOMAINS = {"reach": "flex_reacher", "stay": "flex_reacher", "throw": "flex_thrower", "walk": "flex_ant"}
+STEPS = 450  # two resets in every simulation
+
+
+def run_side_by_side(task: str, sensors: str, steps: int = STEPS):
+    """Steps a BatchedEnv and one suite environment per simulation under the same random actions, asserting
+    identical timesteps; returns the (step, simulation) pairs of early (terminal) ends."""
+    levels, seeds = MIXES[task]
+    domain = DOMAINS[task]
+    batched = BatchedEnv(domain, task, flex=levels, sensors=sensors, seeds=seeds)
+    references = [suite.load(domain, task, task_kwargs=dict(flex=level, sensors=sensors, random=seed))
+                  for level, seed in zip(levels, seeds, strict=True)]
+    spec = references[0].observation_spec()
+    assert {k: (v.shape, v.dtype) for k, v in batched.observation_spec().items()} == {
+        k: (v.shape, v.dtype) for k, v in spec.items()}
+    rng = np.random.default_rng(0)  # reaches the goal early in 9 reach episodes
+    shape = (len(seeds), *batched.action_spec().shape)
+    batch_step, ref_steps = batched.reset(), [env.reset() for env in references]
+    early, lengths = [], np.zeros(len(seeds), dtype=int)
+    for t in range(steps):
+        assert set(batch_step.observation) == set(spec)
+        for key, value in batch_step.observation.items():
+            assert value.dtype == spec[key].dtype and value.shape == (len(seeds), *spec[key].shape)
+            np.testing.assert_array_equal(value, np.stack([ts.observation[key] for ts in ref_steps]), err_msg=key)
+        np.testing.assert_array_equal(batch_step.step_type, [int(ts.step_type) for ts in ref_steps])
+        first = batch_step.first()
+        assert np.isnan(batch_step.reward[first]).all() and np.isnan(batch_step.discount[first]).all()
+        np.testing.assert_array_equal(batch_step.reward[~first], [ts.reward for ts in ref_steps if not ts.first()])
+        np.testing.assert_array_equal(batch_step.discount[~first],
+                                      [ts.discount for ts in ref_steps if not ts.first()])
+        lengths = np.where(first, 0, lengths + 1)
+        last = batch_step.last()
+        if last.any() or t % 100 == 0:
+            check_task_interface(batched, references)
+        early += [(t, i) for i in np.flatnonzero(last & (lengths < EPISODE_STEPS))]
+        actions = rng.uniform(-1.5, 1.5, shape)  # beyond the spec: clipped for the costs
+        batch_step = batched.step(actions)
+        ref_steps = [env.step(action) for env, action in zip(references, actions, strict=True)]
+    batched.close()
+    return early, batch_step
+
+
+def check_task_interface(batched: BatchedEnv, references) -> None:
+    diagnostics = batched.diagnostics()
+    for i, env in enumerate(references):
+        expected = env.task.diagnostics(env.physics)
+        assert set(diagnostics) == set(expected)
+        for key, value in expected.items():
+            np.testing.assert_array_equal(diagnostics[key][i], value, err_msg=key)
+        for key, value in env.task.outcomes(env.physics).items():
+            assert batched.outcomes()[key][i] == value
+    success = batched.success()
+    verdicts = [env.task.success(env.physics) for env in references]
+    if verdicts[0] is None:
+        assert success is None
+    else:
+        np.testing.assert_array_equal(success, verdicts)
+
+
+@pytest.mark.parametrize("sensors", ["angles", "imu", "both"])
+@pytest.mark.parametrize("task", ["reach", "stay", "throw", "walk"])
+def test_batched_episodes_are_the_suites_bit_for_bit(task, sensors):
+    early, _ = run_side_by_side(task, sensors)
+    if task == "reach":  # the goal ends some episodes early (discount 0) and only that simulation resets
+        assert early, "no reach episode ended at the goal; the early-termination path went untested"
+
+
+def test_an_early_end_resets_only_its_simulation():
+    levels, seeds = MIXES["reach"]
+    env = BatchedEnv("flex_reacher", "reach", flex=levels, seeds=seeds)
+    rng = np.random.default_rng(0)  # reaches the goal early in 9 reach episodes
+    env.reset()
+    for _ in range(EPISODE_STEPS - 1):
+        timestep = env.step(rng.uniform(-1.5, 1.5, (len(seeds), 1)))
+        ended = timestep.last()
+        if ended.any():
+            assert (timestep.discount[ended] == 0.0).all()  # at the goal: terminal
+            assert env.success()[ended].all()
+            actions = np.where(ended[:, None], np.nan, 0.0)  # the resetting rows' actions are ignored
+            following = env.step(actions)
+            assert (following.step_type[ended] == FIRST).all() and (following.step_type[~ended] == MID).all()
+            assert np.isnan(following.reward[ended]).all() and np.isfinite(following.reward[~ended]).all()
+            return
+    pytest.fail("no simulation reached its goal before the time limit")
+
+
+def test_threads_give_identical_results():
+    results = []
+    for threads in (1, 2):
+        env = BatchedEnv("flex_thrower", "throw", flex=[0, 8, 4, 8, 1], seeds=[9, 8, 7, 6, 5], sensors="both",
+                         threads=threads)
+        rng = np.random.default_rng(2)
+        steps = [env.reset()]
+        steps += [env.step(rng.uniform(-1, 1, (5, 1))) for _ in range(220)]
+        results.append((steps, env.diagnostics()))
+    (one, diag_one), (two, diag_two) = results
+    for a, b in zip(one, two, strict=True):
+        np.testing.assert_array_equal(a.step_type, b.step_type)
+        np.testing.assert_array_equal(a.reward, b.reward)
+        np.testing.assert_array_equal(a.discount, b.discount)
+        for key in a.observation:
+            np.testing.assert_array_equal(a.observation[key], b.observation[key])
+    for key in diag_one:
+        np.testing.assert_array_equal(diag_one[key], diag_two[key])
+    assert (one[-1].step_type == MID).all() and (one[201].step_type == FIRST).all()
+
+
+def test_step_before_reset_starts_every_episode():
+    env = BatchedEnv("flex_reacher", "stay", flex=4, seeds=0, n=3)
+    assert env.seeds == (0, 1, 2)
+    timestep = env.step(np.full((3, 1), np.nan))  # every row resets: actions ignored
+    assert (timestep.step_type == FIRST).all()
+    reference = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=4, random=2)).reset()
+    np.testing.assert_array_equal(timestep.observation["tip_to_goal"][2], reference.observation["tip_to_goal"])
+    assert (env.step(np.zeros((3, 1))).step_type == MID).all()
+    env.close()
+    with pytest.raises(ValueError, match="closed"):
+        env.reset()
+
+
+def test_an_unhealthy_ant_ends_its_episode_with_discount_zero():
+    # The ant rarely falls by itself, so both sides start simulation 0 upside down, 0.5 m up (unhealthy).
+    env = BatchedEnv("flex_ant", "walk", flex=[8, 8], seeds=[0, 1])
+    reference = suite.load("flex_ant", "walk", task_kwargs=dict(flex=8, random=0))
+    env.reset(), reference.reset()
+    flipped = np.array([0.5, 0.0, 1.0, 0.0, 0.0])  # torso z, then the quaternion (w, x, y, z): half a turn about x
+    group = env._groups[0]  # the one level's batch; row 0 is simulation 0
+    group.batch.bind("qpos")[0, 2:7] = flipped
+    group.batch.forward([0])
+    reference.physics.data.qpos[2:7] = flipped
+    reference.physics.forward()
+    timestep, ref = env.step(np.zeros((2, 8))), reference.step(np.zeros(8))
+    assert ref.last() and ref.discount == 0.0
+    assert timestep.step_type[0] == LAST and timestep.discount[0] == 0.0 and timestep.reward[0] == ref.reward
+    assert timestep.step_type[1] == MID and timestep.discount[1] == 1.0
+    assert env.step(np.zeros((2, 8))).step_type.tolist() == [FIRST, MID]
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(flex=4, seeds=[]), "at least one simulation"),
+    (dict(flex=4, seeds=0, n=0), "at least one simulation"),
+    (dict(flex=[0, 4], seeds=[1, 2, 3]), "inconsistently"),
+    (dict(flex=[0, 4, 8], seeds=0, n=2), "inconsistently"),
+    (dict(flex=9, seeds=[0]), "valid levels are the integers 0..8"),
+    (dict(flex=[0, 2.5], seeds=[0, 1]), "valid levels are the integers 0..8"),
+    (dict(flex=4, seeds=[0], sensors="sonar"), "valid sensor sets are"),
+    (dict(flex=4, seeds=[-1]), "out of range"),
+    (dict(flex=4, seeds=[0], threads=-1), "threads must be"),
+    (dict(flex=4, seeds=[0], random=0), "give seeds"),
+    (dict(flex=4, seeds=[0], terminate_when_unhealthy=True), "does not apply to flex_reacher/reach"),
+])
+def test_bad_arguments_raise_naming_the_valid_choices(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        BatchedEnv("flex_reacher", "reach", **kwargs)
+
+
+def test_unknown_domain_and_task_raise_the_suites_messages():
+    with pytest.raises(ValueError, match="valid domains are"):
+        BatchedEnv("flex_spinner", "spin", flex=4, seeds=[0])
+    with pytest.raises(ValueError, match="valid tasks are"):
+        BatchedEnv("flex_reacher", "throw", flex=4, seeds=[0])
+
+
+def test_bad_actions_raise_naming_the_shape_or_the_simulations():
+    env = BatchedEnv("flex_reacher", "stay", flex=[0, 4, 8], seeds=[0, 1, 2])
+    env.reset()
+    with pytest.raises(ValueError, match=r"\(3, 1\)"):
+        env.step(np.zeros(3))
+    with pytest.raises(ValueError, match=r"\(3, 1\)"):
+        env.step(np.zeros((2, 1)))
+    bad = np.zeros((3, 1))
+    bad[1, 0], bad[2, 0] = np.nan, np.inf
+    with pytest.raises(ValueError, match=r"simulations \[1, 2\]"):
+        env.step(bad)
+    assert (env.step(np.zeros((3, 1))).step_type == MID).all()  # a refused step changed nothing
