@@ -162,6 +162,8 @@ def test_an_unhealthy_ant_ends_its_episode_with_discount_zero():
     (dict(flex=[0, 4, 8], seeds=0, n=2), "inconsistently"),
     (dict(flex=9, seeds=[0]), "valid levels are the integers 0..8"),
     (dict(flex=[0, 2.5], seeds=[0, 1]), "valid levels are the integers 0..8"),
+    (dict(flex="4", seeds=[0]), "valid levels are the integers 0..8"),
+    (dict(flex=np.array([0, 4]), seeds=np.array([0, 1, 2])), "inconsistently"),
     (dict(flex=4, seeds=[0], sensors="sonar"), "valid sensor sets are"),
     (dict(flex=4, seeds=[-1]), "out of range"),
     (dict(flex=4, seeds=[0], threads=-1), "threads must be"),

@@ -121,9 +121,18 @@ class _Group:
         return observation, reward, step_discount, step_type
 
 
+def _as_list(value) -> list | None:
+    """A per-simulation list (a sequence or a 1-d array, not a string) as a list; else None."""
+    if isinstance(value, np.ndarray) and value.ndim == 1:
+        return value.tolist()
+    if isinstance(value, Sequence) and not isinstance(value, str):
+        return list(value)
+    return None
+
+
 def _simulation_count(flex, seeds, n) -> int:
-    sized = {name: len(value) for name, value in (("flex", flex), ("seeds", seeds))
-             if isinstance(value, Sequence) and not isinstance(value, str)}
+    sized = {name: len(value) for name, value in (("flex", _as_list(flex)), ("seeds", _as_list(seeds)))
+             if value is not None}
     if n is not None:
         if isinstance(n, bool) or not isinstance(n, numbers.Integral):
             raise ValueError(f"n must be a positive integer (the number of simulations), got {n!r}.")
@@ -152,10 +161,9 @@ class BatchedEnv:
     def __init__(self, domain: str, task: str, flex: int | Sequence[int], sensors: str = "angles",
                  seeds: Sequence[int] | int = 0, n: int | None = None, threads: int = 1, **task_kwargs) -> None:
         count = _simulation_count(flex, seeds, n)
-        levels = [get_level(level).level for level in (flex if isinstance(flex, Sequence) else [flex] * count)]
-        if isinstance(seeds, Sequence):
-            seed_list = list(seeds)
-        else:
+        levels = [get_level(level).level for level in (_as_list(flex) or [flex] * count)]
+        seed_list = _as_list(seeds)
+        if seed_list is None:
             first = check_random(seeds)
             if not isinstance(first, int):
                 raise ValueError(f"seeds must be integer seeds, got {seeds!r}.")
