@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from dm_control.rl.control import PhysicsError
 
 from flexsuite import suite
 from flexsuite.batched import FIRST, LAST, MID, BatchedEnv
@@ -21,13 +22,14 @@ DOMAINS = {"reach": "flex_reacher", "stay": "flex_reacher", "throw": "flex_throw
 STEPS = 450  # two resets in every simulation
 
 
-def run_side_by_side(task: str, sensors: str, steps: int = STEPS):
+def run_side_by_side(task: str, sensors: str, steps: int = STEPS, mix: tuple[list, list] | None = None,
+                     **task_kwargs):
     """Steps a BatchedEnv and one suite environment per simulation under the same random actions, asserting
     identical timesteps; returns the (step, simulation) pairs of early (terminal) ends."""
-    levels, seeds = MIXES[task]
+    levels, seeds = mix or MIXES[task]
     domain = DOMAINS[task]
-    batched = BatchedEnv(domain, task, flex=levels, sensors=sensors, seeds=seeds)
-    references = [suite.load(domain, task, task_kwargs=dict(flex=level, sensors=sensors, random=seed))
+    batched = BatchedEnv(domain, task, flex=levels, sensors=sensors, seeds=seeds, **task_kwargs)
+    references = [suite.load(domain, task, task_kwargs=dict(flex=level, sensors=sensors, random=seed, **task_kwargs))
                   for level, seed in zip(levels, seeds, strict=True)]
     spec = references[0].observation_spec()
     assert {k: (v.shape, v.dtype) for k, v in batched.observation_spec().items()} == {
@@ -82,6 +84,19 @@ def test_batched_episodes_are_the_suites_bit_for_bit(task, sensors):
     early, _ = run_side_by_side(task, sensors)
     if task == "reach":  # the goal ends some episodes early (discount 0) and only that simulation resets
         assert early, "no reach episode ended at the goal; the early-termination path went untested"
+
+
+@pytest.mark.parametrize("task", ["reach", "throw"])
+def test_goal_task_inputs_are_the_suites_bit_for_bit(task):
+    run_side_by_side(task, "angles", steps=230, mix=([0, 8, 4], [1, 2, 3]), task_inputs="goal")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", ["reach", "stay", "throw", "walk"])
+def test_every_level_is_the_suites_bit_for_bit(task):
+    levels = list(range(9))
+    kwargs = dict(terminate_when_unhealthy=False) if task == "walk" else {}
+    run_side_by_side(task, "both", steps=650, mix=(levels, [10 + level for level in levels]), **kwargs)
 
 
 def test_an_early_end_resets_only_its_simulation():
@@ -194,3 +209,16 @@ def test_bad_actions_raise_naming_the_shape_or_the_simulations():
     with pytest.raises(ValueError, match=r"simulations \[1, 2\]"):
         env.step(bad)
     assert (env.step(np.zeros((3, 1))).step_type == MID).all()  # a refused step changed nothing
+
+
+def test_an_invalid_physics_state_raises_physics_error_naming_the_simulation():
+    env = BatchedEnv("flex_reacher", "stay", flex=[4, 4, 0], seeds=[0, 1, 2])
+    env.reset()
+    env._groups[1].batch.bind("qvel")[1, 0] = np.nan  # level 4's second row: simulation 1
+    with pytest.raises(PhysicsError, match=r"simulations \[1\].*BADQVEL"):
+        env.step(np.zeros((3, 1)))
+    reference = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=4, random=1))  # as the suite's does
+    reference.reset()
+    reference.physics.data.qvel[0] = np.nan
+    with pytest.raises(PhysicsError, match="BADQVEL"):
+        reference.step(np.zeros(1))

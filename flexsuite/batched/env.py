@@ -93,16 +93,16 @@ class _Group:
     def _call(self, ids: np.ndarray, call) -> None:
         """Runs a batch call; a MuJoCo error or a new MuJoCo warning (as dm_control's Physics checks) raises
         PhysicsError naming the caller's simulations."""
-        before = self.batch.warning[ids, :, 0].copy()
+        before = self.batch.warning[ids, :, 1].copy()  # (lastinfo, number) per warning
         try:
             call()
         except mujoco_batch.SimulationError as error:
             raise PhysicsError(f"simulations {self.rows[error.ids].tolist()}: {error}") from error
-        warned = (self.batch.warning[ids, :, 0] > before).any(axis=1)
+        warned = (self.batch.warning[ids, :, 1] > before).any(axis=1)
         if warned.any():
             bad = ids[warned]
             names = [mujoco.mjtWarning(k).name for k in np.flatnonzero(
-                self.batch.warning[bad[0], :, 0] > before[np.flatnonzero(warned)[0]])]
+                self.batch.warning[bad[0], :, 1] > before[np.flatnonzero(warned)[0]])]
             raise PhysicsError(f"physics state is invalid in simulations {self.rows[bad].tolist()} "
                                f"(warnings: {', '.join(names)})")
 
