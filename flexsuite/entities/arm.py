@@ -98,9 +98,11 @@ def base_angle(data, ids: dict) -> np.ndarray:
     return data.qpos[..., ids["base_qpos"]]
 
 
-def site_position(data, ids: dict, site: str) -> np.ndarray:
-    """World position of the arm's ``base_site``, ``pseudo_site`` or ``tip_site``, metres, (..., 3)."""
-    return np.array(data.site_xpos[..., ids[site], :])
+def site_position(data, ids: dict, site: str, copy: bool = True) -> np.ndarray:
+    """World position of the arm's ``base_site``, ``pseudo_site`` or ``tip_site``, metres, (..., 3): a copy, or
+    with ``copy=False`` a view of the live field (for a formula that consumes it at once)."""
+    view = data.site_xpos[..., ids[site], :]
+    return np.array(view) if copy else view
 
 
 READERS = {  # observable name -> reader(data, ids), shape (..., k)
@@ -113,7 +115,8 @@ READERS = {  # observable name -> reader(data, ids), shape (..., k)
 
 def rigid_tip_position(data, ids: dict) -> np.ndarray:
     """Where a rigid arm's tip would be at the current base angle, metres, shape (..., 3)."""
-    return observations.point_along(site_position(data, ids, "base_site"), base_angle(data, ids), LINK_LENGTH)
+    return observations.point_along(site_position(data, ids, "base_site", copy=False), base_angle(data, ids),
+                                    LINK_LENGTH)
 
 
 def pseudo_joint_angles(data, ids: dict) -> np.ndarray:

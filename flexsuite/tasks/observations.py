@@ -21,7 +21,10 @@ import numpy as np
 def cos_sin(angle: np.ndarray) -> np.ndarray:
     """``(cos, sin)`` of an angle (radians) on a new last axis: shape (..., 2) for angles of shape (...)."""
     angle = np.asarray(angle, dtype=float)
-    return np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+    out = np.empty((*angle.shape, 2))  # filled in place: np.stack costs several times more per control step
+    np.cos(angle, out=out[..., 0])
+    np.sin(angle, out=out[..., 1])
+    return out
 
 
 def planar_offset(origin: np.ndarray, point: np.ndarray) -> np.ndarray:
@@ -53,14 +56,19 @@ def in_base_frame(angle: np.ndarray, base: np.ndarray, point: np.ndarray) -> np.
     offset = planar_offset(base, point)
     dx, dy = offset[..., 0], offset[..., 1]
     cos, sin = np.cos(angle), np.sin(angle)
-    return np.stack([cos * dx + sin * dy, -sin * dx + cos * dy], axis=-1)
+    out = np.empty((*np.broadcast_shapes(angle.shape, dx.shape), 2))
+    out[..., 0] = cos * dx + sin * dy
+    out[..., 1] = -sin * dx + cos * dy
+    return out
 
 
 def point_along(base: np.ndarray, angle: np.ndarray, length: float) -> np.ndarray:
     """The point `length` metres from `base` ((..., 3)) in the horizontal direction `angle` (radians):
     ``base + length * (cos, sin, 0)``, shape (..., 3)."""
     angle = np.asarray(angle, dtype=float)
-    direction = np.stack([np.cos(angle), np.sin(angle), np.zeros_like(angle)], axis=-1)
+    direction = np.zeros((*angle.shape, 3))
+    np.cos(angle, out=direction[..., 0])
+    np.sin(angle, out=direction[..., 1])
     return np.asarray(base) + length * direction
 
 

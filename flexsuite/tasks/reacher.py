@@ -47,12 +47,13 @@ def start_angle(random_state: np.random.RandomState) -> float:
 # with the arm's `FlexArm.indices` and a target (the goal, the puck) of shape (..., 3), metres.
 def tip_to_target(data, ids: dict, target: np.ndarray) -> np.ndarray:
     """Target minus tip in the horizontal plane, metres, shape (..., 2)."""
-    return observations.planar_offset(arm.site_position(data, ids, "tip_site"), target)
+    return observations.planar_offset(arm.site_position(data, ids, "tip_site", copy=False), target)
 
 
 def target_in_base(data, ids: dict, target: np.ndarray) -> np.ndarray:
     """The target in the arm's base frame (x along the straight arm), metres, shape (..., 2); no bend in it."""
-    return observations.in_base_frame(arm.base_angle(data, ids), arm.site_position(data, ids, "base_site"), target)
+    return observations.in_base_frame(arm.base_angle(data, ids), arm.site_position(data, ids, "base_site", copy=False),
+                                      target)
 
 
 def tip_to_target_distance(data, ids: dict, target: np.ndarray) -> np.ndarray:
@@ -154,7 +155,9 @@ class Reacher(FlexTask):
 
     def terminal(self, physics) -> bool:
         """True at the goal in `reach` (discount 0), never in `stay`."""
-        return bool(reached(self.tip_to_goal_distance(physics), self._terminate_at_goal))
+        if not self._terminate_at_goal:  # `stay`: no distance to compute (this runs twice per control step)
+            return False
+        return bool(reached(self.tip_to_goal_distance(physics), True))
 
     def success(self, physics) -> bool:
         """True while the tip is within the goal threshold."""
