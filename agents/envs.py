@@ -31,11 +31,15 @@ def make_env(cfg, seed: int, flex: int | None = None):
         except ImportError as e:  # a flexsuite install without its suite (dm_control still works)
             raise ValueError(f"flexsuite.suite is not available ({e}); use --suite dm_control") from e
         level = cfg.flex if flex is None else flex
-        task_kwargs = {"flex": level, "sensors": cfg.sensors, "random": seed}
-        if cfg.task_inputs not in (None, "tip"):  # "tip", the default, is also right for tasks without the choice
-            task_kwargs["task_inputs"] = cfg.task_inputs
+        task_kwargs = {"flex": level, "sensors": cfg.sensors, "random": seed, **flexsuite_task_options(cfg)}
         return suite.load(cfg.domain, cfg.task, task_kwargs=task_kwargs)
     raise ValueError(f"unknown suite {cfg.suite!r}; valid: dm_control, flexsuite")
+
+
+def flexsuite_task_options(cfg) -> dict:
+    """The task-specific `suite.load` task_kwargs of a flexsuite Config (besides flex, sensors and random):
+    ``task_inputs`` where it is not the default "tip" (which is also right for tasks without the choice)."""
+    return {} if cfg.task_inputs in (None, "tip") else {"task_inputs": cfg.task_inputs}
 
 
 class ObsFlattener:
@@ -56,12 +60,28 @@ class ObsFlattener:
         self.dim = start
 
     def __call__(self, obs) -> np.ndarray:
+        """One observation -> (dim,) float32."""
         out = np.empty(self.dim, np.float32)
         if self.keys is None:
             out[:] = np.ravel(obs)
         else:
             for k, s in zip(self.keys, self.slices, strict=True):
                 out[s] = np.ravel(obs[k])
+        return out
+
+    def batch(self, obs) -> np.ndarray:
+        """N observations (a dict of (N, *spec.shape) arrays, as `flexsuite.batched.BatchedTimeStep`'s, or one
+        (N, *spec.shape) array) -> (N, dim) float32; row i equals ``self(observation i)`` bit for bit (the same
+        float32 conversion of the same values)."""
+        parts = [obs] if self.keys is None else [obs[k] for k in self.keys]
+        n = len(parts[0])
+        out = np.empty((n, self.dim), np.float32)
+        for part, s in zip(parts, self.slices, strict=True):
+            part = np.asarray(part)
+            if part.shape[:1] != (n,) or int(np.prod(part.shape[1:])) != s.stop - s.start:
+                raise ValueError(f"a batch of observations needs (N, ...) arrays of {s.stop - s.start} values per "
+                                 f"row, one row per observation; got shape {part.shape} beside N = {n}")
+            out[:, s] = part.reshape(n, -1)
         return out
 
 

@@ -4,6 +4,12 @@ Prints one JSON object (mean/std return, success rate, the mean of each of the t
 the thrower's puck displacement in metres) and optionally writes it to --out (an existing file only with
 --force). The environment is seeded with --seed (default 0), separately from the training run's
 environments. Every argument is checked before the evaluation starts.
+
+`flexsuite-eval RUN_DIR --levels 0-8 --episodes 100 [--threads T]` evaluates at several levels at once
+(`agents.batched_eval`: all levels x episodes in one batch of simulations): one JSON object whose "levels"
+holds a row per level (the same measures, and the per-episode returns). There episode k runs from seed
+--seed + k at every level; the one-level evaluation instead runs its episodes back to back on one
+environment seeded with --seed, so the two differ in their episodes' start states after the first.
 """
 
 from __future__ import annotations
@@ -14,6 +20,8 @@ from pathlib import Path
 
 from agents import cli
 from agents import run_dir as rundir
+from flexsuite.argtypes import bounded_int
+from flexsuite.levels import parse_levels
 
 PROG = "flexsuite-eval"
 
@@ -39,10 +47,33 @@ def evaluate_run(run_dir, flex=None, episodes=100, seed=0, which="best") -> dict
             "outcomes": res["outcomes"]}
 
 
+def evaluate_levels(run_dir, levels, episodes=100, seed=0, which="best", threads=1) -> dict:
+    """The evaluation flexsuite-eval --levels prints: a row per level (`LevelResult.summary`); ValueError for a
+    bad argument or run directory."""
+    from agents.batched_eval import evaluate_batched
+
+    run_dir = Path(run_dir)
+    cfg = rundir.read_config(run_dir)
+    if cfg.suite != "flexsuite":
+        raise ValueError(f"--levels applies to flexsuite tasks only; {run_dir} trained on {cfg.suite}")
+    if episodes <= 0:
+        raise ValueError(f"--episodes must be positive, got {episodes}")
+    cli.check_seed(seed)
+    cli.check_seed(seed + episodes - 1, "--seed + --episodes - 1 (the last episode's seed)")
+    rows = evaluate_batched([run_dir], levels, episodes, seed=seed, threads=threads, which=which)
+    return {"run_dir": str(run_dir), "checkpoint": which, "env": cfg.env_key(), "seed": seed,
+            "episode_seeds": f"episode k at each level runs from seed {seed} + k", "episodes": episodes,
+            "levels": [row.summary() for row in rows]}
+
+
 def build_parser() -> cli.Parser:
     p = cli.Parser(prog=PROG, description=__doc__.split("\n\n")[0])
     p.add_argument("run_dir", type=Path)
     p.add_argument("--flex", type=int, default=None, help="flexibility level (default: the training level)")
+    p.add_argument("--levels", nargs="*", default=None, metavar="LEVEL",
+                   help="evaluate at these levels at once (after RUN_DIR): integers and ranges, e.g. 0-8 or 0 4 8")
+    p.add_argument("--threads", type=bounded_int(0, why="0: all CPUs"), default=None,
+                   help="with --levels: the batch's threads (default 1; the results do not depend on it)")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--seed", type=int, default=0, help=f"environment seed, 0..{cli.SEED_LIMIT - 1}")
     p.add_argument("--checkpoint", choices=("best", "latest"), default="best")
@@ -57,9 +88,23 @@ def main(argv=None) -> int:
 
 def _main(argv) -> int:
     args = build_parser().parse_args(argv)
+    levels = None
+    if args.levels is not None:
+        if args.flex is not None:
+            raise cli.UsageError("give --flex or --levels, not both")
+        try:
+            levels = parse_levels(args.levels)
+        except ValueError as e:
+            raise cli.UsageError(f"argument --levels: {e}") from None
+    elif args.threads is not None:
+        raise cli.UsageError("--threads applies to --levels (batched) evaluation only")
     if args.out is not None:
         cli.check_new_file(args.out, args.force, "the result")
-    result = evaluate_run(args.run_dir, args.flex, args.episodes, args.seed, args.checkpoint)
+    if levels is None:
+        result = evaluate_run(args.run_dir, args.flex, args.episodes, args.seed, args.checkpoint)
+    else:
+        result = evaluate_levels(args.run_dir, levels, args.episodes, args.seed, args.checkpoint,
+                                 1 if args.threads is None else args.threads)
     text = json.dumps(result, indent=2)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -5,7 +5,8 @@ Critic: obs -> 400, the action joins at the second layer: [h1, action] -> 300 ->
 Hidden layers: uniform +-1/sqrt(fan_in); output layers uniform +-final_init (Lillicrap et al. 2015).
 
 The same forward code runs with `xp=jax.numpy` (inside the jitted update) and `xp=numpy` (acting on the CPU,
-one observation at a time, where a NumPy pass is several times cheaper than dispatching a jitted call).
+one observation at a time, where a NumPy pass is several times cheaper than dispatching a jitted call, or on a
+batch of N observations, `numpy_actor_batch`, row for row the same numbers).
 
 Optional batch norm (Coach had it on): after every hidden layer's affine map, before the ReLU; `train=True`
 normalises with the batch's statistics and returns updated running statistics, `train=False` uses the running
@@ -141,6 +142,22 @@ def numpy_actor(params_np, stats_np=()):
 
     def act(obs):
         return actor_forward(params_np, obs, stats_np, train=False, xp=np)[0]
+
+    return act
+
+
+def numpy_actor_batch(params_np, stats_np=()):
+    """obs (N, obs_dim) float32 -> (N, act_dim) normalised actions via NumPy in one forward pass, row i bit for
+    bit ``numpy_actor(params_np, stats_np)(obs[i])``.
+
+    The pass runs on the stacked (N, 1, obs_dim) array: NumPy's matmul then multiplies each row by the weights
+    with the vector-matrix kernel of the one-observation pass. A plain (N, obs_dim) @ W matrix product (BLAS
+    gemm) sums in another order and differs from the per-row result in the last bits (up to about 2e-6 for
+    400 x 300 hidden layers, measured), enough to make trajectories drift apart.
+    """
+
+    def act(obs):
+        return actor_forward(params_np, np.asarray(obs)[:, None, :], stats_np, train=False, xp=np)[0][:, 0]
 
     return act
 

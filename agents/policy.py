@@ -3,6 +3,7 @@
     from agents.policy import evaluate, load_policy
     policy = load_policy("logs/flex_reacher-reach-flex4-angles-paper-s0")    # the best/ checkpoint
     result = evaluate(env, policy, episodes=10)    # {"return", "return_std", "success", "episodes"}
+    actions = policy.act_batch(batched_timestep.observation)    # (N, ...) observations -> (N, A) actions
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ class Policy:
         self.scale, self.offset = networks.action_scaling(action_spec)
         self.flatten = envs.ObsFlattener(obs_spec)
         self._act = networks.numpy_actor(self.params, self.stats)
+        self._act_batch = networks.numpy_actor_batch(self.params, self.stats)
 
     def __call__(self, obs) -> np.ndarray:
         """obs: a dm_env observation (dict or array, flattened in spec order) or an already flat 1-D array."""
@@ -36,6 +38,19 @@ class Policy:
         else:
             flat = self.flatten(obs)
         return networks.scale_action(self._act(flat), self.scale, self.offset)
+
+    def act_batch(self, observations) -> np.ndarray:
+        """N observations -> (N, *action shape) actions in one NumPy forward pass; row i is bit for bit
+        ``self(observation i)`` (`networks.numpy_actor_batch`).
+
+        observations: a dict of (N, *spec.shape) arrays (`flexsuite.batched.BatchedTimeStep.observation`) or an
+        already flat (N, obs_dim) array."""
+        flat_given = isinstance(observations, np.ndarray) and observations.ndim == 2
+        if flat_given and observations.shape[1] == self.flatten.dim:
+            flat = observations.astype(np.float32, copy=False)
+        else:
+            flat = self.flatten.batch(observations)
+        return networks.scale_action(self._act_batch(flat), self.scale, self.offset)
 
 
 def episode_success(env) -> bool | None:

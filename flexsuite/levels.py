@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import re
 
 import numpy as np
 
@@ -85,3 +86,33 @@ def get_level(level: object) -> FlexLevel:
     if not 0 <= int(level) < NUM_LEVELS:
         raise ValueError(f"unknown flex level {level!r}; {valid}.")
     return LEVELS[int(level)]
+
+
+def parse_levels(tokens: list[str] | tuple[str, ...]) -> tuple[int, ...]:
+    """Levels from command-line words: integers ("0 4 8") and inclusive ranges ("0-8", "2-4"), mixed freely
+    ("0 2-4 8"), in the order given.
+
+    Raises:
+      ValueError: for no words, a word that is neither an integer nor a range low-high with low <= high, a
+        level outside 0..8 or a level given twice, naming the valid levels.
+    """
+    valid = (f"valid levels are the integers {VALID_LEVELS[0]}..{VALID_LEVELS[-1]}, given as a list "
+             f"(0 4 8) or ranges ({VALID_LEVELS[0]}-{VALID_LEVELS[-1]})")
+    if not tokens:
+        raise ValueError(f"no levels given; {valid}.")
+    levels: list[int] = []
+    for token in tokens:
+        word = re.fullmatch(r"\s*(-?\d+)\s*(?:-\s*(\d+)\s*)?", token)
+        if word is None:
+            raise ValueError(f"cannot read the level {token!r}; {valid}.")
+        low, high = word.groups()
+        span = [int(low)] if high is None else range(int(low), int(high) + 1)
+        if not span:
+            raise ValueError(f"the level range {token!r} is empty (its low end exceeds its high end); {valid}.")
+        for level in span:
+            if level not in VALID_LEVELS:
+                raise ValueError(f"unknown flex level {level} (in {token!r}); {valid}.")
+            if level in levels:
+                raise ValueError(f"level {level} is given twice (in {token!r}); {valid}.")
+            levels.append(level)
+    return tuple(levels)
