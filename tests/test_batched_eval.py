@@ -181,3 +181,14 @@ def test_parse_levels_lists_and_ranges():
     for bad in (["0-9"], ["1.5"], [""], ["1-"], ["3--4"]):
         with pytest.raises(ValueError, match=r"valid levels are the integers 0\.\.8"):
             parse_levels(bad)
+
+
+def test_dm_control_policies_and_other_items_are_refused(reference):
+    policy = load_policy(reference)
+    cartpole = make_config(suite="dm_control", domain="cartpole", task="balance")
+    with pytest.raises(ValueError, match="flexsuite tasks only; policy 0 is a dm_control run"):
+        evaluate_batched([(policy, cartpole)], [0], 1)
+    with pytest.raises(ValueError, match=r"must be a run directory \(str or Path\) or a \(Policy, Config\) pair"):
+        evaluate_batched([policy], [0], 1)
+    with pytest.raises(ValueError, match="no policies given"):
+        evaluate_batched([], [0], 1)
