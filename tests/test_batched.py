@@ -70,6 +70,10 @@ def check_task_interface(batched: BatchedEnv, references) -> None:
             np.testing.assert_array_equal(diagnostics[key][i], value, err_msg=key)
         for key, value in env.task.outcomes(env.physics).items():
             assert batched.outcomes()[key][i] == value
+    np.testing.assert_array_equal(batched.end_effector(), np.stack([env.task.end_effector(env.physics)
+                                                                    for env in references]))
+    assert batched.end_effector_name == type(references[0].task).END_EFFECTOR
+    assert batched.units() == references[0].task.units()
     success = batched.success()
     verdicts = [env.task.success(env.physics) for env in references]
     if verdicts[0] is None:

@@ -7,6 +7,7 @@
     timestep = env.step(np.zeros((4, 1)))         # (N, A) actions
     timestep.step_type, timestep.reward, timestep.discount, timestep.observation["tip_to_goal"]  # (N,), (N, 2)
     env.diagnostics(), env.outcomes(), env.success()   # (N, ...) arrays of the current states
+    env.end_effector()                            # (N, k, 3) metres: the reacher's tip, the puck, the feet
 
 API:
 
@@ -18,7 +19,8 @@ API:
 * ``reset() -> BatchedTimeStep`` (every simulation's next episode, all FIRST), ``step(actions) ->
   BatchedTimeStep`` with actions (N, *action_spec().shape), ``observation_spec()`` / ``action_spec()`` per
   simulation as the suite's environment's, ``diagnostics()``, ``outcomes()`` (dicts of (N, ...) arrays),
-  ``success()`` ((N,) bool, or None where the task has no notion of success), ``close()``.
+  ``success()`` ((N,) bool, or None where the task has no notion of success), ``end_effector()`` ((N, k, 3),
+  the task's ``end_effector``, named by ``end_effector_name``), ``units()`` (the task's), ``close()``.
 * `BatchedTimeStep`: ``step_type`` (N,) int8 (dm_env's FIRST 0, MID 1, LAST 2), ``reward`` and ``discount``
   (N,) float64, ``observation``: exactly the keys, dtypes and per-simulation shapes of the suite's
   ``observation_spec()``, each (N, ...); ``first()``, ``mid()``, ``last()`` give (N,) bool.
@@ -32,8 +34,8 @@ the rewards charge), as `flexsuite.tasks.base.FlexTask` does.
 
 Equivalence: simulation i, with level L and seed s, runs exactly the episodes of ``suite.load(domain, task,
 task_kwargs=dict(flex=L, sensors=S, random=s))`` under the same actions: the same start states, observations,
-rewards, discounts, step types, diagnostics and success, bit for bit (tests/test_batched.py checks every task,
-sensor set and levels 0, 1 and 8, across resets, and threads 1 and 2 against each other).
+rewards, discounts, step types, diagnostics, end-effector and success, bit for bit (tests/test_batched.py checks
+every task, sensor set and levels 0, 1 and 8, across resets, and threads 1 and 2 against each other).
 
 How:
 

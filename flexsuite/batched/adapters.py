@@ -2,7 +2,7 @@
 
 One adapter per composer task class. It holds the per-episode values of each simulation (the goal, the puck's
 start, the ant's start x), taken from the composer task right after that simulation's reset, and evaluates
-observations, rewards, terminal states, success and diagnostics by calling the same readers and pure
+observations, rewards, terminal states, success, diagnostics and the end-effector by calling the same readers and pure
 functions as the composer task (`flexsuite.tasks.observations`, `flexsuite.tasks.rewards`, the readers of
 `flexsuite.entities` and `flexsuite.tasks`), on the batch's (n, ...) fields instead of ``physics.data``.
 """
@@ -65,6 +65,10 @@ class TaskAdapter:
     def diagnostics(self, data: Fields) -> dict[str, np.ndarray]:
         raise NotImplementedError
 
+    def end_effector(self, data: Fields) -> np.ndarray:
+        """The task's end-effector (``task.end_effector``), metres, (n, k, 3)."""
+        raise NotImplementedError
+
 
 class ReacherAdapter(TaskAdapter):
     """`reach` and `stay`: the goal per simulation."""
@@ -100,6 +104,9 @@ class ReacherAdapter(TaskAdapter):
     def diagnostics(self, data: Fields) -> dict[str, np.ndarray]:
         return reacher.reacher_diagnostics(data, self.ids, self.goal)
 
+    def end_effector(self, data: Fields) -> np.ndarray:
+        return reacher.tip_end_effector(data, self.ids)
+
 
 class ThrowerAdapter(TaskAdapter):
     """`throw`: the puck's start per simulation."""
@@ -134,6 +141,9 @@ class ThrowerAdapter(TaskAdapter):
     def diagnostics(self, data: Fields) -> dict[str, np.ndarray]:
         return thrower.thrower_diagnostics(data, self.ids, self.puck_body, self.puck_start)
 
+    def end_effector(self, data: Fields) -> np.ndarray:
+        return thrower.puck_end_effector(data, self.puck_body)
+
 
 class WalkAdapter(TaskAdapter):
     """`walk`: the torso's x at the episode's start and before each step, per simulation."""
@@ -167,6 +177,9 @@ class WalkAdapter(TaskAdapter):
     def diagnostics(self, data: Fields) -> dict[str, np.ndarray]:
         return walk_task.walk_diagnostics(data, self.ids, self.x_before_step, self.start_x,
                                           self.task.control_timestep)
+
+    def end_effector(self, data: Fields) -> np.ndarray:
+        return ant.feet_positions(data, self.ids)
 
 
 ADAPTERS: dict[type, type[TaskAdapter]] = {  # composer task class -> its adapter

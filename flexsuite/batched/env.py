@@ -272,6 +272,21 @@ class BatchedEnv:
         diagnostics = self.diagnostics()
         return {name: diagnostics[name] for name in names}
 
+    def end_effector(self) -> np.ndarray:
+        """The task's end-effector (``task.end_effector``: the reacher's tip, the thrower's puck, the ant's feet)
+        in every simulation's current state, metres, (N, k, 3); `end_effector_name` names it."""
+        return self._gather(lambda group: {"end_effector": group.adapter.end_effector(group.data)})["end_effector"]
+
+    @property
+    def end_effector_name(self) -> str:
+        """What `end_effector` returns, the task's ``END_EFFECTOR`` ("tip", "puck", "feet")."""
+        return type(self._groups[0].env.task).END_EFFECTOR
+
+    def units(self) -> dict[str, str]:
+        """The unit of every diagnostic and observation key, as the task's ``units()``."""
+        self._check_open()
+        return self._groups[0].env.task.units()
+
     def success(self) -> np.ndarray | None:
         """(N,) bool: the task's verdict on each simulation's current state (ask at its LAST timestep); None
         where the task has no notion of success."""

@@ -229,8 +229,9 @@ class Walk(FlexTask):
         return None
 
     def end_effector(self, physics) -> np.ndarray:
-        """The four feet, metres, shape (4, 3), legs in `flexsuite.entities.ant.LEG_NAMES` order."""
-        return np.array(self._robot.feet_positions(physics))
+        """The four feet, metres, shape (4, 3), legs in `flexsuite.entities.ant.LEG_NAMES` order
+        (`flexsuite.entities.ant.feet_positions`)."""
+        return np.array(ant.feet_positions(physics.data, self._robot.indices))
 
     def scene(self, physics) -> tuple[Drawable, ...]:
         """The ant's geoms, torso centre and feet (`FlexAnt.drawables`)."""

@@ -67,6 +67,11 @@ def reacher_diagnostics(data, ids: dict, goal: np.ndarray) -> dict[str, np.ndarr
             "tip_to_goal_distance": tip_to_target_distance(data, ids, goal)}
 
 
+def tip_end_effector(data, ids: dict) -> np.ndarray:
+    """The reacher's end-effector (`Reacher.end_effector`): the arm's tip, metres, (..., 1, 3)."""
+    return arm.site_position(data, ids, "tip_site")[..., None, :]
+
+
 def reached(distance: np.ndarray, terminate_at_goal: bool) -> np.ndarray:
     """Whether a tip-to-goal distance (metres) ends a `reach` episode (a terminal state: discount 0)."""
     return np.logical_and(terminate_at_goal, rewards.at_goal(distance))
@@ -161,8 +166,8 @@ class Reacher(FlexTask):
         return bool(rewards.at_goal(self.tip_to_goal_distance(physics)))
 
     def end_effector(self, physics) -> np.ndarray:
-        """The arm's tip, metres, shape (1, 3)."""
-        return self._robot.tip_position(physics)[None]
+        """The arm's tip, metres, shape (1, 3) (`tip_end_effector`)."""
+        return tip_end_effector(physics.data, self._robot.indices)
 
     def scene(self, physics) -> tuple[Drawable, ...]:
         """The arm (`FlexArm.drawables`) and the goal as a sphere of the goal threshold."""

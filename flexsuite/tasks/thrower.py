@@ -46,6 +46,11 @@ def thrower_diagnostics(data, ids: dict, puck_body: int, puck_start: np.ndarray)
             "puck_displacement": horizontal_displacement(puck_start, puck)}
 
 
+def puck_end_effector(data, puck_body: int) -> np.ndarray:
+    """The thrower's end-effector (`Thrower.end_effector`): the puck's centre, metres, (..., 1, 3)."""
+    return position_of(data, puck_body)[..., None, :]
+
+
 class Thrower(FlexTask):
     """Throw the puck: only the energy penalty per step, and at the last of 200 steps a reward of
     `rewards.THROW_REWARD_PER_METRE` per metre of horizontal puck displacement. ``task_inputs``
@@ -115,8 +120,8 @@ class Thrower(FlexTask):
         return bool(throw_success(self.puck_displacement(physics)))
 
     def end_effector(self, physics) -> np.ndarray:
-        """The puck's centre, metres, shape (1, 3)."""
-        return self._puck.position(physics)[None]
+        """The puck's centre, metres, shape (1, 3) (`puck_end_effector`)."""
+        return puck_end_effector(physics.data, self._puck.body_id)
 
     def scene(self, physics) -> tuple[Drawable, ...]:
         """The arm (`FlexArm.drawables`) and the puck (`Puck.drawables`)."""
