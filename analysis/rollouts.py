@@ -1,9 +1,10 @@
-"""Random-policy rollouts for the information analysis (the paper's Fig. 4), behind one function.
+"""Random-policy rollouts for the information analysis (the paper's Fig. 4): `Rollouts` and the dm_env collector.
 
 `collect_random_policy` steps a flexsuite environment through ``dm_env`` with uniformly random actions and
 returns every step's observation (by key), reward, positions (from ``task.diagnostics``, and the end-effector
-from `end_effector`) and episode label. It is the only place that touches the environments, so a faster
-batched collector can replace it with the same return type.
+from `end_effector`) and episode label. `analysis.batched_rollouts.collect_random_policy_batched` collects the
+same `Rollouts` through one `flexsuite.batched.BatchedEnv` (``flexsuite-mi``'s default), and
+`analysis.rollouts_io` saves and loads them (``.npz``).
 
 Constant channels: some observation channels are constant by construction (the planar arm's vertical
 acceleration and its gyro about the horizontal axes, declared by the entity and listed by
@@ -34,9 +35,18 @@ def default_task(domain: str) -> str:
 def position_keys(env) -> tuple[str, ...]:
     """The diagnostics of ``env``'s task that are positions in metres (their unit, from ``task.units()``, is
     "m" and their name ends in ``_position`` or ``_positions``): what ``--position`` may name."""
-    units = env.task.units()
-    return tuple(k for k in env.task.diagnostics(env.physics)
-                 if units.get(k) == "m" and k.endswith(("_position", "_positions")))
+    return position_names(env.task.diagnostics(env.physics), env.task.units())
+
+
+def position_names(diagnostics: Sequence[str], units: dict[str, str]) -> tuple[str, ...]:
+    """The names among ``diagnostics`` that are positions in metres (unit "m", name ending in ``_position`` or
+    ``_positions``), in their order."""
+    return tuple(k for k in diagnostics if units.get(k) == "m" and k.endswith(("_position", "_positions")))
+
+
+def end_effector_key(label: str) -> str:
+    """The positions key of a task's end-effector, from its ``END_EFFECTOR`` label: ``<label>_position``."""
+    return f"{label}_position"
 
 
 def end_effector(env) -> tuple[str, np.ndarray]:
@@ -52,7 +62,7 @@ def end_effector(env) -> tuple[str, np.ndarray]:
     if not callable(getattr(task, "end_effector", None)):
         raise ValueError(f"{type(task).__name__} has no end_effector(physics); a flexsuite task declares one "
                          "(see flexsuite.tasks.base.FlexTask).")
-    name = f"{getattr(task, 'END_EFFECTOR', 'end_effector')}_position"
+    name = end_effector_key(getattr(task, "END_EFFECTOR", "end_effector"))
     return name, np.asarray(task.end_effector(physics), dtype=np.float64).reshape(-1)
 
 
@@ -67,7 +77,8 @@ class Rollouts:
       reward: (N,) rewards.
       episode: (N,) integer episode labels 0, 1, ...
       step: (N,) step index within the episode (0 = first step after reset).
-      meta: domain, task, flex, sensors, seed, episodes, end_effector (the key of its positions).
+      meta: domain, task, flex, sensors, seed, episodes, end_effector (the key of its positions), collector
+        ("dm_env": `collect_random_policy`, "batched": `analysis.batched_rollouts`) and n_envs (simulations).
       constant: observation key -> indices of its channels that are constant by construction (declared).
     """
 
@@ -123,6 +134,21 @@ def drop_constant_columns(a: np.ndarray, names: Sequence[str], declared: Sequenc
             [n for n, k in zip(names, keep, strict=True) if not k])
 
 
+def check_budget(episodes: int | None, max_samples: int | None) -> None:
+    """Raises ValueError unless at least one of ``episodes`` and ``max_samples`` is given and each given is >= 1."""
+    if episodes is None and max_samples is None:
+        raise ValueError("give episodes or max_samples.")
+    if (episodes is not None and episodes < 1) or (max_samples is not None and max_samples < 1):
+        raise ValueError(f"episodes and max_samples must be >= 1; got {episodes!r}, {max_samples!r}.")
+
+
+def progress_bar(total: int | None, desc: str):
+    """A tqdm bar of steps on stderr (``total`` None: open-ended)."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="step", file=sys.stderr, desc=desc, leave=False, mininterval=1.0)
+
+
 def observation_keys(domain: str, task: str, flex: int, sensors: str) -> list[str]:
     """The observation keys of a sensor set, in spec order (loads the environment, takes no step)."""
     from flexsuite import suite  # dm_control is imported only when data is collected
@@ -161,23 +187,14 @@ def collect_random_policy(
     from flexsuite.rollout import random_policy, run_episode
     from flexsuite.sensors import constant_channels
 
-    if episodes is None and max_samples is None:
-        raise ValueError("give episodes or max_samples.")
-    if (episodes is not None and episodes < 1) or (max_samples is not None and max_samples < 1):
-        raise ValueError(f"episodes and max_samples must be >= 1; got {episodes!r}, {max_samples!r}.")
+    check_budget(episodes, max_samples)
     env = suite.load(domain, task, task_kwargs=dict(flex=flex, sensors=sensors, random=seed))
     constant = constant_channels(env)
     spec = env.action_spec()
     obs: dict[str, list[np.ndarray]] = {k: [] for k in env.observation_spec()}
     pos: dict[str, list[np.ndarray]] = {}
     reward, episode, step = [], [], []
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        total = max_samples if max_samples is not None else None
-        bar = tqdm(total=total, unit="step", file=sys.stderr, desc=f"{domain}/{task} flex={flex} {sensors}",
-                   leave=False, mininterval=1.0)
+    bar = progress_bar(max_samples, f"{domain}/{task} flex={flex} {sensors}") if progress else None
     n = ep = 0
     ee_name = None
     policy = random_policy(spec, np.random.default_rng(seed))
@@ -211,7 +228,7 @@ def collect_random_policy(
             bar.close()
         env.close()
     meta = dict(domain=domain, task=task, flex=flex, sensors=sensors, seed=seed, episodes=ep,
-                end_effector=ee_name)
+                end_effector=ee_name, collector="dm_env", n_envs=1)
     return Rollouts({k: np.stack(v) for k, v in obs.items()}, {k: np.stack(v) for k, v in pos.items()},
                     np.asarray(reward), np.asarray(episode, dtype=np.int64), np.asarray(step, dtype=np.int64),
                     meta, constant)

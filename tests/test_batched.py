@@ -8,6 +8,7 @@ from dm_control.rl.control import PhysicsError
 
 from flexsuite import suite
 from flexsuite.batched import FIRST, LAST, MID, BatchedEnv
+from flexsuite.sensors import constant_channels
 from flexsuite.tasks.base import EPISODE_STEPS
 
 # Levels and seeds mixed in one BatchedEnv: levels 0, 1 and 8, a level repeated, and a seed repeated at another
@@ -74,6 +75,7 @@ def check_task_interface(batched: BatchedEnv, references) -> None:
                                                                     for env in references]))
     assert batched.end_effector_name == type(references[0].task).END_EFFECTOR
     assert batched.units() == references[0].task.units()
+    assert batched.constant_channels() == constant_channels(references[0])
     success = batched.success()
     verdicts = [env.task.success(env.physics) for env in references]
     if verdicts[0] is None:

@@ -20,7 +20,8 @@ API:
   BatchedTimeStep`` with actions (N, *action_spec().shape), ``observation_spec()`` / ``action_spec()`` per
   simulation as the suite's environment's, ``diagnostics()``, ``outcomes()`` (dicts of (N, ...) arrays),
   ``success()`` ((N,) bool, or None where the task has no notion of success), ``end_effector()`` ((N, k, 3),
-  the task's ``end_effector``, named by ``end_effector_name``), ``units()`` (the task's), ``close()``.
+  the task's ``end_effector``, named by ``end_effector_name``), ``units()`` (the task's), ``constant_channels()``
+  (`flexsuite.sensors.constant_channels`), ``close()``.
 * `BatchedTimeStep`: ``step_type`` (N,) int8 (dm_env's FIRST 0, MID 1, LAST 2), ``reward`` and ``discount``
   (N,) float64, ``observation``: exactly the keys, dtypes and per-simulation shapes of the suite's
   ``observation_spec()``, each (N, ...); ``first()``, ``mid()``, ``last()`` give (N,) bool.

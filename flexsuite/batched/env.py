@@ -16,6 +16,7 @@ from flexsuite import suite
 from flexsuite.batched.adapters import FIELDS, Fields, adapter_for
 from flexsuite.levels import get_level
 from flexsuite.seeding import check_random
+from flexsuite.sensors import constant_channels
 from flexsuite.tasks.base import discount, time_limit_reached
 
 FIRST, MID, LAST = (int(t) for t in (dm_env.StepType.FIRST, dm_env.StepType.MID, dm_env.StepType.LAST))
@@ -286,6 +287,12 @@ class BatchedEnv:
         """The unit of every diagnostic and observation key, as the task's ``units()``."""
         self._check_open()
         return self._groups[0].env.task.units()
+
+    def constant_channels(self) -> dict[str, tuple[int, ...]]:
+        """The observation channels constant by construction, as `flexsuite.sensors.constant_channels` of the
+        suite's environment."""
+        self._check_open()
+        return constant_channels(self._groups[0].env)
 
     def success(self) -> np.ndarray | None:
         """(N,) bool: the task's verdict on each simulation's current state (ask at its LAST timestep); None

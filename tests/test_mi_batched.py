@@ -1,0 +1,93 @@
+"""Batched random-policy collection (analysis.batched_rollouts) against the dm_env collector, the ``.npz``
+rollouts files (analysis.rollouts_io) and ``flexsuite-mi --collect-only`` / ``--rollouts``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("flexsuite.suite", reason="flexsuite.suite is needed to collect rollouts")
+
+from analysis import rollouts
+from analysis.batched_rollouts import collect_random_policy_batched
+
+COLLECTOR_META = ("collector", "n_envs")  # the only meta that says how, not what, was collected
+
+
+def assert_same_rollouts(a: rollouts.Rollouts, b: rollouts.Rollouts, meta: bool = True) -> None:
+    """Equal keys in order, arrays equal bit for bit with equal dtypes, equal constant channels (and meta but
+    for how it was collected)."""
+    assert list(a.observations) == list(b.observations) and list(a.positions) == list(b.positions)
+    pairs = [(f"observation {k}", a.observations[k], b.observations[k]) for k in a.observations]
+    pairs += [(f"position {k}", a.positions[k], b.positions[k]) for k in a.positions]
+    pairs += [(name, getattr(a, name), getattr(b, name)) for name in ("reward", "episode", "step")]
+    for name, x, y in pairs:
+        assert x.dtype == y.dtype and x.shape == y.shape, name
+        np.testing.assert_array_equal(x, y, err_msg=name)
+    assert a.constant == b.constant
+    if meta:
+        assert {k: v for k, v in a.meta.items() if k not in COLLECTOR_META} == {
+            k: v for k, v in b.meta.items() if k not in COLLECTOR_META}
+
+
+def simulation_part(data: rollouts.Rollouts, first: int, count: int) -> rollouts.Rollouts:
+    """Episodes first..first+count-1 of ``data``, relabelled from 0."""
+    part = data.select_episodes(np.arange(first, first + count))
+    part.episode = part.episode - first
+    return part
+
+
+@pytest.mark.parametrize(("domain", "task"), [("flex_reacher", "stay"), ("flex_thrower", "throw"),
+                                              ("flex_ant", "walk")])
+def test_one_simulation_is_the_dm_env_collection_bit_for_bit(domain, task):
+    single = rollouts.collect_random_policy(domain, task, 3, "both", episodes=2, seed=5)
+    batched = collect_random_policy_batched(domain, task, 3, "both", episodes=2, seed=5, n_envs=1)
+    assert_same_rollouts(single, batched)
+    assert batched.meta["collector"] == "batched" and single.meta["collector"] == "dm_env"
+    assert batched.meta["end_effector"] in batched.positions
+
+
+def test_each_simulation_is_its_own_dm_env_collection_with_early_ends():
+    # level-0 `reach` ends at the goal: with seed 0 the first simulation's episodes are 123, 200 and 43 steps
+    batched = collect_random_policy_batched("flex_reacher", "reach", 0, "both", episodes=7, seed=0, n_envs=3)
+    lengths = np.bincount(batched.episode)
+    assert (lengths < 200).any(), "no early end: the variable-length path went untested"
+    first = 0
+    for i, count in enumerate([3, 2, 2]):  # 7 episodes dealt to 3 simulations, simulation-major labels
+        single = rollouts.collect_random_policy("flex_reacher", "reach", 0, "both", episodes=count, seed=i)
+        assert_same_rollouts(single, simulation_part(batched, first, count), meta=False)
+        first += count
+    assert first == batched.meta["episodes"] == 7 and batched.meta["n_envs"] == 3
+    assert np.all(np.diff(batched.episode) >= 0)  # rows sorted by episode, then step
+    np.testing.assert_array_equal(batched.step, np.concatenate([np.arange(n) for n in lengths]))
+
+
+def test_max_samples_finishes_the_episodes_under_way():
+    single = rollouts.collect_random_policy("flex_reacher", "reach", 0, "angles", max_samples=250, seed=1)
+    assert_same_rollouts(single, collect_random_policy_batched("flex_reacher", "reach", 0, "angles",
+                                                               max_samples=250, seed=1, n_envs=1))
+    batched = collect_random_policy_batched("flex_reacher", "reach", 0, "angles", max_samples=500, seed=1,
+                                            n_envs=2)
+    assert 500 <= len(batched) < 500 + 2 * 200
+    # each simulation ran whole episodes, the first ones of its own stream: find where simulation 0's end
+    own = [rollouts.collect_random_policy("flex_reacher", "reach", 0, "angles", episodes=6, seed=1 + i)
+           for i in range(2)]
+    lengths = [np.bincount(r.episode).tolist() for r in (batched, *own)]
+    splits = [k for k in range(1, len(lengths[0]))
+              if lengths[0][:k] == lengths[1][:k] and lengths[0][k:] == lengths[2][:len(lengths[0]) - k]]
+    assert splits, lengths
+    k = splits[0]
+    assert_same_rollouts(simulation_part(own[0], 0, k), simulation_part(batched, 0, k), meta=False)
+    rest = len(lengths[0]) - k
+    assert_same_rollouts(simulation_part(own[1], 0, rest), simulation_part(batched, k, rest), meta=False)
+
+
+def test_bad_arguments_are_refused():
+    with pytest.raises(ValueError, match="episodes or max_samples"):
+        collect_random_policy_batched("flex_reacher", "stay", 0, "angles")
+    with pytest.raises(ValueError, match="n_envs 3 is more than the 2 episodes"):
+        collect_random_policy_batched("flex_reacher", "stay", 0, "angles", episodes=2, n_envs=3)
+    with pytest.raises(ValueError, match="n_envs must be an integer >= 1"):
+        collect_random_policy_batched("flex_reacher", "stay", 0, "angles", episodes=2, n_envs=0)
+    with pytest.raises(ValueError, match="out of range"):
+        collect_random_policy_batched("flex_reacher", "stay", 0, "angles", episodes=2, seed=2**32 - 1, n_envs=2)
