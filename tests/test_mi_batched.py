@@ -91,3 +91,31 @@ def test_bad_arguments_are_refused():
         collect_random_policy_batched("flex_reacher", "stay", 0, "angles", episodes=2, n_envs=0)
     with pytest.raises(ValueError, match="out of range"):
         collect_random_policy_batched("flex_reacher", "stay", 0, "angles", episodes=2, seed=2**32 - 1, n_envs=2)
+
+
+def test_npz_round_trip_keeps_arrays_dtypes_and_meta(tmp_path):
+    from analysis.rollouts_io import load_rollouts, save_rollouts
+
+    data = collect_random_policy_batched("flex_ant", "walk", 2, "both", episodes=2, seed=4, n_envs=2)
+    path = save_rollouts(data, tmp_path / "ant")
+    assert path == str(tmp_path / "ant.npz")
+    back = load_rollouts(path)
+    assert_same_rollouts(data, back)
+    assert back.meta == data.meta and back.constant == data.constant
+    with pytest.raises(ValueError, match="exists"):  # never overwritten silently
+        save_rollouts(data, path)
+    save_rollouts(simulation_part(data, 0, 1), path, overwrite=True)
+    assert len(load_rollouts(path)) == np.count_nonzero(data.episode == 0)
+
+
+def test_loading_refuses_what_is_not_a_rollouts_file(tmp_path):
+    from analysis.rollouts_io import load_rollouts
+
+    with pytest.raises(ValueError, match="does not exist"):
+        load_rollouts(tmp_path / "missing.npz")
+    (tmp_path / "text.npz").write_text("not a zip")
+    with pytest.raises(ValueError, match="is not a rollouts file"):
+        load_rollouts(tmp_path / "text.npz")
+    np.savez(tmp_path / "other.npz", x=np.zeros(3))
+    with pytest.raises(ValueError, match="is not a rollouts file"):
+        load_rollouts(tmp_path / "other.npz")
