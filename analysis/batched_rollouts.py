@@ -37,12 +37,12 @@ from analysis.rollouts import Rollouts, check_budget, end_effector_key, position
 DEFAULT_ENVS = 64  # simulations per BatchedEnv when n_envs is not given (fewer for fewer episodes)
 
 
-def default_envs(episodes: int | None, max_samples: int | None = None) -> int:
-    """`DEFAULT_ENVS`, or fewer where fewer episodes are asked for (``episodes``, or the 200-step episodes
-    ``max_samples`` needs)."""
+def default_envs(episodes: int | None, max_samples: int | None = None, most: int = DEFAULT_ENVS) -> int:
+    """``most`` simulations (`DEFAULT_ENVS`), or fewer where fewer episodes are asked for (``episodes``, or the
+    200-step episodes ``max_samples`` needs)."""
     from flexsuite.tasks.base import EPISODE_STEPS
 
-    wanted = [DEFAULT_ENVS]
+    wanted = [most]
     if episodes is not None:
         wanted.append(episodes)
     if max_samples is not None:

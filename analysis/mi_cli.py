@@ -11,7 +11,12 @@ row: end-effector, bottom row: reward; corrected estimates with intervals on the
 paper-style numbers on the right axis).
 
 Rollouts are collected once per (robot, level) with ``sensors="both"``: sensors do not change the physics,
-so each sensor set's observation is the subset of keys its own environment declares. Columns that are
+so each sensor set's observation is the subset of keys its own environment declares. They come from one
+`flexsuite.batched.BatchedEnv` of ``--envs`` simulations (`analysis.batched_rollouts`; level L's simulation i
+is seeded ``seed + L * envs + i``, so no two simulations of a run share a stream) or, with ``--collector
+dm_env``, from one environment seeded ``seed + L`` (`analysis.rollouts.collect_random_policy`); with one
+simulation both give the same samples. ``--collect-only`` writes them as ``rollouts_<robot>_flex<L>.npz``
+(`analysis.rollouts_io`) and stops; ``--rollouts FILE...`` analyses such files instead of collecting. Columns that are
 constant (to 1e-9 of their magnitude, e.g. the height of a planar arm's tip) or declared constant by their
 entity (the arm's vertical acceleration, its gyro about the horizontal axes) are dropped and listed.
 """
@@ -28,7 +33,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from analysis import rollouts
+from analysis import batched_rollouts, rollouts, rollouts_io
 from analysis.mi import mutual_information
 from flexsuite.argtypes import bounded_int, seed
 from flexsuite.levels import VALID_LEVELS
@@ -36,6 +41,8 @@ from flexsuite.seeding import MAX_SEED
 from flexsuite.sensors import SENSOR_SETS
 
 TARGETS = ("end_effector", "reward")
+DEFAULT_LEVELS = (0, 4, 8)
+COLLECTORS = ("batched", "dm_env")
 # Upper bound of --samples. Collecting the rollouts peaks at about 4.8 kB per sample for the ant (74 float64
 # columns kept as per-step arrays, then stacked; tracemalloc, 2000 samples, sensors "both") and 2.3 kB for the
 # reacher, so 10^6 samples need about 5 GB; the paper's analysis uses 2 x 10^5.
@@ -49,11 +56,12 @@ def _parser() -> argparse.ArgumentParser:
     robots = list(suite.TASKS_BY_DOMAIN)
     p = argparse.ArgumentParser(prog="flexsuite-mi", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--robot", nargs="+", default=[robots[0]], choices=robots)
+    p.add_argument("--robot", nargs="+", default=None, choices=robots, help=f"robots (default: {robots[0]})")
     p.add_argument("--task", default=None,
                    help=f"task (default per robot: {', '.join(map(rollouts.default_task, robots))})")
-    p.add_argument("--levels", nargs="+", type=int, default=[0, 4, 8], choices=VALID_LEVELS, metavar="LEVEL",
-                   help=f"flexibility levels {VALID_LEVELS[0]}..{VALID_LEVELS[-1]}")
+    p.add_argument("--levels", nargs="+", type=int, default=None, choices=VALID_LEVELS, metavar="LEVEL",
+                   help=f"flexibility levels {VALID_LEVELS[0]}..{VALID_LEVELS[-1]} (default: "
+                        f"{' '.join(map(str, DEFAULT_LEVELS))})")
     p.add_argument("--sensors", nargs="+", default=None, choices=SENSOR_SETS,
                    help="sensor sets (default: all of SENSOR_SETS)")
     p.add_argument("--samples", type=bounded_int(1), default=200_000,
@@ -75,7 +83,17 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--ksg-boot", type=bounded_int(0), default=6, help="KSG half-samples for its interval")
     p.add_argument("--no-ksg", action="store_true")
     p.add_argument("--seed", type=seed(MAX_SEED - VALID_LEVELS[-1], "level L's rollouts use seed + L"), default=0,
-                   help="level L's rollouts use seed + L")
+                   help="level L's simulation i uses seed + L * envs + i (dm_env: seed + L)")
+    p.add_argument("--collector", choices=COLLECTORS, default=COLLECTORS[0],
+                   help="batched: one BatchedEnv of --envs simulations; dm_env: one environment")
+    p.add_argument("--envs", type=bounded_int(1), default=batched_rollouts.DEFAULT_ENVS,
+                   help="simulations of the batched collector (fewer where the samples need fewer episodes)")
+    p.add_argument("--threads", type=bounded_int(0, why="0: all CPUs"), default=1,
+                   help="threads of the batched collector")
+    p.add_argument("--collect-only", action="store_true",
+                   help="write the rollouts to --out as rollouts_<robot>_flex<L>.npz and stop")
+    p.add_argument("--rollouts", nargs="+", default=None, metavar="FILE",
+                   help="analyse these rollouts files (--collect-only writes them) instead of collecting")
     p.add_argument("--out", default="results/mi", help="output directory")
     p.add_argument("--no-figure", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -93,61 +111,99 @@ def thin(step: np.ndarray, max_samples: int) -> np.ndarray:
     return np.flatnonzero(step % stride == 0)
 
 
-def analyse(args: argparse.Namespace, log=print) -> list[dict[str, object]]:
-    """Runs the analysis; returns the table rows (one per robot, level, sensors, target, estimator)."""
-    sensor_sets = list(args.sensors or SENSOR_SETS)
-    rows: list[dict[str, object]] = []
+def n_envs(args: argparse.Namespace) -> int:
+    """Simulations of the batched collector: ``--envs``, or fewer where ``--samples`` needs fewer episodes."""
+    return batched_rollouts.default_envs(None, args.samples, most=args.envs)
+
+
+def level_seed(args: argparse.Namespace, level: int) -> int:
+    """The first seed of level ``level``'s rollouts: ``seed + level * envs`` (batched; simulation i adds i) or
+    ``seed + level`` (dm_env, one environment)."""
+    return args.seed + level * (n_envs(args) if args.collector == "batched" else 1)
+
+
+def collect(args: argparse.Namespace, robot: str, task: str, level: int) -> rollouts.Rollouts:
+    """The rollouts of one (robot, level), sensors "both", with ``--collector``."""
+    common = dict(max_samples=args.samples, seed=level_seed(args, level), progress=not args.quiet)
+    if args.collector == "dm_env":
+        return rollouts.collect_random_policy(robot, task, level, "both", **common)
+    return batched_rollouts.collect_random_policy_batched(robot, task, level, "both", n_envs=n_envs(args),
+                                                          threads=args.threads, **common)
+
+
+def rollouts_path(out: str, robot: str, level: int) -> str:
+    """Where ``--collect-only`` writes the rollouts of (robot, level)."""
+    return os.path.join(out, f"rollouts_{robot}_flex{level}.npz")
+
+
+def datasets(args: argparse.Namespace, log=print):
+    """(robot, task, level, Rollouts) for each robot and level: read from ``--rollouts``, else collected."""
+    if args.rollouts:
+        for path in args.rollouts:
+            data = rollouts_io.load_rollouts(path)
+            meta = data.meta
+            log(f"{path}: {meta['domain']}/{meta['task']} flex={meta['flex']}, {len(data)} samples, "
+                f"{meta['episodes']} episodes")
+            yield meta["domain"], meta["task"], meta["flex"], data
+        return
     for robot in args.robot:
         task = args.task or rollouts.default_task(robot)
         for level in args.levels:
             t0 = time.perf_counter()
-            keys = {s: rollouts.observation_keys(robot, task, level, s) for s in SENSOR_SETS}
-            # task inputs are the keys every sensor set has; --obs sensors leaves them out
-            always = set.intersection(*map(set, keys.values())) if args.obs == "sensors" else set()
-            data = rollouts.collect_random_policy(robot, task, level, "both", max_samples=args.samples,
-                                                   seed=args.seed + level, progress=not args.quiet)
+            data = collect(args, robot, task, level)
             log(f"{robot}/{task} flex={level}: {len(data)} samples, {data.meta['episodes']} episodes "
-                f"in {time.perf_counter() - t0:.0f} s")
-            position_key = args.position or data.meta["end_effector"]
-            if position_key not in data.positions:
-                raise ValueError(f"{robot} has no diagnostic {position_key!r}; it has {sorted(data.positions)}.")
-            pos_raw = data.positions[position_key]
-            pos, _, pos_dropped = rollouts.drop_constant_columns(
-                pos_raw, [f"{position_key}[{i}]" for i in range(pos_raw.shape[1])])
-            targets = {"end_effector": (pos, position_key, pos_dropped), "reward": (data.reward[:, None], "reward", [])}
-            ksg_idx = thin(data.step, args.ksg_samples)
-            for s in sensor_sets:
-                obs_keys = [k for k in keys[s] if k not in always]
-                missing = [k for k in obs_keys if k not in data.observations]
-                if missing:
-                    raise ValueError(f"sensor set {s!r} has keys {missing} that sensors='both' does not record.")
-                x, _, dropped = data.informative_matrix(obs_keys)
-                for target, (y, y_name, y_dropped) in targets.items():
-                    base = dict(robot=robot, task=task, level=level, sensors=s, target=target, y=y_name,
-                                x_dims=x.shape[1], y_dims=y.shape[1],
-                                dropped="; ".join(dropped + y_dropped))
-                    if y.shape[1] == 0 or np.ptp(y) == 0:
-                        log(f"  {s} / {target}: {y_name} is constant, skipped")
-                        continue
-                    done = []
-                    for bins in args.bins:
-                        for nreps in args.nreps:
-                            t1 = time.perf_counter()
-                            r = mutual_information(x, y, estimator="ash", bins=bins, nreps=nreps,
-                                                   episodes=data.episode, n_null=args.null, n_boot=args.boot,
-                                                   seed=args.seed, warn=False)
-                            done.append({**base, **_row(r), "label": f"ash{bins}x{2 * nreps + 1}",
-                                         "seconds": time.perf_counter() - t1})
-                    if not args.no_ksg:
+                f"({data.meta['collector']}, {data.meta['n_envs']} simulations) in {time.perf_counter() - t0:.0f} s")
+            yield robot, task, level, data
+
+
+def analyse(args: argparse.Namespace, log=print) -> list[dict[str, object]]:
+    """Runs the analysis; returns the table rows (one per robot, level, sensors, target, estimator)."""
+    sensor_sets = list(args.sensors or SENSOR_SETS)
+    rows: list[dict[str, object]] = []
+    for robot, task, level, data in datasets(args, log):
+        keys = {s: rollouts.observation_keys(robot, task, level, s) for s in SENSOR_SETS}
+        # task inputs are the keys every sensor set has; --obs sensors leaves them out
+        always = set.intersection(*map(set, keys.values())) if args.obs == "sensors" else set()
+        position_key = args.position or data.meta["end_effector"]
+        if position_key not in data.positions:
+            raise ValueError(f"{robot} has no diagnostic {position_key!r}; it has {sorted(data.positions)}.")
+        pos_raw = data.positions[position_key]
+        pos, _, pos_dropped = rollouts.drop_constant_columns(
+            pos_raw, [f"{position_key}[{i}]" for i in range(pos_raw.shape[1])])
+        targets = {"end_effector": (pos, position_key, pos_dropped), "reward": (data.reward[:, None], "reward", [])}
+        ksg_idx = thin(data.step, args.ksg_samples)
+        for s in sensor_sets:
+            obs_keys = [k for k in keys[s] if k not in always]
+            missing = [k for k in obs_keys if k not in data.observations]
+            if missing:
+                raise ValueError(f"sensor set {s!r} has keys {missing} that sensors='both' does not record.")
+            x, _, dropped = data.informative_matrix(obs_keys)
+            for target, (y, y_name, y_dropped) in targets.items():
+                base = dict(robot=robot, task=task, level=level, sensors=s, target=target, y=y_name,
+                            x_dims=x.shape[1], y_dims=y.shape[1],
+                            dropped="; ".join(dropped + y_dropped))
+                if y.shape[1] == 0 or np.ptp(y) == 0:
+                    log(f"  {s} / {target}: {y_name} is constant, skipped")
+                    continue
+                done = []
+                for bins in args.bins:
+                    for nreps in args.nreps:
                         t1 = time.perf_counter()
-                        r = mutual_information(x[ksg_idx], y[ksg_idx], estimator="ksg", k=args.ksg_k,
-                                               episodes=data.episode[ksg_idx], n_null=args.ksg_null,
-                                               n_boot=args.ksg_boot, seed=args.seed, warn=False)
-                        done.append({**base, **_row(r), "label": f"ksg{args.ksg_k}",
+                        r = mutual_information(x, y, estimator="ash", bins=bins, nreps=nreps,
+                                               episodes=data.episode, n_null=args.null, n_boot=args.boot,
+                                               seed=args.seed, warn=False)
+                        done.append({**base, **_row(r), "label": f"ash{bins}x{2 * nreps + 1}",
                                      "seconds": time.perf_counter() - t1})
-                    log(f"  {s:>6} / {target:<12} {x.shape[1]:>2}-D x {y.shape[1]:>2}-D  " + "  ".join(
-                        f"{d['label']} {d['estimate']:.3f} (corr {d['corrected']:.3f})" for d in done))
-                    rows.extend(done)
+                if not args.no_ksg:
+                    t1 = time.perf_counter()
+                    r = mutual_information(x[ksg_idx], y[ksg_idx], estimator="ksg", k=args.ksg_k,
+                                           episodes=data.episode[ksg_idx], n_null=args.ksg_null,
+                                           n_boot=args.ksg_boot, seed=args.seed, warn=False)
+                    done.append({**base, **_row(r), "label": f"ksg{args.ksg_k}",
+                                 "seconds": time.perf_counter() - t1})
+                log(f"  {s:>6} / {target:<12} {x.shape[1]:>2}-D x {y.shape[1]:>2}-D  " + "  ".join(
+                    f"{d['label']} {d['estimate']:.3f} (corr {d['corrected']:.3f})" for d in done))
+                rows.extend(done)
     return rows
 
 
@@ -211,11 +267,56 @@ def markdown_tables(rows: Sequence[dict[str, object]]) -> str:
     return "\n".join(out) + "\n"
 
 
+def check_rollouts_files(p: argparse.ArgumentParser, args: argparse.Namespace) -> list[dict]:
+    """For ``--rollouts``: the files' headers, each a rollouts file of a known robot, task and level with
+    sensors "both", one file per (robot, level), every robot at the same levels; sets ``args.robot`` and
+    ``args.levels`` from them. Else ``p.error`` (one line, exit 2)."""
+    from flexsuite import suite
+
+    if args.collect_only:
+        p.error("argument --rollouts: not allowed with --collect-only (the files are collected already)")
+    given = [flag for flag, value in (("--robot", args.robot), ("--levels", args.levels), ("--task", args.task))
+             if value is not None]
+    if given:
+        p.error(f"argument --rollouts: the files give the robots, tasks and levels; drop {' '.join(given)}")
+    headers, seen, tasks = [], {}, {}
+    for path in args.rollouts:
+        try:
+            header = rollouts_io.read_header(path)
+        except ValueError as error:
+            p.error(f"argument --rollouts: {error}")
+        meta = header["meta"]
+        robot, task, level = meta.get("domain"), meta.get("task"), meta.get("flex")
+        if robot not in suite.TASKS_BY_DOMAIN or task not in suite.TASKS_BY_DOMAIN[robot] or level not in VALID_LEVELS:
+            p.error(f"argument --rollouts: {path!r} holds {robot}/{task} level {level}; valid robots "
+                    f"{', '.join(suite.TASKS_BY_DOMAIN)}, their tasks, levels {VALID_LEVELS[0]}..{VALID_LEVELS[-1]}")
+        if meta.get("sensors") != "both":
+            p.error(f"argument --rollouts: {path!r} was collected with sensors {meta.get('sensors')!r}; the analysis "
+                    "needs sensors 'both' (every sensor set's keys), as --collect-only writes")
+        if (robot, level) in seen:
+            p.error(f"argument --rollouts: {seen[robot, level]!r} and {path!r} both hold {robot} level {level}")
+        if tasks.setdefault(robot, task) != task:
+            p.error(f"argument --rollouts: {robot} files hold the tasks {tasks[robot]} and {task}; give one task")
+        seen[robot, level] = path
+        headers.append(header)
+    levels = {robot: sorted(level for r, level in seen if r == robot) for robot in tasks}
+    if len({tuple(v) for v in levels.values()}) > 1:
+        p.error("argument --rollouts: every robot needs the same levels; the files hold "
+                + "; ".join(f"{robot} levels {' '.join(map(str, v))}" for robot, v in levels.items()))
+    args.robot, args.levels = list(tasks), next(iter(levels.values()))
+    return headers
+
+
 def check_args(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
-    """The checks between arguments, before any work: ``p.error`` (one line, exit 2) naming the valid choices."""
+    """The checks between arguments, before any work: ``p.error`` (one line, exit 2) naming the valid choices.
+    Fills in the defaults of ``--robot`` and ``--levels`` (or, with ``--rollouts``, takes them from the files)."""
     from flexsuite import suite
     from flexsuite.tasks.base import EPISODE_STEPS
 
+    headers = check_rollouts_files(p, args) if args.rollouts is not None else None
+    if headers is None:
+        args.robot = args.robot or [next(iter(suite.TASKS_BY_DOMAIN))]
+        args.levels = args.levels or list(DEFAULT_LEVELS)
     for robot in args.robot:
         tasks = suite.TASKS_BY_DOMAIN[robot]
         if args.task is not None and args.task not in tasks:
@@ -228,22 +329,42 @@ def check_args(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
             if args.position not in valid:
                 p.error(f"argument --position: {args.position!r} is not a position of {robot}; valid: "
                         f"{', '.join(valid)}")
-    if args.samples > MAX_SAMPLES:
-        p.error(f"argument --samples: {args.samples} samples would need about "
-                f"{args.samples * PEAK_BYTES_PER_SAMPLE / 1e9:.3g} GB of memory ({PEAK_BYTES_PER_SAMPLE} bytes per "
-                f"sample); the limit is {MAX_SAMPLES}")
     resampling = ("null", "boot") + (() if args.no_ksg else ("ksg_null", "ksg_boot"))
     resampled = [f"--{name.replace('_', '-')} {getattr(args, name)}" for name in resampling if getattr(args, name)]
-    if resampled and args.samples <= EPISODE_STEPS:
-        p.error(f"argument --samples: {args.samples} samples may be a single episode ({EPISODE_STEPS} steps), but "
-                f"{' '.join(resampled)} need at least 2 episodes: give --samples {EPISODE_STEPS + 1} or more, or "
-                "--null 0 --boot 0 --ksg-null 0 --ksg-boot 0")
-    if args.samples < max(args.bins):
-        p.error(f"argument --samples: {args.samples} samples are fewer than --bins {max(args.bins)} (ASH needs one "
+    if headers is not None:
+        samples, source = min(h["samples"] for h in headers), "--rollouts"
+        few = [h for h in headers if h["meta"]["episodes"] < 2]
+        if resampled and few and not args.collect_only:
+            p.error(f"argument --rollouts: a file holds {few[0]['meta']['episodes']} episode, but "
+                    f"{' '.join(resampled)} need at least 2 episodes: give --null 0 --boot 0 --ksg-null 0 --ksg-boot 0")
+    else:
+        samples, source = args.samples, "--samples"
+        if args.samples > MAX_SAMPLES:
+            p.error(f"argument --samples: {args.samples} samples would need about "
+                    f"{args.samples * PEAK_BYTES_PER_SAMPLE / 1e9:.3g} GB of memory ({PEAK_BYTES_PER_SAMPLE} bytes "
+                    f"per sample); the limit is {MAX_SAMPLES}")
+        if resampled and args.samples <= EPISODE_STEPS and not args.collect_only:
+            p.error(f"argument --samples: {args.samples} samples may be a single episode ({EPISODE_STEPS} steps), "
+                    f"but {' '.join(resampled)} need at least 2 episodes: give --samples {EPISODE_STEPS + 1} or "
+                    "more, or --null 0 --boot 0 --ksg-null 0 --ksg-boot 0")
+        top = level_seed(args, max(args.levels)) + (n_envs(args) - 1 if args.collector == "batched" else 0)
+        if top > MAX_SEED:
+            p.error(f"argument --seed: level {max(args.levels)}'s last simulation would use seed {top} (seed + L * "
+                    f"envs + i with --envs {n_envs(args)}), beyond {MAX_SEED}; give --seed "
+                    f"{args.seed - (top - MAX_SEED)} or less, or fewer --envs")
+        existing = [path for robot in args.robot for level in args.levels
+                    if os.path.exists(path := rollouts_path(args.out, robot, level))]
+        if args.collect_only and existing:
+            p.error(f"argument --out: {existing[0]!r} exists; remove it or choose another --out (rollouts are never "
+                    "overwritten)")
+    if args.collect_only:
+        return
+    if samples < max(args.bins):
+        p.error(f"argument {source}: {samples} samples are fewer than --bins {max(args.bins)} (ASH needs one "
                 "sample per bin)")
-    if not args.no_ksg and min(args.samples, args.ksg_samples) <= args.ksg_k + 1:
+    if not args.no_ksg and min(samples, args.ksg_samples) <= args.ksg_k + 1:
         p.error(f"argument --ksg-samples: KSG with --ksg-k {args.ksg_k} needs more than {args.ksg_k + 1} samples; "
-                f"got --samples {args.samples}, --ksg-samples {args.ksg_samples}")
+                f"got {source} {samples}, --ksg-samples {args.ksg_samples}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -254,6 +375,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     def log(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
+    if args.collect_only:
+        for robot, _, level, data in datasets(args, log):
+            os.makedirs(args.out, exist_ok=True)  # only once there is something to write
+            log(f"wrote {rollouts_io.save_rollouts(data, rollouts_path(args.out, robot, level))}")
+        return 0
     rows = analyse(args, log=log)
     os.makedirs(args.out, exist_ok=True)  # only once there is something to write
     stem = os.path.join(args.out, "mi_" + "_".join(r.replace("flex_", "") for r in args.robot))

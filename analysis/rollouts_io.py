@@ -4,9 +4,10 @@
     data = load_rollouts("rollouts_flex_reacher_flex4.npz")   # equal arrays (dtypes included), equal meta
 
 Layout (``np.savez_compressed``, no pickles): ``header``, a JSON string with ``format`` (`FORMAT`),
-``version`` (`VERSION`), the observation and position keys in order, ``meta`` and ``constant``; the arrays
-``observation_<i>`` and ``position_<i>`` (i-th key of the header, (N, width)), ``reward`` (N,), ``episode``
-and ``step`` (N,) int64. Keys are stored by index because observation keys hold "/" ("flex_arm/base_angle").
+``version`` (`VERSION`), ``samples`` (N), the observation and position keys in order, ``meta`` and
+``constant``; the arrays ``observation_<i>`` and ``position_<i>`` (i-th key of the header, (N, width)),
+``reward`` (N,), ``episode`` and ``step`` (N,) int64. Keys are stored by index because observation keys hold
+"/" ("flex_arm/base_angle").
 """
 
 from __future__ import annotations
@@ -36,8 +37,8 @@ def save_rollouts(data: Rollouts, path: str | os.PathLike, overwrite: bool = Fal
     if os.path.exists(path) and not overwrite:
         raise ValueError(f"{path!r} exists; remove it, choose another path, or pass overwrite=True.")
     try:
-        header = json.dumps(dict(format=FORMAT, version=VERSION, observations=list(data.observations),
-                                 positions=list(data.positions), meta=data.meta,
+        header = json.dumps(dict(format=FORMAT, version=VERSION, samples=len(data),
+                                 observations=list(data.observations), positions=list(data.positions), meta=data.meta,
                                  constant={k: list(v) for k, v in data.constant.items()}))
     except TypeError as error:
         raise ValueError(f"rollouts meta must be JSON values (strings, numbers): {error}") from error

@@ -53,11 +53,13 @@ def test_flexsuite_mi_refuses_bad_arguments_before_any_work(argv, message, tmp_p
 
 
 def test_flexsuite_mi_accepts_the_bounds(monkeypatch):
-    """The smallest valid values pass the checks (and then the work starts)."""
+    """The smallest valid values pass the checks (and then the work starts); the largest seed of the dm_env
+    collector (level L uses seed + L; the batched collector's bound: tests/test_mi_batched.py)."""
     monkeypatch.setattr(mi_cli, "analyse", _no_work)
     with pytest.raises(AssertionError, match="work started"):
         mi_cli.main(["--samples", "201", "--bins", "2", "--nreps", "0", "--ksg-k", "1", "--seed",
-                     str(2**32 - 1 - 8), "--levels", "0", "8", "--robot", "flex_reacher", "--task", "reach"])
+                     str(2**32 - 1 - 8), "--levels", "0", "8", "--robot", "flex_reacher", "--task", "reach",
+                     "--collector", "dm_env"])
 
 
 DEMO_CASES = [

@@ -119,3 +119,109 @@ def test_loading_refuses_what_is_not_a_rollouts_file(tmp_path):
     np.savez(tmp_path / "other.npz", x=np.zeros(3))
     with pytest.raises(ValueError, match="is not a rollouts file"):
         load_rollouts(tmp_path / "other.npz")
+
+
+SMALL = ["--sensors", "angles", "--bins", "10", "--nreps", "1", "--null", "2", "--boot", "2", "--ksg-samples", "300",
+         "--ksg-null", "1", "--ksg-boot", "2", "--no-figure", "--quiet"]
+
+
+def _csv_rows(path) -> list[dict]:
+    import csv
+
+    with open(path) as f:
+        return [{k: v for k, v in row.items() if k != "seconds"} for row in csv.DictReader(f)]
+
+
+def test_cli_collects_to_files_and_analyses_them_as_if_collecting(tmp_path):
+    from analysis import mi_cli
+    from analysis.rollouts_io import load_rollouts
+
+    files = tmp_path / "files"
+    assert mi_cli.main(["--collect-only", "--robot", "flex_reacher", "--levels", "0", "3", "--samples", "400",
+                        "--envs", "2", "--out", str(files), "--quiet"]) == 0
+    paths = [files / "rollouts_flex_reacher_flex0.npz", files / "rollouts_flex_reacher_flex3.npz"]
+    assert sorted(files.iterdir()) == paths  # the rollouts and nothing else
+    for level, path in zip((0, 3), paths, strict=True):  # level L's simulation i: seed + L * envs + i
+        expected = collect_random_policy_batched("flex_reacher", "stay", level, "both", max_samples=400,
+                                                 seed=2 * level, n_envs=2)
+        assert_same_rollouts(expected, load_rollouts(path))
+    assert mi_cli.main(["--rollouts", *map(str, paths), "--out", str(tmp_path / "from_files"), *SMALL]) == 0
+    assert mi_cli.main(["--robot", "flex_reacher", "--levels", "0", "3", "--samples", "400", "--envs", "2",
+                        "--out", str(tmp_path / "collected"), *SMALL]) == 0
+    rows = _csv_rows(tmp_path / "from_files" / "mi_reacher.csv")
+    assert len(rows) == 2 * 2 * 2 and rows == _csv_rows(tmp_path / "collected" / "mi_reacher.csv")
+
+
+def test_cli_one_simulation_gives_the_dm_env_collectors_numbers(tmp_path):
+    from analysis import mi_cli
+
+    argv = ["--robot", "flex_thrower", "--levels", "2", "--samples", "400", *SMALL]
+    assert mi_cli.main([*argv, "--envs", "1", "--out", str(tmp_path / "batched")]) == 0
+    assert mi_cli.main([*argv, "--collector", "dm_env", "--out", str(tmp_path / "dm_env")]) == 0
+    rows = _csv_rows(tmp_path / "batched" / "mi_thrower.csv")
+    assert rows and rows == _csv_rows(tmp_path / "dm_env" / "mi_thrower.csv")
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    """Small rollouts files: reacher levels 0 and 1, the reacher at level 0 again, the ant at level 0, and the
+    reacher with sensors "angles"."""
+    from analysis.rollouts_io import save_rollouts
+
+    out = tmp_path_factory.mktemp("saved")
+    made = {}
+    for name, (domain, task, level, sensors) in {
+            "r0": ("flex_reacher", "stay", 0, "both"), "r1": ("flex_reacher", "stay", 1, "both"),
+            "r0_again": ("flex_reacher", "stay", 0, "both"), "a0": ("flex_ant", "walk", 0, "both"),
+            "angles": ("flex_reacher", "stay", 0, "angles")}.items():
+        data = collect_random_policy_batched(domain, task, level, sensors, episodes=2, n_envs=2)
+        made[name] = save_rollouts(data, out / name)
+    (out / "junk.npz").write_bytes(b"junk")
+    made["junk"] = str(out / "junk.npz")
+    return made
+
+
+BAD_FILES = [  # (files, extra arguments, what the error line must say)
+    (["missing"], [], "does not exist"),
+    (["junk"], [], "is not a rollouts file"),
+    (["angles"], [], "was collected with sensors 'angles'; the analysis needs sensors 'both'"),
+    (["r0", "r0_again"], [], "both hold flex_reacher level 0"),
+    (["r0", "r1", "a0"], [], "every robot needs the same levels; the files hold flex_reacher levels 0 1; flex_ant "
+                             "levels 0"),
+    (["r0"], ["--levels", "0"], "the files give the robots, tasks and levels; drop --levels"),
+    (["r0"], ["--collect-only"], "not allowed with --collect-only"),
+]
+
+
+@pytest.mark.parametrize(("files", "extra", "message"), BAD_FILES)
+def test_cli_refuses_bad_rollouts_files(files, extra, message, saved, tmp_path, capsys):
+    from analysis import mi_cli
+
+    out = tmp_path / "out"
+    paths = [saved.get(name, str(tmp_path / f"{name}.npz")) for name in files]
+    with pytest.raises(SystemExit) as e:
+        mi_cli.main(["--rollouts", *paths, *extra, "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err.splitlines()
+    assert e.value.code == 2 and err[-1].startswith("flexsuite-mi: error: argument --rollouts: ")
+    assert message in err[-1] and not any("Traceback" in line for line in err)
+    assert not out.exists()
+
+
+def test_cli_never_overwrites_rollouts_and_bounds_the_batched_seeds(tmp_path, capsys):
+    from analysis import mi_cli
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "rollouts_flex_reacher_flex4.npz").write_bytes(b"earlier")
+    with pytest.raises(SystemExit) as e:
+        mi_cli.main(["--collect-only", "--levels", "4", "--samples", "400", "--out", str(out), "--quiet"])
+    assert e.value.code == 2 and "rollouts_flex_reacher_flex4.npz' exists" in capsys.readouterr().err
+    assert (out / "rollouts_flex_reacher_flex4.npz").read_bytes() == b"earlier"
+    top = 2**32 - 1 - (8 * 2 + 1)  # level 8's second simulation uses seed + 8 * 2 + 1
+    argv = ["--collect-only", "--levels", "8", "--samples", "400", "--out", str(tmp_path / "new"), "--quiet"]
+    with pytest.raises(SystemExit) as e:
+        mi_cli.main([*argv, "--seed", str(top + 1)])
+    assert e.value.code == 2 and f"give --seed {top} or less" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists()
+    assert mi_cli.main([*argv, "--seed", str(top)]) == 0  # the largest seed is taken
+    assert (tmp_path / "new" / "rollouts_flex_reacher_flex8.npz").is_file()
