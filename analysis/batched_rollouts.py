@@ -50,19 +50,9 @@ def default_envs(episodes: int | None, max_samples: int | None = None, most: int
     return max(1, min(wanted))
 
 
-def collect_random_policy_batched(
-    domain: str,
-    task: str,
-    flex: int,
-    sensors: str,
-    episodes: int | None = None,
-    seed: int = 0,
-    *,
-    max_samples: int | None = None,
-    n_envs: int | None = None,
-    threads: int = 1,
-    progress: bool = False,
-) -> Rollouts:
+def collect_random_policy_batched(domain: str, task: str, flex: int, sensors: str, episodes: int | None = None,
+                                  seed: int = 0, *, max_samples: int | None = None, n_envs: int | None = None,
+                                  threads: int = 1, progress: bool = False) -> Rollouts:
     """Rolls out a uniformly random policy in ``n_envs`` simulations at once and records every step.
 
     Args:
