@@ -45,7 +45,8 @@ DEFAULT_LEVELS = (0, 4, 8)
 COLLECTORS = ("batched", "dm_env")
 # Upper bound of --samples. Collecting the rollouts peaks at about 4.8 kB per sample for the ant (74 float64
 # columns kept as per-step arrays, then stacked; tracemalloc, 2000 samples, sensors "both") and 2.3 kB for the
-# reacher, so 10^6 samples need about 5 GB; the paper's analysis uses 2 x 10^5.
+# reacher, so 10^6 samples need about 5 GB; the paper's analysis uses 2 x 10^5. (That is the dm_env collector;
+# the batched one preallocates one float64 per column and sample and copies one array at a time to order them.)
 MAX_SAMPLES = 1_000_000
 PEAK_BYTES_PER_SAMPLE = 4_800
 
