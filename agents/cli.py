@@ -15,10 +15,11 @@ from collections.abc import Callable
 from pathlib import Path
 
 from agents.config import PRESETS, SUITES, Config, field_kinds
+from flexsuite.seeding import MAX_SEED
 
 EXIT_ERROR = 2
 # The largest seed np.random.RandomState (dm_control's task_kwargs random) accepts, plus one.
-SEED_LIMIT = 2**32
+SEED_LIMIT = MAX_SEED + 1
 
 
 class UsageError(ValueError):

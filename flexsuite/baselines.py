@@ -38,7 +38,8 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 
 from flexsuite import rollout
-from flexsuite.levels import VALID_LEVELS
+from flexsuite.argtypes import seed
+from flexsuite.levels import VALID_LEVELS, parse_levels
 from flexsuite.tasks import ant_gait
 
 Policy = Callable[[object], np.ndarray]  # a dm_env.TimeStep -> an action
@@ -275,16 +276,6 @@ def _task(text: str) -> tuple[str, str]:
     return domain, task
 
 
-def _level(text: str) -> int:
-    try:
-        level = int(text)
-    except ValueError:
-        level = -1
-    if level not in VALID_LEVELS:
-        raise argparse.ArgumentTypeError(f"unknown flex level {text!r}; valid levels are the integers 0..8")
-    return level
-
-
 def _positive(text: str) -> int:
     try:
         value = int(text)
@@ -300,9 +291,10 @@ def build_parser() -> argparse.ArgumentParser:
                                      description="Reference scores (zero, random, scripted) per task and level.")
     parser.add_argument("--tasks", nargs="+", type=_task, default=list(BASELINES), metavar="DOMAIN/TASK",
                         help=f"tasks (default all: {', '.join(f'{d}/{t}' for d, t in BASELINES)})")
-    parser.add_argument("--levels", nargs="+", type=_level, default=list(VALID_LEVELS), help="levels 0..8")
+    parser.add_argument("--levels", nargs="+", default=None, metavar="LEVEL",
+                        help="levels 0..8, as a list (0 4 8) or ranges (0-8); default all")
     parser.add_argument("--episodes", type=_positive, default=20, help="episodes per task, level and policy")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=seed(), default=0, help="seeds the environments and the random policy")
     parser.add_argument("--write", metavar="FILE",
                         help="rewrite the generated block of this Markdown file (created if missing)")
     return parser
@@ -311,6 +303,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    try:
+        args.levels = VALID_LEVELS if args.levels is None else parse_levels(args.levels)
+    except ValueError as e:
+        parser.error(f"argument --levels: {e}")
     if args.write:
         try:
             with open(args.write, encoding="utf-8") as f:

@@ -67,6 +67,8 @@ def _cli(*args):
     (["--tasks", "flex_reacher/throw"], "unknown task 'flex_reacher/throw'; valid tasks are"),
     (["--levels", "9"], "valid levels are the integers 0..8"),
     (["--episodes", "0"], "must be a positive integer"),
+    (["--seed", "-1"], "argument --seed: must be an integer in [0, 4294967295]"),
+    (["--levels", "3-1"], "argument --levels: the level range '3-1' is empty"),
 ])
 def test_cli_errors_are_one_line_with_exit_code_2(args, message, tmp_path):
     target = tmp_path / "out.md"
