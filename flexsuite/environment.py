@@ -12,7 +12,6 @@ from dm_control.composer.observation import updater as observation_updater
 from dm_control.rl import control
 
 from flexsuite.seeding import check_random
-from flexsuite.tasks.base import discount as episode_discount
 
 # Settings we fix: all sensors describe the same instant (legacy_step=False), observation shapes without the
 # singleton buffer axis, the MJCF compiled once (it does not change between episodes), and episodes ended by
@@ -86,11 +85,9 @@ class FlexEnvironment(composer.Environment):
         if physics_is_divergent:
             reward, discount, terminating = 0.0, 0.0, True
         else:
-            # FlexTask's discount and termination both derive from `terminal`: ask it once per step.
             reward = self._task.get_reward(self._physics_proxy)
-            terminal = self._task.terminal(self._physics_proxy)
-            discount = float(episode_discount(terminal)) if terminal else 1.0  # the common case without numpy
-            terminating = terminal or self._task.last_step or self._physics.time() >= self._time_limit
+            discount, ends = self._task.episode_end(self._physics_proxy)  # one `terminal` call for both
+            terminating = ends or self._physics.time() >= self._time_limit
         observation = updater.get_observation()
         if not terminating:
             return dm_env.TimeStep(dm_env.StepType.MID, reward, discount, observation)

@@ -169,11 +169,17 @@ class FlexTask(composer.Task):
         """Whether the current state ends the episode as a terminal state (discount 0): none by default."""
         return False
 
+    def episode_end(self, physics) -> tuple[float, bool]:
+        """(discount, whether the episode ends) after a control step, from one `terminal` call: what
+        `get_discount` and `should_terminate_episode` answer, and what `FlexEnvironment`'s step asks once."""
+        terminal = self.terminal(physics)
+        return (float(discount(terminal)) if terminal else 1.0), (terminal or self.last_step)
+
     def should_terminate_episode(self, physics) -> bool:
-        return self.last_step or self.terminal(physics)
+        return self.episode_end(physics)[1]
 
     def get_discount(self, physics) -> float:
-        return float(discount(self.terminal(physics)))
+        return self.episode_end(physics)[0]
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
         """Quantities for logging that are never observations (units: `units`)."""
