@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import inspect
 import itertools
 import math
 import sys
@@ -170,19 +169,16 @@ class TaskBaselines:
     metrics: Callable[[object], dict[str, float]] = episode_metrics
 
 
-def _ant(make: Callable[..., Policy]) -> PolicyFactory:
-    """A `flexsuite.tasks.ant_gait` policy (made from the level, and the seed where it takes one) as a factory."""
-    takes_seed = "seed" in inspect.signature(make).parameters
-    return lambda env, level, seed: make(level, seed) if takes_seed else make(level)
-
-
 _COMMON = {"zero": zero_policy, "random": random_policy}
 BASELINES: dict[tuple[str, str], TaskBaselines] = {
     ("flex_reacher", "reach"): TaskBaselines({**_COMMON, "pd": pd_policy}),
     ("flex_reacher", "stay"): TaskBaselines({**_COMMON, "pd": pd_policy}),
     ("flex_thrower", "throw"): TaskBaselines({**_COMMON, "open_loop_throw": open_loop_throw_policy}),
-    ("flex_ant", "walk"): TaskBaselines({"zero": _ant(ant_gait.zero_policy), "random": _ant(ant_gait.random_policy),
-                                         "trot": _ant(ant_gait.trot_policy)}),
+    ("flex_ant", "walk"): TaskBaselines({  # the ant's own references (`flexsuite.tasks.ant_gait`)
+        "zero": lambda env, level, seed: ant_gait.zero_policy(level),
+        "random": lambda env, level, seed: ant_gait.random_policy(level, seed),
+        "trot": lambda env, level, seed: ant_gait.trot_policy(level),
+    }),
 }
 
 
