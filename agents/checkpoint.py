@@ -85,9 +85,11 @@ def arrays_to_tree(arrays, template, prefix: str):
 
 
 def write(run_dir: Path, name: str, arrays: dict[str, dict[str, np.ndarray]], meta: dict,
-          faults: Faults = NO_FAULTS) -> Path:
+          faults: Faults = NO_FAULTS, keep_previous: bool = False) -> Path:
     """Atomically replace `run_dir/name` with a checkpoint of `arrays` ({file stem: {key: array}}) + `meta`.
-    `faults.point("checkpoint_file_written", ...)` is called after each array file (`agents.faults`)."""
+    `faults.point("checkpoint_file_written", ...)` is called after each array file (`agents.faults`).
+    `keep_previous` keeps the checkpoint it replaces (the directory `previous` names) until `drop_previous`, so
+    that several run directories checkpointed together can all go back to one step (`rollback`)."""
     run_dir = Path(run_dir)
     for stale in run_dir.glob(f".{name}.tmp-*"):  # left by a killed writer: a directory or a link
         if stale.is_symlink():
@@ -134,19 +136,63 @@ def write(run_dir: Path, name: str, arrays: dict[str, dict[str, np.ndarray]], me
         raise CheckpointWriteError(f"cannot write checkpoint {link}: {e.strerror or e}{hint}; the previous {name}/ "
                               "is intact") from e
     _fsync_path(run_dir)
+    keep = {final.name, old_target} if keep_previous else {final.name}
     for old in run_dir.glob(f".{name}-*"):
-        if old.name != final.name:
+        if old.name not in keep:
             shutil.rmtree(old, ignore_errors=True)
     return final
+
+
+def _generations(run_dir: Path, name: str) -> list[Path]:
+    """The hidden directories of checkpoint `name`, oldest first."""
+    return sorted(p for p in Path(run_dir).glob(f".{name}-*") if p.is_dir() and p.name.rsplit("-", 1)[1].isdigit())
+
+
+def previous(run_dir: Path, name: str) -> Path | None:
+    """The checkpoint directory `write(..., keep_previous=True)` kept beside `run_dir/name`, or None."""
+    link = Path(run_dir) / name
+    current = os.readlink(link) if link.is_symlink() else None
+    older = [p for p in _generations(run_dir, name) if p.name != current]
+    return older[-1] if older else None
+
+
+def drop_previous(run_dir: Path, name: str) -> None:
+    """Remove the checkpoints kept beside `run_dir/name` (all but the one it points to)."""
+    link = Path(run_dir) / name
+    current = os.readlink(link) if link.is_symlink() else None
+    for old in _generations(run_dir, name):
+        if old.name != current:
+            shutil.rmtree(old, ignore_errors=True)
+    _fsync_path(Path(run_dir))
+
+
+def rollback(run_dir: Path, name: str) -> None:
+    """Point `run_dir/name` back at the checkpoint `write(..., keep_previous=True)` kept (atomically, as `write`
+    swaps), then remove the newer one; CheckpointError where none was kept."""
+    run_dir = Path(run_dir)
+    older = previous(run_dir, name)
+    if older is None:
+        raise CheckpointError(f"{run_dir / name} has no earlier checkpoint to go back to")
+    link = run_dir / name
+    newer = os.readlink(link) if link.is_symlink() else None
+    tmp_link = run_dir / f".{name}.tmp-link-{os.getpid()}"
+    if os.path.lexists(tmp_link):
+        tmp_link.unlink()
+    os.symlink(older.name, tmp_link)
+    os.replace(tmp_link, link)
+    _fsync_path(run_dir)
+    if newer is not None:
+        shutil.rmtree(run_dir / newer, ignore_errors=True)
 
 
 def exists(run_dir: Path, name: str) -> bool:
     return (Path(run_dir) / name).exists()
 
 
-def read(run_dir: Path, name: str) -> tuple[dict[str, dict[str, np.ndarray]], dict]:
-    """({file stem: {key: array}}, meta) of `run_dir/name`; CheckpointError if missing or corrupt."""
-    path = Path(run_dir) / name
+def read_meta(run_dir: Path, name: str, target: Path | None = None) -> dict:
+    """The meta.json of checkpoint `run_dir/name` (or of its hidden directory `target`), its digest checked,
+    without reading the arrays; CheckpointError if missing or corrupt."""
+    path = target if target is not None else Path(run_dir) / name
     if path.is_symlink() and not path.exists():
         raise CheckpointError(f"no checkpoint {name!r} in {run_dir}: {path} points to a missing directory "
                               f"({os.readlink(path)}); nothing was changed")
@@ -169,6 +215,13 @@ def read(run_dir: Path, name: str) -> tuple[dict[str, dict[str, np.ndarray]], di
         raise CheckpointError(f"checkpoint {path} is corrupt: {META} is not a JSON object")
     if not has_digest and "format" in meta:  # written with a digest, which is gone
         raise CheckpointError(f"checkpoint {path} is incomplete: {META_DIGEST} is missing")
+    return meta
+
+
+def read(run_dir: Path, name: str) -> tuple[dict[str, dict[str, np.ndarray]], dict]:
+    """({file stem: {key: array}}, meta) of `run_dir/name`; CheckpointError if missing or corrupt."""
+    path = Path(run_dir) / name
+    meta = read_meta(run_dir, name)
     arrays = {}
     for fname, digest in meta.get("files", {}).items():
         fpath = path / fname

@@ -74,6 +74,29 @@ def check_seed(seed: int, flag: str = "--seed") -> None:
         raise UsageError(f"{flag} must be an integer in [0, {SEED_LIMIT - 1}], got {seed}")
 
 
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """The seeds of `--seeds`: integers and inclusive ranges separated by commas or spaces ("0-19", "0,3,7",
+    "0-2 5"), in the order given. UsageError for a word that is neither, an empty range, a seed outside
+    [0, SEED_LIMIT) or a seed given twice."""
+    found: list[int] = []
+    words = text.replace(",", " ").split()
+    if not words:
+        raise UsageError("--seeds names no seeds; give integers or ranges, e.g. --seeds 0-19 or --seeds 0,3,7")
+    for word in words:
+        low, sep, high = word.partition("-")
+        if not (low.isdigit() and (not sep or high.isdigit())):
+            raise UsageError(f"--seeds: cannot read {word!r}; give integers or ranges low-high, e.g. 0-19 or 0,3,7")
+        span = range(int(low), int(high if sep else low) + 1)
+        if not span:
+            raise UsageError(f"--seeds: the range {word!r} is empty (its low end exceeds its high end)")
+        for seed in span:
+            check_seed(seed, "--seeds")
+            if seed in found:
+                raise UsageError(f"--seeds lists seed {seed} twice; each seed is one member of the run")
+            found.append(seed)
+    return tuple(found)
+
+
 # ---- Config's fields as flags ----------------------------------------------------------------------------------
 
 FLAG_HELP = {"suite": f"one of {', '.join(SUITES)}", "flex": "flexibility level 0..8 (flexsuite)",
@@ -114,11 +137,13 @@ def preset_values(name: str) -> str:
     return "(" + ", ".join(f"{p}: {_show(v)}" for p, v in values.items()) + ")"
 
 
-def add_config_flags(parser: argparse.ArgumentParser) -> None:
-    """A `--field-name` flag per Config field (default None: not given), its help naming the presets' values."""
+def add_config_flags(parser: argparse.ArgumentParser, types: dict[str, tuple[Callable, str]] | None = None) -> None:
+    """A `--field-name` flag per Config field (default None: not given), its help naming the presets' values;
+    `types` {field: (parse, help)} replaces a field's parser and help (flexsuite-train's --flex takes levels)."""
     for f in config_fields():
-        help_ = " ".join(x for x in (FLAG_HELP.get(f.name), preset_values(f.name)) if x)
-        parser.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=_converter(f.name), default=None,
+        parse, own_help = (types or {}).get(f.name, (_converter(f.name), FLAG_HELP.get(f.name)))
+        help_ = " ".join(x for x in (own_help, preset_values(f.name)) if x)
+        parser.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=parse, default=None,
                             metavar=f.name.upper(), help=help_)
 
 

@@ -75,9 +75,9 @@ class Trainer:
         self.seeds = seeds(cfg.seed)
         # Environments first: a bad domain/task/flex fails before anything is written.
         self.make_env = env_factory or (lambda seed: envs.make_env(cfg, seed))
-        self.env = self.make_env(self.seeds["train_env"])
         self.eval_env = self.make_env(self.seeds["eval_env"])
-        self.obs_spec, self.action_spec = self.env.observation_spec(), self.env.action_spec()
+        self.env = self._make_train_env()
+        self.obs_spec, self.action_spec = self.eval_env.observation_spec(), self.eval_env.action_spec()
         self.flatten = envs.ObsFlattener(self.obs_spec)
         self.obs_dim, self.act_dim = self.flatten.dim, int(np.prod(self.action_spec.shape))
         self.scale, self.offset = networks.action_scaling(self.action_spec)
@@ -109,6 +109,10 @@ class Trainer:
         else:
             rundir.write_text(self.metrics_path, "")
         self._refresh_actor()
+
+    def _make_train_env(self):
+        """The environment training steps (`agents.multiseed`'s members step a row of a batch instead)."""
+        return self.make_env(self.seeds["train_env"])
 
     @property
     def step(self) -> int:
@@ -184,12 +188,15 @@ class Trainer:
         return max(self.counters.step - self.cfg.heatup_steps, 0) % self.cfg.update_every
 
     # ---- metrics and evaluation -----------------------------------------------------------------------------
+    def _update_count(self) -> int:
+        return int(self.state.updates)
+
     def _train_row(self, ep_return, length, succ, wall, cpu):
         c = self.counters
         losses = self._loss_sums / self._loss_count if self._loss_count else [None] * 3
         row = {"kind": "train", "step": c.step, "episode": c.episode, "return": ep_return,
                "length": length, "success": succ, "critic_loss": _f(losses[0]), "actor_loss": _f(losses[1]),
-               "q_mean": _f(losses[2]), "updates": int(self.state.updates),
+               "q_mean": _f(losses[2]), "updates": self._update_count(),
                "steps_per_s": length / wall if wall > 0 else None,
                "cpu_steps_per_s": length / cpu if cpu > 0 else None, "time_s": round(c.elapsed, 3)}
         self._loss_sums[:] = 0
@@ -246,12 +253,19 @@ class Trainer:
             Part(("rng", "act"), *generator(self.act_rng)),
             Part(("rng", "replay"), *generator(self.replay_rng)),
             Part(("rng", "noise"), self.noise.state_dict, self.noise.load_state_dict),
-            Part(("env_rng", "train"), *env_rngs(self.env)),
+            *self._train_env_parts(),
             Part(("env_rng", "eval"), *env_rngs(self.eval_env)),
             # last: the only part that changes a file
             Part(("metrics_offset",), lambda: self.metrics_path.stat().st_size,
                  lambda size: rundir.truncate(self.metrics_path, size)),
         ]
+
+    def _train_env_parts(self) -> list[Part]:
+        """The training environment's part of a checkpoint: its random states (checkpoints fall between its
+        episodes, so nothing else of it is needed)."""
+        env = self.env
+        return [Part(("env_rng", "train"), lambda: envs.get_random_states(env),
+                     lambda v: envs.set_random_states(env, v))]
 
     def _set_agent(self, arrays) -> None:
         restored = checkpoint.arrays_to_tree(arrays, self.state, "state")
@@ -263,9 +277,10 @@ class Trainer:
         meta = {**self._header("best"), "step": c.step, "episode": c.episode, "eval_return": c.best_return}
         checkpoint.write(self.run_dir, "best", arrays, meta, self.faults)
 
-    def _save_latest(self):
+    def _save_latest(self, keep_previous: bool = False):
         arrays, meta = resumable.save(self._parts())
-        checkpoint.write(self.run_dir, "latest", arrays, {**self._header("latest"), **meta}, self.faults)
+        checkpoint.write(self.run_dir, "latest", arrays, {**self._header("latest"), **meta}, self.faults,
+                         keep_previous=keep_previous)
         self.checkpoint_step = self.counters.step
 
     def _restore(self, arrays: dict, meta: dict):

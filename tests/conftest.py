@@ -7,12 +7,18 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 
+def finished_cli_run(tmp_path_factory, name: str, *extra: str):
+    """A finished `flexsuite-train` run of tests/test_train_cli.py's TINY settings plus `extra` flags, in a new
+    temporary directory `name`/run."""
+    from tests.test_train_cli import _cli
+
+    run_dir = tmp_path_factory.mktemp(name) / "run"
+    r = _cli(run_dir, *extra)
+    assert r.returncode == 0, r.stderr
+    return run_dir
+
+
 @pytest.fixture(scope="session")
 def reference(tmp_path_factory):
     """A finished `flexsuite-train` run of tests/test_train_cli.py's TINY settings; tests only read it (or copy it)."""
-    from tests.test_train_cli import _cli
-
-    run_dir = tmp_path_factory.mktemp("ref") / "run"
-    r = _cli(run_dir)
-    assert r.returncode == 0, r.stderr
-    return run_dir
+    return finished_cli_run(tmp_path_factory, "ref")

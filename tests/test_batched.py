@@ -228,3 +228,78 @@ def test_an_invalid_physics_state_raises_physics_error_naming_the_simulation():
     reference.physics.data.qvel[0] = np.nan
     with pytest.raises(PhysicsError, match="BADQVEL"):
         reference.step(np.zeros(1))
+
+
+def test_resetting_only_the_ended_simulations_matches_the_suite():
+    """The trainer's pattern: step every simulation, then `reset(ended)` in the same call: the reset rows are
+    the suite environments' next episodes, and the next step steps every simulation."""
+    levels, seeds = MIXES["reach"]
+    env = BatchedEnv("flex_reacher", "reach", flex=levels, seeds=seeds)
+    references = [suite.load("flex_reacher", "reach", task_kwargs=dict(flex=level, random=seed))
+                  for level, seed in zip(levels, seeds, strict=True)]
+    observations = env.reset().observation["tip_to_goal"]
+    for ref in references:
+        ref.reset()
+    rng = np.random.default_rng(0)
+    resets = early = 0
+    for _ in range(2 * EPISODE_STEPS):
+        actions = rng.uniform(-1, 1, (len(seeds), 1))
+        timestep = env.step(actions)
+        ref_steps = [ref.step(a) for ref, a in zip(references, actions, strict=True)]
+        assert (timestep.step_type != FIRST).all()  # every simulation stepped
+        np.testing.assert_array_equal(timestep.observation["tip_to_goal"],
+                                      [ts.observation["tip_to_goal"] for ts in ref_steps])
+        ended = np.flatnonzero(timestep.last())
+        if not ended.size:
+            continue
+        first = env.reset(ended)
+        assert first.first().all() and first.reward.shape == (ended.size,) and np.isnan(first.reward).all()
+        np.testing.assert_array_equal(first.observation["tip_to_goal"],
+                                      [references[i].reset().observation["tip_to_goal"] for i in ended])
+        early += int((~timestep.discount[ended].astype(bool)).sum())
+        resets += ended.size
+    assert early and resets > early  # goals reached as well as time limits
+    assert observations.shape == (len(seeds), 2)
+    assert env.reset([]).observation["tip_to_goal"].shape == (0, 2)
+
+
+@pytest.mark.parametrize("task", ["reach", "throw", "walk"])
+def test_a_saved_simulation_state_continues_bit_for_bit(task):
+    levels, seeds = MIXES[task]
+    domain = DOMAINS[task]
+    env, copy = (BatchedEnv(domain, task, flex=levels, seeds=seeds) for _ in range(2))
+    shape = (len(seeds), *env.action_spec().shape)
+    rng = np.random.default_rng(1)
+    env.reset()
+    for _ in range(30):
+        env.step(rng.uniform(-1, 1, shape))
+    for i in range(len(seeds)):
+        copy.set_simulation_state(i, env.simulation_state(i))
+    for _ in range(EPISODE_STEPS + 20):  # past the time limit: the resets draw from the restored streams
+        actions = rng.uniform(-1, 1, shape)
+        a, b = env.step(actions), copy.step(actions)
+        np.testing.assert_array_equal(a.step_type, b.step_type)
+        np.testing.assert_array_equal(a.reward, b.reward)
+        for key in a.observation:
+            np.testing.assert_array_equal(a.observation[key], b.observation[key], err_msg=key)
+    for key, value in env.diagnostics().items():
+        np.testing.assert_array_equal(value, copy.diagnostics()[key], err_msg=key)
+
+
+def test_a_simulation_state_of_another_level_or_task_is_refused():
+    env = BatchedEnv("flex_reacher", "stay", flex=[0, 8], seeds=[0, 1])
+    env.reset()
+    with pytest.raises(ValueError, match="another task or flexibility level"):
+        env.set_simulation_state(0, env.simulation_state(1))  # level 8 has the pseudo-joint, level 0 has none
+    thrower = BatchedEnv("flex_thrower", "throw", flex=0, seeds=0)
+    thrower.reset()
+    with pytest.raises(ValueError, match="has the entries"):
+        env.set_simulation_state(0, thrower.simulation_state(0))
+
+
+@pytest.mark.parametrize("ids, message", [([0, 0], "distinct integers"), ([3], r"\[0, 3\)"), ([[0]], "a list of"),
+                                          ([0.5], "a list of")])
+def test_bad_reset_ids_raise_naming_the_valid_ones(ids, message):
+    env = BatchedEnv("flex_reacher", "stay", flex=4, seeds=0, n=3)
+    with pytest.raises(ValueError, match=message):
+        env.reset(ids)

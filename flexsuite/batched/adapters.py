@@ -36,6 +36,9 @@ class TaskAdapter:
     of success. Subclasses declare the task's own observations, reward, diagnostics and per-episode values."""
 
     robot_readers: ClassVar[dict] = {}
+    # The adapter's per-simulation arrays ((n, ...) attributes) that hold an episode's values: what a simulation's
+    # saved state (`BatchedEnv.simulation_state`) carries besides MuJoCo's integration state.
+    EPISODE_VALUES: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, task: FlexTask, n: int, observation_keys: tuple[str, ...]) -> None:
         self.task = task
@@ -74,6 +77,7 @@ class ReacherAdapter(TaskAdapter):
     """`reach` and `stay`: the goal per simulation."""
 
     robot_readers = arm.READERS
+    EPISODE_VALUES = ("goal",)
 
     def __init__(self, task: reacher.Reacher, n: int, observation_keys: tuple[str, ...]) -> None:
         super().__init__(task, n, observation_keys)
@@ -112,6 +116,7 @@ class ThrowerAdapter(TaskAdapter):
     """`throw`: the puck's start per simulation."""
 
     robot_readers = arm.READERS
+    EPISODE_VALUES = ("puck_start",)
 
     def __init__(self, task: thrower.Thrower, n: int, observation_keys: tuple[str, ...]) -> None:
         super().__init__(task, n, observation_keys)
@@ -149,6 +154,7 @@ class WalkAdapter(TaskAdapter):
     """`walk`: the torso's x at the episode's start and before each step, per simulation."""
 
     robot_readers = ant.READERS
+    EPISODE_VALUES = ("start_x", "x_before_step")
 
     def __init__(self, task: walk_task.Walk, n: int, observation_keys: tuple[str, ...]) -> None:
         super().__init__(task, n, observation_keys)

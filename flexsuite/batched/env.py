@@ -81,6 +81,39 @@ class _Group:
         self.action[ids] = 0.0
         self._call(ids, lambda: self.batch.forward(ids))
 
+    def state_of(self, j: int) -> dict[str, np.ndarray]:
+        """Group row j's whole state: MuJoCo's integration state, the control steps of its episode, the applied
+        action, its seed stream and the adapter's episode values (copies)."""
+        _, keys, pos, has_gauss, cached = self.streams[j].get_state()
+        state = {"integration": self.batch.state[j].copy(), "steps": np.array(self.steps[j]),
+                 "action": self.action[j].copy(), "stream_keys": np.array(keys, dtype=np.uint32),
+                 "stream_position": np.array([pos, has_gauss], dtype=np.int64),
+                 "stream_gaussian": np.array(cached, dtype=np.float64)}
+        for name in self.adapter.EPISODE_VALUES:
+            state["episode_" + name] = np.array(getattr(self.adapter, name)[j])
+        return state
+
+    def set_state_of(self, j: int, state: dict[str, np.ndarray]) -> None:
+        """Puts group row j back in a state `state_of` returned, and recomputes its derived fields."""
+        expected = {"integration", "steps", "action", "stream_keys", "stream_position", "stream_gaussian",
+                    *("episode_" + name for name in self.adapter.EPISODE_VALUES)}
+        if set(state) != expected:
+            raise ValueError(f"a simulation state of this task has the entries {sorted(expected)}, got "
+                             f"{sorted(state)}.")
+        if state["integration"].shape != self.batch.state[j].shape:
+            raise ValueError(f"a simulation state of this model has an integration state of shape "
+                             f"{self.batch.state[j].shape}, got {state['integration'].shape}: a state of another "
+                             "task or flexibility level.")
+        self.batch.state[j] = state["integration"]
+        self.steps[j] = int(state["steps"])
+        self.action[j] = state["action"]
+        pos, has_gauss = (int(v) for v in state["stream_position"])
+        self.streams[j].set_state(("MT19937", state["stream_keys"], pos, has_gauss, float(state["stream_gaussian"])))
+        for name in self.adapter.EPISODE_VALUES:
+            getattr(self.adapter, name)[j] = state["episode_" + name]
+        ids = np.array([j], dtype=np.int32)
+        self._call(ids, lambda: self.batch.forward(ids))
+
     def step(self, ids: np.ndarray, action: np.ndarray) -> None:
         """One control step of simulations `ids` (group rows, sorted) under `action` ((len(ids), A))."""
         if not ids.size:
@@ -214,11 +247,73 @@ class BatchedEnv:
         return self._action_spec
 
     # --- episodes -----------------------------------------------------------------------------------------
-    def reset(self) -> BatchedTimeStep:
-        """Starts the next episode of every simulation; all rows FIRST."""
+    def reset(self, ids: Sequence[int] | np.ndarray | None = None) -> BatchedTimeStep:
+        """Starts the next episode of every simulation (all N rows FIRST), or with ``ids`` of those simulations
+        only: then the timestep has one row per id, in the order of ``ids``, and the other simulations are left
+        as they are (a trainer resets the simulations whose episode ended and steps them all on the next call).
+
+        Raises:
+          ValueError: for ids that are not distinct integers in [0, N).
+        """
         self._check_open()
-        self._needs_reset[:] = True
-        return self._advance(np.zeros((self._n, *self._action_spec.shape)), check=False)
+        if ids is None:
+            self._needs_reset[:] = True
+            return self._advance(np.zeros((self._n, *self._action_spec.shape)), check=False)
+        ids = self._check_ids(ids)
+        starting = np.zeros(self._n, dtype=bool)
+        starting[ids] = True
+        picked = {}  # caller's simulation -> (its group's outputs, its group row)
+        for group in self._groups:
+            reset = starting[group.rows]
+            if reset.any():
+                group.reset(np.flatnonzero(reset).astype(np.int32))
+                outputs = group.outputs(reset)
+                picked.update({int(group.rows[j]): (outputs, int(j)) for j in np.flatnonzero(reset)})
+        self._needs_reset[ids] = False
+        rows = [picked[int(i)] for i in ids]
+        observation = {key: np.array([obs[key][j] for (obs, *_), j in rows], spec.dtype).reshape(-1, *spec.shape)
+                       for key, spec in self._observation_spec.items()}
+        reward, step_discount, step_type = (np.array([out[k][j] for out, j in rows]) for k in (1, 2, 3))
+        return BatchedTimeStep(step_type.astype(np.int8), reward.astype(float), step_discount.astype(float),
+                               observation)
+
+    def _check_ids(self, ids) -> np.ndarray:
+        """`ids` as a 1-d int array of distinct simulations; ValueError naming the valid range."""
+        array = np.asarray(ids)
+        valid = f"distinct integers in [0, {self._n}) (one per simulation)"
+        if array.ndim != 1 or (array.size and not np.issubdtype(array.dtype, np.integer)):
+            raise ValueError(f"ids must be a list of {valid}, got {ids!r}.")
+        if array.size and (array.min() < 0 or array.max() >= self._n or len(set(array.tolist())) != array.size):
+            raise ValueError(f"ids must be {valid}, got {array.tolist()}.")
+        return array.astype(np.int64)
+
+    def simulation_state(self, i: int) -> dict[str, np.ndarray]:
+        """Simulation i's whole state as named arrays (copies), mid-episode included: MuJoCo's integration state
+        (``mjSTATE_INTEGRATION``), the control steps of its episode, its last applied action, its seed stream,
+        the task's episode values (goal, puck start, the ant's start x) and whether its next step resets it.
+        `set_simulation_state` with these arrays continues it bit for bit (a trainer's checkpoint saves them)."""
+        self._check_open()
+        (i,) = self._check_ids([i])
+        group, j = self._locate(i)
+        return {**group.state_of(j), "needs_reset": np.array(self._needs_reset[i])}
+
+    def set_simulation_state(self, i: int, state: dict[str, np.ndarray]) -> None:
+        """Puts simulation i in a state `simulation_state` returned (of a simulation of the same task, sensors
+        and level); ValueError for the state of another model."""
+        self._check_open()
+        (i,) = self._check_ids([i])
+        group, j = self._locate(i)
+        state = dict(state)
+        needs_reset = bool(state.pop("needs_reset", True))
+        group.set_state_of(j, state)
+        self._needs_reset[i] = needs_reset
+
+    def _locate(self, i: int) -> tuple[_Group, int]:
+        for group in self._groups:
+            hit = np.flatnonzero(group.rows == i)
+            if hit.size:
+                return group, int(hit[0])
+        raise AssertionError(i)  # every simulation is in a group
 
     def step(self, actions: np.ndarray) -> BatchedTimeStep:
         """One control step of every simulation under ``actions`` (N, *action shape); a simulation whose

@@ -1,0 +1,221 @@
+"""Multi-seed training (agents.multiseed): each member is its single run, bit for bit with seed_parallel "loop"
+and to a tolerance with "vmap"; the member layout; resume after SIGKILL at any moment, between two members'
+checkpoint writes included; one clear error per bad input."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents import checkpoint, load_policy, train
+from agents.config import make_config
+from agents.envs import make_env
+from agents.loop import TIMING_FIELDS
+from agents.multiseed import MultiSeedTrainer, align_checkpoints, member_configs, member_dir
+from agents.policy import evaluate
+from agents.trainer import Trainer, seeds
+from tests.conftest import finished_cli_run
+from tests.test_train_cli import TINY
+from tests.test_train_cli import _cli as single_cli
+
+SMALL = dict(steps=1000, heatup_steps=200, actor_hidden=(32, 32), critic_hidden=(32, 32), batch_size=16,
+             update_every=10, eval_every_episodes=2, eval_episodes=1, final_eval_episodes=2,
+             checkpoint_every_steps=300)
+MEMBERS = ["--seeds", "0,1", "--flex", "0,8", "--checkpoint-every-steps", "300"]
+
+
+def _rows(run_dir):
+    rows = [json.loads(x) for x in (Path(run_dir) / "metrics.jsonl").read_text().splitlines()]
+    return [{k: v for k, v in r.items() if k not in TIMING_FIELDS} for r in rows]
+
+
+def _summary(run_dir):
+    summary = json.loads((Path(run_dir) / "summary.json").read_text())
+    return {k: v for k, v in summary.items() if k not in ("run_dir", "train_time_s")}
+
+
+def _agent(run_dir):
+    arrays, meta = checkpoint.read(run_dir, "latest")
+    assert meta["done"]
+    return arrays["agent"]
+
+
+def _assert_same_run(single, member):
+    assert _rows(single) == _rows(member)
+    assert _summary(single) == _summary(member)
+    a, b = _agent(single), _agent(member)
+    assert a.keys() == b.keys()
+    for key in a:
+        assert np.array_equal(a[key], b[key]), key
+    best_a, best_b = checkpoint.read(single, "best")[0]["actor"], checkpoint.read(member, "best")[0]["actor"]
+    for key in best_a:
+        assert np.array_equal(best_a[key], best_b[key]), key
+
+
+@pytest.fixture(scope="module")
+def multi_run(tmp_path_factory):
+    """A finished 4-member run (flex_reacher/stay, levels 0 and 8, seeds 0 and 1), seed_parallel "loop"."""
+    root = tmp_path_factory.mktemp("multi")
+    configs = member_configs(make_config("paper", domain="flex_reacher", task="stay", **SMALL), [0, 1], [0, 8])
+    MultiSeedTrainer(configs, root / "run", seed_parallel="loop", progress=False).train()
+    return root / "run", configs
+
+
+def test_each_member_is_its_single_run_bit_for_bit(multi_run, tmp_path):
+    run, configs = multi_run
+    for cfg in configs[::3]:  # levels 0 and 8, seeds 0 and 1
+        Trainer(cfg, tmp_path / f"single-{cfg.flex}-{cfg.seed}", progress=False).train()
+        _assert_same_run(tmp_path / f"single-{cfg.flex}-{cfg.seed}", member_dir(run, cfg, several_levels=True))
+
+
+def test_members_are_ordinary_run_directories(multi_run):
+    run, configs = multi_run
+    assert json.loads((run / "multiseed.json").read_text())["seeds"] == [0, 1]
+    for cfg in configs:
+        directory = run / f"flex{cfg.flex}" / f"seed_{cfg.seed}"
+        assert json.loads((directory / "config.json").read_text())["seed"] == cfg.seed
+        summary = json.loads((directory / "summary.json").read_text())
+        assert summary["steps"] == 1000 and summary["updates"] == 800 and summary["seed"] == cfg.seed
+        policy = load_policy(directory, "best")  # what flexsuite-eval reads: it scores the summary's return
+        final = evaluate(make_env(cfg, seeds(cfg.seed)["final_env"]), policy, cfg.final_eval_episodes)
+        assert final["return"] == summary["final_eval_return"]
+    rows = {cfg.seed: _rows(run / "flex0" / f"seed_{cfg.seed}") for cfg in configs[:2]}
+    assert rows[0] != rows[1]  # the seeds are independent runs
+
+
+def test_members_with_early_episode_ends_match_their_single_runs(tmp_path):
+    """`reach` ends where the tip reaches the goal (often early here), so members reset at different steps."""
+    cfg = make_config("modern", domain="flex_reacher", task="reach", **{**SMALL, "steps": 800})
+    configs = member_configs(cfg, [3], [0, 8])
+    MultiSeedTrainer(configs, tmp_path / "run", seed_parallel="loop", progress=False).train()
+    lengths = []
+    for member_cfg in configs:
+        single = tmp_path / f"single-{member_cfg.flex}"
+        Trainer(member_cfg, single, progress=False).train()
+        _assert_same_run(single, member_dir(tmp_path / "run", member_cfg, several_levels=True))
+        lengths += [r["length"] for r in _rows(single) if r["kind"] == "train"]
+    assert min(lengths) < 200, "no episode ended early: the test would not exercise a member resetting alone"
+
+
+def test_vmap_members_agree_with_single_runs_to_a_tolerance(tmp_path):
+    """XLA's batched matrix products round differently in the last bit: after 20 chunks of 10 updates the
+    parameters agree to 1e-4 (relative to their size), the metrics rows' returns to 1e-5."""
+    cfg = make_config("modern", domain="flex_reacher", task="stay", **{**SMALL, "steps": 400})
+    configs = member_configs(cfg, [0, 1], [4])
+    MultiSeedTrainer(configs, tmp_path / "run", seed_parallel="vmap", progress=False).train()
+    for member_cfg in configs:
+        single = tmp_path / f"single-{member_cfg.seed}"
+        Trainer(member_cfg, single, progress=False).train()
+        member = member_dir(tmp_path / "run", member_cfg, several_levels=False)
+        a, b = _agent(single), _agent(member)
+        for key in a:
+            if a[key].dtype.kind == "f":
+                scale = max(float(np.abs(a[key]).max()), 1e-3)
+                assert np.abs(a[key] - b[key]).max() <= 1e-4 * scale, key
+        returns = [(x["return"], y["return"]) for x, y in zip(_rows(single), _rows(member), strict=True)]
+        assert np.allclose(*zip(*returns, strict=True), rtol=1e-5, atol=1e-5)
+
+
+def _cli(run_dir, *extra, kill=None):
+    """flexsuite-train with tests/test_train_cli.py's tiny settings, as a 4-member run (levels 0 and 8, seeds 0
+    and 1, a checkpoint every 300 steps); `kill` as there."""
+    return single_cli(run_dir, *MEMBERS, *extra, kill=kill)
+
+
+@pytest.fixture(scope="module")
+def cli_reference(tmp_path_factory):
+    """The CLI's multi-seed run (default seed_parallel "vmap"), never killed."""
+    return finished_cli_run(tmp_path_factory, "cli", *MEMBERS)
+
+
+def _assert_same_members(a_run, b_run):
+    for level in (0, 8):
+        for seed in (0, 1):
+            a, b = a_run / f"flex{level}" / f"seed_{seed}", b_run / f"flex{level}" / f"seed_{seed}"
+            assert _rows(a) == _rows(b)
+            assert _summary(a) == _summary(b)
+            agent_a, agent_b = _agent(a), _agent(b)
+            for key in agent_a:
+                assert np.array_equal(agent_a[key], agent_b[key]), key
+
+
+# 4 members, a checkpoint every 300 steps: latest/ writes 1-4 at step 300, 5-8 at step 600.
+@pytest.mark.parametrize("when", ["step:450", "checkpoint:latest:6", "checkpoint:latest:7", "final"])
+def test_sigkill_then_resume_ends_as_the_run_never_killed(cli_reference, tmp_path, when):
+    run = tmp_path / "run"
+    killed = _cli(run, kill=when)
+    assert killed.returncode == -9, killed.stderr
+    steps = {int(checkpoint.read_meta(d, "latest")["step"]) for d in run.glob("flex*/seed_*")
+             if (d / "latest").exists()}
+    if when.startswith("checkpoint:latest:") and int(when.rsplit(":", 1)[1]) > 5:
+        assert steps == {300, 600}, steps  # killed between two members' writes: they disagree
+    resumed = _cli(run, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    _assert_same_members(cli_reference, run)
+
+
+def test_align_checkpoints_goes_back_to_the_step_all_members_kept(tmp_path):
+    dirs = [tmp_path / "a", tmp_path / "b"]
+    for d in dirs:
+        d.mkdir()
+        checkpoint.write(d, "latest", {}, {"step": 300})
+    checkpoint.write(dirs[0], "latest", {}, {"step": 600}, keep_previous=True)
+    assert align_checkpoints(dirs) == 300
+    assert [checkpoint.read_meta(d, "latest")["step"] for d in dirs] == [300, 300]
+    assert checkpoint.previous(dirs[0], "latest") is None  # the newer one is gone
+    checkpoint.write(dirs[1], "latest", {}, {"step": 600}, keep_previous=True)
+    assert checkpoint.previous(dirs[1], "latest") is not None
+    checkpoint.drop_previous(dirs[1], "latest")  # what the trainer does once every member has written
+    assert checkpoint.previous(dirs[1], "latest") is None
+    assert checkpoint.read_meta(dirs[1], "latest")["step"] == 600
+    checkpoint.write(dirs[1], "latest", {}, {"step": 900})  # written without keeping 600
+    with pytest.raises(checkpoint.CheckpointError, match="not written by one multi-seed run"):
+        align_checkpoints(dirs)
+
+
+def test_a_member_without_a_checkpoint_restarts_every_member(tmp_path):
+    first, second = tmp_path / "a", tmp_path / "b"
+    for d in (first, second):
+        d.mkdir()
+        (d / "config.json").write_text("{}")
+    checkpoint.write(first, "latest", {}, {"step": 300})
+    (first / "metrics.jsonl").write_text("{}\n")
+    assert align_checkpoints([first, second]) is None
+    assert sorted(p.name for p in first.iterdir()) == ["config.json"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--seeds", "0,0"], "seed 0 twice"),
+    (["--seeds", "3-1"], "is empty"),
+    (["--seeds", "a"], "cannot read 'a'"),
+    (["--seeds", "0-1", "--flex", "0,0"], "level 0 is given twice"),
+    (["--seeds", "0-1", "--flex", "9"], "unknown flex level 9"),
+    (["--seeds", "0-1", "--overlap-updates", "true"], "--overlap-updates applies to single runs"),
+    (["--seeds", "0-1", "--suite", "dm_control", "--domain", "cartpole", "--task", "balance"],
+     "train dm_control tasks one --seed at a time"),
+    (["--seed-parallel", "loop"], "--seed-parallel applies to several seeds"),
+    (["--seeds", "0-1", "--seed-parallel", "jit"], "invalid choice: 'jit'"),
+    (["--seeds", "0-1", "--threads", "-1"], "expected an integer >= 0"),
+])
+def test_bad_input_is_one_clear_error_and_writes_nothing(tmp_path, capsys, args, message):
+    base = ["--domain", "flex_reacher", "--task", "stay", "--steps", "300", "--run-dir", str(tmp_path / "run")]
+    assert train.main([*base, *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1, err
+    assert not (tmp_path / "run").exists()
+
+
+def test_resume_refuses_new_members_and_a_fresh_start_refuses_the_run(cli_reference, capsys):
+    assert train.main(["--run-dir", str(cli_reference), "--resume", "--seeds", "0-3"]) == 2
+    assert "resume it with those" in capsys.readouterr().err
+    assert train.main([*TINY, *MEMBERS, "--run-dir", str(cli_reference)]) == 2
+    assert "already holds a multi-seed run" in capsys.readouterr().err
+
+
+def test_members_must_share_every_setting_but_level_and_seed(tmp_path):
+    a = make_config("paper", domain="flex_reacher", task="stay", **SMALL)
+    b = make_config("paper", domain="flex_reacher", task="stay", **{**SMALL, "actor_lr": 3e-4}, seed=1)
+    with pytest.raises(ValueError, match="they differ in actor_lr"):
+        MultiSeedTrainer([a, b], tmp_path / "run")
+    assert not (tmp_path / "run").exists()
