@@ -54,16 +54,18 @@ def plot(logdir: Path, out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     panels: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
-    for name, _summary, rows in load_runs(logdir):
+    budget = 0
+    for name, summary, rows, _ in load_runs(logdir):
         m = RUN_NAME.fullmatch(name)
         if m:  # runs with other suffixes (e.g. "-paper-updcritic-") are left out
             panels[m["task"]][m["preset"]].append(eval_curve(rows))
+            budget = max(budget, summary.get("steps", 100_000))
     if not panels:
         raise SystemExit(f"no finished runs named <task>-<paper|modern>-s<seed> in {logdir}")
     cols = min(2, len(panels))
     rows_ = -(-len(panels) // cols)
     fig, axes = plt.subplots(rows_, cols, figsize=(5.5 * cols, 3.6 * rows_), squeeze=False)
-    grid = np.linspace(0, 100_000, 201)
+    grid = np.linspace(0, budget, 201)
     for ax in axes.flat[len(panels):]:
         ax.set_visible(False)
     for ax, (task, by_preset) in zip(axes.flat, sorted(panels.items()), strict=False):

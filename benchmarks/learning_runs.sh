@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Reproduces the learning tables of docs/agents.md (its "claims" paragraphs): every (task, preset, level, seed)
 # run, one after another, then prints the tables. Budgets per task (steps of training, heat-up included):
-# cartpole, reach, stay, throw 100k (5-15 minutes each on 2 CPU cores); walk (the ant) 1M (DDPG on Gym's Ant
-# needs about 1M steps: Fujimoto et al. 2018, TD3 paper, Fig. 1; several hours each here).
+# cartpole, reach, throw 100k (5-15 minutes each on 2 CPU cores); stay 300k (paper preset, levels 0 and 8, the
+# first seed of the list: one multi-seed run of 2 members); walk (the ant) 500k, modern preset, levels 0 and 4,
+# seeds 0-2 (one multi-seed run of 3 members per level, about 90 minutes each, the two side by side).
 # Usage: benchmarks/learning_runs.sh [cartpole|reacher|stay|thrower|ant|all] [SEEDS...]
-#        (default: all, seeds 0 1 2 3 4; stay, thrower and ant take seeds 0-2 of the list)
+#        (default: all, seeds 0 1 2 3 4; thrower takes seeds 0-2 of the list)
 # PRESETS="paper modern" and FLEXES (default "0 4 8"; the ant "0 4") pick a subset, e.g. to split the runs
 # over two shells. Runs resume where they stopped: rerun the same command after an interruption.
 set -euo pipefail
@@ -20,6 +21,17 @@ run() {  # run NAME STEPS ARGS...
   local dir="$LOGDIR/$1" steps=$2; shift 2
   if [ -f "$dir/summary.json" ]; then return; fi
   local resume=(); [ -f "$dir/config.json" ] && resume=(--resume)
+  nice "$PY" -m agents.train --no-progress --run-dir "$dir" "${resume[@]}" "$@" --steps "$steps"
+}
+
+multi() {  # multi NAME STEPS ARGS...: a multi-seed run (flexsuite-train --seeds/--flex), resumed if started
+  local dir="$LOGDIR/$1" steps=$2; shift 2
+  local resume=()
+  if [ -f "$dir/multiseed.json" ]; then
+    resume=(--resume)
+    # every member finished: nothing to do
+    [ "$(find "$dir" -name config.json | wc -l)" = "$(find "$dir" -name summary.json | wc -l)" ] && return
+  fi
   nice "$PY" -m agents.train --no-progress --run-dir "$dir" "${resume[@]}" "$@" --steps "$steps"
 }
 
@@ -42,8 +54,17 @@ for seed in $SEEDS; do
     wants reacher && flex_runs flex_reacher reach 100000 "${FLEXES:-0 4 8}" "$preset" "$seed"
     [ "$seed" -le 2 ] || continue
     wants thrower && flex_runs flex_thrower throw 100000 "${FLEXES:-0 4 8}" "$preset" "$seed"
-    wants stay && [ "$preset" = paper ] && flex_runs flex_reacher stay 100000 "${FLEXES:-0 8}" "$preset" "$seed"
-    wants ant && flex_runs flex_ant walk 1000000 "${FLEXES:-0 4}" "$preset" "$seed"
   done
 done
+first=${SEEDS%% *}
+if wants stay; then
+  multi flex_reacher-stay-angles-paper 300000 --domain flex_reacher --task stay --flex 0,8 --sensors angles \
+    --preset paper --seeds "$first"
+fi
+if wants ant; then
+  for flex in ${FLEXES:-0 4}; do
+    multi "flex_ant-walk-flex$flex-angles-modern" 500000 --domain flex_ant --task walk --flex "$flex" \
+      --sensors angles --preset modern --seeds 0-2
+  done
+fi
 "$PY" -m benchmarks.learning_table "$LOGDIR" --claims

@@ -23,6 +23,7 @@ import statistics
 import sys
 from collections import defaultdict
 from pathlib import Path
+from typing import NamedTuple
 
 CARTPOLE_THRESHOLDS = {"paper": 600.0, "modern": 850.0}
 # The task claims: (domain, task) -> (what is compared, the reference policy, the factor on its score). A seed
@@ -35,17 +36,33 @@ TASK_CLAIMS = {
 RUN_SETTING = re.compile(r"(?P<domain>[a-z_]+)-(?P<task>[a-z]+)-flex(?P<flex>\d)-.+-s(?P<seed>\d+)")
 
 
-def load_runs(logdir: Path) -> list[tuple[str, dict, list[dict]]]:
-    """(run name, summary, metrics rows) of every finished run, sorted by name."""
+class Run(NamedTuple):
+    name: str  # the single-run name, <setting>-s<seed> (a multi-seed member's too)
+    summary: dict
+    rows: list[dict]
+    path: Path
+
+
+MEMBER_DIR = re.compile(r"seed_\d+")
+
+
+def load_runs(logdir: Path) -> list[Run]:
+    """Every finished run under `logdir`, sorted by name: its directories (`<setting>-s<seed>`) and the members
+    of multi-seed runs (`<run>/seed_<k>`, `<run>/flex<L>/seed_<k>`, named from their config.json as a single
+    run of theirs would be)."""
+    from agents import run_dir as rundir
+    from agents.trainer import run_name
+
     out = []
-    for p in sorted(logdir.glob("*/summary.json")):
+    for p in logdir.rglob("summary.json"):
         rows = [json.loads(x) for x in (p.parent / "metrics.jsonl").read_text().splitlines()]
-        out.append((p.parent.name, json.loads(p.read_text()), rows))
-    return out
+        name = run_name(rundir.read_config(p.parent)) if MEMBER_DIR.fullmatch(p.parent.name) else p.parent.name
+        out.append(Run(name, json.loads(p.read_text()), rows, p.parent))
+    return sorted(out, key=lambda run: run.name)
 
 
 def curve(rows: list[dict], window: int = 10_000, windows: int = 10) -> list[float | None]:
-    """The last evaluation return in each `window`-step window (the last window also takes step 100k)."""
+    """The last evaluation return in each `window`-step window (the last window also takes the budget's end)."""
     points: dict[int, float] = {}
     for r in rows:
         if r["kind"] == "eval":
@@ -55,18 +72,20 @@ def curve(rows: list[dict], window: int = 10_000, windows: int = 10) -> list[flo
 
 def per_run_table(runs) -> list[str]:
     lines = ["| run | best mean eval return (step) | final 100-ep return | final success | "
-             "eval return at 10k, 20k, ... 100k |", "| --- | --- | --- | --- | --- |"]
-    for name, s, rows in runs:
-        pts = ", ".join("-" if x is None else f"{x:.0f}" for x in curve(rows))
+             "eval return at each tenth of the budget | wall time (min) |", "| --- | --- | --- | --- | --- | --- |"]
+    for name, s, rows, _ in runs:
+        budget = s.get("steps", 100_000)
+        pts = ", ".join("-" if x is None else f"{x:.0f}" for x in curve(rows, window=max(budget // 10, 1)))
         succ = "null" if s["final_success_rate"] is None else f"{100 * s['final_success_rate']:.0f}%"
+        wall = f"{s['train_time_s'] / 60:.0f}" if "train_time_s" in s else "-"
         lines.append(f"| {name} | {s['best_eval_return']:.1f} ({s['best_step']}) | "
-                     f"{s['final_eval_return']:.1f} +- {s['final_eval_return_std']:.1f} | {succ} | {pts} |")
+                     f"{s['final_eval_return']:.1f} +- {s['final_eval_return_std']:.1f} | {succ} | {pts} | {wall} |")
     return lines
 
 
 def per_setting_table(runs) -> list[str]:
     groups: dict[str, list[tuple[int, dict]]] = defaultdict(list)
-    for name, s, _ in runs:
+    for name, s, _, _ in runs:
         m = re.fullmatch(r"(.+)-s(\d+)", name)
         if m:
             groups[m.group(1)].append((int(m.group(2)), s))
@@ -133,13 +152,13 @@ def claims_table(logdir: Path, runs) -> list[str]:
     references: dict[str, float] = {}
     factors: dict[str, float] = {}
     cache: dict[tuple, dict] = {}
-    for name, summary, _ in runs:
+    for name, summary, _, path in runs:
         m = RUN_SETTING.fullmatch(name)
         if not m or (m["domain"], m["task"]) not in TASK_CLAIMS:
             continue
         measure, policy, factor = TASK_CLAIMS[m["domain"], m["task"]]
         setting = name[: name.rindex("-s")]
-        results[setting][int(m["seed"])] = final_result(logdir / name, summary, measure)
+        results[setting][int(m["seed"])] = final_result(path, summary, measure)
         key = (m["domain"], m["task"], int(m["flex"]))
         if key not in cache:
             cache[key] = reference_scores(*key, episodes=20, seed=0)

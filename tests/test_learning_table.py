@@ -75,3 +75,16 @@ def test_final_result_reads_the_summary_first(tmp_path):
     assert learning_table.final_result(tmp_path, summary, "return") == -12.5
     assert learning_table.final_result(tmp_path, summary, "puck_displacement") == 1.25
     assert learning_table.RUN_SETTING.fullmatch("flex_ant-walk-flex4-angles-modern-s2")["flex"] == "4"
+
+
+def test_multiseed_members_are_named_as_their_single_runs(tmp_path):
+    from agents.config import make_config
+
+    cfg = make_config("modern", domain="flex_reacher", task="stay", flex=8, seed=3)
+    _run(tmp_path, "multi/flex8/seed_3", "modern", -30.0, 1.0, [(100_000, -30.0)])
+    (tmp_path / "multi" / "flex8" / "seed_3" / "config.json").write_text(cfg.to_json())
+    _run(tmp_path, "flex_reacher-stay-flex0-angles-modern-s3", "modern", -31.0, 1.0, [(100_000, -31.0)])
+    runs = learning_table.load_runs(tmp_path)
+    assert [r.name for r in runs] == ["flex_reacher-stay-flex0-angles-modern-s3",
+                                      "flex_reacher-stay-flex8-angles-modern-s3"]
+    assert runs[1].path == tmp_path / "multi" / "flex8" / "seed_3"
