@@ -266,7 +266,7 @@ def _row(tree, k: int):
     return jax.tree_util.tree_map(lambda leaf: leaf[k], tree)
 
 
-def _stack(trees):
+def stack_states(trees):
     return jax.tree_util.tree_map(lambda *leaves: jnp.stack(leaves), *trees)
 
 
@@ -329,7 +329,7 @@ class MultiSeedTrainer:
         self.flatten = self.members[0].flatten
         self.scale, self.offset = self.members[0].scale, self.members[0].offset
         self.update_fn = make_multi_update_fn(ddpg.DDPGHyperparams.from_config(first), seed_parallel)
-        self.state = _stack([m.state for m in self.members])
+        self.state = stack_states([m.state for m in self.members])
 
     def _open_manifest(self, first: Config, levels: list[int], resume: bool) -> None:
         path = self.run_dir / MANIFEST

@@ -16,7 +16,11 @@ API:
   s, s+1, ..., s+N-1; ``n`` the number of simulations where neither list gives it (default 1); ``threads`` the
   batch's ``nthread`` (0: all CPUs); ``task_kwargs`` as `flexsuite.suite.load`'s task-specific ones
   (``task_inputs``, ``terminate_when_unhealthy``). Levels and seeds mix freely in one object.
-* ``reset() -> BatchedTimeStep`` (every simulation's next episode, all FIRST), ``step(actions) ->
+* ``reset(ids=None) -> BatchedTimeStep`` (every simulation's next episode, all FIRST; with ``ids`` only those
+  simulations', one row per id, the others untouched: a trainer resets the rows that ended and steps them all
+  on the next call), ``simulation_state(i)`` / ``set_simulation_state(i, state)`` (a simulation's whole state as
+  named arrays, mid-episode included: MuJoCo's integration state, the episode's step count and task values, its
+  seed stream; restoring it continues bit for bit, as a checkpoint needs), ``step(actions) ->
   BatchedTimeStep`` with actions (N, *action_spec().shape), ``observation_spec()`` / ``action_spec()`` per
   simulation as the suite's environment's, ``diagnostics()``, ``outcomes()`` (dicts of (N, ...) arrays),
   ``success()`` ((N,) bool, or None where the task has no notion of success), ``end_effector()`` ((N, k, 3),
