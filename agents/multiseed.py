@@ -53,7 +53,7 @@ from agents.config import Config
 from agents.faults import NO_FAULTS, Faults
 from agents.replay import FIELDS as REPLAY_FIELDS
 from agents.resumable import Part
-from agents.trainer import DivergedError, Trainer, _physics_error, seeds
+from agents.trainer import DivergedError, Trainer, physics_errors, seeds
 from agents.trainer import run_name as trainer_run_name
 
 MANIFEST = "multiseed.json"
@@ -392,7 +392,7 @@ class MultiSeedTrainer:
         best policy; the members' summaries. Raises as `Trainer.train` does, naming the member."""
         try:
             return self._train()
-        except _physics_error() as e:
+        except physics_errors() as e:
             names = {str(k): str(m.run_dir) for k, m in enumerate(self.members)}
             raise DivergedError(f"the simulation became invalid at env step {self.step} ({e}; simulation i is "
                                 f"the member {names}); the actions were finite, so the physics is unstable at "

@@ -306,7 +306,7 @@ class Trainer:
                      else "no checkpoint was written yet")
             raise type(e)(f"{e}; the run stopped at env step {self.counters.step}: {saved}, --resume continues "
                           "from it once the file can be written") from e
-        except _physics_error() as e:
+        except physics_errors() as e:
             raise DivergedError(f"the simulation became invalid at env step {self.counters.step} ({e}); the "
                                 "actions were finite, so the physics is unstable at these settings") from e
         finally:
@@ -384,7 +384,7 @@ class Trainer:
         return summary
 
 
-def _physics_error() -> tuple[type[Exception], ...]:
+def physics_errors() -> tuple[type[Exception], ...]:
     """dm_control's PhysicsError (an invalid MuJoCo state), as a tuple for `except`."""
     try:
         from dm_control.rl.control import PhysicsError
