@@ -219,3 +219,12 @@ def test_members_must_share_every_setting_but_level_and_seed(tmp_path):
     with pytest.raises(ValueError, match="they differ in actor_lr"):
         MultiSeedTrainer([a, b], tmp_path / "run")
     assert not (tmp_path / "run").exists()
+
+
+def test_a_diverging_member_stops_the_run_naming_it(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert train.main([*TINY, *MEMBERS, "--run-dir", str(run), "--actor-lr", "1e8", "--critic-lr", "1e8"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert f"{run / 'flex0' / 'seed_0'}: learning diverged: the critic loss is inf" in err, err
+    assert err.startswith("flexsuite-train: error:")
+    assert all(not (d / "summary.json").exists() for d in run.glob("flex*/seed_*"))
