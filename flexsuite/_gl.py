@@ -32,3 +32,14 @@ def configure_mujoco_gl(environ: MutableMapping[str, str] | None = None) -> str 
     if "MUJOCO_GL" not in environ and not has_display(environ):
         environ["MUJOCO_GL"] = "disable"
     return environ.get("MUJOCO_GL")
+
+
+def render_backend() -> str | None:
+    """The OpenGL backend dm_control renders with (``"egl"``, ``"osmesa"``, ``"glfw"``), or None where rendering is
+    off (``MUJOCO_GL=disable`` and its synonyms, or no backend could be imported). Imports dm_control, so the
+    backend is fixed from then on."""
+    from dm_control import _render
+    from dm_control._render import constants
+
+    backend = _render.BACKEND
+    return None if backend is None or backend in constants.NO_RENDERER else backend

@@ -145,14 +145,20 @@ def load(
     random = check_random(kwargs.get("random"))
     factory = _DOMAINS[domain_name].SUITE[task_name]
     specific = {name: value for name, value in kwargs.items() if name not in COMMON_TASK_KWARGS}
-    accepted = [name for name in TASK_KWARGS if name in COMMON_TASK_KWARGS
-                or name in inspect.signature(factory).parameters]
+    accepted = valid_task_kwargs(domain_name, task_name)
     for name in sorted(set(specific) - set(accepted)):
         raise ValueError(f"task_kwargs {name!r} does not apply to {domain_name}/{task_name} (its valid task_kwargs "
                          f"are {accepted}); it applies to {_tasks_taking(name)}.")
     if "task_inputs" in specific:
         specific["task_inputs"] = check_task_inputs(specific["task_inputs"])
     return factory(level, sensors, random=random, environment_kwargs=environment_kwargs, **specific)
+
+
+def valid_task_kwargs(domain_name: str, task_name: str) -> list[str]:
+    """The `task_kwargs` keys `load` accepts for a registered task: `COMMON_TASK_KWARGS` and the task-specific
+    ones its factory takes, in `TASK_KWARGS` order."""
+    parameters = inspect.signature(_DOMAINS[domain_name].SUITE[task_name]).parameters
+    return [name for name in TASK_KWARGS if name in COMMON_TASK_KWARGS or name in parameters]
 
 
 def _tasks_taking(kwarg: str) -> list[str]:
