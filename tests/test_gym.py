@@ -304,3 +304,20 @@ def test_vector_env_seeds_lists_and_bad_arguments():
         FlexVectorEnv("flex_ant", "walk", num_envs=2, task_inputs="goal")
     with pytest.raises(ResetNeeded):
         FlexVectorEnv("flex_reacher", "stay", num_envs=2).step(np.zeros((2, 1)))
+
+
+def test_vector_entry_point_equals_gymnasium_s_own_sync_vector_env():
+    kwargs = dict(num_envs=3, flex=8, sensors="imu")
+    ours = gymnasium.make_vec("flexsuite/FlexThrowerThrow-v0", vectorization_mode="vector_entry_point", **kwargs)
+    sync = gymnasium.make_vec("flexsuite/FlexThrowerThrow-v0", vectorization_mode="sync", **kwargs)
+    np.testing.assert_array_equal(ours.reset(seed=4)[0], sync.reset(seed=4)[0])
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        actions = rng.uniform(-1.0, 1.0, ours.action_space.shape)
+        for a, b in zip(ours.step(actions), sync.step(actions), strict=True):
+            if isinstance(a, dict):
+                assert set(a) == set(b)
+                for key in a:
+                    np.testing.assert_array_equal(a[key], b[key])
+            else:
+                np.testing.assert_array_equal(a, b)
