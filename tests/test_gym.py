@@ -150,9 +150,9 @@ def test_observation_keys_and_slices_name_the_flat_observation():
     spec = env.dm_env.observation_spec()
     assert env.observation_keys == tuple(spec)
     observation, _ = env.reset(seed=0)
-    timestep_observation = env.dm_env._observation_updater.get_observation()
+    reference = suite.load("flex_ant", "walk", task_kwargs=dict(sensors="both", random=0)).reset().observation
     for key, where in env.observation_slices.items():
-        np.testing.assert_array_equal(observation[where], np.ravel(timestep_observation[key]).astype(np.float32))
+        np.testing.assert_array_equal(observation[where], np.ravel(reference[key]).astype(np.float32))
     assert env.observation_space.shape == (sum(int(np.prod(s.shape)) for s in spec.values()),)
     assert env.action_space.shape == (8,) and env.action_space.dtype == np.float64
     assert set(env.units) >= set(env.observation_keys)
