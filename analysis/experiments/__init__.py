@@ -1,0 +1,6 @@
+"""The paper's three experiments as resumable sweeps on Ray (docs/experiments.md).
+
+`definitions` (the experiments and scales, as data), `sweep` (an experiment at a scale expanded into runs and
+its version), `layout` (the results folder, what is done), `work` (what one job does), `runner` (the sweep on
+Ray), `progress` (the display), `tables` (the CSVs), `cli` (`flexsuite-experiment`).
+"""

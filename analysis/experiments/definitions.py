@@ -1,0 +1,161 @@
+"""The paper's three experiments and the scales they run at, as data: the one place they are defined.
+
+    from analysis.experiments.definitions import EXPERIMENTS, SCALES
+    EXPERIMENTS["exp1"].variants_for(("flex_ant", "walk"))      # (("angles", "tip"),)
+    SCALES["laptop"].budgets[("flex_reacher", "stay")].steps    # 100000
+
+The paper's Experiments section:
+
+* **exp1, performance vs flexibility**: every task at every level, 20 seeds, joint-angle sensors. A run's
+  representative score is its best mean evaluation return over training (the paper's rule: "the maximum
+  mean evaluation reward ... across training time"); beside it the best policy's final re-evaluation on
+  ``final_eval_episodes`` episodes (`summary.json`'s ``final_eval_return``, ``final_success_rate``).
+* **exp2, robustness**: every exp1 policy, the best one and the final one (`best/`, `latest/`), evaluated at
+  all 9 levels (`agents.batched_eval.evaluate_batched`): a 9 x 9 matrix per task and seed.
+* **exp3, sensor choice**: exp1 with the ``imu`` and ``both`` sensor sets; and for the arm tasks each sensor
+  set again with ``task_inputs="goal"`` (the base-frame goal / puck, which hides the bend that the default
+  tip-to-goal vector gives away: docs/tasks.md). Its table carries exp1's ``angles`` rows beside its own.
+
+A scale says which tasks, levels and seeds run, each task's training budget and the evaluation sizes.
+`analysis.experiments.sweep.build_sweep(experiment, scale)` expands the two into runs and evaluations.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+
+from flexsuite.levels import VALID_LEVELS
+from flexsuite.sensors import SENSOR_SETS
+
+Task = tuple[str, str]  # (domain, task)
+Variant = tuple[str, str]  # (sensors, task_inputs)
+
+REACH, STAY, THROW, WALK = ("flex_reacher", "reach"), ("flex_reacher", "stay"), ("flex_thrower", "throw"), \
+    ("flex_ant", "walk")
+TASKS: tuple[Task, ...] = (REACH, STAY, THROW, WALK)
+ARM_TASKS: tuple[Task, ...] = (REACH, STAY, THROW)  # the tasks that take task_inputs="goal"
+ALL_LEVELS: tuple[int, ...] = VALID_LEVELS
+# Episode k of a robustness evaluation runs from seed ROBUSTNESS_SEED + k at every level (paired levels);
+# the reference policies play `reference_episodes` episodes of an environment seeded REFERENCE_SEED, as
+# docs/baselines.md's table does.
+ROBUSTNESS_SEED = 0
+REFERENCE_SEED = 0
+
+
+@dataclasses.dataclass(frozen=True)
+class Budget:
+    """How one task trains at a scale: `steps` environment steps (heat-up included) with `preset`
+    (agents.config.PRESETS), other Config fields in `overrides` (name, value) pairs, and why."""
+
+    steps: int
+    preset: str
+    reason: str
+    overrides: tuple[tuple[str, object], ...] = ()
+
+
+@dataclasses.dataclass(frozen=True)
+class Scale:
+    """What runs: per task its levels (a task absent from `levels` does not run), the seeds, each task's
+    budget; how evaluations are sized (episodes). `about` says what it contains and its expected wall time."""
+
+    name: str
+    levels: Mapping[Task, tuple[int, ...]]
+    seeds: tuple[int, ...]
+    budgets: Mapping[Task, Budget]
+    eval_episodes: int  # per evaluation during training
+    eval_every_episodes: int  # training episodes between evaluations
+    final_eval_episodes: int  # the best policy's re-evaluation at the end of training
+    robustness_episodes: int  # exp2: per policy and level
+    reference_episodes: int  # the zero / random / scripted references, per task and level
+    about: str
+
+    @property
+    def tasks(self) -> tuple[Task, ...]:
+        return tuple(t for t in TASKS if t in self.levels)
+
+
+@dataclasses.dataclass(frozen=True)
+class Experiment:
+    """`variants`: the (sensors, task_inputs) pairs every task trains with; `arm_variants`: more pairs for
+    the arm tasks only. `robustness`: evaluate the runs at every level (exp2). `requires`: experiments whose
+    runs this one reads (exp2 evaluates exp1's policies; exp3's table sets exp1's rows beside its own)."""
+
+    name: str
+    title: str
+    variants: tuple[Variant, ...] = ()
+    arm_variants: tuple[Variant, ...] = ()
+    robustness: bool = False
+    requires: tuple[str, ...] = ()
+
+    def variants_for(self, task: Task) -> tuple[Variant, ...]:
+        return self.variants + (self.arm_variants if task in ARM_TASKS else ())
+
+
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
+    Experiment("exp1", "performance vs flexibility", variants=(("angles", "tip"),)),
+    Experiment("exp2", "robustness to other levels of flexibility", robustness=True, requires=("exp1",)),
+    Experiment("exp3", "sensor choice", variants=(("imu", "tip"), ("both", "tip")),
+               arm_variants=tuple((s, "goal") for s in SENSOR_SETS), requires=("exp1",)),
+)}
+
+# ---- budgets ------------------------------------------------------------------------------------------------
+
+# Tiny: enough steps for heat-up, one update chunk and two evaluations, so every file of a run is written.
+_TINY = (("heatup_steps", 100), ("checkpoint_every_steps", 200), ("actor_hidden", (32, 32)),
+         ("critic_hidden", (32, 32)), ("batch_size", 16))
+_CI_BUDGET = Budget(400, "paper", "the smallest run that writes every file (heat-up, updates, evaluations, "
+                    "checkpoints, summary); small networks so a run takes seconds", _TINY)
+_SMOKE_BUDGET = Budget(1000, "paper", "5 episodes of 200 steps: heat-up, 800 updates of the paper's networks, "
+                       "evaluations and checkpoints; tests the machinery, learns nothing",
+                       (("heatup_steps", 200), ("checkpoint_every_steps", 500)))
+_ARM_100K = Budget(100_000, "paper", "docs/agents.md: reach and throw reach their best within 100k steps with "
+                   "the paper's settings at levels 0, 4 and 8 (stay is still rising there)")
+_STAY_300K = Budget(300_000, "paper", "docs/agents.md: stay's curves still rise at 100k steps; "
+                    "benchmarks/learning_runs.sh trains it 300k")
+_ANT_500K = Budget(500_000, "modern", "benchmarks/learning_runs.sh trains the ant 500k steps with the modern "
+                   "preset (tau 0.005, Gaussian noise), which learns several times faster than paper's")
+
+# ---- scales -------------------------------------------------------------------------------------------------
+
+SCALES: dict[str, Scale] = {s.name: s for s in (
+    Scale("ci", levels={REACH: (0, 8)}, seeds=(0, 1), budgets={REACH: _CI_BUDGET},
+          eval_episodes=1, eval_every_episodes=1, final_eval_episodes=2, robustness_episodes=2,
+          reference_episodes=2,
+          about="flex_reacher/reach at levels 0 and 8, seeds 0 and 1, 400-step runs: the end-to-end test "
+                "(about a minute on 2 cores for exp1)"),
+    Scale("smoke", levels={t: (0, 8) for t in TASKS}, seeds=(0,), budgets={t: _SMOKE_BUDGET for t in TASKS},
+          eval_episodes=2, eval_every_episodes=2, final_eval_episodes=5, robustness_episodes=2,
+          reference_episodes=2,
+          about="all four tasks at levels 0 and 8, seed 0, 1000-step runs: a few minutes on 2 cores for exp1"),
+    Scale("laptop", levels={REACH: ALL_LEVELS, STAY: ALL_LEVELS, THROW: ALL_LEVELS, WALK: (0, 4, 8)},
+          seeds=(0, 1, 2), budgets={REACH: _ARM_100K, STAY: _ARM_100K, THROW: _ARM_100K, WALK: _ANT_500K},
+          eval_episodes=5, eval_every_episodes=10, final_eval_episodes=100, robustness_episodes=20,
+          reference_episodes=20,
+          about="the arm tasks at all 9 levels and the ant at 0, 4, 8; seeds 0-2; 81 arm runs of 100k steps "
+                "and 9 ant runs of 500k for exp1: about 10 hours on 2 cores (from docs/agents.md's wall times: "
+                "about 8 minutes per 100k-step arm run with two runs side by side); exp3 trains 5 variants of "
+                "the arm tasks and 2 of the ant: about 3.6 times exp1's steps (36 hours)"),
+    Scale("paper", levels={t: ALL_LEVELS for t in TASKS}, seeds=tuple(range(20)),
+          budgets={REACH: _ARM_100K, STAY: _STAY_300K, THROW: _ARM_100K, WALK: _ANT_500K},
+          eval_episodes=100, eval_every_episodes=50, final_eval_episodes=100, robustness_episodes=100,
+          reference_episodes=100,
+          about="the paper's grid: every task at all 9 levels, 20 seeds, 100-episode evaluations (the paper: "
+                "the maximum mean evaluation reward from 100 evaluation trials), every 50 training episodes "
+                "(10k steps of 200-step episodes, so evaluation costs about twice the training); 720 runs for "
+                "exp1 and 3,060 for exp3: a cluster's job"),
+)}
+
+
+def get_experiment(name: str) -> Experiment:
+    """The experiment `name`; ValueError naming the valid ones."""
+    if name not in EXPERIMENTS:
+        raise ValueError(f"unknown experiment {name!r}; valid: {', '.join(EXPERIMENTS)}")
+    return EXPERIMENTS[name]
+
+
+def get_scale(name: str) -> Scale:
+    """The scale `name`; ValueError naming the valid ones."""
+    if name not in SCALES:
+        raise ValueError(f"unknown scale {name!r}; valid: {', '.join(SCALES)}")
+    return SCALES[name]

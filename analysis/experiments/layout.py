@@ -1,0 +1,140 @@
+"""Where a sweep's results live and what is done: the one reader of the results folder's layout.
+
+    <root>/<experiment>/<scale>-<version>/
+        definition.json                      what the version hashes (the experiment's whole content)
+        runs/<run name>/                     a training run directory (agents.trainer; summary.json = done)
+        robustness/<run name>.json           exp2: the run's best and final policies at every level
+        references/<domain>-<task>-flex<L>.json   flexsuite.baselines.reference_scores at that level
+        failures/<job key>.json              the last error of a job that failed after its retries
+        <experiment>.csv, <experiment>_aggregate.csv   the tables (analysis.experiments.tables)
+
+A job is done when its result exists (written atomically, so a killed job leaves none); a training run that
+was started (config.json) but is not done resumes from its latest checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import tempfile
+from pathlib import Path
+
+from analysis.experiments.sweep import RunSpec, Sweep
+
+DEFINITION = "definition.json"
+KINDS = ("reference", "train", "robustness")
+
+
+@dataclasses.dataclass(frozen=True)
+class Job:
+    """One unit of work. `kind`: one of KINDS; `result`: the file whose existence says it is done; `run`: the
+    training run (train, robustness) or None; `cell`: (domain, task, level) for a reference."""
+
+    kind: str
+    key: str
+    result: Path
+    failure: Path
+    run: RunSpec | None = None
+    run_dir: Path | None = None
+    cell: tuple[str, str, int] | None = None
+
+    @property
+    def done(self) -> bool:
+        return self.result.exists()
+
+    @property
+    def started(self) -> bool:
+        return self.kind == "train" and (self.run_dir / "config.json").exists()
+
+
+def reference_path(folder: Path, cell: tuple[str, str, int]) -> Path:
+    domain, task, level = cell
+    return folder / "references" / f"{domain}-{task}-flex{level}.json"
+
+
+def robustness_path(folder: Path, run: RunSpec) -> Path:
+    return folder / "robustness" / f"{run.name}.json"
+
+
+def jobs(sweep: Sweep, root: Path) -> list[Job]:
+    """Every job of the sweep: references, training runs, robustness evaluations (in that order)."""
+    folder = sweep.folder(root)
+    out = []
+    for cell in sweep.references:
+        key = "reference-{}-{}-flex{}".format(*cell)
+        out.append(Job("reference", key, reference_path(folder, cell), folder / "failures" / f"{key}.json",
+                       cell=cell))
+    for run in sweep.runs:
+        run_dir = sweep.run_dir(root, run)
+        out.append(Job("train", f"train-{run.name}", run_dir / "summary.json",
+                       sweep.folder(root, run.experiment) / "failures" / f"train-{run.name}.json", run=run,
+                       run_dir=run_dir))
+    for run in sweep.evaluations:
+        key = f"robustness-{run.name}"
+        out.append(Job("robustness", key, robustness_path(folder, run), folder / "failures" / f"{key}.json",
+                       run=run, run_dir=sweep.run_dir(root, run)))
+    return out
+
+
+def write_json_atomic(path: Path, obj) -> None:
+    """Write `obj` as JSON to `path` through a temporary file and a rename: a reader or a killed writer sees
+    the old file or the new one, never a part."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(obj, f, indent=1, sort_keys=True)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def read_json(path: Path):
+    return json.loads(Path(path).read_text())
+
+
+def prepare_folders(sweep: Sweep, root: Path) -> None:
+    """Create this sweep's results folder (and its required experiments') with their definition.json; refuse
+    a folder whose definition.json says another content (ValueError): results are never mixed."""
+    names = (*sweep.experiment.requires, sweep.experiment.name)
+    for name in names:
+        content = sweep.contents[name]
+        path = sweep.folder(root, name) / DEFINITION
+        if path.exists():
+            if read_json(path) != json.loads(json.dumps(content, sort_keys=True)):
+                raise ValueError(f"{path} describes another definition than version {sweep.versions[name]}; "
+                                 "move the folder away (results of two definitions are never mixed)")
+            continue
+        write_json_atomic(path, content)
+
+
+def other_versions(sweep: Sweep, root: Path) -> list[Path]:
+    """Results folders of the same experiment and scale with another version (never read by this sweep)."""
+    parent = Path(root) / sweep.experiment.name
+    if not parent.is_dir():
+        return []
+    mine = sweep.folder(root).name
+    return sorted(p for p in parent.glob(f"{sweep.scale.name}-*") if p.is_dir() and p.name != mine)
+
+
+def status(sweep: Sweep, root: Path) -> dict:
+    """Counts of the sweep's jobs per kind and state (done, failed, started, pending), the failed jobs with
+    their errors, and the other versions' folders."""
+    counts = {kind: {"done": 0, "failed": 0, "started": 0, "pending": 0} for kind in KINDS}
+    failed = []
+    for job in jobs(sweep, root):
+        if job.done:
+            state = "done"
+        elif job.failure.exists():
+            state = "failed"
+            failed.append((job.key, read_json(job.failure).get("error", "")))
+        elif job.started:
+            state = "started"
+        else:
+            state = "pending"
+        counts[job.kind][state] += 1
+    return {"counts": counts, "failed": failed, "other_versions": other_versions(sweep, root)}

@@ -1,0 +1,119 @@
+"""An experiment at a scale expanded into the work it needs: training runs, robustness evaluations, reference
+scores; and its version, a hash of all of it.
+
+    sweep = build_sweep("exp1", "smoke")
+    sweep.version, len(sweep.runs), sweep.folder(Path("logs"))   # logs/exp1/smoke-<version>
+
+Every training run is an ordinary run directory (`agents.trainer.Trainer`) under its own experiment's results
+folder, `<root>/<experiment>/<scale>-<version>/runs/<run name>/`; an experiment that reads another's runs
+(exp2 evaluates exp1's policies) finds them in that experiment's folder, so they are trained once. The version
+hashes the experiment's whole content (every run's Config, the evaluation sizes and seeds, the reference
+cells), so a results folder never mixes results of two definitions: a changed budget is a new folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from pathlib import Path
+
+from agents.config import Config, make_config
+from agents.trainer import run_name
+from analysis.experiments.definitions import (ALL_LEVELS, REFERENCE_SEED, ROBUSTNESS_SEED, Experiment, Scale,
+                                              Task, get_experiment, get_scale)
+
+VERSION_CHARS = 10
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    """One training run: the experiment whose folder holds it and its Config (task, level, sensors, task
+    inputs, seed, budget)."""
+
+    experiment: str
+    cfg: Config
+
+    @property
+    def name(self) -> str:
+        return run_name(self.cfg)
+
+    @property
+    def task(self) -> Task:
+        return self.cfg.domain, self.cfg.task
+
+
+@dataclasses.dataclass(frozen=True)
+class Sweep:
+    """An experiment at a scale: `runs` it trains (its own and those of the experiments it requires, in
+    order), `evaluations` (runs whose best and final policies are evaluated at `eval_levels`), `references`
+    ((domain, task, level) cells scored by `flexsuite.baselines.reference_scores`), and `versions` (the
+    version of this and of every required experiment: where each one's results live)."""
+
+    experiment: Experiment
+    scale: Scale
+    runs: tuple[RunSpec, ...]
+    evaluations: tuple[RunSpec, ...]
+    eval_levels: tuple[int, ...]
+    references: tuple[tuple[str, str, int], ...]
+    versions: dict[str, str]
+    contents: dict[str, dict]  # what each version hashes (written to its folder as definition.json)
+
+    @property
+    def version(self) -> str:
+        return self.versions[self.experiment.name]
+
+    def folder(self, root: Path, experiment: str | None = None) -> Path:
+        """`<root>/<experiment>/<scale>-<version>`: this sweep's results, or a required experiment's."""
+        name = experiment or self.experiment.name
+        return Path(root) / name / f"{self.scale.name}-{self.versions[name]}"
+
+    def run_dir(self, root: Path, run: RunSpec) -> Path:
+        return self.folder(root, run.experiment) / "runs" / run.name
+
+
+def run_config(scale: Scale, task: Task, level: int, sensors: str, task_inputs: str, seed: int) -> Config:
+    """The Config of one training run at a scale (its task's budget, the scale's evaluation sizes)."""
+    budget = scale.budgets[task]
+    return make_config(budget.preset, suite="flexsuite", domain=task[0], task=task[1], flex=level, sensors=sensors,
+                       task_inputs=task_inputs, seed=seed, steps=budget.steps, eval_episodes=scale.eval_episodes,
+                       eval_every_episodes=scale.eval_every_episodes,
+                       final_eval_episodes=scale.final_eval_episodes, **dict(budget.overrides))
+
+
+def own_runs(experiment: Experiment, scale: Scale) -> tuple[RunSpec, ...]:
+    """The training runs an experiment itself adds (task, then variant, then level, then seed)."""
+    return tuple(RunSpec(experiment.name, run_config(scale, task, level, sensors, inputs, seed))
+                 for task in scale.tasks for sensors, inputs in experiment.variants_for(task)
+                 for level in scale.levels[task] for seed in scale.seeds)
+
+
+def _hash(content: dict) -> str:
+    return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()[:VERSION_CHARS]
+
+
+def build_sweep(experiment: str, scale: str) -> Sweep:
+    """The sweep of `experiment` at `scale` (names; ValueError naming the valid ones)."""
+    exp, sc = get_experiment(experiment), get_scale(scale)
+    versions: dict[str, str] = {}
+    contents: dict[str, dict] = {}
+    runs: list[RunSpec] = []
+    for name in exp.requires:
+        required = build_sweep(name, scale)
+        versions.update(required.versions)
+        contents.update(required.contents)
+        runs += [r for r in required.runs if r not in runs]
+    runs += own_runs(exp, sc)
+    evaluations = tuple(runs) if exp.robustness else ()
+    eval_levels = ALL_LEVELS if exp.robustness else ()
+    levels = {(r.cfg.domain, r.cfg.task, lv) for r in runs for lv in (eval_levels or (r.cfg.flex,))}
+    references = tuple(sorted(levels))
+    content = {"experiment": dataclasses.asdict(exp), "scale": sc.name,
+               "runs": [{"experiment": r.experiment, "config": r.cfg.to_dict()} for r in runs],
+               "required_versions": {k: versions[k] for k in exp.requires},
+               "robustness": {"runs": [r.name for r in evaluations], "levels": list(eval_levels),
+                              "episodes": sc.robustness_episodes, "seed": ROBUSTNESS_SEED},
+               "references": {"cells": [list(c) for c in references], "episodes": sc.reference_episodes,
+                              "seed": REFERENCE_SEED}}
+    versions[exp.name], contents[exp.name] = _hash(content), content
+    return Sweep(exp, sc, tuple(runs), evaluations, eval_levels, references, versions, contents)

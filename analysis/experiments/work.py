@@ -1,0 +1,83 @@
+"""What one job of a sweep does, in whatever process runs it (a Ray worker, or a test's own process).
+
+Each function writes its result where `analysis.experiments.layout` says and returns a small JSON-ready
+summary. A result that exists is read, not recomputed; a training run that was started resumes from its
+latest checkpoint (`agents.trainer.Trainer(resume=True)`), so running a job again after a kill continues it.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from agents import run_dir as rundir
+from agents.batched_eval import evaluate_batched
+from agents.config import Config
+from agents.trainer import Trainer
+from analysis.experiments.layout import read_json, write_json_atomic
+from flexsuite.baselines import reference_scores
+
+# A run directory still locked by a trainer (one of a killed sweep's workers, not yet gone) is waited for
+# this long before the job fails (and is retried).
+LOCK_WAIT_S = 60.0
+LOCK_POLL_S = 1.0
+CHECKPOINTS = {"best": "best", "final": "latest"}  # a robustness row's policy -> the run's checkpoint
+
+
+class InjectedFailure(RuntimeError):
+    """Raised by a job the caller asked to fail (tests of the retry and failure reporting)."""
+
+
+def inject(key: str, fail: tuple[str, ...], attempts_log: str | None) -> None:
+    """Raise InjectedFailure if `key` is in `fail`, first appending `key` to `attempts_log` (one line per
+    attempt, so a test counts the retries)."""
+    if key in fail:
+        if attempts_log:
+            with open(attempts_log, "a") as f:
+                f.write(key + "\n")
+        raise InjectedFailure(f"injected failure of {key}")
+
+
+def train(cfg: Config, run_dir: Path | str) -> dict:
+    """Train (or resume, or just read) the run `cfg` in `run_dir`; its summary.json."""
+    run_dir = Path(run_dir)
+    summary = run_dir / rundir.SUMMARY
+    if summary.exists():
+        return read_json(summary)
+    deadline = time.monotonic() + LOCK_WAIT_S
+    while True:
+        try:
+            trainer = Trainer(cfg, run_dir, resume=(run_dir / rundir.CONFIG).exists(), progress=False,
+                              log=lambda msg: None)
+            break
+        except rundir.RunDirError as e:
+            if "in use by another trainer" not in str(e) or time.monotonic() > deadline:
+                raise
+            time.sleep(LOCK_POLL_S)
+    return trainer.train()
+
+
+def robustness(run_dir: Path | str, levels: tuple[int, ...], episodes: int, seed: int, out: Path | str) -> dict:
+    """The run's best and final policies at every level of `levels` (`evaluate_batched`: episode k from seed
+    ``seed + k`` at each level), written to `out`: {"run_dir", "levels", "episodes", "seed", "best": [row per
+    level], "final": [...]}, each row `LevelResult.summary()` (flex, return, return_std, success_rate, ...)."""
+    out = Path(out)
+    if out.exists():
+        return read_json(out)
+    result = {"run_dir": str(run_dir), "levels": list(levels), "episodes": episodes, "seed": seed}
+    for policy, which in CHECKPOINTS.items():
+        rows = evaluate_batched([run_dir], levels, episodes, seed=seed, which=which)
+        result[policy] = [row.summary() for row in rows]
+    write_json_atomic(out, result)
+    return result
+
+
+def references(domain: str, task: str, level: int, episodes: int, seed: int, out: Path | str) -> dict:
+    """`flexsuite.baselines.reference_scores` of the task at `level`, written to `out`."""
+    out = Path(out)
+    if out.exists():
+        return read_json(out)
+    result = {"domain": domain, "task": task, "level": level, "episodes": episodes, "seed": seed,
+              "scores": reference_scores(domain, task, level, episodes, seed)}
+    write_json_atomic(out, result)
+    return result
