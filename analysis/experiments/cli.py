@@ -1,0 +1,123 @@
+"""``flexsuite-experiment``: run the paper's experiments as sweeps, see what is done, write the tables.
+
+    flexsuite-experiment run exp1 --scale smoke                 # an embedded local Ray on this machine
+    flexsuite-experiment run exp2 --scale paper --address head:6379 --root /shared/logs   # a cluster
+    flexsuite-experiment status exp1 --scale smoke
+    flexsuite-experiment tables exp1 --scale smoke
+
+`run` runs every job not yet done (`analysis.experiments.runner`), then writes the tables; its exit status
+is 0 when every job is done, 1 when some failed (each named with its error). Bad input (an unknown
+experiment or scale, an address with no cluster behind it) is one line, ``flexsuite-experiment: error: ...``,
+exit status 2, with nothing written. docs/experiments.md describes the experiments, scales and outputs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from agents.cli import Parser, run
+from analysis.experiments import layout, runner, tables
+from analysis.experiments.definitions import EXPERIMENTS, SCALES
+from analysis.experiments.sweep import build_sweep
+
+PROG = "flexsuite-experiment"
+DEFAULT_ROOT = Path("logs")
+
+
+def _choice(kind: str, valid: dict):
+    def parse(text: str) -> str:
+        if text not in valid:
+            raise argparse.ArgumentTypeError(f"unknown {kind} {text!r}; valid: {', '.join(valid)}")
+        return text
+    parse.__name__ = kind
+    return parse
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
+
+
+def _retries(text: str) -> int:
+    if not text.isdigit():
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
+    return int(text)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = Parser(prog=PROG, description="The paper's experiments as resumable sweeps on Ray "
+                    "(docs/experiments.md).")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+    for name, text in (("run", "run what is not done yet, then write the tables"),
+                       ("status", "print what is done, failed, started and pending"),
+                       ("tables", "write the CSV tables from the results so far")):
+        sub = commands.add_parser(name, help=text, description=text)
+        sub.add_argument("experiment", type=_choice("experiment", EXPERIMENTS),
+                         help=f"one of {', '.join(EXPERIMENTS)}")
+        sub.add_argument("--scale", type=_choice("scale", SCALES), default="smoke",
+                         help=f"one of {', '.join(SCALES)} (default smoke)")
+        sub.add_argument("--root", type=Path, default=DEFAULT_ROOT,
+                         help="results root: <root>/<experiment>/<scale>-<version>/ (default logs)")
+        if name == "run":
+            sub.add_argument("--address", default=None,
+                             help="a running Ray cluster (host:port, ray://host:port, auto); default "
+                                  "$RAY_ADDRESS, else an embedded local Ray")
+            sub.add_argument("--num-cpus", type=_positive, default=None,
+                             help="CPUs of the embedded local Ray (default: all of this machine's)")
+            sub.add_argument("--retries", type=_retries, default=runner.DEFAULT_RETRIES,
+                             help=f"retries of a failed job (default {runner.DEFAULT_RETRIES})")
+    return parser
+
+
+def _print_status(sweep, root: Path) -> None:
+    state = layout.status(sweep, root)
+    print(f"{sweep.experiment.name} ({sweep.experiment.title}) at scale {sweep.scale.name}, version "
+          f"{sweep.version}: {sweep.folder(root)}")
+    for kind, counts in state["counts"].items():
+        total = sum(counts.values())
+        if total:
+            print(f"  {kind}: {counts['done']}/{total} done, {counts['failed']} failed, {counts['started']} "
+                  f"started, {counts['pending']} pending")
+    for key, error in state["failed"]:
+        print(f"  failed: {key}: {error}")
+    for other in state["other_versions"]:
+        print(f"  another version's results (not read): {other}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args_list = list(sys.argv[1:] if argv is None else argv)
+
+    def body() -> int:
+        args = build_parser().parse_args(args_list)
+        sweep = build_sweep(args.experiment, args.scale)
+        if args.command == "status":
+            _print_status(sweep, args.root)
+            return 0
+        if args.command == "run":
+            address = args.address or os.environ.get("RAY_ADDRESS") or None
+            if address:  # before anything is written
+                runner.check_reachable(address)
+            result = runner.run_sweep(sweep, args.root, address=address, num_cpus=args.num_cpus,
+                                      retries=args.retries)
+        else:
+            result = {"failures": {}}
+        per_run, aggregate = tables.write_tables(sweep, args.root)
+        print(f"{per_run}\n{aggregate}")
+        for key, error in result["failures"].items():
+            print(f"{PROG}: failed: {key}: {error}", file=sys.stderr)
+        return 1 if result["failures"] else 0
+
+    return run(PROG, body)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,156 @@
+"""The results tables of a sweep: one CSV row per run and evaluation level, and the aggregate over seeds.
+
+    paths = write_tables(build_sweep("exp1", "smoke"), Path("logs"))   # <folder>/exp1.csv, exp1_aggregate.csv
+
+`<experiment>.csv`: one row per (experiment, domain, task, level, sensors, task_inputs, seed, eval_level),
+`KEY` then `METRICS`. exp1 and exp3 rows have ``eval_level`` = the training level and the training run's
+numbers (`summary.json`: the best mean evaluation return over training, the best policy's final re-evaluation
+return and success rate); exp2 adds a row per evaluation level with the best and the final policy's mean
+return and success rate there (`analysis.experiments.work.robustness`); exp3's table sets exp1's rows
+(``angles``, ``tip``) beside its own. Every row has the reference scores of its task at ``eval_level``
+(`flexsuite.baselines`: the zero, random and scripted policies' mean returns, the scripted one named in
+``ref_scripted_policy``). A value that does not exist (success for the ant, a result not yet computed) is
+an empty cell; rows of unfinished runs are left out (`flexsuite-experiment status` lists them).
+
+`<experiment>_aggregate.csv`: per `KEY` without the seed, for each metric its mean, standard deviation
+(ddof 1), the half-width of the t-based 95% confidence interval of the mean (t(0.975, n - 1) s / sqrt(n)) and
+n, the number of seeds with a value; std and CI are empty for n < 2.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections import defaultdict
+from pathlib import Path
+
+from analysis.experiments import layout
+from analysis.experiments.sweep import RunSpec, Sweep
+
+KEY = ("experiment", "domain", "task", "level", "sensors", "task_inputs", "seed", "eval_level")
+METRICS = ("best_eval_return", "final_eval_return", "final_success_rate", "best_policy_return",
+           "best_policy_success_rate", "final_policy_return", "final_policy_success_rate", "ref_zero_return",
+           "ref_random_return", "ref_scripted_return")
+COLUMNS = (*KEY, *METRICS, "ref_scripted_policy")
+STATS = ("mean", "std", "ci95", "n")
+GROUP = tuple(k for k in KEY if k != "seed")
+
+
+def _references(sweep: Sweep, root: Path, domain: str, task: str, level: int) -> dict:
+    path = layout.reference_path(sweep.folder(root), (domain, task, level))
+    if not path.exists():
+        return {}
+    scores = layout.read_json(path)["scores"]
+    scripted = [name for name in scores if name not in ("zero", "random")]
+    out = {"ref_zero_return": scores["zero"]["return"], "ref_random_return": scores["random"]["return"]}
+    if scripted:
+        out.update(ref_scripted_return=scores[scripted[0]]["return"], ref_scripted_policy=scripted[0])
+    return out
+
+
+def _run_key(run: RunSpec, eval_level: int) -> dict:
+    cfg = run.cfg
+    return {"experiment": run.experiment, "domain": cfg.domain, "task": cfg.task, "level": cfg.flex,
+            "sensors": cfg.sensors, "task_inputs": cfg.task_inputs, "seed": cfg.seed, "eval_level": eval_level}
+
+
+def rows(sweep: Sweep, root: Path) -> list[dict]:
+    """The sweep's table rows (module docstring), in the sweep's run order, then by evaluation level."""
+    root = Path(root)
+    out = []
+    for run in (sweep.evaluations or sweep.runs):
+        summary_path = sweep.run_dir(root, run) / "summary.json"
+        if not summary_path.exists():
+            continue
+        summary = layout.read_json(summary_path)
+        trained = {"best_eval_return": summary["best_eval_return"], "final_eval_return": summary["final_eval_return"],
+                   "final_success_rate": summary["final_success_rate"]}
+        if not sweep.experiment.robustness:
+            cfg = run.cfg
+            out.append({**_run_key(run, cfg.flex), **trained,
+                        **_references(sweep, root, cfg.domain, cfg.task, cfg.flex)})
+            continue
+        path = layout.robustness_path(sweep.folder(root), run)
+        if not path.exists():
+            continue
+        result = layout.read_json(path)
+        for best, final in zip(result["best"], result["final"], strict=True):
+            level = best["flex"]
+            out.append({**_run_key(run, level), **trained,
+                        "best_policy_return": best["return"], "best_policy_success_rate": best["success_rate"],
+                        "final_policy_return": final["return"],
+                        "final_policy_success_rate": final["success_rate"],
+                        **_references(sweep, root, run.cfg.domain, run.cfg.task, level)})
+    return out
+
+
+def _t975(dof: int) -> float:
+    from scipy import stats
+
+    return float(stats.t.ppf(0.975, dof))
+
+
+def aggregate(table: list[dict]) -> list[dict]:
+    """Per GROUP (every KEY field but the seed), each metric's mean, std, ci95 and n (module docstring)."""
+    groups: dict[tuple, list[dict]] = defaultdict(list)
+    for row in table:
+        groups[tuple(row[k] for k in GROUP)].append(row)
+    out = []
+    for key, members in groups.items():
+        row = dict(zip(GROUP, key, strict=True))
+        for metric in METRICS:
+            values = [float(m[metric]) for m in members if m.get(metric) is not None]
+            n = len(values)
+            mean = sum(values) / n if n else None
+            std = math.sqrt(sum((v - mean) ** 2 for v in values) / (n - 1)) if n >= 2 else None
+            ci = _t975(n - 1) * std / math.sqrt(n) if n >= 2 else None
+            row.update({f"{metric}_mean": mean, f"{metric}_std": std, f"{metric}_ci95": ci, f"{metric}_n": n})
+        out.append(row)
+    return out
+
+
+def aggregate_columns() -> tuple[str, ...]:
+    return (*GROUP, *(f"{m}_{s}" for m in METRICS for s in STATS))
+
+
+def write_csv(path: Path, columns: tuple[str, ...], table: list[dict]) -> None:
+    """Write `table` (dicts) to `path` with `columns`; None is an empty cell. Written to a temporary file,
+    then renamed over the old table (a table is derived from the results, so it is replaced, never merged)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns, extrasaction="raise")
+        writer.writeheader()
+        for row in table:
+            writer.writerow({c: "" if row.get(c) is None else row[c] for c in columns})
+    tmp.replace(path)
+
+
+def read_csv(path: Path) -> list[dict]:
+    """A table written by `write_csv`: numbers as float (integers of KEY as int), empty cells as None."""
+    out = []
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            out.append({k: _parse(k, v) for k, v in row.items()})
+    return out
+
+
+def _parse(column: str, text: str):
+    if text == "":
+        return None
+    if column in ("level", "seed", "eval_level") or column.endswith("_n"):
+        return int(text)
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def write_tables(sweep: Sweep, root: Path) -> tuple[Path, Path]:
+    """Write `<experiment>.csv` and `<experiment>_aggregate.csv` into the sweep's folder; their paths."""
+    folder = sweep.folder(root)
+    folder.mkdir(parents=True, exist_ok=True)
+    table = rows(sweep, root)
+    per_run, summary = folder / f"{sweep.experiment.name}.csv", folder / f"{sweep.experiment.name}_aggregate.csv"
+    write_csv(per_run, COLUMNS, table)
+    write_csv(summary, aggregate_columns(), aggregate(table))
+    return per_run, summary
