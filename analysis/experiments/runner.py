@@ -175,9 +175,9 @@ def _run(ray, sweep: Sweep, todo: list[Job], progress: Progress, failures: dict,
             job = pending.pop(ref)
             try:
                 seconds = ray.get(ref)
-            except Exception as e:  # noqa: BLE001 - any task error is reported and the sweep goes on
+            except Exception as e:  # any task error is reported; the sweep goes on
                 upstream = f"train-{job.run.name}" if job.kind == "robustness" else None
-                prefix = f"its training run failed: " if upstream in failures else ""
+                prefix = "its training run failed: " if upstream in failures else ""
                 failures[job.key] = prefix + error_text(e)
                 layout.write_json_atomic(job.failure, {"key": job.key, "error": failures[job.key],
                                                        "attempts": retries + 1, "time": time.time()})

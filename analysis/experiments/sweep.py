@@ -20,8 +20,16 @@ from pathlib import Path
 
 from agents.config import Config, make_config
 from agents.trainer import run_name
-from analysis.experiments.definitions import (ALL_LEVELS, REFERENCE_SEED, ROBUSTNESS_SEED, Experiment, Scale,
-                                              Task, get_experiment, get_scale)
+from analysis.experiments.definitions import (
+    ALL_LEVELS,
+    REFERENCE_SEED,
+    ROBUSTNESS_SEED,
+    Experiment,
+    Scale,
+    Task,
+    get_experiment,
+    get_scale,
+)
 
 VERSION_CHARS = 10
 
