@@ -4,6 +4,7 @@
     flexsuite-experiment run exp2 --scale paper --address head:6379 --root /shared/logs   # a cluster
     flexsuite-experiment status exp1 --scale smoke
     flexsuite-experiment tables exp1 --scale smoke
+    flexsuite-experiment report exp1 --scale smoke               # report.md and the figures
 
 `run` runs every job not yet done (`analysis.experiments.runner`), then writes the tables; its exit status
 is 0 when every job is done, 1 when some failed (each named with its error). Bad input (an unknown
@@ -20,7 +21,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from agents.cli import Parser, run
-from analysis.experiments import layout, runner, tables
+from analysis.experiments import layout, report, runner, tables
 from analysis.experiments.definitions import EXPERIMENTS, SCALES
 from analysis.experiments.sweep import build_sweep
 
@@ -59,7 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     for name, text in (("run", "run what is not done yet, then write the tables"),
                        ("status", "print what is done, failed, started and pending"),
-                       ("tables", "write the CSV tables from the results so far")):
+                       ("tables", "write the CSV tables from the results so far"),
+                       ("report", "write the tables, the figures and report.md from the results so far")):
         sub = commands.add_parser(name, help=text, description=text)
         sub.add_argument("experiment", type=_choice("experiment", EXPERIMENTS),
                          help=f"one of {', '.join(EXPERIMENTS)}")
@@ -108,6 +110,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 runner.check_reachable(address)
             result = runner.run_sweep(sweep, args.root, address=address, num_cpus=args.num_cpus,
                                       retries=args.retries)
+        elif args.command == "report":
+            print(report.write_report(sweep, args.root))
+            return 0
         else:
             result = {"failures": {}}
         per_run, aggregate = tables.write_tables(sweep, args.root)

@@ -132,10 +132,11 @@ SCALES: dict[str, Scale] = {s.name: s for s in (
           seeds=(0, 1, 2), budgets={REACH: _ARM_100K, STAY: _ARM_100K, THROW: _ARM_100K, WALK: _ANT_500K},
           eval_episodes=5, eval_every_episodes=10, final_eval_episodes=100, robustness_episodes=20,
           reference_episodes=20,
-          about="the arm tasks at all 9 levels and the ant at 0, 4, 8; seeds 0-2; 81 arm runs of 100k steps "
-                "and 9 ant runs of 500k for exp1: about 10 hours on 2 cores (from docs/agents.md's wall times: "
-                "about 8 minutes per 100k-step arm run with two runs side by side); exp3 trains 5 variants of "
-                "the arm tasks and 2 of the ant: about 3.6 times exp1's steps (36 hours)"),
+          about="the arm tasks at all 9 levels and the ant at 0, 4, 8; seeds 0-2; exp1 is 81 arm runs of 100k "
+                "steps and 9 ant runs of 500k: about 10 hours on 2 cores, estimated from docs/agents.md (about 8 "
+                "minutes per 100k-step arm run with two runs side by side) and benchmarks/learning_runs.sh (90 "
+                "minutes for a 3-member multi-seed ant run: about an hour per single run); exp3 (5 variants of "
+                "each arm run, 2 of each ant run) about 3.6 times that"),
     Scale("paper", levels={t: ALL_LEVELS for t in TASKS}, seeds=tuple(range(20)),
           budgets={REACH: _ARM_100K, STAY: _STAY_300K, THROW: _ARM_100K, WALK: _ANT_500K},
           eval_episodes=100, eval_every_episodes=50, final_eval_episodes=100, robustness_episodes=100,
