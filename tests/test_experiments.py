@@ -14,6 +14,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from analysis.experiments import cli, definitions, layout, tables
@@ -316,3 +317,46 @@ def test_exp2_evaluates_each_exp1_policy_best_and_final_at_all_nine_levels(ray_r
         assert [mine[lv]["final_policy_return"] for lv in ALL_LEVELS] == [row["return"] for row in saved["final"]]
     # the exp1 runs it evaluated live in exp1's folder, trained once
     _check_runs_once(sweep, ray_root)
+    from analysis.experiments import report
+
+    assert "| flex_reacher/reach | 8 | angles | tip | 3 |" in report.write_report(sweep, ray_root).read_text()
+    assert plt_image(sweep.folder(ray_root) / report.ROBUSTNESS_PNG).ndim == 3
+
+
+def test_the_robustness_matrix_puts_each_mean_at_its_trained_and_evaluated_level(tmp_path):
+    from analysis.experiments import figures
+
+    rows = [{"domain": "flex_reacher", "task": "reach", "level": trained, "eval_level": evaluated,
+             "best_policy_return_mean": 10.0 * trained + evaluated, "final_policy_return_mean": None}
+            for trained in (0, 8) for evaluated in ALL_LEVELS if (trained, evaluated) != (8, 3)]
+    trained, matrix = figures.robustness_matrix(rows, "flex_reacher", "reach", "best")
+    assert trained == [0, 8] and matrix.shape == (2, 9)
+    assert matrix[1, 4] == 84.0 and matrix[0, 8] == 8.0 and math.isnan(matrix[1, 3])
+    assert np.isnan(figures.robustness_matrix(rows, "flex_reacher", "reach", "final")[1]).all()
+    figures.plot_robustness(rows, tmp_path / "r.png")
+    assert plt_image(tmp_path / "r.png").ndim == 3
+
+
+def plt_image(path: Path):
+    import matplotlib.image
+
+    return matplotlib.image.imread(path)
+
+
+def test_the_report_has_a_row_per_aggregate_row_and_its_figure(ray_root):
+    from analysis.experiments import report
+
+    sweep = build_sweep("exp1", "ci")
+    if not all(job.done for job in layout.jobs(sweep, ray_root)):
+        from analysis.experiments.runner import run_sweep
+
+        run_sweep(sweep, ray_root, num_cpus=2)
+    path = report.write_report(sweep, ray_root)
+    text = path.read_text()
+    aggregate = tables.read_csv(sweep.folder(ray_root) / "exp1_aggregate.csv")
+    table_rows = [line for line in text.splitlines() if line.startswith("| flex_reacher/reach |")]
+    assert len(table_rows) == len(aggregate) == 2
+    for line, row in zip(table_rows, aggregate, strict=True):
+        assert f"{row['best_eval_return_mean']:.1f} +- {row['best_eval_return_ci95']:.1f}" in line
+    assert "- train: 4 of 4 done, 0 failed" in text
+    assert plt_image(sweep.folder(ray_root) / report.PERFORMANCE_PNG).ndim == 3

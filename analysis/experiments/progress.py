@@ -1,6 +1,7 @@
-"""The sweep's progress line on stderr: jobs done of the total, failures, running, and the time left.
+"""The sweep's progress line on stderr: jobs done of the total, failures, in flight (submitted, not ended:
+running or queued), and the time left.
 
-    exp1 smoke-6a56df03c7: 3/18 done, 0 failed, 2 running, ETA 2m10s (train-flex_reacher-reach-... 14s)
+    exp1 smoke-6a56df03c7: 3/18 done, 0 failed, 2 in flight, ETA 2m10s (train-flex_reacher-reach-... 14s)
 
 The estimate is the mean time per job finished in this session (wall seconds, with the parallelism of the
 cluster in it) times the jobs left; none before the first job ends.
@@ -46,7 +47,7 @@ class Progress:
 
     def line(self, last: str = "") -> str:
         eta = self.eta()
-        text = (f"{self.label}: {self.done}/{self.total} done, {self.failed} failed, {self.running} running, "
+        text = (f"{self.label}: {self.done}/{self.total} done, {self.failed} failed, {self.running} in flight, "
                 f"ETA {'?' if eta is None else format_seconds(eta)}")
         return f"{text} ({last})" if last else text
 
