@@ -24,6 +24,7 @@ from agents.cli import Parser, run
 from analysis.experiments import layout, report, runner, tables
 from analysis.experiments.definitions import EXPERIMENTS, SCALES
 from analysis.experiments.sweep import build_sweep
+from flexsuite.argtypes import bounded_int
 
 PROG = "flexsuite-experiment"
 DEFAULT_ROOT = Path("logs")
@@ -36,22 +37,6 @@ def _choice(kind: str, valid: dict):
         return text
     parse.__name__ = kind
     return parse
-
-
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
-    return value
-
-
-def _retries(text: str) -> int:
-    if not text.isdigit():
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
-    return int(text)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -73,9 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
             sub.add_argument("--address", default=None,
                              help="a running Ray cluster (host:port, ray://host:port, auto); default "
                                   "$RAY_ADDRESS, else an embedded local Ray")
-            sub.add_argument("--num-cpus", type=_positive, default=None,
+            sub.add_argument("--num-cpus", type=bounded_int(1), default=None,
                              help="CPUs of the embedded local Ray (default: all of this machine's)")
-            sub.add_argument("--retries", type=_retries, default=runner.DEFAULT_RETRIES,
+            sub.add_argument("--retries", type=bounded_int(0), default=runner.DEFAULT_RETRIES,
                              help=f"retries of a failed job (default {runner.DEFAULT_RETRIES})")
     return parser
 
