@@ -172,18 +172,23 @@ def test_an_unknown_experiment_or_scale_is_one_line_naming_the_valid_ones(args, 
         build_sweep(*(["exp9", "ci"] if "exp9" in args else ["exp1", "huge"]))
 
 
-@pytest.mark.parametrize("how", ["flag", "environment"])
+@pytest.mark.parametrize("how", ["flag", "environment", "auto"])
 def test_an_address_with_no_cluster_behind_it_fails_at_once_with_one_line(how, tmp_path):
-    address = f"127.0.0.1:{_free_port()}"
+    address = "auto" if how == "auto" else f"127.0.0.1:{_free_port()}"
+    if how == "auto":
+        pytest.importorskip("ray")  # "auto" is resolved by Ray itself
+        if Path("/tmp/ray/ray_current_cluster").exists():
+            pytest.skip("a Ray cluster started with `ray start` runs on this machine: auto would find it")
     env = _env()
     args = ["run", "exp1", "--scale", "ci", "--root", str(tmp_path / "r")]
-    if how == "flag":
-        args += ["--address", address]
-    else:
+    if how == "environment":
         env["RAY_ADDRESS"] = address
+    else:
+        args += ["--address", address]
     proc = _cli(*args, timeout=60, env=env)  # a hang would time out
     assert proc.returncode == 2
-    assert proc.stderr.startswith(f"flexsuite-experiment: error: no Ray cluster at {address}")
+    expected = "cannot connect to a Ray cluster at auto" if how == "auto" else f"no Ray cluster at {address}"
+    assert proc.stderr.startswith(f"flexsuite-experiment: error: {expected}")
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
     assert not (tmp_path / "r").exists()
 

@@ -129,20 +129,21 @@ def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cp
     attempt appending its key to the file `attempts_log`. Returns {"done", "failed", "total", "failures":
     {key: error}}."""
     root = Path(root)
-    layout.prepare_folders(sweep, root)
     jobs = layout.jobs(sweep, root)
     todo = [job for job in jobs if not job.done]
     label = f"{sweep.experiment.name} {sweep.scale.name}-{sweep.version}"
     progress = Progress(label, len(jobs), len(jobs) - len(todo), stream)
     failures: dict[str, str] = {}
     if todo:
-        connect(address, num_cpus)
+        connect(address, num_cpus)  # first: a sweep that cannot start writes nothing
         ray = _import_ray()
         try:
+            layout.prepare_folders(sweep, root)
             _run(ray, sweep, todo, progress, failures, retries, tuple(fail), attempts_log)
         finally:
             ray.shutdown()
     else:
+        layout.prepare_folders(sweep, root)
         progress.show("nothing to do")
     return {"done": progress.done, "failed": len(failures), "total": len(jobs), "failures": failures}
 

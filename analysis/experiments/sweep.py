@@ -116,7 +116,7 @@ def build_sweep(experiment: str, scale: str) -> Sweep:
     eval_levels = ALL_LEVELS if exp.robustness else ()
     levels = {(r.cfg.domain, r.cfg.task, lv) for r in runs for lv in (eval_levels or (r.cfg.flex,))}
     references = tuple(sorted(levels))
-    content = {"experiment": dataclasses.asdict(exp), "scale": sc.name,
+    content = {"experiment": {k: v for k, v in dataclasses.asdict(exp).items() if k != "title"}, "scale": sc.name,
                "runs": [{"experiment": r.experiment, "config": r.cfg.to_dict()} for r in runs],
                "required_versions": {k: versions[k] for k in exp.requires},
                "robustness": {"runs": [r.name for r in evaluations], "levels": list(eval_levels),
