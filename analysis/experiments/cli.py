@@ -1,7 +1,7 @@
 """``flexsuite-experiment``: run the paper's experiments as sweeps, see what is done, write the tables.
 
     flexsuite-experiment run exp1 --scale smoke                 # an embedded local Ray on this machine
-    flexsuite-experiment run exp2 --scale paper --address head:6379 --root /shared/logs   # a cluster
+    flexsuite-experiment run exp2 --scale paper --address head:6379 --root /mnt/nfs/logs   # a cluster
     flexsuite-experiment status exp1 --scale smoke
     flexsuite-experiment tables exp1 --scale smoke
     flexsuite-experiment report exp1 --scale smoke               # report.md and the figures

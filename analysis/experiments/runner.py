@@ -1,7 +1,7 @@
 """A sweep on Ray: one Ray task per job (a training run, a robustness evaluation, a cell of reference scores).
 
     summary = run_sweep(build_sweep("exp1", "smoke"), Path("logs"))            # an embedded local Ray
-    summary = run_sweep(sweep, Path("/shared/logs"), address="head-node:6379")  # an existing cluster
+    summary = run_sweep(sweep, Path("/mnt/nfs/logs"), address="head-node:6379")  # an existing cluster
 
 * **Where.** With no address (and no ``RAY_ADDRESS``) Ray starts inside this process
   (``ray.init(num_cpus=..., include_dashboard=False)``) and stops with it; nothing is installed or started by
