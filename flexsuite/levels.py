@@ -34,12 +34,14 @@ class FlexLevel:
     """One flexibility level.
 
     Attributes:
-      level: index 0..8.
+      level: index 0..8 of the table; a float between two levels for a point on the ladder between them
+        (`flexsuite.flexibility.interpolate`); None for an explicit spring (``flex=dict(period=...)``), whose
+        period is the robot's own (the ant does not compress it, `flexsuite.entities.ant.ball_period`).
       period: undamped natural period of the pseudo-joint's mass-spring-damper in seconds (None if rigid).
       damping_ratio: dimensionless damping ratio zeta (None if rigid).
     """
 
-    level: int
+    level: int | float | None
     period: float | None
     damping_ratio: float | None
 

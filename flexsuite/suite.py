@@ -3,7 +3,11 @@
     from flexsuite import suite
     env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=4, sensors="angles", random=0))
 
-`task_kwargs`: ``flex`` (flexibility level 0..8, default `flexsuite.levels.DEFAULT_LEVEL` = 4; 0 is rigid),
+`task_kwargs`: ``flex`` (flexibility level 0..8, default `flexsuite.levels.DEFAULT_LEVEL` = 4; 0 is rigid; also a
+float level between two levels or an explicit spring, ``dict(period=s, damping_ratio=zeta)`` or
+``dict(timeconst=s, dampratio=zeta)``: `flexsuite.flexibility`), ``flex_range``, ``period_range``,
+``damping_ratio_range`` (the spring drawn per episode, every built-in task), ``payload`` or ``payload_range``
+(a tip mass, kg, fixed or drawn per episode; arm tasks),
 ``sensors`` (``"angles"`` default, ``"imu"``, ``"both"``), ``random`` (an integer seed in [0, 2**32 - 1],
 a `np.random.RandomState`, used and advanced in place, or None), ``task_inputs`` (arm tasks only: ``"tip"``
 default, ``"goal"``; see `flexsuite.sensors.TASK_INPUTS`); for `flex_ant/walk` also
@@ -26,7 +30,7 @@ from collections.abc import Iterator, Mapping
 
 from dm_control import composer
 
-from flexsuite.levels import DEFAULT_LEVEL, get_level
+from flexsuite.flexibility import check_payloads, episode_draws
 from flexsuite.seeding import check_random
 from flexsuite.sensors import DEFAULT_SENSORS, check_task_inputs, groups_for
 from flexsuite.tasks import ant, reacher, thrower
@@ -38,9 +42,13 @@ BUILTIN_DOMAINS = {
 }
 _DOMAINS = dict(BUILTIN_DOMAINS)
 COMMON_TASK_KWARGS = ("flex", "sensors", "random")
-# Task-specific kwargs, passed to the task factories that take them (arm tasks: task_inputs; flex_ant/walk:
-# terminate_when_unhealthy).
-TASK_KWARGS = (*COMMON_TASK_KWARGS, "task_inputs", "terminate_when_unhealthy")
+# The spring drawn per episode: `load` makes them one `flexsuite.flexibility.EpisodeDraws`, given to the
+# factories that take a ``draws`` argument.
+SPRING_DRAW_KWARGS = ("flex_range", "period_range", "damping_ratio_range")
+# Task-specific kwargs, passed to the task factories that take them (arm tasks: task_inputs, payload,
+# payload_range; flex_ant/walk: terminate_when_unhealthy).
+TASK_KWARGS = (*COMMON_TASK_KWARGS, *SPRING_DRAW_KWARGS, "task_inputs", "terminate_when_unhealthy", "payload",
+               "payload_range")
 
 
 def _tasks_with_tag(tag: str | None) -> tuple[tuple[str, str], ...]:
@@ -139,25 +147,33 @@ def load(
     unknown = sorted(set(kwargs) - set(TASK_KWARGS))
     if unknown:
         raise ValueError(f"unknown task_kwargs {unknown}; valid task_kwargs are {list(TASK_KWARGS)}.")
-    level = get_level(kwargs.get("flex", DEFAULT_LEVEL))
+    level, draws = episode_draws(kwargs.get("flex"), **{k: kwargs[k] for k in SPRING_DRAW_KWARGS if k in kwargs})
     sensors = kwargs.get("sensors", DEFAULT_SENSORS)
     groups_for(sensors)  # validates
     random = check_random(kwargs.get("random"))
     factory = _DOMAINS[domain_name].SUITE[task_name]
     specific = {name: value for name, value in kwargs.items() if name not in COMMON_TASK_KWARGS}
-    accepted = [name for name in TASK_KWARGS if name in COMMON_TASK_KWARGS
-                or name in inspect.signature(factory).parameters]
+    accepted = [name for name in TASK_KWARGS if name in COMMON_TASK_KWARGS or _takes(factory, name)]
     for name in sorted(set(specific) - set(accepted)):
         raise ValueError(f"task_kwargs {name!r} does not apply to {domain_name}/{task_name} (its valid task_kwargs "
                          f"are {accepted}); it applies to {_tasks_taking(name)}.")
     if "task_inputs" in specific:
         specific["task_inputs"] = check_task_inputs(specific["task_inputs"])
+    check_payloads(specific.get("payload"), specific.get("payload_range"))
+    specific = {name: value for name, value in specific.items() if name not in SPRING_DRAW_KWARGS}
+    if draws is not None:
+        specific["draws"] = draws
     return factory(level, sensors, random=random, environment_kwargs=environment_kwargs, **specific)
+
+
+def _takes(factory, kwarg: str) -> bool:
+    """Whether a task factory takes a task-specific kwarg (the spring draws: a ``draws`` argument)."""
+    return ("draws" if kwarg in SPRING_DRAW_KWARGS else kwarg) in inspect.signature(factory).parameters
 
 
 def _tasks_taking(kwarg: str) -> list[str]:
     """The "domain/task" names whose factories take a task-specific kwarg."""
-    return [f"{d}/{t}" for d, t in ALL_TASKS if kwarg in inspect.signature(_DOMAINS[d].SUITE[t]).parameters]
+    return [f"{d}/{t}" for d, t in ALL_TASKS if _takes(_DOMAINS[d].SUITE[t], kwarg)]
 
 
 def describe(domain_name: str, task_name: str) -> str:

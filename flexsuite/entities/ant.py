@@ -31,6 +31,7 @@ gear `GEAR` N m, ordered hip, knee per leg in `LEG_NAMES` order (Gymnasium's leg
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 
@@ -38,6 +39,7 @@ import mujoco
 import numpy as np
 from dm_control import composer, mjcf
 
+from flexsuite import flexibility
 from flexsuite.drawables import Drawable, geom_drawables
 from flexsuite.entities.ant_observables import DIAGNOSTIC_UNITS, OBSERVABLE_UNITS, FlexAntObservables
 from flexsuite.levels import FLOPPIEST_PERIOD, LEVELS, STIFFEST_PERIOD, FlexLevel
@@ -105,6 +107,9 @@ def horizontal_unit(x: float, y: float) -> np.ndarray:
 
 class FlexAnt(composer.Entity):
     """The flexible ant. Build with a `FlexLevel`; add to an arena with ``arena.add_free_entity``."""
+
+    # The model fields `set_spring` writes (per episode, without recompiling).
+    EPISODE_MODEL_FIELDS = ("jnt_stiffness", "dof_damping")
 
     def _build(self, level: FlexLevel, name: str = "ant",
                ball_springs: tuple[tuple[float, float], ...] | None = None) -> None:
@@ -243,6 +248,8 @@ class FlexAnt(composer.Entity):
             "bodies": np.array(physics.bind(list(self.bodies)).element_id),
             "hinge_qpos": np.array(physics.bind(self._actuated_joints).qposadr),
             "hinge_dof": np.array(physics.bind(self._actuated_joints).dofadr),
+            "ball_joints": np.array(physics.bind(self._pseudo_joints).element_id) if self._pseudo_joints else None,
+            "ball_dofs": np.array(physics.bind(self._pseudo_joints).dofadr) if self._pseudo_joints else None,
             "ball_qpos": (np.concatenate([np.arange(a, a + 4) for a in physics.bind(self._pseudo_joints).qposadr])
                           if self._pseudo_joints else None),
             "torso_accelerometer": sensor_indices(self._torso_sensors[:1]),
@@ -318,6 +325,33 @@ class FlexAnt(composer.Entity):
     def pseudo_joint_angles(self, physics) -> np.ndarray:
         """Ball-joint bends as rotation angles, radians in [0, pi], shape (8,); zeros at level 0."""
         return quaternion_angle(self.pseudo_joint_quaternions(physics))
+
+    # --- flexibility: the ball springs, per episode ---------------------------------------------------
+    def set_spring(self, physics, level: FlexLevel) -> None:
+        """Gives every ball joint the spring of a flexible `level` (`ball_spring_constants`) by writing
+        ``jnt_stiffness`` and ``dof_damping`` (MuJoCo's ball damping is per dof: the same on all three).
+
+        Raises:
+          ValueError: at level 0 (no ball joints) or for a rigid `level`.
+        """
+        if not self._pseudo_joints or level.rigid:
+            raise ValueError("a rigid ant has no ball-joint springs to set; build a flexible level (1..8).")
+        stiffness, damping = np.array(ball_spring_constants(level)).T
+        physics.model.jnt_stiffness[self._ids["ball_joints"]] = stiffness
+        for offset in range(3):
+            physics.model.dof_damping[self._ids["ball_dofs"] + offset] = damping
+
+    def flexibility(self, physics) -> dict[str, float | np.ndarray | None]:
+        """The compiled model's current ball springs (`flexsuite.flexibility.UNITS`): ``stiffness`` and
+        ``damping`` per ball joint (8,) and the ``period`` (s) and ``damping_ratio`` they give on the balls'
+        bending inertias (`ball_bending_inertias`; the same for every ball, their mean). None at level 0."""
+        if not self._pseudo_joints:
+            return {"period": None, "damping_ratio": None, "stiffness": None, "damping": None}
+        reading = flexibility.spring_reading(np.array(ball_bending_inertias()),
+                                             physics.model.jnt_stiffness[self._ids["ball_joints"]],
+                                             physics.model.dof_damping[self._ids["ball_dofs"]])
+        return {"period": float(np.mean(reading["period"])), "damping_ratio": float(np.mean(reading["damping_ratio"])),
+                "stiffness": reading["stiffness"].copy(), "damping": reading["damping"].copy()}
 
     def units(self) -> dict[str, str]:
         """The unit of each diagnostic and of each observation key (``<name>/<observable>``)."""
@@ -443,9 +477,14 @@ def ball_period(level: FlexLevel) -> float:
     """The natural period (seconds) of the ant's ball springs at a flexible level: the shared table's
     geometric ladder from `STIFFEST_PERIOD` with its ratio compressed so that level 8 lands on
     `ANT_FLOPPIEST_PERIOD`, ``T_ant = T_1 (T / T_1) ** e`` with ``e = log(T_ant,8 / T_1) / log(T_8 / T_1)``.
-    Level 1 keeps the table's period and every level is floppier than the one before."""
+    Level 1 keeps the table's period and every level is floppier than the one before. A point between two
+    levels (`flexsuite.flexibility.interpolate`, log-period linear) maps to the same point between theirs
+    (the map is linear in log T). An explicit spring (``level.level`` None: ``flex=dict(period=...)``) keeps
+    its own period."""
     if level.rigid:
         raise ValueError("level 0 is rigid: it has no ball joints.")
+    if level.level is None:
+        return level.period
     exponent = math.log(ANT_FLOPPIEST_PERIOD / STIFFEST_PERIOD) / math.log(FLOPPIEST_PERIOD / STIFFEST_PERIOD)
     return STIFFEST_PERIOD * (level.period / STIFFEST_PERIOD) ** exponent
 
@@ -454,6 +493,5 @@ def ball_spring_constants(level: FlexLevel) -> tuple[tuple[float, float], ...]:
     """``(stiffness N m/rad, damping N m s/rad)`` per ball joint at a flexible level, from the ant's natural
     period T (`ball_period`) and the level's damping ratio zeta: ``k = I w^2``, ``b = 2 zeta I w`` with
     ``w = 2 pi / T``."""
-    omega = 2.0 * math.pi / ball_period(level)
-    return tuple((inertia * omega**2, 2.0 * level.damping_ratio * inertia * omega)
-                 for inertia in ball_bending_inertias())
+    ant_level = dataclasses.replace(level, period=ball_period(level))
+    return tuple(flexibility.spring_constants(inertia, ant_level) for inertia in ball_bending_inertias())

@@ -26,6 +26,7 @@ import numpy as np
 from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
 
+from flexsuite import flexibility
 from flexsuite.drawables import Drawable
 from flexsuite.levels import FlexLevel
 from flexsuite.tasks import observations
@@ -141,9 +142,17 @@ def diagnostics(data, ids: dict) -> dict[str, np.ndarray]:
 
 
 class FlexArm(composer.Entity):
-    """The flexible arm. Build with a `FlexLevel`; attach to an arena at a site or frame."""
+    """The flexible arm. Build with a `FlexLevel`; attach to an arena at a site or frame.
 
-    def _build(self, level: FlexLevel, name: str = "arm", mount_height: float = LINK_RADIUS) -> None:
+    With ``payload=True`` the tip carries a point mass (`set_payload`): a body at the tip without geoms, of
+    mass 0 when compiled (so ``springdamper`` sizes the spring for the bare arm) and written per episode.
+    """
+
+    # The model fields `set_spring` and `set_payload` write (per episode, without recompiling).
+    EPISODE_MODEL_FIELDS: ClassVar[tuple[str, ...]] = ("jnt_stiffness", "dof_damping", "body_mass")
+
+    def _build(self, level: FlexLevel, name: str = "arm", mount_height: float = LINK_RADIUS,
+               payload: bool = False) -> None:
         self._level = level
         root = mjcf.RootElement(model=name)
         root.compiler.angle = "radian"
@@ -165,6 +174,7 @@ class FlexArm(composer.Entity):
         distal.add("geom", name="distal", type="capsule", fromto=(0, 0, 0, HALF_LENGTH, 0, 0),
                    size=(LINK_RADIUS,), rgba=SEGMENT_COLOURS[1], **collision)
         self._tip_site = distal.add("site", name="tip", pos=(HALF_LENGTH, 0, 0), size=(0.005,))
+        self._payload = distal.add("body", name="payload", pos=(HALF_LENGTH, 0, 0)) if payload else None
         self._base_site = link.add("site", name="base", pos=(0, 0, 0), size=(0.005,))
         root.sensor.add("accelerometer", name="tip_accelerometer", site=self._tip_site)
         root.sensor.add("gyro", name="tip_gyro", site=self._tip_site)
@@ -214,6 +224,9 @@ class FlexArm(composer.Entity):
             "base_qpos": int(physics.bind(self._base_joint).qposadr),
             "base_dof": np.array([int(physics.bind(self._base_joint).dofadr)]),
             "pseudo_qpos": None if self._pseudo_joint is None else int(physics.bind(self._pseudo_joint).qposadr),
+            "pseudo_joint": None if self._pseudo_joint is None else int(physics.bind(self._pseudo_joint).element_id),
+            "pseudo_dof": None if self._pseudo_joint is None else int(physics.bind(self._pseudo_joint).dofadr),
+            "payload_body": None if self._payload is None else int(physics.bind(self._payload).element_id),
             "tip_accelerometer": sensor_indices(self._mjcf_root.sensor.accelerometer[0]),
             "tip_gyro": sensor_indices(self._mjcf_root.sensor.gyro[0]),
         }
@@ -242,6 +255,51 @@ class FlexArm(composer.Entity):
         if self._pseudo_joint is not None:
             physics.bind(self._pseudo_joint).qpos = 0.0
             physics.bind(self._pseudo_joint).qvel = 0.0
+
+    # --- flexibility: the spring and the payload, per episode ------------------------------------------
+    def _spring_inertia(self, physics) -> float:
+        """The pseudo-joint's effective inertia, kg m^2, as ``springdamper`` takes it: ``1 / dof_invweight0``
+        (every other joint free) of the compiled bare arm."""
+        return 1.0 / float(physics.model.dof_invweight0[self._ids["pseudo_dof"]])
+
+    def set_spring(self, physics, level: FlexLevel) -> None:
+        """Gives the pseudo-joint the spring of a flexible `level` (its period and damping ratio) by writing
+        ``jnt_stiffness`` and ``dof_damping`` (`spring_constants`), as ``springdamper`` would have compiled it.
+
+        Raises:
+          ValueError: at level 0 (no pseudo-joint) or for a rigid `level`.
+        """
+        if self._pseudo_joint is None or level.rigid:
+            raise ValueError("a rigid arm has no pseudo-joint spring to set; build a flexible level (1..8).")
+        stiffness, damping = flexibility.spring_constants(self._spring_inertia(physics), level)
+        physics.model.jnt_stiffness[self._ids["pseudo_joint"]] = stiffness
+        physics.model.dof_damping[self._ids["pseudo_dof"]] = damping
+
+    def set_payload(self, physics, mass: float) -> None:
+        """Puts a point mass of `mass` kg at the tip (``body_mass`` of the payload body; a point has no
+        inertia about its own centre, so ``body_inertia`` stays 0). The spring is unchanged: the bending
+        period grows as the square root of the inertia the spring swings.
+
+        Raises:
+          ValueError: for an arm built without ``payload=True``.
+        """
+        if self._payload is None:
+            raise ValueError("this arm was built without a payload body (FlexArm(level, payload=True)).")
+        physics.model.body_mass[self._ids["payload_body"]] = mass
+
+    def flexibility(self, physics) -> dict[str, float | None]:
+        """The compiled model's current pseudo-joint spring and payload (`flexsuite.flexibility.UNITS`):
+        ``stiffness`` (N m/rad), ``damping`` (N m s/rad), the ``period`` (s) and ``damping_ratio`` they give on
+        the bare arm's effective inertia (the ``springdamper`` convention; a payload lengthens the actual
+        period, `flexsuite.dynamics` measures it) and the ``payload`` (kg, 0 without one). Spring entries are
+        None at level 0."""
+        payload = 0.0 if self._payload is None else float(physics.model.body_mass[self._ids["payload_body"]])
+        if self._pseudo_joint is None:
+            return {"period": None, "damping_ratio": None, "stiffness": None, "damping": None, "payload": payload}
+        reading = flexibility.spring_reading(self._spring_inertia(physics),
+                                 float(physics.model.jnt_stiffness[self._ids["pseudo_joint"]]),
+                                 float(physics.model.dof_damping[self._ids["pseudo_dof"]]))
+        return {**{key: float(value) for key, value in reading.items()}, "payload": payload}
 
     # --- diagnostics (for logging; never observations) --------------------------------------------------
     def base_position(self, physics) -> np.ndarray:

@@ -39,6 +39,7 @@ from dm_control.utils import containers
 from flexsuite.drawables import Camera, Drawable
 from flexsuite.entities import FlexAnt, FlexArena, ant
 from flexsuite.environment import make_environment
+from flexsuite.flexibility import EpisodeDraws
 from flexsuite.levels import FlexLevel
 from flexsuite.tasks import observations, rewards
 from flexsuite.tasks.base import FlexTask
@@ -121,7 +122,8 @@ class Walk(FlexTask):
     END_EFFECTOR = "feet"
     OUTCOMES = ("forward_progress",)  # the episode's result, metres
 
-    def __init__(self, level: FlexLevel, sensors: str, terminate_when_unhealthy: bool = True) -> None:
+    def __init__(self, level: FlexLevel, sensors: str, terminate_when_unhealthy: bool = True,
+                 draws: EpisodeDraws | None = None) -> None:
         self._terminate_when_unhealthy = check_terminate_when_unhealthy(terminate_when_unhealthy)
         self._arena = FlexArena(floor_size=FLOOR_SIZE)
         self._robot = FlexAnt(level)
@@ -129,7 +131,7 @@ class Walk(FlexTask):
         self._root_joint = mjcf.get_frame_freejoint(self._robot.mjcf_model)
         self._start_x = 0.0
         self._x_before_step = 0.0
-        super().__init__(sensors, control_timestep=CONTROL_TIMESTEP)
+        super().__init__(sensors, control_timestep=CONTROL_TIMESTEP, draws=draws)
         self._set_task_observables({name: observable.Generic(self._reader(reader))
                                     for name, reader in OBSERVATIONS.items()})
 
@@ -242,13 +244,13 @@ class Walk(FlexTask):
         return Camera(position=torso + CAMERA_OFFSET, look_target=torso, tracking="torso")
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
-        return walk_diagnostics(physics.data, self._robot.indices, self._x_before_step, self._start_x,
-                                self.control_timestep)
+        return {**walk_diagnostics(physics.data, self._robot.indices, self._x_before_step, self._start_x,
+                                   self.control_timestep), **self.episode_parameters()}
 
 
 @SUITE.add("benchmarking")
 def walk(level: FlexLevel, sensors: str, random=None, environment_kwargs=None,
-         terminate_when_unhealthy: bool = True) -> composer.Environment:
+         terminate_when_unhealthy: bool = True, draws: EpisodeDraws | None = None) -> composer.Environment:
     """Walk along +x: forward velocity minus energy and contact costs plus a healthy bonus; 200 steps, or
     until the ant is unhealthy (lying on its torso, flipped) if `terminate_when_unhealthy` (default)."""
-    return make_environment(Walk(level, sensors, terminate_when_unhealthy), random, environment_kwargs)
+    return make_environment(Walk(level, sensors, terminate_when_unhealthy, draws), random, environment_kwargs)

@@ -23,7 +23,9 @@ import numpy as np
 from dm_control import composer
 from dm_control.composer.observation import observable
 
+from flexsuite import flexibility
 from flexsuite.drawables import Camera, Drawable, geom_drawables
+from flexsuite.flexibility import EpisodeDraws
 from flexsuite.sensors import groups_for
 
 EPISODE_STEPS = 200  # control steps per episode (the paper's)
@@ -51,6 +53,12 @@ class FlexTask(composer.Task):
     Interface (everything about a task is declared here, in its own module):
 
     * ``robot`` (property): the robot entity (`FlexArm`, `FlexAnt`, ...); its ``level`` is the `FlexLevel`.
+    * ``flexibility(physics)``: the robot's current spring (and payload) read from the compiled model
+      (`flexsuite.flexibility.UNITS`). With per-episode draws (`flexsuite.flexibility.EpisodeDraws`, given to
+      the constructor) the episode's initialisation draws them first from its random state and writes them
+      into the model (the robot's ``set_spring``, ``set_payload``); the diagnostics then carry them as
+      ``flex_<name>`` (``flex_period``, ``flex_damping_ratio``, ``flex_stiffness``, ``flex_damping``,
+      ``flex_payload``), never the observations.
     * ``diagnostics(physics) -> dict[str, np.ndarray]``: quantities for logging that are never observations.
     * ``units() -> dict[str, str]``: the unit of every diagnostic and every observation key ("m", "rad",
       "m/s", "rad/s", "m/s^2", "cos, sin", ...): the robot's (``robot.units()``) plus the task's own
@@ -78,8 +86,10 @@ class FlexTask(composer.Task):
     OUTCOMES: ClassVar[tuple[str, ...]] = ()  # scalar diagnostics that measure an episode's result
 
     def __init__(self, sensors: str, control_timestep: float = CONTROL_TIMESTEP,
-                 physics_timestep: float | None = None) -> None:
+                 physics_timestep: float | None = None, draws: EpisodeDraws | None = None) -> None:
         self._sensors = sensors
+        self._draws = draws
+        self._episode_parameters: dict[str, np.ndarray] = {}
         self._task_observables: dict[str, observable.Observable] = {}
         self._steps = 0
         self._last_action = np.zeros(0)
@@ -134,6 +144,40 @@ class FlexTask(composer.Task):
         spec = self.action_spec(physics)
         self._last_action = np.zeros(spec.shape)
         self._action_bounds = (spec.minimum, spec.maximum)
+        self._draw_episode(physics, random_state)
+
+    def _draw_episode(self, physics, random_state) -> None:
+        """Draws the episode's spring and payload (`draws`) from `random_state` and writes them into the
+        model; records what the model now holds for the diagnostics."""
+        draws = self._draws
+        if draws is None:
+            return
+        if draws.draws_spring:
+            self._robot.set_spring(physics, draws.spring(random_state))
+        if draws.has_payload:
+            self._robot.set_payload(physics, draws.payload_mass(random_state))
+        self._episode_parameters = {"flex_" + name: np.array(value, dtype=float)
+                                    for name, value in self._robot.flexibility(physics).items() if value is not None}
+
+    @property
+    def draws(self) -> EpisodeDraws | None:
+        """What each episode draws (spring, payload), or None."""
+        return self._draws
+
+    def flexibility(self, physics) -> dict:
+        """The robot's current pseudo-joint spring and payload, from the compiled model: ``period`` (s),
+        ``damping_ratio``, ``stiffness`` (N m/rad), ``damping`` (N m s/rad), the arm's ``payload`` (kg)."""
+        return self._robot.flexibility(physics)
+
+    def episode_parameters(self) -> dict[str, np.ndarray]:
+        """The episode's drawn values as the diagnostics carry them (``flex_<name>``, copies; empty without
+        draws)."""
+        return {name: value.copy() for name, value in self._episode_parameters.items()}
+
+    def episode_model_fields(self) -> tuple[str, ...]:
+        """The model fields an episode's initialisation writes (empty without draws): what `flexsuite.batched`
+        copies per simulation."""
+        return () if self._draws is None else type(self._robot).EPISODE_MODEL_FIELDS
 
     def before_step(self, physics, action, random_state) -> None:
         """Stores the applied action (clipped to the action spec) for the rewards and sets the controls.
@@ -187,7 +231,8 @@ class FlexTask(composer.Task):
 
     def units(self) -> dict[str, str]:
         """The unit of every diagnostic and observation key: the robot's and the task's own `UNITS`."""
-        return {**self._robot.units(), **self.UNITS}
+        drawn = {name: flexibility.UNITS[name[len("flex_"):]] for name in self._episode_parameters}
+        return {**self._robot.units(), **self.UNITS, **drawn}
 
     def success(self, physics) -> bool | None:
         """Whether the episode (judged at its LAST step) achieved the task; None where the task has no

@@ -13,6 +13,7 @@ from flexsuite.drawables import Camera, Drawable
 from flexsuite.entities import FlexArena, FlexArm, arm
 from flexsuite.entities.arm import LINK_LENGTH
 from flexsuite.environment import make_environment
+from flexsuite.flexibility import EpisodeDraws, with_payload
 from flexsuite.levels import FlexLevel
 from flexsuite.sensors import DEFAULT_TASK_INPUTS, TIP, check_task_inputs
 from flexsuite.tasks import observations, rewards
@@ -92,10 +93,10 @@ class Reacher(FlexTask):
     OUTCOMES = ("tip_to_goal_distance",)  # the episode's result, metres
 
     def __init__(self, level: FlexLevel, sensors: str, terminate_at_goal: bool,
-                 task_inputs: str = DEFAULT_TASK_INPUTS) -> None:
+                 task_inputs: str = DEFAULT_TASK_INPUTS, draws: EpisodeDraws | None = None) -> None:
         self._task_inputs = check_task_inputs(task_inputs)
         self._arena = FlexArena()
-        self._robot = FlexArm(level)
+        self._robot = FlexArm(level, payload=draws is not None and draws.has_payload)
         self._arena.attach(self._robot)
         self._goal = self._arena.mjcf_model.worldbody.add(
             "site", name="goal", type="sphere", size=(rewards.GOAL_THRESHOLD,), rgba=(0.2, 0.8, 0.2, 0.3),
@@ -103,7 +104,7 @@ class Reacher(FlexTask):
         )
         self._goal_position = np.array([GOAL_RADIUS, 0.0, 0.0])  # until the first episode places it
         self._terminate_at_goal = terminate_at_goal
-        super().__init__(sensors)
+        super().__init__(sensors, draws=draws)
         if task_inputs == TIP:
             self._set_task_observables({"tip_to_goal": observable.Generic(self.tip_to_goal)})
         else:
@@ -182,20 +183,27 @@ class Reacher(FlexTask):
         return arm_camera(self._robot, physics)
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
-        return reacher_diagnostics(physics.data, self._robot.indices, self._goal_position)
+        return {**reacher_diagnostics(physics.data, self._robot.indices, self._goal_position),
+                **self.episode_parameters()}
 
 
+# The arm factories take, besides the suite's arguments, ``draws`` (`flexsuite.flexibility.EpisodeDraws`: the
+# spring drawn per episode) and a tip ``payload`` (kg) or ``payload_range`` (kg, drawn per episode).
 @SUITE.add("benchmarking")
 def reach(level: FlexLevel, sensors: str, random=None, environment_kwargs=None,
-          task_inputs: str = DEFAULT_TASK_INPUTS) -> composer.Environment:
+          task_inputs: str = DEFAULT_TASK_INPUTS, draws: EpisodeDraws | None = None, payload: float | None = None,
+          payload_range: tuple[float, float] | None = None) -> composer.Environment:
     """Reach the goal as soon as possible; the episode ends (discount 0) on reaching it, else at 200 steps."""
-    task = Reacher(level, sensors, terminate_at_goal=True, task_inputs=task_inputs)
+    task = Reacher(level, sensors, terminate_at_goal=True, task_inputs=task_inputs,
+                   draws=with_payload(level, draws, payload, payload_range))
     return make_environment(task, random, environment_kwargs)
 
 
 @SUITE.add("benchmarking")
 def stay(level: FlexLevel, sensors: str, random=None, environment_kwargs=None,
-         task_inputs: str = DEFAULT_TASK_INPUTS) -> composer.Environment:
+         task_inputs: str = DEFAULT_TASK_INPUTS, draws: EpisodeDraws | None = None, payload: float | None = None,
+         payload_range: tuple[float, float] | None = None) -> composer.Environment:
     """Reach the goal and stay there; episodes always last 200 steps."""
-    task = Reacher(level, sensors, terminate_at_goal=False, task_inputs=task_inputs)
+    task = Reacher(level, sensors, terminate_at_goal=False, task_inputs=task_inputs,
+                   draws=with_payload(level, draws, payload, payload_range))
     return make_environment(task, random, environment_kwargs)

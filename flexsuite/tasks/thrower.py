@@ -13,6 +13,7 @@ from flexsuite.drawables import Camera, Drawable
 from flexsuite.entities import FlexArena, FlexArm, Puck, arm
 from flexsuite.entities.puck import PUCK_HALF_HEIGHT, position_of
 from flexsuite.environment import make_environment
+from flexsuite.flexibility import EpisodeDraws, with_payload
 from flexsuite.levels import FlexLevel
 from flexsuite.sensors import DEFAULT_TASK_INPUTS, TIP, check_task_inputs
 from flexsuite.tasks import observations, rewards
@@ -63,15 +64,16 @@ class Thrower(FlexTask):
     END_EFFECTOR = "puck"  # the paper's Fig. 4 panel B is about the object the arm throws
     OUTCOMES = ("puck_displacement",)  # the episode's result, metres
 
-    def __init__(self, level: FlexLevel, sensors: str, task_inputs: str = DEFAULT_TASK_INPUTS) -> None:
+    def __init__(self, level: FlexLevel, sensors: str, task_inputs: str = DEFAULT_TASK_INPUTS,
+                 draws: EpisodeDraws | None = None) -> None:
         self._task_inputs = check_task_inputs(task_inputs)
         self._arena = FlexArena()
-        self._robot = FlexArm(level)
+        self._robot = FlexArm(level, payload=draws is not None and draws.has_payload)
         self._arena.attach(self._robot)
         self._puck = Puck()
         self._arena.add_free_entity(self._puck)
         self._puck_start = PUCK_START.copy()
-        super().__init__(sensors)
+        super().__init__(sensors, draws=draws)
         if task_inputs == TIP:
             self._set_task_observables({"tip_to_puck": observable.Generic(self.tip_to_puck)})
         else:
@@ -131,11 +133,14 @@ class Thrower(FlexTask):
         return arm_camera(self._robot, physics)
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
-        return thrower_diagnostics(physics.data, self._robot.indices, self._puck.body_id, self._puck_start)
+        return {**thrower_diagnostics(physics.data, self._robot.indices, self._puck.body_id, self._puck_start),
+                **self.episode_parameters()}
 
 
 @SUITE.add("benchmarking")
 def throw(level: FlexLevel, sensors: str, random=None, environment_kwargs=None,
-          task_inputs: str = DEFAULT_TASK_INPUTS) -> composer.Environment:
+          task_inputs: str = DEFAULT_TASK_INPUTS, draws: EpisodeDraws | None = None, payload: float | None = None,
+          payload_range: tuple[float, float] | None = None) -> composer.Environment:
     """Strike the puck as far as possible; 200 steps; energy penalty per step, distance reward at the end."""
-    return make_environment(Thrower(level, sensors, task_inputs=task_inputs), random, environment_kwargs)
+    task = Thrower(level, sensors, task_inputs=task_inputs, draws=with_payload(level, draws, payload, payload_range))
+    return make_environment(task, random, environment_kwargs)
