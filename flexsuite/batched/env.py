@@ -14,7 +14,8 @@ from mujoco import batch as mujoco_batch
 
 from flexsuite import suite
 from flexsuite.batched.adapters import FIELDS, Fields, adapter_for
-from flexsuite.levels import get_level
+from flexsuite.flexibility import resolve
+from flexsuite.levels import FlexLevel
 from flexsuite.seeding import check_random
 from flexsuite.sensors import constant_channels
 from flexsuite.tasks.base import discount, time_limit_reached
@@ -52,10 +53,11 @@ class _Group:
     """The simulations of one model (one flexibility level): one composer environment that resets them, one
     `mujoco.batch.Batch` that steps them; group row j is the caller's simulation ``rows[j]``."""
 
-    def __init__(self, domain: str, task: str, level: int, sensors: str, task_kwargs: dict, rows: np.ndarray,
-                 seeds: list[int], threads: int) -> None:
+    def __init__(self, domain: str, task: str, level: FlexLevel | None, sensors: str, task_kwargs: dict,
+                 rows: np.ndarray, seeds: list[int], threads: int) -> None:
         self.rows = rows
-        self.env = suite.load(domain, task, task_kwargs=dict(flex=level, sensors=sensors, random=0, **task_kwargs))
+        flex = {} if level is None else {"flex": level}
+        self.env = suite.load(domain, task, task_kwargs=dict(**flex, sensors=sensors, random=0, **task_kwargs))
         self.env.reset()  # composer compiles its physics on the first reset; the batch copies that model
         self.streams = [np.random.RandomState(seed) for seed in seeds]  # what suite.load(random=seed) draws from
         physics = self.env.physics
@@ -67,6 +69,11 @@ class _Group:
         self.n_substeps = self.env.task.physics_steps_per_control_step
         self.steps = np.zeros(len(rows), dtype=np.int64)
         self.action = np.zeros((len(rows), *self.spec.shape))  # the applied (clipped) action of each row
+        # The model fields each episode's initialisation writes (the drawn spring and payload), per simulation,
+        # and the drawn values the diagnostics carry.
+        self.models = {name: self.batch.expand(name) for name in self.env.task.episode_model_fields()}
+        self.parameters = {name: np.zeros((len(rows), *value.shape))
+                           for name, value in self.env.task.episode_parameters().items()}
 
     def reset(self, ids: np.ndarray) -> None:
         """Starts simulations `ids` (group rows, sorted) on the next episode of their seed's stream."""
@@ -76,14 +83,28 @@ class _Group:
         for j in ids:
             self.env.reset_with_random_state(self.streams[j])
             mujoco.mj_getState(physics.model.ptr, physics.data.ptr, self.batch.state[j], _STATE)
+            for name, values in self.models.items():
+                values[j] = getattr(physics.model, name)
+            for name, value in self.env.task.episode_parameters().items():
+                self.parameters[name][j] = value
             self.adapter.capture(j, self.env.task, physics)
         self.steps[ids] = 0
         self.action[ids] = 0.0
         self._call(ids, lambda: self.batch.forward(ids))
 
+    def diagnostics(self) -> dict[str, np.ndarray]:
+        """The task's diagnostics of every group row, with the episode's drawn values (copies)."""
+        return {**self.adapter.diagnostics(self.data), **{name: v.copy() for name, v in self.parameters.items()}}
+
+    def _saved_names(self) -> set[str]:
+        return {"integration", "steps", "action", "stream_keys", "stream_position", "stream_gaussian",
+                *("episode_" + name for name in self.adapter.EPISODE_VALUES),
+                *("model_" + name for name in self.models), *("parameter_" + name for name in self.parameters)}
+
     def state_of(self, j: int) -> dict[str, np.ndarray]:
         """Group row j's whole state: MuJoCo's integration state, the control steps of its episode, the applied
-        action, its seed stream and the adapter's episode values (copies)."""
+        action, its seed stream, the adapter's episode values and the episode's drawn model fields and values
+        (copies)."""
         _, keys, pos, has_gauss, cached = self.streams[j].get_state()
         state = {"integration": self.batch.state[j].copy(), "steps": np.array(self.steps[j]),
                  "action": self.action[j].copy(), "stream_keys": np.array(keys, dtype=np.uint32),
@@ -91,12 +112,15 @@ class _Group:
                  "stream_gaussian": np.array(cached, dtype=np.float64)}
         for name in self.adapter.EPISODE_VALUES:
             state["episode_" + name] = np.array(getattr(self.adapter, name)[j])
+        for name, values in self.models.items():
+            state["model_" + name] = values[j].copy()
+        for name, values in self.parameters.items():
+            state["parameter_" + name] = values[j].copy()
         return state
 
     def set_state_of(self, j: int, state: dict[str, np.ndarray]) -> None:
         """Puts group row j back in a state `state_of` returned, and recomputes its derived fields."""
-        expected = {"integration", "steps", "action", "stream_keys", "stream_position", "stream_gaussian",
-                    *("episode_" + name for name in self.adapter.EPISODE_VALUES)}
+        expected = self._saved_names()
         if set(state) != expected:
             raise ValueError(f"a simulation state of this task has the entries {sorted(expected)}, got "
                              f"{sorted(state)}.")
@@ -111,6 +135,10 @@ class _Group:
         self.streams[j].set_state(("MT19937", state["stream_keys"], pos, has_gauss, float(state["stream_gaussian"])))
         for name in self.adapter.EPISODE_VALUES:
             getattr(self.adapter, name)[j] = state["episode_" + name]
+        for name, values in self.models.items():
+            values[j] = state["model_" + name]
+        for name, values in self.parameters.items():
+            values[j] = state["parameter_" + name]
         ids = np.array([j], dtype=np.int32)
         self._call(ids, lambda: self.batch.forward(ids))
 
@@ -155,6 +183,15 @@ class _Group:
         return observation, reward, step_discount, step_type
 
 
+def _group_order(level: FlexLevel | None) -> tuple:
+    """Groups in level order (explicit springs by period after the ladder; the default last)."""
+    if level is None:
+        return (2, 0.0, 0.0)
+    if level.level is None:
+        return (1, level.period or 0.0, level.damping_ratio or 0.0)
+    return (0, float(level.level), 0.0)
+
+
 def _as_list(value) -> list | None:
     """A per-simulation list (a sequence or a 1-d array, not a string) as a list; else None."""
     if isinstance(value, np.ndarray) and value.ndim == 1:
@@ -192,10 +229,12 @@ class BatchedEnv:
         messages, an unknown domain, task, sensor set, level or task_kwargs key.
     """
 
-    def __init__(self, domain: str, task: str, flex: int | Sequence[int], sensors: str = "angles",
+    def __init__(self, domain: str, task: str, flex: object = None, sensors: str = "angles",
                  seeds: Sequence[int] | int = 0, n: int | None = None, threads: int = 1, **task_kwargs) -> None:
         count = _simulation_count(flex, seeds, n)
-        levels = [get_level(level).level for level in (_as_list(flex) or [flex] * count)]
+        # Each simulation's compiled spring (`flexsuite.flexibility.resolve`); None: the suite's default (as
+        # with flex_range, which draws the spring per episode).
+        levels = [None if spec is None else resolve(spec) for spec in (_as_list(flex) or [flex] * count)]
         seed_list = _as_list(seeds)
         if seed_list is None:
             first = check_random(seeds)
@@ -209,14 +248,15 @@ class BatchedEnv:
             raise ValueError(f"threads must be an integer >= 1 (or 0: all CPUs), got {threads!r}.")
         if "random" in task_kwargs:
             raise ValueError("random is not a BatchedEnv argument: give seeds, one per simulation.")
-        levels_array = np.array(levels)
         self._groups = []
-        for level in sorted(set(levels)):
-            rows = np.flatnonzero(levels_array == level)
+        for level in sorted(set(levels), key=_group_order):
+            rows = np.array([i for i, other in enumerate(levels) if other == level], dtype=np.int64)
             self._groups.append(_Group(domain, task, level, sensors, task_kwargs, rows,
                                        [seed_list[i] for i in rows], int(threads)))
         self._n = count
-        self._levels = levels_array
+        level_numbers = [None if level is None else level.level for level in levels]
+        self._levels = (np.array(level_numbers) if all(isinstance(v, int) for v in level_numbers)
+                        else np.array([np.nan if v is None else v for v in level_numbers], dtype=float))
         self._seeds = tuple(int(s) for s in seed_list)
         env = self._groups[0].env
         self._observation_spec = env.observation_spec()
@@ -231,7 +271,8 @@ class BatchedEnv:
 
     @property
     def levels(self) -> np.ndarray:
-        """The flexibility level of each simulation, (N,)."""
+        """The flexibility level of each simulation, (N,): integers when every ``flex`` is an integer level,
+        else floats, NaN for an explicit spring (``dict(period=...)``) or the default of ``flex=None``."""
         return self._levels.copy()
 
     @property
@@ -360,7 +401,7 @@ class BatchedEnv:
     def diagnostics(self) -> dict[str, np.ndarray]:
         """The task's diagnostics of every simulation's current state, (N, ...) each (units: the task's
         ``units()``)."""
-        return self._gather(lambda group: group.adapter.diagnostics(group.data))
+        return self._gather(lambda group: group.diagnostics())
 
     def outcomes(self) -> dict[str, np.ndarray]:
         """The task's `OUTCOMES` diagnostics, (N,) each; ask at a simulation's LAST timestep."""

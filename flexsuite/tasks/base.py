@@ -156,8 +156,9 @@ class FlexTask(composer.Task):
             self._robot.set_spring(physics, draws.spring(random_state))
         if draws.has_payload:
             self._robot.set_payload(physics, draws.payload_mass(random_state))
-        self._episode_parameters = {"flex_" + name: np.array(value, dtype=float)
-                                    for name, value in self._robot.flexibility(physics).items() if value is not None}
+        # NaN for the spring of a rigid robot (no pseudo-joint), so every level has the same diagnostics.
+        self._episode_parameters = {"flex_" + name: np.array(np.nan if value is None else value, dtype=float)
+                                    for name, value in self._robot.flexibility(physics).items()}
 
     @property
     def draws(self) -> EpisodeDraws | None:
