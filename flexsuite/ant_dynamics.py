@@ -16,7 +16,7 @@ from dm_control import mjcf
 
 from flexsuite import suite
 from flexsuite.entities.ant import BALL_STOP, LEGS, SEGMENTS, FlexAnt, ball_period, horizontal_unit
-from flexsuite.levels import get_level
+from flexsuite.flexibility import resolve
 from flexsuite.tasks.ant import CONTROL_TIMESTEP
 from flexsuite.tasks.ant_gait import trot_action
 
@@ -54,11 +54,12 @@ def _oscillation(signal: np.ndarray, dt: float) -> FreeBending:
     return FreeBending(period=float(np.mean(np.diff(times))), damping_ratio=zeta)
 
 
-def free_bending(level: int) -> tuple[FreeBending, FreeBending]:
+def free_bending(level: object) -> tuple[FreeBending, FreeBending]:
     """The thigh's and the shin's ball released from a `RELEASE_BEND` bend about the knee axis (down), the
     torso held in the air, no gravity, no torque (the hinges free, with their armature and damping): the
-    measured (thigh, shin) oscillations of leg 0. Every ball is bent alike; the legs are alike."""
-    flex_level = get_level(level)
+    measured (thigh, shin) oscillations of leg 0. Every ball is bent alike; the legs are alike. `level`: an
+    integer level or any ``flex`` of `flexsuite.flexibility`."""
+    flex_level = resolve(level)
     if flex_level.rigid:
         raise ValueError("level 0 is rigid: it has no ball joints.")
     ant = FlexAnt(flex_level)
@@ -132,7 +133,7 @@ def bend_summary(level: int, steps: int = 200) -> dict[str, float]:
     """Peak ball bends (radians) at `level`: ``pulse`` (0.1 s full torque then 1 s of rest), ``resonant``
     (bang-bang at the measured bending period, `steps` steps), ``trot`` (the reference trot, `steps` steps),
     and the fractions of the resonant and trot episodes' control steps with a ball within 10% of the stop."""
-    if get_level(level).rigid:
+    if resolve(level).rigid:
         return {"pulse": 0.0, "resonant": 0.0, "trot": 0.0, "resonant_near_stop": 0.0, "trot_near_stop": 0.0}
     resonant = bends_under(level, bang_bang_action(resonant_half_period(level)), steps)
     trot = bends_under(level, trot_action, steps)

@@ -1,8 +1,10 @@
 """Measured dynamics of the flexible arm: what the level table promises, checked on the compiled model.
 
-Pure-ish functions: each takes a flexibility level (an int 0..8), builds the arm of `flex_reacher/stay`
-(no puck, no goal contact), runs MuJoCo on it with the suite's physics and control timesteps and returns
-numbers. `flexsuite.report` prints them in docs/tasks.md and the tests assert them.
+Pure-ish functions: each takes a flexibility level (an int 0..8, or any ``flex`` of `flexsuite.flexibility`:
+a float level, ``dict(period=..., damping_ratio=...)``), builds the arm of `flex_reacher/stay` (no puck, no
+goal contact; the release functions also take its other task_kwargs, such as a tip ``payload``), runs MuJoCo
+on it with the suite's physics and control timesteps and returns numbers. `flexsuite.report` prints them in
+docs/tasks.md and the tests assert them.
 
 * `free_release`: the base free and the motor off, the pseudo-joint bent and let go. The bending mode of
   a free base is the one the table's springdamper is built on (MuJoCo takes the joint's effective inertia
@@ -22,7 +24,7 @@ import math
 import mujoco
 import numpy as np
 
-from flexsuite.levels import get_level
+from flexsuite.flexibility import resolve
 from flexsuite.tasks.base import CONTROL_TIMESTEP, EPISODE_STEPS
 
 RELEASE_BEND = 0.1  # radians: the pseudo-joint's initial bend in the release tests
@@ -65,10 +67,10 @@ class BangBang:
 class _Arm:
     """The compiled arm of `flex_reacher/stay` at one level, stepped through raw MuJoCo."""
 
-    def __init__(self, level: int) -> None:
+    def __init__(self, level: object, **task_kwargs) -> None:
         from flexsuite import suite  # import here: suite imports the tasks, which import this module's users
 
-        env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=level, random=0))
+        env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=level, random=0, **task_kwargs))
         env.reset()
         physics = env.physics
         self.model = physics.model.ptr
@@ -104,8 +106,8 @@ class _Arm:
         return bends
 
 
-def _release(level: int, hold: bool, bend: float, seconds: float) -> Release | None:
-    arm = _Arm(level)
+def _release(level: object, hold: bool, bend: float, seconds: float, **task_kwargs) -> Release | None:
+    arm = _Arm(level, **task_kwargs)
     if arm.pseudo_qpos is None:
         return None
     if hold:
@@ -134,20 +136,22 @@ def _decay(signal: np.ndarray, dt: float) -> Release:
                    damping_ratio=delta / math.sqrt(4 * math.pi**2 + delta**2), peaks=len(idx))
 
 
-def _release_seconds(level: int) -> float:
-    """Long enough for about 8 periods of the held base (the longer of the two)."""
-    period = get_level(level).period
+def _release_seconds(level: object) -> float:
+    """Long enough for about 8 periods of the held base (the longer of the two; 5 with a 0.02 kg payload)."""
+    period = resolve(level).period
     return 0.0 if period is None else 8 * 2.2 * period
 
 
-def free_release(level: int, bend: float = RELEASE_BEND) -> Release | None:
-    """Base free, motor off: release the pseudo-joint from `bend` radians (None at level 0)."""
-    return _release(level, hold=False, bend=bend, seconds=_release_seconds(level))
+def free_release(level: object, bend: float = RELEASE_BEND, **task_kwargs) -> Release | None:
+    """Base free, motor off: release the pseudo-joint from `bend` radians (None at level 0); `task_kwargs`
+    go to the task (a ``payload``, kg)."""
+    return _release(level, hold=False, bend=bend, seconds=_release_seconds(level), **task_kwargs)
 
 
-def held_release(level: int, bend: float = RELEASE_BEND) -> Release | None:
-    """Base hinge held: release the pseudo-joint from `bend` radians (None at level 0)."""
-    return _release(level, hold=True, bend=bend, seconds=_release_seconds(level))
+def held_release(level: object, bend: float = RELEASE_BEND, **task_kwargs) -> Release | None:
+    """Base hinge held: release the pseudo-joint from `bend` radians (None at level 0); `task_kwargs` go to
+    the task (a ``payload``, kg)."""
+    return _release(level, hold=True, bend=bend, seconds=_release_seconds(level), **task_kwargs)
 
 
 def pulse_response(level: int, pulse_steps: int = PULSE_STEPS, steps: int = SETTLE_STEPS) -> dict[str, float]:
@@ -189,7 +193,7 @@ def bang_bang_response(level: int, half_period: float, steps: int = EPISODE_STEP
 def bang_bang_half_periods(level: int) -> np.ndarray:
     """The switching half-periods searched (control steps): `BANG_BANG_STEP` apart, from one step up to the
     held-base half-period and a bit (which is about twice the free one, the mode a torque excites)."""
-    period = get_level(level).period or 0.0
+    period = resolve(level).period or 0.0
     top = max(1.0, math.ceil(1.2 * period / CONTROL_TIMESTEP))  # held period ~ 2.02 x free: half ~ 1.01 x
     return np.arange(1.0, top + BANG_BANG_STEP / 2, BANG_BANG_STEP)
 

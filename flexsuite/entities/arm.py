@@ -174,7 +174,10 @@ class FlexArm(composer.Entity):
         distal.add("geom", name="distal", type="capsule", fromto=(0, 0, 0, HALF_LENGTH, 0, 0),
                    size=(LINK_RADIUS,), rgba=SEGMENT_COLOURS[1], **collision)
         self._tip_site = distal.add("site", name="tip", pos=(HALF_LENGTH, 0, 0), size=(0.005,))
-        self._payload = distal.add("body", name="payload", pos=(HALF_LENGTH, 0, 0)) if payload else None
+        self._payload = None
+        if payload:  # a point at the tip: its inertial frame at the body's origin, mass 0 until `set_payload`
+            self._payload = distal.add("body", name="payload", pos=(HALF_LENGTH, 0, 0))
+            self._payload.add("inertial", pos=(0, 0, 0), mass=0.0, diaginertia=(0.0, 0.0, 0.0))
         self._base_site = link.add("site", name="base", pos=(0, 0, 0), size=(0.005,))
         root.sensor.add("accelerometer", name="tip_accelerometer", site=self._tip_site)
         root.sensor.add("gyro", name="tip_gyro", site=self._tip_site)

@@ -1,0 +1,232 @@
+"""Flexibility as a parameter (`flexsuite.flexibility`): integer levels unchanged, fractional levels between
+their neighbours, explicit springs as given, springs and payloads drawn per episode, bad input refused."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from flexsuite import ant_dynamics, dynamics, flexibility, suite
+from flexsuite.entities.arm import HALF_LENGTH
+from flexsuite.levels import LEVELS
+
+# (model, rollout) fingerprints of the integer levels, recorded with the code before flexibility became a
+# parameter (MuJoCo 4.0.1): `_fingerprint` of seed 7 and 30 steps of the random actions below.
+INTEGER_LEVEL_FINGERPRINTS = {
+    ("flex_reacher", "stay", 0): ("45c0026a2ac29a65", "338ad6182dbdf002"),
+    ("flex_reacher", "stay", 1): ("d620b354f77f1c88", "43c4d5c6c18eb6b5"),
+    ("flex_reacher", "stay", 8): ("05a9d8b78798d7db", "653d8c6d4ad5c5f1"),
+    ("flex_thrower", "throw", 0): ("20301099c53f3a22", "f9ca581e1cb6598f"),
+    ("flex_thrower", "throw", 1): ("442ef0eed95455cd", "d82c53227d3db3c6"),
+    ("flex_thrower", "throw", 8): ("7ae759238431c7ae", "5e99a96d5647a832"),
+    ("flex_ant", "walk", 0): ("3260783566909dbe", "ebfbb0bf2b1a3c93"),
+    ("flex_ant", "walk", 1): ("12d3f41467bf68cb", "960e64db3e2df24b"),
+    ("flex_ant", "walk", 8): ("5e87743c22f751ac", "76ea9678a5535fcc"),
+}
+
+
+def _fingerprint(domain: str, task: str, flex, steps: int = 30) -> tuple[str, str]:
+    """SHA-256 prefixes of the compiled model (MuJoCo's binary model file: every field) and of a rollout's
+    qpos, qvel and rewards."""
+    env = suite.load(domain, task, task_kwargs=dict(flex=flex, random=7))
+    env.reset()
+    model = env.physics.model.ptr
+    buffer = np.zeros(mujoco.mj_sizeModel(model), np.uint8)
+    mujoco.mj_saveModel(model, None, buffer)
+    trajectory = hashlib.sha256()
+    rng = np.random.default_rng(0)
+    for _ in range(steps):
+        timestep = env.step(rng.uniform(-1, 1, env.action_spec().shape))
+        for array in (env.physics.data.qpos, env.physics.data.qvel, np.float64(timestep.reward)):
+            trajectory.update(np.ascontiguousarray(array).tobytes())
+    return hashlib.sha256(buffer.tobytes()).hexdigest()[:16], trajectory.hexdigest()[:16]
+
+
+@pytest.mark.parametrize(("domain", "task", "level"), list(INTEGER_LEVEL_FINGERPRINTS))
+def test_integer_levels_build_the_same_models_and_trajectories_as_before(domain, task, level):
+    assert _fingerprint(domain, task, level) == INTEGER_LEVEL_FINGERPRINTS[(domain, task, level)]
+    assert _fingerprint(domain, task, float(level)) == INTEGER_LEVEL_FINGERPRINTS[(domain, task, level)]
+
+
+def test_integer_levels_resolve_to_the_table_itself():
+    for level in LEVELS:
+        assert flexibility.resolve(level.level) is level
+        assert flexibility.resolve(np.int64(level.level)) is level
+
+
+def test_a_fractional_level_interpolates_log_period_and_damping_ratio():
+    half = flexibility.resolve(3.5)
+    assert half.period == pytest.approx(math.sqrt(LEVELS[3].period * LEVELS[4].period), rel=1e-12)
+    assert half.damping_ratio == pytest.approx(0.1)
+    # On the table's geometric ladder: T(x) = 0.05 s * 10 ** ((x - 1) / 7).
+    for x in (1.25, 4.6, 7.9):
+        assert flexibility.resolve(x).period == pytest.approx(0.05 * 10 ** ((x - 1) / 7), rel=1e-12)
+
+
+def test_a_fractional_level_measures_between_its_neighbours():
+    low, mid, high = (dynamics.free_release(level) for level in (3, 3.5, 4))
+    assert low.period < mid.period < high.period
+    assert mid.period == pytest.approx(flexibility.resolve(3.5).period, rel=0.03)
+    assert mid.damping_ratio == pytest.approx(0.1, rel=0.03)  # the neighbours' own ratio
+
+
+def test_a_fractional_ant_level_measures_between_its_neighbours():
+    low, mid, high = (ant_dynamics.free_bending(level)[0].period for level in (3, 3.5, 4))
+    assert low < mid < high
+
+
+@pytest.mark.parametrize(("flex", "period", "damping_ratio"), [
+    (dict(period=0.2, damping_ratio=0.05), 0.2, 0.05),
+    (dict(timeconst=0.1, dampratio=0.3), 2 * math.pi * 0.1 * 0.3, 0.3),
+])
+def test_an_explicit_spring_is_compiled_and_measured_as_given(flex, period, damping_ratio):
+    env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=flex, random=0))
+    env.reset()
+    reading = env.task.flexibility(env.physics)
+    assert reading["period"] == pytest.approx(period, rel=1e-9)
+    assert reading["damping_ratio"] == pytest.approx(damping_ratio, rel=1e-9)
+    assert reading["stiffness"] > 0 and reading["damping"] > 0 and reading["payload"] == 0.0
+    measured = dynamics.free_release(flex)
+    damped = period / math.sqrt(1 - damping_ratio**2)  # a release oscillates at the damped period
+    assert measured.period == pytest.approx(damped, rel=0.02)
+    assert measured.damping_ratio == pytest.approx(damping_ratio, rel=0.03)
+
+
+def test_an_explicit_ant_spring_reads_back_as_given():
+    env = suite.load("flex_ant", "walk", task_kwargs=dict(flex=dict(period=0.1, damping_ratio=0.2), random=0))
+    env.reset()
+    reading = env.task.flexibility(env.physics)
+    assert reading["period"] == pytest.approx(0.1, rel=1e-9)
+    assert reading["damping_ratio"] == pytest.approx(0.2, rel=1e-9)
+    assert reading["stiffness"].shape == (8,) and reading["damping"].shape == (8,)
+
+
+def test_a_zero_time_constant_is_the_rigid_arm():
+    rigid = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=dict(timeconst=0.0, dampratio=1.0), random=7))
+    rigid.reset()
+    assert rigid.task.arm.pseudo_joint is None
+    assert rigid.task.flexibility(rigid.physics)["stiffness"] is None
+
+
+def _episodes(task_kwargs: dict, episodes: int, domain: str = "flex_reacher", task: str = "stay"):
+    env = suite.load(domain, task, task_kwargs=task_kwargs)
+    rows = []
+    for _ in range(episodes):
+        timestep = env.reset()
+        diagnostics = env.task.diagnostics(env.physics)
+        rows.append({key: diagnostics[key] for key in diagnostics if key.startswith("flex_")})
+        # The draws are written into the compiled model, where the physics reads them, and never observed.
+        arm_ids = env.task.robot.indices
+        if "pseudo_joint" in arm_ids:
+            assert env.physics.model.jnt_stiffness[arm_ids["pseudo_joint"]] == diagnostics["flex_stiffness"]
+            assert env.physics.model.dof_damping[arm_ids["pseudo_dof"]] == diagnostics["flex_damping"]
+        assert not any("flex" in key or "payload" in key for key in timestep.observation)
+    return env, rows
+
+
+def test_randomised_episodes_are_reproducible_from_the_seed_and_cover_the_range():
+    kwargs = dict(flex_range=(1, 8), payload_range=(0.0, 0.02), random=3)
+    env, first = _episodes(kwargs, 40)
+    _, again = _episodes(kwargs, 40)
+    _, other = _episodes({**kwargs, "random": 4}, 40)
+    for a, b in zip(first, again, strict=True):
+        assert a.keys() == b.keys() == {"flex_period", "flex_damping_ratio", "flex_stiffness", "flex_damping",
+                                        "flex_payload"}
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key])
+    periods = np.array([row["flex_period"] for row in first])
+    payloads = np.array([row["flex_payload"] for row in first])
+    assert not np.array_equal(periods, [row["flex_period"] for row in other])
+    assert LEVELS[1].period * (1 - 1e-9) <= periods.min() < LEVELS[2].period
+    assert LEVELS[7].period < periods.max() <= LEVELS[8].period * (1 + 1e-9)
+    assert 0.0 <= payloads.min() < 0.004 and 0.016 < payloads.max() <= 0.02
+    np.testing.assert_allclose([row["flex_damping_ratio"] for row in first], 0.1, rtol=1e-9)
+    assert env.task.units()["flex_period"] == "s" and env.task.units()["flex_payload"] == "kg"
+
+
+def test_explicit_ranges_draw_log_uniform_periods_and_uniform_damping_ratios():
+    _, rows = _episodes(dict(period_range=(0.1, 0.4), damping_ratio_range=(0.05, 0.2), random=0), 30,
+                        domain="flex_ant", task="walk")
+    periods = np.array([row["flex_period"] for row in rows])
+    ratios = np.array([row["flex_damping_ratio"] for row in rows])
+    assert 0.1 * (1 - 1e-9) <= periods.min() and periods.max() <= 0.4 * (1 + 1e-9)
+    assert 0.05 * (1 - 1e-9) <= ratios.min() and ratios.max() <= 0.2 * (1 + 1e-9)
+    assert periods.max() / periods.min() > 2.5 and ratios.max() - ratios.min() > 0.1
+    assert rows[0]["flex_stiffness"].shape == (8,)
+
+
+def test_a_fixed_period_range_changes_only_the_spring_and_keeps_the_damping_ratio_of_flex():
+    _, rows = _episodes(dict(flex=2, period_range=(0.3, 0.3), random=0), 2)
+    for row in rows:
+        assert row["flex_period"] == pytest.approx(0.3, rel=1e-9)
+        assert row["flex_damping_ratio"] == pytest.approx(LEVELS[2].damping_ratio, rel=1e-9)
+
+
+def _pseudo_joint_inertia(payload: float) -> float:
+    """The inertia (kg m^2) the pseudo-joint swings with the base held: its diagonal entry of MuJoCo's
+    joint-space inertia matrix, straight arm."""
+    env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=4, random=0, payload=payload))
+    env.reset()
+    model, data = env.physics.model.ptr, env.physics.data.ptr
+    mujoco.mj_resetData(model, data)
+    mujoco.mj_forward(model, data)
+    full = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, full)
+    dof = env.task.arm.indices["pseudo_dof"]
+    return float(full[dof, dof])
+
+
+def test_a_tip_payload_lengthens_the_bending_period_as_a_mass_spring():
+    bare = _pseudo_joint_inertia(0.0)
+    bare_period = dynamics.held_release(4).period
+    for payload in (0.01, 0.02):
+        inertia = _pseudo_joint_inertia(payload)
+        # A point mass at the tip, HALF_LENGTH from the pseudo-joint.
+        assert inertia - bare == pytest.approx(payload * HALF_LENGTH**2, rel=1e-9)
+        measured = dynamics.held_release(4, payload=payload).period
+        # The spring is unchanged, so the period grows as sqrt(inertia): within 2% (measured 0.4-0.5% short).
+        assert measured / bare_period == pytest.approx(math.sqrt(inertia / bare), rel=0.02)
+
+
+@pytest.mark.parametrize(("kwargs", "fragments"), [
+    (dict(flex=8.5), ["outside [0, 8]", "float level in [1, 8]", "dict(period"]),
+    (dict(flex=-0.5), ["outside [0, 8]"]),
+    (dict(flex=0.5), ["no pseudo-joint", "dict(period"]),
+    (dict(flex=math.nan), ["finite", "valid flex values"]),
+    (dict(flex=math.inf), ["finite"]),
+    (dict(flex="soft"), ["a level or a dict", "integer level 0..8"]),
+    (dict(flex=dict(period=0.2)), ["keys", "damping_ratio", "timeconst", "dampratio"]),
+    (dict(flex=dict(period=0.2, damping_ratio=0.1, mass=1)), ["keys", "'period'", "'timeconst'"]),
+    (dict(flex=dict(period=-0.2, damping_ratio=0.1)), [">= 0 s", "damping ratios > 0"]),
+    (dict(flex=dict(period=0.2, damping_ratio=0.0)), ["damping ratios > 0"]),
+    (dict(flex=dict(period=math.inf, damping_ratio=0.1)), ["finite"]),
+    (dict(flex=dict(timeconst=-0.1, dampratio=1.0)), ["timeconst", ">= 0"]),
+    (dict(flex_range=(8, 1)), ["reversed", "1 <= lo <= hi <= 8"]),
+    (dict(flex_range=()), ["pair", "1 <= lo <= hi <= 8"]),
+    (dict(flex_range=(0, 8)), ["out of bounds", "1 <= lo"]),
+    (dict(flex_range=(1, math.nan)), ["finite"]),
+    (dict(flex_range=(1, 8), flex=3), ["without flex"]),
+    (dict(period_range=(0.0, 0.2)), ["0 < lo"]),
+    (dict(period_range=(0.3, 0.2)), ["reversed"]),
+    (dict(damping_ratio_range=(-0.1, 0.2)), ["0 < lo"]),
+    (dict(period_range=(0.1, 0.2), flex=0), ["rigid"]),
+    (dict(payload=-0.01), [">= 0 kg"]),
+    (dict(payload=math.nan), ["finite"]),
+    (dict(payload_range=(0.02, 0.0)), ["reversed", "kg"]),
+    (dict(payload_range=(-0.01, 0.0)), ["out of bounds", "0 <= lo"]),
+    (dict(payload=0.01, payload_range=(0, 0.02)), ["not both"]),
+])
+def test_bad_flexibility_input_raises_one_value_error_naming_the_valid_choices(kwargs, fragments):
+    with pytest.raises(ValueError) as error:
+        suite.load("flex_reacher", "stay", task_kwargs=kwargs)
+    for fragment in fragments:
+        assert fragment in str(error.value), (fragment, str(error.value))
+
+
+def test_a_payload_is_refused_for_the_ant_naming_the_arm_tasks():
+    with pytest.raises(ValueError, match=r"payload.*does not apply to flex_ant/walk.*flex_reacher/reach"):
+        suite.load("flex_ant", "walk", task_kwargs=dict(payload=0.01))
