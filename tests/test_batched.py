@@ -182,8 +182,9 @@ def test_an_unhealthy_ant_ends_its_episode_with_discount_zero():
     (dict(flex=[0, 4], seeds=[1, 2, 3]), "inconsistently"),
     (dict(flex=[0, 4, 8], seeds=0, n=2), "inconsistently"),
     (dict(flex=9, seeds=[0]), "valid levels are the integers 0..8"),
-    (dict(flex=[0, 2.5], seeds=[0, 1]), "valid levels are the integers 0..8"),
-    (dict(flex="4", seeds=[0]), "valid levels are the integers 0..8"),
+    (dict(flex=[0, 0.5], seeds=[0, 1]), "no pseudo-joint.*integer level 0..8"),
+    (dict(flex="4", seeds=[0]), "valid flex values are an integer level 0..8"),
+    (dict(flex=[4, {"period": -1, "damping_ratio": 0.1}], seeds=[0, 1]), "periods and time constants are >= 0"),
     (dict(flex=np.array([0, 4]), seeds=np.array([0, 1, 2])), "inconsistently"),
     (dict(flex=4, seeds=[0], sensors="sonar"), "valid sensor sets are"),
     (dict(flex=4, seeds=[-1]), "out of range"),
@@ -303,3 +304,43 @@ def test_bad_reset_ids_raise_naming_the_valid_ones(ids, message):
     env = BatchedEnv("flex_reacher", "stay", flex=4, seeds=0, n=3)
     with pytest.raises(ValueError, match=message):
         env.reset(ids)
+
+
+# Randomised tasks (`flexsuite.flexibility`): the spring and the arm's tip payload drawn per episode, the levels
+# in every form (None: the default, as flex_range needs), mixed in one BatchedEnv.
+RANDOMISED = {
+    "stay": (([None, None, None], [3, 4, 3]), dict(flex_range=(1, 8), payload_range=(0.0, 0.02))),
+    "throw": (([3.5, {"period": 0.2, "damping_ratio": 0.05}, 0, 3.5], [3, 4, 5, 6]), dict(payload=0.01)),
+    "walk": (([2, 7.5], [3, 4]), dict(period_range=(0.05, 0.18), terminate_when_unhealthy=False)),
+}
+
+
+@pytest.mark.parametrize("task", list(RANDOMISED))
+def test_randomised_episodes_are_the_suites_bit_for_bit(task):
+    mix, kwargs = RANDOMISED[task]
+    run_side_by_side(task, "both", steps=EPISODE_STEPS + 30, mix=mix, **kwargs)
+
+
+def test_each_simulation_draws_its_own_spring_and_its_saved_state_carries_it():
+    kwargs = dict(flex_range=(1, 8), payload_range=(0.0, 0.02))
+    env = BatchedEnv("flex_reacher", "stay", seeds=[0, 1, 0], **kwargs)
+    copy = BatchedEnv("flex_reacher", "stay", seeds=[10, 11], **kwargs)
+    env.reset(), copy.reset()
+    drawn = env.diagnostics()
+    assert drawn["flex_period"][0] == drawn["flex_period"][2] != drawn["flex_period"][1]
+    assert np.isnan(env.levels).all()
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        env.step(rng.uniform(-1, 1, (3, 1)))
+    state = env.simulation_state(1)
+    assert {"model_jnt_stiffness", "model_dof_damping", "model_body_mass", "parameter_flex_period",
+            "parameter_flex_payload"} <= set(state)
+    copy.set_simulation_state(0, state)
+    assert copy.diagnostics()["flex_stiffness"][0] == env.diagnostics()["flex_stiffness"][1]
+    for _ in range(EPISODE_STEPS):  # past the episode's end: the next draw comes from the restored stream
+        actions = rng.uniform(-1, 1, (3, 1))
+        a, b = env.step(actions), copy.step(actions[[1, 0]])
+        np.testing.assert_array_equal(a.observation["arm/base_angle"][1], b.observation["arm/base_angle"][0])
+        np.testing.assert_array_equal(a.reward[1], b.reward[0])
+    for key, value in env.diagnostics().items():
+        np.testing.assert_array_equal(value[1], copy.diagnostics()[key][0], err_msg=key)
