@@ -11,11 +11,14 @@
 
 API:
 
-* ``BatchedEnv(domain, task, flex, sensors="angles", seeds=0, n=None, threads=1, **task_kwargs)``: ``flex`` one
-  level for all or one per simulation; ``seeds`` one integer seed per simulation, or an integer s for the seeds
+* ``BatchedEnv(domain, task, flex=None, sensors="angles", seeds=0, n=None, threads=1, **task_kwargs)``: ``flex``
+  one level for all or one per simulation, in any form of `flexsuite.flexibility` (an integer or float level,
+  ``dict(period=..., damping_ratio=...)``, ``dict(timeconst=..., dampratio=...)``; None: the suite's default, as
+  ``flex_range`` needs); ``seeds`` one integer seed per simulation, or an integer s for the seeds
   s, s+1, ..., s+N-1; ``n`` the number of simulations where neither list gives it (default 1); ``threads`` the
   batch's ``nthread`` (0: all CPUs); ``task_kwargs`` as `flexsuite.suite.load`'s task-specific ones
-  (``task_inputs``, ``terminate_when_unhealthy``). Levels and seeds mix freely in one object.
+  (``task_inputs``, ``terminate_when_unhealthy``, and the per-episode draws ``flex_range``, ``period_range``,
+  ``damping_ratio_range``, ``payload``, ``payload_range``). Levels and seeds mix freely in one object.
 * ``reset(ids=None) -> BatchedTimeStep`` (every simulation's next episode, all FIRST; with ``ids`` only those
   simulations', one row per id, the others untouched: a trainer resets the rows that ended and steps them all
   on the next call), ``simulation_state(i)`` / ``set_simulation_state(i, state)`` (a simulation's whole state as
@@ -40,13 +43,14 @@ the rewards charge), as `flexsuite.tasks.base.FlexTask` does.
 Equivalence: simulation i, with level L and seed s, runs exactly the episodes of ``suite.load(domain, task,
 task_kwargs=dict(flex=L, sensors=S, random=s))`` under the same actions: the same start states, observations,
 rewards, discounts, step types, diagnostics, end-effector and success, bit for bit (tests/test_batched.py checks
-every task, sensor set and levels 0, 1 and 8, across resets, and threads 1 and 2 against each other).
+every task, sensor set and levels 0, 1 and 8, across resets, and threads 1 and 2 against each other, and
+randomised tasks with fractional and explicit levels).
 
 How:
 
 * Groups: the simulations of one level share a model (each level compiles its own; level 0 has no
-  pseudo-joint), so each level is one `mujoco.batch.Batch`; the group's rows are mapped back to the caller's
-  order in every result.
+  pseudo-joint; equal ``flex`` values of any form share one), so each level is one `mujoco.batch.Batch`; the
+  group's rows are mapped back to the caller's order in every result.
 * Resets: each group keeps one composer environment of its level, only to reset: a simulation's reset runs the
   composer task's own episode initialisation (`FlexEnvironment.reset_with_random_state`) with that
   simulation's ``np.random.RandomState(seed)``, the stream its own ``suite.load(random=seed)`` environment
@@ -55,6 +59,11 @@ How:
   puck start, the ant's start x) from the task. The goal is a model site that no physics depends on: the
   batch's copy of the model keeps the first episode's, so ``get_model``/``get_data`` of the batch would draw a
   stale goal.
+* Draws: a task with per-episode draws (`flexsuite.flexibility`) writes the drawn spring and payload into its
+  model's fields (``task.episode_model_fields()``: ``jnt_stiffness``, ``dof_damping``, the arm's
+  ``body_mass``); the group copies them into the simulation's row of those fields, made per-simulation with
+  ``Batch.expand``, and the drawn values into its diagnostics; a simulation's saved state
+  (``simulation_state``) carries both (``model_<field>``, ``parameter_<name>``).
 * Steps: the controls go into the rows and ``Batch.step(nstep=substeps, stage=mjSTAGE_ACC)`` runs the control
   step's substeps and then mj_forward at the new state, as `FlexTask.after_step`'s ``physics.forward()`` does,
   so derived fields (site and body positions, sensors, ``cfrc_ext``) describe the end of the step.
