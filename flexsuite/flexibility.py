@@ -202,7 +202,9 @@ class EpisodeDraws:
             period = float(np.exp(random_state.uniform(*np.log(self.period_range))))
         if self.damping_ratio_range is not None:
             zeta = float(random_state.uniform(*self.damping_ratio_range))
-        return FlexLevel(level=None, period=period, damping_ratio=zeta)
+        # An undrawn period stays the compiled level's, on its ladder (the ant compresses it, `ball_period`).
+        level = self.fixed.level if self.period_range is None else None
+        return FlexLevel(level=level, period=period, damping_ratio=zeta)
 
     def payload_mass(self, random_state: np.random.RandomState) -> float:
         """The episode's tip mass, kg (drawn from `random_state` for a range)."""

@@ -166,6 +166,17 @@ def test_a_fixed_period_range_changes_only_the_spring_and_keeps_the_damping_rati
         assert row["flex_damping_ratio"] == pytest.approx(LEVELS[2].damping_ratio, rel=1e-9)
 
 
+def test_a_drawn_damping_ratio_keeps_the_ants_own_period_of_flex():
+    from flexsuite.entities.ant import ball_period
+
+    env, rows = _episodes(dict(flex=4, damping_ratio_range=(0.05, 0.2), random=0), 3, domain="flex_ant",
+                          task="walk")
+    for row in rows:
+        assert row["flex_period"] == pytest.approx(ball_period(LEVELS[4]), rel=1e-9)
+    assert len({float(row["flex_damping_ratio"]) for row in rows}) == 3
+    assert set(env.task.units()) >= {"flex_period", "flex_damping_ratio", "flex_stiffness", "flex_damping"}
+
+
 def _pseudo_joint_inertia(payload: float) -> float:
     """The inertia (kg m^2) the pseudo-joint swings with the base held: its diagonal entry of MuJoCo's
     joint-space inertia matrix, straight arm."""
@@ -230,3 +241,19 @@ def test_bad_flexibility_input_raises_one_value_error_naming_the_valid_choices(k
 def test_a_payload_is_refused_for_the_ant_naming_the_arm_tasks():
     with pytest.raises(ValueError, match=r"payload.*does not apply to flex_ant/walk.*flex_reacher/reach"):
         suite.load("flex_ant", "walk", task_kwargs=dict(payload=0.01))
+
+
+def test_the_drawn_values_are_recorded_with_the_diagnostics(tmp_path):
+    from flexsuite.recording import EpisodeRecorder, random_policy
+    from tests.test_recording import SCALARS, read_recording, run_and_record
+
+    env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex_range=(1, 8), payload=0.01, random=5))
+    with EpisodeRecorder(tmp_path / "drawn.rrd") as recorder:
+        truth = run_and_record(env, recorder, 2, random_policy(env.action_spec(), seed=0))
+    temporal, _, _ = read_recording(tmp_path / "drawn.rrd")
+    for name in ("flex_period", "flex_stiffness", "flex_payload"):
+        logged = np.concatenate(temporal[f"/diagnostics/{name}"][SCALARS])
+        expected = [float(row["diag"][name]) for episode in truth for row in episode["rows"]]
+        np.testing.assert_array_equal(logged, expected, err_msg=name)
+    periods = [episode["rows"][0]["diag"]["flex_period"] for episode in truth]
+    assert periods[0] != periods[1]  # a new spring each episode

@@ -110,6 +110,7 @@ class FlexAnt(composer.Entity):
 
     # The model fields `set_spring` writes (per episode, without recompiling).
     EPISODE_MODEL_FIELDS = ("jnt_stiffness", "dof_damping")
+    FLEXIBILITY_KEYS = ("period", "damping_ratio", "stiffness", "damping")  # what `flexibility` returns
 
     def _build(self, level: FlexLevel, name: str = "ant",
                ball_springs: tuple[tuple[float, float], ...] | None = None) -> None:

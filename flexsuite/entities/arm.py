@@ -150,6 +150,7 @@ class FlexArm(composer.Entity):
 
     # The model fields `set_spring` and `set_payload` write (per episode, without recompiling).
     EPISODE_MODEL_FIELDS: ClassVar[tuple[str, ...]] = ("jnt_stiffness", "dof_damping", "body_mass")
+    FLEXIBILITY_KEYS: ClassVar[tuple[str, ...]] = ("period", "damping_ratio", "stiffness", "damping", "payload")
 
     def _build(self, level: FlexLevel, name: str = "arm", mount_height: float = LINK_RADIUS,
                payload: bool = False) -> None:

@@ -232,7 +232,8 @@ class FlexTask(composer.Task):
 
     def units(self) -> dict[str, str]:
         """The unit of every diagnostic and observation key: the robot's and the task's own `UNITS`."""
-        drawn = {name: flexibility.UNITS[name[len("flex_"):]] for name in self._episode_parameters}
+        drawn = ({} if self._draws is None else
+                 {"flex_" + name: flexibility.UNITS[name] for name in type(self._robot).FLEXIBILITY_KEYS})
         return {**self._robot.units(), **self.UNITS, **drawn}
 
     def success(self, physics) -> bool | None:
