@@ -10,7 +10,9 @@ MuJoCo's ``springdamper="timeconst dampratio"`` joint attribute, which makes the
 and damping from the joint's effective inertia so the mass-spring-damper has that time constant and damping
 ratio. In MuJoCo's convention the natural period is ``2 * pi * timeconst * dampratio``.
 
-See ``docs/tasks.md`` for the compiled stiffness, damping and measured bends per level.
+See ``docs/tasks.md`` for the compiled stiffness, damping and measured bends per level. Points between the
+levels and explicit springs (``flex=3.5``, ``flex=dict(period=..., damping_ratio=...)``) and springs drawn
+per episode are `flexsuite.flexibility`'s.
 """
 
 from __future__ import annotations
