@@ -122,9 +122,7 @@ def resolve(flex: object = DEFAULT_LEVEL) -> FlexLevel:
     if isinstance(flex, Mapping):
         return _explicit(flex)
     if isinstance(flex, numbers.Integral) and not isinstance(flex, bool):
-        if not 0 <= int(flex) <= TOP_LEVEL:
-            raise ValueError(f"flex level {flex!r} is outside [0, {TOP_LEVEL}]; {_valid()}.")
-        return get_level(flex)
+        return get_level(flex)  # its message names the integer levels, as the command lines take them
     if isinstance(flex, bool) or not isinstance(flex, numbers.Real):
         raise ValueError(f"flex must be a level or a dict, got {flex!r} ({type(flex).__name__}); {_valid()}.")
     level = _number(flex, "flex", _valid())

@@ -181,7 +181,7 @@ def test_an_unhealthy_ant_ends_its_episode_with_discount_zero():
     (dict(flex=4, seeds=0, n=0), "at least one simulation"),
     (dict(flex=[0, 4], seeds=[1, 2, 3]), "inconsistently"),
     (dict(flex=[0, 4, 8], seeds=0, n=2), "inconsistently"),
-    (dict(flex=9, seeds=[0]), r"outside \[0, 8\]; valid flex values are an integer level 0..8"),
+    (dict(flex=9, seeds=[0]), "valid levels are the integers 0..8"),
     (dict(flex=[0, 0.5], seeds=[0, 1]), "no pseudo-joint.*integer level 0..8"),
     (dict(flex="4", seeds=[0]), "valid flex values are an integer level 0..8"),
     (dict(flex=[4, {"period": -1, "damping_ratio": 0.1}], seeds=[0, 1]), "periods and time constants are >= 0"),

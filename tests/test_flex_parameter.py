@@ -206,8 +206,8 @@ def test_a_tip_payload_lengthens_the_bending_period_as_a_mass_spring():
 @pytest.mark.parametrize(("kwargs", "fragments"), [
     (dict(flex=8.5), ["outside [0, 8]", "float level in [1, 8]", "dict(period"]),
     (dict(flex=-0.5), ["outside [0, 8]"]),
-    (dict(flex=9), ["outside [0, 8]", "float level in [1, 8]", "dict(timeconst"]),
-    (dict(flex=-1), ["outside [0, 8]", "integer level 0..8"]),
+    (dict(flex=9), ["unknown flex level 9", "integers 0..8"]),
+    (dict(flex=-1), ["unknown flex level -1", "integers 0..8"]),
     (dict(flex=0.5), ["no pseudo-joint", "dict(period"]),
     (dict(flex=math.nan), ["finite", "valid flex values"]),
     (dict(flex=math.inf), ["finite"]),
