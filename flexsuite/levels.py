@@ -10,7 +10,9 @@ MuJoCo's ``springdamper="timeconst dampratio"`` joint attribute, which makes the
 and damping from the joint's effective inertia so the mass-spring-damper has that time constant and damping
 ratio. In MuJoCo's convention the natural period is ``2 * pi * timeconst * dampratio``.
 
-See ``docs/tasks.md`` for the compiled stiffness, damping and measured bends per level.
+See ``docs/tasks.md`` for the compiled stiffness, damping and measured bends per level. Points between the
+levels and explicit springs (``flex=3.5``, ``flex=dict(period=..., damping_ratio=...)``) and springs drawn
+per episode are `flexsuite.flexibility`'s.
 """
 
 from __future__ import annotations
@@ -34,12 +36,14 @@ class FlexLevel:
     """One flexibility level.
 
     Attributes:
-      level: index 0..8.
+      level: index 0..8 of the table; a float between two levels for a point on the ladder between them
+        (`flexsuite.flexibility.interpolate`); None for an explicit spring (``flex=dict(period=...)``), whose
+        period is the robot's own (the ant does not compress it, `flexsuite.entities.ant.ball_period`).
       period: undamped natural period of the pseudo-joint's mass-spring-damper in seconds (None if rigid).
       damping_ratio: dimensionless damping ratio zeta (None if rigid).
     """
 
-    level: int
+    level: int | float | None
     period: float | None
     damping_ratio: float | None
 
