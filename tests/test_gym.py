@@ -171,8 +171,8 @@ def test_step_needs_a_reset_before_and_after_an_episode():
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [
-    (dict(flexx=4), r"unknown keyword\(s\) \['flexx'\] .*valid keywords are \['flex', 'sensors', 'task_inputs', "
-                    r"'render_mode'"),
+    (dict(flexx=4), r"unknown keyword\(s\) \['flexx'\] .*valid keywords are \['flex', 'sensors', .*'task_inputs', "
+                    r".*'render_mode'"),
     (dict(terminate_when_unhealthy=False), r"unknown keyword.*'terminate_when_unhealthy'"),
     (dict(random=0), "seed with reset"),
     (dict(flex=9), "flex"),
@@ -299,8 +299,9 @@ def test_vector_env_seeds_lists_and_bad_arguments():
         FlexVectorEnv("flex_reacher", "stay", num_envs=0)
     with pytest.raises(ValueError, match="does not render"):
         FlexVectorEnv("flex_reacher", "stay", num_envs=2, render_mode="rgb_array")
-    with pytest.raises(ValueError, match=r"valid keywords are \['flex', 'sensors', 'terminate_when_unhealthy', "
-                                         r"'render_mode', 'threads'\]"):
+    with pytest.raises(ValueError, match=r"valid keywords are \['flex', 'sensors', 'flex_range', 'period_range', "
+                                         r"'damping_ratio_range', 'terminate_when_unhealthy', 'render_mode', "
+                                         r"'threads'\]"):
         FlexVectorEnv("flex_ant", "walk", num_envs=2, task_inputs="goal")
     with pytest.raises(ResetNeeded):
         FlexVectorEnv("flex_reacher", "stay", num_envs=2).step(np.zeros((2, 1)))
