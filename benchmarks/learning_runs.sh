@@ -2,8 +2,9 @@
 # Reproduces the learning tables of docs/agents.md (its "claims" paragraphs): every (task, preset, level, seed)
 # run, one after another, then prints the tables. Budgets per task (steps of training, heat-up included):
 # cartpole, reach, throw 100k (5-15 minutes each on 2 CPU cores); stay 300k (paper preset, levels 0 and 8, the
-# first seed of the list: one multi-seed run of 2 members); walk (the ant) 500k, modern preset, levels 0 and 4,
-# seeds 0-2 (one multi-seed run of 3 members per level, about 90 minutes each, the two side by side).
+# first seed of the list: one multi-seed run of 2 members); walk (the ant), modern preset, levels 0 and 4, seeds
+# 0-2, one multi-seed run of 3 members per level: 300k steps at level 0, 500k at level 4 (level 4 learns later;
+# hours on 2 cores: resume by rerunning the command).
 # Usage: benchmarks/learning_runs.sh [cartpole|reacher|stay|thrower|ant|all] [SEEDS...]
 #        (default: all, seeds 0 1 2 3 4; thrower takes seeds 0-2 of the list)
 # PRESETS="paper modern" and FLEXES (default "0 4 8"; the ant "0 4") pick a subset, e.g. to split the runs
@@ -63,7 +64,8 @@ if wants stay; then
 fi
 if wants ant; then
   for flex in ${FLEXES:-0 4}; do
-    multi "flex_ant-walk-flex$flex-angles-modern" 500000 --domain flex_ant --task walk --flex "$flex" \
+    steps=500000; [ "$flex" = 0 ] && steps=300000  # level 0 learns within 200k steps; level 4 later
+    multi "flex_ant-walk-flex$flex-angles-modern" "$steps" --domain flex_ant --task walk --flex "$flex" \
       --sensors angles --preset modern --seeds 0-2
   done
 fi
