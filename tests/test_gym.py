@@ -196,11 +196,24 @@ def test_bad_seeds_and_options_raise_clear_errors():
         env.reset(options={"goal": 1})
 
 
-def test_rgb_array_without_a_rendering_backend_raises_at_make():
-    if render_backend() is not None:
-        pytest.skip(f"MuJoCo renders here (MUJOCO_GL={os.environ.get('MUJOCO_GL')}); the error is for rendering off")
+NO_RENDER_SCRIPT = textwrap.dedent("""
+    import gymnasium
+    import pytest
+    import flexsuite.gym
+    from flexsuite._gl import render_backend
+    assert render_backend() is None
     with pytest.raises(ValueError, match="MUJOCO_GL=egl"):
-        _make("flex_reacher", "reach", render_mode="rgb_array")
+        gymnasium.make("flexsuite/FlexReacherReach-v0", render_mode="rgb_array")
+    print("refused")
+""")
+
+
+def test_rgb_array_without_a_rendering_backend_raises_at_make():
+    """In a process with rendering off (MUJOCO_GL=disable, whatever this one has)."""
+    env = {**os.environ, "MUJOCO_GL": "disable", "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-c", NO_RENDER_SCRIPT], env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0 and "refused" in done.stdout, done.stderr
 
 
 RENDER_SCRIPT = textwrap.dedent("""
