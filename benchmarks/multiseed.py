@@ -40,35 +40,32 @@ def _batches(rng: np.random.Generator, k: int, n: int, batch_size: int) -> ddpg.
                       normal(OBS_DIM))
 
 
+def _calls_per_s(update_fn, state, batches, calls: int) -> float:
+    """Calls per second of a jitted (state, batches) -> (state, metrics), after one compiling call."""
+    state, _ = update_fn(state, batches)
+    jax.block_until_ready(state)
+    start = time.perf_counter()
+    for _ in range(calls):
+        state, _ = update_fn(state, batches)
+    jax.block_until_ready(state)
+    return calls / (time.perf_counter() - start)
+
+
 def update_rates(members: list[int], calls: int, preset: str) -> list[dict]:
     """Updates/s per seed for each K, vmap and loop, against the single update function (K = 1)."""
     cfg = make_config(preset)
     hp = ddpg.DDPGHyperparams.from_config(cfg)
     n, rng = cfg.update_every, np.random.default_rng(0)
-    single = ddpg.make_update_fn(hp)
     state = ddpg.init(jax.random.PRNGKey(0), OBS_DIM, ACT_DIM, hp)
     batch = jax.tree_util.tree_map(lambda x: x[0], _batches(rng, 1, n, cfg.batch_size))
-    state, _ = single(state, batch)  # compile
-    jax.block_until_ready(state)
-    start = time.perf_counter()
-    for _ in range(calls):
-        state, _ = single(state, batch)
-    jax.block_until_ready(state)
-    base = calls * n / (time.perf_counter() - start)
+    base = _calls_per_s(ddpg.make_update_fn(hp), state, batch, calls) * n
     out = []
     for k in members:
         row = {"members": k, "single_updates_per_s": base}
         for mode in ("vmap", "loop"):
-            fn = make_multi_update_fn(hp, mode)
             stacked = stack_states([ddpg.init(jax.random.PRNGKey(s), OBS_DIM, ACT_DIM, hp) for s in range(k)])
-            batches = _batches(rng, k, n, cfg.batch_size)
-            stacked, _ = fn(stacked, batches)
-            jax.block_until_ready(stacked)
-            start = time.perf_counter()
-            for _ in range(calls):
-                stacked, _ = fn(stacked, batches)
-            jax.block_until_ready(stacked)
-            per_seed = calls * n / (time.perf_counter() - start)
+            per_seed = _calls_per_s(make_multi_update_fn(hp, mode), stacked, _batches(rng, k, n, cfg.batch_size),
+                                    calls) * n
             row[f"{mode}_updates_per_s_per_seed"] = per_seed
             row[f"{mode}_speedup_over_one_after_another"] = per_seed * k / base
         out.append(row)
