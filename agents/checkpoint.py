@@ -120,10 +120,7 @@ def write(run_dir: Path, name: str, arrays: dict[str, dict[str, np.ndarray]], me
         if final.exists():
             shutil.rmtree(final)
         os.replace(tmp, final)
-        if tmp_link.is_symlink() or tmp_link.exists():
-            tmp_link.unlink()
-        os.symlink(final.name, tmp_link)
-        os.replace(tmp_link, link)
+        _point(link, final.name, tmp_link)
     except OSError as e:
         for leftover in (tmp, tmp_link):
             if leftover.is_symlink():
@@ -141,6 +138,15 @@ def write(run_dir: Path, name: str, arrays: dict[str, dict[str, np.ndarray]], me
         if old.name not in keep:
             shutil.rmtree(old, ignore_errors=True)
     return final
+
+
+def _point(link: Path, target: str, tmp_link: Path) -> None:
+    """Atomically make the symlink `link` point at `target` (a sibling's name): a new link at `tmp_link`, then
+    `os.replace` onto `link`, so a reader sees the old target or the new one, never neither."""
+    if os.path.lexists(tmp_link):
+        tmp_link.unlink()
+    os.symlink(target, tmp_link)
+    os.replace(tmp_link, link)
 
 
 def _generations(run_dir: Path, name: str) -> list[Path]:
@@ -175,11 +181,7 @@ def rollback(run_dir: Path, name: str) -> None:
         raise CheckpointError(f"{run_dir / name} has no earlier checkpoint to go back to")
     link = run_dir / name
     newer = os.readlink(link) if link.is_symlink() else None
-    tmp_link = run_dir / f".{name}.tmp-link-{os.getpid()}"
-    if os.path.lexists(tmp_link):
-        tmp_link.unlink()
-    os.symlink(older.name, tmp_link)
-    os.replace(tmp_link, link)
+    _point(link, older.name, run_dir / f".{name}.tmp-link-{os.getpid()}")
     _fsync_path(run_dir)
     if newer is not None:
         shutil.rmtree(run_dir / newer, ignore_errors=True)
