@@ -28,6 +28,9 @@ RECORD_MODES = ("none", "eval")
 # Settings that only say what is written beside a run, never how it learns: a run may be resumed with
 # other values of these.
 OUTPUT_ONLY_FIELDS = ("preset", "record", "record_every")
+# Fields whose None means "not used" (a feature off, every run before the field existed): an experiment's
+# version (analysis.experiments.sweep) leaves them out at None, so adding such a field keeps old results.
+OPTIONAL_FIELDS: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)

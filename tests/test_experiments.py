@@ -90,13 +90,20 @@ def test_every_scale_defines_a_budget_for_each_task_it_runs_and_the_paper_grid_i
     for scale in SCALES.values():
         assert set(scale.budgets) >= set(scale.levels)
         assert all(set(levels) <= set(ALL_LEVELS) for levels in scale.levels.values())
+        for narrowed in scale.experiment_levels.values():
+            assert set(narrowed) <= set(scale.budgets) and all(set(v) <= set(ALL_LEVELS) for v in narrowed.values())
     paper, laptop, smoke = SCALES["paper"], SCALES["laptop"], SCALES["smoke"]
     assert paper.tasks == TASKS and all(paper.levels[t] == ALL_LEVELS for t in TASKS)
     assert len(paper.seeds) == 20 and paper.eval_episodes == paper.final_eval_episodes == 100
     assert smoke.tasks == TASKS and len(smoke.seeds) == 1 and all(len(v) == 2 for v in smoke.levels.values())
     assert all(laptop.levels[t] == ALL_LEVELS for t in definitions.ARM_TASKS) and len(laptop.seeds) == 3
-    assert all(laptop.budgets[t].steps == 100_000 for t in definitions.ARM_TASKS)
-    assert 300_000 <= laptop.budgets[definitions.WALK].steps <= 500_000
+    assert all(laptop.budgets[t].steps == 50_000 for t in definitions.ARM_TASKS)
+    assert laptop.budgets[definitions.WALK].steps == 300_000 and laptop.levels[definitions.WALK] == (0,)
+    # exp3 at laptop: reach and stay only, at levels 0, 4, 8, each with the 5 variants exp1 does not train
+    assert laptop.levels_for("exp3") == {REACH: (0, 4, 8), definitions.STAY: (0, 4, 8)}
+    assert laptop.levels_for("exp1") == laptop.levels
+    laptop3 = [r for r in build_sweep("exp3", "laptop").runs if r.experiment == "exp3"]
+    assert len(laptop3) == 2 * 3 * 5 * 3 and {r.task for r in laptop3} == {REACH, definitions.STAY}
     sensors = {s for name in ("exp1", "exp3") for s, _ in definitions.EXPERIMENTS[name].variants_for(REACH)}
     assert sensors == {"angles", "imu", "both"}
     exp3 = build_sweep("exp3", "paper")
@@ -107,9 +114,9 @@ def test_every_scale_defines_a_budget_for_each_task_it_runs_and_the_paper_grid_i
 def test_a_runs_config_carries_its_scales_budget():
     sweep = build_sweep("exp1", "laptop")
     walk = next(r for r in sweep.runs if r.task == definitions.WALK)
-    assert (walk.cfg.steps, walk.cfg.preset, walk.cfg.tau) == (500_000, "modern", 0.005)
+    assert (walk.cfg.steps, walk.cfg.preset, walk.cfg.tau) == (300_000, "modern", 0.005)
     reach = next(r for r in sweep.runs if r.task == REACH)
-    assert (reach.cfg.steps, reach.cfg.preset, reach.cfg.final_eval_episodes) == (100_000, "paper", 100)
+    assert (reach.cfg.steps, reach.cfg.preset, reach.cfg.final_eval_episodes) == (50_000, "paper", 100)
 
 
 def test_the_version_is_a_hash_of_the_content_and_names_the_folder(monkeypatch, tmp_path):
@@ -123,6 +130,18 @@ def test_the_version_is_a_hash_of_the_content_and_names_the_folder(monkeypatch, 
     assert changed.version != sweep.version
     # exp2 reads exp1's runs: its version follows theirs
     assert build_sweep("exp2", "ci").versions["exp1"] == changed.version
+
+
+def test_an_optional_config_field_left_at_none_changes_no_version(monkeypatch):
+    from agents.config import Config
+    from analysis.experiments import sweep as sweep_module
+
+    before = build_sweep("exp1", "ci").version
+    # a field in OPTIONAL_FIELDS is left out of the version at None, and hashed at any other value
+    monkeypatch.setattr(sweep_module, "OPTIONAL_FIELDS", ("flex", "task_inputs"))
+    assert "task_inputs" not in sweep_module.versioned_config(Config(task_inputs=None))
+    assert sweep_module.versioned_config(Config(task_inputs="goal"))["task_inputs"] == "goal"
+    assert build_sweep("exp1", "ci").version == before  # flex and task_inputs are set in every ci run
 
 
 def test_a_results_folder_of_another_version_is_kept_apart(tmp_path):

@@ -2,7 +2,8 @@
 
     from analysis.experiments.definitions import EXPERIMENTS, SCALES
     EXPERIMENTS["exp1"].variants_for(("flex_ant", "walk"))      # (("angles", "tip"),)
-    SCALES["laptop"].budgets[("flex_reacher", "stay")].steps    # 100000
+    SCALES["laptop"].budgets[("flex_reacher", "stay")].steps    # 50000
+    SCALES["laptop"].levels_for("exp3")                         # reach and stay at levels 0, 4, 8
 
 The paper's Experiments section:
 
@@ -57,7 +58,9 @@ class Budget:
 @dataclasses.dataclass(frozen=True)
 class Scale:
     """What runs: per task its levels (a task absent from `levels` does not run), the seeds, each task's
-    budget; how evaluations are sized (episodes). `about` says what it contains and its expected wall time."""
+    budget; how evaluations are sized (episodes). `experiment_levels` narrows the tasks and levels of an
+    experiment's own runs at this scale (exp3 at ``laptop``: reach and stay at three levels), `levels` being
+    every other experiment's. `about` says what it contains and its expected wall time."""
 
     name: str
     levels: Mapping[Task, tuple[int, ...]]
@@ -69,10 +72,16 @@ class Scale:
     robustness_episodes: int  # exp2: per policy and level
     reference_episodes: int  # the zero / random / scripted references, per task and level
     about: str
+    experiment_levels: Mapping[str, Mapping[Task, tuple[int, ...]]] = dataclasses.field(default_factory=dict)
 
     @property
     def tasks(self) -> tuple[Task, ...]:
         return tuple(t for t in TASKS if t in self.levels)
+
+    def levels_for(self, experiment: str) -> Mapping[Task, tuple[int, ...]]:
+        """The tasks (in TASKS' order) and levels of `experiment`'s own runs at this scale."""
+        levels = self.experiment_levels.get(experiment, self.levels)
+        return {t: levels[t] for t in TASKS if t in levels}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,12 +118,20 @@ _CI_BUDGET = Budget(400, "paper", "the smallest run that writes every file (heat
 _SMOKE_BUDGET = Budget(1000, "paper", "5 episodes of 200 steps: heat-up, 800 updates of the paper's networks, "
                        "evaluations and checkpoints; tests the machinery, learns nothing",
                        (("heatup_steps", 200), ("checkpoint_every_steps", 500)))
+_ARM_50K = Budget(50_000, "paper", "docs/agents.md's 100k-step runs with the paper's settings: each of the 9 "
+                  "throw runs made its best evaluation (within 0.5%) in its first 50k steps, the 3 reach runs came "
+                  "within 1.3-4.7 of their best (-20 to -23) by 50k, and stay's 4 runs all made their best "
+                  "evaluation at 50k; 50k fits exp1's 81 arm runs into about 3 hours on 2 cores")
 _ARM_100K = Budget(100_000, "paper", "docs/agents.md: reach and throw reach their best within 100k steps with "
                    "the paper's settings at levels 0, 4 and 8 (stay is still rising there)")
 _STAY_300K = Budget(300_000, "paper", "docs/agents.md: stay's curves still rise at 100k steps; "
                     "benchmarks/learning_runs.sh trains it 300k")
+_ANT_300K = Budget(300_000, "modern", "docs/agents.md: at level 0 the ant walks past the trot in 3 of 3 seeds "
+                   "within 300k steps with the modern preset (tau 0.005, Gaussian noise; the paper's tau 0.001 "
+                   "learns several times slower); seeds stand still for their first 100k-250k steps")
 _ANT_500K = Budget(500_000, "modern", "benchmarks/learning_runs.sh trains the ant 500k steps with the modern "
-                   "preset (tau 0.005, Gaussian noise), which learns several times faster than paper's")
+                   "preset (tau 0.005, Gaussian noise), which learns several times faster than paper's; at "
+                   "level 4 300k steps were not enough for seed 0 (docs/agents.md)")
 
 # ---- scales -------------------------------------------------------------------------------------------------
 
@@ -128,15 +145,16 @@ SCALES: dict[str, Scale] = {s.name: s for s in (
           eval_episodes=2, eval_every_episodes=2, final_eval_episodes=5, robustness_episodes=2,
           reference_episodes=2,
           about="all four tasks at levels 0 and 8, seed 0, 1000-step runs: a few minutes on 2 cores for exp1"),
-    Scale("laptop", levels={REACH: ALL_LEVELS, STAY: ALL_LEVELS, THROW: ALL_LEVELS, WALK: (0, 4, 8)},
-          seeds=(0, 1, 2), budgets={REACH: _ARM_100K, STAY: _ARM_100K, THROW: _ARM_100K, WALK: _ANT_500K},
+    Scale("laptop", levels={REACH: ALL_LEVELS, STAY: ALL_LEVELS, THROW: ALL_LEVELS, WALK: (0,)},
+          seeds=(0, 1, 2), budgets={REACH: _ARM_50K, STAY: _ARM_50K, THROW: _ARM_50K, WALK: _ANT_300K},
           eval_episodes=5, eval_every_episodes=10, final_eval_episodes=100, robustness_episodes=20,
-          reference_episodes=20,
-          about="the arm tasks at all 9 levels and the ant at 0, 4, 8; seeds 0-2; exp1 is 81 arm runs of 100k "
-                "steps and 9 ant runs of 500k: about 10 hours on 2 cores, estimated from docs/agents.md (about 8 "
-                "minutes per 100k-step arm run with two runs side by side) and benchmarks/learning_runs.sh (90 "
-                "minutes for a 3-member multi-seed ant run: about an hour per single run); exp3 (5 variants of "
-                "each arm run, 2 of each ant run) about 3.6 times that"),
+          reference_episodes=20, experiment_levels={"exp3": {REACH: (0, 4, 8), STAY: (0, 4, 8)}},
+          about="exp1: reach, stay and throw at all 9 levels and the ant at level 0, seeds 0-2 (81 arm runs of "
+                "50k steps, 3 ant runs of 300k); exp2: their best and final policies at all 9 levels, 20 "
+                "episodes each; exp3: reach and stay at levels 0, 4 and 8 with the 5 other sensor / input "
+                "variants, seeds 0-2 (90 runs of 50k). Estimated from docs/agents.md's runs (about 4 minutes "
+                "per 50k-step arm run and 27 per 300k-step ant run, one run per core): exp1 about 3.4 hours on "
+                "2 cores, exp2 minutes, exp3 about 3 hours"),
     Scale("paper", levels={t: ALL_LEVELS for t in TASKS}, seeds=tuple(range(20)),
           budgets={REACH: _ARM_100K, STAY: _STAY_300K, THROW: _ARM_100K, WALK: _ANT_500K},
           eval_episodes=100, eval_every_episodes=50, final_eval_episodes=100, robustness_episodes=100,

@@ -18,7 +18,7 @@ import hashlib
 import json
 from pathlib import Path
 
-from agents.config import Config, make_config
+from agents.config import OPTIONAL_FIELDS, Config, make_config
 from agents.trainer import run_name
 from analysis.experiments.definitions import (
     ALL_LEVELS,
@@ -91,9 +91,16 @@ def run_config(scale: Scale, task: Task, level: int, sensors: str, task_inputs: 
 
 def own_runs(experiment: Experiment, scale: Scale) -> tuple[RunSpec, ...]:
     """The training runs an experiment itself adds (task, then variant, then level, then seed)."""
+    levels = scale.levels_for(experiment.name)
     return tuple(RunSpec(experiment.name, run_config(scale, task, level, sensors, inputs, seed))
-                 for task in scale.tasks for sensors, inputs in experiment.variants_for(task)
-                 for level in scale.levels[task] for seed in scale.seeds)
+                 for task, task_levels in levels.items() for sensors, inputs in experiment.variants_for(task)
+                 for level in task_levels for seed in scale.seeds)
+
+
+def versioned_config(cfg: Config) -> dict:
+    """What a version hashes of a run's Config: every field, less the optional ones left at None (a feature
+    added later and not used changes no version: agents.config.OPTIONAL_FIELDS)."""
+    return {k: v for k, v in cfg.to_dict().items() if not (k in OPTIONAL_FIELDS and v is None)}
 
 
 def _hash(content: dict) -> str:
@@ -117,7 +124,7 @@ def build_sweep(experiment: str, scale: str) -> Sweep:
     levels = {(r.cfg.domain, r.cfg.task, lv) for r in runs for lv in (eval_levels or (r.cfg.flex,))}
     references = tuple(sorted(levels))
     content = {"experiment": {k: v for k, v in dataclasses.asdict(exp).items() if k != "title"}, "scale": sc.name,
-               "runs": [{"experiment": r.experiment, "config": r.cfg.to_dict()} for r in runs],
+               "runs": [{"experiment": r.experiment, "config": versioned_config(r.cfg)} for r in runs],
                "required_versions": {k: versions[k] for k in exp.requires},
                "robustness": {"runs": [r.name for r in evaluations], "levels": list(eval_levels),
                               "episodes": sc.robustness_episodes, "seed": ROBUSTNESS_SEED},
