@@ -191,6 +191,22 @@ def test_an_unknown_experiment_or_scale_is_one_line_naming_the_valid_ones(args, 
         build_sweep(*(["exp9", "ci"] if "exp9" in args else ["exp1", "huge"]))
 
 
+def test_cpus_per_run_sets_the_workers_threads_and_more_than_the_local_cpus_is_one_line(tmp_path, capsys):
+    from analysis.experiments.runner import worker_env
+
+    one, two = worker_env(1), worker_env(2)
+    assert one["XLA_FLAGS"] == "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+    assert two["XLA_FLAGS"] == "--xla_cpu_multi_thread_eigen=true intra_op_parallelism_threads=2"
+    assert {one[k] for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")} == {"1"}
+    assert {two[k] for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")} == {"2"}
+    root = tmp_path / "r"
+    assert cli.main(["run", "exp1", "--scale", "ci", "--root", str(root), "--num-cpus", "1",
+                     "--cpus-per-run", "2"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("flexsuite-experiment: error: --cpus-per-run 2 is more than --num-cpus 1")
+    assert err.count("\n") == 1 and not root.exists()
+
+
 @pytest.mark.parametrize("how", ["flag", "environment", "auto"])
 def test_an_address_with_no_cluster_behind_it_fails_at_once_with_one_line(how, tmp_path):
     address = "auto" if how == "auto" else f"127.0.0.1:{_free_port()}"

@@ -60,6 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
                                   "$RAY_ADDRESS, else an embedded local Ray")
             sub.add_argument("--num-cpus", type=bounded_int(1), default=None,
                              help="CPUs of the embedded local Ray (default: all of this machine's)")
+            sub.add_argument("--cpus-per-run", type=bounded_int(1), default=1,
+                             help="CPUs each job declares and threads its worker runs (default 1: one run per "
+                                  "core, the fastest layout on a laptop: benchmarks/RESULTS.md)")
             sub.add_argument("--retries", type=bounded_int(0), default=runner.DEFAULT_RETRIES,
                              help=f"retries of a failed job (default {runner.DEFAULT_RETRIES})")
     return parser
@@ -94,7 +97,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if address:  # before anything is written
                 runner.check_reachable(address)
             result = runner.run_sweep(sweep, args.root, address=address, num_cpus=args.num_cpus,
-                                      retries=args.retries)
+                                      retries=args.retries, cpus_per_run=args.cpus_per_run)
         elif args.command == "report":
             print(report.write_report(sweep, args.root))
             return 0

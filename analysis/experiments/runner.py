@@ -8,8 +8,9 @@
   hand. An address connects to a running cluster after a TCP check of at most `CONNECT_TIMEOUT_S` seconds (an
   address with nothing behind it is one clear error, not a hang); the results root must then be a folder every
   node sees at the same path (the workers write the run directories).
-* **Workers.** Each task declares ``num_cpus=1``; the workers' environment (`WORKER_ENV`) keeps XLA, OpenMP,
-  MKL and OpenBLAS to one thread each, so N tasks on N cores do not oversubscribe them.
+* **Workers.** Each task declares ``num_cpus=cpus_per_run`` (default 1); the workers' environment
+  (`worker_env`) keeps XLA, OpenMP, MKL and OpenBLAS to that many threads each, so tasks on the cores Ray
+  hands out do not oversubscribe them (``benchmarks/sweep_throughput.py`` compares one CPU per run with two).
 * **Failures.** A task that raises, or whose worker dies, is retried `retries` times (``max_retries``,
   ``retry_exceptions=True``); then its error is written to ``failures/<job key>.json`` and the sweep goes on.
   A robustness evaluation whose training run failed fails with it. A job that later succeeds loses its
@@ -34,13 +35,16 @@ from analysis.experiments.layout import Job
 from analysis.experiments.progress import Progress
 from analysis.experiments.sweep import Sweep
 
-WORKER_ENV = {
-    "XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1",
-    "OMP_NUM_THREADS": "1",
-    "MKL_NUM_THREADS": "1",
-    "OPENBLAS_NUM_THREADS": "1",
-    "MUJOCO_GL": "disable",
-}
+
+def worker_env(threads: int = 1) -> dict[str, str]:
+    """The environment of a sweep's Ray workers: XLA, OpenMP, MKL and OpenBLAS at `threads` threads each, no
+    rendering. One thread switches XLA's multi-threaded Eigen off altogether."""
+    eigen = "false" if threads == 1 else "true"
+    return {"XLA_FLAGS": f"--xla_cpu_multi_thread_eigen={eigen} intra_op_parallelism_threads={threads}",
+            "OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads),
+            "OPENBLAS_NUM_THREADS": str(threads), "MUJOCO_GL": "disable"}
+
+
 CONNECT_TIMEOUT_S = 5.0
 DEFAULT_RETRIES = 2
 
@@ -74,12 +78,14 @@ def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
                          "or leave --address and RAY_ADDRESS out to run on this machine") from e
 
 
-def connect(address: str | None, num_cpus: int | None) -> None:
+def connect(address: str | None, num_cpus: int | None, cpus_per_run: int = 1) -> None:
     """ray.init: an existing cluster at `address` (or $RAY_ADDRESS), else an embedded local one with
-    `num_cpus` CPUs (all of this machine's when None). Raises SweepError with one line."""
+    `num_cpus` CPUs (all of this machine's when None); workers run `cpus_per_run` threads. Raises SweepError
+    with one line."""
     ray = _import_ray()
     address = address or os.environ.get("RAY_ADDRESS") or None
-    options = dict(runtime_env={"env_vars": WORKER_ENV}, log_to_driver=False, logging_level=logging.WARNING)
+    options = dict(runtime_env={"env_vars": worker_env(cpus_per_run)}, log_to_driver=False,
+                   logging_level=logging.WARNING)
     try:
         if address:
             check_reachable(address)
@@ -122,8 +128,9 @@ def error_text(error: BaseException) -> str:
 
 def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cpus: int | None = None,
               retries: int = DEFAULT_RETRIES, stream: TextIO | None = None, fail: tuple[str, ...] = (),
-              attempts_log: str | None = None) -> dict:
+              attempts_log: str | None = None, cpus_per_run: int = 1) -> dict:
     """Run every job of `sweep` not yet done (module docstring), printing progress on `stream` (stderr).
+    Each job declares `cpus_per_run` CPUs and its worker runs that many threads.
 
     `fail` / `attempts_log` are a test hook: the jobs whose keys are in `fail` raise on every attempt, each
     attempt appending its key to the file `attempts_log`. Returns {"done", "failed", "total", "failures":
@@ -135,11 +142,13 @@ def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cp
     progress = Progress(label, len(jobs), len(jobs) - len(todo), stream)
     failures: dict[str, str] = {}
     if todo:
-        connect(address, num_cpus)  # first: a sweep that cannot start writes nothing
+        if num_cpus is not None and cpus_per_run > num_cpus:
+            raise SweepError(f"--cpus-per-run {cpus_per_run} is more than --num-cpus {num_cpus}: no job could start")
+        connect(address, num_cpus, cpus_per_run)  # first: a sweep that cannot start writes nothing
         ray = _import_ray()
         try:
             layout.prepare_folders(sweep, root)
-            _run(ray, sweep, todo, progress, failures, retries, tuple(fail), attempts_log)
+            _run(ray, sweep, todo, progress, failures, retries, tuple(fail), attempts_log, cpus_per_run)
         finally:
             ray.shutdown()
     else:
@@ -149,9 +158,9 @@ def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cp
 
 
 def _run(ray, sweep: Sweep, todo: list[Job], progress: Progress, failures: dict, retries: int, fail: tuple,
-         attempts_log: str | None) -> None:
+         attempts_log: str | None, cpus_per_run: int = 1) -> None:
     def remote(fn):
-        return ray.remote(num_cpus=1, max_retries=retries, retry_exceptions=True)(fn)
+        return ray.remote(num_cpus=cpus_per_run, max_retries=retries, retry_exceptions=True)(fn)
 
     train_task, robustness_task, reference_task = map(remote, (_train_task, _robustness_task, _reference_task))
     scale = sweep.scale

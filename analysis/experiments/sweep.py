@@ -107,14 +107,15 @@ def _hash(content: dict) -> str:
     return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()[:VERSION_CHARS]
 
 
-def build_sweep(experiment: str, scale: str) -> Sweep:
-    """The sweep of `experiment` at `scale` (names; ValueError naming the valid ones)."""
-    exp, sc = get_experiment(experiment), get_scale(scale)
+def build_sweep(experiment: str, scale: str | Scale) -> Sweep:
+    """The sweep of `experiment` at `scale` (names, ValueError naming the valid ones; or a Scale of one's
+    own, as benchmarks/sweep_throughput.py builds)."""
+    exp, sc = get_experiment(experiment), scale if isinstance(scale, Scale) else get_scale(scale)
     versions: dict[str, str] = {}
     contents: dict[str, dict] = {}
     runs: list[RunSpec] = []
     for name in exp.requires:
-        required = build_sweep(name, scale)
+        required = build_sweep(name, sc)
         versions.update(required.versions)
         contents.update(required.contents)
         runs += [r for r in required.runs if r not in runs]
