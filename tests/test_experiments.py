@@ -299,6 +299,53 @@ def _descendants(pid: int) -> list[int]:
     return out
 
 
+def _train_workers(root_pid: int) -> list[int]:
+    """The Ray workers below `root_pid` running a training task now (Ray titles them ray::_train_task)."""
+    found = []
+    for pid in _descendants(root_pid):
+        try:
+            if b"_train_task" in Path(f"/proc/{pid}/cmdline").read_bytes():
+                found.append(pid)
+        except OSError:
+            continue
+    return found
+
+
+def test_a_ray_worker_killed_mid_run_is_retried_and_the_sweep_completes_with_each_run_once(monkeypatch, tmp_path):
+    import threading
+
+    from analysis.experiments.runner import run_sweep
+
+    ci = SCALES["ci"]  # longer runs with frequent checkpoints, so a worker can be caught mid-run
+    longer = dataclasses.replace(ci.budgets[REACH], steps=1500,
+                                 overrides=tuple((k, 250 if k == "checkpoint_every_steps" else v)
+                                                 for k, v in ci.budgets[REACH].overrides))
+    monkeypatch.setitem(SCALES, "ci", dataclasses.replace(ci, budgets={REACH: longer}))
+    sweep = build_sweep("exp1", "ci")
+    runs_dir = sweep.folder(tmp_path, "exp1") / "runs"
+    killed: list[tuple[int, str]] = []
+
+    def kill_one_worker_mid_run():
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and not killed:
+            mid_run = [d for d in runs_dir.glob("*") if (d / "latest").exists() and not (d / "summary.json").exists()]
+            workers = _train_workers(os.getpid())
+            if mid_run and workers:
+                os.kill(workers[0], signal.SIGKILL)
+                killed.append((workers[0], mid_run[0].name))
+            time.sleep(0.1)
+
+    watcher = threading.Thread(target=kill_one_worker_mid_run, daemon=True)
+    watcher.start()
+    result = run_sweep(sweep, tmp_path, num_cpus=2, retries=2)
+    watcher.join()
+    assert killed, "no training worker was caught mid-run"
+    assert result == {"done": 6, "failed": 0, "total": 6, "failures": {}}
+    _check_runs_once(sweep, tmp_path)  # each run once, every episode in its metrics once
+    tables.write_tables(sweep, tmp_path)
+    _check_table(sweep, tmp_path)
+
+
 @pytest.mark.slow
 def test_a_sweep_whose_driver_is_killed_mid_sweep_completes_on_the_rerun_with_each_run_once(tmp_path):
     pytest.importorskip("ray")
