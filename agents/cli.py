@@ -100,6 +100,8 @@ def parse_seeds(text: str) -> tuple[int, ...]:
 # ---- Config's fields as flags ----------------------------------------------------------------------------------
 
 FLAG_HELP = {"suite": f"one of {', '.join(SUITES)}", "flex": "flexibility level 0..8 (flexsuite)",
+             "flex_range": "train on a level drawn uniform in [A, B] every episode, 1 <= A <= B <= 8, in place of "
+                           "--flex (flexsuite; evaluations during training draw too)",
              "sensors": "angles, imu or both (flexsuite)", "task_inputs": "tip or goal (flexsuite arm tasks)",
              "steps": "training environment steps"}
 
@@ -143,8 +145,18 @@ def add_config_flags(parser: argparse.ArgumentParser, types: dict[str, tuple[Cal
     for f in config_fields():
         parse, own_help = (types or {}).get(f.name, (_converter(f.name), FLAG_HELP.get(f.name)))
         help_ = " ".join(x for x in (own_help, preset_values(f.name)) if x)
+        nargs = field_kinds()[f.name].nargs
+        extra = {} if nargs is None else {"nargs": nargs, "action": _TupleAction,
+                                          "metavar": tuple("AB"[:nargs]) if nargs == 2 else f.name.upper()}
         parser.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=parse, default=None,
-                            metavar=f.name.upper(), help=help_)
+                            **{"metavar": f.name.upper(), **extra}, help=help_)
+
+
+class _TupleAction(argparse.Action):
+    """Store a flag of several words (``--flex-range 1 8``) as a tuple, as the Config field holds it."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, tuple(values))
 
 
 def given_fields(args: argparse.Namespace) -> dict:

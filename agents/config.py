@@ -30,7 +30,7 @@ RECORD_MODES = ("none", "eval")
 OUTPUT_ONLY_FIELDS = ("preset", "record", "record_every")
 # Fields whose None means "not used" (a feature off, every run before the field existed): an experiment's
 # version (analysis.experiments.sweep) leaves them out at None, so adding such a field keeps old results.
-OPTIONAL_FIELDS: tuple[str, ...] = ()
+OPTIONAL_FIELDS: tuple[str, ...] = ("flex_range",)
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,9 @@ class Config:
     flex: int | None = DEFAULT_LEVEL  # flexsuite only: flexibility level 0..8 (suite.load's default)
     sensors: str | None = "angles"  # flexsuite only: "angles" | "imu" | "both"
     task_inputs: str | None = "tip"  # flexsuite arm tasks only: "tip" (the paper's) | "goal" (hides the bend)
+    # flexsuite only: (a, b), 1 <= a <= b <= 8: every episode, training and evaluation alike, draws a level
+    # uniform in [a, b] (`flexsuite.flexibility`); it replaces `flex`, which is then None. None: train at `flex`.
+    flex_range: tuple[float, float] | None = None
     seed: int = 0
     steps: int = 100_000  # environment steps of training (heat-up included)
 
@@ -120,11 +123,31 @@ class Config:
             raise ValueError("--critic-hidden needs at least 2 layers (the action joins at the second), got "
                              f"{','.join(map(str, self.critic_hidden))}")
         if self.suite == "flexsuite":
-            if self.flex is None or self.sensors is None:
-                raise ValueError("flexsuite tasks need --flex (0..8) and --sensors (angles, imu, both)")
-        elif self.flex is not None or self.sensors is not None:
-            raise ValueError(f"--flex and --sensors apply to flexsuite tasks only; {self.suite}'s "
-                             f"{self.domain}/{self.task} has neither (got flex={self.flex}, sensors={self.sensors})")
+            if self.flex_range is not None:
+                self._check_flex_range()
+            elif self.flex is None or self.sensors is None:
+                raise ValueError("flexsuite tasks need --flex (0..8) or --flex-range (A B, 1 <= A <= B <= 8), and "
+                                 "--sensors (angles, imu, both)")
+        elif self.flex is not None or self.sensors is not None or self.flex_range is not None:
+            raise ValueError(f"--flex, --flex-range and --sensors apply to flexsuite tasks only; {self.suite}'s "
+                             f"{self.domain}/{self.task} has none (got flex={self.flex}, flex_range="
+                             f"{self.flex_range}, sensors={self.sensors})")
+
+    def _check_flex_range(self) -> None:
+        """ValueError unless `flex_range` is a pair 1 <= a <= b <= 8 given without `flex` (flexsuite's rule:
+        `flexsuite.flexibility.episode_draws`)."""
+        from flexsuite.flexibility import TOP_LEVEL, check_range
+
+        try:
+            check_range(self.flex_range, "--flex-range", 1, TOP_LEVEL)
+        except ValueError as e:
+            raise ValueError(f"{e} Level 0 (rigid) has no pseudo-joint to draw a spring for.") from None
+        if self.flex is not None:
+            raise ValueError(f"--flex-range draws every episode's level, so it replaces --flex: give --flex none "
+                             f"with it (got --flex {self.flex} and --flex-range "
+                             f"{' '.join(map(_num, self.flex_range))})")
+        if self.sensors is None:
+            raise ValueError("flexsuite tasks need --sensors (angles, imu, both)")
 
     # ---- serialisation --------------------------------------------------------------------------------------
     def to_dict(self) -> dict:
@@ -142,7 +165,7 @@ class Config:
         if unknown:
             raise ValueError(f"unknown config fields {sorted(unknown)}; valid: {', '.join(sorted(names))}")
         d = dict(d)
-        for k in ("actor_hidden", "critic_hidden"):  # JSON has lists, not tuples
+        for k in ("actor_hidden", "critic_hidden", "flex_range"):  # JSON has lists, not tuples
             if isinstance(d.get(k), list):
                 d[k] = tuple(d[k])
         return cls(**d)
@@ -150,7 +173,21 @@ class Config:
     def env_key(self) -> dict:
         """The fields that say which environment a run trains on (used to refuse a run dir of another task)."""
         keys = ("suite", "domain", "task") + (("flex", "sensors", "task_inputs") if self.suite == "flexsuite" else ())
-        return {k: getattr(self, k) for k in keys}
+        key = {k: getattr(self, k) for k in keys}
+        if self.flex_range is not None:  # left out at None: the key of every fixed-level run stays as it was
+            key["flex_range"] = list(self.flex_range)
+        return key
+
+    def flex_label(self) -> str:
+        """The training flexibility in a name: "4" for level 4, "1to8" for `flex_range` (1, 8), "2.5to6"."""
+        if self.flex_range is None:
+            return str(self.flex)
+        return "to".join(map(_num, self.flex_range))
+
+
+def _num(x: float) -> str:
+    """A number as short as it reads: 1.0 -> "1", 2.5 -> "2.5"."""
+    return f"{x:g}"
 
 
 # (field, low, high, low open, high open): every numeric setting's valid range; None is unbounded. All must
@@ -215,6 +252,8 @@ def make_config(preset: str = "paper", **overrides) -> Config:
     if unknown:
         raise ValueError(f"unknown config fields {sorted(unknown)}; valid: {', '.join(sorted(names))}")
     values = {**PRESETS[preset], **overrides, "preset": preset}
+    if values.get("flex_range") is not None:  # the range replaces the level (Config._check_flex_range)
+        values.setdefault("flex", None)
     if values.get("suite") == "dm_control":
         values.setdefault("flex", None)
         values.setdefault("sensors", None)
@@ -230,7 +269,8 @@ class FieldKind:
 
     name: str  # for errors: "an integer", "a comma-separated list of integers or none", ...
     check: Callable[[object], bool]
-    parse: Callable[[str], object]  # ValueError for a string that is not one
+    parse: Callable[[str], object]  # ValueError for a string that is not one (each of `nargs` words)
+    nargs: int | None = None  # a flag of several words (--flex-range 1 8): a tuple of `parse`'s values
 
 
 def _parse_bool(text: str) -> bool:
@@ -250,9 +290,16 @@ def _is_int(v) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
+def _is_number(v) -> bool:
+    return _is_int(v) or isinstance(v, float)
+
+
+PAIR = tuple[float, float]
 _KINDS = {
+    PAIR: FieldKind("a pair of numbers", lambda v: isinstance(v, tuple) and len(v) == 2 and all(map(_is_number, v)),
+                    float, nargs=2),
     int: FieldKind("an integer", _is_int, int),
-    float: FieldKind("a number", lambda v: _is_int(v) or isinstance(v, float), float),  # an int will do
+    float: FieldKind("a number", _is_number, float),  # an int will do
     bool: FieldKind("true or false", lambda v: isinstance(v, bool), _parse_bool),
     str: FieldKind("a string", lambda v: isinstance(v, str), str),
     tuple: FieldKind("a comma-separated list of integers", lambda v: isinstance(v, tuple) and all(map(_is_int, v)),
@@ -266,8 +313,8 @@ def _kind(tp) -> FieldKind:
     if typing.get_origin(tp) in (typing.Union, types.UnionType) and type(None) in args:
         inner = _kind(next(a for a in args if a is not type(None)))
         return FieldKind(f"{inner.name} or none", lambda v: v is None or inner.check(v),
-                         lambda s: None if s.lower() == "none" else inner.parse(s))
-    return _KINDS[typing.get_origin(tp) or tp]
+                         lambda s: None if s.lower() == "none" else inner.parse(s), inner.nargs)
+    return _KINDS[tp] if tp in _KINDS else _KINDS[typing.get_origin(tp) or tp]
 
 
 @functools.cache

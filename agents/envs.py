@@ -13,7 +13,8 @@ configure_mujoco_gl()  # before dm_control is imported
 
 
 def make_env(cfg, seed: int, flex: int | None = None):
-    """The dm_env.Environment a Config names, seeded with `seed`; ValueError naming the valid choices."""
+    """The dm_env.Environment a Config names, seeded with `seed`; ValueError naming the valid choices. `flex`
+    (flexsuite) overrides the Config's training flexibility with one fixed level (`flexsuite_flex`)."""
     if cfg.suite == "dm_control":
         from dm_control import suite
 
@@ -30,15 +31,26 @@ def make_env(cfg, seed: int, flex: int | None = None):
             from flexsuite import suite
         except ImportError as e:  # a flexsuite install without its suite (dm_control still works)
             raise ValueError(f"flexsuite.suite is not available ({e}); use --suite dm_control") from e
-        level = cfg.flex if flex is None else flex
-        task_kwargs = {"flex": level, "sensors": cfg.sensors, "random": seed, **flexsuite_task_options(cfg)}
+        task_kwargs = {**flexsuite_flex(cfg, flex), "sensors": cfg.sensors, "random": seed,
+                       **flexsuite_task_options(cfg)}
         return suite.load(cfg.domain, cfg.task, task_kwargs=task_kwargs)
     raise ValueError(f"unknown suite {cfg.suite!r}; valid: dm_control, flexsuite")
 
 
+def flexsuite_flex(cfg, flex: int | None = None) -> dict:
+    """The flexibility `suite.load` task_kwargs of a flexsuite Config: ``{"flex": flex}`` for a level given
+    (an evaluation at a fixed level, whatever the run trained on), else the run's own: ``{"flex": cfg.flex}``,
+    or ``{"flex_range": cfg.flex_range}`` for a run trained on a level drawn every episode."""
+    if flex is not None:
+        return {"flex": flex}
+    return {"flex": cfg.flex} if cfg.flex_range is None else {"flex_range": tuple(cfg.flex_range)}
+
+
 def flexsuite_task_options(cfg) -> dict:
     """The task-specific `suite.load` task_kwargs of a flexsuite Config (besides flex, sensors and random):
-    ``task_inputs`` where it is not the default "tip" (which is also right for tasks without the choice)."""
+    ``task_inputs`` where it is not the default "tip" (which is also right for tasks without the choice). The
+    flexibility is not among them (`flexsuite_flex`): runs of one task at any levels share these options, so
+    `agents.batched_eval` evaluates them in one batch."""
     return {} if cfg.task_inputs in (None, "tip") else {"task_inputs": cfg.task_inputs}
 
 

@@ -69,7 +69,7 @@ def member_configs(cfg: Config, seed_list: Sequence[int], levels: Sequence[int])
 
     Raises:
       ValueError: for no seeds or levels, a seed or level given twice, a dm_control task (members are rows of a
-        flexsuite batch), or `overlap_updates` (a single run's way of using a second core).
+        flexsuite batch), `flex_range` or `overlap_updates` (a single run's ways).
     """
     for name, values in (("--seeds", seed_list), ("--flex", levels)):
         if not values:
@@ -81,6 +81,9 @@ def member_configs(cfg: Config, seed_list: Sequence[int], levels: Sequence[int])
     if cfg.suite != "flexsuite":
         raise ValueError("several seeds in one run step flexsuite tasks (rows of a flexsuite.batched.BatchedEnv); "
                          f"train {cfg.suite} tasks one --seed at a time")
+    if cfg.flex_range is not None:
+        raise ValueError("--flex-range trains single runs only: give one --seed and no --seeds (a multi-seed "
+                         "run's members are fixed levels, --flex 0-8)")
     if cfg.overlap_updates:
         raise ValueError("--overlap-updates applies to single runs; a multi-seed run updates all members in one "
                          "call already (leave it false)")

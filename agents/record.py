@@ -67,12 +67,14 @@ def _main(argv) -> int:
             raise ValueError(f"no {args.checkpoint!r} checkpoint in {run_dir}{hint}; train with flexsuite-train, "
                              "or record random actions with --random")
         checkpoint_dir = (run_dir / args.checkpoint).resolve()
-    flex = config.flex if args.flex is None else args.flex
+    flex = config.flex if args.flex is None else args.flex  # None: a randomised run's own draws
+    trained = config.flex if config.flex_range is None else config.flex_label()  # 4, or "1to8"
+    shown = trained if flex is None else flex
     seed = config.seed if args.seed is None else args.seed
     kind = "random" if args.random else args.checkpoint
     out = args.out
     if out is None:
-        out = run_dir / rundir.RECORDINGS / f"record-{config.task}-flex{flex}-{kind}-seed{seed}.rrd"
+        out = run_dir / rundir.RECORDINGS / f"record-{config.task}-flex{shown}-{kind}-seed{seed}.rrd"
     cli.check_new_file(out, args.force, "a recording")
 
     from agents import envs
@@ -89,7 +91,7 @@ def _main(argv) -> int:
         except Exception as e:  # a checkpoint that cannot be loaded, whatever the reason
             raise ValueError(f"cannot load the {args.checkpoint!r} policy of {run_dir}: {e}") from e
     metadata = {
-        "task": f"{config.domain}/{config.task}", "flex": flex, "trained_flex": config.flex,
+        "task": f"{config.domain}/{config.task}", "flex": shown, "trained_flex": trained,
         "sensors": config.sensors, "seed": seed, "policy": kind, "run_dir": str(run_dir.resolve()),
         "checkpoint": str(checkpoint_dir) if checkpoint_dir else "none", "training_seed": config.seed,
     }

@@ -49,10 +49,11 @@ def seeds(seed: int) -> dict[str, int]:
 
 
 def run_name(cfg: Config) -> str:
-    """The default run directory name: <domain>-<task>[-flex<L>-<sensors>[-inputs-<x>]]-<preset>-s<seed>."""
+    """The default run directory name: <domain>-<task>[-flex<L>-<sensors>[-inputs-<x>]]-<preset>-s<seed>; a run
+    trained on levels drawn from `flex_range` (a, b) has flex<a>to<b> for flex<L> (`Config.flex_label`)."""
     parts = [cfg.domain, cfg.task]
     if cfg.suite == "flexsuite":
-        parts += [f"flex{cfg.flex}", cfg.sensors]
+        parts += [f"flex{cfg.flex_label()}", cfg.sensors]
         if cfg.task_inputs not in (None, "tip"):
             parts.append(f"inputs-{cfg.task_inputs}")
     return "-".join([*parts, cfg.preset, f"s{cfg.seed}"])
