@@ -384,3 +384,38 @@ def test_the_report_has_a_row_per_aggregate_row_and_its_figure(ray_root):
         assert f"{row['best_eval_return_mean']:.1f} +- {row['best_eval_return_ci95']:.1f}" in line
     assert "- train: 4 of 4 done, 0 failed" in text
     assert plt_image(sweep.folder(ray_root) / report.PERFORMANCE_PNG).ndim == 3
+
+
+# ---- exp4 (training across flexibility) end to end, reusing exp1's runs and exp2's evaluations -------------
+
+def test_exp4_at_scale_ci_on_local_ray_writes_its_rows_beside_exp2s(ray_root):
+    from analysis.experiments import randomised
+    from analysis.experiments.runner import run_sweep
+
+    sweep = build_sweep("exp4", "ci")
+    result = run_sweep(sweep, ray_root, num_cpus=2)  # exp1's runs and exp2's evaluations: reused where done
+    assert result["failed"] == 0 and result["done"] == result["total"] == 9 + 6 + 6
+    exp2 = build_sweep("exp2", "ci")
+    for run in exp2.evaluations:  # exp2's evaluations were written in exp2's folder
+        assert (exp2.folder(ray_root) / "robustness" / f"{run.name}.json").exists()
+    assert sorted(p.name for p in (sweep.folder(ray_root) / "robustness").iterdir()) == sorted(
+        f"{r.name}.json" for r in sweep.evaluations)
+    per_run, aggregate = tables.write_tables(sweep, ray_root)
+    table = tables.read_csv(per_run)
+    fixed = tables.rows(exp2, ray_root)
+    assert len(table) == 2 * 9
+    for row in table:
+        assert row["experiment"] == "exp4" and row["flex_range"] == "1to8" and row["level"] is None
+        same = [f for f in fixed if f["seed"] == row["seed"] and f["eval_level"] == row["eval_level"]]
+        on = [f["best_policy_return"] for f in same if f["level"] == row["eval_level"]]
+        assert row["on_level_best_policy_return"] == (on[0] if on else None)
+        assert row["fixed_mean_best_policy_return"] == pytest.approx(np.mean([f["best_policy_return"] for f in same]))
+        assert math.isfinite(row["best_policy_return"]) and math.isfinite(row["final_policy_return"])
+    assert {r["eval_level"] for r in table if r["on_level_best_policy_return"] is not None} == {0, 8}
+    assert len(tables.read_csv(aggregate)) == 9
+    png, lines = randomised.write_outputs(sweep, ray_root)
+    assert png.stat().st_size > 0 and len(lines) == 2 and "n = 2 seeds" in lines[0]
+    # again: nothing is run and nothing retrained
+    before = {p: p.stat().st_mtime_ns for p in Path(ray_root).rglob("*.json")}
+    assert run_sweep(sweep, ray_root, num_cpus=2)["done"] == 21
+    assert {p: p.stat().st_mtime_ns for p in Path(ray_root).rglob("*.json")} == before

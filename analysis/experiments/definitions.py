@@ -17,6 +17,14 @@ The paper's Experiments section:
   set again with ``task_inputs="goal"`` (the base-frame goal / puck, which hides the bend that the default
   tip-to-goal vector gives away: docs/tasks.md). Its table carries exp1's ``angles`` rows beside its own.
 
+Beyond the paper:
+
+* **exp4, training across flexibility**: each arm task trained once per seed on a level drawn every episode
+  from ``flex_range`` (1, 8) (`agents.config.Config.flex_range`: the flexible ladder; level 0 has no
+  pseudo-joint whose spring could be drawn), then its best and final policies evaluated at all 9 levels with
+  exp2's episodes and seeds, so each cell pairs with exp2's fixed-level policies of that task, seed and
+  evaluation level (`analysis.experiments.randomised`).
+
 A scale says which tasks, levels and seeds run, each task's training budget and the evaluation sizes.
 `analysis.experiments.sweep.build_sweep(experiment, scale)` expands the two into runs and evaluations.
 """
@@ -88,7 +96,9 @@ class Scale:
 class Experiment:
     """`variants`: the (sensors, task_inputs) pairs every task trains with; `arm_variants`: more pairs for
     the arm tasks only. `robustness`: evaluate the runs at every level (exp2). `requires`: experiments whose
-    runs this one reads (exp2 evaluates exp1's policies; exp3's table sets exp1's rows beside its own)."""
+    runs this one reads (exp2 evaluates exp1's policies; exp3's table sets exp1's rows beside its own).
+    `flex_range`: (a, b): the experiment's own runs train on a level drawn every episode from [a, b]
+    (`agents.config.Config.flex_range`), one run per task, variant and seed; None: one per level."""
 
     name: str
     title: str
@@ -96,6 +106,7 @@ class Experiment:
     arm_variants: tuple[Variant, ...] = ()
     robustness: bool = False
     requires: tuple[str, ...] = ()
+    flex_range: tuple[float, float] | None = None
 
     def variants_for(self, task: Task) -> tuple[Variant, ...]:
         return self.variants + (self.arm_variants if task in ARM_TASKS else ())
@@ -106,7 +117,12 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("exp2", "robustness to other levels of flexibility", robustness=True, requires=("exp1",)),
     Experiment("exp3", "sensor choice", variants=(("imu", "tip"), ("both", "tip")),
                arm_variants=tuple((s, "goal") for s in SENSOR_SETS), requires=("exp1",)),
+    Experiment("exp4", "robustness of training across flexibility", arm_variants=(("angles", "tip"),),
+               robustness=True, requires=("exp2",), flex_range=(1, 8)),
 )}
+# Experiment fields added after the paper's three: left out of a version at None, as agents.config's
+# OPTIONAL_FIELDS are, so the experiments that do not use them keep their versions.
+OPTIONAL_EXPERIMENT_FIELDS = ("flex_range",)
 
 # ---- budgets ------------------------------------------------------------------------------------------------
 

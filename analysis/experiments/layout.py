@@ -3,7 +3,7 @@
     <root>/<experiment>/<scale>-<version>/
         definition.json                      what the version hashes (the experiment's whole content)
         runs/<run name>/                     a training run directory (agents.trainer; summary.json = done)
-        robustness/<run name>.json           exp2: the run's best and final policies at every level
+        robustness/<run name>.json           exp2, exp4: the run's best and final policies at every level
         references/<domain>-<task>-flex<L>.json   flexsuite.baselines.reference_scores at that level
         failures/<job key>.json              the last error of a job that failed after its retries
         <experiment>.csv, <experiment>_aggregate.csv   the tables (analysis.experiments.tables)
@@ -58,7 +58,8 @@ def robustness_path(folder: Path, run: RunSpec) -> Path:
 
 
 def jobs(sweep: Sweep, root: Path) -> list[Job]:
-    """Every job of the sweep: references, training runs, robustness evaluations (in that order)."""
+    """Every job of the sweep: references, training runs, robustness evaluations (the required experiments',
+    `Sweep.inherited`, in their folders, then its own), in that order."""
     folder = sweep.folder(root)
     out = []
     for cell in sweep.references:
@@ -70,9 +71,10 @@ def jobs(sweep: Sweep, root: Path) -> list[Job]:
         out.append(Job("train", f"train-{run.name}", run_dir / "summary.json",
                        sweep.folder(root, run.experiment) / "failures" / f"train-{run.name}.json", run=run,
                        run_dir=run_dir))
-    for run in sweep.evaluations:
-        key = f"robustness-{run.name}"
-        out.append(Job("robustness", key, robustness_path(folder, run), folder / "failures" / f"{key}.json",
+    evaluations = [(sweep.experiment.name, run) for run in sweep.evaluations]
+    for name, run in (*sweep.inherited, *evaluations):
+        key, home = f"robustness-{run.name}", sweep.folder(root, name)
+        out.append(Job("robustness", key, robustness_path(home, run), home / "failures" / f"{key}.json",
                        run=run, run_dir=sweep.run_dir(root, run)))
     return out
 
@@ -100,8 +102,7 @@ def read_json(path: Path):
 def prepare_folders(sweep: Sweep, root: Path) -> None:
     """Create this sweep's results folder (and its required experiments') with their definition.json; refuse
     a folder whose definition.json says another content (ValueError): results are never mixed."""
-    names = (*sweep.experiment.requires, sweep.experiment.name)
-    for name in names:
+    for name in sweep.versions:  # every experiment whose folder this sweep reads or writes
         content = sweep.contents[name]
         path = sweep.folder(root, name) / DEFINITION
         if path.exists():

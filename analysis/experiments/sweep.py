@@ -22,6 +22,7 @@ from agents.config import OPTIONAL_FIELDS, Config, make_config
 from agents.trainer import run_name
 from analysis.experiments.definitions import (
     ALL_LEVELS,
+    OPTIONAL_EXPERIMENT_FIELDS,
     REFERENCE_SEED,
     ROBUSTNESS_SEED,
     Experiment,
@@ -66,6 +67,9 @@ class Sweep:
     references: tuple[tuple[str, str, int], ...]
     versions: dict[str, str]
     contents: dict[str, dict]  # what each version hashes (written to its folder as definition.json)
+    # (experiment, run): the required experiments' evaluations this one reads, each in its experiment's folder
+    # (exp4 sets its runs beside exp2's evaluations of exp1's); run where missing, never twice.
+    inherited: tuple[tuple[str, RunSpec], ...] = ()
 
     @property
     def version(self) -> str:
@@ -80,21 +84,35 @@ class Sweep:
         return self.folder(root, run.experiment) / "runs" / run.name
 
 
-def run_config(scale: Scale, task: Task, level: int, sensors: str, task_inputs: str, seed: int) -> Config:
-    """The Config of one training run at a scale (its task's budget, the scale's evaluation sizes)."""
+def run_config(scale: Scale, task: Task, level: int | None, sensors: str, task_inputs: str, seed: int,
+               flex_range: tuple[float, float] | None = None) -> Config:
+    """The Config of one training run at a scale (its task's budget, the scale's evaluation sizes): at `level`,
+    or (level None) on a level drawn every episode from `flex_range`."""
     budget = scale.budgets[task]
-    return make_config(budget.preset, suite="flexsuite", domain=task[0], task=task[1], flex=level, sensors=sensors,
+    flex = {"flex": level} if flex_range is None else {"flex": None, "flex_range": tuple(flex_range)}
+    return make_config(budget.preset, suite="flexsuite", domain=task[0], task=task[1], **flex, sensors=sensors,
                        task_inputs=task_inputs, seed=seed, steps=budget.steps, eval_episodes=scale.eval_episodes,
                        eval_every_episodes=scale.eval_every_episodes,
                        final_eval_episodes=scale.final_eval_episodes, **dict(budget.overrides))
 
 
 def own_runs(experiment: Experiment, scale: Scale) -> tuple[RunSpec, ...]:
-    """The training runs an experiment itself adds (task, then variant, then level, then seed)."""
+    """The training runs an experiment itself adds (task, then variant, then level, then seed; one run per
+    task, variant and seed for an experiment with a `flex_range`)."""
     levels = scale.levels_for(experiment.name)
-    return tuple(RunSpec(experiment.name, run_config(scale, task, level, sensors, inputs, seed))
+    if experiment.flex_range is not None:
+        levels = {task: (None,) for task in levels}
+    return tuple(RunSpec(experiment.name, run_config(scale, task, level, sensors, inputs, seed,
+                                                     experiment.flex_range))
                  for task, task_levels in levels.items() for sensors, inputs in experiment.variants_for(task)
                  for level in task_levels for seed in scale.seeds)
+
+
+def experiment_content(experiment: Experiment) -> dict:
+    """What a version hashes of an experiment's definition: its fields but the title, less the optional ones
+    left at None (`definitions.OPTIONAL_EXPERIMENT_FIELDS`)."""
+    return {k: v for k, v in dataclasses.asdict(experiment).items()
+            if k != "title" and not (k in OPTIONAL_EXPERIMENT_FIELDS and v is None)}
 
 
 def versioned_config(cfg: Config) -> dict:
@@ -113,17 +131,22 @@ def build_sweep(experiment: str, scale: str) -> Sweep:
     versions: dict[str, str] = {}
     contents: dict[str, dict] = {}
     runs: list[RunSpec] = []
+    evaluated: set[RunSpec] = set()  # runs a required experiment evaluates already (in its own folder)
+    inherited: list[tuple[str, RunSpec]] = []
     for name in exp.requires:
         required = build_sweep(name, scale)
         versions.update(required.versions)
         contents.update(required.contents)
         runs += [r for r in required.runs if r not in runs]
+        evaluated.update(required.evaluations)
+        inherited += [e for e in (*required.inherited, *((name, r) for r in required.evaluations))
+                      if e not in inherited]
     runs += own_runs(exp, sc)
-    evaluations = tuple(runs) if exp.robustness else ()
+    evaluations = tuple(r for r in runs if r not in evaluated) if exp.robustness else ()
     eval_levels = ALL_LEVELS if exp.robustness else ()
-    levels = {(r.cfg.domain, r.cfg.task, lv) for r in runs for lv in (eval_levels or (r.cfg.flex,))}
+    levels = {(r.cfg.domain, r.cfg.task, lv) for r in (evaluations or runs) for lv in (eval_levels or (r.cfg.flex,))}
     references = tuple(sorted(levels))
-    content = {"experiment": {k: v for k, v in dataclasses.asdict(exp).items() if k != "title"}, "scale": sc.name,
+    content = {"experiment": experiment_content(exp), "scale": sc.name,
                "runs": [{"experiment": r.experiment, "config": versioned_config(r.cfg)} for r in runs],
                "required_versions": {k: versions[k] for k in exp.requires},
                "robustness": {"runs": [r.name for r in evaluations], "levels": list(eval_levels),
@@ -131,4 +154,4 @@ def build_sweep(experiment: str, scale: str) -> Sweep:
                "references": {"cells": [list(c) for c in references], "episodes": sc.reference_episodes,
                               "seed": REFERENCE_SEED}}
     versions[exp.name], contents[exp.name] = _hash(content), content
-    return Sweep(exp, sc, tuple(runs), evaluations, eval_levels, references, versions, contents)
+    return Sweep(exp, sc, tuple(runs), evaluations, eval_levels, references, versions, contents, tuple(inherited))

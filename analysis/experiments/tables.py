@@ -7,7 +7,9 @@
 numbers (`summary.json`: the best mean evaluation return over training, the best policy's final re-evaluation
 return and success rate); exp2 adds a row per evaluation level with the best and the final policy's mean
 return and success rate there (`analysis.experiments.work.robustness`); exp3's table sets exp1's rows
-(``angles``, ``tip``) beside its own. Every row has the reference scores of its task at ``eval_level``
+(``angles``, ``tip``) beside its own; exp4's rows, of runs trained across flexibility, name their
+``flex_range`` and carry the fixed-level policies beside them (`PAIRED`). Every row has the reference scores
+of its task at ``eval_level``
 (`flexsuite.baselines`: the zero, random and scripted policies' mean returns, the scripted one named in
 ``ref_scripted_policy``). A value that does not exist (success for the ant, a result not yet computed) is
 an empty cell; rows of unfinished runs are left out (`flexsuite-experiment status` lists them).
@@ -34,6 +36,13 @@ METRICS = ("best_eval_return", "final_eval_return", "final_success_rate", "best_
 COLUMNS = (*KEY, *METRICS, "ref_scripted_policy")
 STATS = ("mean", "std", "ci95", "n")
 GROUP = tuple(k for k in KEY if k != "seed")
+# An experiment whose runs train across flexibility (`Experiment.flex_range`, exp4): its rows name the range
+# ("1to8"; `level` is empty) and set beside each of its cells, for the same task, seed and evaluation level,
+# the fixed-level policies of the robustness experiment it requires (exp2): the one trained at the evaluation
+# level (`on_level_*`, empty where no run trained there) and the mean over all trained levels (`fixed_mean_*`).
+RANGE_KEY = (*KEY[:4], "flex_range", *KEY[4:])
+PAIRED = ("on_level_best_policy_return", "on_level_final_policy_return", "fixed_mean_best_policy_return",
+          "fixed_mean_final_policy_return")
 
 
 def _references(sweep: Sweep, root: Path, domain: str, task: str, level: int) -> dict:
@@ -50,14 +59,53 @@ def _references(sweep: Sweep, root: Path, domain: str, task: str, level: int) ->
 
 def _run_key(run: RunSpec, eval_level: int) -> dict:
     cfg = run.cfg
-    return {"experiment": run.experiment, "domain": cfg.domain, "task": cfg.task, "level": cfg.flex,
-            "sensors": cfg.sensors, "task_inputs": cfg.task_inputs, "seed": cfg.seed, "eval_level": eval_level}
+    key = {"experiment": run.experiment, "domain": cfg.domain, "task": cfg.task, "level": cfg.flex,
+           "sensors": cfg.sensors, "task_inputs": cfg.task_inputs, "seed": cfg.seed, "eval_level": eval_level}
+    if cfg.flex_range is not None:
+        key["flex_range"] = cfg.flex_label()
+    return key
+
+
+def key_columns(sweep: Sweep) -> tuple[str, ...]:
+    """The key columns of the sweep's table: `KEY`, with ``flex_range`` for an experiment that has one."""
+    return KEY if sweep.experiment.flex_range is None else RANGE_KEY
+
+
+def metric_columns(sweep: Sweep) -> tuple[str, ...]:
+    """The metrics of the sweep's table: `METRICS`, and `PAIRED` for an experiment with a ``flex_range``."""
+    return METRICS if sweep.experiment.flex_range is None else (*METRICS, *PAIRED)
+
+
+def fixed_level_rows(sweep: Sweep, root: Path) -> list[dict]:
+    """The rows of the robustness experiments `sweep` requires (exp4: exp2's), from their own folders."""
+    from analysis.experiments.definitions import get_experiment
+    from analysis.experiments.sweep import build_sweep
+
+    return [row for name in sweep.experiment.requires if get_experiment(name).robustness
+            for row in rows(build_sweep(name, sweep.scale.name), root)]
+
+
+def paired(row: dict, fixed: list[dict]) -> dict:
+    """`PAIRED` of one row of a run trained across flexibility: the fixed-level rows (`fixed_level_rows`) of
+    its task, sensors, task inputs, seed and evaluation level, trained at that level (``on_level_*``) and
+    their mean over every trained level (``fixed_mean_*``); None where there are none."""
+    same = [f for f in fixed if all(f[k] == row[k] for k in ("domain", "task", "sensors", "task_inputs", "seed",
+                                                                   "eval_level"))]
+    out = {}
+    for policy in ("best", "final"):
+        metric = f"{policy}_policy_return"
+        on = [f[metric] for f in same if f["level"] == row["eval_level"] and f[metric] is not None]
+        values = [f[metric] for f in same if f[metric] is not None]
+        out[f"on_level_{metric}"] = on[0] if on else None
+        out[f"fixed_mean_{metric}"] = sum(values) / len(values) if values else None
+    return out
 
 
 def rows(sweep: Sweep, root: Path) -> list[dict]:
     """The sweep's table rows (module docstring), in the sweep's run order, then by evaluation level."""
     root = Path(root)
     out = []
+    fixed = fixed_level_rows(sweep, root) if sweep.experiment.flex_range is not None else None
     for run in (sweep.evaluations or sweep.runs):
         summary_path = sweep.run_dir(root, run) / "summary.json"
         if not summary_path.exists():
@@ -76,11 +124,11 @@ def rows(sweep: Sweep, root: Path) -> list[dict]:
         result = layout.read_json(path)
         for best, final in zip(result["best"], result["final"], strict=True):
             level = best["flex"]
-            out.append({**_run_key(run, level), **trained,
-                        "best_policy_return": best["return"], "best_policy_success_rate": best["success_rate"],
-                        "final_policy_return": final["return"],
-                        "final_policy_success_rate": final["success_rate"],
-                        **_references(sweep, root, run.cfg.domain, run.cfg.task, level)})
+            row = {**_run_key(run, level), **trained,
+                   "best_policy_return": best["return"], "best_policy_success_rate": best["success_rate"],
+                   "final_policy_return": final["return"], "final_policy_success_rate": final["success_rate"],
+                   **_references(sweep, root, run.cfg.domain, run.cfg.task, level)}
+            out.append(row if fixed is None else {**row, **paired(row, fixed)})
     return out
 
 
@@ -90,15 +138,17 @@ def _t975(dof: int) -> float:
     return float(stats.t.ppf(0.975, dof))
 
 
-def aggregate(table: list[dict]) -> list[dict]:
-    """Per GROUP (every KEY field but the seed), each metric's mean, std, ci95 and n (module docstring)."""
+def aggregate(table: list[dict], key: tuple[str, ...] = KEY, metrics: tuple[str, ...] = METRICS) -> list[dict]:
+    """Per group of `key` but the seed (GROUP by default), each metric's mean, std, ci95 and n (module
+    docstring)."""
+    group = tuple(k for k in key if k != "seed")
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for row in table:
-        groups[tuple(row[k] for k in GROUP)].append(row)
+        groups[tuple(row.get(k) for k in group)].append(row)
     out = []
-    for key, members in groups.items():
-        row = dict(zip(GROUP, key, strict=True))
-        for metric in METRICS:
+    for values_key, members in groups.items():
+        row = dict(zip(group, values_key, strict=True))
+        for metric in metrics:
             values = [float(m[metric]) for m in members if m.get(metric) is not None]
             n = len(values)
             mean = sum(values) / n if n else None
@@ -109,8 +159,8 @@ def aggregate(table: list[dict]) -> list[dict]:
     return out
 
 
-def aggregate_columns() -> tuple[str, ...]:
-    return (*GROUP, *(f"{m}_{s}" for m in METRICS for s in STATS))
+def aggregate_columns(key: tuple[str, ...] = KEY, metrics: tuple[str, ...] = METRICS) -> tuple[str, ...]:
+    return (*(k for k in key if k != "seed"), *(f"{m}_{s}" for m in metrics for s in STATS))
 
 
 def write_csv(path: Path, columns: tuple[str, ...], table: list[dict]) -> None:
@@ -151,6 +201,7 @@ def write_tables(sweep: Sweep, root: Path) -> tuple[Path, Path]:
     folder.mkdir(parents=True, exist_ok=True)
     table = rows(sweep, root)
     per_run, summary = folder / f"{sweep.experiment.name}.csv", folder / f"{sweep.experiment.name}_aggregate.csv"
-    write_csv(per_run, COLUMNS, table)
-    write_csv(summary, aggregate_columns(), aggregate(table))
+    key, metrics = key_columns(sweep), metric_columns(sweep)
+    write_csv(per_run, (*key, *metrics, "ref_scripted_policy"), table)
+    write_csv(summary, aggregate_columns(key, metrics), aggregate(table, key, metrics))
     return per_run, summary
