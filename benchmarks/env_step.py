@@ -1,6 +1,6 @@
 """Control steps per second of every flexsuite task, beside dm_control's reacher and raw mj_step.
 
-    python -m benchmarks.env_step [--steps 4000] [--repeats 5]
+    python -m benchmarks.env_step [--steps 4000] [--repeats 5] [--randomise]
 
 For each task at levels 0 and 8 it measures, in the same run: the `dm_env` step time of the flexsuite task
 (random actions, resets included), the raw `mujoco.mj_step` time of one physics substep of the same model,
@@ -8,7 +8,9 @@ the step time of `dm_control.suite.load("reacher", "easy")` (1 substep per contr
 flexsuite task stepped by composer's own substep loop (``stock_composer_stepping=True``). The budget of
 a flexsuite arm task is "dm_control's reacher step plus the raw cost of our extra substeps":
 ``budget = t_reacher + (n_substeps - 1) * t_raw_substep``; the goal is ``t_flexsuite / budget <= 1.5``.
-Times are medians over `--repeats` repeats.
+Times are medians over `--repeats` repeats. ``--randomise`` adds a row per task, beside its fixed levels in the
+same run, for the spring drawn every episode (``flex_range=(1, 8)``, `RANDOMISED`) and, on the arm tasks, a tip
+payload drawn too (``payload_range``): the per-episode writes into the model's fields, what exp4 trains on.
 """
 
 from __future__ import annotations
@@ -26,6 +28,23 @@ import numpy as np
 from dm_control import suite as dm_suite
 
 from flexsuite import suite
+
+
+# The randomised rows' task_kwargs: the level row's label, and the per-episode draws (payload on arm tasks only).
+RANDOMISED = ("1to8", {"flex_range": (1, 8)})
+ARM_PAYLOAD_RANGE = (0.0, 0.05)  # kg, a tip mass drawn per episode
+
+
+def configurations(domain: str, randomise: bool) -> list[tuple[str, dict]]:
+    """(level label, task_kwargs) of a task's rows: levels 0 and 8, then with `randomise` the spring drawn per
+    episode (and a tip payload on the arm domains)."""
+    rows = [(str(flex), {"flex": flex}) for flex in (0, 8)]
+    if randomise:
+        label, kwargs = RANDOMISED
+        rows.append((label, dict(kwargs)))
+        if domain != "flex_ant":
+            rows.append((f"{label}+payload", {**kwargs, "payload_range": ARM_PAYLOAD_RANGE}))
+    return rows
 
 
 def env_step_seconds(env, steps: int, seed: int = 0) -> float:
@@ -66,6 +85,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=4000)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--randomise", action="store_true",
+                        help="also time each task with its spring (and the arm's payload) drawn every episode")
     args = parser.parse_args(argv)
 
     reacher = dm_suite.load("reacher", "easy", task_kwargs={"random": 0})
@@ -79,8 +100,8 @@ def main(argv: list[str] | None = None) -> int:
           " | raw substeps/s | dm_control reacher steps/s (same row) | budget steps/s | cost / budget |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for domain, task in suite.ALL_TASKS:
-        for flex in (0, 8):
-            env = suite.load(domain, task, task_kwargs=dict(flex=flex, random=0))
+        for flex, kwargs in configurations(domain, args.randomise):
+            env = suite.load(domain, task, task_kwargs=dict(kwargs, random=0))
             substeps = env.task.physics_steps_per_control_step
             # The baseline is measured again, interleaved with each row, so that a change of machine load
             # during the run moves both sides of the ratio.
@@ -90,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
             t_row_reacher = statistics.median(p[1] for p in pairs)
             t_raw = median_of(lambda env=env, n=substeps: raw_substep_seconds(env.physics, n * args.steps),
                               args.repeats)
-            stock = suite.load(domain, task, task_kwargs=dict(flex=flex, random=0),
+            stock = suite.load(domain, task, task_kwargs=dict(kwargs, random=0),
                                environment_kwargs={"stock_composer_stepping": True})
             t_stock = median_of(lambda env=stock: env_step_seconds(env, args.steps), args.repeats)
             budget = t_row_reacher + (substeps - 1) * t_raw
