@@ -29,7 +29,6 @@ from dm_control import suite as dm_suite
 
 from flexsuite import suite
 
-
 # The randomised rows' task_kwargs: the level row's label, and the per-episode draws (payload on arm tasks only).
 RANDOMISED = ("1to8", {"flex_range": (1, 8)})
 ARM_PAYLOAD_RANGE = (0.0, 0.05)  # kg, a tip mass drawn per episode

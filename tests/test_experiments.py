@@ -138,7 +138,7 @@ def test_an_optional_config_field_left_at_none_changes_no_version(monkeypatch):
 
     before = build_sweep("exp1", "ci").version
     # a field in OPTIONAL_FIELDS is left out of the version at None, and hashed at any other value
-    monkeypatch.setattr(sweep_module, "OPTIONAL_FIELDS", ("flex", "task_inputs"))
+    monkeypatch.setattr(sweep_module, "OPTIONAL_FIELDS", (*sweep_module.OPTIONAL_FIELDS, "flex", "task_inputs"))
     assert "task_inputs" not in sweep_module.versioned_config(Config(task_inputs=None))
     assert sweep_module.versioned_config(Config(task_inputs="goal"))["task_inputs"] == "goal"
     assert build_sweep("exp1", "ci").version == before  # flex and task_inputs are set in every ci run
