@@ -16,6 +16,9 @@ The paper's Experiments section:
 * **exp3, sensor choice**: exp1 with the ``imu`` and ``both`` sensor sets; and for the arm tasks each sensor
   set again with ``task_inputs="goal"`` (the base-frame goal / puck, which hides the bend that the default
   tip-to-goal vector gives away: docs/tasks.md). Its table carries exp1's ``angles`` rows beside its own.
+  Its information jobs are the paper's Fig. 4: per robot of its tasks and level, the mutual information
+  between each sensor set's observations and the end-effector position / the reward under a random policy
+  (`flexsuite-mi`'s analysis, sized by the scale's `information`).
 
 A scale says which tasks, levels and seeds run, each task's training budget and the evaluation sizes.
 `analysis.experiments.sweep.build_sweep(experiment, scale)` expands the two into runs and evaluations.
@@ -42,6 +45,9 @@ ALL_LEVELS: tuple[int, ...] = VALID_LEVELS
 # docs/baselines.md's table does.
 ROBUSTNESS_SEED = 0
 REFERENCE_SEED = 0
+# The information jobs' --seed: level L's simulation i is seeded INFORMATION_SEED + L * envs + i, as
+# `flexsuite-mi --seed 0` seeds it, so a job's rows are that command's rows for its robot and level.
+INFORMATION_SEED = 0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,11 +62,36 @@ class Budget:
 
 
 @dataclasses.dataclass(frozen=True)
+class InformationSize:
+    """How an information job is sized (`flexsuite-mi`'s arguments of the same names, every other one at its
+    default: 50 bins, ASH nreps 3 and 1, KSG k = 3, batched collection): `samples` random-policy steps per
+    (robot, level), whole 200-step episodes; `null` / `boot` whole-episode shuffles / episode-block bootstrap
+    resamples of each binned (ASH) estimate; KSG on at most `ksg_samples` of them (every m-th step of every
+    episode) with `ksg_null` shuffles and `ksg_boot` half-samples; and why."""
+
+    samples: int
+    null: int
+    boot: int
+    ksg_samples: int
+    ksg_null: int
+    ksg_boot: int
+    reason: str
+
+    def __post_init__(self):
+        # flexsuite-mi's own checks, here so that a bad size is refused when defined, not in a worker
+        if self.samples <= 200:
+            raise ValueError(f"information samples {self.samples}: need more than one 200-step episode")
+        if min(self.null, self.boot, self.ksg_null, self.ksg_boot) < 0 or self.ksg_samples <= 4:
+            raise ValueError(f"information size {self}: counts must be >= 0 and ksg_samples > 4 (k = 3)")
+
+
+@dataclasses.dataclass(frozen=True)
 class Scale:
     """What runs: per task its levels (a task absent from `levels` does not run), the seeds, each task's
     budget; how evaluations are sized (episodes). `experiment_levels` narrows the tasks and levels of an
     experiment's own runs at this scale (exp3 at ``laptop``: reach and stay at three levels), `levels` being
-    every other experiment's. `about` says what it contains and its expected wall time."""
+    every other experiment's. `about` says what it contains and its expected wall time. `information` sizes
+    the information jobs of an experiment that has them (exp3); None: none at this scale."""
 
     name: str
     levels: Mapping[Task, tuple[int, ...]]
@@ -73,6 +104,7 @@ class Scale:
     reference_episodes: int  # the zero / random / scripted references, per task and level
     about: str
     experiment_levels: Mapping[str, Mapping[Task, tuple[int, ...]]] = dataclasses.field(default_factory=dict)
+    information: InformationSize | None = None
 
     @property
     def tasks(self) -> tuple[Task, ...]:
@@ -96,6 +128,7 @@ class Experiment:
     arm_variants: tuple[Variant, ...] = ()
     robustness: bool = False
     requires: tuple[str, ...] = ()
+    information: bool = False  # the Fig. 4 information jobs, per robot of its tasks and level
 
     def variants_for(self, task: Task) -> tuple[Variant, ...]:
         return self.variants + (self.arm_variants if task in ARM_TASKS else ())
@@ -105,7 +138,8 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("exp1", "performance vs flexibility", variants=(("angles", "tip"),)),
     Experiment("exp2", "robustness to other levels of flexibility", robustness=True, requires=("exp1",)),
     Experiment("exp3", "sensor choice", variants=(("imu", "tip"), ("both", "tip")),
-               arm_variants=tuple((s, "goal") for s in SENSOR_SETS), requires=("exp1",)),
+               arm_variants=tuple((s, "goal") for s in SENSOR_SETS), requires=("exp1",),
+               information=True),
 )}
 
 # ---- budgets ------------------------------------------------------------------------------------------------
@@ -133,22 +167,36 @@ _ANT_500K = Budget(500_000, "modern", "benchmarks/learning_runs.sh trains the an
                    "preset (tau 0.005, Gaussian noise), which learns several times faster than paper's; at "
                    "level 4 300k steps were not enough for seed 0 (docs/agents.md)")
 
+# ---- information sizes --------------------------------------------------------------------------------------
+
+# Measured with flexsuite-mi on the shared 2-core machine (docs/mutual_information.md): 2,000 reacher or ant
+# samples with these counts take 2-3 s per level, collection included.
+_MI_TINY = InformationSize(2000, 2, 2, 500, 1, 2, "10 episodes, 2 shuffles and resamples: every file and "
+                           "column of an information job in seconds; the numbers mean nothing")
+# flexsuite-mi's defaults. The paper does not state its sample size; 200,000 samples (1,000 episodes) of the
+# reacher at levels 0, 4, 8 took 4 minutes in all on 2 shared cores (docs/mutual_information.md), the
+# thrower's 100,000 5 minutes, and the ant 300-600 steps/s to collect.
+_MI_FULL = InformationSize(200_000, 20, 20, 10_000, 3, 6, "flexsuite-mi's defaults (the paper does not state "
+                           "its sample size): 1,000 episodes per level; docs/mutual_information.md's reacher "
+                           "table at this size took 4 minutes for 3 levels on 2 shared cores")
+
 # ---- scales -------------------------------------------------------------------------------------------------
 
 SCALES: dict[str, Scale] = {s.name: s for s in (
     Scale("ci", levels={REACH: (0, 8)}, seeds=(0, 1), budgets={REACH: _CI_BUDGET},
           eval_episodes=1, eval_every_episodes=1, final_eval_episodes=2, robustness_episodes=2,
-          reference_episodes=2,
+          reference_episodes=2, information=_MI_TINY,
           about="flex_reacher/reach at levels 0 and 8, seeds 0 and 1, 400-step runs: the end-to-end test "
                 "(about a minute on 2 cores for exp1)"),
     Scale("smoke", levels={t: (0, 8) for t in TASKS}, seeds=(0,), budgets={t: _SMOKE_BUDGET for t in TASKS},
           eval_episodes=2, eval_every_episodes=2, final_eval_episodes=5, robustness_episodes=2,
-          reference_episodes=2,
+          reference_episodes=2, information=_MI_TINY,
           about="all four tasks at levels 0 and 8, seed 0, 1000-step runs: a few minutes on 2 cores for exp1"),
     Scale("laptop", levels={REACH: ALL_LEVELS, STAY: ALL_LEVELS, THROW: ALL_LEVELS, WALK: (0,)},
           seeds=(0, 1, 2), budgets={REACH: _ARM_50K, STAY: _ARM_50K, THROW: _ARM_50K, WALK: _ANT_300K},
           eval_episodes=5, eval_every_episodes=10, final_eval_episodes=100, robustness_episodes=20,
           reference_episodes=20, experiment_levels={"exp3": {REACH: (0, 4, 8), STAY: (0, 4, 8)}},
+          information=_MI_FULL,
           about="exp1: reach, stay and throw at all 9 levels and the ant at level 0, seeds 0-2 (81 arm runs of "
                 "50k steps, 3 ant runs of 300k); exp2: their best and final policies at all 9 levels, 20 "
                 "episodes each; exp3: reach and stay at levels 0, 4 and 8 with the 5 other sensor / input "
@@ -158,7 +206,7 @@ SCALES: dict[str, Scale] = {s.name: s for s in (
     Scale("paper", levels={t: ALL_LEVELS for t in TASKS}, seeds=tuple(range(20)),
           budgets={REACH: _ARM_100K, STAY: _STAY_300K, THROW: _ARM_100K, WALK: _ANT_500K},
           eval_episodes=100, eval_every_episodes=50, final_eval_episodes=100, robustness_episodes=100,
-          reference_episodes=100,
+          reference_episodes=100, information=_MI_FULL,
           about="the paper's grid: every task at all 9 levels, 20 seeds, 100-episode evaluations (the paper: "
                 "the maximum mean evaluation reward from 100 evaluation trials), every 50 training episodes "
                 "(10k steps of 200-step episodes, so evaluation costs about twice the training); 720 runs for "

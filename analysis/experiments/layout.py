@@ -5,6 +5,7 @@
         runs/<run name>/                     a training run directory (agents.trainer; summary.json = done)
         robustness/<run name>.json           exp2: the run's best and final policies at every level
         references/<domain>-<task>-flex<L>.json   flexsuite.baselines.reference_scores at that level
+        information/<robot>-flex<L>.json, .csv    exp3: flexsuite-mi's rows for the robot at that level
         failures/<job key>.json              the last error of a job that failed after its retries
         <experiment>.csv, <experiment>_aggregate.csv   the tables (analysis.experiments.tables)
 
@@ -23,13 +24,14 @@ from pathlib import Path
 from analysis.experiments.sweep import RunSpec, Sweep
 
 DEFINITION = "definition.json"
-KINDS = ("reference", "train", "robustness")
+KINDS = ("reference", "train", "robustness", "information")
 
 
 @dataclasses.dataclass(frozen=True)
 class Job:
     """One unit of work. `kind`: one of KINDS; `result`: the file whose existence says it is done; `run`: the
-    training run (train, robustness) or None; `cell`: (domain, task, level) for a reference."""
+    training run (train, robustness) or None; `cell`: (domain, task, level) for a reference, (robot, task,
+    level) for an information job."""
 
     kind: str
     key: str
@@ -57,8 +59,15 @@ def robustness_path(folder: Path, run: RunSpec) -> Path:
     return folder / "robustness" / f"{run.name}.json"
 
 
+def information_path(folder: Path, cell: tuple[str, str, int]) -> Path:
+    """An information job's result (JSON: its rows and size); the same rows as CSV beside it (suffix .csv)."""
+    robot, _, level = cell
+    return folder / "information" / f"{robot}-flex{level}.json"
+
+
 def jobs(sweep: Sweep, root: Path) -> list[Job]:
-    """Every job of the sweep: references, training runs, robustness evaluations (in that order)."""
+    """Every job of the sweep: references, training runs, robustness evaluations, information analyses (in
+    that order)."""
     folder = sweep.folder(root)
     out = []
     for cell in sweep.references:
@@ -74,6 +83,10 @@ def jobs(sweep: Sweep, root: Path) -> list[Job]:
         key = f"robustness-{run.name}"
         out.append(Job("robustness", key, robustness_path(folder, run), folder / "failures" / f"{key}.json",
                        run=run, run_dir=sweep.run_dir(root, run)))
+    for cell in sweep.information:
+        key = f"information-{cell[0]}-flex{cell[2]}"
+        out.append(Job("information", key, information_path(folder, cell), folder / "failures" / f"{key}.json",
+                       cell=cell))
     return out
 
 

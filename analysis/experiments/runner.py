@@ -1,4 +1,5 @@
-"""A sweep on Ray: one Ray task per job (a training run, a robustness evaluation, a cell of reference scores).
+"""A sweep on Ray: one Ray task per job (a training run, a robustness evaluation, a cell of reference scores, an
+information analysis).
 
     summary = run_sweep(build_sweep("exp1", "smoke"), Path("logs"))            # an embedded local Ray
     summary = run_sweep(sweep, Path("/mnt/nfs/logs"), address="head-node:6379")  # an existing cluster
@@ -29,7 +30,7 @@ from pathlib import Path
 from typing import TextIO
 
 from analysis.experiments import layout, work
-from analysis.experiments.definitions import REFERENCE_SEED, ROBUSTNESS_SEED
+from analysis.experiments.definitions import INFORMATION_SEED, REFERENCE_SEED, ROBUSTNESS_SEED
 from analysis.experiments.layout import Job
 from analysis.experiments.progress import Progress
 from analysis.experiments.sweep import Sweep
@@ -113,6 +114,11 @@ def _reference_task(key, cell, episodes, seed, out, fail, attempts_log):
     return _timed(work.references, *cell, episodes, seed, out)
 
 
+def _information_task(key, cell, size, seed, out, fail, attempts_log):
+    work.inject(key, fail, attempts_log)
+    return _timed(work.information, *cell, size, seed, out)
+
+
 def error_text(error: BaseException) -> str:
     """One line for a failed task: the exception the task raised (a RayTaskError's cause), else Ray's own."""
     cause = getattr(error, "cause", None)
@@ -154,12 +160,16 @@ def _run(ray, sweep: Sweep, todo: list[Job], progress: Progress, failures: dict,
         return ray.remote(num_cpus=1, max_retries=retries, retry_exceptions=True)(fn)
 
     train_task, robustness_task, reference_task = map(remote, (_train_task, _robustness_task, _reference_task))
+    information_task = remote(_information_task)
     scale = sweep.scale
     pending, trained = {}, {}
     for job in todo:
         if job.kind == "reference":
             ref = reference_task.remote(job.key, job.cell, scale.reference_episodes, REFERENCE_SEED,
                                         str(job.result), fail, attempts_log)
+        elif job.kind == "information":
+            ref = information_task.remote(job.key, job.cell, scale.information, INFORMATION_SEED, str(job.result),
+                                          fail, attempts_log)
         elif job.kind == "train":
             ref = train_task.remote(job.key, job.run.cfg, str(job.run_dir), fail, attempts_log)
             trained[job.run] = ref

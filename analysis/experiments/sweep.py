@@ -1,5 +1,5 @@
 """An experiment at a scale expanded into the work it needs: training runs, robustness evaluations, reference
-scores; and its version, a hash of all of it.
+scores, information analyses (exp3); and its version, a hash of all of it.
 
     sweep = build_sweep("exp1", "smoke")
     sweep.version, len(sweep.runs), sweep.folder(Path("logs"))   # logs/exp1/smoke-<version>
@@ -22,6 +22,7 @@ from agents.config import OPTIONAL_FIELDS, Config, make_config
 from agents.trainer import run_name
 from analysis.experiments.definitions import (
     ALL_LEVELS,
+    INFORMATION_SEED,
     REFERENCE_SEED,
     ROBUSTNESS_SEED,
     Experiment,
@@ -32,6 +33,10 @@ from analysis.experiments.definitions import (
 )
 
 VERSION_CHARS = 10
+# Experiment fields added later: at their default (False) they are left out of the version, so an experiment
+# that does not use them keeps its version (as agents.config.OPTIONAL_FIELDS at None).
+OPTIONAL_EXPERIMENT_FIELDS = ("information",)
+InformationCell = tuple[str, str, int]  # (robot, the task its rollouts sample, level)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,6 +71,7 @@ class Sweep:
     references: tuple[tuple[str, str, int], ...]
     versions: dict[str, str]
     contents: dict[str, dict]  # what each version hashes (written to its folder as definition.json)
+    information: tuple[InformationCell, ...] = ()  # exp3: one information job per (robot, level)
 
     @property
     def version(self) -> str:
@@ -97,6 +103,20 @@ def own_runs(experiment: Experiment, scale: Scale) -> tuple[RunSpec, ...]:
                  for level in task_levels for seed in scale.seeds)
 
 
+def information_cells(experiment: Experiment, scale: Scale) -> tuple[InformationCell, ...]:
+    """The information jobs of an experiment at a scale: one per robot of its tasks there (in TASKS' order;
+    reach and stay share flex_reacher) and level any of the robot's tasks runs at, sampling the robot's
+    `flexsuite.suite.mi_task`; none unless the experiment has them and the scale sizes them."""
+    if not experiment.information or scale.information is None:
+        return ()
+    from flexsuite.suite import mi_task
+
+    levels: dict[str, set[int]] = {}
+    for (domain, _), task_levels in scale.levels_for(experiment.name).items():
+        levels.setdefault(domain, set()).update(task_levels)
+    return tuple((domain, mi_task(domain), level) for domain, lv in levels.items() for level in sorted(lv))
+
+
 def versioned_config(cfg: Config) -> dict:
     """What a version hashes of a run's Config: every field, less the optional ones left at None (a feature
     added later and not used changes no version: agents.config.OPTIONAL_FIELDS)."""
@@ -123,12 +143,18 @@ def build_sweep(experiment: str, scale: str) -> Sweep:
     eval_levels = ALL_LEVELS if exp.robustness else ()
     levels = {(r.cfg.domain, r.cfg.task, lv) for r in runs for lv in (eval_levels or (r.cfg.flex,))}
     references = tuple(sorted(levels))
-    content = {"experiment": {k: v for k, v in dataclasses.asdict(exp).items() if k != "title"}, "scale": sc.name,
+    information = information_cells(exp, sc)
+    described = {k: v for k, v in dataclasses.asdict(exp).items()
+                 if k != "title" and not (k in OPTIONAL_EXPERIMENT_FIELDS and not v)}
+    content = {"experiment": described, "scale": sc.name,
                "runs": [{"experiment": r.experiment, "config": versioned_config(r.cfg)} for r in runs],
                "required_versions": {k: versions[k] for k in exp.requires},
                "robustness": {"runs": [r.name for r in evaluations], "levels": list(eval_levels),
                               "episodes": sc.robustness_episodes, "seed": ROBUSTNESS_SEED},
                "references": {"cells": [list(c) for c in references], "episodes": sc.reference_episodes,
                               "seed": REFERENCE_SEED}}
+    if information:
+        size = {k: v for k, v in dataclasses.asdict(sc.information).items() if k != "reason"}
+        content["information"] = {"cells": [list(c) for c in information], **size, "seed": INFORMATION_SEED}
     versions[exp.name], contents[exp.name] = _hash(content), content
-    return Sweep(exp, sc, tuple(runs), evaluations, eval_levels, references, versions, contents)
+    return Sweep(exp, sc, tuple(runs), evaluations, eval_levels, references, versions, contents, information)

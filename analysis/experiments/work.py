@@ -7,6 +7,8 @@ latest checkpoint (`agents.trainer.Trainer(resume=True)`), so running a job agai
 
 from __future__ import annotations
 
+import math
+import os
 import time
 from pathlib import Path
 
@@ -14,6 +16,7 @@ from agents import run_dir as rundir
 from agents.batched_eval import evaluate_batched
 from agents.config import Config
 from agents.trainer import Trainer
+from analysis.experiments.definitions import InformationSize
 from analysis.experiments.layout import read_json, write_json_atomic
 from flexsuite.baselines import reference_scores
 
@@ -79,5 +82,38 @@ def references(domain: str, task: str, level: int, episodes: int, seed: int, out
         return read_json(out)
     result = {"domain": domain, "task": task, "level": level, "episodes": episodes, "seed": seed,
               "scores": reference_scores(domain, task, level, episodes, seed)}
+    write_json_atomic(out, result)
+    return result
+
+
+def information(robot: str, task: str, level: int, size: InformationSize, seed: int, out: Path | str) -> dict:
+    """`flexsuite-mi`'s analysis of `robot` (rollouts of `task`) at `level`, sized by `size`
+    (`analysis.experiments.information.mi_arguments`: the same command line, its functions called here):
+    its CSV rows written beside `out` (``.csv``), then `out`: {"robot", "task", "level", "seed", "size",
+    "arguments", "seconds", "rows": [one per sensor set, target and estimator label, NaN as null]}."""
+    from analysis import mi_cli
+    from analysis.experiments.information import mi_arguments
+
+    out = Path(out)
+    if out.exists():
+        return read_json(out)
+    start = time.monotonic()
+    arguments = mi_arguments(robot, task, level, size, seed)
+    parser = mi_cli._parser()
+    try:
+        args = parser.parse_args(arguments)
+        mi_cli.check_args(parser, args)
+    except SystemExit:  # argparse's error has gone to stderr; the job fails with the command line
+        raise ValueError(f"flexsuite-mi refuses {' '.join(arguments)}") from None
+    rows = mi_cli.analyse(args, log=lambda msg: None)
+    csv_path = out.with_suffix(".csv")
+    csv_path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = csv_path.with_name(f".{csv_path.name}.tmp")
+    mi_cli.write_csv(rows, str(tmp))
+    os.replace(tmp, csv_path)
+    clean = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()} for row in rows]
+    result = {"robot": robot, "task": task, "level": level, "seed": seed,
+              "size": {k: v for k, v in vars(size).items() if k != "reason"}, "arguments": arguments,
+              "seconds": time.monotonic() - start, "rows": clean}
     write_json_atomic(out, result)
     return result
