@@ -3,7 +3,9 @@ a failing job, a killed driver), the tables, and bad input."""
 
 from __future__ import annotations
 
+import csv
 import dataclasses
+import io
 import json
 import math
 import os
@@ -384,3 +386,112 @@ def test_the_report_has_a_row_per_aggregate_row_and_its_figure(ray_root):
         assert f"{row['best_eval_return_mean']:.1f} +- {row['best_eval_return_ci95']:.1f}" in line
     assert "- train: 4 of 4 done, 0 failed" in text
     assert plt_image(sweep.folder(ray_root) / report.PERFORMANCE_PNG).ndim == 3
+
+
+# ---- exp3's information jobs (the paper's Fig. 4) ----------------------------------------------------------------
+
+def test_exp3_has_one_information_job_per_robot_and_level_and_exp1_exp2_keep_their_versions(monkeypatch):
+    from analysis.experiments.definitions import InformationSize
+
+    laptop = build_sweep("exp3", "laptop")
+    # reach and stay share the arm: one robot, at exp3's levels, sampling its information task
+    assert laptop.information == tuple(("flex_reacher", "stay", lv) for lv in (0, 4, 8))
+    assert laptop.scale.information.samples == 200_000
+    smoke = build_sweep("exp3", "smoke")
+    assert {c[0] for c in smoke.information} == {"flex_reacher", "flex_thrower", "flex_ant"}
+    assert len(smoke.information) == 6 and len(build_sweep("exp3", "paper").information) == 27
+    assert [job.kind for job in layout.jobs(laptop, Path("r"))].count("information") == 3
+    # exp1 and exp2 have none, and their laptop versions are those of the results already there
+    assert build_sweep("exp1", "laptop").information == build_sweep("exp2", "laptop").information == ()
+    assert build_sweep("exp1", "laptop").version == "3b8e2d5032"
+    assert build_sweep("exp2", "laptop").version == "d8b6d0dba2"
+    # the size is part of exp3's version, not of exp1's
+    before = {name: build_sweep(name, "ci").version for name in ("exp1", "exp3")}
+    ci = SCALES["ci"]
+    monkeypatch.setitem(SCALES, "ci", dataclasses.replace(
+        ci, information=dataclasses.replace(ci.information, samples=ci.information.samples + 200)))
+    assert build_sweep("exp1", "ci").version == before["exp1"]
+    assert build_sweep("exp3", "ci").version != before["exp3"]
+    with pytest.raises(ValueError, match="more than one 200-step episode"):
+        InformationSize(200, 2, 2, 100, 1, 2, "one episode")
+
+
+def test_the_information_section_says_what_is_missing_before_any_result(tmp_path):
+    from analysis.experiments import information
+
+    lines = information.report_section(build_sweep("exp3", "ci"), tmp_path)
+    assert lines[0] == "## Information (Fig. 4)"
+    assert "- information: 0 of 2 done" in lines
+    assert "- missing: information-flex_reacher-flex0, information-flex_reacher-flex8" in lines
+    assert lines[-1] == "No information results yet." and not any(tmp_path.rglob("*.png"))
+    assert "has none" in information.report_section(build_sweep("exp1", "ci"), tmp_path)[-1]
+
+
+def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_section(monkeypatch, tmp_path):
+    from matplotlib.container import BarContainer
+
+    from analysis.experiments import information
+    from analysis.experiments.runner import run_sweep
+
+    pytest.importorskip("ray")
+    # exp3 at ci narrowed to level 0, one seed, the three sensor sets with the default task inputs
+    monkeypatch.setitem(SCALES, "ci", dataclasses.replace(SCALES["ci"], levels={REACH: (0,)}, seeds=(0,)))
+    monkeypatch.setitem(definitions.EXPERIMENTS, "exp3", dataclasses.replace(
+        definitions.EXPERIMENTS["exp3"], variants=(("imu", "tip"), ("both", "tip")), arm_variants=()))
+    sweep = build_sweep("exp3", "ci")
+    assert sweep.information == (("flex_reacher", "stay", 0),)
+    key, root = "information-flex_reacher-flex0", tmp_path / "r"
+    result = run_sweep(sweep, root, num_cpus=2, retries=0, fail=(key,))
+    assert result["failures"] == {key: f"InjectedFailure: injected failure of {key}"}
+    assert result["done"] == result["total"] - 1 == 3 + 1  # 3 runs and their reference cell
+    state = layout.status(sweep, root)
+    assert state["counts"]["information"] == {"done": 0, "failed": 1, "started": 0, "pending": 0}
+    assert state["failed"] == [(key, result["failures"][key])]
+    assert "information-flex_reacher-flex0" in " ".join(information.report_section(sweep, root))
+    # again without the fault: the information job runs, its failure report goes
+    assert run_sweep(sweep, root, num_cpus=2)["failed"] == 0
+    assert layout.status(sweep, root)["counts"]["information"]["done"] == 1
+    saved = sweep.folder(root) / "information" / "flex_reacher-flex0.json"
+    data = json.loads(saved.read_text())
+    assert (data["robot"], data["task"], data["level"]) == ("flex_reacher", "stay", 0)
+    assert data["size"]["samples"] == sweep.scale.information.samples
+    rows = data["rows"]  # 3 sensor sets x 2 targets x (ash50x7, ash50x3, ksg3)
+    assert len(rows) == 18 and {r["sensors"] for r in rows} == {"angles", "imu", "both"}
+    size = sweep.scale.information
+    assert all((r["n"], r["n_null"], r["n_boot"]) == (size.samples, size.null, size.boot) for r in rows
+               if r["label"].startswith("ash"))
+    assert all(r["n"] <= size.ksg_samples and (r["n_null"], r["n_boot"]) == (size.ksg_null, size.ksg_boot)
+               for r in rows if r["label"] == "ksg3")
+    with open(saved.with_suffix(".csv")) as f:
+        from_csv = list(csv.DictReader(f))
+    assert [(r["sensors"], r["target"], r["label"]) for r in from_csv] == \
+        [(r["sensors"], r["target"], r["label"]) for r in rows]
+    assert all(math.isclose(float(c["estimate"]), r["estimate"], rel_tol=1e-5)
+               for c, r in zip(from_csv, rows, strict=True))
+    # a third time: nothing to do, the result untouched
+    mtime, stream = saved.stat().st_mtime_ns, io.StringIO()
+    assert run_sweep(sweep, root, stream=stream)["done"] == 5 and "nothing to do" in stream.getvalue()
+    assert saved.stat().st_mtime_ns == mtime
+    # the section: a table row per sensor set and target, the rankings, claim (iii), the figure
+    text = "\n".join(information.report_section(sweep, root))
+    assert "- information: 1 of 1 done" in text and "missing" not in text
+    ksg = {(r["sensors"], r["target"]): r for r in rows if r["label"] == "ksg3"}
+    angles = ksg["angles", "end_effector"]
+    assert ("| flex_reacher | 0 | end_effector | angles | 5x2 | " in text
+            and f"{angles['corrected']:.2f} [{angles['ci_low']:.2f}, {angles['ci_high']:.2f}] |" in text)
+    raw = {(r["sensors"], r["target"]): r for r in rows if r["label"] == "ash50x7"}
+    by_raw, by_ksg = (" > ".join(sorted(("angles", "imu", "both"), key=lambda s, d=d, f=f: -d[s, "reward"][f]))
+                      for d, f in ((raw, "estimate"), (ksg, "corrected")))
+    assert f"| flex_reacher | 0 | reward | {by_raw} | {by_ksg}" in text
+    assert "| flex_reacher/reach | 0 | " in text and "Of 1 (task, level) cells" in text
+    assert plt_image(sweep.folder(root) / information.INFORMATION_PNG).ndim == 3
+    fig = information.plot_information(rows)
+    assert len(fig.axes) == 2 and [ax.get_ylabel() for ax in fig.axes] == ["bits", "bits"]
+    for ax in fig.axes:  # per sensor set a raw and a corrected bar at the one level
+        bars = [c for c in ax.containers if isinstance(c, BarContainer)]
+        assert len(bars) == 6 and all(len(b) == 1 for b in bars)
+    heights = [b[0].get_height() for b in fig.axes[0].containers if isinstance(b, BarContainer)]
+    assert math.isclose(heights[1], angles["corrected"])  # angles' corrected bar follows its raw one
+    raw_angles = next(r for r in rows if (r["sensors"], r["target"], r["label"]) == ("angles", "end_effector",
+                                                                                     "ash50x7"))
+    assert math.isclose(heights[0], raw_angles["estimate"])

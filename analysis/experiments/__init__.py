@@ -2,6 +2,6 @@
 
 `definitions` (the experiments and scales, as data), `sweep` (an experiment at a scale expanded into runs and
 its version), `layout` (the results folder, what is done), `work` (what one job does), `runner` (the sweep on
-Ray), `progress` (the display), `tables` (the CSVs), `figures` and `report` (report.md), `cli`
-(`flexsuite-experiment`).
+Ray), `progress` (the display), `tables` (the CSVs), `information` (exp3's Fig. 4 section and figure),
+`figures` and `report` (report.md), `cli` (`flexsuite-experiment`).
 """

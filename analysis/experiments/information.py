@@ -216,7 +216,7 @@ def report_section(sweep: Sweep, root: Path) -> list[str]:
     if not sweep.information:
         why = "the experiment has none" if not sweep.experiment.information else \
             f"scale {sweep.scale.name} does not size them"
-        return lines + [f"No information jobs in {sweep.experiment.name} at scale {sweep.scale.name} ({why})."]
+        return [*lines, f"No information jobs in {sweep.experiment.name} at scale {sweep.scale.name} ({why})."]
     raw, honest = _labels()
     jobs = [job for job in layout.jobs(sweep, root) if job.kind == "information"]
     done = [job for job in jobs if job.done]
@@ -239,7 +239,7 @@ def report_section(sweep: Sweep, root: Path) -> list[str]:
         lines.append(f"- missing: {', '.join(missing)}")
     rows = information_rows(sweep, root)
     if not rows:
-        return lines + ["", "No information results yet."]
+        return [*lines, "", "No information results yet."]
     index = _index(rows)
     head = ["robot", "level", "target", "sensors", "dims", f"raw {raw} (paper)", f"{raw} corrected [CI]",
             f"{honest} corrected [CI]"]
