@@ -447,7 +447,8 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
     state = layout.status(sweep, root)
     assert state["counts"]["information"] == {"done": 0, "failed": 1, "started": 0, "pending": 0}
     assert state["failed"] == [(key, result["failures"][key])]
-    assert "information-flex_reacher-flex0" in " ".join(information.report_section(sweep, root))
+    assert f"- missing: {key} (failed: InjectedFailure: injected failure of {key})" in \
+        information.report_section(sweep, root)
     # again without the fault: the information job runs, its failure report goes
     assert run_sweep(sweep, root, num_cpus=2)["failed"] == 0
     assert layout.status(sweep, root)["counts"]["information"]["done"] == 1

@@ -234,7 +234,8 @@ def report_section(sweep: Sweep, root: Path) -> list[str]:
               f"different size. corrected is the estimate less its whole-episode shuffle null, with its "
               f"episode-block interval; {honest} corrected is the number to quote (docs/mutual_information.md).",
               "", f"- information: {len(done)} of {len(jobs)} done"]
-    missing = [job.key for job in jobs if not job.done]
+    missing = [job.key + (f" (failed: {layout.read_json(job.failure).get('error', '')})" if job.failure.exists()
+                          else "") for job in jobs if not job.done]
     if missing:
         lines.append(f"- missing: {', '.join(missing)}")
     rows = information_rows(sweep, root)
