@@ -484,6 +484,11 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
     by_raw, by_ksg = (" > ".join(sorted(("angles", "imu", "both"), key=lambda s, d=d, f=f: -d[s, "reward"][f]))
                       for d, f in ((raw, "estimate"), (ksg, "corrected")))
     assert f"| flex_reacher | 0 | reward | {by_raw} | {by_ksg}" in text
+    # how often `both` comes first, over the two targets, by each number
+    both_first = [sum(max(("angles", "imu", "both"), key=lambda s, d=d, f=f, t=t: d[s, t][f]) == "both"
+                      for t in ("end_effector", "reward")) for d, f in ((raw, "estimate"), (ksg, "corrected"))]
+    assert (f"`both` first): by the raw number in {both_first[0]} of 2 (robot, level, target) cells, by ksg3 "
+            f"corrected in {both_first[1]}.") in text
     assert "| flex_reacher/reach | 0 | " in text and "Of 1 (task, level) cells" in text
     assert plt_image(sweep.folder(root) / information.INFORMATION_PNG).ndim == 3
     fig = information.plot_information(rows)

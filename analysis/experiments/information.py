@@ -260,6 +260,9 @@ def report_section(sweep: Sweep, root: Path) -> list[str]:
     for robot, level, target in cells:
         lines.append(f"| {robot} | {level} | {target} | {_ranked(rows, robot, level, target, RAW)} | "
                      f"{_ranked(rows, robot, level, target, HONEST)} |")
+    first = {w: sum((ranking(rows, *cell, w) or [""])[0] == "both" for cell in cells) for w in (RAW, HONEST)}
+    lines += ["", f"The paper's reading, more sensors carry more information (`both` first): by the raw number in "
+              f"{first[RAW]} of {len(cells)} (robot, level, target) cells, by {honest} corrected in {first[HONEST]}."]
     lines += ["", "Claim (iii): does the sensor set that carries the most information also learn best? (the "
               "paper: more information with more sensors is not indicative of better performance)", ""]
     lines += _claim_lines(sweep, root, rows)
