@@ -1,5 +1,5 @@
 """An experiment at a scale expanded into the work it needs: training runs, robustness evaluations, reference
-scores; and its version, a hash of all of it.
+scores, information analyses (exp3); and its version, a hash of all of it.
 
     sweep = build_sweep("exp1", "smoke")
     sweep.version, len(sweep.runs), sweep.folder(Path("logs"))   # logs/exp1/smoke-<version>
@@ -22,6 +22,7 @@ from agents.config import OPTIONAL_FIELDS, Config, make_config
 from agents.trainer import run_name
 from analysis.experiments.definitions import (
     ALL_LEVELS,
+    INFORMATION_SEED,
     OPTIONAL_EXPERIMENT_FIELDS,
     REFERENCE_SEED,
     ROBUSTNESS_SEED,
@@ -33,6 +34,7 @@ from analysis.experiments.definitions import (
 )
 
 VERSION_CHARS = 10
+InformationCell = tuple[str, str, int]  # (robot, the task its rollouts sample, level)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,6 +72,7 @@ class Sweep:
     # (experiment, run): the required experiments' evaluations this one reads, each in its experiment's folder
     # (exp4 sets its runs beside exp2's evaluations of exp1's); run where missing, never twice.
     inherited: tuple[tuple[str, RunSpec], ...] = ()
+    information: tuple[InformationCell, ...] = ()  # exp3: one information job per (robot, level)
 
     @property
     def version(self) -> str:
@@ -110,9 +113,23 @@ def own_runs(experiment: Experiment, scale: Scale) -> tuple[RunSpec, ...]:
 
 def experiment_content(experiment: Experiment) -> dict:
     """What a version hashes of an experiment's definition: its fields but the title, less the optional ones
-    left at None (`definitions.OPTIONAL_EXPERIMENT_FIELDS`)."""
+    left unused, at None or False (`definitions.OPTIONAL_EXPERIMENT_FIELDS`)."""
     return {k: v for k, v in dataclasses.asdict(experiment).items()
-            if k != "title" and not (k in OPTIONAL_EXPERIMENT_FIELDS and v is None)}
+            if k != "title" and not (k in OPTIONAL_EXPERIMENT_FIELDS and (v is None or v is False))}
+
+
+def information_cells(experiment: Experiment, scale: Scale) -> tuple[InformationCell, ...]:
+    """The information jobs of an experiment at a scale: one per robot of its tasks there (in TASKS' order;
+    reach and stay share flex_reacher) and level any of the robot's tasks runs at, sampling the robot's
+    `flexsuite.suite.mi_task`; none unless the experiment has them and the scale sizes them."""
+    if not experiment.information or scale.information is None:
+        return ()
+    from flexsuite.suite import mi_task
+
+    levels: dict[str, set[int]] = {}
+    for (domain, _), task_levels in scale.levels_for(experiment.name).items():
+        levels.setdefault(domain, set()).update(task_levels)
+    return tuple((domain, mi_task(domain), level) for domain, lv in levels.items() for level in sorted(lv))
 
 
 def versioned_config(cfg: Config) -> dict:
@@ -147,6 +164,7 @@ def build_sweep(experiment: str, scale: str | Scale) -> Sweep:
     eval_levels = ALL_LEVELS if exp.robustness else ()
     levels = {(r.cfg.domain, r.cfg.task, lv) for r in (evaluations or runs) for lv in (eval_levels or (r.cfg.flex,))}
     references = tuple(sorted(levels))
+    information = information_cells(exp, sc)
     content = {"experiment": experiment_content(exp), "scale": sc.name,
                "runs": [{"experiment": r.experiment, "config": versioned_config(r.cfg)} for r in runs],
                "required_versions": {k: versions[k] for k in exp.requires},
@@ -154,5 +172,9 @@ def build_sweep(experiment: str, scale: str | Scale) -> Sweep:
                               "episodes": sc.robustness_episodes, "seed": ROBUSTNESS_SEED},
                "references": {"cells": [list(c) for c in references], "episodes": sc.reference_episodes,
                               "seed": REFERENCE_SEED}}
+    if information:
+        size = {k: v for k, v in dataclasses.asdict(sc.information).items() if k != "reason"}
+        content["information"] = {"cells": [list(c) for c in information], **size, "seed": INFORMATION_SEED}
     versions[exp.name], contents[exp.name] = _hash(content), content
-    return Sweep(exp, sc, tuple(runs), evaluations, eval_levels, references, versions, contents, tuple(inherited))
+    return Sweep(exp, sc, tuple(runs), evaluations, eval_levels, references, versions, contents, tuple(inherited),
+                 information)
