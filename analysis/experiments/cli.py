@@ -5,7 +5,10 @@
     flexsuite-experiment status exp1 --scale smoke
     flexsuite-experiment tables exp1 --scale smoke
     flexsuite-experiment report exp1 --scale smoke               # report.md and the figures
+    flexsuite-experiment report exp1 exp2 exp3 --scale laptop    # each one's report.md, and report-laptop.md
 
+`report` writes each experiment's report.md into its folder and, for several experiments, the combined
+`<root>/report-<scale>.md` with the paper's claims tested (`analysis.experiments.report`); the paths printed.
 `run` runs every job not yet done (`analysis.experiments.runner`), then writes the tables; its exit status
 is 0 when every job is done, 1 when some failed (each named with its error). Bad input (an unknown
 experiment or scale, an address with no cluster behind it) is one line, ``flexsuite-experiment: error: ...``,
@@ -48,8 +51,13 @@ def build_parser() -> argparse.ArgumentParser:
                        ("tables", "write the CSV tables from the results so far"),
                        ("report", "write the tables, the figures and report.md from the results so far")):
         sub = commands.add_parser(name, help=text, description=text)
-        sub.add_argument("experiment", type=_choice("experiment", EXPERIMENTS),
-                         help=f"one of {', '.join(EXPERIMENTS)}")
+        if name == "report":
+            sub.add_argument("experiment", type=_choice("experiment", EXPERIMENTS), nargs="+",
+                             help=f"one or more of {', '.join(EXPERIMENTS)}; several also write the combined "
+                                  "<root>/report-<scale>.md")
+        else:
+            sub.add_argument("experiment", type=_choice("experiment", EXPERIMENTS),
+                             help=f"one of {', '.join(EXPERIMENTS)}")
         sub.add_argument("--scale", type=_choice("scale", SCALES), default="smoke",
                          help=f"one of {', '.join(SCALES)} (default smoke)")
         sub.add_argument("--root", type=Path, default=DEFAULT_ROOT,
@@ -85,6 +93,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def body() -> int:
         args = build_parser().parse_args(args_list)
+        if args.command == "report":
+            names = list(dict.fromkeys(args.experiment))  # a name given twice is reported once
+            for path in report.write_reports([build_sweep(n, args.scale) for n in names], args.root):
+                print(path)
+            return 0
         sweep = build_sweep(args.experiment, args.scale)
         if args.command == "status":
             _print_status(sweep, args.root)
@@ -95,9 +108,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                 runner.check_reachable(address)
             result = runner.run_sweep(sweep, args.root, address=address, num_cpus=args.num_cpus,
                                       retries=args.retries)
-        elif args.command == "report":
-            print(report.write_report(sweep, args.root))
-            return 0
         else:
             result = {"failures": {}}
         per_run, aggregate = tables.write_tables(sweep, args.root)

@@ -1,11 +1,24 @@
-"""The experiments' figures (matplotlib PNG), drawn from the aggregate table (`analysis.experiments.tables`).
+"""The experiments' figures in the paper's layouts, drawn from the aggregate table (`analysis.experiments.tables`).
 
-* `plot_performance`: exp1 / exp3, one panel per task: the best mean evaluation return (mean over seeds, the
-  95% t interval as error bars) against the training level, one line per (sensors, task inputs), the
-  ``goal`` variants dashed; the reference policies' mean returns as grey lines (zero dotted, random dashed,
-  scripted solid). The paper's Fig. 2 E-H and Fig. 3.
-* `plot_robustness`: exp2, one heat map per task and policy (best, final): the mean return over seeds of the
-  policy trained at a level (rows) evaluated at each level (columns). The paper's robustness figure.
+Each function draws one figure, writes it to `path` (PNG) when given, and returns the `matplotlib.figure.Figure`
+(closed to pyplot, so its axes and lines can be inspected). Shaded bands are one standard deviation over seeds
+on either side of the mean (the paper's Figs 1 and 2: "the mean and standard deviations of the best policies");
+no band where there is one seed. Returns are undiscounted episode returns (sums of per-step rewards).
+
+* `plot_performance` (Fig. 1 E-H, exp1): one panel per task in a row, the best mean evaluation return against
+  the training level, one solid line per (sensors, task inputs) (``goal`` inputs dashed) with its band; the
+  reference policies' mean returns at each level in grey (zero dotted, random dashed, scripted solid).
+  Lines per panel: the variants, then the references present at every level.
+* `plot_robustness_lines` (Fig. 2, exp2): one panel per task, x the evaluation level. The solid line with its
+  band is each level's policy evaluated at its own level (the "trained-level line"); one dashed line per
+  trained level is that level's policy (mean over seeds) at every evaluation level, coloured by trained level;
+  the random and scripted references in grey. The paper draws the policies "from the end of training": the
+  default policy is "final" (`latest/`). Lines per panel: 1 + the trained levels + the references present.
+* `plot_robustness` (exp2): one heat map per task and policy (best, final): the mean return over seeds of the
+  policy trained at a level (rows) evaluated at each level (columns).
+* `plot_sensors` (Fig. 3, exp3): one column per task, one row per task inputs (``tip``, then ``goal``): the best
+  mean evaluation return against the training level, one line per sensor set with its band (exp3's table
+  carries exp1's angles / tip rows). A panel with no rows (the ant takes no goal inputs) says so.
 """
 
 from __future__ import annotations
@@ -17,6 +30,11 @@ import numpy as np
 
 from analysis.experiments.definitions import ALL_LEVELS
 from analysis.figure import colour
+
+LEVEL_LABEL = "flexibility level (0 rigid; 1-8 spring period 0.05-0.5 s)"
+RETURN_LABEL = "return (sum of rewards per episode)"
+REFERENCE_STYLES = (("zero", ":"), ("random", "--"), ("scripted", "-"))
+TASK_INPUTS = ("tip", "goal")
 
 
 def _pyplot():
@@ -32,32 +50,92 @@ def _tasks(rows: Sequence[dict]) -> list[tuple[str, str]]:
     return list(dict.fromkeys((r["domain"], r["task"]) for r in rows))
 
 
-def plot_performance(aggregate: Sequence[dict], path: Path | str) -> None:
-    """Performance vs flexibility (module docstring) from exp1 / exp3 aggregate rows, written to `path`."""
+def _rows_of(rows: Sequence[dict], domain: str, task: str) -> list[dict]:
+    return sorted((r for r in rows if (r["domain"], r["task"]) == (domain, task)),
+                  key=lambda r: (r["level"], r["eval_level"]))
+
+
+def _finish(fig, path: Path | str | None):
+    plt = _pyplot()
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return fig
+
+
+def _band_line(ax, line: Sequence[dict], x: str, metric: str, label: str, **style) -> None:
+    """Mean of `metric` against `x` with a one-std band where std exists."""
+    line = [r for r in line if r[f"{metric}_mean"] is not None]
+    xs = np.array([r[x] for r in line], dtype=float)
+    mean = np.array([r[f"{metric}_mean"] for r in line], dtype=float)
+    (drawn,) = ax.plot(xs, mean, marker="o", markersize=3, label=label, **style)
+    std = np.array([np.nan if r[f"{metric}_std"] is None else r[f"{metric}_std"] for r in line], dtype=float)
+    if np.isfinite(std).any():
+        ax.fill_between(xs, mean - std, mean + std, color=drawn.get_color(), alpha=0.2, linewidth=0)
+
+
+def _references(ax, rows: Sequence[dict], x: str, names: Sequence[str]) -> None:
+    """The reference policies' mean returns (grey) at each value of `x`, drawn where present at all of them."""
+    values = sorted({r[x] for r in rows})
+    for name, style in REFERENCE_STYLES:
+        if name not in names:
+            continue
+        by_x = {r[x]: r[f"ref_{name}_return_mean"] for r in rows}
+        if values and all(by_x.get(v) is not None for v in values):
+            ax.plot(values, [by_x[v] for v in values], color="0.6", linestyle=style, linewidth=1,
+                    label=f"{name} policy")
+
+
+def _label_axes(ax, title: str, xlabel: str = LEVEL_LABEL, ylabel: str = RETURN_LABEL) -> None:
+    ax.set(title=title, xlabel=xlabel, ylabel=ylabel, xticks=list(ALL_LEVELS))
+    ax.xaxis.label.set_fontsize(7)
+
+
+def _variant_label(sensors: str, inputs: str) -> str:
+    return sensors if inputs == "tip" else f"{sensors}, goal inputs"
+
+
+def plot_performance(aggregate: Sequence[dict], path: Path | str | None = None):
+    """Fig. 1 E-H (module docstring) from exp1 / exp3 aggregate rows; the Figure."""
     plt = _pyplot()
     tasks = _tasks(aggregate)
-    fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 3.4), squeeze=False)
+    fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 3.6), squeeze=False)
     for ax, (domain, task) in zip(axes[0], tasks, strict=True):
-        mine = sorted((r for r in aggregate if (r["domain"], r["task"]) == (domain, task)),
-                      key=lambda r: r["level"])
+        mine = _rows_of(aggregate, domain, task)
         for sensors, inputs in dict.fromkeys((r["sensors"], r["task_inputs"]) for r in mine):
             line = [r for r in mine if (r["sensors"], r["task_inputs"]) == (sensors, inputs)]
-            ci = [r["best_eval_return_ci95"] or 0.0 for r in line]
-            ax.errorbar([r["level"] for r in line], [r["best_eval_return_mean"] for r in line], yerr=ci,
-                        marker="o", capsize=3, color=colour(sensors), linestyle="--" if inputs == "goal" else "-",
-                        label=sensors if inputs == "tip" else f"{sensors}, goal inputs")
-        levels = sorted({r["level"] for r in mine})
-        for name, style in (("zero", ":"), ("random", "--"), ("scripted", "-")):
-            by_level = {r["level"]: r[f"ref_{name}_return_mean"] for r in mine}
-            if all(by_level.get(lv) is not None for lv in levels):
-                ax.plot(levels, [by_level[lv] for lv in levels], color="0.6", linestyle=style, linewidth=1,
-                        label=f"{name} policy")
-        ax.set(title=f"{domain}/{task}", xlabel="flexibility level", ylabel="best mean eval return",
-               xticks=list(ALL_LEVELS))
+            _band_line(ax, line, "level", "best_eval_return", _variant_label(sensors, inputs),
+                       color=colour(sensors), linestyle="--" if inputs == "goal" else "-")
+        _references(ax, mine, "level", ("zero", "random", "scripted"))
+        _label_axes(ax, f"{domain}/{task}", ylabel="best mean eval return (per episode)")
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return _finish(fig, path)
+
+
+def plot_robustness_lines(aggregate: Sequence[dict], path: Path | str | None = None, policy: str = "final"):
+    """Fig. 2 (module docstring) from exp2 aggregate rows, for `policy` ("best" or "final"); the Figure."""
+    if policy not in ("best", "final"):
+        raise ValueError(f"policy must be 'best' or 'final', not {policy!r}")
+    plt = _pyplot()
+    metric = f"{policy}_policy_return"
+    tasks = _tasks(aggregate)
+    fig, axes = plt.subplots(1, len(tasks), figsize=(4.6 * len(tasks), 3.8), squeeze=False)
+    cmap = plt.get_cmap("viridis")
+    for ax, (domain, task) in zip(axes[0], tasks, strict=True):
+        mine = _rows_of(aggregate, domain, task)
+        trained = sorted({r["level"] for r in mine})
+        _band_line(ax, [r for r in mine if r["eval_level"] == r["level"]], "eval_level", metric,
+                   "at its trained level", color="k", linewidth=2)
+        for level in trained:
+            line = [r for r in mine if r["level"] == level and r[f"{metric}_mean"] is not None]
+            ax.plot([r["eval_level"] for r in line], [r[f"{metric}_mean"] for r in line], linestyle="--",
+                    linewidth=1, color=cmap(level / max(ALL_LEVELS)), label=f"trained at {level}")
+        _references(ax, [r for r in mine if r["level"] == trained[0]], "eval_level", ("random", "scripted"))
+        _label_axes(ax, f"{domain}/{task}: {policy} policy",
+                    xlabel="evaluated at flexibility level (0 rigid; 1-8 spring period 0.05-0.5 s)")
+        ax.legend(fontsize=6, ncol=2)
+    return _finish(fig, path)
 
 
 def robustness_matrix(aggregate: Sequence[dict], domain: str, task: str, policy: str
@@ -74,8 +152,8 @@ def robustness_matrix(aggregate: Sequence[dict], domain: str, task: str, policy:
     return trained, matrix
 
 
-def plot_robustness(aggregate: Sequence[dict], path: Path | str) -> None:
-    """The exp2 heat maps (module docstring) from its aggregate rows, written to `path`."""
+def plot_robustness(aggregate: Sequence[dict], path: Path | str | None = None):
+    """The exp2 heat maps (module docstring) from its aggregate rows; the Figure."""
     plt = _pyplot()
     tasks = _tasks(aggregate)
     fig, axes = plt.subplots(2, len(tasks), figsize=(4.2 * len(tasks), 7.0), squeeze=False)
@@ -84,10 +162,28 @@ def plot_robustness(aggregate: Sequence[dict], path: Path | str) -> None:
             trained, matrix = robustness_matrix(aggregate, domain, task, policy)
             ax = axes[row][col]
             image = ax.imshow(matrix, aspect="auto", cmap="viridis")
-            ax.set(title=f"{domain}/{task}: {policy} policy", xlabel="evaluated at level",
-                   ylabel="trained at level", xticks=range(len(ALL_LEVELS)), xticklabels=ALL_LEVELS,
+            ax.set(title=f"{domain}/{task}: {policy} policy", xlabel="evaluated at flexibility level",
+                   ylabel="trained at flexibility level", xticks=range(len(ALL_LEVELS)), xticklabels=ALL_LEVELS,
                    yticks=range(len(trained)), yticklabels=trained)
-            fig.colorbar(image, ax=ax, label="mean return")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+            fig.colorbar(image, ax=ax, label="mean return (per episode)")
+    return _finish(fig, path)
+
+
+def plot_sensors(aggregate: Sequence[dict], path: Path | str | None = None):
+    """Fig. 3 (module docstring) from exp3 aggregate rows; the Figure (axes row-major: tip row, then goal)."""
+    plt = _pyplot()
+    tasks = _tasks(aggregate)
+    fig, axes = plt.subplots(len(TASK_INPUTS), len(tasks), figsize=(4.2 * len(tasks), 3.4 * len(TASK_INPUTS)),
+                             squeeze=False)
+    for row, inputs in enumerate(TASK_INPUTS):
+        for ax, (domain, task) in zip(axes[row], tasks, strict=True):
+            mine = [r for r in _rows_of(aggregate, domain, task) if r["task_inputs"] == inputs]
+            for sensors in dict.fromkeys(r["sensors"] for r in mine):
+                _band_line(ax, [r for r in mine if r["sensors"] == sensors], "level", "best_eval_return",
+                           sensors, color=colour(sensors))
+            _label_axes(ax, f"{domain}/{task}, {inputs} inputs", ylabel="best mean eval return (per episode)")
+            if mine:
+                ax.legend(fontsize=7)
+            else:
+                ax.text(0.5, 0.5, f"no runs with {inputs} inputs", transform=ax.transAxes, ha="center")
+    return _finish(fig, path)

@@ -1,14 +1,54 @@
-"""`flexsuite-experiment report`: a sweep's `report.md` (what ran, what is done, the aggregate table) and its
-figures, written into the sweep's results folder from the tables (`analysis.experiments.tables`)."""
+"""`flexsuite-experiment report`: the tables, the figures and a Markdown report that tests the paper's claims.
+
+    write_report(build_sweep("exp1", "ci"), root)          # <folder>/report.md (and the tables, the figures)
+    write_reports([build_sweep(e, "ci") for e in ("exp1", "exp2", "exp3")], root)
+        # each experiment's <folder>/report.md, then the combined <root>/report-ci.md
+
+A report has, per experiment, what ran and is done (or what is missing: an experiment with no results is a
+section saying so, never an error), its figures (`analysis.experiments.figures`, PNG files beside its tables
+in the experiment's folder) and its aggregate table; then the paper's claims that its experiments test, each
+with our statistic and a verdict (`analysis.experiments.claims`: the rules are stated in the report); then the
+information section (Fig. 4) when `analysis.experiments.information` exists (`information_section`).
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import importlib
+import importlib.util
+import os
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from analysis.experiments import figures, layout, tables
+from analysis.experiments import claims, figures, layout, tables
+from analysis.experiments.claims import Estimate
 from analysis.experiments.sweep import Sweep
 
-PERFORMANCE_PNG, ROBUSTNESS_PNG, REPORT = "performance.png", "robustness.png", "report.md"
+REPORT = "report.md"
+PERFORMANCE_PNG, ROBUSTNESS_PNG, HEATMAP_PNG, SENSORS_PNG = ("performance.png", "robustness.png",
+                                                           "robustness_matrix.png", "sensors.png")
+# The module that adds the "Information (Fig. 4)" section: report_section(sweep, root) -> list[str].
+INFORMATION_MODULE = "analysis.experiments.information"
+
+# Per experiment its figures: (file, drawing function, caption).
+FIGURES: dict[str, tuple[tuple[str, Callable, str], ...]] = {
+    "exp1": ((PERFORMANCE_PNG, figures.plot_performance,
+              "Fig. 1 E-H: best mean evaluation return vs flexibility, mean over seeds with one std shaded; the "
+              "zero, random and scripted policies in grey"),),
+    "exp2": ((ROBUSTNESS_PNG, figures.plot_robustness_lines,
+              "Fig. 2: the final policies; solid, each level's policy at its own level (mean, one std shaded); "
+              "dashed, the policy trained at each level at every level (mean over seeds)"),
+             (HEATMAP_PNG, figures.plot_robustness,
+              "mean return of the policy trained at a level (rows) evaluated at each level (columns)")),
+    "exp3": ((SENSORS_PNG, figures.plot_sensors,
+              "Fig. 3: best mean evaluation return vs flexibility per sensor set (mean, one std shaded); top row "
+              "tip-to-goal task inputs, bottom row the goal inputs that hide the bend"),),
+}
+
+
+def combined_path(root: Path | str, scale: str) -> Path:
+    """Where the report of several experiments at `scale` goes: `<root>/report-<scale>.md`."""
+    return Path(root) / f"report-{scale}.md"
 
 
 def _number(value, digits: int = 1) -> str:
@@ -42,26 +82,230 @@ def markdown_table(aggregate: list[dict], robustness: bool) -> str:
     return "\n".join(lines)
 
 
-def write_report(sweep: Sweep, root: Path) -> Path:
-    """Write the tables, the figures and report.md into the sweep's folder; report.md's path."""
-    folder = sweep.folder(root)
-    _, aggregate_path = tables.write_tables(sweep, root)
-    aggregate = tables.read_csv(aggregate_path)
-    state = layout.status(sweep, root)
-    exp, scale = sweep.experiment, sweep.scale
-    lines = [f"# {exp.name}: {exp.title} (scale {scale.name}, version {sweep.version})", "",
-             f"Scale: {scale.about}.", ""]
-    for kind, counts in state["counts"].items():
+def _table(head: Sequence[str], body: Sequence[Sequence[str]]) -> list[str]:
+    return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head), *("| " + " | ".join(r) + " |" for r in body)]
+
+
+@dataclasses.dataclass(frozen=True)
+class Results:
+    """One experiment's results: its per-run rows and aggregate rows (the tables, written and read back), its
+    folder and its status (`layout.status`)."""
+
+    sweep: Sweep
+    folder: Path
+    rows: list[dict]
+    aggregate: list[dict]
+    state: dict
+
+
+def results(sweep: Sweep, root: Path) -> Results:
+    """Write the sweep's tables and, when it has results, its figures (`FIGURES`) into its folder; the tables
+    read back with its status."""
+    per_run, aggregate = tables.write_tables(sweep, root)
+    res = Results(sweep, sweep.folder(root), tables.read_csv(per_run), tables.read_csv(aggregate),
+                  layout.status(sweep, root))
+    if res.aggregate:
+        for png, draw, _ in FIGURES.get(sweep.experiment.name, ()):
+            draw(res.aggregate, res.folder / png)
+    return res
+
+
+def _status_lines(res: Results) -> list[str]:
+    lines = []
+    for kind, counts in res.state["counts"].items():
         if sum(counts.values()):
             lines.append(f"- {kind}: {counts['done']} of {sum(counts.values())} done, {counts['failed']} failed")
-    lines += [f"- failed: {key}: {error}" for key, error in state["failed"]]
-    lines += ["", "Mean over seeds +- the half-width of the 95% t interval; returns are undiscounted episode "
-              "returns; the scripted reference is flexsuite.baselines' PD / open-loop throw / trot.", ""]
-    lines.append(markdown_table(aggregate, exp.robustness) if aggregate else "No results yet.")
-    if aggregate:
-        png = ROBUSTNESS_PNG if exp.robustness else PERFORMANCE_PNG
-        (figures.plot_robustness if exp.robustness else figures.plot_performance)(aggregate, folder / png)
-        lines += ["", f"![{png}]({png})"]
-    path = folder / REPORT
-    path.write_text("\n".join(lines) + "\n")
+    return lines + [f"- failed: {key}: {error}" for key, error in res.state["failed"]]
+
+
+def _missing(res: Results) -> str:
+    exp, scale = res.sweep.experiment.name, res.sweep.scale.name
+    return (f"**Missing:** {exp} has no results at scale {scale} (version {res.sweep.version}) under "
+            f"`{res.folder}`; run `flexsuite-experiment run {exp} --scale {scale}`.")
+
+
+def experiment_section(res: Results, base: Path) -> list[str]:
+    """An experiment's section: status, figures (in its folder, linked relative to `base`, the folder of the
+    report) and the aggregate table; a note of what is missing when it has no results."""
+    exp, scale = res.sweep.experiment, res.sweep.scale
+    lines = [f"## {exp.name}: {exp.title} (scale {scale.name}, version {res.sweep.version})", "",
+             f"Scale: {scale.about}.", "", *_status_lines(res), ""]
+    if not res.aggregate:
+        return [*lines, _missing(res), ""]
+    for png, _, caption in FIGURES.get(exp.name, ()):
+        link = Path(os.path.relpath(res.folder / png, base)).as_posix()
+        lines += [f"![{png}]({link})", "", f"*{caption}.*", ""]
+    lines += ["Mean over seeds +- the half-width of the 95% t interval; returns are undiscounted episode returns; "
+              "the scripted reference is flexsuite.baselines' PD / open-loop throw / trot.", "",
+              markdown_table(res.aggregate, exp.robustness), ""]
+    return lines
+
+
+# ---- the claims ------------------------------------------------------------------------------------------------
+
+RULE = ("Verdicts: **supported** when the 95% t interval over seeds lies wholly on the claimed side of the "
+        "threshold, **not supported** when it lies wholly on the other side, **inconclusive at this scale** when "
+        "it touches or contains the threshold, with fewer than 2 seeds, or with missing data.")
+
+
+def _task(task: tuple[str, str]) -> str:
+    return "/".join(task)
+
+
+def claim_learning(res: Results) -> tuple[str, list[str]]:
+    """Claim (i) from exp1: its verdict and its lines."""
+    rows = claims.learning(res.rows, res.sweep.scale.levels_for("exp1"))
+    slopes = claims.level_slopes(res.rows)
+    tasks = list(dict.fromkeys(r["task"] for r in rows))
+    per_task = {t: claims.combine_all(r["verdict"] for r in rows if r["task"] == t) for t in tasks}
+    overall = claims.combine_all(per_task.values()) if res.rows else claims.INCONCLUSIVE
+    lines = ["The paper: \"DDPG was able to reliably learn efficient policies across all levels of flexibility\" "
+             "with joint-angle sensors. Our statistic: at each level the score (the best mean evaluation return "
+             "over training, the paper's representative score; a maximum over evaluations, so biased upwards) "
+             "minus the random policy's mean return at that level, per seed; its mean and 95% CI. A level "
+             "supports the claim when the CI is above 0; a task when every level does (any level below random: "
+             "not supported). \"of scripted\": the mean margin as a fraction of the scripted policy's.", ""]
+    if not res.rows:
+        return overall, [*lines, _missing(res), ""]
+    body = [[_task(r["task"]), str(r["level"]), r["score"].text(1), _number(r["random"]), _number(r["scripted"]),
+             r["margin"].text(1), _number(r["of_scripted"], 2), r["verdict"]] for r in rows]
+    lines += _table(["task", "level", "score", "random", "scripted", "score - random", "of scripted", "verdict"],
+                    body)
+    lines += ["", "The trend: the least-squares slope of the score on the level per seed (return per level), its "
+              "mean and 95% CI over seeds (the paper: a small decline for Reacher and Thrower, flat for Reacher "
+              "Stay and Ant).", ""]
+    lines += _table(["task", "slope (per level)", "trend", "task verdict"],
+                    [[_task(t), slopes[t].text(2) if t in slopes else "no data",
+                      claims.trend(slopes.get(t, Estimate(None, None, 0))), per_task[t]] for t in tasks])
+    return overall, [*lines, ""]
+
+
+def claim_robustness(res: Results) -> tuple[str, list[str]]:
+    """Claim (ii) from exp2: its verdict and its lines."""
+    lines = ["The paper: policies from the end of training \"were able to adapt robustly and earn a total reward "
+             "similar to the reward received on the task they were trained on\". Returns of reach and stay are "
+             "negative (costs), so a raw ratio means nothing: each score is normalised against the random policy "
+             "at its evaluation level, r = (score off-level - random there) / (score on-level - random there) "
+             "(1: as good off-level as on-level; 0: no better than random). Per seed, r's mean over the trained "
+             "levels and the 8 other evaluation levels; its mean and 95% CI over seeds. Trained levels whose "
+             f"on-level score does not beat random are left out (counted). Supported when the CI is above "
+             f"{claims.ROBUST_FRACTION} (off-level keeps at least {claims.ROBUST_FRACTION:.0%} of the on-level "
+             "margin), not supported when below it. The verdict is the final policy's (the paper's); the best "
+             "policy's ratio beside it.", ""]
+    if not res.rows:
+        return claims.INCONCLUSIVE, [*lines, _missing(res), ""]
+    final, best = claims.robustness_ratios(res.rows, "final"), claims.robustness_ratios(res.rows, "best")
+    body = [[_task(t), final[t]["ratio"].text(2), str(len(final[t]["excluded"])), best[t]["ratio"].text(2),
+             final[t]["verdict"]] for t in final]
+    lines += _table(["task", "final policy: off / on", "left out (level, seed)", "best policy: off / on", "verdict"],
+                    body)
+    return claims.combine_all(r["verdict"] for r in final.values()), [*lines, ""]
+
+
+_SIGN = {"below": "below 0", "above": "above 0", "contains": "CI contains 0", None: claims.INCONCLUSIVE}
+
+
+def _differences(diffs: dict, label: Callable[[str], str], verdicts: bool) -> list[list[str]]:
+    """Table rows of paired differences (task -> name -> Estimate) with data: task, label, the estimate, and its
+    verdict for claim (iii) (`verdicts`) or the side of 0 its CI lies on."""
+    return [[_task(task), label(name), est.text(1),
+             claims.verdict(est, "below") if verdicts else _SIGN[claims.side(est)]]
+            for task, by in diffs.items() for name, est in by.items() if est.n]
+
+
+def claim_sensors(res: Results) -> tuple[str, list[str]]:
+    """Claim (iii) from exp3 (whose rows carry exp1's angles rows): its verdict and its lines."""
+    lines = ["The paper: \"Policy search performs at least as well if not better with joint angles, when compared "
+             "to performance with the addition of IMU sensors.\" Our statistic: the paired difference of the score "
+             "(same task, level, seed and task inputs) imu - angles and both - angles; its mean and 95% CI. A "
+             "comparison supports the claim when the CI is below 0 (angles better), contradicts it when above 0; "
+             "the claim is supported when some comparison supports it and none contradicts it (the paper's own "
+             "Reacher, \"no difference between sensor choices\", reads as inconclusive under this rule).", ""]
+    if not res.rows:
+        return claims.INCONCLUSIVE, [*lines, _missing(res), ""]
+    tip = claims.sensor_differences(res.rows, "tip")
+    body = _differences(tip, lambda s: f"{s} - angles", verdicts=True)
+    lines += _table(["task", "difference", "mean [95% CI] (n pairs)", "verdict"], body) if body else \
+        ["No paired runs with tip inputs yet."]
+    overall = claims.combine_any(row[-1] for row in body)
+    goal, inputs = claims.sensor_differences(res.rows, "goal"), claims.input_differences(res.rows)
+    lines += ["", "What the hiding task inputs change (`task_inputs=\"goal\"`: the base-frame goal / puck instead of "
+              "the tip-to-goal vector, which gives the bend away): the same paired differences with goal inputs "
+              "(verdicts by the same rule, not part of the claim's), and goal - tip per sensor set (below 0: "
+              "hiding the bend costs return).", ""]
+    goal_body = _differences(goal, lambda s: f"{s} - angles, goal inputs", verdicts=True)
+    goal_body += _differences(inputs, lambda s: f"goal - tip, {s}", verdicts=False)
+    lines += _table(["task", "difference", "mean [95% CI] (n pairs)", "verdict / sign"], goal_body) if goal_body \
+        else ["No paired runs with goal inputs yet."]
+    return overall, [*lines, ""]
+
+
+# (claim, experiment, function, the paper's words)
+CLAIMS = (("(i) DDPG learns at every level of flexibility", "exp1", claim_learning),
+          ("(ii) the policies are robust to other levels", "exp2", claim_robustness),
+          ("(iii) angles alone do at least as well as with IMUs", "exp3", claim_sensors))
+
+
+def claims_section(found: dict[str, Results]) -> list[str]:
+    """The claims whose experiments are in `found` (name -> Results): a verdict table, then each claim."""
+    present = [(title, exp, fn) for title, exp, fn in CLAIMS if exp in found]
+    if not present:
+        return []
+    outcomes = [(title, exp, *fn(found[exp])) for title, exp, fn in present]
+    lines = ["## The paper's claims", "", RULE, ""]
+    lines += _table(["claim", "experiment", "verdict"], [[title, exp, verdict] for title, exp, verdict, _ in outcomes])
+    for title, exp, verdict, body in outcomes:
+        lines += ["", f"### {title} ({exp}): {verdict}", "", *body]
+    return lines
+
+
+def information_section(sweep: Sweep, root: Path) -> list[str]:
+    """The "Information (Fig. 4)" section: `analysis.experiments.information.report_section(sweep, root)`'s
+    Markdown lines when that module exists, else none."""
+    if importlib.util.find_spec(INFORMATION_MODULE) is None:
+        return []
+    return list(importlib.import_module(INFORMATION_MODULE).report_section(sweep, root))
+
+
+def report_text(found: Sequence[Results], root: Path, base: Path, title: str) -> str:
+    """The report of `found` (in order), figure links relative to `base`."""
+    lines = [f"# {title}", ""]
+    for res in found:
+        lines += experiment_section(res, base)
+    lines += claims_section({res.sweep.experiment.name: res for res in found})
+    lines += information_section(found[0].sweep, root)
+    return "\n".join(lines).rstrip("\n") + "\n"
+
+
+def _title(sweep: Sweep) -> str:
+    return f"{sweep.experiment.name}: {sweep.experiment.title} (scale {sweep.scale.name}, version {sweep.version})"
+
+
+def _write(found: Sequence[Results], root: Path, path: Path, title: str) -> Path:
+    path.write_text(report_text(found, root, path.parent, title))
     return path
+
+
+def write_report(sweep: Sweep, root: Path) -> Path:
+    """Write the tables, the figures and `<folder>/report.md` of one experiment; report.md's path."""
+    res = results(sweep, Path(root))
+    return _write([res], Path(root), res.folder / REPORT, _title(sweep))
+
+
+def write_reports(sweeps: Sequence[Sweep], root: Path) -> list[Path]:
+    """Each sweep's `<folder>/report.md` (as `write_report`), then for more than one sweep the combined report
+    `<root>/report-<scale>.md` (`combined_path`): every experiment's section and every claim. ValueError when
+    the sweeps' scales differ or none is given. The paths written, the combined one last."""
+    if not sweeps:
+        raise ValueError("no experiment to report")
+    scales = {s.scale.name for s in sweeps}
+    if len(scales) > 1:
+        raise ValueError(f"one report covers one scale, not {', '.join(sorted(scales))}")
+    root = Path(root)
+    found = [results(s, root) for s in sweeps]
+    paths = [_write([res], root, res.folder / REPORT, _title(res.sweep)) for res in found]
+    if len(found) > 1:
+        names = ", ".join(s.experiment.name for s in sweeps)
+        paths.append(_write(found, root, combined_path(root, sweeps[0].scale.name),
+                            f"The paper's experiments {names} at scale {sweeps[0].scale.name}"))
+    return paths

@@ -90,6 +90,19 @@ def _t975(dof: int) -> float:
     return float(stats.t.ppf(0.975, dof))
 
 
+def summarise(values) -> dict:
+    """{"mean", "std", "ci95", "n"} of `values` (numbers; None left out): the mean, the standard deviation
+    (ddof 1), the half-width of the t-based 95% interval of the mean (t(0.975, n - 1) std / sqrt(n)) and n;
+    mean None for n = 0, std and ci95 None for n < 2. The one place the tables' and claims' intervals come
+    from."""
+    values = [float(v) for v in values if v is not None]
+    n = len(values)
+    mean = sum(values) / n if n else None
+    std = math.sqrt(sum((v - mean) ** 2 for v in values) / (n - 1)) if n >= 2 else None
+    ci = _t975(n - 1) * std / math.sqrt(n) if n >= 2 else None
+    return {"mean": mean, "std": std, "ci95": ci, "n": n}
+
+
 def aggregate(table: list[dict]) -> list[dict]:
     """Per GROUP (every KEY field but the seed), each metric's mean, std, ci95 and n (module docstring)."""
     groups: dict[tuple, list[dict]] = defaultdict(list)
@@ -99,12 +112,8 @@ def aggregate(table: list[dict]) -> list[dict]:
     for key, members in groups.items():
         row = dict(zip(GROUP, key, strict=True))
         for metric in METRICS:
-            values = [float(m[metric]) for m in members if m.get(metric) is not None]
-            n = len(values)
-            mean = sum(values) / n if n else None
-            std = math.sqrt(sum((v - mean) ** 2 for v in values) / (n - 1)) if n >= 2 else None
-            ci = _t975(n - 1) * std / math.sqrt(n) if n >= 2 else None
-            row.update({f"{metric}_mean": mean, f"{metric}_std": std, f"{metric}_ci95": ci, f"{metric}_n": n})
+            stats = summarise(m.get(metric) for m in members)
+            row.update({f"{metric}_{name}": value for name, value in stats.items()})
         out.append(row)
     return out
 

@@ -1,0 +1,262 @@
+"""The experiments' report: the claims' statistics on hand-made rows with answers computed by hand, the
+verdict rule at its edges, the figures' layouts, and the report of exp1, exp2 and exp3 at scale ``ci`` end to
+end on an embedded local Ray (one sweep for the module)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from analysis.experiments import claims, cli, figures, report, tables
+from analysis.experiments.claims import INCONCLUSIVE, NOT_SUPPORTED, SUPPORTED, Estimate
+from analysis.experiments.definitions import ALL_LEVELS, REACH, SCALES
+from analysis.experiments.sweep import build_sweep
+
+T975 = {1: 12.706204736174707, 3: 3.182446305284263}  # scipy.stats.t.ppf(0.975, dof)
+
+
+def _row(level: int, seed: int, score: float | None, sensors: str = "angles", inputs: str = "tip",
+         eval_level: int | None = None, **extra) -> dict:
+    row = {k: None for k in tables.COLUMNS}
+    row.update(experiment="exp1", domain="flex_reacher", task="reach", level=level, sensors=sensors,
+               task_inputs=inputs, seed=seed, eval_level=level if eval_level is None else eval_level,
+               best_eval_return=score)
+    row.update(extra)
+    return row
+
+
+# ---- the verdict rule --------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("estimate, direction, threshold, expected", [
+    (Estimate(1.0, 0.999, 2), "above", 0.0, SUPPORTED),
+    (Estimate(1.0, 1.0, 2), "above", 0.0, INCONCLUSIVE),  # the interval touches 0
+    (Estimate(1.0, 2.0, 5), "above", 0.0, INCONCLUSIVE),
+    (Estimate(-1.0, 0.5, 2), "above", 0.0, NOT_SUPPORTED),
+    (Estimate(-1.0, 0.5, 2), "below", 0.0, SUPPORTED),
+    (Estimate(1.0, 0.5, 2), "below", 0.0, NOT_SUPPORTED),
+    (Estimate(5.0, None, 1), "above", 0.0, INCONCLUSIVE),  # one seed: no interval
+    (Estimate(None, None, 0), "below", 0.0, INCONCLUSIVE),  # no data
+    (Estimate(1.0, 0.1, 3), "above", 0.9, INCONCLUSIVE),  # low end 0.9 is not above 0.9
+    (Estimate(1.0, 0.09, 3), "above", 0.9, SUPPORTED),
+    (Estimate(0.7, 0.1, 3), "above", 0.9, NOT_SUPPORTED),
+])
+def test_a_verdict_needs_the_whole_interval_strictly_on_one_side(estimate, direction, threshold, expected):
+    assert claims.verdict(estimate, direction, threshold) == expected
+
+
+def test_combining_verdicts_and_a_bad_direction():
+    assert claims.combine_all([SUPPORTED, SUPPORTED]) == SUPPORTED
+    assert claims.combine_all([SUPPORTED, INCONCLUSIVE]) == INCONCLUSIVE
+    assert claims.combine_all([SUPPORTED, NOT_SUPPORTED, INCONCLUSIVE]) == NOT_SUPPORTED
+    assert claims.combine_all([]) == INCONCLUSIVE
+    assert claims.combine_any([INCONCLUSIVE, SUPPORTED]) == SUPPORTED
+    assert claims.combine_any([SUPPORTED, NOT_SUPPORTED]) == NOT_SUPPORTED
+    assert claims.combine_any([INCONCLUSIVE]) == claims.combine_any([]) == INCONCLUSIVE
+    with pytest.raises(ValueError, match="'above' or 'below'"):
+        claims.verdict(Estimate(1.0, 0.1, 2), "up")
+
+
+# ---- (i) learning and the slope ----------------------------------------------------------------------------------
+
+def test_the_slope_is_the_least_squares_one_and_its_interval_is_over_seeds():
+    # x = 0, 4, 8; y = 10, 8, 3: mean (4, 7), sum (x - 4)(y - 7) = -12 + 0 - 16 = -28, sum (x - 4)^2 = 32
+    assert claims.slope([0, 4, 8], [10, 8, 3]) == pytest.approx(-0.875)
+    with pytest.raises(ValueError, match="2 distinct"):
+        claims.slope([4, 4], [1, 2])
+    rows = [_row(lv, 0, y) for lv, y in zip((0, 4, 8), (10, 8, 3), strict=True)]
+    rows += [_row(lv, 1, 9.0) for lv in (0, 4, 8)] + [_row(0, 2, 5.0)]  # seed 2: one level, no slope
+    (est,) = claims.level_slopes(rows).values()
+    # slopes -0.875 and 0: mean -0.4375, std 0.4375 sqrt(2), CI t(0.975, 1) std / sqrt(2)
+    assert (est.mean, est.n) == (pytest.approx(-0.4375), 2)
+    assert est.ci95 == pytest.approx(T975[1] * 0.4375)
+    assert claims.trend(est) == "no trend detected"
+    assert claims.trend(Estimate(-1.0, 0.5, 3)) == "declines" and claims.trend(Estimate(1.0, None, 1)) == INCONCLUSIVE
+
+
+def test_learning_compares_each_level_with_the_random_policy_and_flags_a_missing_level():
+    refs = {"ref_random_return": -100.0, "ref_scripted_return": -10.0}
+    rows = [_row(0, 0, -20.0, **refs), _row(0, 1, -30.0, **refs), _row(0, 0, -5.0, sensors="imu", **refs)]
+    level0, level8 = claims.learning(rows, {REACH: (0, 8)})
+    # margins 80 and 70: mean 75, std 5 sqrt(2), CI t(0.975, 1) * 5
+    assert level0["margin"].mean == pytest.approx(75.0) and level0["margin"].ci95 == pytest.approx(T975[1] * 5)
+    assert level0["score"].mean == pytest.approx(-25.0) and level0["of_scripted"] == pytest.approx(75 / 90)
+    assert (level0["random"], level0["scripted"], level0["verdict"]) == (-100.0, -10.0, SUPPORTED)
+    assert (level8["level"], level8["score"].n, level8["verdict"]) == (8, 0, INCONCLUSIVE)
+    below = [_row(0, s, -150.0 - s, **refs) for s in (0, 1)]
+    assert claims.learning(below)[0]["verdict"] == NOT_SUPPORTED
+
+
+# ---- (ii) robustness ---------------------------------------------------------------------------------------------
+
+def test_the_robustness_ratio_is_normalised_against_random_and_leaves_out_levels_not_beating_it():
+    random = {0: -100.0, 4: -120.0, 8: -140.0}
+    scores = {  # (trained level, seed) -> {eval level: final policy's return}
+        (0, 0): {0: -20.0, 4: -40.0, 8: -100.0},  # on-level margin 80; off-level r = 80/80, 40/80
+        (8, 0): {8: -60.0, 0: -20.0, 4: -60.0},  # margin 80; r = 80/80, 60/80
+        (0, 1): {0: -110.0, 4: -50.0, 8: -50.0},  # below random at its own level: left out
+        (8, 1): {8: -40.0, 0: -10.0, 4: -30.0},  # margin 100; r = 90/100, 90/100
+    }
+    rows = [_row(lv, s, None, eval_level=e, final_policy_return=v, best_policy_return=v, ref_random_return=random[e])
+            for (lv, s), by in scores.items() for e, v in by.items()]
+    (result,) = claims.robustness_ratios(rows).values()
+    seed0, seed1 = (1 + 0.5 + 1 + 0.75) / 4, 0.9
+    assert result["ratio"].mean == pytest.approx((seed0 + seed1) / 2)
+    assert result["ratio"].ci95 == pytest.approx(T975[1] * abs(seed0 - seed1) / 2)
+    assert result["excluded"] == [(0, 1)] and result["verdict"] == INCONCLUSIVE
+    with pytest.raises(ValueError, match="'best' or 'final'"):
+        claims.robustness_ratios(rows, "latest")
+
+
+# ---- (iii) sensor choice -----------------------------------------------------------------------------------------
+
+def test_sensor_differences_are_paired_on_task_level_seed_and_inputs():
+    base = {(0, 0): -20.0, (0, 1): -25.0, (8, 0): -40.0, (8, 1): -45.0}
+    diffs = {(0, 0): -2.0, (0, 1): -4.0, (8, 0): -3.0, (8, 1): -5.0}
+    rows = [_row(lv, s, v) for (lv, s), v in base.items()]
+    rows += [_row(lv, s, base[lv, s] + diffs[lv, s], sensors="imu") for lv, s in base]
+    rows += [_row(4, 0, 100.0, sensors="imu")]  # no angles run to pair with: left out
+    rows += [_row(lv, s, base[lv, s] - 10.0, inputs="goal") for lv, s in base]  # angles with goal inputs
+    rows += [_row(0, 0, -60.0, inputs="goal", sensors="imu")]
+    tip = claims.sensor_differences(rows, "tip")[REACH]
+    # d = -2, -4, -3, -5: mean -3.5, std sqrt(5/3), CI t(0.975, 3) std / 2
+    assert tip["imu"].mean == pytest.approx(-3.5) and tip["imu"].n == 4
+    assert tip["imu"].ci95 == pytest.approx(T975[3] * math.sqrt(5 / 3) / 2)
+    assert claims.sensor_verdicts(tip) == {"imu": SUPPORTED}
+    goal = claims.sensor_differences(rows, "goal")[REACH]
+    assert goal["imu"].mean == pytest.approx(-60.0 - (-30.0)) and goal["imu"].n == 1
+    inputs = claims.input_differences(rows)[REACH]
+    assert inputs["angles"].mean == pytest.approx(-10.0) and inputs["angles"].n == 4 and inputs["angles"].ci95 == 0
+    assert inputs["imu"].mean == pytest.approx(-60.0 - (-22.0)) and inputs["imu"].n == 1
+    with pytest.raises(ValueError, match="two rows"):
+        claims.sensor_differences([*rows, _row(0, 0, 1.0)])
+
+
+# ---- the report with nothing run ---------------------------------------------------------------------------------
+
+def test_a_report_of_experiments_with_no_results_says_what_is_missing(tmp_path, capsys):
+    assert cli.main(["report", "exp1", "exp2", "exp3", "--scale", "ci", "--root", str(tmp_path)]) == 0
+    paths = [Path(p) for p in capsys.readouterr().out.split()]
+    combined = report.combined_path(tmp_path, "ci")
+    assert paths[-1] == combined and len(paths) == 4
+    text = combined.read_text()
+    for name in ("exp1", "exp2", "exp3"):
+        assert f"**Missing:** {name} has no results at scale ci" in text
+    assert len(re.findall(r"^### \((i|ii|iii)\) .*: inconclusive at this scale$", text, re.M)) == 3
+    assert not list(tmp_path.rglob("*.png"))
+    assert "## Information (Fig. 4)" not in text  # analysis.experiments.information does not exist (yet)
+
+
+def test_the_information_hook_adds_the_section_its_module_returns(tmp_path, monkeypatch):
+    import sys
+    import types
+
+    module = types.ModuleType(report.INFORMATION_MODULE)
+    module.__spec__ = object()  # what find_spec reads for a module already imported
+    module.report_section = lambda sweep, root: ["## Information (Fig. 4)", "", f"{sweep.scale.name} {root}"]
+    monkeypatch.setitem(sys.modules, report.INFORMATION_MODULE, module)
+    text = report.write_report(build_sweep("exp1", "ci"), tmp_path).read_text()
+    assert f"## Information (Fig. 4)\n\nci {tmp_path}\n" in text
+
+
+# ---- end to end at scale ci --------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def reported(tmp_path_factory):
+    """exp2 and exp3 (which train exp1's runs) at scale ci with exp3 narrowed to level 0, then
+    `flexsuite-experiment report exp1 exp2 exp3`: the root and the sweeps."""
+    pytest.importorskip("ray")
+    from analysis.experiments.runner import run_sweep
+
+    root = tmp_path_factory.mktemp("report")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setitem(SCALES, "ci", dataclasses.replace(SCALES["ci"], experiment_levels={"exp3": {REACH: (0,)}}))
+        sweeps = {name: build_sweep(name, "ci") for name in ("exp1", "exp2", "exp3")}
+        for name in ("exp2", "exp3"):
+            result = run_sweep(sweeps[name], root, num_cpus=2)
+            assert result["failed"] == 0 and result["done"] == result["total"]
+        assert cli.main(["report", "exp1", "exp2", "exp3", "exp1", "--scale", "ci", "--root", str(root)]) == 0
+        yield root, sweeps
+
+
+def _aggregate(sweep, root) -> list[dict]:
+    return tables.read_csv(sweep.folder(root) / f"{sweep.experiment.name}_aggregate.csv")
+
+
+def _labels(ax) -> list[str]:
+    return ax.get_legend_handles_labels()[1]
+
+
+def test_the_report_of_three_experiments_tests_each_claim(reported):
+    root, sweeps = reported
+    text = report.combined_path(root, "ci").read_text()
+    verdicts = re.findall(r"^### \((i|ii|iii)\) .*\((exp\d)\): (.+)$", text, re.M)
+    assert [(v[0], v[1]) for v in verdicts] == [("i", "exp1"), ("ii", "exp2"), ("iii", "exp3")]
+    assert all(v[2] in claims.VERDICTS for v in verdicts)
+    assert "**Missing:**" not in text and claims.ROBUST_FRACTION == 0.9 and "above 0.9" in text
+    # the statistics printed are the claims functions' on the tables
+    exp2_rows = tables.read_csv(sweeps["exp2"].folder(root) / "exp2.csv")
+    assert claims.robustness_ratios(exp2_rows)[REACH]["ratio"].text(2) in text
+    exp3_rows = tables.read_csv(sweeps["exp3"].folder(root) / "exp3.csv")
+    imu = claims.sensor_differences(exp3_rows)[REACH]["imu"]
+    assert imu.n == 2 and f"| flex_reacher/reach | imu - angles | {imu.text(1)} |" in text
+    assert "| flex_reacher/reach | goal - tip, angles |" in text
+    exp1_rows = tables.read_csv(sweeps["exp1"].folder(root) / "exp1.csv")
+    assert [r["level"] for r in claims.learning(exp1_rows)] == [0, 8]
+    # each experiment's own report has its claim only; figures are linked where they lie
+    for name, claim in (("exp1", "(i)"), ("exp2", "(ii)"), ("exp3", "(iii)")):
+        own = (sweeps[name].folder(root) / report.REPORT).read_text()
+        assert len(re.findall(r"^### \(", own, re.M)) == 1 and f"### {claim}" in own
+        for png, _, _ in report.FIGURES[name]:
+            assert f"]({png})" in own
+            assert f"]({sweeps[name].folder(root).relative_to(root).as_posix()}/{png})" in text
+
+
+def test_every_figure_opens_and_has_the_papers_layout(reported):
+    import matplotlib.image
+
+    root, sweeps = reported
+    for name, entries in report.FIGURES.items():
+        for png, _, _ in entries:
+            assert matplotlib.image.imread(sweeps[name].folder(root) / png).ndim == 3
+    exp1 = _aggregate(sweeps["exp1"], root)
+    (ax,) = figures.plot_performance(exp1).axes
+    assert _labels(ax) == ["angles", "zero policy", "random policy", "scripted policy"]
+    assert list(ax.lines[0].get_xdata()) == [0, 8]
+    assert list(ax.lines[0].get_ydata()) == [r["best_eval_return_mean"] for r in exp1]
+    assert len(ax.collections) == 1 and "level" in ax.get_xlabel() and "return" in ax.get_ylabel()
+
+    exp2 = _aggregate(sweeps["exp2"], root)
+    (ax,) = figures.plot_robustness_lines(exp2).axes
+    assert _labels(ax) == ["at its trained level", "trained at 0", "trained at 8", "random policy", "scripted policy"]
+    on_level = {r["level"]: r["final_policy_return_mean"] for r in exp2 if r["eval_level"] == r["level"]}
+    assert list(ax.lines[0].get_xdata()) == [0, 8] and list(ax.lines[0].get_ydata()) == [on_level[0], on_level[8]]
+    assert [line.get_linestyle() for line in ax.lines[1:3]] == ["--", "--"]
+    assert list(ax.lines[2].get_xdata()) == list(ALL_LEVELS)
+    assert len(ax.collections) == 1  # the trained-level line's one-std band
+    heat = figures.plot_robustness(exp2)
+    assert len(heat.axes) == 4 and [im.get_array().shape for a in heat.axes[::2] for im in a.images] == [(2, 9)] * 2
+
+    exp3 = _aggregate(sweeps["exp3"], root)
+    tip, goal = figures.plot_sensors(exp3).axes
+    assert _labels(tip) == ["angles", "imu", "both"] and _labels(goal) == ["angles", "imu", "both"]
+    assert list(tip.lines[0].get_xdata()) == [0, 8] and list(tip.lines[1].get_xdata()) == [0]
+    assert "tip inputs" in tip.get_title() and "goal inputs" in goal.get_title()
+
+
+def test_the_robustness_lines_draw_the_final_or_the_best_policy():
+    rows = [{"domain": "flex_reacher", "task": "reach", "level": trained, "eval_level": evaluated,
+             **{f"{p}_policy_return_{s}": (v if s == "mean" else None) for p, v in (("best", 1.0 * evaluated),
+                                                                                  ("final", -1.0 * evaluated))
+                for s in ("mean", "std")},
+             **{f"ref_{n}_return_mean": None for n in ("zero", "random", "scripted")}}
+            for trained in (2, 6) for evaluated in ALL_LEVELS]
+    (ax,) = figures.plot_robustness_lines(rows, policy="best").axes
+    assert list(ax.lines[0].get_ydata()) == [2.0, 6.0] and not ax.collections  # one seed: no band
+    assert np.allclose(figures.plot_robustness_lines(rows).axes[0].lines[1].get_ydata(), -np.array(ALL_LEVELS))
+    with pytest.raises(ValueError, match="'best' or 'final'"):
+        figures.plot_robustness_lines(rows, policy="latest")
