@@ -14,7 +14,7 @@ import pytest
 
 from analysis.experiments import claims, cli, figures, report, tables
 from analysis.experiments.claims import INCONCLUSIVE, NOT_SUPPORTED, SUPPORTED, Estimate
-from analysis.experiments.definitions import ALL_LEVELS, REACH, SCALES
+from analysis.experiments.definitions import ALL_LEVELS, EXPERIMENTS, REACH, SCALES
 from analysis.experiments.sweep import build_sweep
 
 T975 = {1: 12.706204736174707, 3: 3.182446305284263}  # scipy.stats.t.ppf(0.975, dof)
@@ -167,16 +167,19 @@ def test_the_information_hook_adds_the_section_its_module_returns(tmp_path, monk
 
 @pytest.fixture(scope="module")
 def reported(tmp_path_factory):
-    """exp2 and exp3 (which train exp1's runs) at scale ci with exp3 narrowed to level 0, then
-    `flexsuite-experiment report exp1 exp2 exp3`: the root and the sweeps."""
+    """exp1, exp2 and exp3 at scale ci, exp3 narrowed to level 0 and two variants (imu / tip, angles / goal:
+    a paired sensor difference and a paired input difference, in seconds), then `flexsuite-experiment report
+    exp1 exp2 exp3`: the root and the sweeps."""
     pytest.importorskip("ray")
     from analysis.experiments.runner import run_sweep
 
     root = tmp_path_factory.mktemp("report")
     with pytest.MonkeyPatch.context() as mp:
         mp.setitem(SCALES, "ci", dataclasses.replace(SCALES["ci"], experiment_levels={"exp3": {REACH: (0,)}}))
+        mp.setitem(EXPERIMENTS, "exp3", dataclasses.replace(EXPERIMENTS["exp3"], variants=(("imu", "tip"),),
+                                                            arm_variants=(("angles", "goal"),)))
         sweeps = {name: build_sweep(name, "ci") for name in ("exp1", "exp2", "exp3")}
-        for name in ("exp2", "exp3"):
+        for name in ("exp1", "exp2", "exp3"):
             result = run_sweep(sweeps[name], root, num_cpus=2)
             assert result["failed"] == 0 and result["done"] == result["total"]
         assert cli.main(["report", "exp1", "exp2", "exp3", "exp1", "--scale", "ci", "--root", str(root)]) == 0
@@ -239,11 +242,11 @@ def test_every_figure_opens_and_has_the_papers_layout(reported):
     assert list(ax.lines[2].get_xdata()) == list(ALL_LEVELS)
     assert len(ax.collections) == 1  # the trained-level line's one-std band
     heat = figures.plot_robustness(exp2)
-    assert len(heat.axes) == 4 and [im.get_array().shape for a in heat.axes[::2] for im in a.images] == [(2, 9)] * 2
+    assert len(heat.axes) == 4 and [im.get_array().shape for a in heat.axes for im in a.images] == [(2, 9)] * 2
 
     exp3 = _aggregate(sweeps["exp3"], root)
     tip, goal = figures.plot_sensors(exp3).axes
-    assert _labels(tip) == ["angles", "imu", "both"] and _labels(goal) == ["angles", "imu", "both"]
+    assert _labels(tip) == ["angles", "imu"] and _labels(goal) == ["angles"]
     assert list(tip.lines[0].get_xdata()) == [0, 8] and list(tip.lines[1].get_xdata()) == [0]
     assert "tip inputs" in tip.get_title() and "goal inputs" in goal.get_title()
 

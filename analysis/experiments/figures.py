@@ -18,7 +18,8 @@ no band where there is one seed. Returns are undiscounted episode returns (sums 
   policy trained at a level (rows) evaluated at each level (columns).
 * `plot_sensors` (Fig. 3, exp3): one column per task, one row per task inputs (``tip``, then ``goal``): the best
   mean evaluation return against the training level, one line per sensor set with its band (exp3's table
-  carries exp1's angles / tip rows). A panel with no rows (the ant takes no goal inputs) says so.
+  carries exp1's angles / tip rows); the two rows of a column share their y axis. A panel with no rows (the
+  ant takes no goal inputs) says so.
 """
 
 from __future__ import annotations
@@ -88,7 +89,8 @@ def _references(ax, rows: Sequence[dict], x: str, names: Sequence[str]) -> None:
 
 
 def _label_axes(ax, title: str, xlabel: str = LEVEL_LABEL, ylabel: str = RETURN_LABEL) -> None:
-    ax.set(title=title, xlabel=xlabel, ylabel=ylabel, xticks=list(ALL_LEVELS))
+    ax.set(title=title, xlabel=xlabel, ylabel=ylabel, xticks=list(ALL_LEVELS),
+           xlim=(min(ALL_LEVELS) - 0.5, max(ALL_LEVELS) + 0.5))
     ax.xaxis.label.set_fontsize(7)
 
 
@@ -174,7 +176,7 @@ def plot_sensors(aggregate: Sequence[dict], path: Path | str | None = None):
     plt = _pyplot()
     tasks = _tasks(aggregate)
     fig, axes = plt.subplots(len(TASK_INPUTS), len(tasks), figsize=(4.2 * len(tasks), 3.4 * len(TASK_INPUTS)),
-                             squeeze=False)
+                             squeeze=False, sharey="col")
     for row, inputs in enumerate(TASK_INPUTS):
         for ax, (domain, task) in zip(axes[row], tasks, strict=True):
             mine = [r for r in _rows_of(aggregate, domain, task) if r["task_inputs"] == inputs]

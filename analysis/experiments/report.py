@@ -166,7 +166,7 @@ def claim_learning(res: Results) -> tuple[str, list[str]]:
              "supports the claim when the CI is above 0; a task when every level does (any level below random: "
              "not supported). \"of scripted\": the mean margin as a fraction of the scripted policy's.", ""]
     if not res.rows:
-        return overall, [*lines, _missing(res), ""]
+        return overall, [*lines, _missing(res)]
     body = [[_task(r["task"]), str(r["level"]), r["score"].text(1), _number(r["random"]), _number(r["scripted"]),
              r["margin"].text(1), _number(r["of_scripted"], 2), r["verdict"]] for r in rows]
     lines += _table(["task", "level", "score", "random", "scripted", "score - random", "of scripted", "verdict"],
@@ -177,7 +177,7 @@ def claim_learning(res: Results) -> tuple[str, list[str]]:
     lines += _table(["task", "slope (per level)", "trend", "task verdict"],
                     [[_task(t), slopes[t].text(2) if t in slopes else "no data",
                       claims.trend(slopes.get(t, Estimate(None, None, 0))), per_task[t]] for t in tasks])
-    return overall, [*lines, ""]
+    return overall, lines
 
 
 def claim_robustness(res: Results) -> tuple[str, list[str]]:
@@ -193,13 +193,13 @@ def claim_robustness(res: Results) -> tuple[str, list[str]]:
              "margin), not supported when below it. The verdict is the final policy's (the paper's); the best "
              "policy's ratio beside it.", ""]
     if not res.rows:
-        return claims.INCONCLUSIVE, [*lines, _missing(res), ""]
+        return claims.INCONCLUSIVE, [*lines, _missing(res)]
     final, best = claims.robustness_ratios(res.rows, "final"), claims.robustness_ratios(res.rows, "best")
     body = [[_task(t), final[t]["ratio"].text(2), str(len(final[t]["excluded"])), best[t]["ratio"].text(2),
              final[t]["verdict"]] for t in final]
     lines += _table(["task", "final policy: off / on", "left out (level, seed)", "best policy: off / on", "verdict"],
                     body)
-    return claims.combine_all(r["verdict"] for r in final.values()), [*lines, ""]
+    return claims.combine_all(r["verdict"] for r in final.values()), lines
 
 
 _SIGN = {"below": "below 0", "above": "above 0", "contains": "CI contains 0", None: claims.INCONCLUSIVE}
@@ -222,7 +222,7 @@ def claim_sensors(res: Results) -> tuple[str, list[str]]:
              "the claim is supported when some comparison supports it and none contradicts it (the paper's own "
              "Reacher, \"no difference between sensor choices\", reads as inconclusive under this rule).", ""]
     if not res.rows:
-        return claims.INCONCLUSIVE, [*lines, _missing(res), ""]
+        return claims.INCONCLUSIVE, [*lines, _missing(res)]
     tip = claims.sensor_differences(res.rows, "tip")
     body = _differences(tip, lambda s: f"{s} - angles", verdicts=True)
     lines += _table(["task", "difference", "mean [95% CI] (n pairs)", "verdict"], body) if body else \
@@ -237,7 +237,7 @@ def claim_sensors(res: Results) -> tuple[str, list[str]]:
     goal_body += _differences(inputs, lambda s: f"goal - tip, {s}", verdicts=False)
     lines += _table(["task", "difference", "mean [95% CI] (n pairs)", "verdict / sign"], goal_body) if goal_body \
         else ["No paired runs with goal inputs yet."]
-    return overall, [*lines, ""]
+    return overall, lines
 
 
 # (claim, experiment, function, the paper's words)
@@ -256,6 +256,7 @@ def claims_section(found: dict[str, Results]) -> list[str]:
     lines += _table(["claim", "experiment", "verdict"], [[title, exp, verdict] for title, exp, verdict, _ in outcomes])
     for title, exp, verdict, body in outcomes:
         lines += ["", f"### {title} ({exp}): {verdict}", "", *body]
+    lines.append("")
     return lines
 
 
