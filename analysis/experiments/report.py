@@ -152,54 +152,63 @@ def _task(task: tuple[str, str]) -> str:
     return "/".join(task)
 
 
+# What each claim's statistic is and how its verdict is reached, said in the report before its numbers.
+LEARNING_TEXT = (
+    "The paper: \"DDPG was able to reliably learn efficient policies across all levels of flexibility\" with "
+    "joint-angle sensors. Our statistic: at each level the score (the best mean evaluation return over training, "
+    "the paper's representative score; a maximum over evaluations, so biased upwards) minus the random policy's "
+    "mean return at that level, per seed; its mean and 95% CI. A level supports the claim when the CI is above 0; "
+    "a task when every level does (any level below random: not supported). \"of scripted\": the mean margin as a "
+    "fraction of the scripted policy's.")
+ROBUSTNESS_TEXT = (
+    "The paper: policies from the end of training \"were able to adapt robustly and earn a total reward similar "
+    "to the reward received on the task they were trained on\". Returns of reach and stay are negative (costs), so "
+    "a raw ratio means nothing: each score is normalised against the random policy at its evaluation level, r = "
+    "(score off-level - random there) / (score on-level - random there) (1: as good off-level as on-level; 0: no "
+    "better than random). Per seed, r's mean over the trained levels and the 8 other evaluation levels; its mean "
+    "and 95% CI over seeds. Trained levels whose on-level score does not beat random are left out (counted). "
+    f"Supported when the CI is above {claims.ROBUST_FRACTION} (off-level keeps at least "
+    f"{claims.ROBUST_FRACTION:.0%} of the on-level margin), not supported when below it. The verdict is the final "
+    "policy's (the paper's); the best policy's ratio beside it.")
+SENSORS_TEXT = (
+    "The paper: \"Policy search performs at least as well if not better with joint angles, when compared to "
+    "performance with the addition of IMU sensors.\" Our statistic: the paired difference of the score (same task, "
+    "level, seed and task inputs) imu - angles and both - angles; its mean and 95% CI. A comparison supports the "
+    "claim when the CI is below 0 (angles better), contradicts it when above 0; the claim is supported when some "
+    "comparison supports it and none contradicts it (the paper's own Reacher, \"no difference between sensor "
+    "choices\", reads as inconclusive under this rule).")
+HIDING_TEXT = (
+    "What the hiding task inputs change (`task_inputs=\"goal\"`: the base-frame goal / puck instead of the "
+    "tip-to-goal vector, which gives the bend away): the same paired differences with goal inputs (verdicts by the "
+    "same rule, not part of the claim's), and goal - tip per sensor set (below 0: hiding the bend costs return).")
+TREND_TEXT = (
+    "The trend: the least-squares slope of the score on the level per seed (return per level), its mean and 95% CI "
+    "over seeds (the paper: a small decline for Reacher and Thrower, flat for Reacher Stay and Ant).")
+DIFFERENCE_HEAD = ("task", "difference", "mean [95% CI] (n pairs)")
+
+
 def claim_learning(res: Results) -> tuple[str, list[str]]:
-    """Claim (i) from exp1: its verdict and its lines."""
+    """Claim (i) from exp1's rows: its verdict and its tables."""
     rows = claims.learning(res.rows, res.sweep.scale.levels_for("exp1"))
     slopes = claims.level_slopes(res.rows)
     tasks = list(dict.fromkeys(r["task"] for r in rows))
     per_task = {t: claims.combine_all(r["verdict"] for r in rows if r["task"] == t) for t in tasks}
-    overall = claims.combine_all(per_task.values()) if res.rows else claims.INCONCLUSIVE
-    lines = ["The paper: \"DDPG was able to reliably learn efficient policies across all levels of flexibility\" "
-             "with joint-angle sensors. Our statistic: at each level the score (the best mean evaluation return "
-             "over training, the paper's representative score; a maximum over evaluations, so biased upwards) "
-             "minus the random policy's mean return at that level, per seed; its mean and 95% CI. A level "
-             "supports the claim when the CI is above 0; a task when every level does (any level below random: "
-             "not supported). \"of scripted\": the mean margin as a fraction of the scripted policy's.", ""]
-    if not res.rows:
-        return overall, [*lines, _missing(res)]
     body = [[_task(r["task"]), str(r["level"]), r["score"].text(1), _number(r["random"]), _number(r["scripted"]),
              r["margin"].text(1), _number(r["of_scripted"], 2), r["verdict"]] for r in rows]
-    lines += _table(["task", "level", "score", "random", "scripted", "score - random", "of scripted", "verdict"],
-                    body)
-    lines += ["", "The trend: the least-squares slope of the score on the level per seed (return per level), its "
-              "mean and 95% CI over seeds (the paper: a small decline for Reacher and Thrower, flat for Reacher "
-              "Stay and Ant).", ""]
-    lines += _table(["task", "slope (per level)", "trend", "task verdict"],
-                    [[_task(t), slopes[t].text(2) if t in slopes else "no data",
-                      claims.trend(slopes.get(t, Estimate(None, None, 0))), per_task[t]] for t in tasks])
-    return overall, lines
+    trend = [[_task(t), slopes[t].text(2) if t in slopes else "no data",
+              claims.trend(slopes.get(t, Estimate(None, None, 0))), per_task[t]] for t in tasks]
+    return claims.combine_all(per_task.values()), [
+        *_table(["task", "level", "score", "random", "scripted", "score - random", "of scripted", "verdict"], body),
+        "", TREND_TEXT, "", *_table(["task", "slope (per level)", "trend", "task verdict"], trend)]
 
 
 def claim_robustness(res: Results) -> tuple[str, list[str]]:
-    """Claim (ii) from exp2: its verdict and its lines."""
-    lines = ["The paper: policies from the end of training \"were able to adapt robustly and earn a total reward "
-             "similar to the reward received on the task they were trained on\". Returns of reach and stay are "
-             "negative (costs), so a raw ratio means nothing: each score is normalised against the random policy "
-             "at its evaluation level, r = (score off-level - random there) / (score on-level - random there) "
-             "(1: as good off-level as on-level; 0: no better than random). Per seed, r's mean over the trained "
-             "levels and the 8 other evaluation levels; its mean and 95% CI over seeds. Trained levels whose "
-             f"on-level score does not beat random are left out (counted). Supported when the CI is above "
-             f"{claims.ROBUST_FRACTION} (off-level keeps at least {claims.ROBUST_FRACTION:.0%} of the on-level "
-             "margin), not supported when below it. The verdict is the final policy's (the paper's); the best "
-             "policy's ratio beside it.", ""]
-    if not res.rows:
-        return claims.INCONCLUSIVE, [*lines, _missing(res)]
+    """Claim (ii) from exp2's rows: its verdict and its table."""
     final, best = claims.robustness_ratios(res.rows, "final"), claims.robustness_ratios(res.rows, "best")
     body = [[_task(t), final[t]["ratio"].text(2), str(len(final[t]["excluded"])), best[t]["ratio"].text(2),
              final[t]["verdict"]] for t in final]
-    lines += _table(["task", "final policy: off / on", "left out (level, seed)", "best policy: off / on", "verdict"],
-                    body)
-    return claims.combine_all(r["verdict"] for r in final.values()), lines
+    head = ["task", "final policy: off / on", "left out (level, seed)", "best policy: off / on", "verdict"]
+    return claims.combine_all(r["verdict"] for r in final.values()), _table(head, body)
 
 
 _SIGN = {"below": "below 0", "above": "above 0", "contains": "CI contains 0", None: claims.INCONCLUSIVE}
@@ -214,50 +223,39 @@ def _differences(diffs: dict, label: Callable[[str], str], verdicts: bool) -> li
 
 
 def claim_sensors(res: Results) -> tuple[str, list[str]]:
-    """Claim (iii) from exp3 (whose rows carry exp1's angles rows): its verdict and its lines."""
-    lines = ["The paper: \"Policy search performs at least as well if not better with joint angles, when compared "
-             "to performance with the addition of IMU sensors.\" Our statistic: the paired difference of the score "
-             "(same task, level, seed and task inputs) imu - angles and both - angles; its mean and 95% CI. A "
-             "comparison supports the claim when the CI is below 0 (angles better), contradicts it when above 0; "
-             "the claim is supported when some comparison supports it and none contradicts it (the paper's own "
-             "Reacher, \"no difference between sensor choices\", reads as inconclusive under this rule).", ""]
-    if not res.rows:
-        return claims.INCONCLUSIVE, [*lines, _missing(res)]
-    tip = claims.sensor_differences(res.rows, "tip")
-    body = _differences(tip, lambda s: f"{s} - angles", verdicts=True)
-    lines += _table(["task", "difference", "mean [95% CI] (n pairs)", "verdict"], body) if body else \
-        ["No paired runs with tip inputs yet."]
-    overall = claims.combine_any(row[-1] for row in body)
-    goal, inputs = claims.sensor_differences(res.rows, "goal"), claims.input_differences(res.rows)
-    lines += ["", "What the hiding task inputs change (`task_inputs=\"goal\"`: the base-frame goal / puck instead of "
-              "the tip-to-goal vector, which gives the bend away): the same paired differences with goal inputs "
-              "(verdicts by the same rule, not part of the claim's), and goal - tip per sensor set (below 0: "
-              "hiding the bend costs return).", ""]
-    goal_body = _differences(goal, lambda s: f"{s} - angles, goal inputs", verdicts=True)
-    goal_body += _differences(inputs, lambda s: f"goal - tip, {s}", verdicts=False)
-    lines += _table(["task", "difference", "mean [95% CI] (n pairs)", "verdict / sign"], goal_body) if goal_body \
-        else ["No paired runs with goal inputs yet."]
-    return overall, lines
+    """Claim (iii) from exp3's rows (which carry exp1's angles rows): its verdict and its tables."""
+    tip = _differences(claims.sensor_differences(res.rows, "tip"), lambda s: f"{s} - angles", verdicts=True)
+    goal = _differences(claims.sensor_differences(res.rows, "goal"), lambda s: f"{s} - angles, goal inputs",
+                        verdicts=True)
+    goal += _differences(claims.input_differences(res.rows), lambda s: f"goal - tip, {s}", verdicts=False)
+    lines = _table([*DIFFERENCE_HEAD, "verdict"], tip) if tip else ["No paired runs with tip inputs yet."]
+    lines += ["", HIDING_TEXT, ""]
+    lines += _table([*DIFFERENCE_HEAD, "verdict / sign"], goal) if goal else ["No paired runs with goal inputs yet."]
+    return claims.combine_any(row[-1] for row in tip), lines
 
 
-# (claim, experiment, function, the paper's words)
-CLAIMS = (("(i) DDPG learns at every level of flexibility", "exp1", claim_learning),
-          ("(ii) the policies are robust to other levels", "exp2", claim_robustness),
-          ("(iii) angles alone do at least as well as with IMUs", "exp3", claim_sensors))
+# (claim, experiment, what its statistic is, the function giving its verdict and tables from the Results)
+CLAIMS = (("(i) DDPG learns at every level of flexibility", "exp1", LEARNING_TEXT, claim_learning),
+          ("(ii) the policies are robust to other levels", "exp2", ROBUSTNESS_TEXT, claim_robustness),
+          ("(iii) angles alone do at least as well as with IMUs", "exp3", SENSORS_TEXT, claim_sensors))
 
 
 def claims_section(found: dict[str, Results]) -> list[str]:
-    """The claims whose experiments are in `found` (name -> Results): a verdict table, then each claim."""
-    present = [(title, exp, fn) for title, exp, fn in CLAIMS if exp in found]
-    if not present:
+    """The claims whose experiments are in `found` (name -> Results): a verdict table, then each claim (an
+    experiment with no results: what is missing, inconclusive)."""
+    outcomes = []
+    for title, exp, text, fn in CLAIMS:
+        if exp in found:
+            res = found[exp]
+            verdict, body = fn(res) if res.rows else (claims.INCONCLUSIVE, [_missing(res)])
+            outcomes.append((title, exp, verdict, [text, "", *body]))
+    if not outcomes:
         return []
-    outcomes = [(title, exp, *fn(found[exp])) for title, exp, fn in present]
     lines = ["## The paper's claims", "", RULE, ""]
     lines += _table(["claim", "experiment", "verdict"], [[title, exp, verdict] for title, exp, verdict, _ in outcomes])
     for title, exp, verdict, body in outcomes:
         lines += ["", f"### {title} ({exp}): {verdict}", "", *body]
-    lines.append("")
-    return lines
+    return [*lines, ""]
 
 
 def information_section(sweep: Sweep, root: Path) -> list[str]:
