@@ -378,7 +378,8 @@ def test_the_report_has_a_row_per_aggregate_row_and_its_figure(ray_root):
     path = report.write_report(sweep, ray_root)
     text = path.read_text()
     aggregate = tables.read_csv(sweep.folder(ray_root) / "exp1_aggregate.csv")
-    table_rows = [line for line in text.splitlines() if line.startswith("| flex_reacher/reach |")]
+    table_rows = [line for line in text.splitlines() if line.startswith("| flex_reacher/reach |")
+                  and " | angles | tip | " in line]  # the aggregate table's (the claims' tables follow it)
     assert len(table_rows) == len(aggregate) == 2
     for line, row in zip(table_rows, aggregate, strict=True):
         assert f"{row['best_eval_return_mean']:.1f} +- {row['best_eval_return_ci95']:.1f}" in line
