@@ -89,6 +89,9 @@ def test_learning_compares_each_level_with_the_random_policy_and_flags_a_missing
     assert (level8["level"], level8["score"].n, level8["verdict"]) == (8, 0, INCONCLUSIVE)
     below = [_row(0, s, -150.0 - s, **refs) for s in (0, 1)]
     assert claims.learning(below)[0]["verdict"] == NOT_SUPPORTED
+    ant = [{**_row(lv, 0, 1.0), "domain": "flex_ant", "task": "walk"} for lv in (4, 0)]
+    assert [(r["task"], r["level"]) for r in claims.learning(ant + rows)] == [
+        (("flex_ant", "walk"), 0), (("flex_ant", "walk"), 4), (REACH, 0)]  # the rows' task order, then level
 
 
 # ---- (ii) robustness ---------------------------------------------------------------------------------------------
@@ -149,6 +152,16 @@ def test_a_report_of_experiments_with_no_results_says_what_is_missing(tmp_path, 
     assert len(re.findall(r"^### \((i|ii|iii)\) .*: inconclusive at this scale$", text, re.M)) == 3
     assert not list(tmp_path.rglob("*.png"))
     assert "## Information (Fig. 4)" not in text  # analysis.experiments.information does not exist (yet)
+
+
+def test_a_report_naming_an_unknown_experiment_is_one_line_and_writes_nothing(tmp_path, capsys):
+    assert cli.main(["report", "exp1", "exp9", "--scale", "ci", "--root", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("flexsuite-experiment: error: ") and "valid: exp1, exp2, exp3" in err
+    assert err.count("\n") == 1 and not (tmp_path / "r").exists()
+    with pytest.raises(ValueError, match="one scale"):
+        report.write_reports([build_sweep("exp1", "ci"), build_sweep("exp1", "smoke")], tmp_path / "r")
+    assert not (tmp_path / "r").exists()
 
 
 def test_the_information_hook_adds_the_section_its_module_returns(tmp_path, monkeypatch):

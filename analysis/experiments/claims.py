@@ -153,8 +153,9 @@ def learning(rows: Sequence[dict], expected_levels: Mapping[Task, Sequence[int]]
     for task, levels in (expected_levels or {}).items():
         for level in levels:
             cells.setdefault((task, level), [])
+    order = {task: i for i, task in enumerate(dict.fromkeys(task for task, _ in cells))}  # the rows' task order
     out = []
-    for (task, level), members in sorted(cells.items()):
+    for (task, level), members in sorted(cells.items(), key=lambda item: (order[item[0][0]], item[0][1])):
         score = Estimate.of(r[metric] for r in members)
         random = Estimate.of(r["ref_random_return"] for r in members).mean
         scripted = Estimate.of(r["ref_scripted_return"] for r in members).mean
