@@ -13,7 +13,6 @@ returns; `policy` is "best" (the best checkpoint) or "final".
 
 from __future__ import annotations
 
-import math
 from collections import defaultdict
 from pathlib import Path
 
@@ -38,14 +37,12 @@ def _tasks(table: list[dict]) -> dict[str, list[dict]]:
 
 
 def t_interval(values: list[float]) -> tuple[float, float | None]:
-    """(mean, half-width of the 95% t interval of the mean, None for fewer than 2 values) of `values`."""
-    from scipy import stats
+    """(mean, half-width of the 95% t interval of the mean, None for fewer than 2 values) of `values`
+    (`analysis.experiments.tables.summarise`)."""
+    from analysis.experiments.tables import summarise
 
-    n = len(values)
-    mean = float(np.mean(values))
-    if n < 2:
-        return mean, None
-    return mean, float(stats.t.ppf(0.975, n - 1) * np.std(values, ddof=1) / math.sqrt(n))
+    stats = summarise(values)
+    return stats["mean"], stats["ci95"]
 
 
 def seed_differences(rows: list[dict], baseline: str, policy: str = "best") -> dict[int, float]:
