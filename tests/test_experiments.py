@@ -35,6 +35,17 @@ def _cli(*args, timeout: float = 120, env: dict | None = None) -> subprocess.Com
                           capture_output=True, text=True, timeout=timeout, env=env or _env())
 
 
+def _gcs_server_running() -> bool:
+    """Whether a Ray GCS server (the head of any Ray cluster, embedded or started) runs on this machine."""
+    for entry in Path("/proc").iterdir():
+        try:
+            if entry.name.isdigit() and b"gcs_server" in (entry / "cmdline").read_bytes():
+                return True
+        except OSError:
+            continue
+    return False
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -214,8 +225,9 @@ def test_an_address_with_no_cluster_behind_it_fails_at_once_with_one_line(how, t
     address = "auto" if how == "auto" else f"127.0.0.1:{_free_port()}"
     if how == "auto":
         pytest.importorskip("ray")  # "auto" is resolved by Ray itself
-        if Path("/tmp/ray/ray_current_cluster").exists():
-            pytest.skip("a Ray cluster started with `ray start` runs on this machine: auto would find it")
+        if Path("/tmp/ray/ray_current_cluster").exists() or _gcs_server_running():
+            pytest.skip("a Ray cluster runs on this machine (`ray start`, or another sweep's embedded Ray): "
+                        "auto would find it")
     env = _env()
     args = ["run", "exp1", "--scale", "ci", "--root", str(tmp_path / "r")]
     if how == "environment":
