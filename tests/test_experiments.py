@@ -145,6 +145,19 @@ def test_the_version_is_a_hash_of_the_content_and_names_the_folder(monkeypatch, 
     assert build_sweep("exp2", "ci").versions["exp1"] == changed.version
 
 
+def test_a_sweep_scores_the_reference_cells_of_the_experiments_it_requires_in_their_folders(tmp_path):
+    exp1, exp2, exp4 = (build_sweep(e, "ci") for e in ("exp1", "exp2", "exp4"))
+    assert exp1.inherited_references == ()
+    assert exp2.inherited_references == tuple(("exp1", c) for c in exp1.references)
+    assert set(exp4.inherited_references) == {("exp2", c) for c in exp2.references} | set(exp2.inherited_references)
+    jobs = {j.key: j for j in layout.jobs(exp2, tmp_path) if j.kind == "reference"}
+    assert len(jobs) == len(exp2.references) + len(exp1.references)
+    inherited = jobs["reference-exp1-flex_reacher-reach-flex8"]
+    assert inherited.result == exp1.folder(tmp_path) / "references" / "flex_reacher-reach-flex8.json"
+    assert inherited.failure.parent == exp1.folder(tmp_path) / "failures" and inherited.cell == (*REACH, 8)
+    assert jobs["reference-flex_reacher-reach-flex8"].result.parent == exp2.folder(tmp_path) / "references"
+
+
 def test_an_optional_config_field_left_at_none_changes_no_version(monkeypatch):
     from agents.config import Config
     from analysis.experiments import sweep as sweep_module
@@ -404,7 +417,10 @@ def test_exp2_evaluates_each_exp1_policy_best_and_final_at_all_nine_levels(ray_r
 
     sweep = build_sweep("exp2", "ci")
     result = run_sweep(sweep, ray_root, num_cpus=2)
-    assert result["failed"] == 0 and result["done"] == result["total"] == 9 + 4 + 4
+    # exp2's 9 reference cells and exp1's 2 (scored in exp1's folder), 4 runs, 4 evaluations
+    assert result["failed"] == 0 and result["done"] == result["total"] == 9 + 2 + 4 + 4
+    assert all((build_sweep("exp1", "ci").folder(ray_root) / "references" / f"flex_reacher-reach-flex{lv}.json")
+               .exists() for lv in (0, 8))
     tables.write_tables(sweep, ray_root)
     per_run = _check_table(sweep, ray_root)
     assert len(per_run) == 4 * 9
@@ -472,7 +488,8 @@ def test_exp4_at_scale_ci_on_local_ray_writes_its_rows_beside_exp2s(ray_root):
 
     sweep = build_sweep("exp4", "ci")
     result = run_sweep(sweep, ray_root, num_cpus=2)  # exp1's runs and exp2's evaluations: reused where done
-    assert result["failed"] == 0 and result["done"] == result["total"] == 9 + 6 + 6
+    # its 9 reference cells, exp2's 9 and exp1's 2, 6 runs (exp1's 4, its 2), 6 evaluations (exp2's 4, its 2)
+    assert result["failed"] == 0 and result["done"] == result["total"] == 9 + 11 + 6 + 6
     exp2 = build_sweep("exp2", "ci")
     for run in exp2.evaluations:  # exp2's evaluations were written in exp2's folder
         assert (exp2.folder(ray_root) / "robustness" / f"{run.name}.json").exists()
@@ -495,7 +512,7 @@ def test_exp4_at_scale_ci_on_local_ray_writes_its_rows_beside_exp2s(ray_root):
     assert png.stat().st_size > 0 and len(lines) == 2 and "n = 2 seeds" in lines[0]
     # again: nothing is run and nothing retrained
     before = {p: p.stat().st_mtime_ns for p in Path(ray_root).rglob("*.json")}
-    assert run_sweep(sweep, ray_root, num_cpus=2)["done"] == 21
+    assert run_sweep(sweep, ray_root, num_cpus=2)["done"] == 32
     assert {p: p.stat().st_mtime_ns for p in Path(ray_root).rglob("*.json")} == before
 
 
@@ -554,7 +571,7 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
     key, root = "information-flex_reacher-flex0", tmp_path / "r"
     result = run_sweep(sweep, root, num_cpus=2, retries=0, fail=(key,))
     assert result["failures"] == {key: f"InjectedFailure: injected failure of {key}"}
-    assert result["done"] == result["total"] - 1 == 3 + 1  # 3 runs and their reference cell
+    assert result["done"] == result["total"] - 1 == 3 + 1 + 1  # 3 runs, their reference cell and exp1's
     state = layout.status(sweep, root)
     assert state["counts"]["information"] == {"done": 0, "failed": 1, "started": 0, "pending": 0}
     assert state["failed"] == [(key, result["failures"][key])]
@@ -582,7 +599,7 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
                for c, r in zip(from_csv, rows, strict=True))
     # a third time: nothing to do, the result untouched
     mtime, stream = saved.stat().st_mtime_ns, io.StringIO()
-    assert run_sweep(sweep, root, stream=stream)["done"] == 5 and "nothing to do" in stream.getvalue()
+    assert run_sweep(sweep, root, stream=stream)["done"] == 6 and "nothing to do" in stream.getvalue()
     assert saved.stat().st_mtime_ns == mtime
     # the section: a table row per sensor set and target, the rankings, claim (iii), the figure
     text = "\n".join(information.report_section(sweep, root))

@@ -66,14 +66,16 @@ def information_path(folder: Path, cell: tuple[str, str, int]) -> Path:
 
 
 def jobs(sweep: Sweep, root: Path) -> list[Job]:
-    """Every job of the sweep: references, training runs, robustness evaluations (the required experiments',
+    """Every job of the sweep: references (its own, then the required experiments' in their folders,
+    `Sweep.inherited_references`), training runs, robustness evaluations (the required experiments',
     `Sweep.inherited`, in their folders, then its own), information analyses, in that order."""
     folder = sweep.folder(root)
     out = []
-    for cell in sweep.references:
-        key = "reference-{}-{}-flex{}".format(*cell)
-        out.append(Job("reference", key, reference_path(folder, cell), folder / "failures" / f"{key}.json",
-                       cell=cell))
+    own = [(None, cell) for cell in sweep.references]
+    for name, cell in (*own, *sweep.inherited_references):
+        home = folder if name is None else sweep.folder(root, name)
+        key = ("reference-{}-{}-flex{}" if name is None else f"reference-{name}-" + "{}-{}-flex{}").format(*cell)
+        out.append(Job("reference", key, reference_path(home, cell), home / "failures" / f"{key}.json", cell=cell))
     for run in sweep.runs:
         run_dir = sweep.run_dir(root, run)
         out.append(Job("train", f"train-{run.name}", run_dir / "summary.json",

@@ -73,6 +73,9 @@ class Sweep:
     # (exp4 sets its runs beside exp2's evaluations of exp1's); run where missing, never twice.
     inherited: tuple[tuple[str, RunSpec], ...] = ()
     information: tuple[InformationCell, ...] = ()  # exp3: one information job per (robot, level)
+    # (experiment, cell): the required experiments' reference cells, scored in their folders where missing, so
+    # that every experiment's table a sweep reads has its references (exp2's sweep fills exp1's too).
+    inherited_references: tuple[tuple[str, tuple[str, str, int]], ...] = ()
 
     @property
     def version(self) -> str:
@@ -151,6 +154,7 @@ def build_sweep(experiment: str, scale: str | Scale) -> Sweep:
     runs: list[RunSpec] = []
     evaluated: set[RunSpec] = set()  # runs a required experiment evaluates already (in its own folder)
     inherited: list[tuple[str, RunSpec]] = []
+    inherited_references: list[tuple[str, tuple[str, str, int]]] = []
     for name in exp.requires:
         required = build_sweep(name, sc)
         versions.update(required.versions)
@@ -159,6 +163,8 @@ def build_sweep(experiment: str, scale: str | Scale) -> Sweep:
         evaluated.update(required.evaluations)
         inherited += [e for e in (*required.inherited, *((name, r) for r in required.evaluations))
                       if e not in inherited]
+        inherited_references += [e for e in (*required.inherited_references, *((name, c) for c in required.references))
+                                 if e not in inherited_references]
     runs += own_runs(exp, sc)
     evaluations = tuple(r for r in runs if r not in evaluated) if exp.robustness else ()
     eval_levels = ALL_LEVELS if exp.robustness else ()
@@ -177,4 +183,4 @@ def build_sweep(experiment: str, scale: str | Scale) -> Sweep:
         content["information"] = {"cells": [list(c) for c in information], **size, "seed": INFORMATION_SEED}
     versions[exp.name], contents[exp.name] = _hash(content), content
     return Sweep(exp, sc, tuple(runs), evaluations, eval_levels, references, versions, contents, tuple(inherited),
-                 information)
+                 information, tuple(inherited_references))
