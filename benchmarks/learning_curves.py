@@ -54,24 +54,22 @@ def plot(logdir: Path, out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     panels: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
-    budget = 0
-    for name, summary, rows, _ in load_runs(logdir):
+    for name, _, rows, _ in load_runs(logdir):
         m = RUN_NAME.fullmatch(name)
         if m:  # runs with other suffixes (e.g. "-paper-updcritic-") are left out
             panels[m["task"]][m["preset"]].append(eval_curve(rows))
-            budget = max(budget, summary.get("steps", 100_000))
     if not panels:
         raise SystemExit(f"no finished runs named <task>-<paper|modern>-s<seed> in {logdir}")
     cols = min(2, len(panels))
     rows_ = -(-len(panels) // cols)
     fig, axes = plt.subplots(rows_, cols, figsize=(5.5 * cols, 3.6 * rows_), squeeze=False)
-    grid = np.linspace(0, budget, 201)
     for ax in axes.flat[len(panels):]:
         ax.set_visible(False)
     for ax, (task, by_preset) in zip(axes.flat, sorted(panels.items()), strict=False):
         for preset, curves in sorted(by_preset.items(), key=lambda kv: kv[0] != "paper"):
             for steps, returns in curves:
                 ax.plot(steps, returns, color=COLOURS[preset], alpha=0.25, lw=0.8)
+            grid = np.linspace(0, max(steps[-1] for steps, _ in curves if len(steps)), 201)  # not past the runs
             ax.plot(grid, median_curve(curves, grid), color=COLOURS[preset], lw=2,
                     label=f"{preset} (median of {len(curves)} seeds)")
         ax.set_title(_title(task), fontsize=10)

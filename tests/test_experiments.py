@@ -217,6 +217,19 @@ def test_an_unknown_experiment_or_scale_is_one_line_naming_the_valid_ones(args, 
         build_sweep(*(["exp9", "ci"] if "exp9" in args else ["exp1", "huge"]))
 
 
+def test_ctrl_c_during_a_sweep_is_one_line_saying_how_to_resume_and_exit_status_130(monkeypatch, tmp_path, capsys):
+    from analysis.experiments import runner
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "run_sweep", interrupted)
+    assert cli.main(["run", "exp1", "--scale", "ci", "--root", str(tmp_path)]) == 130
+    err = capsys.readouterr().err
+    assert err.startswith("flexsuite-experiment: interrupted;") and "run the same command again" in err
+    assert err.count("\n") == 1
+
+
 def test_cpus_per_run_sets_the_workers_threads_and_more_than_the_local_cpus_is_one_line(tmp_path, capsys):
     from analysis.experiments.runner import worker_env
 

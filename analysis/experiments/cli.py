@@ -119,7 +119,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{PROG}: failed: {key}: {error}", file=sys.stderr)
         return 1 if result["failures"] else 0
 
-    return run(PROG, body)
+    try:
+        return run(PROG, body)
+    except KeyboardInterrupt:  # Ctrl-C: Ray's workers stop with this process; finished jobs are on disk
+        print(f"{PROG}: interrupted; every finished job is kept and started runs resume from their checkpoints: "
+              "run the same command again", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
