@@ -236,7 +236,7 @@ def test_corrupt_config_on_resume_names_the_file(reference, tmp_path, capsys):
 def test_flex_and_sensors_on_a_dm_control_task_are_refused(tmp_path, capsys):
     assert train.main(["--suite", "dm_control", "--domain", "cartpole", "--task", "balance", "--flex", "4",
                        "--run-dir", str(tmp_path / "x")]) == 2
-    assert "--flex and --sensors apply to flexsuite tasks only" in capsys.readouterr().err
+    assert "--flex, --flex-range and --sensors apply to flexsuite tasks only" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
 
 
