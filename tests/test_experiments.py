@@ -521,7 +521,7 @@ def test_exp4_at_scale_ci_on_local_ray_writes_its_rows_beside_exp2s(ray_root):
         assert math.isfinite(row["best_policy_return"]) and math.isfinite(row["final_policy_return"])
     assert {r["eval_level"] for r in table if r["on_level_best_policy_return"] is not None} == {0, 8}
     assert len(tables.read_csv(aggregate)) == 9
-    png, lines = randomised.write_outputs(sweep, ray_root)
+    png, lines = randomised.write_outputs(table, sweep.folder(ray_root))
     assert png.stat().st_size > 0 and len(lines) == 2 and "n = 2 seeds" in lines[0]
     # again: nothing is run and nothing retrained
     before = {p: p.stat().st_mtime_ns for p in Path(ray_root).rglob("*.json")}

@@ -38,7 +38,8 @@ REFERENCE_STYLES = (("zero", ":"), ("random", "--"), ("scripted", "-"))
 TASK_INPUTS = ("tip", "goal")
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (files only, no display needed)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -57,7 +58,7 @@ def _rows_of(rows: Sequence[dict], domain: str, task: str) -> list[dict]:
 
 
 def _finish(fig, path: Path | str | None):
-    plt = _pyplot()
+    plt = pyplot()
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=110)
@@ -100,7 +101,7 @@ def _variant_label(sensors: str, inputs: str) -> str:
 
 def plot_performance(aggregate: Sequence[dict], path: Path | str | None = None):
     """Fig. 1 E-H (module docstring) from exp1 / exp3 aggregate rows; the Figure."""
-    plt = _pyplot()
+    plt = pyplot()
     tasks = _tasks(aggregate)
     fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 3.6), squeeze=False)
     for ax, (domain, task) in zip(axes[0], tasks, strict=True):
@@ -119,7 +120,7 @@ def plot_robustness_lines(aggregate: Sequence[dict], path: Path | str | None = N
     """Fig. 2 (module docstring) from exp2 aggregate rows, for `policy` ("best" or "final"); the Figure."""
     if policy not in ("best", "final"):
         raise ValueError(f"policy must be 'best' or 'final', not {policy!r}")
-    plt = _pyplot()
+    plt = pyplot()
     metric = f"{policy}_policy_return"
     tasks = _tasks(aggregate)
     fig, axes = plt.subplots(1, len(tasks), figsize=(4.6 * len(tasks), 3.8), squeeze=False)
@@ -156,7 +157,7 @@ def robustness_matrix(aggregate: Sequence[dict], domain: str, task: str, policy:
 
 def plot_robustness(aggregate: Sequence[dict], path: Path | str | None = None):
     """The exp2 heat maps (module docstring) from its aggregate rows; the Figure."""
-    plt = _pyplot()
+    plt = pyplot()
     tasks = _tasks(aggregate)
     fig, axes = plt.subplots(2, len(tasks), figsize=(4.2 * len(tasks), 7.0), squeeze=False)
     for col, (domain, task) in enumerate(tasks):
@@ -173,7 +174,7 @@ def plot_robustness(aggregate: Sequence[dict], path: Path | str | None = None):
 
 def plot_sensors(aggregate: Sequence[dict], path: Path | str | None = None):
     """Fig. 3 (module docstring) from exp3 aggregate rows; the Figure (axes row-major: tip row, then goal)."""
-    plt = _pyplot()
+    plt = pyplot()
     tasks = _tasks(aggregate)
     fig, axes = plt.subplots(len(TASK_INPUTS), len(tasks), figsize=(4.2 * len(tasks), 3.4 * len(TASK_INPUTS)),
                              squeeze=False, sharey="col")

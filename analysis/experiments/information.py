@@ -113,12 +113,12 @@ def plot_information(rows: Sequence[dict], path: Path | str | None = None):
     raw ASH number (light, hatched) and KSG less its shuffle null (solid, with its interval as whiskers), in
     bits on one axis. Returns the `matplotlib.figure.Figure` (its axes in robot, target order; per panel two
     `BarContainer`s per sensor set, raw then corrected, one bar per level); writes it to `path` if given."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
     from matplotlib.patches import Patch
+
+    from analysis.experiments.figures import pyplot
+
+    plt = pyplot()
 
     from analysis.figure import colour, title
 

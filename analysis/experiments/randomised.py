@@ -101,11 +101,9 @@ def plot_randomised(table: list[dict], path: Path, policy: str = "best") -> Path
     """One panel per task: x the evaluation level, the randomised policy's mean return over seeds with a
     one-std band, the on-level fixed policies (markers) and the fixed-level average (dashed); written to
     `path` (PNG)."""
-    import matplotlib
+    from analysis.experiments.figures import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     tasks = _tasks(table)
     if not tasks:
         raise ValueError("no exp4 rows to plot: run the experiment first (flexsuite-experiment run exp4)")
@@ -132,12 +130,8 @@ def plot_randomised(table: list[dict], path: Path, policy: str = "best") -> Path
     return path
 
 
-def write_outputs(sweep, root: Path) -> tuple[Path, list[str]]:
-    """The figure (`RANDOMISED_PNG` in the sweep's folder) and the summary lines of the best and final
-    policies, from the sweep's table (written first: `analysis.experiments.tables.write_tables`)."""
-    from analysis.experiments import tables
-
-    per_run, _ = tables.write_tables(sweep, root)
-    table = tables.read_csv(per_run)
-    png = plot_randomised(table, sweep.folder(root) / RANDOMISED_PNG)
+def write_outputs(table: list[dict], folder: Path) -> tuple[Path, list[str]]:
+    """The figure (`RANDOMISED_PNG` in `folder`, the sweep's) and the summary lines of the best and final
+    policies, from exp4's per-run table (`analysis.experiments.tables`, as written and read back)."""
+    png = plot_randomised(table, Path(folder) / RANDOMISED_PNG)
     return png, [line for policy in POLICIES for line in summary_lines(table, policy)]

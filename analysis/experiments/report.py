@@ -109,7 +109,7 @@ def results(sweep: Sweep, root: Path) -> Results:
         if sweep.experiment.flex_range is not None:  # trained across flexibility: beside the fixed-level policies
             from analysis.experiments import randomised
 
-            png, summary = randomised.write_outputs(sweep, root)
+            png, summary = randomised.write_outputs(res.rows, res.folder)
             res = dataclasses.replace(res, extra=(png.name, *summary))
     return res
 
