@@ -3,15 +3,18 @@ running or queued), and the time left.
 
     exp1 smoke-6a56df03c7: 3/18 done, 0 failed, 2 in flight, ETA 2m10s (train-flex_reacher-reach-... 14s)
 
-The estimate is the mean time per job finished in this session (wall seconds, with the parallelism of the
-cluster in it) times the jobs left; none before the first job ends.
+The estimate is per kind of job, because a sweep mixes kinds whose times differ a thousandfold (a training run
+takes minutes to hours, a cell of reference scores seconds): the jobs left of each kind times the mean time of
+that kind's jobs finished in this session (each job's own seconds, measured in its worker), summed and shared
+among the `slots` jobs the cluster runs at once. Jobs in flight count as left. There is no estimate ("?")
+while a kind with jobs left has none finished in this session.
 """
 
 from __future__ import annotations
 
 import sys
-import time
-from collections.abc import Callable
+from collections import Counter
+from collections.abc import Mapping
 from typing import TextIO
 
 
@@ -25,25 +28,42 @@ def format_seconds(seconds: float) -> str:
     return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"
 
 
-class Progress:
-    """Counts of a sweep's jobs; `finished(key, ok)` records one and prints the line on `stream`."""
+def time_left(left: Mapping[str, int], seconds: Mapping[str, list[float]], slots: int) -> float | None:
+    """Seconds until the jobs `left` ({kind: count}) are done when `slots` run at once and a job of a kind takes
+    the mean of `seconds[kind]` (job seconds measured so far); None while a kind with jobs left has no
+    measurement."""
+    if slots < 1:
+        raise ValueError(f"slots must be >= 1, got {slots}")
+    total = 0.0
+    for kind, count in left.items():
+        if count <= 0:
+            continue
+        measured = seconds.get(kind)
+        if not measured:
+            return None
+        total += count * sum(measured) / len(measured)
+    return total / slots
 
-    def __init__(self, label: str, total: int, already_done: int, stream: TextIO | None = None,
-                 clock: Callable[[], float] = time.monotonic):
-        self.label, self.total, self.done, self.failed = label, total, already_done, 0
+
+class Progress:
+    """Counts of a sweep's jobs; `finished(key, kind, ok, seconds)` records one and prints the line on `stream`.
+
+    `left`: the jobs to do in this session, counted by kind; `already_done`: those done before it; `slots`: how
+    many jobs the cluster runs at once (its CPUs over the CPUs one job declares)."""
+
+    def __init__(self, label: str, left: Mapping[str, int], already_done: int, stream: TextIO | None = None,
+                 slots: int = 1):
+        self.label, self.done, self.failed = label, already_done, 0
+        self.left = Counter(left)
+        self.total = already_done + sum(self.left.values())
+        self.slots = slots
         self.running = 0
-        self._session_finished = 0
+        self.seconds: dict[str, list[float]] = {}
         self.stream = stream or sys.stderr
-        self.clock = clock
-        self.start = clock()
-        self._last_end = self.start
 
     def eta(self) -> float | None:
-        """Seconds left (None before the first job of this session ends)."""
-        if not self._session_finished:
-            return None
-        left = self.total - self.done - self.failed
-        return (self._last_end - self.start) / self._session_finished * left
+        """Seconds left (module docstring); None where a kind with jobs left has no finished job yet."""
+        return time_left(self.left, self.seconds, self.slots)
 
     def line(self, last: str = "") -> str:
         eta = self.eta()
@@ -54,12 +74,14 @@ class Progress:
     def show(self, last: str = "") -> None:
         print(self.line(last), file=self.stream, flush=True)
 
-    def finished(self, key: str, ok: bool, seconds: float) -> None:
-        self._last_end = self.clock()
-        self._session_finished += 1
+    def finished(self, key: str, kind: str, ok: bool, seconds: float) -> None:
+        """Record the job `key` of `kind` as ended (`ok` or failed) after `seconds` of its own time. A failed job
+        gives no measurement: its seconds are not a job's length."""
+        self.left[kind] -= 1
         self.running = max(0, self.running - 1)
         if ok:
             self.done += 1
+            self.seconds.setdefault(kind, []).append(seconds)
         else:
             self.failed += 1
         self.show(f"{key} {'finished' if ok else 'FAILED'} after {format_seconds(seconds)}")

@@ -27,6 +27,7 @@ import logging
 import os
 import socket
 import time
+from collections import Counter
 from pathlib import Path
 from typing import TextIO
 
@@ -145,7 +146,7 @@ def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cp
     jobs = layout.jobs(sweep, root)
     todo = [job for job in jobs if not job.done]
     label = f"{sweep.experiment.name} {sweep.scale.name}-{sweep.version}"
-    progress = Progress(label, len(jobs), len(jobs) - len(todo), stream)
+    progress = Progress(label, Counter(job.kind for job in todo), len(jobs) - len(todo), stream)
     failures: dict[str, str] = {}
     if todo:
         if num_cpus is not None and cpus_per_run > num_cpus:
@@ -153,6 +154,7 @@ def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cp
         connect(address, num_cpus, cpus_per_run)  # first: a sweep that cannot start writes nothing
         ray = _import_ray()
         try:
+            progress.slots = max(1, int(ray.cluster_resources().get("CPU", 1) // cpus_per_run))
             layout.prepare_folders(sweep, root)
             _run(ray, sweep, todo, progress, failures, retries, tuple(fail), attempts_log, cpus_per_run)
         finally:
@@ -201,7 +203,7 @@ def _run(ray, sweep: Sweep, todo: list[Job], progress: Progress, failures: dict,
                 failures[job.key] = prefix + error_text(e)
                 layout.write_json_atomic(job.failure, {"key": job.key, "error": failures[job.key],
                                                        "attempts": retries + 1, "time": time.time()})
-                progress.finished(job.key, False, 0.0)
+                progress.finished(job.key, job.kind, False, 0.0)
                 continue
             job.failure.unlink(missing_ok=True)
-            progress.finished(job.key, True, seconds)
+            progress.finished(job.key, job.kind, True, seconds)
