@@ -5,6 +5,7 @@ end on an embedded local Ray (one sweep for the module)."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import re
 from pathlib import Path
@@ -12,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analysis.experiments import claims, cli, figures, report, tables
+from analysis.experiments import claims, cli, figures, progress, report, tables
 from analysis.experiments.claims import INCONCLUSIVE, NOT_SUPPORTED, SUPPORTED, Estimate
 from analysis.experiments.definitions import ALL_LEVELS, EXPERIMENTS, REACH, SCALES
 from analysis.experiments.sweep import build_sweep
@@ -217,6 +218,11 @@ def test_the_report_of_three_experiments_tests_each_claim(reported):
     assert "| flex_reacher/reach | goal - tip, angles |" in text
     exp1_rows = tables.read_csv(sweeps["exp1"].folder(root) / "exp1.csv")
     assert [r["level"] for r in claims.learning(exp1_rows)] == [0, 8]
+    # what the runs took, from their own summaries
+    times = [json.loads((sweeps["exp1"].run_dir(root, run) / "summary.json").read_text())["train_time_s"]
+             for run in sweeps["exp1"].runs]
+    assert len(times) == 4 and f"- train: 4 of 4 done, 0 failed ({progress.RUN_TIME_NOTE}):" in text
+    assert f"  - flex_reacher/reach: {progress.run_time_text(times)}" in text
     # each experiment's own report has its claim only; figures are linked where they lie
     for name, claim in (("exp1", "(i)"), ("exp2", "(ii)"), ("exp3", "(iii)")):
         own = (sweeps[name].folder(root) / report.REPORT).read_text()

@@ -4,7 +4,7 @@ import io
 
 import pytest
 
-from analysis.experiments.progress import Progress, format_seconds, time_left
+from analysis.experiments.progress import Progress, format_seconds, run_time_text, time_left
 
 
 def test_time_left_weighs_each_kind_by_its_own_mean():
@@ -50,3 +50,9 @@ def test_a_failed_job_counts_but_gives_no_length():
 @pytest.mark.parametrize("seconds, text", [(0, "0s"), (44.6, "45s"), (130, "2m10s"), (3 * 3600 + 300, "3h05m")])
 def test_format_seconds(seconds, text):
     assert format_seconds(seconds) == text
+
+
+def test_run_time_text_gives_the_count_median_range_and_sum_of_the_runs_times():
+    assert run_time_text([]) == "0 runs"
+    assert run_time_text([300.0, 120.0, 1500.0, 150.0]) == "4 runs, 3m45s each (median; 2m00s to 25m00s), 34m30s in all"
+    assert run_time_text([61.0]) == "1 run, 1m01s each (median; 1m01s to 1m01s), 1m01s in all"

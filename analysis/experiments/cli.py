@@ -26,6 +26,7 @@ from pathlib import Path
 from agents.cli import Parser, run
 from analysis.experiments import layout, report, runner, tables
 from analysis.experiments.definitions import EXPERIMENTS, SCALES
+from analysis.experiments.progress import RUN_TIME_NOTE, run_time_text
 from analysis.experiments.sweep import build_sweep
 from flexsuite.argtypes import bounded_int
 
@@ -85,6 +86,9 @@ def _print_status(sweep, root: Path) -> None:
         if total:
             print(f"  {kind}: {counts['done']}/{total} done, {counts['failed']} failed, {counts['started']} "
                   f"started, {counts['pending']} pending")
+            if kind == "train":
+                for task, times in state["run_times"].items():
+                    print(f"    {task}: {run_time_text(times)} ({RUN_TIME_NOTE})")
     for key, error in state["failed"]:
         print(f"  failed: {key}: {error}")
     for other in state["other_versions"]:

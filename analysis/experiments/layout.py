@@ -136,6 +136,18 @@ def other_versions(sweep: Sweep, root: Path) -> list[Path]:
     return sorted(p for p in parent.glob(f"{sweep.scale.name}-*") if p.is_dir() and p.name != mine)
 
 
+def run_times(sweep: Sweep, root: Path) -> dict[str, list[float]]:
+    """The wall time (seconds) of each of the sweep's finished training runs by task ("domain/task"), in run
+    order: the run's own `train_time_s` (its training, evaluations and checkpoints, summed over the sessions it
+    was resumed in)."""
+    out: dict[str, list[float]] = {}
+    for run in sweep.runs:
+        path = sweep.run_dir(root, run) / "summary.json"
+        if path.exists():
+            out.setdefault(f"{run.cfg.domain}/{run.cfg.task}", []).append(read_json(path)["train_time_s"])
+    return out
+
+
 def status(sweep: Sweep, root: Path) -> dict:
     """Counts of the sweep's jobs per kind and state (done, failed, started, pending), the failed jobs with
     their errors, and the other versions' folders."""
@@ -152,4 +164,5 @@ def status(sweep: Sweep, root: Path) -> dict:
         else:
             state = "pending"
         counts[job.kind][state] += 1
-    return {"counts": counts, "failed": failed, "other_versions": other_versions(sweep, root)}
+    return {"counts": counts, "failed": failed, "other_versions": other_versions(sweep, root),
+            "run_times": run_times(sweep, root)}

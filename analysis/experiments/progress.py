@@ -12,9 +12,10 @@ while a kind with jobs left has none finished in this session.
 
 from __future__ import annotations
 
+import statistics
 import sys
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import TextIO
 
 
@@ -26,6 +27,18 @@ def format_seconds(seconds: float) -> str:
     if seconds < 3600:
         return f"{seconds // 60}m{seconds % 60:02d}s"
     return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"
+
+
+def run_time_text(seconds: Sequence[float]) -> str:
+    """What finished training runs took: their number, the median and range of one run's wall time, the sum."""
+    runs = f"{len(seconds)} run{'' if len(seconds) == 1 else 's'}"
+    if not seconds:
+        return runs
+    return (f"{runs}, {format_seconds(statistics.median(seconds))} each (median; {format_seconds(min(seconds))} "
+            f"to {format_seconds(max(seconds))}), {format_seconds(sum(seconds))} in all")
+
+
+RUN_TIME_NOTE = "each run's own wall time, with whatever shared its cores"
 
 
 def time_left(left: Mapping[str, int], seconds: Mapping[str, list[float]], slots: int) -> float | None:

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from analysis.experiments import claims, figures, layout, tables
 from analysis.experiments.claims import Estimate
+from analysis.experiments.progress import RUN_TIME_NOTE, run_time_text
 from analysis.experiments.sweep import Sweep
 
 REPORT = "report.md"
@@ -118,7 +119,10 @@ def _status_lines(res: Results) -> list[str]:
     lines = []
     for kind, counts in res.state["counts"].items():
         if sum(counts.values()):
-            lines.append(f"- {kind}: {counts['done']} of {sum(counts.values())} done, {counts['failed']} failed")
+            lines.append(f"- {kind}: {counts['done']} of {sum(counts.values())} done, {counts['failed']} failed"
+                         + (f" ({RUN_TIME_NOTE}):" if kind == "train" and res.state["run_times"] else ""))
+            if kind == "train":
+                lines += [f"  - {task}: {run_time_text(times)}" for task, times in res.state["run_times"].items()]
     return lines + [f"- failed: {key}: {error}" for key, error in res.state["failed"]]
 
 
