@@ -81,11 +81,14 @@ def test_the_slope_is_the_least_squares_one_and_its_interval_is_over_seeds():
 
 def test_learning_compares_each_level_with_the_random_policy_and_flags_a_missing_level():
     refs = {"ref_random_return": -100.0, "ref_scripted_return": -10.0}
-    rows = [_row(0, 0, -20.0, **refs), _row(0, 1, -30.0, **refs), _row(0, 0, -5.0, sensors="imu", **refs)]
+    rows = [_row(0, 0, -20.0, final_eval_return=-40.0, **refs), _row(0, 1, -30.0, final_eval_return=-50.0, **refs),
+            _row(0, 0, -5.0, sensors="imu", **refs)]
     level0, level8 = claims.learning(rows, {REACH: (0, 8)})
     # margins 80 and 70: mean 75, std 5 sqrt(2), CI t(0.975, 1) * 5
     assert level0["margin"].mean == pytest.approx(75.0) and level0["margin"].ci95 == pytest.approx(T975[1] * 5)
-    assert level0["score"].mean == pytest.approx(-25.0) and level0["of_scripted"] == pytest.approx(75 / 90)
+    # "of scripted" from the 100-episode re-evaluation (mean -45), not from the best-of-training score
+    assert level0["score"].mean == pytest.approx(-25.0) and level0["reevaluated"].mean == pytest.approx(-45.0)
+    assert level0["of_scripted"] == pytest.approx(55 / 90)
     assert (level0["random"], level0["scripted"], level0["verdict"]) == (-100.0, -10.0, SUPPORTED)
     assert (level8["level"], level8["score"].n, level8["verdict"]) == (8, 0, INCONCLUSIVE)
     below = [_row(0, s, -150.0 - s, **refs) for s in (0, 1)]
@@ -93,6 +96,9 @@ def test_learning_compares_each_level_with_the_random_policy_and_flags_a_missing
     ant = [{**_row(lv, 0, 1.0), "domain": "flex_ant", "task": "walk"} for lv in (4, 0)]
     assert [(r["task"], r["level"]) for r in claims.learning(ant + rows)] == [
         (("flex_ant", "walk"), 0), (("flex_ant", "walk"), 4), (REACH, 0)]  # the rows' task order, then level
+    ordered = claims.learning(ant + rows, {REACH: (0,), ("flex_ant", "walk"): (0, 4)})  # the scale's task order
+    ant_task = ("flex_ant", "walk")
+    assert [(r["task"], r["level"]) for r in ordered] == [(REACH, 0), (ant_task, 0), (ant_task, 4)]
 
 
 # ---- (ii) robustness ---------------------------------------------------------------------------------------------
@@ -111,9 +117,29 @@ def test_the_robustness_ratio_is_normalised_against_random_and_leaves_out_levels
     seed0, seed1 = (1 + 0.5 + 1 + 0.75) / 4, 0.9
     assert result["ratio"].mean == pytest.approx((seed0 + seed1) / 2)
     assert result["ratio"].ci95 == pytest.approx(T975[1] * abs(seed0 - seed1) / 2)
-    assert result["excluded"] == [(0, 1)] and result["verdict"] == INCONCLUSIVE
+    assert result["excluded"] == [(0, 1)] and result["verdict"] == INCONCLUSIVE and result["missing"] == []
     with pytest.raises(ValueError, match="'best' or 'final'"):
         claims.robustness_ratios(rows, "latest")
+
+
+def test_a_level_barely_beating_random_cannot_blow_the_robustness_ratio_up():
+    random = {0: -100.0, 8: -140.0}
+    scores = {(0, 0): {0: -98.0, 8: -110.0},  # on-level margin 2, off-level margin 30: r = 15 on its own
+              (8, 0): {8: -40.0, 0: -10.0},  # margin 100, off-level 90: r = 0.9
+              (0, 1): {0: -20.0, 8: -68.0},  # margin 80, off 72: r = 0.9
+              (8, 1): {8: -40.0, 0: -10.0}}  # r = 0.9
+    rows = [_row(lv, s, None, eval_level=e, final_policy_return=v, best_policy_return=v, ref_random_return=random[e])
+            for (lv, s), by in scores.items() for e, v in by.items()]
+    result = claims.robustness_ratios(rows, expected_levels={REACH: (0, 8), ("flex_thrower", "throw"): (0,)})
+    seed0 = (30.0 + 90.0) / (2.0 + 100.0)  # the margins summed, not r averaged ((15 + 0.9) / 2 = 7.95)
+    assert result[REACH]["ratio"].mean == pytest.approx((seed0 + 0.9) / 2) and result[REACH]["missing"] == []
+    # a task the scale runs with no rows yet, and a trained level missing: inconclusive, whatever the CI says
+    thrower = result[("flex_thrower", "throw")]
+    assert (thrower["ratio"].n, thrower["missing"], thrower["verdict"]) == (0, [0], INCONCLUSIVE)
+    assert list(result) == [REACH, ("flex_thrower", "throw")]
+    only_level_0 = [r for r in rows if r["level"] == 0]
+    partial = claims.robustness_ratios(only_level_0, expected_levels={REACH: (0, 8)})[REACH]
+    assert partial["missing"] == [8] and partial["verdict"] == INCONCLUSIVE
 
 
 # ---- (iii) sensor choice -----------------------------------------------------------------------------------------
@@ -221,7 +247,10 @@ def test_the_report_of_three_experiments_tests_each_claim(reported):
     # what the runs took, from their own summaries
     times = [json.loads((sweeps["exp1"].run_dir(root, run) / "summary.json").read_text())["train_time_s"]
              for run in sweeps["exp1"].runs]
-    assert len(times) == 4 and f"- train: 4 of 4 done, 0 failed ({progress.RUN_TIME_NOTE}):" in text
+    assert len(times) == 4 and f"- train: 4 of 4 done, 0 failed; run times ({progress.RUN_TIME_NOTE}):" in text
+    # exp2's section counts exp1's runs and says they are not its own
+    assert "- train: 4 of 4 done, 0 failed (all the required experiments'); run times" in text
+    assert "- robustness: 4 of 4 done, 0 failed\n" in text
     assert f"  - flex_reacher/reach: {progress.run_time_text(times)}" in text
     # each experiment's own report has its claim only; figures are linked where they lie
     for name, claim in (("exp1", "(i)"), ("exp2", "(ii)"), ("exp3", "(iii)")):
@@ -276,3 +305,11 @@ def test_the_robustness_lines_draw_the_final_or_the_best_policy():
     assert np.allclose(figures.plot_robustness_lines(rows).axes[0].lines[1].get_ydata(), -np.array(ALL_LEVELS))
     with pytest.raises(ValueError, match="'best' or 'final'"):
         figures.plot_robustness_lines(rows, policy="latest")
+
+
+def test_the_level_axis_names_each_robots_own_spring_periods():
+    from flexsuite.entities.ant import ANT_FLOPPIEST_PERIOD
+
+    assert figures.level_label("flex_reacher") == "flexibility level (0 rigid; 1-8 spring period 0.05-0.5 s)"
+    assert figures.level_label("flex_ant", "evaluated at flexibility level") == (
+        f"evaluated at flexibility level (0 rigid; 1-8 spring period 0.05-{ANT_FLOPPIEST_PERIOD:g} s)")

@@ -522,7 +522,8 @@ def test_exp4_at_scale_ci_on_local_ray_writes_its_rows_beside_exp2s(ray_root):
     assert {r["eval_level"] for r in table if r["on_level_best_policy_return"] is not None} == {0, 8}
     assert len(tables.read_csv(aggregate)) == 9
     png, lines = randomised.write_outputs(table, sweep.folder(ray_root))
-    assert png.stat().st_size > 0 and len(lines) == 2 and "n = 2 seeds" in lines[0]
+    assert png.stat().st_size > 0 and lines[:2] == [randomised.SIGN_NOTE, ""] and len(lines) == 4
+    assert "n = 2 seeds" in lines[2] and "best policy" in lines[2] and "final policy" in lines[3]
     # again: nothing is run and nothing retrained
     before = {p: p.stat().st_mtime_ns for p in Path(ray_root).rglob("*.json")}
     assert run_sweep(sweep, ray_root, num_cpus=2)["done"] == 32

@@ -158,7 +158,7 @@ def test_summary_lines_give_the_mean_difference_over_levels_with_a_t_interval_ov
     assert mean == 3.0 and ci == pytest.approx(4.302653 * 1.0 / math.sqrt(3), rel=1e-6)  # t(0.975, 2), sd 1
     (line,) = randomised.summary_lines(rows)
     assert line == (f"- flex_reacher/reach, best policy: randomised minus the on-level fixed policy +3.0 +- {ci:.1f} "
-                    "(n = 3 seeds); minus the fixed-level average +4.0 +- 0.0 (n = 3 seeds)")
+                    "(n = 3 seeds, 2 levels); minus the fixed-level average +4.0 +- 0.0 (n = 3 seeds, 2 levels)")
     with pytest.raises(ValueError, match="unknown policy 'worst'; valid: best, final"):
         randomised.summary_lines(rows, "worst")
     with pytest.raises(ValueError, match="unknown baseline 'x'; valid: on_level, fixed_mean"):

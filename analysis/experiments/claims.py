@@ -21,10 +21,13 @@ touches or contains the threshold, fewer than 2 seeds, or no data. The claims (t
   returns of reach and stay are negative (costs), so a raw ratio of returns means nothing. Each score is
   normalised against the random policy at its evaluation level: for the policy trained at level L and seed s,
   r(L, E) = (R(L, E) - random(E)) / (R(L, L) - random(L)) (1 = as good off-level as on-level, 0 = no better
-  than random). Per seed the mean of r over trained levels L and evaluation levels E != L (levels L whose
-  on-level score does not beat random, R(L, L) <= random(L), are left out and counted); over seeds its mean
-  and CI. Supported when the CI's lower end is above `ROBUST_FRACTION`, not supported when its upper end is
-  below it.
+  than random). Per seed the ratio of the sums over trained levels L and evaluation levels E != L,
+  sum (R(L, E) - random(E)) / sum (R(L, L) - random(L)): the mean of r(L, E) weighted by L's on-level margin,
+  so a level whose policy barely beats random at its own level cannot blow the ratio up (a margin of 2 and an
+  off-level margin of 30 would make r = 15 on its own). Levels L whose on-level score does not beat random,
+  R(L, L) <= random(L), are left out and counted; over seeds the ratio's mean and CI. Supported when the CI's
+  lower end is above `ROBUST_FRACTION`, not supported when its upper end is below it; inconclusive while a
+  trained level the scale runs has no results.
 * (iii) "Policy search performs at least as well if not better with joint angles": paired differences (same
   task, level, seed, task inputs) imu - angles and both - angles of the score. A comparison supports the claim
   when its CI is wholly below 0 (angles better), contradicts it when wholly above 0 (the added sensors help);
@@ -44,6 +47,7 @@ SUPPORTED, NOT_SUPPORTED, INCONCLUSIVE = "supported", "not supported", "inconclu
 VERDICTS = (SUPPORTED, NOT_SUPPORTED, INCONCLUSIVE)
 ROBUST_FRACTION = 0.9  # (ii): off-level policies keep at least 90% of their on-level margin over random
 SCORE = "best_eval_return"
+REEVALUATED = "final_eval_return"  # the best policy re-evaluated on the final episodes (100) after training
 BASE_SENSORS = "angles"
 
 Task = tuple[str, str]
@@ -128,8 +132,9 @@ def slope(xs: Sequence[float], ys: Sequence[float]) -> float:
     return sum((x - mx) * (y - my) for x, y in zip(xs, ys, strict=True)) / sum((x - mx) ** 2 for x in xs)
 
 
-def _tasks(rows: Iterable[dict]) -> list[Task]:
-    return list(dict.fromkeys((r["domain"], r["task"]) for r in rows))
+def _tasks(rows: Iterable[dict], expected: Iterable[Task] = ()) -> list[Task]:
+    """The tasks of `expected` (a scale's order), then any other task of the rows, in the rows' order."""
+    return list(dict.fromkeys([*expected, *((r["domain"], r["task"]) for r in rows)]))
 
 
 def _own_level(rows: Iterable[dict]) -> list[dict]:
@@ -143,9 +148,11 @@ def learning(rows: Sequence[dict], expected_levels: Mapping[Task, Sequence[int]]
              metric: str = SCORE, sensors: str = BASE_SENSORS, task_inputs: str = "tip") -> list[dict]:
     """Claim (i) per task and level, from `sensors` / `task_inputs` rows: {"task", "level", "score" (Estimate
     of `metric`), "random", "scripted" (the references' mean returns at the level, None if absent), "margin"
-    (Estimate of metric - random per seed), "of_scripted" (the mean margin as a fraction of scripted - random),
-    "verdict" (of the margin above 0)}. Levels in `expected_levels` with no rows appear with n = 0
-    (inconclusive)."""
+    (Estimate of metric - random per seed), "reevaluated" (Estimate of the best policy's 100-episode
+    re-evaluation at the end of training, `final_eval_return`: the score without the upward bias of a maximum
+    over evaluations), "of_scripted" (the re-evaluation's mean margin over random as a fraction of scripted -
+    random: 1 = as good as the scripted policy), "verdict" (of the margin above 0)}. Tasks and levels are in
+    `expected_levels`' order; its levels with no rows appear with n = 0 (inconclusive)."""
     mine = [r for r in _own_level(rows) if (r["sensors"], r["task_inputs"]) == (sensors, task_inputs)]
     cells: dict[tuple[Task, int], list[dict]] = defaultdict(list)
     for r in mine:
@@ -153,7 +160,7 @@ def learning(rows: Sequence[dict], expected_levels: Mapping[Task, Sequence[int]]
     for task, levels in (expected_levels or {}).items():
         for level in levels:
             cells.setdefault((task, level), [])
-    order = {task: i for i, task in enumerate(dict.fromkeys(task for task, _ in cells))}  # the rows' task order
+    order = {task: i for i, task in enumerate(_tasks(mine, expected_levels or ()))}
     out = []
     for (task, level), members in sorted(cells.items(), key=lambda item: (order[item[0][0]], item[0][1])):
         score = Estimate.of(r[metric] for r in members)
@@ -161,10 +168,12 @@ def learning(rows: Sequence[dict], expected_levels: Mapping[Task, Sequence[int]]
         scripted = Estimate.of(r["ref_scripted_return"] for r in members).mean
         margin = Estimate.of(r[metric] - r["ref_random_return"] for r in members
                              if r[metric] is not None and r["ref_random_return"] is not None)
-        of_scripted = (margin.mean / (scripted - random)
-                       if None not in (margin.mean, scripted, random) and scripted != random else None)
+        reevaluated = Estimate.of(r.get(REEVALUATED) for r in members)
+        of_scripted = ((reevaluated.mean - random) / (scripted - random)
+                       if None not in (reevaluated.mean, scripted, random) and scripted != random else None)
         out.append({"task": task, "level": level, "score": score, "random": random, "scripted": scripted,
-                    "margin": margin, "of_scripted": of_scripted, "verdict": verdict(margin, "above")})
+                    "margin": margin, "reevaluated": reevaluated, "of_scripted": of_scripted,
+                    "verdict": verdict(margin, "above")})
     return out
 
 
@@ -194,31 +203,41 @@ def trend(estimate: Estimate) -> str:
 
 # ---- (ii) robustness ------------------------------------------------------------------------------------------
 
-def robustness_ratios(rows: Sequence[dict], policy: str = "final") -> dict[Task, dict]:
-    """Claim (ii) per task from exp2 rows (module docstring): {"ratio": Estimate over seeds of the mean
-    random-normalised off-level / on-level score of `policy` ("best" or "final"), "excluded": the (level,
-    seed) pairs left out because their on-level score does not beat random, "verdict" (lower CI end above
-    ROBUST_FRACTION)}."""
+def robustness_ratios(rows: Sequence[dict], policy: str = "final",
+                      expected_levels: Mapping[Task, Sequence[int]] | None = None) -> dict[Task, dict]:
+    """Claim (ii) per task from exp2 rows (module docstring): {"ratio": Estimate over seeds of the
+    random-normalised off-level / on-level score of `policy` ("best" or "final"), per seed the ratio of the
+    summed margins over random; "excluded": the (level, seed) pairs left out because their on-level score does
+    not beat random; "missing": the trained levels of `expected_levels` with no rows; "verdict" (lower CI end
+    above ROBUST_FRACTION; inconclusive while a level is missing)}. Tasks of `expected_levels` with no rows
+    appear with n = 0."""
     if policy not in ("best", "final"):
         raise ValueError(f"policy must be 'best' or 'final', not {policy!r}")
     metric = f"{policy}_policy_return"
+    expected = expected_levels or {}
     out = {}
-    for task in _tasks(rows):
+    for task in _tasks(rows, expected):
         cells = {(r["level"], r["seed"], r["eval_level"]): r for r in rows
                  if (r["domain"], r["task"]) == task and r[metric] is not None and r["ref_random_return"] is not None}
-        per_seed: dict[int, list[float]] = defaultdict(list)
+        off: dict[int, float] = defaultdict(float)  # per seed: the summed off-level margins ...
+        on_sum: dict[int, float] = defaultdict(float)  # ... and the on-level margins they are measured against
         excluded = []
         for (level, seed, eval_level), on in sorted(cells.items()):
             if eval_level != level:
                 continue
-            denominator = on[metric] - on["ref_random_return"]
-            if denominator <= 0:
+            on_margin = on[metric] - on["ref_random_return"]
+            if on_margin <= 0:
                 excluded.append((level, seed))
                 continue
-            per_seed[seed] += [(cells[k][metric] - cells[k]["ref_random_return"]) / denominator
-                               for k in cells if k[:2] == (level, seed) and k[2] != level]
-        ratio = Estimate.of(sum(v) / len(v) for v in per_seed.values() if v)
-        out[task] = {"ratio": ratio, "excluded": excluded, "verdict": verdict(ratio, "above", ROBUST_FRACTION)}
+            margins = [cells[k][metric] - cells[k]["ref_random_return"]
+                       for k in cells if k[:2] == (level, seed) and k[2] != level]
+            off[seed] += sum(margins)
+            on_sum[seed] += on_margin * len(margins)
+        ratio = Estimate.of(off[seed] / on_sum[seed] for seed in sorted(on_sum) if on_sum[seed] > 0)
+        trained = {level for level, _, _ in cells}
+        missing = [level for level in expected.get(task, ()) if level not in trained]
+        result = INCONCLUSIVE if missing else verdict(ratio, "above", ROBUST_FRACTION)
+        out[task] = {"ratio": ratio, "excluded": excluded, "missing": missing, "verdict": result}
     return out
 
 

@@ -32,7 +32,18 @@ import numpy as np
 from analysis.experiments.definitions import ALL_LEVELS
 from analysis.figure import colour
 
-LEVEL_LABEL = "flexibility level (0 rigid; 1-8 spring period 0.05-0.5 s)"
+
+def level_label(domain: str, prefix: str = "flexibility level") -> str:
+    """The x label of a level axis, with the robot's spring periods (seconds) at levels 1 and 8: the arm's
+    ladder (`flexsuite.levels`), or the ant's compressed one (`flexsuite.entities.ant.ball_period`)."""
+    from flexsuite.levels import FLOPPIEST_PERIOD, STIFFEST_PERIOD
+
+    floppiest = FLOPPIEST_PERIOD
+    if domain == "flex_ant":
+        from flexsuite.entities.ant import ANT_FLOPPIEST_PERIOD as floppiest
+    return f"{prefix} (0 rigid; 1-8 spring period {STIFFEST_PERIOD:g}-{floppiest:g} s)"
+
+
 RETURN_LABEL = "return (sum of rewards per episode)"
 REFERENCE_STYLES = (("zero", ":"), ("random", "--"), ("scripted", "-"))
 TASK_INPUTS = ("tip", "goal")
@@ -86,11 +97,12 @@ def _references(ax, rows: Sequence[dict], x: str, names: Sequence[str]) -> None:
         by_x = {r[x]: r[f"ref_{name}_return_mean"] for r in rows}
         if values and all(by_x.get(v) is not None for v in values):
             ax.plot(values, [by_x[v] for v in values], color="0.6", linestyle=style, linewidth=1,
+                    marker="_" if len(values) == 1 else None, markersize=14,  # one level: a tick, not a line
                     label=f"{name} policy")
 
 
-def _label_axes(ax, title: str, xlabel: str = LEVEL_LABEL, ylabel: str = RETURN_LABEL) -> None:
-    ax.set(title=title, xlabel=xlabel, ylabel=ylabel, xticks=list(ALL_LEVELS),
+def _label_axes(ax, title: str, domain: str, ylabel: str = RETURN_LABEL, prefix: str = "flexibility level") -> None:
+    ax.set(title=title, xlabel=level_label(domain, prefix), ylabel=ylabel, xticks=list(ALL_LEVELS),
            xlim=(min(ALL_LEVELS) - 0.5, max(ALL_LEVELS) + 0.5))
     ax.xaxis.label.set_fontsize(7)
 
@@ -111,7 +123,7 @@ def plot_performance(aggregate: Sequence[dict], path: Path | str | None = None):
             _band_line(ax, line, "level", "best_eval_return", _variant_label(sensors, inputs),
                        color=colour(sensors), linestyle="--" if inputs == "goal" else "-")
         _references(ax, mine, "level", ("zero", "random", "scripted"))
-        _label_axes(ax, f"{domain}/{task}", ylabel="best mean eval return (per episode)")
+        _label_axes(ax, f"{domain}/{task}", domain, ylabel="best mean eval return (per episode)")
         ax.legend(fontsize=7)
     return _finish(fig, path)
 
@@ -135,8 +147,7 @@ def plot_robustness_lines(aggregate: Sequence[dict], path: Path | str | None = N
             ax.plot([r["eval_level"] for r in line], [r[f"{metric}_mean"] for r in line], linestyle="--",
                     linewidth=1, color=cmap(level / max(ALL_LEVELS)), label=f"trained at {level}")
         _references(ax, [r for r in mine if r["level"] == trained[0]], "eval_level", ("random", "scripted"))
-        _label_axes(ax, f"{domain}/{task}: {policy} policy",
-                    xlabel="evaluated at flexibility level (0 rigid; 1-8 spring period 0.05-0.5 s)")
+        _label_axes(ax, f"{domain}/{task}: {policy} policy", domain, prefix="evaluated at flexibility level")
         ax.legend(fontsize=6, ncol=2)
     return _finish(fig, path)
 
@@ -184,7 +195,7 @@ def plot_sensors(aggregate: Sequence[dict], path: Path | str | None = None):
             for sensors in dict.fromkeys(r["sensors"] for r in mine):
                 _band_line(ax, [r for r in mine if r["sensors"] == sensors], "level", "best_eval_return",
                            sensors, color=colour(sensors))
-            _label_axes(ax, f"{domain}/{task}, {inputs} inputs", ylabel="best mean eval return (per episode)")
+            _label_axes(ax, f"{domain}/{task}, {inputs} inputs", domain, ylabel="best mean eval return (per episode)")
             if mine:
                 ax.legend(fontsize=7)
             else:

@@ -40,6 +40,7 @@ class Job:
     run: RunSpec | None = None
     run_dir: Path | None = None
     cell: tuple[str, str, int] | None = None
+    owner: str = ""  # the experiment whose folder holds the result (a required experiment's, or the sweep's)
 
     @property
     def done(self) -> bool:
@@ -75,21 +76,22 @@ def jobs(sweep: Sweep, root: Path) -> list[Job]:
     for name, cell in (*own, *sweep.inherited_references):
         home = folder if name is None else sweep.folder(root, name)
         key = ("reference-{}-{}-flex{}" if name is None else f"reference-{name}-" + "{}-{}-flex{}").format(*cell)
-        out.append(Job("reference", key, reference_path(home, cell), home / "failures" / f"{key}.json", cell=cell))
+        out.append(Job("reference", key, reference_path(home, cell), home / "failures" / f"{key}.json", cell=cell,
+                       owner=name or sweep.experiment.name))
     for run in sweep.runs:
         run_dir = sweep.run_dir(root, run)
         out.append(Job("train", f"train-{run.name}", run_dir / "summary.json",
                        sweep.folder(root, run.experiment) / "failures" / f"train-{run.name}.json", run=run,
-                       run_dir=run_dir))
+                       run_dir=run_dir, owner=run.experiment))
     evaluations = [(sweep.experiment.name, run) for run in sweep.evaluations]
     for name, run in (*sweep.inherited, *evaluations):
         key, home = f"robustness-{run.name}", sweep.folder(root, name)
         out.append(Job("robustness", key, robustness_path(home, run), home / "failures" / f"{key}.json",
-                       run=run, run_dir=sweep.run_dir(root, run)))
+                       run=run, run_dir=sweep.run_dir(root, run), owner=name))
     for cell in sweep.information:
         key = f"information-{cell[0]}-flex{cell[2]}"
         out.append(Job("information", key, information_path(folder, cell), folder / "failures" / f"{key}.json",
-                       cell=cell))
+                       cell=cell, owner=sweep.experiment.name))
     return out
 
 
@@ -149,11 +151,16 @@ def run_times(sweep: Sweep, root: Path) -> dict[str, list[float]]:
 
 
 def status(sweep: Sweep, root: Path) -> dict:
-    """Counts of the sweep's jobs per kind and state (done, failed, started, pending), the failed jobs with
-    their errors, and the other versions' folders."""
+    """Counts of the sweep's jobs per kind and state (done, failed, started, pending), and ("own") of those
+    the experiment's own (not a required experiment's) per kind ({"done", "total"}); the failed jobs with their
+    errors, the other versions' folders and the finished runs' times (`run_times`)."""
     counts = {kind: {"done": 0, "failed": 0, "started": 0, "pending": 0} for kind in KINDS}
+    own = {kind: {"done": 0, "total": 0} for kind in KINDS}
     failed = []
     for job in jobs(sweep, root):
+        if job.owner == sweep.experiment.name:
+            own[job.kind]["total"] += 1
+            own[job.kind]["done"] += job.done
         if job.done:
             state = "done"
         elif job.failure.exists():
@@ -164,5 +171,5 @@ def status(sweep: Sweep, root: Path) -> dict:
         else:
             state = "pending"
         counts[job.kind][state] += 1
-    return {"counts": counts, "failed": failed, "other_versions": other_versions(sweep, root),
+    return {"counts": counts, "own": own, "failed": failed, "other_versions": other_versions(sweep, root),
             "run_times": run_times(sweep, root)}

@@ -60,9 +60,17 @@ def seed_differences(rows: list[dict], baseline: str, policy: str = "best") -> d
     return {seed: float(np.mean(d)) for seed, d in sorted(per_seed.items())}
 
 
+def paired_levels(rows: list[dict], baseline: str, policy: str = "best") -> list[int]:
+    """The evaluation levels at which the randomised policy and `baseline` both have a return."""
+    metric = f"{policy}_policy_return"
+    return sorted({r["eval_level"] for r in rows
+                   if r.get(metric) is not None and r.get(f"{baseline}_{metric}") is not None})
+
+
 def summary_lines(table: list[dict], policy: str = "best") -> list[str]:
     """Markdown lines: per task, the mean over evaluation levels of randomised minus on-level and randomised
-    minus the fixed-level average (`seed_differences`), as mean +- the 95% t interval over seeds (n seeds)."""
+    minus the fixed-level average (`seed_differences`; above 0: the randomised policy earns more), as mean +-
+    the 95% t interval over seeds (n seeds), with the number of evaluation levels averaged."""
     lines = []
     for task, rows in _tasks(table).items():
         parts = []
@@ -73,9 +81,14 @@ def summary_lines(table: list[dict], policy: str = "best") -> list[str]:
                 continue
             mean, ci = t_interval(diffs)
             spread = "" if ci is None else f" +- {ci:.1f}"
-            parts.append(f"minus the {name} {mean:+.1f}{spread} (n = {len(diffs)} seeds)")
+            levels = len(paired_levels(rows, baseline, policy))
+            parts.append(f"minus the {name} {mean:+.1f}{spread} (n = {len(diffs)} seeds, {levels} levels)")
         lines.append(f"- {task}, {policy} policy: randomised " + "; ".join(parts))
     return lines
+
+
+SIGN_NOTE = ("Differences of undiscounted returns, randomised minus fixed-level, averaged over the evaluation "
+             "levels: above 0, the policy trained across flexibility earns more.")
 
 
 def level_curves(rows: list[dict], policy: str = "best") -> dict[str, dict]:
@@ -97,7 +110,7 @@ def level_curves(rows: list[dict], policy: str = "best") -> dict[str, dict]:
     return out
 
 
-def plot_randomised(table: list[dict], path: Path, policy: str = "best") -> Path:
+def plot_randomised(table: list[dict], path: Path, policy: str = "final") -> Path:
     """One panel per task: x the evaluation level, the randomised policy's mean return over seeds with a
     one-std band, the on-level fixed policies (markers) and the fixed-level average (dashed); written to
     `path` (PNG)."""
@@ -134,4 +147,4 @@ def write_outputs(table: list[dict], folder: Path) -> tuple[Path, list[str]]:
     """The figure (`RANDOMISED_PNG` in `folder`, the sweep's) and the summary lines of the best and final
     policies, from exp4's per-run table (`analysis.experiments.tables`, as written and read back)."""
     png = plot_randomised(table, Path(folder) / RANDOMISED_PNG)
-    return png, [line for policy in POLICIES for line in summary_lines(table, policy)]
+    return png, [SIGN_NOTE, "", *(line for policy in POLICIES for line in summary_lines(table, policy))]

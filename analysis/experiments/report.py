@@ -61,7 +61,8 @@ def _with_ci(row: dict, metric: str) -> str:
 
 # (column title, metric, shown as: "ci" mean +- CI, "rate" a mean with 2 digits)
 _COLUMNS = {
-    False: (("best eval return", "best_eval_return", "ci"), ("final return", "final_eval_return", "ci"),
+    False: (("best eval return", "best_eval_return", "ci"),
+            ("best policy, 100-episode re-evaluation", "final_eval_return", "ci"),
             ("success", "final_success_rate", "rate")),
     True: (("best policy", "best_policy_return", "ci"), ("final policy", "final_policy_return", "ci"),
            ("best success", "best_policy_success_rate", "rate")),
@@ -75,7 +76,8 @@ def markdown_table(aggregate: list[dict], robustness: bool) -> str:
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in aggregate:
         values = [_with_ci(r, m) if how == "ci" else _number(r[f"{m}_mean"], 2) for _, m, how in columns]
-        cells = [f"{r['domain']}/{r['task']}", str(r["level"]), r["sensors"], r["task_inputs"], str(r["eval_level"]),
+        level = r["level"] if r["level"] is not None else r.get("flex_range")  # exp4: the range it drew from
+        cells = [f"{r['domain']}/{r['task']}", str(level), r["sensors"], r["task_inputs"], str(r["eval_level"]),
                  *values, _number(r["ref_scripted_return_mean"]), str(r["best_eval_return_n"])]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -119,8 +121,12 @@ def _status_lines(res: Results) -> list[str]:
     lines = []
     for kind, counts in res.state["counts"].items():
         if sum(counts.values()):
-            lines.append(f"- {kind}: {counts['done']} of {sum(counts.values())} done, {counts['failed']} failed"
-                         + (f" ({RUN_TIME_NOTE}):" if kind == "train" and res.state["run_times"] else ""))
+            total, own = sum(counts.values()), res.state["own"][kind]
+            mine = ("" if own["total"] == total else " (all the required experiments')" if not own["total"] else
+                    f" ({res.sweep.experiment.name}'s own: {own['done']} of {own['total']}; the others are the "
+                    "required experiments')")
+            lines.append(f"- {kind}: {counts['done']} of {total} done, {counts['failed']} failed{mine}"
+                         + (f"; run times ({RUN_TIME_NOTE}):" if kind == "train" and res.state["run_times"] else ""))
             if kind == "train":
                 lines += [f"  - {task}: {run_time_text(times)}" for task, times in res.state["run_times"].items()]
     return lines + [f"- failed: {key}: {error}" for key, error in res.state["failed"]]
@@ -146,8 +152,9 @@ def experiment_section(res: Results, base: Path) -> list[str]:
     if res.extra:
         png, *summary = res.extra
         link = Path(os.path.relpath(res.folder / png, base)).as_posix()
-        lines += [f"![{png}]({link})", "", "*The policy trained across flexibility levels "
-                  f"{exp.flex_range[0]}-{exp.flex_range[1]} beside the fixed-level ones, at every evaluation level.*",
+        lines += [f"![{png}]({link})", "", "*The final policy trained across flexibility levels "
+                  f"{exp.flex_range[0]}-{exp.flex_range[1]} beside the fixed-level final policies, at every evaluation "
+                  "level.*",
                   "", *summary, ""]
     lines += ["Mean over seeds +- the half-width of the 95% t interval; returns are undiscounted episode returns; "
               "the scripted reference is flexsuite.baselines' PD / open-loop throw / trot.", "",
@@ -172,18 +179,23 @@ LEARNING_TEXT = (
     "joint-angle sensors. Our statistic: at each level the score (the best mean evaluation return over training, "
     "the paper's representative score; a maximum over evaluations, so biased upwards) minus the random policy's "
     "mean return at that level, per seed; its mean and 95% CI. A level supports the claim when the CI is above 0; "
-    "a task when every level does (any level below random: not supported). \"of scripted\": the mean margin as a "
-    "fraction of the scripted policy's.")
+    "a task when every level does (any level below random: not supported). Beside it, without that bias: the "
+    "best policy re-evaluated on the final episodes after training (\"re-evaluated\"), and its margin over random "
+    "as a fraction of the scripted policy's (\"of scripted\": 1 = as good as the scripted policy). A task the "
+    "scale trains at level 0 only (rigid) says nothing about flexibility: its row in the trend table says so.")
 ROBUSTNESS_TEXT = (
     "The paper: policies from the end of training \"were able to adapt robustly and earn a total reward similar "
     "to the reward received on the task they were trained on\". Returns of reach and stay are negative (costs), so "
-    "a raw ratio means nothing: each score is normalised against the random policy at its evaluation level, r = "
-    "(score off-level - random there) / (score on-level - random there) (1: as good off-level as on-level; 0: no "
-    "better than random). Per seed, r's mean over the trained levels and the 8 other evaluation levels; its mean "
-    "and 95% CI over seeds. Trained levels whose on-level score does not beat random are left out (counted). "
+    "a raw ratio means nothing: each score is normalised against the random policy, r = (score of the policy "
+    "trained at L, evaluated at E - random at E) / (its score at L - random at L) (1: as good off-level as "
+    "on-level; 0: no better than random). Per seed, the ratio of those margins summed over the trained levels and "
+    "the 8 other evaluation levels (r averaged with each level weighted by its on-level margin, so a level that "
+    "barely beats random at its own level cannot blow the ratio up); its mean and 95% CI over seeds. Trained "
+    "levels whose on-level score does not beat random are left out (counted). "
     f"Supported when the CI is above {claims.ROBUST_FRACTION} (off-level keeps at least "
-    f"{claims.ROBUST_FRACTION:.0%} of the on-level margin), not supported when below it. The verdict is the final "
-    "policy's (the paper's); the best policy's ratio beside it.")
+    f"{claims.ROBUST_FRACTION:.0%} of the on-level margin), not supported when below it, inconclusive while a "
+    "trained level has no results (\"missing\"). The verdict is the final policy's (the paper's); the best "
+    "policy's ratio beside it.")
 SENSORS_TEXT = (
     "The paper: \"Policy search performs at least as well if not better with joint angles, when compared to "
     "performance with the addition of IMU sensors.\" Our statistic: the paired difference of the score (same task, "
@@ -198,31 +210,57 @@ HIDING_TEXT = (
 TREND_TEXT = (
     "The trend: the least-squares slope of the score on the level per seed (return per level), its mean and 95% CI "
     "over seeds (the paper: a small decline for Reacher and Thrower, flat for Reacher Stay and Ant).")
+REFERENCE_NOTE = (
+    "The random and scripted references are means over {episodes} episodes at each level; their own uncertainty "
+    "is not in these intervals, which are over training seeds only.")
+NO_DATA = "no data yet (inconclusive)"
 DIFFERENCE_HEAD = ("task", "difference", "mean [95% CI] (n pairs)")
 
 
 def claim_learning(res: Results) -> tuple[str, list[str]]:
     """Claim (i) from exp1's rows: its verdict and its tables."""
-    rows = claims.learning(res.rows, res.sweep.scale.levels_for("exp1"))
+    expected = res.sweep.scale.levels_for("exp1")
+    rows = claims.learning(res.rows, expected)
     slopes = claims.level_slopes(res.rows)
     tasks = list(dict.fromkeys(r["task"] for r in rows))
     per_task = {t: claims.combine_all(r["verdict"] for r in rows if r["task"] == t) for t in tasks}
     body = [[_task(r["task"]), str(r["level"]), r["score"].text(1), _number(r["random"]), _number(r["scripted"]),
-             r["margin"].text(1), _number(r["of_scripted"], 2), r["verdict"]] for r in rows]
-    trend = [[_task(t), slopes[t].text(2) if t in slopes else "no data",
+             r["margin"].text(1), r["reevaluated"].text(1), _number(r["of_scripted"], 2),
+             r["verdict"] if r["margin"].n else NO_DATA] for r in rows]
+    trend = [[_task(t), _levels_text(expected.get(t, ())),
+              slopes[t].text(2) if t in slopes and slopes[t].n else "no data",
               claims.trend(slopes.get(t, Estimate(None, None, 0))), per_task[t]] for t in tasks]
     return claims.combine_all(per_task.values()), [
-        *_table(["task", "level", "score", "random", "scripted", "score - random", "of scripted", "verdict"], body),
-        "", TREND_TEXT, "", *_table(["task", "slope (per level)", "trend", "task verdict"], trend)]
+        *_table(["task", "level", "score", "random", "scripted", "score - random", "re-evaluated", "of scripted",
+                 "verdict"], body),
+        "", TREND_TEXT, "", *_table(["task", "levels trained", "slope (per level)", "trend", "task verdict"], trend),
+        "", REFERENCE_NOTE.format(episodes=res.sweep.scale.reference_episodes)]
+
+
+def _levels_text(levels: Sequence[int]) -> str:
+    """A task's trained levels: "0-8", "0, 4, 8", or "0 only (rigid: flexibility not tested)"."""
+    levels = sorted(levels)
+    if not levels:
+        return "-"
+    if levels == [0]:
+        return "0 only (rigid: flexibility not tested)"
+    if levels == list(range(levels[0], levels[-1] + 1)) and len(levels) > 2:
+        return f"{levels[0]}-{levels[-1]}"
+    return ", ".join(map(str, levels))
 
 
 def claim_robustness(res: Results) -> tuple[str, list[str]]:
     """Claim (ii) from exp2's rows: its verdict and its table."""
-    final, best = claims.robustness_ratios(res.rows, "final"), claims.robustness_ratios(res.rows, "best")
-    body = [[_task(t), final[t]["ratio"].text(2), str(len(final[t]["excluded"])), best[t]["ratio"].text(2),
-             final[t]["verdict"]] for t in final]
-    head = ["task", "final policy: off / on", "left out (level, seed)", "best policy: off / on", "verdict"]
-    return claims.combine_all(r["verdict"] for r in final.values()), _table(head, body)
+    expected = res.sweep.scale.levels_for("exp1")  # exp2 evaluates exp1's runs
+    final = claims.robustness_ratios(res.rows, "final", expected)
+    best = claims.robustness_ratios(res.rows, "best", expected)
+    body = [[_task(t), final[t]["ratio"].text(2), str(len(final[t]["excluded"])),
+             ", ".join(map(str, final[t]["missing"])) or "none", best[t]["ratio"].text(2),
+             final[t]["verdict"] if final[t]["ratio"].n else NO_DATA] for t in final]
+    head = ["task", "final policy: off / on", "left out (level, seed)", "missing levels", "best policy: off / on",
+            "verdict"]
+    return claims.combine_all(r["verdict"] for r in final.values()), [
+        *_table(head, body), "", REFERENCE_NOTE.format(episodes=res.sweep.scale.reference_episodes)]
 
 
 _SIGN = {"below": "below 0", "above": "above 0", "contains": "CI contains 0", None: claims.INCONCLUSIVE}
