@@ -313,3 +313,18 @@ def test_the_level_axis_names_each_robots_own_spring_periods():
     assert figures.level_label("flex_reacher") == "flexibility level (0 rigid; 1-8 spring period 0.05-0.5 s)"
     assert figures.level_label("flex_ant", "evaluated at flexibility level") == (
         f"evaluated at flexibility level (0 rigid; 1-8 spring period 0.05-{ANT_FLOPPIEST_PERIOD:g} s)")
+
+
+def test_a_task_at_one_level_draws_its_references_as_short_segments_in_their_styles():
+    row = {"domain": "flex_ant", "task": "walk", "level": 0, "sensors": "angles", "task_inputs": "tip",
+           "eval_level": 0, "best_eval_return_mean": 480.0, "best_eval_return_std": 90.0,
+           "ref_zero_return_mean": 200.0, "ref_random_return_mean": 190.0, "ref_scripted_return_mean": 294.0}
+    fig = figures.plot_performance([row])
+    (ax,) = fig.axes
+    lines = {line.get_label(): line for line in ax.get_lines()}
+    for name, style in (("zero", ":"), ("random", "--"), ("scripted", "-")):
+        line = lines[f"{name} policy"]
+        assert list(line.get_xdata()) == [-0.35, 0.35]
+        assert list(line.get_ydata()) == [row[f"ref_{name}_return_mean"]] * 2
+        assert line.get_linestyle() == style
+    assert "0.05-0.18 s" in ax.get_xlabel()

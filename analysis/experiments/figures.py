@@ -96,9 +96,10 @@ def _references(ax, rows: Sequence[dict], x: str, names: Sequence[str]) -> None:
             continue
         by_x = {r[x]: r[f"ref_{name}_return_mean"] for r in rows}
         if values and all(by_x.get(v) is not None for v in values):
-            ax.plot(values, [by_x[v] for v in values], color="0.6", linestyle=style, linewidth=1,
-                    marker="_" if len(values) == 1 else None, markersize=14,  # one level: a tick, not a line
-                    label=f"{name} policy")
+            xs, ys = values, [by_x[v] for v in values]
+            if len(values) == 1:  # one level: a short segment in the reference's style, not an invisible point
+                xs, ys = [values[0] - 0.35, values[0] + 0.35], ys * 2
+            ax.plot(xs, ys, color="0.6", linestyle=style, linewidth=1, label=f"{name} policy")
 
 
 def _label_axes(ax, title: str, domain: str, ylabel: str = RETURN_LABEL, prefix: str = "flexibility level") -> None:
