@@ -47,7 +47,7 @@ SUPPORTED, NOT_SUPPORTED, INCONCLUSIVE = "supported", "not supported", "inconclu
 VERDICTS = (SUPPORTED, NOT_SUPPORTED, INCONCLUSIVE)
 ROBUST_FRACTION = 0.9  # (ii): off-level policies keep at least 90% of their on-level margin over random
 SCORE = "best_eval_return"
-REEVALUATED = "final_eval_return"  # the best policy re-evaluated on the final episodes (100) after training
+REEVALUATED = "final_eval_return"  # the best policy re-evaluated on the run's final episodes after training
 BASE_SENSORS = "angles"
 
 Task = tuple[str, str]
@@ -148,11 +148,12 @@ def learning(rows: Sequence[dict], expected_levels: Mapping[Task, Sequence[int]]
              metric: str = SCORE, sensors: str = BASE_SENSORS, task_inputs: str = "tip") -> list[dict]:
     """Claim (i) per task and level, from `sensors` / `task_inputs` rows: {"task", "level", "score" (Estimate
     of `metric`), "random", "scripted" (the references' mean returns at the level, None if absent), "margin"
-    (Estimate of metric - random per seed), "reevaluated" (Estimate of the best policy's 100-episode
-    re-evaluation at the end of training, `final_eval_return`: the score without the upward bias of a maximum
-    over evaluations), "of_scripted" (the re-evaluation's mean margin over random as a fraction of scripted -
-    random: 1 = as good as the scripted policy), "verdict" (of the margin above 0)}. Tasks and levels are in
-    `expected_levels`' order; its levels with no rows appear with n = 0 (inconclusive)."""
+    (Estimate of metric - random per seed), "reevaluated" (Estimate of `final_eval_return`, the best
+    policy re-evaluated on the run's `Config.final_eval_episodes` after training: the score without the upward
+    bias of a maximum over evaluations), "of_scripted" (the re-evaluation's mean margin over random as a
+    fraction of scripted - random: 1 = as good as the scripted policy), "verdict" (of the margin above 0)}.
+    Tasks and levels are in `expected_levels`' order; its levels with no rows appear with n = 0
+    (inconclusive)."""
     mine = [r for r in _own_level(rows) if (r["sensors"], r["task_inputs"]) == (sensors, task_inputs)]
     cells: dict[tuple[Task, int], list[dict]] = defaultdict(list)
     for r in mine:

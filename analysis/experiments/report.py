@@ -62,7 +62,7 @@ def _with_ci(row: dict, metric: str) -> str:
 # (column title, metric, shown as: "ci" mean +- CI, "rate" a mean with 2 digits)
 _COLUMNS = {
     False: (("best eval return", "best_eval_return", "ci"),
-            ("best policy, 100-episode re-evaluation", "final_eval_return", "ci"),
+            ("best policy re-evaluated", "final_eval_return", "ci"),
             ("success", "final_success_rate", "rate")),
     True: (("best policy", "best_policy_return", "ci"), ("final policy", "final_policy_return", "ci"),
            ("best success", "best_policy_success_rate", "rate")),
@@ -180,7 +180,8 @@ LEARNING_TEXT = (
     "the paper's representative score; a maximum over evaluations, so biased upwards) minus the random policy's "
     "mean return at that level, per seed; its mean and 95% CI. A level supports the claim when the CI is above 0; "
     "a task when every level does (any level below random: not supported). Beside it, without that bias: the "
-    "best policy re-evaluated on the final episodes after training (\"re-evaluated\"), and its margin over random "
+    "best policy re-evaluated on the run's final evaluation episodes after training (\"re-evaluated\"; 100 at "
+    "scales laptop and paper), and its margin over random "
     "as a fraction of the scripted policy's (\"of scripted\": 1 = as good as the scripted policy). A task the "
     "scale trains at level 0 only (rigid) says nothing about flexibility: its row in the trend table says so.")
 ROBUSTNESS_TEXT = (
