@@ -112,11 +112,11 @@ def test_every_scale_defines_a_budget_for_each_task_it_runs_and_the_paper_grid_i
     assert all(laptop.levels[t] == ALL_LEVELS for t in definitions.ARM_TASKS) and len(laptop.seeds) == 3
     assert all(laptop.budgets[t].steps == 50_000 for t in definitions.ARM_TASKS)
     assert laptop.budgets[definitions.WALK].steps == 300_000 and laptop.levels[definitions.WALK] == (0,)
-    # exp3 at laptop: reach and stay only, at levels 0, 4, 8, each with the 5 variants exp1 does not train
-    assert laptop.levels_for("exp3") == {REACH: (0, 4, 8), definitions.STAY: (0, 4, 8)}
+    # exp3 at laptop: reach and stay only, at levels 0 and 8, each with the 5 variants exp1 does not train
+    assert laptop.levels_for("exp3") == {REACH: (0, 8), definitions.STAY: (0, 8)}
     assert laptop.levels_for("exp1") == laptop.levels
     laptop3 = [r for r in build_sweep("exp3", "laptop").runs if r.experiment == "exp3"]
-    assert len(laptop3) == 2 * 3 * 5 * 3 and {r.task for r in laptop3} == {REACH, definitions.STAY}
+    assert len(laptop3) == 2 * 2 * 5 * 3 and {r.task for r in laptop3} == {REACH, definitions.STAY}
     sensors = {s for name in ("exp1", "exp3") for s, _ in definitions.EXPERIMENTS[name].variants_for(REACH)}
     assert sensors == {"angles", "imu", "both"}
     exp3 = build_sweep("exp3", "paper")
@@ -537,12 +537,12 @@ def test_exp3_has_one_information_job_per_robot_and_level_and_exp1_exp2_keep_the
 
     laptop = build_sweep("exp3", "laptop")
     # reach and stay share the arm: one robot, at exp3's levels, sampling its information task
-    assert laptop.information == tuple(("flex_reacher", "stay", lv) for lv in (0, 4, 8))
+    assert laptop.information == tuple(("flex_reacher", "stay", lv) for lv in (0, 8))
     assert laptop.scale.information.samples == 200_000
     smoke = build_sweep("exp3", "smoke")
     assert {c[0] for c in smoke.information} == {"flex_reacher", "flex_thrower", "flex_ant"}
     assert len(smoke.information) == 6 and len(build_sweep("exp3", "paper").information) == 27
-    assert [job.kind for job in layout.jobs(laptop, Path("r"))].count("information") == 3
+    assert [job.kind for job in layout.jobs(laptop, Path("r"))].count("information") == 2
     # exp1 and exp2 have none, and their laptop versions are those of the results already there
     assert build_sweep("exp1", "laptop").information == build_sweep("exp2", "laptop").information == ()
     assert build_sweep("exp1", "laptop").version == "3b8e2d5032"

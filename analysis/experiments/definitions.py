@@ -3,7 +3,7 @@
     from analysis.experiments.definitions import EXPERIMENTS, SCALES
     EXPERIMENTS["exp1"].variants_for(("flex_ant", "walk"))      # (("angles", "tip"),)
     SCALES["laptop"].budgets[("flex_reacher", "stay")].steps    # 50000
-    SCALES["laptop"].levels_for("exp3")                         # reach and stay at levels 0, 4, 8
+    SCALES["laptop"].levels_for("exp3")                         # reach and stay at levels 0 and 8
 
 The paper's Experiments section:
 
@@ -211,14 +211,15 @@ SCALES: dict[str, Scale] = {s.name: s for s in (
     Scale("laptop", levels={REACH: ALL_LEVELS, STAY: ALL_LEVELS, THROW: ALL_LEVELS, WALK: (0,)},
           seeds=(0, 1, 2), budgets={REACH: _ARM_50K, STAY: _ARM_50K, THROW: _ARM_50K, WALK: _ANT_300K},
           eval_episodes=5, eval_every_episodes=10, final_eval_episodes=100, robustness_episodes=20,
-          reference_episodes=20, experiment_levels={"exp3": {REACH: (0, 4, 8), STAY: (0, 4, 8)}},
+          reference_episodes=20, experiment_levels={"exp3": {REACH: (0, 8), STAY: (0, 8)}},
           information=_MI_FULL,
           about="exp1: reach, stay and throw at all 9 levels and the ant at level 0, seeds 0-2 (81 arm runs of "
                 "50k steps, 3 ant runs of 300k); exp2: their best and final policies at all 9 levels, 20 "
-                "episodes each; exp3: reach and stay at levels 0, 4 and 8 with the 5 other sensor / input "
-                "variants, seeds 0-2 (90 runs of 50k). Estimated from docs/agents.md's runs (about 4 minutes "
-                "per 50k-step arm run and 27 per 300k-step ant run, one run per core): exp1 about 3.4 hours on "
-                "2 cores, exp2 minutes, exp3 about 3 hours"),
+                "episodes each; exp3: reach and stay at levels 0 (rigid) and 8 (floppiest) with the 5 other "
+                "sensor / input variants, seeds 0-2 (60 runs of 50k). Measured on 2 cores with two runs side by "
+                "side: a 50k-step arm run takes 4-5 minutes, so the sweep finishes one about every 2.3 minutes; "
+                "exp1's arm runs about 3.2 hours (the ant's 3 runs were trained beforehand: 27-76 minutes "
+                "each), exp2 minutes, exp3 about 2.3 hours"),
     Scale("paper", levels={t: ALL_LEVELS for t in TASKS}, seeds=tuple(range(20)),
           budgets={REACH: _ARM_100K, STAY: _STAY_300K, THROW: _ARM_100K, WALK: _ANT_500K},
           eval_episodes=100, eval_every_episodes=50, final_eval_episodes=100, robustness_episodes=100,
