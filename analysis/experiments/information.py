@@ -117,11 +117,9 @@ def plot_information(rows: Sequence[dict], path: Path | str | None = None):
     from matplotlib.patches import Patch
 
     from analysis.experiments.figures import pyplot
-
-    plt = pyplot()
-
     from analysis.figure import colour, title
 
+    plt = pyplot()
     raw, honest = _labels()
     robots = list(dict.fromkeys(r["robot"] for r in rows))
     if not robots:

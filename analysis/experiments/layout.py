@@ -138,30 +138,25 @@ def other_versions(sweep: Sweep, root: Path) -> list[Path]:
     return sorted(p for p in parent.glob(f"{sweep.scale.name}-*") if p.is_dir() and p.name != mine)
 
 
-def run_times(sweep: Sweep, root: Path) -> dict[str, list[float]]:
-    """The wall time (seconds) of each of the sweep's finished training runs by task ("domain/task"), in run
-    order: the run's own `train_time_s` (its training, evaluations and checkpoints, summed over the sessions it
-    was resumed in)."""
-    out: dict[str, list[float]] = {}
-    for run in sweep.runs:
-        path = sweep.run_dir(root, run) / "summary.json"
-        if path.exists():
-            out.setdefault(f"{run.cfg.domain}/{run.cfg.task}", []).append(read_json(path)["train_time_s"])
-    return out
-
-
 def status(sweep: Sweep, root: Path) -> dict:
     """Counts of the sweep's jobs per kind and state (done, failed, started, pending), and ("own") of those
     the experiment's own (not a required experiment's) per kind ({"done", "total"}); the failed jobs with their
-    errors, the other versions' folders and the finished runs' times (`run_times`)."""
+    errors, the other versions' folders, and ("run_times") the wall time in seconds of each finished training
+    run by task ("domain/task"), in run order: the run's own `train_time_s` (training, evaluations and
+    checkpoints, summed over the sessions it was resumed in)."""
     counts = {kind: {"done": 0, "failed": 0, "started": 0, "pending": 0} for kind in KINDS}
     own = {kind: {"done": 0, "total": 0} for kind in KINDS}
     failed = []
+    times: dict[str, list[float]] = {}
     for job in jobs(sweep, root):
+        done = job.done
         if job.owner == sweep.experiment.name:
             own[job.kind]["total"] += 1
-            own[job.kind]["done"] += job.done
-        if job.done:
+            own[job.kind]["done"] += done
+        if done and job.kind == "train":  # its result is the run's summary.json
+            task = f"{job.run.cfg.domain}/{job.run.cfg.task}"
+            times.setdefault(task, []).append(read_json(job.result)["train_time_s"])
+        if done:
             state = "done"
         elif job.failure.exists():
             state = "failed"
@@ -172,4 +167,4 @@ def status(sweep: Sweep, root: Path) -> dict:
             state = "pending"
         counts[job.kind][state] += 1
     return {"counts": counts, "own": own, "failed": failed, "other_versions": other_versions(sweep, root),
-            "run_times": run_times(sweep, root)}
+            "run_times": times}

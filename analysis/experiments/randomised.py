@@ -45,26 +45,29 @@ def t_interval(values: list[float]) -> tuple[float, float | None]:
     return stats["mean"], stats["ci95"]
 
 
-def seed_differences(rows: list[dict], baseline: str, policy: str = "best") -> dict[int, float]:
-    """Per seed, the mean over evaluation levels of (randomised return - `baseline`'s return), over the levels
-    where both exist; `baseline` is "on_level" or "fixed_mean". Seeds with no such level are left out."""
+def _paired(rows: list[dict], baseline: str, policy: str) -> list[tuple[dict, float]]:
+    """The rows where the randomised policy and `baseline` both have a return, each with randomised minus
+    baseline."""
     _check_policy(policy)
     if baseline not in BASELINES:
         raise ValueError(f"unknown baseline {baseline!r}; valid: {', '.join(BASELINES)}")
     metric = f"{policy}_policy_return"
+    return [(row, row[metric] - row[f"{baseline}_{metric}"]) for row in rows
+            if row.get(metric) is not None and row.get(f"{baseline}_{metric}") is not None]
+
+
+def seed_differences(rows: list[dict], baseline: str, policy: str = "best") -> dict[int, float]:
+    """Per seed, the mean over evaluation levels of (randomised return - `baseline`'s return), over the levels
+    where both exist; `baseline` is "on_level" or "fixed_mean". Seeds with no such level are left out."""
     per_seed: dict[int, list[float]] = defaultdict(list)
-    for row in rows:
-        other = row.get(f"{baseline}_{metric}")
-        if row.get(metric) is not None and other is not None:
-            per_seed[row["seed"]].append(row[metric] - other)
+    for row, difference in _paired(rows, baseline, policy):
+        per_seed[row["seed"]].append(difference)
     return {seed: float(np.mean(d)) for seed, d in sorted(per_seed.items())}
 
 
 def paired_levels(rows: list[dict], baseline: str, policy: str = "best") -> list[int]:
     """The evaluation levels at which the randomised policy and `baseline` both have a return."""
-    metric = f"{policy}_policy_return"
-    return sorted({r["eval_level"] for r in rows
-                   if r.get(metric) is not None and r.get(f"{baseline}_{metric}") is not None})
+    return sorted({row["eval_level"] for row, _ in _paired(rows, baseline, policy)})
 
 
 def summary_lines(table: list[dict], policy: str = "best") -> list[str]:

@@ -117,15 +117,24 @@ def results(sweep: Sweep, root: Path) -> Results:
     return res
 
 
+def _ownership(res: Results, kind: str, total: int) -> str:
+    """Which of a kind's `total` jobs are the experiment's own and which a required experiment's."""
+    own = res.state["own"][kind]
+    if own["total"] == total:
+        return ""
+    if not own["total"]:
+        return " (all the required experiments')"
+    return (f" ({res.sweep.experiment.name}'s own: {own['done']} of {own['total']}; the others are the required "
+            "experiments')")
+
+
 def _status_lines(res: Results) -> list[str]:
     lines = []
     for kind, counts in res.state["counts"].items():
         if sum(counts.values()):
-            total, own = sum(counts.values()), res.state["own"][kind]
-            mine = ("" if own["total"] == total else " (all the required experiments')" if not own["total"] else
-                    f" ({res.sweep.experiment.name}'s own: {own['done']} of {own['total']}; the others are the "
-                    "required experiments')")
-            lines.append(f"- {kind}: {counts['done']} of {total} done, {counts['failed']} failed{mine}"
+            total = sum(counts.values())
+            lines.append(f"- {kind}: {counts['done']} of {total} done, {counts['failed']} failed"
+                         f"{_ownership(res, kind, total)}"
                          + (f"; run times ({RUN_TIME_NOTE}):" if kind == "train" and res.state["run_times"] else ""))
             if kind == "train":
                 lines += [f"  - {task}: {run_time_text(times)}" for task, times in res.state["run_times"].items()]
