@@ -30,6 +30,7 @@ from collections.abc import Iterator, Mapping
 
 from dm_control import composer
 
+from flexsuite import stability
 from flexsuite.flexibility import check_payloads, episode_draws
 from flexsuite.seeding import check_random
 from flexsuite.sensors import DEFAULT_SENSORS, check_task_inputs, groups_for
@@ -135,8 +136,9 @@ def load(
 
     Raises:
       ValueError: for an unknown domain, task, task_kwargs key (or one that does not apply to the task),
-        flexibility level, sensor set, task inputs or ``random`` (`flexsuite.seeding.check_random`); the
-        message names the valid choices.
+        flexibility level, sensor set, task inputs or ``random`` (`flexsuite.seeding.check_random`), and for
+        a spring the physics timestep cannot integrate or a payload beyond the arm's bound
+        (`flexsuite.stability`); the message names the valid choices.
     """
     if domain_name not in _DOMAINS:
         raise ValueError(f"unknown domain {domain_name!r}; valid domains are {list(_DOMAINS)}.")
@@ -163,7 +165,15 @@ def load(
     specific = {name: value for name, value in specific.items() if name not in SPRING_DRAW_KWARGS}
     if draws is not None:
         specific["draws"] = draws
-    return factory(level, sensors, random=random, environment_kwargs=environment_kwargs, **specific)
+    env = factory(level, sensors, random=random, environment_kwargs=environment_kwargs, **specific)
+    payloads = specific.get("payload"), specific.get("payload_range")
+    if level.level is None or draws is not None or payloads != (None, None):  # the user's own spring or payload
+        try:
+            stability.check_load(env, level, draws, *payloads)
+        except ValueError:
+            env.close()
+            raise
+    return env
 
 
 def valid_task_kwargs(domain_name: str, task_name: str) -> list[str]:

@@ -259,3 +259,94 @@ def test_the_drawn_values_are_recorded_with_the_diagnostics(tmp_path):
         np.testing.assert_array_equal(logged, expected, err_msg=name)
     periods = [episode["rows"][0]["diag"]["flex_period"] for episode in truth]
     assert periods[0] != periods[1]  # a new spring each episode
+
+
+# ---- springs the timestep cannot integrate, absurd payloads: refused at load (`flexsuite.stability`) --------------
+
+def _release_grows(domain: str, task: str, period: float, damping_ratio: float, substeps: int = 2000) -> bool:
+    """A free release of the robot's springs set to `period` (bypassing the load check, as an episode's
+    `set_spring` writes them): True if MuJoCo's velocities end 10 times above the kick, or blow up (MuJoCo
+    then warns and resets the state)."""
+    env = suite.load(domain, task, task_kwargs=dict(flex=dict(period=0.05, damping_ratio=damping_ratio), random=0))
+    env.reset()
+    robot, physics = env.task.robot, env.physics
+    robot.set_spring(physics, flexibility.FlexLevel(None, period, damping_ratio))
+    model, data = physics.model.ptr, physics.data.ptr
+    springs = [model.jnt_dofadr[j] for j in np.flatnonzero(model.jnt_stiffness > 0)]
+    data.qvel[springs] += 1e-3
+    kick = np.abs(data.qvel).max()
+    for _ in range(substeps):
+        mujoco.mj_step(model, data)
+        if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+            return True
+    return bool(np.abs(data.qvel).max() > 10 * kick)
+
+
+@pytest.mark.parametrize("damping_ratio", [0.01, 0.1, 1.0])
+def test_the_derived_spring_bound_is_where_mujoco_diverges(damping_ratio):
+    from flexsuite import stability
+
+    env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=4))
+    bound = stability.shortest_stable_period(env.task.robot, env.physics, damping_ratio)
+    # One pseudo-joint: the coupled bound is the single mode's closed form at the model's own timestep.
+    timestep = env.physics.model.opt.timestep
+    assert bound == pytest.approx(stability.single_mode_period_bound(timestep, damping_ratio), rel=1e-4)
+    assert _release_grows("flex_reacher", "stay", 0.98 * bound, damping_ratio)
+    assert not _release_grows("flex_reacher", "stay", 1.02 * bound, damping_ratio)
+
+
+def test_the_ants_bound_comes_from_its_fastest_coupled_mode_and_holds_in_mujoco():
+    from flexsuite import stability
+
+    env = suite.load("flex_ant", "walk", task_kwargs=dict(flex=4))
+    bound = stability.shortest_stable_period(env.task.robot, env.physics, 0.1)
+    # The ball springs also twist each light segment about its axis: a mode far faster than the bending one.
+    assert bound > 3 * stability.single_mode_period_bound(env.physics.model.opt.timestep, 0.1)
+    assert _release_grows("flex_ant", "walk", 0.9 * bound, 0.1, substeps=4000)
+    assert not _release_grows("flex_ant", "walk", 1.1 * bound, 0.1, substeps=4000)
+
+
+@pytest.mark.parametrize("domain, task", [("flex_reacher", "stay"), ("flex_thrower", "throw"), ("flex_ant", "walk")])
+def test_every_table_level_is_well_inside_the_integrable_springs(domain, task):
+    from flexsuite import stability
+
+    for level in LEVELS[1:]:
+        env = suite.load(domain, task, task_kwargs=dict(flex=level.level))
+        reading = env.task.robot.flexibility(env.physics)
+        bound = stability.shortest_stable_period(env.task.robot, env.physics, float(np.min(reading["damping_ratio"])))
+        assert float(np.min(reading["period"])) > 1.5 * bound, (level, reading["period"], bound)
+
+
+@pytest.mark.parametrize(("domain", "task", "kwargs", "fragments"), [
+    ("flex_reacher", "stay", dict(flex=dict(period=0.005, damping_ratio=0.1)),
+     ["period 0.005 s", "0.002 s timestep", "valid periods at this damping ratio are >= 0.00568"]),
+    ("flex_reacher", "reach", dict(flex=dict(timeconst=0.004, dampratio=0.1)), [">= 0.00568"]),
+    ("flex_reacher", "stay", dict(flex=4, period_range=(0.003, 0.2)), ["period_range=(0.003, 0.2)", ">= 0.00568"]),
+    ("flex_reacher", "stay", dict(flex=dict(period=0.0058, damping_ratio=0.2), damping_ratio_range=(0.01, 0.2)),
+     ["damping ratio 0.01", ">= 0.00622"]),
+    ("flex_ant", "walk", dict(flex=dict(period=0.02, damping_ratio=0.1)), ["period 0.02 s", ">= 0.029"]),
+    ("flex_reacher", "stay", dict(flex=8, payload=1e9), ["payload=1000000000.0", "valid payloads are 0 to 7.1",
+                                                       "100 times the arm's own mass"]),
+    ("flex_thrower", "throw", dict(flex=0, payload_range=(0.0, 1e4)), ["payload_range=(0.0, 10000.0)", "0 to 7.1"]),
+])
+def test_springs_the_timestep_cannot_integrate_and_absurd_payloads_are_refused_at_load(domain, task, kwargs,
+                                                                                       fragments):
+    with pytest.raises(ValueError) as error:
+        suite.load(domain, task, task_kwargs=kwargs)
+    for fragment in fragments:
+        assert fragment in str(error.value), (fragment, str(error.value))
+
+
+def test_the_integrable_limits_themselves_load_and_run():
+    from flexsuite import stability
+
+    env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=4, payload=0.0))
+    bound = stability.shortest_stable_period(env.task.robot, env.physics, 0.1)
+    heaviest = stability.max_payload(env.task.robot, env.physics)
+    assert heaviest == pytest.approx(stability.MAX_PAYLOAD_RATIO * float(np.sum(env.physics.model.body_mass)))
+    for kwargs in (dict(flex=dict(period=1.01 * bound, damping_ratio=0.1)), dict(flex=8, payload=heaviest)):
+        env = suite.load("flex_reacher", "stay", task_kwargs=dict(random=0, **kwargs))
+        timestep = env.reset()
+        while not timestep.last():
+            timestep = env.step(np.ones(env.action_spec().shape))
+        assert np.isfinite(env.physics.data.qpos).all()
