@@ -344,3 +344,40 @@ def test_each_simulation_draws_its_own_spring_and_its_saved_state_carries_it():
         np.testing.assert_array_equal(a.reward[1], b.reward[0])
     for key, value in env.diagnostics().items():
         np.testing.assert_array_equal(value[1], copy.diagnostics()[key][0], err_msg=key)
+
+
+def test_complex_string_and_object_actions_are_refused_not_cast():
+    env = BatchedEnv("flex_reacher", "stay", flex=4, seeds=[0, 1])
+    env.reset()
+    for actions in (np.full((2, 1), 0.5 + 0.5j), np.full((2, 1), "0.5"), np.array([[None], [0.5]], dtype=object)):
+        with pytest.raises(ValueError, match=r"actions must be real numbers.*got an array of dtype"):
+            env.step(actions)
+    env.step(np.zeros((2, 1), dtype=np.float32))  # real dtypes of any width, integers and booleans step
+    env.step(np.zeros((2, 1), dtype=int))
+
+
+def test_a_state_of_another_task_on_the_same_model_is_refused():
+    stay = BatchedEnv("flex_reacher", "stay", flex=4, seeds=0)
+    reach = BatchedEnv("flex_reacher", "reach", flex=4, seeds=0)
+    stay.reset(), reach.reset()
+    state = stay.simulation_state(0)
+    assert state["integration"].shape == reach.simulation_state(0)["integration"].shape  # the same model
+    before = reach.simulation_state(0)
+    with pytest.raises(ValueError, match="a simulation state of flex_reacher/stay cannot continue in a "
+                                         "flex_reacher/reach simulation"):
+        reach.set_simulation_state(0, state)
+    after = reach.simulation_state(0)
+    assert all(np.array_equal(before[k], after[k]) for k in before)  # nothing was written
+    legacy = {k: v for k, v in reach.simulation_state(0).items() if k != "task"}  # saved before states named it
+    reach.set_simulation_state(0, legacy)
+
+
+@pytest.mark.parametrize("steps", [-5, 1e12, EPISODE_STEPS + 1, 2.5, np.array([3, 4])])
+def test_a_state_with_steps_outside_the_episode_is_refused(steps):
+    env = BatchedEnv("flex_reacher", "reach", flex=4, seeds=0)
+    env.reset()
+    state = {**env.simulation_state(0), "steps": np.array(steps)}
+    with pytest.raises(ValueError, match=rf"steps .* an integer in \[0, {EPISODE_STEPS}\]"):
+        env.set_simulation_state(0, state)
+    for ok in (0, EPISODE_STEPS):
+        env.set_simulation_state(0, {**env.simulation_state(0), "steps": np.array(ok)})

@@ -18,7 +18,7 @@ from flexsuite.flexibility import resolve
 from flexsuite.levels import FlexLevel
 from flexsuite.seeding import check_random
 from flexsuite.sensors import constant_channels
-from flexsuite.tasks.base import discount, time_limit_reached
+from flexsuite.tasks.base import EPISODE_STEPS, discount, time_limit_reached
 
 FIRST, MID, LAST = (int(t) for t in (dm_env.StepType.FIRST, dm_env.StepType.MID, dm_env.StepType.LAST))
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -56,6 +56,7 @@ class _Group:
     def __init__(self, domain: str, task: str, level: FlexLevel | None, sensors: str, task_kwargs: dict,
                  rows: np.ndarray, seeds: list[int], threads: int) -> None:
         self.rows = rows
+        self.task_name = f"{domain}/{task}"
         flex = {} if level is None else {"flex": level}
         self.env = suite.load(domain, task, task_kwargs=dict(**flex, sensors=sensors, random=0, **task_kwargs))
         self.env.reset()  # composer compiles its physics on the first reset; the batch copies that model
@@ -97,7 +98,7 @@ class _Group:
         return {**self.adapter.diagnostics(self.data), **{name: v.copy() for name, v in self.parameters.items()}}
 
     def _saved_names(self) -> set[str]:
-        return {"integration", "steps", "action", "stream_keys", "stream_position", "stream_gaussian",
+        return {"task", "integration", "steps", "action", "stream_keys", "stream_position", "stream_gaussian",
                 *("episode_" + name for name in self.adapter.EPISODE_VALUES),
                 *("model_" + name for name in self.models), *("parameter_" + name for name in self.parameters)}
 
@@ -106,8 +107,9 @@ class _Group:
         action, its seed stream, the adapter's episode values and the episode's drawn model fields and values
         (copies)."""
         _, keys, pos, has_gauss, cached = self.streams[j].get_state()
-        state = {"integration": self.batch.state[j].copy(), "steps": np.array(self.steps[j]),
-                 "action": self.action[j].copy(), "stream_keys": np.array(keys, dtype=np.uint32),
+        state = {"task": np.array(self.task_name), "integration": self.batch.state[j].copy(),
+                 "steps": np.array(self.steps[j]), "action": self.action[j].copy(),
+                 "stream_keys": np.array(keys, dtype=np.uint32),
                  "stream_position": np.array([pos, has_gauss], dtype=np.int64),
                  "stream_gaussian": np.array(cached, dtype=np.float64)}
         for name in self.adapter.EPISODE_VALUES:
@@ -121,13 +123,21 @@ class _Group:
     def set_state_of(self, j: int, state: dict[str, np.ndarray]) -> None:
         """Puts group row j back in a state `state_of` returned, and recomputes its derived fields."""
         expected = self._saved_names()
+        state = {"task": np.array(self.task_name), **state}  # states saved before they named their task
         if set(state) != expected:
             raise ValueError(f"a simulation state of this task has the entries {sorted(expected)}, got "
                              f"{sorted(state)}.")
+        if str(state["task"]) != self.task_name:
+            raise ValueError(f"a simulation state of {state['task']} cannot continue in a {self.task_name} "
+                             "simulation: its goal and rewards are another task's.")
         if state["integration"].shape != self.batch.state[j].shape:
             raise ValueError(f"a simulation state of this model has an integration state of shape "
                              f"{self.batch.state[j].shape}, got {state['integration'].shape}: a state of another "
                              "task or flexibility level.")
+        steps = np.asarray(state["steps"])
+        if (steps.shape != () or steps.dtype.kind not in "iu" or not 0 <= int(steps) <= EPISODE_STEPS):
+            raise ValueError(f"a simulation state's steps are the control steps of its episode so far, an integer "
+                             f"in [0, {EPISODE_STEPS}] (an episode has {EPISODE_STEPS}), got {state['steps']!r}.")
         self.batch.state[j] = state["integration"]
         self.steps[j] = int(state["steps"])
         self.action[j] = state["action"]
@@ -340,7 +350,8 @@ class BatchedEnv:
 
     def set_simulation_state(self, i: int, state: dict[str, np.ndarray]) -> None:
         """Puts simulation i in a state `simulation_state` returned (of a simulation of the same task, sensors
-        and level); ValueError for the state of another model."""
+        and level); ValueError for the state of another model, of another task on the same model (a ``stay``
+        state in a ``reach`` simulation), or whose ``steps`` are not an integer in [0, `EPISODE_STEPS`]."""
         self._check_open()
         (i,) = self._check_ids([i])
         group, j = self._locate(i)
@@ -362,13 +373,18 @@ class BatchedEnv:
         ignores its action row.
 
         Raises:
-          ValueError: for actions of another shape (naming the expected one) or non-finite entries in the
-            rows of stepping simulations (naming the simulations).
+          ValueError: for actions of another shape (naming the expected one), of a dtype that is not real
+            (complex, strings) or with non-finite entries in the rows of stepping simulations (naming the
+            simulations).
           PhysicsError: if MuJoCo errs or warns in a simulation (naming them).
         """
         self._check_open()
         expected = (self._n, *self._action_spec.shape)
-        actions = np.asarray(actions, dtype=float)
+        raw = np.asarray(actions)
+        if raw.dtype.kind not in "biuf":  # complex (its imaginary part would be dropped), strings, objects
+            raise ValueError(f"actions must be real numbers (one row per simulation, shape {expected}), got an "
+                             f"array of dtype {raw.dtype}.")
+        actions = raw.astype(float)
         if actions.shape != expected:
             raise ValueError(f"actions must have shape (N, A) = {expected} (one row per simulation, the action "
                              f"spec's shape {self._action_spec.shape}), got {actions.shape}.")
