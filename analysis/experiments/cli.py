@@ -10,7 +10,10 @@
 `report` writes each experiment's report.md into its folder and, for several experiments, the combined
 `<root>/report-<scale>.md` with the paper's claims tested (`analysis.experiments.report`); the paths printed.
 `run` runs every job not yet done (`analysis.experiments.runner`), then writes the tables; its exit status
-is 0 when every job is done, 1 when some failed (each named with its error). Bad input (an unknown
+is 0 when every job is done, 1 when some failed (each named with its error). A damaged result file
+(`analysis.experiments.results`) is not done: `run` moves it aside and redoes its job, `status` lists it,
+`tables` and `report` leave it out and name it on stderr (exit status 1). Ctrl-C (exit status 130) and SIGTERM
+(143, what a cluster scheduler or `kill` sends) stop the sweep with one line saying how to resume. Bad input (an unknown
 experiment or scale, an address with no cluster behind it) is one line, ``flexsuite-experiment: error: ...``,
 exit status 2, with nothing written. docs/experiments.md describes the experiments, scales and outputs.
 """
@@ -19,7 +22,9 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -93,6 +98,42 @@ def _print_status(sweep, root: Path) -> None:
         print(f"  failed: {key}: {error}")
     for other in state["other_versions"]:
         print(f"  another version's results (not read): {other}")
+    for path, problem in state["damaged"]:
+        print(f"  damaged: {path}: {problem} (`run` moves it aside and redoes its job)")
+    for path in state["set_aside"]:
+        print(f"  set aside earlier (damaged, kept for you): {path}")
+
+
+class Terminated(BaseException):
+    """SIGTERM (a cluster scheduler's or `kill`'s): handled as Ctrl-C is (a BaseException, so no `except
+    Exception` of the sweep takes it for a job's error)."""
+
+
+EXIT_INTERRUPTED = 130  # 128 + SIGINT
+EXIT_TERMINATED = 143  # 128 + SIGTERM, what a shell reports for a process SIGTERM ended
+
+
+def _terminate(signum, frame):
+    raise Terminated
+
+
+def _check_root(root: Path) -> None:
+    """ValueError for a --root that exists and is not a folder (or lies under a file)."""
+    probe = next((p for p in (root, *root.absolute().parents) if os.path.lexists(p)), None)
+    if probe is not None and not probe.is_dir():
+        what = "is a file" if probe == root else f"lies under {probe}, which is a file"
+        raise ValueError(f"--root {root} {what}, not a folder: give the folder of the results")
+
+
+def _report_damaged(sweeps, root: Path) -> int:
+    """One stderr line per damaged file the sweeps read (left out of the tables); 1 if any, else 0."""
+    found = 0
+    for sweep in sweeps:
+        for path, problem in layout.damaged(sweep, root):
+            print(f"{PROG}: damaged: {path}: {problem} (left out; `{PROG} run {sweep.experiment.name} --scale "
+                  f"{sweep.scale.name}` moves it aside and redoes its job)", file=sys.stderr)
+            found += 1
+    return 1 if found else 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -100,11 +141,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def body() -> int:
         args = build_parser().parse_args(args_list)
+        _check_root(args.root)
         if args.command == "report":
             names = list(dict.fromkeys(args.experiment))  # a name given twice is reported once
-            for path in report.write_reports([build_sweep(n, args.scale) for n in names], args.root):
+            sweeps = [build_sweep(n, args.scale) for n in names]
+            for path in report.write_reports(sweeps, args.root):
                 print(path)
-            return 0
+            return _report_damaged(sweeps, args.root)
         sweep = build_sweep(args.experiment, args.scale)
         if args.command == "status":
             _print_status(sweep, args.root)
@@ -121,14 +164,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{per_run}\n{aggregate}")
         for key, error in result["failures"].items():
             print(f"{PROG}: failed: {key}: {error}", file=sys.stderr)
-        return 1 if result["failures"] else 0
+        damaged = _report_damaged([sweep], args.root)
+        return 1 if result["failures"] or damaged else 0
 
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if in_main_thread else None
     try:
         return run(PROG, body)
-    except KeyboardInterrupt:  # Ctrl-C: Ray's workers stop with this process; finished jobs are on disk
-        print(f"{PROG}: interrupted; every finished job is kept and started runs resume from their checkpoints: "
+    except (KeyboardInterrupt, Terminated) as e:  # Ray's workers stop with this process; finished jobs are on disk
+        what = "terminated (SIGTERM)" if isinstance(e, Terminated) else "interrupted"
+        print(f"{PROG}: {what}; every finished job is kept and started runs resume from their checkpoints: "
               "run the same command again", file=sys.stderr)
-        return 130
+        return EXIT_TERMINATED if isinstance(e, Terminated) else EXIT_INTERRUPTED
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from analysis.experiments import layout, tables
+from analysis.experiments import layout, results, tables
 from analysis.experiments.definitions import InformationSize
 from analysis.experiments.sweep import Sweep
 from flexsuite.sensors import SENSOR_SETS
@@ -59,7 +59,7 @@ def information_rows(sweep: Sweep, root: Path) -> list[dict]:
     out = []
     for job in layout.jobs(sweep, root):
         if job.kind == "information" and job.done:
-            out += layout.read_json(job.result)["rows"]
+            out += results.read(job.result, "information")["rows"]
     return out
 
 
@@ -232,7 +232,8 @@ def report_section(sweep: Sweep, root: Path) -> list[str]:
               f"different size. corrected is the estimate less its whole-episode shuffle null, with its "
               f"episode-block interval; {honest} corrected is the number to quote (docs/mutual_information.md).",
               "", f"- information: {len(done)} of {len(jobs)} done"]
-    missing = [job.key + (f" (failed: {layout.read_json(job.failure).get('error', '')})" if job.failure.exists()
+    missing = [job.key + (f" (failed: {(results.read_if_sound(job.failure, 'failure') or {}).get('error', '')})"
+                          if job.failure.exists()
                           else "") for job in jobs if not job.done]
     if missing:
         lines.append(f"- missing: {', '.join(missing)}")

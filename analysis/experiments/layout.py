@@ -9,8 +9,10 @@
         failures/<job key>.json              the last error of a job that failed after its retries
         <experiment>.csv, <experiment>_aggregate.csv   the tables (analysis.experiments.tables)
 
-A job is done when its result exists (written atomically, so a killed job leaves none); a training run that
-was started (config.json) but is not done resumes from its latest checkpoint.
+A job is done when its result exists and reads back sound (written atomically, so a killed job leaves none;
+read through `analysis.experiments.results`, so a damaged one is not done, and `set_aside_damaged` moves it
+aside for its job to run again); a training run that was started (config.json) but is not done resumes from
+its latest checkpoint.
 """
 
 from __future__ import annotations
@@ -21,10 +23,13 @@ import os
 import tempfile
 from pathlib import Path
 
+from analysis.experiments import results
 from analysis.experiments.sweep import RunSpec, Sweep
 
 DEFINITION = "definition.json"
 KINDS = ("reference", "train", "robustness", "information")
+RESULT_KINDS = {"reference": "reference", "train": "summary", "robustness": "robustness",
+                "information": "information"}  # a job's kind -> its result file's (`results.KINDS`)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,8 +48,20 @@ class Job:
     owner: str = ""  # the experiment whose folder holds the result (a required experiment's, or the sweep's)
 
     @property
+    def result_kind(self) -> str:
+        """The kind of its result file (`analysis.experiments.results.KINDS`)."""
+        return RESULT_KINDS[self.kind]
+
+    @property
     def done(self) -> bool:
-        return self.result.exists()
+        """Whether its result exists and reads back sound (`analysis.experiments.results`): a damaged result
+        is not done."""
+        return results.read_if_sound(self.result, self.result_kind) is not None
+
+    @property
+    def damage(self) -> str | None:
+        """What is wrong with its result file, or None (sound or absent)."""
+        return results.problem(self.result, self.result_kind)
 
     @property
     def started(self) -> bool:
@@ -111,8 +128,35 @@ def write_json_atomic(path: Path, obj) -> None:
         raise
 
 
-def read_json(path: Path):
-    return json.loads(Path(path).read_text())
+RECORDS = "jobs.jsonl"
+
+
+def append_record(job: Job, record: dict) -> None:
+    """Append one line to the sweep's job record, ``<folder>/jobs.jsonl`` of the folder holding the job's
+    result: which job ended when, whether it succeeded, in how many seconds, and where (the Ray node's id and
+    IP, the host, the worker's pid). One `os.write` of one line on an ``O_APPEND`` descriptor, so two sweeps on
+    one root never interleave within a line."""
+    path = job.failure.parent.parent / RECORDS
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    try:
+        os.write(fd, (json.dumps(record, sort_keys=True) + "\n").encode())
+    finally:
+        os.close(fd)
+
+
+def read_records(folder: Path) -> list[dict]:
+    """The job records of a results folder (`append_record`), oldest first; a line cut short is left out."""
+    path = Path(folder) / RECORDS
+    if not path.exists():
+        return []
+    out = []
+    for line in path.read_text().splitlines():
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return out
 
 
 def prepare_folders(sweep: Sweep, root: Path) -> None:
@@ -122,11 +166,37 @@ def prepare_folders(sweep: Sweep, root: Path) -> None:
         content = sweep.contents[name]
         path = sweep.folder(root, name) / DEFINITION
         if path.exists():
-            if read_json(path) != json.loads(json.dumps(content, sort_keys=True)):
+            if results.read(path, "definition") != json.loads(json.dumps(content, sort_keys=True)):
                 raise ValueError(f"{path} describes another definition than version {sweep.versions[name]}; "
                                  "move the folder away (results of two definitions are never mixed)")
             continue
         write_json_atomic(path, content)
+
+
+def damaged(sweep: Sweep, root: Path) -> list[tuple[Path, str]]:
+    """Every damaged file the sweep reads (`analysis.experiments.results`), with what is wrong: the folders'
+    definition.json, the jobs' results and failure reports."""
+    out = []
+    for name in sweep.versions:
+        path = sweep.folder(root, name) / DEFINITION
+        if (bad := results.problem(path, "definition")) is not None:
+            out.append((path, bad))
+    for job in jobs(sweep, root):
+        for path, kind in ((job.result, job.result_kind), (job.failure, "failure")):
+            if (bad := results.problem(path, kind)) is not None:
+                out.append((path, bad))
+    return out
+
+
+def set_aside_damaged(sweep: Sweep, root: Path) -> list[tuple[Path, str, Path]]:
+    """Move every damaged file of `damaged` aside (`results.set_aside`: renamed beside it, never deleted), so
+    that its job runs again and a damaged definition.json is written anew; (path, problem, new path) each."""
+    return [(path, bad, results.set_aside(path)) for path, bad in damaged(sweep, root)]
+
+
+def set_aside_earlier(sweep: Sweep, root: Path) -> list[Path]:
+    """The damaged files set aside in the sweep's folders by earlier runs (kept for the user to inspect)."""
+    return [p for name in sweep.versions for p in results.set_aside_files(sweep.folder(root, name))]
 
 
 def other_versions(sweep: Sweep, root: Path) -> list[Path]:
@@ -143,7 +213,8 @@ def status(sweep: Sweep, root: Path) -> dict:
     the experiment's own (not a required experiment's) per kind ({"done", "total"}); the failed jobs with their
     errors, the other versions' folders, and ("run_times") the wall time in seconds of each finished training
     run by task ("domain/task"), in run order: the run's own `train_time_s` (training, evaluations and
-    checkpoints, summed over the sessions it was resumed in)."""
+    checkpoints, summed over the sessions it was resumed in); ("damaged") every damaged file it reads, with
+    what is wrong (`damaged`: such a job counts as not done), and ("set_aside") those earlier runs moved aside."""
     counts = {kind: {"done": 0, "failed": 0, "started": 0, "pending": 0} for kind in KINDS}
     own = {kind: {"done": 0, "total": 0} for kind in KINDS}
     failed = []
@@ -155,16 +226,17 @@ def status(sweep: Sweep, root: Path) -> dict:
             own[job.kind]["done"] += done
         if done and job.kind == "train":  # its result is the run's summary.json
             task = f"{job.run.cfg.domain}/{job.run.cfg.task}"
-            times.setdefault(task, []).append(read_json(job.result)["train_time_s"])
+            times.setdefault(task, []).append(results.read(job.result, "summary")["train_time_s"])
         if done:
             state = "done"
         elif job.failure.exists():
             state = "failed"
-            failed.append((job.key, read_json(job.failure).get("error", "")))
+            report = results.read_if_sound(job.failure, "failure")
+            failed.append((job.key, "(its failure report is damaged)" if report is None else report["error"]))
         elif job.started:
             state = "started"
         else:
             state = "pending"
         counts[job.kind][state] += 1
     return {"counts": counts, "own": own, "failed": failed, "other_versions": other_versions(sweep, root),
-            "run_times": times}
+            "run_times": times, "damaged": damaged(sweep, root), "set_aside": set_aside_earlier(sweep, root)}

@@ -87,9 +87,10 @@ class Progress:
     def show(self, last: str = "") -> None:
         print(self.line(last), file=self.stream, flush=True)
 
-    def finished(self, key: str, kind: str, ok: bool, seconds: float) -> None:
-        """Record the job `key` of `kind` as ended (`ok` or failed) after `seconds` of its own time. A failed job
-        gives no measurement: its seconds are not a job's length."""
+    def finished(self, key: str, kind: str, ok: bool, seconds: float | None) -> None:
+        """Record the job `key` of `kind` as ended (`ok` or failed) after `seconds` of its own time (of its
+        last attempt; None where its worker died, so none is known). A failed job gives no measurement: its
+        seconds are not a job's length."""
         self.left[kind] -= 1
         self.running = max(0, self.running - 1)
         if ok:
@@ -97,4 +98,5 @@ class Progress:
             self.seconds.setdefault(kind, []).append(seconds)
         else:
             self.failed += 1
-        self.show(f"{key} {'finished' if ok else 'FAILED'} after {format_seconds(seconds)}")
+        took = "(its worker died)" if seconds is None else f"after {format_seconds(seconds)}"
+        self.show(f"{key} {'finished' if ok else 'FAILED'} {took}")

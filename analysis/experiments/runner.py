@@ -25,13 +25,15 @@ from __future__ import annotations
 
 import logging
 import os
+import signal
 import socket
+import threading
 import time
 from collections import Counter
 from pathlib import Path
 from typing import TextIO
 
-from analysis.experiments import layout, work
+from analysis.experiments import layout, sessions, work
 from analysis.experiments.definitions import INFORMATION_SEED, REFERENCE_SEED, ROBUSTNESS_SEED
 from analysis.experiments.layout import Job
 from analysis.experiments.progress import Progress
@@ -82,12 +84,15 @@ def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
 
 def connect(address: str | None, num_cpus: int | None, cpus_per_run: int = 1) -> None:
     """ray.init: an existing cluster at `address` (or $RAY_ADDRESS), else an embedded local one with
-    `num_cpus` CPUs (all of this machine's when None); workers run `cpus_per_run` threads. Raises SweepError
-    with one line."""
+    `num_cpus` CPUs (all of this machine's when None); workers run `cpus_per_run` threads. The caller's
+    SIGTERM handler is kept (Ray's driver would otherwise take the signal over). Raises SweepError with one
+    line."""
     ray = _import_ray()
     address = address or os.environ.get("RAY_ADDRESS") or None
     options = dict(runtime_env={"env_vars": worker_env(cpus_per_run)}, log_to_driver=False,
                    logging_level=logging.WARNING)
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    handler = signal.getsignal(signal.SIGTERM) if in_main_thread else None
     try:
         if address:
             check_reachable(address)
@@ -96,41 +101,95 @@ def connect(address: str | None, num_cpus: int | None, cpus_per_run: int = 1) ->
             ray.init(address="local", num_cpus=num_cpus, include_dashboard=False, **options)
     except ConnectionError as e:
         raise SweepError(f"cannot connect to a Ray cluster at {address}: {' '.join(str(e).split())}") from e
+    finally:
+        if in_main_thread and handler is not None:
+            signal.signal(signal.SIGTERM, handler)
+
+
+def largest_node_cpus(ray) -> float:
+    """The CPUs of the connected cluster's largest live node (the embedded Ray's own CPUs): the most one job
+    can declare and still be placed."""
+    return max((node["Resources"].get("CPU", 0.0) for node in ray.nodes() if node.get("Alive")), default=0.0)
+
+
+def check_cpus_per_run(ray, cpus_per_run: int, address: str | None) -> None:
+    """SweepError unless a job declaring `cpus_per_run` CPUs fits on a node of the connected Ray (else every
+    job would wait for ever), naming both numbers."""
+    largest = largest_node_cpus(ray)
+    if cpus_per_run > largest:
+        where = (f"the largest node of the Ray cluster at {address} has" if address else
+                 "the embedded Ray has (--num-cpus, or this machine's CPUs)")
+        raise SweepError(f"--cpus-per-run {cpus_per_run} is more than the {largest:g} CPUs {where}: no job "
+                         "could start; give --cpus-per-run at most that")
 
 
 # ---- the tasks: thin wrappers of analysis.experiments.work, timed, with the test-only failure hook ------------
 
-def _timed(fn, *args) -> float:
+class JobError(RuntimeError):
+    """A job's error as one line (`error_text`) and the seconds its attempt ran: Ray retries it."""
+
+    def __init__(self, message: str, seconds: float):
+        super().__init__(message, seconds)
+        self.message, self.seconds = message, seconds
+
+    def __str__(self) -> str:
+        return self.message
+
+
+def where_am_i() -> dict:
+    """Which Ray node and process run the calling task: {"node_id", "node_ip", "hostname", "pid"}."""
+    import ray
+
+    return {"node_id": ray.get_runtime_context().get_node_id(), "node_ip": ray.util.get_node_ip_address(),
+            "hostname": socket.gethostname(), "pid": os.getpid()}
+
+
+def _timed(key, fail, attempts_log, fn, *args) -> dict:
+    """Run one job: {"ok", "seconds", "error" (when not ok), where_am_i()}. A run directory still locked after
+    the lock wait (`work.RunLocked`) is returned as failed, not raised: Ray would retry it, and each retry would
+    wait the whole minute again. Any other exception is raised as a JobError (retried)."""
     start = time.monotonic()
-    fn(*args)
-    return time.monotonic() - start
+    try:
+        work.inject(key, fail, attempts_log)
+        fn(*args)
+    except work.RunLocked as e:
+        return {"ok": False, "error": error_text(e), "seconds": time.monotonic() - start, "attempts": 1,
+                **where_am_i()}
+    except Exception as e:
+        raise JobError(error_text(e), time.monotonic() - start) from None
+    return {"ok": True, "seconds": time.monotonic() - start, **where_am_i()}
 
 
 def _train_task(key, cfg, run_dir, fail, attempts_log):
-    work.inject(key, fail, attempts_log)
-    return _timed(work.train, cfg, run_dir)
+    return _timed(key, fail, attempts_log, work.train, cfg, run_dir)
 
 
 def _robustness_task(trained, key, run_dir, levels, episodes, seed, out, fail, attempts_log):
-    work.inject(key, fail, attempts_log)
-    return _timed(work.robustness, run_dir, levels, episodes, seed, out)
+    return _timed(key, fail, attempts_log, work.robustness, run_dir, levels, episodes, seed, out)
 
 
 def _reference_task(key, cell, episodes, seed, out, fail, attempts_log):
-    work.inject(key, fail, attempts_log)
-    return _timed(work.references, *cell, episodes, seed, out)
+    return _timed(key, fail, attempts_log, work.references, *cell, episodes, seed, out)
 
 
 def _information_task(key, cell, size, seed, out, fail, attempts_log):
-    work.inject(key, fail, attempts_log)
-    return _timed(work.information, *cell, size, seed, out)
+    return _timed(key, fail, attempts_log, work.information, *cell, size, seed, out)
 
 
 def error_text(error: BaseException) -> str:
-    """One line for a failed task: the exception the task raised (a RayTaskError's cause), else Ray's own."""
+    """One line for a failed task: the exception the task raised (a RayTaskError's cause; a JobError's own
+    line), else Ray's own."""
     cause = getattr(error, "cause", None)
     error = cause if isinstance(cause, BaseException) else error
+    if isinstance(error, JobError):
+        return error.message
     return f"{type(error).__name__}: {' '.join(str(error).split())}"
+
+
+def attempt_seconds(error: BaseException) -> float | None:
+    """The seconds the last attempt of a failed task ran (a JobError's), None where its worker died."""
+    cause = getattr(error, "cause", None)
+    return cause.seconds if isinstance(cause, JobError) else None
 
 
 def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cpus: int | None = None,
@@ -148,21 +207,38 @@ def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cp
     label = f"{sweep.experiment.name} {sweep.scale.name}-{sweep.version}"
     progress = Progress(label, Counter(job.kind for job in todo), len(jobs) - len(todo), stream)
     failures: dict[str, str] = {}
-    if todo:
+    damaged = layout.damaged(sweep, root)
+    if todo or damaged:
         if num_cpus is not None and cpus_per_run > num_cpus:
             raise SweepError(f"--cpus-per-run {cpus_per_run} is more than --num-cpus {num_cpus}: no job could start")
+    if todo:
+        address = address or os.environ.get("RAY_ADDRESS") or None
         connect(address, num_cpus, cpus_per_run)  # first: a sweep that cannot start writes nothing
         ray = _import_ray()
+        session = None if address else sessions.session_dir(ray)
+        watchdog = sessions.Watchdog(session)  # stops the session's processes should this one be SIGKILLed
         try:
+            check_cpus_per_run(ray, cpus_per_run, address)
             progress.slots = max(1, int(ray.cluster_resources().get("CPU", 1) // cpus_per_run))
+            _set_aside(sweep, root, progress)
             layout.prepare_folders(sweep, root)
             _run(ray, sweep, todo, progress, failures, retries, tuple(fail), attempts_log, cpus_per_run)
         finally:
             ray.shutdown()
+            watchdog.close()
+            sessions.clean_up(session, keep=bool(failures), stream=progress.stream)
     else:
+        _set_aside(sweep, root, progress)
         layout.prepare_folders(sweep, root)
         progress.show("nothing to do")
     return {"done": progress.done, "failed": len(failures), "total": len(jobs), "failures": failures}
+
+
+def _set_aside(sweep: Sweep, root: Path, progress: Progress) -> None:
+    """Move the sweep's damaged files aside (`layout.set_aside_damaged`), one line each on the progress stream."""
+    for path, problem, moved in layout.set_aside_damaged(sweep, root):
+        print(f"{path} is damaged ({problem}): moved to {moved.name} beside it; its job runs again",
+              file=progress.stream, flush=True)
 
 
 def _run(ray, sweep: Sweep, todo: list[Job], progress: Progress, failures: dict, retries: int, fail: tuple,
@@ -196,14 +272,19 @@ def _run(ray, sweep: Sweep, todo: list[Job], progress: Progress, failures: dict,
         for ref in ready:
             job = pending.pop(ref)
             try:
-                seconds = ray.get(ref)
+                outcome = ray.get(ref)
             except Exception as e:  # any task error is reported; the sweep goes on
                 upstream = f"train-{job.run.name}" if job.kind == "robustness" else None
                 prefix = "its training run failed: " if upstream in failures else ""
-                failures[job.key] = prefix + error_text(e)
-                layout.write_json_atomic(job.failure, {"key": job.key, "error": failures[job.key],
-                                                       "attempts": retries + 1, "time": time.time()})
-                progress.finished(job.key, job.kind, False, 0.0)
+                outcome = {"ok": False, "error": prefix + error_text(e), "seconds": attempt_seconds(e),
+                           "attempts": retries + 1}
+            record = {"key": job.key, "kind": job.kind, "time": time.time(), **outcome}
+            layout.append_record(job, record)
+            if not outcome["ok"]:
+                failures[job.key] = outcome["error"]
+                layout.write_json_atomic(job.failure, {"key": job.key, "error": outcome["error"],
+                                                       "attempts": outcome["attempts"], "time": record["time"]})
+                progress.finished(job.key, job.kind, False, outcome["seconds"])
                 continue
             job.failure.unlink(missing_ok=True)
-            progress.finished(job.key, job.kind, True, seconds)
+            progress.finished(job.key, job.kind, True, outcome["seconds"])

@@ -12,7 +12,8 @@ return and success rate there (`analysis.experiments.work.robustness`); exp3's t
 of its task at ``eval_level``
 (`flexsuite.baselines`: the zero, random and scripted policies' mean returns, the scripted one named in
 ``ref_scripted_policy``). A value that does not exist (success for the ant, a result not yet computed) is
-an empty cell; rows of unfinished runs are left out (`flexsuite-experiment status` lists them).
+an empty cell; rows of unfinished runs are left out, and so are those of damaged result files
+(`analysis.experiments.results`; `flexsuite-experiment status`, `tables` and `report` name them).
 
 `<experiment>_aggregate.csv`: per `KEY` without the seed, for each metric its mean, standard deviation
 (ddof 1), the half-width of the t-based 95% confidence interval of the mean (t(0.975, n - 1) s / sqrt(n)) and
@@ -26,7 +27,7 @@ import math
 from collections import defaultdict
 from pathlib import Path
 
-from analysis.experiments import layout
+from analysis.experiments import layout, results
 from analysis.experiments.sweep import RunSpec, Sweep
 
 KEY = ("experiment", "domain", "task", "level", "sensors", "task_inputs", "seed", "eval_level")
@@ -46,10 +47,10 @@ PAIRED = ("on_level_best_policy_return", "on_level_final_policy_return", "fixed_
 
 
 def _references(sweep: Sweep, root: Path, domain: str, task: str, level: int) -> dict:
-    path = layout.reference_path(sweep.folder(root), (domain, task, level))
-    if not path.exists():
+    result = results.read_if_sound(layout.reference_path(sweep.folder(root), (domain, task, level)), "reference")
+    if result is None:  # not scored yet, or damaged (`layout.damaged` names it)
         return {}
-    scores = layout.read_json(path)["scores"]
+    scores = result["scores"]
     scripted = [name for name in scores if name not in ("zero", "random")]
     out = {"ref_zero_return": scores["zero"]["return"], "ref_random_return": scores["random"]["return"]}
     if scripted:
@@ -107,10 +108,9 @@ def rows(sweep: Sweep, root: Path) -> list[dict]:
     out = []
     fixed = fixed_level_rows(sweep, root) if sweep.experiment.flex_range is not None else None
     for run in (sweep.evaluations or sweep.runs):
-        summary_path = sweep.run_dir(root, run) / "summary.json"
-        if not summary_path.exists():
+        summary = results.read_if_sound(sweep.run_dir(root, run) / "summary.json", "summary")
+        if summary is None:  # not finished, or damaged (`layout.damaged` names it)
             continue
-        summary = layout.read_json(summary_path)
         trained = {"best_eval_return": summary["best_eval_return"], "final_eval_return": summary["final_eval_return"],
                    "final_success_rate": summary["final_success_rate"]}
         if not sweep.experiment.robustness:
@@ -118,10 +118,9 @@ def rows(sweep: Sweep, root: Path) -> list[dict]:
             out.append({**_run_key(run, cfg.flex), **trained,
                         **_references(sweep, root, cfg.domain, cfg.task, cfg.flex)})
             continue
-        path = layout.robustness_path(sweep.folder(root), run)
-        if not path.exists():
+        result = results.read_if_sound(layout.robustness_path(sweep.folder(root), run), "robustness")
+        if result is None:
             continue
-        result = layout.read_json(path)
         for best, final in zip(result["best"], result["final"], strict=True):
             level = best["flex"]
             row = {**_run_key(run, level), **trained,

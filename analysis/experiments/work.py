@@ -16,15 +16,20 @@ from agents import run_dir as rundir
 from agents.batched_eval import evaluate_batched
 from agents.config import Config
 from agents.trainer import Trainer
+from analysis.experiments import results
 from analysis.experiments.definitions import InformationSize
-from analysis.experiments.layout import read_json, write_json_atomic
+from analysis.experiments.layout import write_json_atomic
 from flexsuite.baselines import reference_scores
 
-# A run directory still locked by a trainer (one of a killed sweep's workers, not yet gone) is waited for
-# this long before the job fails (and is retried).
+# A run directory still locked by a trainer (one of a killed sweep's workers, not yet gone, or another process)
+# is waited for this long before the job fails (`RunLocked`: not retried, so the wait is this long, once).
 LOCK_WAIT_S = 60.0
 LOCK_POLL_S = 1.0
 CHECKPOINTS = {"best": "best", "final": "latest"}  # a robustness row's policy -> the run's checkpoint
+
+
+class RunLocked(rundir.RunDirError):
+    """A run directory still locked by another trainer after `LOCK_WAIT_S`: the job fails without a retry."""
 
 
 class InjectedFailure(RuntimeError):
@@ -46,17 +51,21 @@ def train(cfg: Config, run_dir: Path | str) -> dict:
     run_dir = Path(run_dir)
     summary = run_dir / rundir.SUMMARY
     if summary.exists():
-        return read_json(summary)
-    deadline = time.monotonic() + LOCK_WAIT_S
+        return results.read(summary, "summary")
+    start = time.monotonic()
     while True:
         try:
             trainer = Trainer(cfg, run_dir, resume=(run_dir / rundir.CONFIG).exists(), progress=False,
                               log=lambda msg: None)
             break
         except rundir.RunDirError as e:
-            if "in use by another trainer" not in str(e) or time.monotonic() > deadline:
+            if "in use by another trainer" not in str(e):
                 raise
-            time.sleep(LOCK_POLL_S)
+            waited = time.monotonic() - start
+            if waited >= LOCK_WAIT_S:
+                raise RunLocked(f"{e}; waited {waited:.0f} s for it to be let go (the sweep's lock wait, "
+                                f"{LOCK_WAIT_S:.0f} s): stop the other trainer or run the sweep again later") from e
+            time.sleep(min(LOCK_POLL_S, LOCK_WAIT_S - waited))
     return trainer.train()
 
 
@@ -66,7 +75,7 @@ def robustness(run_dir: Path | str, levels: tuple[int, ...], episodes: int, seed
     level], "final": [...]}, each row `LevelResult.summary()` (flex, return, return_std, success_rate, ...)."""
     out = Path(out)
     if out.exists():
-        return read_json(out)
+        return results.read(out, "robustness")
     result = {"run_dir": str(run_dir), "levels": list(levels), "episodes": episodes, "seed": seed}
     for policy, which in CHECKPOINTS.items():
         rows = evaluate_batched([run_dir], levels, episodes, seed=seed, which=which)
@@ -79,7 +88,7 @@ def references(domain: str, task: str, level: int, episodes: int, seed: int, out
     """`flexsuite.baselines.reference_scores` of the task at `level`, written to `out`."""
     out = Path(out)
     if out.exists():
-        return read_json(out)
+        return results.read(out, "reference")
     result = {"domain": domain, "task": task, "level": level, "episodes": episodes, "seed": seed,
               "scores": reference_scores(domain, task, level, episodes, seed)}
     write_json_atomic(out, result)
@@ -96,7 +105,7 @@ def information(robot: str, task: str, level: int, size: InformationSize, seed: 
 
     out = Path(out)
     if out.exists():
-        return read_json(out)
+        return results.read(out, "information")
     start = time.monotonic()
     arguments = mi_arguments(robot, task, level, size, seed)
     parser = mi_cli._parser()
