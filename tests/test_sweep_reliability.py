@@ -6,6 +6,11 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -175,3 +180,179 @@ def test_a_failed_job_line_gives_its_real_duration_or_says_its_worker_died():
     lines = stream.getvalue().splitlines()
     assert lines[0].endswith("(train-a FAILED after 1m01s)")
     assert lines[1].endswith("(train-b FAILED (its worker died))")
+
+
+# ---- on an embedded local Ray ---------------------------------------------------------------------------------
+
+def _cli(*args, timeout: float = 400) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "analysis.experiments.cli", *args], cwd=ROOT, capture_output=True,
+                          text=True, timeout=timeout, env=_env())
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A finished exp1 ci sweep (the command line's), with its job records, and its driver's pid; tests copy
+    it."""
+    pytest.importorskip("ray")
+    root = tmp_path_factory.mktemp("finished")
+    driver = subprocess.Popen([sys.executable, "-m", "analysis.experiments.cli", "run", "exp1", "--scale", "ci",
+                               "--root", str(root), "--num-cpus", "2"], cwd=ROOT, env=_env(), text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    _, err = driver.communicate(timeout=400)
+    assert driver.returncode == 0, err
+    return root, driver.pid
+
+
+def test_a_sweep_records_each_jobs_node_and_leaves_no_ray_session_behind(finished):
+    root, pid = finished
+    sweep = build_sweep("exp1", "ci")
+    records = layout.read_records(sweep.folder(root))
+    assert sorted(r["key"] for r in records) == sorted(j.key for j in layout.jobs(sweep, root))
+    assert all(r["ok"] and r["seconds"] > 0 and r["node_id"] and r["pid"] for r in records)
+    assert len({r["node_id"] for r in records}) == 1  # one embedded node
+    # Ray names the embedded session's folder after the driver's pid: removed after a clean sweep
+    assert not [p for p in Path("/tmp/ray").glob(f"session_*_{pid}") if p.is_dir()]
+
+
+def test_a_damaged_result_is_set_aside_and_its_job_redone_by_run(finished, tmp_path):
+    root = tmp_path / "r"
+    shutil.copytree(finished[0], root)
+    sweep = build_sweep("exp1", "ci")
+    jobs = layout.jobs(sweep, root)
+    train = [j for j in jobs if j.kind == "train"]
+    ref = next(j for j in jobs if j.kind == "reference")
+    definition = sweep.folder(root) / "definition.json"
+    originals = {train[0].result: train[0].result.read_bytes()[:40], train[1].result: b"[1,2]",
+                 ref.result: b"{}", definition: b'{"exper'}
+    for path, data in originals.items():
+        path.write_bytes(data)
+    untouched = {p: p.read_bytes() for p in (train[2].result, train[3].result)}
+    proc = _cli("run", "exp1", "--scale", "ci", "--root", str(root), "--num-cpus", "2")
+    assert proc.returncode == 0, proc.stderr
+    for path, data in originals.items():
+        (aside,) = path.parent.glob(f"{path.name}.damaged-*")
+        assert aside.read_bytes() == data  # kept byte for byte
+        assert f"{path} is damaged (" in proc.stderr and f"moved to {aside.name} beside it" in proc.stderr
+        assert results.problem(path, "definition" if path == definition else
+                               "reference" if path == ref.result else "summary") is None
+    assert {p: p.read_bytes() for p in untouched} == untouched  # the sound results are not redone
+    assert "4/6 done" in proc.stderr  # the two damaged runs and the reference were redone
+    state = layout.status(sweep, root)
+    assert state["damaged"] == [] and len(state["set_aside"]) == len(originals)
+    assert all(c["done"] == sum(c.values()) for c in state["counts"].values())
+    rows = tables.read_csv(sweep.folder(root) / "exp1.csv")
+    assert len(rows) == 4 and all(r["ref_zero_return"] is not None for r in rows)
+    for job in train:  # each run once: its metrics hold every episode once
+        summary = results.read(job.result, "summary")
+        episodes = [json.loads(line)["episode"] for line in (job.run_dir / "metrics.jsonl").read_text().splitlines()
+                    if json.loads(line)["kind"] == "train"]
+        assert episodes == list(range(1, summary["episodes"] + 1))
+    out = _cli("status", "exp1", "--scale", "ci", "--root", str(root)).stdout
+    assert out.count("set aside earlier (damaged, kept for you)") == len(originals)
+
+
+def test_cpus_per_run_beyond_the_embedded_rays_cpus_is_refused_naming_both_numbers(tmp_path):
+    pytest.importorskip("ray")
+    import ray
+
+    root = tmp_path / "r"
+    too_many = (os.cpu_count() or 1) + 1
+    proc = _cli("run", "exp1", "--scale", "ci", "--root", str(root), "--cpus-per-run", str(too_many))
+    assert proc.returncode == 2
+    assert proc.stderr.startswith(f"flexsuite-experiment: error: --cpus-per-run {too_many} is more than the ")
+    assert "CPUs the embedded Ray has" in proc.stderr and proc.stderr.count("\n") == 1
+    cpus = proc.stderr.split("is more than the ", 1)[1].split(" CPUs", 1)[0]
+    assert float(cpus) < too_many
+    assert not root.exists() and not ray.is_initialized()
+
+
+def test_a_run_locked_by_another_process_waits_the_documented_minute_once_and_says_so(tmp_path):
+    pytest.importorskip("ray")
+    from agents.run_dir import RunLock
+    from analysis.experiments import work
+
+    sweep = build_sweep("exp1", "ci")
+    run_dir = sweep.run_dir(tmp_path, sweep.runs[0])
+    run_dir.mkdir(parents=True)
+    lock = RunLock(run_dir)  # another trainer, alive for the whole sweep
+    try:
+        proc = _cli("run", "exp1", "--scale", "ci", "--root", str(tmp_path), "--num-cpus", "2", "--retries", "2")
+    finally:
+        lock.release()
+    assert proc.returncode == 1
+    key = f"train-{sweep.runs[0].name}"
+    (line,) = [line for line in proc.stderr.splitlines() if f"({key} FAILED" in line]
+    failure = results.read(sweep.folder(tmp_path) / "failures" / f"{key}.json", "failure")
+    assert failure["attempts"] == 1  # not retried: each retry would wait the minute again
+    assert "in use by another trainer" in failure["error"] and "waited 60 s" in failure["error"]
+    (record,) = [r for r in layout.read_records(sweep.folder(tmp_path)) if r["key"] == key]
+    assert work.LOCK_WAIT_S <= record["seconds"] < 2 * work.LOCK_WAIT_S
+    assert line.endswith(f"({key} FAILED after 1m0{int(record['seconds']) - 60}s)")
+    assert "5/6 done, 1 failed" in proc.stderr  # the others went on
+
+
+def _start_sweep(root: Path, **pipes) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "analysis.experiments.cli", "run", "exp1", "--scale", "ci",
+                             "--root", str(root), "--num-cpus", "2"], cwd=ROOT, env=_env(), **pipes)
+
+
+def _mid_run_session(driver: subprocess.Popen, root: Path) -> tuple[int, dict[int, int]]:
+    """Once a run of the sweep is mid-way: its watchdog's pid and the Ray session's processes then (GCS, raylet,
+    agents, workers: {pid: start time})."""
+    from analysis.experiments import sessions
+
+    runs_dir = build_sweep("exp1", "ci").folder(root) / "runs"
+    while driver.poll() is None and not list(runs_dir.glob("*/latest")):
+        time.sleep(0.2)
+    assert driver.poll() is None, "the sweep ended before it could be stopped"
+    for pid in sessions.processes_naming("analysis.experiments.sessions"):
+        args = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+        if len(args) > 3 and args[3].decode().endswith(f"_{driver.pid}"):  # Ray names it after the driver's pid
+            processes = sessions.session_processes(args[3].decode())
+            assert any(b"Agent" in Path(f"/proc/{p}/cmdline").read_bytes() for p in sessions.alive(processes))
+            return pid, processes
+    raise AssertionError("no watchdog of this sweep's Ray session")
+
+
+def _wait_for_exit(pid: int) -> None:
+    """Until the process `pid` (not our child) has ended; its /proc entry goes once its parent reaps it."""
+    while Path(f"/proc/{pid}").exists() and Path(f"/proc/{pid}/stat").read_text().split(") ")[1][0] != "Z":
+        time.sleep(0.1)
+
+
+def test_sigterm_stops_the_sweep_with_one_line_and_exit_status_143(tmp_path):
+    pytest.importorskip("ray")
+    from analysis.experiments import sessions
+
+    driver = _start_sweep(tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        watchdog, processes = _mid_run_session(driver, tmp_path)
+        driver.send_signal(signal.SIGTERM)
+        _, err = driver.communicate(timeout=300)
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+    assert driver.returncode == 143, err
+    lines = [line for line in err.splitlines() if not line.startswith("exp1 ci-") and not line.startswith("[20")]
+    assert lines == ["flexsuite-experiment: terminated (SIGTERM); every finished job is kept and started runs "
+                     "resume from their checkpoints: run the same command again"], err
+    assert "Traceback" not in err and "SIGTERM received" not in err and "***" not in err
+    _wait_for_exit(watchdog)
+    assert sessions.alive(processes) == []  # nothing of the sweep's Ray is left
+
+
+def test_a_sigkilled_drivers_ray_session_is_stopped_by_its_watchdog(tmp_path):
+    pytest.importorskip("ray")
+    from analysis.experiments import sessions
+
+    driver = _start_sweep(tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        watchdog, processes = _mid_run_session(driver, tmp_path)
+        os.kill(driver.pid, signal.SIGKILL)
+        driver.wait()
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+            driver.wait()
+    _wait_for_exit(watchdog)  # it kills the session's processes, then ends
+    assert sessions.alive(processes) == []

@@ -104,9 +104,10 @@ def _print_status(sweep, root: Path) -> None:
         print(f"  set aside earlier (damaged, kept for you): {path}")
 
 
-class Terminated(BaseException):
-    """SIGTERM (a cluster scheduler's or `kill`'s): handled as Ctrl-C is (a BaseException, so no `except
-    Exception` of the sweep takes it for a job's error)."""
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (a cluster scheduler's or `kill`'s): handled as Ctrl-C is. A KeyboardInterrupt, because Ray's
+    driver checks for signals inside its blocking calls (``ray.wait``) and passes only that one through; no
+    `except Exception` of the sweep takes it for a job's error."""
 
 
 EXIT_INTERRUPTED = 130  # 128 + SIGINT
@@ -171,7 +172,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, _terminate) if in_main_thread else None
     try:
         return run(PROG, body)
-    except (KeyboardInterrupt, Terminated) as e:  # Ray's workers stop with this process; finished jobs are on disk
+    except KeyboardInterrupt as e:  # and Terminated  # Ray's workers stop with this process; finished jobs are on disk
         what = "terminated (SIGTERM)" if isinstance(e, Terminated) else "interrupted"
         print(f"{PROG}: {what}; every finished job is kept and started runs resume from their checkpoints: "
               "run the same command again", file=sys.stderr)

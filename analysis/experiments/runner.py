@@ -140,8 +140,10 @@ def where_am_i() -> dict:
     """Which Ray node and process run the calling task: {"node_id", "node_ip", "hostname", "pid"}."""
     import ray
 
-    return {"node_id": ray.get_runtime_context().get_node_id(), "node_ip": ray.util.get_node_ip_address(),
-            "hostname": socket.gethostname(), "pid": os.getpid()}
+    inside = ray.is_initialized()  # never start a Ray just to ask (a job run in a test's own process)
+    return {"node_id": ray.get_runtime_context().get_node_id() if inside else None,
+            "node_ip": ray.util.get_node_ip_address() if inside else None, "hostname": socket.gethostname(),
+            "pid": os.getpid()}
 
 
 def _timed(key, fail, attempts_log, fn, *args) -> dict:

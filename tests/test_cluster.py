@@ -1,0 +1,161 @@
+"""The cluster path for real: a two-node Ray cluster started on this machine (loopback only), a sweep through
+``--address`` into a root both nodes see, jobs on both nodes, the second node killed mid-sweep, and nothing left
+behind. The commands are docs/experiments.md's ("A cluster, step by step")."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+from analysis.experiments import layout
+from analysis.experiments.definitions import REACH, SCALES
+from analysis.experiments.sessions import alive, processes_naming, session_processes
+from analysis.experiments.sweep import build_sweep
+from tests.test_experiments import _check_runs_once, _check_table, _env, _free_port
+
+ROOT = Path(__file__).resolve().parents[1]
+RAY = Path(sys.executable).with_name("ray")
+
+
+def _ports(*names: str) -> list[str]:
+    """`--<name> <free port>` for each name: two nodes on one machine (and other users' Ray) never share one."""
+    return [arg for name in names for arg in (f"--{name}", str(_free_port()))]
+
+
+def _ray_start(*args: str) -> None:
+    proc = subprocess.run([str(RAY), "start", *args], capture_output=True, text=True, env=_env(), timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def _nodes(address: str) -> list[dict]:
+    """The live nodes of the cluster, asked by a driver of its own: {"id", "resources"} each."""
+    code = (f"import json, ray; ray.init(address={address!r}, logging_level='ERROR'); "
+            "print(json.dumps([{'id': n['NodeID'], 'resources': n['Resources']} for n in ray.nodes() "
+            "if n['Alive']])); ray.shutdown()")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(), timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _raylet(temp_dir: str) -> int:
+    (pid,) = [p for p in processes_naming(temp_dir) if b"raylet" in Path(f"/proc/{p}/cmdline").read_bytes()[:200]]
+    return pid
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in Path("/proc").iterdir():
+        try:
+            if entry.name.isdigit() and int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(entry.name))
+        except (OSError, ValueError, IndexError):
+            continue
+    return out
+
+
+def _running(raylet: int, title: bytes) -> bool:
+    """Whether a worker of the raylet `raylet` runs a task titled `title` (Ray titles them ray::<function>)."""
+    for pid in _children(raylet):
+        try:
+            if title in Path(f"/proc/{pid}/cmdline").read_bytes():
+                return True
+        except OSError:
+            continue
+    return False
+
+
+def _cluster_processes(temp_dirs: list[str]) -> dict[int, int]:
+    """{pid: start time} of the Ray processes of these nodes: those naming a node's temp folder (GCS, raylet)
+    and their descendants (agents, workers: Ray retitles them)."""
+    return {pid: start for temp in temp_dirs for pid, start in session_processes(temp).items()}
+
+
+def _signal(processes: dict[int, int], sig: int) -> None:
+    for pid in alive(processes):
+        try:
+            os.kill(pid, sig)
+        except ProcessLookupError:
+            pass
+
+
+def test_a_sweep_through_address_runs_on_both_nodes_and_survives_losing_one(monkeypatch, tmp_path):
+    pytest.importorskip("ray")
+    from analysis.experiments.runner import run_sweep
+
+    ci = SCALES["ci"]  # longer runs with frequent checkpoints, so the second node can be lost mid-run
+    longer = dataclasses.replace(ci.budgets[REACH], steps=1200,
+                                 overrides=tuple((k, 200 if k == "checkpoint_every_steps" else v)
+                                                 for k, v in ci.budgets[REACH].overrides))
+    monkeypatch.setitem(SCALES, "ci", dataclasses.replace(ci, budgets={REACH: longer}))
+    sweep = build_sweep("exp1", "ci")
+    root = tmp_path / "shared"  # the folder both nodes see at the same path
+    head_tmp, node_tmp = (tempfile.mkdtemp(prefix=p, dir="/tmp") for p in ("rayh", "rayn"))
+    port = _free_port()
+    address = f"127.0.0.1:{port}"
+    node_ports = ("node-manager-port", "object-manager-port", "dashboard-agent-listen-port",
+                  "dashboard-agent-grpc-port", "metrics-export-port", "runtime-env-agent-port")
+    common = ["--node-ip-address", "127.0.0.1", "--num-cpus", "1", "--disable-usage-stats"]
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    try:
+        _ray_start("--head", "--port", str(port), "--include-dashboard", "false", "--temp-dir", head_tmp,
+                   *_ports("ray-client-server-port", *node_ports), *common)
+        _ray_start("--address", address, "--temp-dir", node_tmp, "--resources", '{"second_node": 1}',
+                   *_ports(*node_ports), *common)
+        nodes = _nodes(address)
+        assert len(nodes) == 2
+        (second,) = [n["id"] for n in nodes if "second_node" in n["resources"]]
+        second_raylet = _raylet(node_tmp)
+        records = sweep.folder(root) / layout.RECORDS
+        lost: list[str] = []
+
+        def lose_the_second_node_mid_run():
+            """Once a job has finished on the second node and another training run is mid-way there."""
+            import threading
+
+            def watch():
+                while not lost:
+                    done_there = records.exists() and second in records.read_text()
+                    mid_run = [d for d in (sweep.folder(root) / "runs").glob("*")
+                               if (d / "latest").exists() and not (d / "summary.json").exists()]
+                    if done_there and mid_run and _running(second_raylet, b"_train_task"):
+                        _signal(_cluster_processes([node_tmp]), signal.SIGKILL)
+                        lost.append(second)
+                        return
+                    if records.exists() and records.read_text().count("\n") >= len(layout.jobs(sweep, root)):
+                        return  # the sweep ended first
+                    time.sleep(0.1)
+
+            thread = threading.Thread(target=watch, daemon=True)
+            thread.start()
+            return thread
+
+        watcher = lose_the_second_node_mid_run()
+        result = run_sweep(sweep, root, address=address)
+        watcher.join()
+        assert lost, "the second node was never caught mid-run"
+        assert result == {"done": 6, "failed": 0, "total": 6, "failures": {}}
+        _check_runs_once(sweep, root)  # every run once, every episode in its metrics once
+        ran_on = {r["node_id"] for r in layout.read_records(sweep.folder(root))}
+        assert ran_on == {n["id"] for n in nodes}  # jobs ran on both nodes (those of the lost one before it went)
+        from analysis.experiments import tables
+
+        tables.write_tables(sweep, root)
+        _check_table(sweep, root)
+    finally:
+        cluster = _cluster_processes([head_tmp, node_tmp])
+        _signal(cluster, signal.SIGTERM)  # what `ray stop` does, here to this cluster's processes only
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and alive(cluster):
+            time.sleep(0.5)
+        left = alive(cluster)
+        _signal(cluster, signal.SIGKILL)
+    assert not left, f"processes left 60 s after SIGTERM to the cluster's: {left}"
