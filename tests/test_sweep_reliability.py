@@ -308,7 +308,7 @@ def _mid_run_session(driver: subprocess.Popen, root: Path) -> tuple[int, dict[in
     for pid in sessions.processes_naming("analysis.experiments.sessions"):
         args = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
         if len(args) > 3 and args[3].decode().endswith(f"_{driver.pid}"):  # Ray names it after the driver's pid
-            processes = sessions.session_processes(args[3].decode())
+            processes = {p: t for p, t in sessions.session_processes(args[3].decode()).items() if p != pid}
             assert any(b"Agent" in Path(f"/proc/{p}/cmdline").read_bytes() for p in sessions.alive(processes))
             return pid, processes
     raise AssertionError("no watchdog of this sweep's Ray session")
@@ -316,7 +316,12 @@ def _mid_run_session(driver: subprocess.Popen, root: Path) -> tuple[int, dict[in
 
 def _wait_for_exit(pid: int) -> None:
     """Until the process `pid` (not our child) has ended; its /proc entry goes once its parent reaps it."""
-    while Path(f"/proc/{pid}").exists() and Path(f"/proc/{pid}/stat").read_text().split(") ")[1][0] != "Z":
+    while True:
+        try:
+            if Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z":
+                return
+        except OSError:
+            return
         time.sleep(0.1)
 
 

@@ -114,10 +114,6 @@ EXIT_INTERRUPTED = 130  # 128 + SIGINT
 EXIT_TERMINATED = 143  # 128 + SIGTERM, what a shell reports for a process SIGTERM ended
 
 
-def _terminate(signum, frame):
-    raise Terminated
-
-
 def _check_root(root: Path) -> None:
     """ValueError for a --root that exists and is not a folder (or lies under a file)."""
     probe = next((p for p in (root, *root.absolute().parents) if os.path.lexists(p)), None)
@@ -168,15 +164,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         damaged = _report_damaged([sweep], args.root)
         return 1 if result["failures"] or damaged else 0
 
+    received: list[int] = []  # SIGTERM seen (should Ray re-raise our Terminated as a plain KeyboardInterrupt)
+
+    def terminate(signum, frame):
+        received.append(signum)
+        raise Terminated
+
     in_main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _terminate) if in_main_thread else None
+    previous = signal.signal(signal.SIGTERM, terminate) if in_main_thread else None
     try:
         return run(PROG, body)
-    except KeyboardInterrupt as e:  # and Terminated  # Ray's workers stop with this process; finished jobs are on disk
-        what = "terminated (SIGTERM)" if isinstance(e, Terminated) else "interrupted"
+    except KeyboardInterrupt as e:  # Ctrl-C, or SIGTERM's Terminated: Ray's workers stop with this process
+        terminated = isinstance(e, Terminated) or bool(received)
+        what = "terminated (SIGTERM)" if terminated else "interrupted"
         print(f"{PROG}: {what}; every finished job is kept and started runs resume from their checkpoints: "
               "run the same command again", file=sys.stderr)
-        return EXIT_TERMINATED if isinstance(e, Terminated) else EXIT_INTERRUPTED
+        return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
     finally:
         if in_main_thread:
             signal.signal(signal.SIGTERM, previous)

@@ -67,12 +67,13 @@ def processes_naming(text: str) -> list[int]:
 
 
 def _stat(pid: int) -> tuple[int, int] | None:
-    """(parent pid, start time in clock ticks) of a live process, None for a gone one."""
+    """(parent pid, start time in clock ticks) of a live process, None for a gone one (or a zombie: dead,
+    waiting for its parent to reap it)."""
     try:
         fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     except (OSError, IndexError):
         return None
-    return int(fields[1]), int(fields[19])
+    return None if fields[0] == "Z" else (int(fields[1]), int(fields[19]))
 
 
 def session_processes(text: str) -> dict[int, int]:
