@@ -89,7 +89,7 @@ def _signal(processes: dict[int, int], sig: int) -> None:
 
 def test_a_sweep_through_address_runs_on_both_nodes_and_survives_losing_one(monkeypatch, tmp_path):
     pytest.importorskip("ray")
-    from analysis.experiments.runner import run_sweep
+    from analysis.experiments.runner import SweepError, run_sweep
 
     ci = SCALES["ci"]  # longer runs with frequent checkpoints, so the second node can be lost mid-run
     longer = dataclasses.replace(ci.budgets[REACH], steps=1200,
@@ -114,6 +114,11 @@ def test_a_sweep_through_address_runs_on_both_nodes_and_survives_losing_one(monk
         assert len(nodes) == 2
         (second,) = [n["id"] for n in nodes if "second_node" in n["resources"]]
         second_raylet = _raylet(node_tmp)
+        # a job that fits no node is refused before anything is submitted or written
+        with pytest.raises(SweepError, match=rf"--cpus-per-run 2 is more than the 1 CPUs the largest node of the "
+                                             rf"Ray cluster at {address} has"):
+            run_sweep(sweep, root, address=address, cpus_per_run=2)
+        assert not root.exists()
         records = sweep.folder(root) / layout.RECORDS
         lost: list[str] = []
 

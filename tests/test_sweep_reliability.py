@@ -4,6 +4,7 @@ aside and redone), resources checked before any job is submitted, the lock wait 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -296,6 +297,17 @@ def _start_sweep(root: Path, **pipes) -> subprocess.Popen:
                              "--root", str(root), "--num-cpus", "2"], cwd=ROOT, env=_env(), **pipes)
 
 
+@contextlib.contextmanager
+def _reaped(driver: subprocess.Popen):
+    """The sweep's process is killed and reaped on the way out, whatever the test found."""
+    try:
+        yield
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+            driver.wait()
+
+
 def _mid_run_session(driver: subprocess.Popen, root: Path) -> tuple[int, dict[int, int]]:
     """Once a run of the sweep is mid-way: its watchdog's pid and the Ray session's processes then (GCS, raylet,
     agents, workers: {pid: start time})."""
@@ -330,13 +342,10 @@ def test_sigterm_stops_the_sweep_with_one_line_and_exit_status_143(tmp_path):
     from analysis.experiments import sessions
 
     driver = _start_sweep(tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
+    with _reaped(driver):
         watchdog, processes = _mid_run_session(driver, tmp_path)
         driver.send_signal(signal.SIGTERM)
         _, err = driver.communicate(timeout=300)
-    finally:
-        if driver.poll() is None:
-            driver.kill()
     assert driver.returncode == 143, err
     lines = [line for line in err.splitlines() if not line.startswith("exp1 ci-") and not line.startswith("[20")]
     assert lines == ["flexsuite-experiment: terminated (SIGTERM); every finished job is kept and started runs "
@@ -351,13 +360,9 @@ def test_a_sigkilled_drivers_ray_session_is_stopped_by_its_watchdog(tmp_path):
     from analysis.experiments import sessions
 
     driver = _start_sweep(tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
+    with _reaped(driver):
         watchdog, processes = _mid_run_session(driver, tmp_path)
-        os.kill(driver.pid, signal.SIGKILL)
+        driver.send_signal(signal.SIGKILL)
         driver.wait()
-    finally:
-        if driver.poll() is None:
-            driver.kill()
-            driver.wait()
     _wait_for_exit(watchdog)  # it kills the session's processes, then ends
     assert sessions.alive(processes) == []
