@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -48,8 +49,15 @@ def _nodes(address: str) -> list[dict]:
 
 
 def _raylet(temp_dir: str) -> int:
-    (pid,) = [p for p in processes_naming(temp_dir) if b"raylet" in Path(f"/proc/{p}/cmdline").read_bytes()[:200]]
+    (pid,) = [p for p in processes_naming(temp_dir) if b"raylet" in _title(p)]
     return pid
+
+
+def _title(pid: int, length: int = 200) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()[:length]
+    except OSError:
+        return b""
 
 
 def _children(pid: int) -> list[int]:
@@ -164,9 +172,11 @@ def test_a_sweep_through_address_runs_on_both_nodes_and_survives_losing_one(monk
         deadline = time.monotonic() + RAY_STOP_GRACE_S
         while time.monotonic() < deadline and alive(cluster):
             time.sleep(0.5)
-        survivors = {pid: Path(f"/proc/{pid}/cmdline").read_bytes()[:60] for pid in alive(cluster)}
+        survivors = {pid: _title(pid) for pid in alive(cluster)}
         print(f"left after SIGTERM and the grace period (killed): {survivors}")
         _signal(cluster, signal.SIGKILL)
         while alive(cluster):
             time.sleep(0.1)
     assert not _cluster_processes([head_tmp, node_tmp])  # nothing of the cluster is left, nothing came back
+    for temp in (head_tmp, node_tmp):
+        shutil.rmtree(temp, ignore_errors=True)

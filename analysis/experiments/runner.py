@@ -16,7 +16,14 @@ information analysis).
   ``retry_exceptions=True``); then its error is written to ``failures/<job key>.json`` and the sweep goes on.
   A robustness evaluation whose training run failed fails with it. A job that later succeeds loses its
   failure file.
-* **Resuming.** Jobs whose result exists are not submitted; a training run that was started resumes from its
+* **Resources.** Before any job is submitted, `--cpus-per-run` is checked against the largest live node
+  (`check_cpus_per_run`): a job no node can hold would wait for ever.
+* **Records.** Every ended job appends a line to its results folder's ``jobs.jsonl``
+  (`analysis.experiments.layout.append_record`): ok or its error, its seconds, the node and process that ran it.
+* **A locked run directory** (another trainer in it) is waited for `work.LOCK_WAIT_S` once: that failure is
+  returned, not raised, so Ray does not retry it.
+* **Resuming.** Jobs whose result exists and reads back sound are not submitted (a damaged one is set aside
+  first: `analysis.experiments.results`); a training run that was started resumes from its
   latest checkpoint (`analysis.experiments.work.train`). Running the same sweep again after a kill (of a
   worker, of this process) finishes what is missing, and each result is written once.
 """
@@ -209,11 +216,9 @@ def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cp
     label = f"{sweep.experiment.name} {sweep.scale.name}-{sweep.version}"
     progress = Progress(label, Counter(job.kind for job in todo), len(jobs) - len(todo), stream)
     failures: dict[str, str] = {}
-    damaged = layout.damaged(sweep, root)
-    if todo or damaged:
+    if todo:
         if num_cpus is not None and cpus_per_run > num_cpus:
             raise SweepError(f"--cpus-per-run {cpus_per_run} is more than --num-cpus {num_cpus}: no job could start")
-    if todo:
         address = address or os.environ.get("RAY_ADDRESS") or None
         connect(address, num_cpus, cpus_per_run)  # first: a sweep that cannot start writes nothing
         ray = _import_ray()
