@@ -130,8 +130,10 @@ def _failure(obj) -> None:
 
 
 def _definition(obj) -> None:
-    for name in ("experiment", "scale", "runs"):
-        _field(obj, name, lambda v: True, "")
+    """Any JSON object: one that describes another content is not damaged but another definition, which
+    `layout.prepare_folders` refuses (results are never mixed)."""
+    if not isinstance(obj, dict):
+        raise _Bad(f"the file is {_type_name(obj)}, not an object")
 
 
 SCHEMAS: dict[str, Callable[[object], None]] = {"summary": _summary, "robustness": _robustness,
