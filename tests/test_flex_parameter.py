@@ -325,9 +325,9 @@ def test_every_table_level_is_well_inside_the_integrable_springs(domain, task):
     ("flex_reacher", "stay", dict(flex=dict(period=0.0058, damping_ratio=0.2), damping_ratio_range=(0.01, 0.2)),
      ["damping ratio 0.01", ">= 0.00622"]),
     ("flex_ant", "walk", dict(flex=dict(period=0.02, damping_ratio=0.1)), ["period 0.02 s", ">= 0.029"]),
-    ("flex_reacher", "stay", dict(flex=8, payload=1e9), ["payload=1000000000.0", "valid payloads are 0 to 7.1",
+    ("flex_reacher", "stay", dict(flex=8, payload=1e9), ["payload=1000000000.0", "valid payloads are 0 to ",
                                                        "100 times the arm's own mass"]),
-    ("flex_thrower", "throw", dict(flex=0, payload_range=(0.0, 1e4)), ["payload_range=(0.0, 10000.0)", "0 to 7.1"]),
+    ("flex_thrower", "throw", dict(flex=0, payload_range=(0.0, 1e4)), ["payload_range=(0.0, 10000.0)", "0 to "]),
 ])
 def test_springs_the_timestep_cannot_integrate_and_absurd_payloads_are_refused_at_load(domain, task, kwargs,
                                                                                        fragments):
@@ -344,6 +344,8 @@ def test_the_integrable_limits_themselves_load_and_run():
     bound = stability.shortest_stable_period(env.task.robot, env.physics, 0.1)
     heaviest = stability.max_payload(env.task.robot, env.physics)
     assert heaviest == pytest.approx(stability.MAX_PAYLOAD_RATIO * float(np.sum(env.physics.model.body_mass)))
+    with pytest.raises(ValueError, match=f"valid payloads are 0 to {heaviest:.6g} kg"):
+        suite.load("flex_reacher", "stay", task_kwargs=dict(flex=4, payload=1.01 * heaviest))
     for kwargs in (dict(flex=dict(period=1.01 * bound, damping_ratio=0.1)), dict(flex=8, payload=heaviest)):
         env = suite.load("flex_reacher", "stay", task_kwargs=dict(random=0, **kwargs))
         timestep = env.reset()
