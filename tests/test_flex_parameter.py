@@ -3,7 +3,6 @@ their neighbours, explicit springs as given, springs and payloads drawn per epis
 
 from __future__ import annotations
 
-import hashlib
 import math
 
 import mujoco
@@ -13,43 +12,31 @@ import pytest
 from flexsuite import ant_dynamics, dynamics, flexibility, suite
 from flexsuite.entities.arm import HALF_LENGTH
 from flexsuite.levels import LEVELS
-
-# (model, rollout) fingerprints of the integer levels, recorded with the code before flexibility became a
-# parameter (MuJoCo 4.0.1): `_fingerprint` of seed 7 and 30 steps of the random actions below.
-INTEGER_LEVEL_FINGERPRINTS = {
-    ("flex_reacher", "stay", 0): ("45c0026a2ac29a65", "338ad6182dbdf002"),
-    ("flex_reacher", "stay", 1): ("d620b354f77f1c88", "43c4d5c6c18eb6b5"),
-    ("flex_reacher", "stay", 8): ("05a9d8b78798d7db", "653d8c6d4ad5c5f1"),
-    ("flex_thrower", "throw", 0): ("20301099c53f3a22", "f9ca581e1cb6598f"),
-    ("flex_thrower", "throw", 1): ("442ef0eed95455cd", "d82c53227d3db3c6"),
-    ("flex_thrower", "throw", 8): ("7ae759238431c7ae", "5e99a96d5647a832"),
-    ("flex_ant", "walk", 0): ("3260783566909dbe", "ebfbb0bf2b1a3c93"),
-    ("flex_ant", "walk", 1): ("12d3f41467bf68cb", "960e64db3e2df24b"),
-    ("flex_ant", "walk", 8): ("5e87743c22f751ac", "76ea9678a5535fcc"),
-}
+from tests import fingerprints
 
 
-def _fingerprint(domain: str, task: str, flex, steps: int = 30) -> tuple[str, str]:
-    """SHA-256 prefixes of the compiled model (MuJoCo's binary model file: every field) and of a rollout's
-    qpos, qvel and rewards."""
-    env = suite.load(domain, task, task_kwargs=dict(flex=flex, random=7))
-    env.reset()
-    model = env.physics.model.ptr
-    buffer = np.zeros(mujoco.mj_sizeModel(model), np.uint8)
-    mujoco.mj_saveModel(model, None, buffer)
-    trajectory = hashlib.sha256()
-    rng = np.random.default_rng(0)
-    for _ in range(steps):
-        timestep = env.step(rng.uniform(-1, 1, env.action_spec().shape))
-        for array in (env.physics.data.qpos, env.physics.data.qvel, np.float64(timestep.reward)):
-            trajectory.update(np.ascontiguousarray(array).tobytes())
-    return hashlib.sha256(buffer.tobytes()).hexdigest()[:16], trajectory.hexdigest()[:16]
+def assert_matches_the_recording(recorded: fingerprints.Recorded, fresh: fingerprints.Fingerprint) -> None:
+    """The model field by field and the stable parts of the rollout within their tolerances
+    (tests/fingerprints.py)."""
+    assert fingerprints.model_differences(recorded.model, fresh.model) == []
+    assert recorded.stable.keys() == fresh.stable().keys()
+    for name, array in recorded.stable.items():
+        np.testing.assert_allclose(fresh.stable()[name], array, rtol=0, atol=fingerprints.ROLLOUT_ATOL, err_msg=name)
 
 
-@pytest.mark.parametrize(("domain", "task", "level"), list(INTEGER_LEVEL_FINGERPRINTS))
+@pytest.mark.parametrize(("domain", "task", "level"), fingerprints.CASES)
 def test_integer_levels_build_the_same_models_and_trajectories_as_before(domain, task, level):
-    assert _fingerprint(domain, task, level) == INTEGER_LEVEL_FINGERPRINTS[(domain, task, level)]
-    assert _fingerprint(domain, task, float(level)) == INTEGER_LEVEL_FINGERPRINTS[(domain, task, level)]
+    """Against the recording of the code before flexibility became a parameter (tests/fingerprints.py: the
+    model field by field, the rollout where a 1-ulp change cannot move it); and the integer and the float
+    level build the same model and the same whole rollout bit for bit (two computations on this machine)."""
+    as_int, as_float = fingerprints.record(domain, task, level), fingerprints.record(domain, task, float(level))
+    assert_matches_the_recording(fingerprints.load(domain, task, level), as_int)
+    int_fields, float_fields = fingerprints.model_fields(as_int.model), fingerprints.model_fields(as_float.model)
+    assert int_fields.keys() == float_fields.keys()
+    for name, field in int_fields.items():
+        np.testing.assert_array_equal(float_fields[name], field, err_msg=name)
+    for name, array in as_int.rollout().items():
+        np.testing.assert_array_equal(as_float.rollout()[name], array, err_msg=name)
 
 
 def test_integer_levels_resolve_to_the_table_itself():
