@@ -1,18 +1,21 @@
-"""The documentation's generated tables match the code."""
+"""The documentation's generated tables match the code: every cell as text, except the numbers of chaotic
+rollouts, each within the tolerance its column declares (`flexsuite.doc_tables.COLUMN_TOLERANCES`), so the
+check holds on any CPU and a stale table still fails (tests/test_reproducibility.py shows both)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from flexsuite import report
+from flexsuite import doc_tables, report
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
 def test_tasks_doc_tables_match_the_compiled_models():
     document = (DOCS / "tasks.md").read_text(encoding="utf-8")
-    generated = report.generated_markdown()
-    assert generated in document, "docs/tasks.md is stale: run `python -m flexsuite.report --write docs/tasks.md`"
+    recorded = doc_tables.block(document, report.GENERATED_START, report.GENERATED_END)
+    problems = doc_tables.differences(recorded, report.generated_markdown())
+    assert problems == [], "docs/tasks.md is stale: run `python -m flexsuite.report --write docs/tasks.md`"
 
 
 def test_splice_replaces_only_the_generated_block():
@@ -29,5 +32,7 @@ def test_baselines_doc_has_the_recomputed_rows_of_one_level():
     document = (DOCS / "baselines.md").read_text(encoding="utf-8")
     assert baselines.GENERATED_START in document and baselines.GENERATED_END in document
     assert "20 episodes per row, seed 0" in document
-    for row in baselines.table_rows("flex_reacher", "stay", 8, episodes=20, seed=0):
-        assert row in document, "docs/baselines.md is stale: run `flexsuite-baselines --write docs/baselines.md`"
+    header = doc_tables.table_cells(baselines.TABLE_HEADER.splitlines()[0])
+    rows = baselines.table_rows("flex_reacher", "stay", 8, episodes=20, seed=0)
+    assert doc_tables.missing_rows(document, rows, header) == [], \
+        "docs/baselines.md is stale: run `flexsuite-baselines --write docs/baselines.md`"
