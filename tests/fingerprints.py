@@ -1,18 +1,21 @@
 """Recorded models and short rollouts of the integer flexibility levels, compared across machines.
 
-`tests/data/integer_levels.npz` holds, per (domain, task, level), every field of the compiled MuJoCo model and
-30 control steps (seed 7, the random actions of `ACTIONS_SEED`) of the generalised positions, velocities and
-rewards. Recorded (MuJoCo 4.0.1, on an AMD EPYC) with
+`tests/data/integer_levels.npz` holds, per (domain, task, level) of `CASES`, the compiled MuJoCo model (its
+binary model file) and what is compared of a 30-control-step rollout (seed 7, the random actions of
+`ACTIONS_SEED`): the start, and for the arm tasks the arm hinges' positions and velocities and the rewards.
+Recorded (MuJoCo 4.0.1, on an AMD EPYC; 7 of its 9 models are bit for bit those recorded on an Intel Xeon,
+the flexible ant's are not) with
 
     python -m tests.fingerprints --write
 
 Compared so (docs/reliability.md, "Numbers recorded on another machine", has the measurements):
 - the model: integer, boolean and text fields exactly; floating-point fields within `MODEL_RTOL` of the
-  field's scale (another CPU's libm and BLAS change the last bits of values derived at compile time);
+  field's scale (another CPU changes the last bits of values computed while the model is built);
 - the rollout: only what a 1-ulp change of the start cannot move, within `ROLLOUT_ATOL`: the arm's joints
-  and the rewards of the arm tasks (the thrower's puck rests on the table in contact, and contact noise moves
-  it by 3e-7 m and 1e-3 rad/s), and the ant's start (its feet start exactly on the floor: a 1-ulp nudge moves
-  its state by up to 1.7e-2 after the first control step, as much as a 1% stronger motor).
+  and the rewards of the arm tasks (the thrower's puck rests on the table in contact, and a 1-ulp nudge moves
+  it by up to 1.4e-4 m and 0.22 rad/s within the 30 steps), and the ant's start (its feet start exactly on
+  the floor: a 1-ulp nudge moves its state by up to 1.7e-2 after the first control step, as much as a 1%
+  stronger motor).
 """
 
 from __future__ import annotations
