@@ -35,6 +35,7 @@ STEPS = 30
 ENV_SEED = 7
 ACTIONS_SEED = 0
 MODEL_RTOL = 1e-12  # measured rounding noise: about 4e-15 (16 ulps) between the ant's mirror-image legs
+RECORDED_TASK_KWARGS: dict = {}  # further `task_kwargs` of the recorded environments (none)
 ROLLOUT_ATOL = 1e-9  # measured under 1-ulp nudged starts: 2.2e-16 (arm joints, rewards); a 1% change: >= 1e-5
 
 
@@ -97,9 +98,10 @@ def model_fields(model: mujoco.MjModel) -> dict[str, np.ndarray]:
     return fields
 
 
-def record(domain: str, task: str, flex) -> Fingerprint:
-    """The model and the 30-step rollout of (domain, task) at `flex`, seed `ENV_SEED`."""
-    env = suite.load(domain, task, task_kwargs=dict(flex=flex, random=ENV_SEED))
+def record(domain: str, task: str, flex, **task_kwargs) -> Fingerprint:
+    """The model and the 30-step rollout of (domain, task) at `flex`, seed `ENV_SEED`, with the further
+    `task_kwargs` of `suite.load` (`RECORDED_TASK_KWARGS` for the recorded cases)."""
+    env = suite.load(domain, task, task_kwargs=dict(flex=flex, random=ENV_SEED, **task_kwargs))
     env.reset()
     start = env.physics.data.qpos.copy()
     rng = np.random.default_rng(ACTIONS_SEED)
@@ -165,7 +167,7 @@ def write(path: Path = DATA) -> None:
     """Records every case of `CASES` into `path`."""
     arrays = {}
     for domain, task, level in CASES:
-        fingerprint = record(domain, task, level)
+        fingerprint = record(domain, task, level, **RECORDED_TASK_KWARGS)
         prefix = _key(domain, task, level) + "/"
         arrays[prefix + "model"] = _binary(fingerprint.model)
         arrays.update({prefix + name: array for name, array in fingerprint.stable().items()})

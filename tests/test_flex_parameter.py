@@ -29,7 +29,9 @@ def test_integer_levels_build_the_same_models_and_trajectories_as_before(domain,
     """Against the recording of the code before flexibility became a parameter (tests/fingerprints.py: the
     model field by field, the rollout where a 1-ulp change cannot move it); and the integer and the float
     level build the same model and the same whole rollout bit for bit (two computations on this machine)."""
-    as_int, as_float = fingerprints.record(domain, task, level), fingerprints.record(domain, task, float(level))
+    kwargs = fingerprints.RECORDED_TASK_KWARGS
+    as_int = fingerprints.record(domain, task, level, **kwargs)
+    as_float = fingerprints.record(domain, task, float(level), **kwargs)
     assert_matches_the_recording(fingerprints.load(domain, task, level), as_int)
     int_fields, float_fields = fingerprints.model_fields(as_int.model), fingerprints.model_fields(as_float.model)
     assert int_fields.keys() == float_fields.keys()

@@ -97,9 +97,10 @@ def test_nudged_starts_move_every_coordinate_by_one_ulp_only_within_the_block():
 # --- recorded models and rollouts -------------------------------------------------------------------------------
 @pytest.mark.parametrize(("domain", "task", "level"), fingerprints.CASES)
 def test_the_recordings_hold_for_nudged_starts(domain, task, level):
+    kwargs = fingerprints.RECORDED_TASK_KWARGS
     with nudged_starts(1):
-        nudged = fingerprints.record(domain, task, level)
-    assert not np.array_equal(nudged.start, fingerprints.record(domain, task, level).start)
+        nudged = fingerprints.record(domain, task, level, **kwargs)
+    assert not np.array_equal(nudged.start, fingerprints.record(domain, task, level, **kwargs).start)
     assert_matches_the_recording(fingerprints.load(domain, task, level), nudged)
 
 
@@ -110,7 +111,8 @@ def test_the_recordings_hold_for_nudged_starts(domain, task, level):
 ])
 def test_a_one_percent_stiffer_spring_fails_the_recordings(domain, task, period):
     stiffer = dict(period=period / math.sqrt(1.01), damping_ratio=LEVELS[8].damping_ratio)
-    recorded, fresh = fingerprints.load(domain, task, 8), fingerprints.record(domain, task, stiffer)
+    recorded = fingerprints.load(domain, task, 8)
+    fresh = fingerprints.record(domain, task, stiffer, **fingerprints.RECORDED_TASK_KWARGS)
     assert any(problem.startswith("jnt_stiffness") for problem in
                fingerprints.model_differences(recorded.model, fresh.model))
     if domain != "flex_ant":  # the arm's rollout alone would tell it too
@@ -120,7 +122,7 @@ def test_a_one_percent_stiffer_spring_fails_the_recordings(domain, task, period)
 
 def test_a_model_some_ulps_off_matches_and_one_a_billionth_off_does_not():
     recorded = fingerprints.load("flex_ant", "walk", 8)
-    model = fingerprints.record("flex_ant", "walk", 8).model
+    model = fingerprints.record("flex_ant", "walk", 8, **fingerprints.RECORDED_TASK_KWARGS).model
     stiffness = model.jnt_stiffness.copy()
     model.jnt_stiffness[:] = stiffness + 16 * np.spacing(stiffness)
     assert fingerprints.model_differences(recorded.model, model) == []
@@ -133,20 +135,25 @@ def test_a_model_some_ulps_off_matches_and_one_a_billionth_off_does_not():
 ANT_REFERENCES = "Reference scores of the ant"
 
 
-def _recorded_section(heading: str) -> str:
+def test_the_generated_tables_from_nudged_starts_still_match_docs_tasks_md():
+    """The whole generated block from 1-ulp nudged starts (another CPU's kind of change) moves in the chaotic
+    columns (the ant's trot by many printed digits) and still passes: every column that a nudge moves has a
+    tolerance, so a table added later whose numbers are chaotic fails here, on the machine that adds it."""
     document = (DOCS / "tasks.md").read_text(encoding="utf-8")
-    return doc_tables.section(doc_tables.block(document, report.GENERATED_START, report.GENERATED_END), heading)
-
-
-def test_the_ant_references_from_nudged_starts_pass_and_with_a_one_percent_larger_reward_fail(monkeypatch):
-    """One 1-ulp nudge moves the chaotic rows (random, trot) by many printed digits and the check holds;
-    1% more healthy reward moves the zero policy's rows (a standing ant: not chaotic) by 2 and it fails."""
-    recorded = _recorded_section(ANT_REFERENCES)
+    recorded = doc_tables.block(document, report.GENERATED_START, report.GENERATED_END)
     with nudged_starts(0):
-        nudged = report.ant_references_markdown()
-    assert nudged != recorded
+        nudged = report.generated_markdown()
+    assert doc_tables.section(nudged, ANT_REFERENCES) != doc_tables.section(recorded, ANT_REFERENCES)
     assert doc_tables.differences(recorded, nudged) == []
+
+
+def test_a_one_percent_larger_healthy_reward_makes_the_ant_references_stale(monkeypatch):
+    """1% more healthy reward moves the zero policy's rows (a standing ant: not chaotic, compared exactly) by
+    2.0, and the check fails there; the chaotic rows move by 2.0 too, inside their tolerance."""
+    document = (DOCS / "tasks.md").read_text(encoding="utf-8")
+    recorded = doc_tables.section(doc_tables.block(document, report.GENERATED_START, report.GENERATED_END),
+                                  ANT_REFERENCES)
     monkeypatch.setattr(rewards, "ANT_HEALTHY_REWARD", 1.01 * rewards.ANT_HEALTHY_REWARD)
     problems = doc_tables.differences(recorded, report.ant_references_markdown())
-    assert len(problems) >= 3 and all("'return'" in problem and "compared exactly" in problem
+    assert len(problems) == 3 and all("'return'" in problem and "compared exactly" in problem
                                       for problem in problems), problems
