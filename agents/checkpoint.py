@@ -17,13 +17,16 @@ import errno
 import hashlib
 import json
 import os
+import secrets
 import shutil
+import tempfile
 from pathlib import Path
 
 import jax
 import numpy as np
 
 from agents.faults import NO_FAULTS, Faults
+from flexsuite import atomic
 
 META = "meta.json"
 META_DIGEST = "meta.json.sha256"
@@ -55,7 +58,7 @@ def _sha256(path: Path) -> str:
 
 
 def _write_synced(path: Path, data: bytes) -> None:
-    with open(path, "wb") as f:
+    with atomic.new_file(path) as f:
         f.write(data)
         f.flush()
         os.fsync(f.fileno())
@@ -99,15 +102,16 @@ def write(run_dir: Path, name: str, arrays: dict[str, dict[str, np.ndarray]], me
     link = run_dir / name
     old_target = Path(os.readlink(link)).name if link.is_symlink() else None
     n = 0 if old_target is None else int(old_target.rsplit("-", 1)[1]) + 1
-    tmp = run_dir / f".{name}.tmp-{os.getpid()}"
-    tmp_link = run_dir / f".{name}.tmp-link-{os.getpid()}"
+    tmp = tmp_link = None
     final = run_dir / f".{name}-{n:06d}"
     try:
-        tmp.mkdir()
+        # New names no one can have planted anything at (mkdtemp: O_EXCL semantics, a random suffix).
+        tmp = Path(tempfile.mkdtemp(prefix=f".{name}.tmp-", dir=run_dir))
+        tmp_link = run_dir / f".{name}.tmp-link-{secrets.token_hex(8)}"
         digests = {}
         for i, (stem, arrs) in enumerate(arrays.items()):
             path = tmp / f"{stem}.npz"
-            with open(path, "wb") as f:
+            with atomic.new_file(path) as f:
                 np.savez(f, **arrs)
                 f.flush()
                 os.fsync(f.fileno())
@@ -116,13 +120,18 @@ def write(run_dir: Path, name: str, arrays: dict[str, dict[str, np.ndarray]], me
         meta_bytes = json.dumps({**meta, "files": digests, "format": FORMAT}, indent=1, sort_keys=True).encode()
         _write_synced(tmp / META, meta_bytes)
         _write_synced(tmp / META_DIGEST, (hashlib.sha256(meta_bytes).hexdigest() + "\n").encode())
+        os.chmod(tmp, 0o777 & ~atomic.umask())  # mkdtemp's 0o700 while it was written
         _fsync_path(tmp)
-        if final.exists():
+        if final.is_symlink():  # planted: removed, never followed
+            final.unlink()
+        elif final.exists():
             shutil.rmtree(final)
         os.replace(tmp, final)
         _point(link, final.name, tmp_link)
     except OSError as e:
         for leftover in (tmp, tmp_link):
+            if leftover is None:
+                continue
             if leftover.is_symlink():
                 leftover.unlink()
             elif leftover.exists():
@@ -172,19 +181,25 @@ def drop_previous(run_dir: Path, name: str) -> None:
     _fsync_path(Path(run_dir))
 
 
-def rollback(run_dir: Path, name: str) -> None:
+def rollback(run_dir: Path, name: str, keep_in: Path | None = None) -> None:
     """Point `run_dir/name` back at the checkpoint `write(..., keep_previous=True)` kept (atomically, as `write`
-    swaps), then remove the newer one; CheckpointError where none was kept."""
+    swaps), then remove the newer one, or move it into the directory `keep_in` (made if missing) where given;
+    CheckpointError where none was kept."""
     run_dir = Path(run_dir)
     older = previous(run_dir, name)
     if older is None:
         raise CheckpointError(f"{run_dir / name} has no earlier checkpoint to go back to")
     link = run_dir / name
     newer = os.readlink(link) if link.is_symlink() else None
-    _point(link, older.name, run_dir / f".{name}.tmp-link-{os.getpid()}")
+    _point(link, older.name, run_dir / f".{name}.tmp-link-{secrets.token_hex(8)}")
     _fsync_path(run_dir)
-    if newer is not None:
+    if newer is None:
+        return
+    if keep_in is None:
         shutil.rmtree(run_dir / newer, ignore_errors=True)
+    else:
+        Path(keep_in).mkdir(exist_ok=True)
+        os.replace(run_dir / newer, Path(keep_in) / newer)
 
 
 def exists(run_dir: Path, name: str) -> bool:
@@ -220,10 +235,13 @@ def read_meta(run_dir: Path, name: str, target: Path | None = None) -> dict:
     return meta
 
 
-def read(run_dir: Path, name: str) -> tuple[dict[str, dict[str, np.ndarray]], dict]:
-    """({file stem: {key: array}}, meta) of `run_dir/name`; CheckpointError if missing or corrupt."""
-    path = Path(run_dir) / name
-    meta = read_meta(run_dir, name)
+def read(run_dir: Path, name: str, target: Path | None = None,
+         load: bool = True) -> tuple[dict[str, dict[str, np.ndarray]], dict]:
+    """({file stem: {key: array}}, meta) of `run_dir/name` (or of its hidden directory `target`, a kept
+    previous one, say); CheckpointError if missing or corrupt. `load` False checks every file's digest
+    without loading the arrays (the dict is then empty)."""
+    path = target if target is not None else Path(run_dir) / name
+    meta = read_meta(run_dir, name, target)
     arrays = {}
     for fname, digest in meta.get("files", {}).items():
         fpath = path / fname
@@ -233,6 +251,8 @@ def read(run_dir: Path, name: str) -> tuple[dict[str, dict[str, np.ndarray]], di
             raise CheckpointError(f"checkpoint {path} is incomplete: {fname} is missing ({e})") from e
         if actual != digest:
             raise CheckpointError(f"checkpoint {path} is corrupt: {fname} does not match its SHA-256 digest")
+        if not load:
+            continue
         try:
             with np.load(fpath, allow_pickle=False) as z:
                 arrays[fpath.stem] = {k: z[k] for k in z.files}

@@ -20,6 +20,12 @@ from flexsuite.seeding import MAX_SEED
 EXIT_ERROR = 2
 # The largest seed np.random.RandomState (dm_control's task_kwargs random) accepts, plus one.
 SEED_LIMIT = MAX_SEED + 1
+# The most members (levels x seeds) one multi-seed run trains. Every member holds its own evaluation
+# environments, networks and replay in the one process: 2.8 MiB (flex_reacher) to 4.5 MiB (flex_ant) per member
+# before its replay fills (measured, 400-300 networks), so 1024 members take about 4.5 GiB before their replays;
+# the experiments need at most 180 (9 levels x 20 seeds). `agents.multiseed` also estimates the memory with the
+# replays and refuses a run the machine cannot hold.
+MAX_MEMBERS = 1024
 
 
 class UsageError(ValueError):
@@ -74,14 +80,27 @@ def check_seed(seed: int, flag: str = "--seed") -> None:
         raise UsageError(f"{flag} must be an integer in [0, {SEED_LIMIT - 1}], got {seed}")
 
 
-def parse_seeds(text: str) -> tuple[int, ...]:
+def check_episodes(episodes: int, seed: int) -> None:
+    """UsageError unless an evaluation of `episodes` episodes from environment seed `seed` is possible: at least
+    one, and seed + episodes - 1 (the last episode's seed where each episode has its own, the several-level
+    evaluation) within [0, SEED_LIMIT); the one-level evaluation takes the same bound."""
+    if episodes <= 0:
+        raise UsageError(f"--episodes must be positive, got {episodes}")
+    check_seed(seed)
+    if seed + episodes > SEED_LIMIT:
+        raise UsageError(f"--seed + --episodes - 1 (the last episode's seed) must be at most {SEED_LIMIT - 1}: "
+                         f"--episodes at most {SEED_LIMIT - seed} from --seed {seed}, got {episodes}")
+
+
+def parse_seeds(text: str, limit: int = MAX_MEMBERS) -> tuple[int, ...]:
     """The seeds of `--seeds`: integers and inclusive ranges separated by commas or spaces ("0-19", "0,3,7",
-    "0-2 5"), in the order given. UsageError for a word that is neither, an empty range, a seed outside
-    [0, SEED_LIMIT) or a seed given twice."""
-    found: list[int] = []
+    "0-2 5"), in the order given, in time linear in their number. UsageError for a word that is neither, an
+    empty range, a seed outside [0, SEED_LIMIT), a seed given twice, or more than `limit` seeds (counted from
+    the ranges' ends before any range is expanded, so "0-4294967295" is refused at once)."""
     words = text.replace(",", " ").split()
     if not words:
         raise UsageError("--seeds names no seeds; give integers or ranges, e.g. --seeds 0-19 or --seeds 0,3,7")
+    spans, count = [], 0
     for word in words:
         low, sep, high = word.partition("-")
         if not (low.isdigit() and (not sep or high.isdigit())):
@@ -89,10 +108,19 @@ def parse_seeds(text: str) -> tuple[int, ...]:
         span = range(int(low), int(high if sep else low) + 1)
         if not span:
             raise UsageError(f"--seeds: the range {word!r} is empty (its low end exceeds its high end)")
+        check_seed(span[0], "--seeds")
+        check_seed(span[-1], "--seeds")
+        count += len(span)
+        if count > limit:
+            raise UsageError(f"--seeds names {count} seeds or more; a multi-seed run trains at most {limit} members "
+                             "(levels x seeds) in one process: split the seeds over several runs")
+        spans.append(span)
+    found, seen = [], set()
+    for span in spans:
         for seed in span:
-            check_seed(seed, "--seeds")
-            if seed in found:
+            if seed in seen:
                 raise UsageError(f"--seeds lists seed {seed} twice; each seed is one member of the run")
+            seen.add(seed)
             found.append(seed)
     return tuple(found)
 

@@ -9,7 +9,11 @@ environments. Every argument is checked before the evaluation starts.
 (`agents.batched_eval`: all levels x episodes in one batch of simulations): one JSON object whose "levels"
 holds a row per level (the same measures, and the per-episode returns). There episode k runs from seed
 --seed + k at every level; the one-level evaluation instead runs its episodes back to back on one
-environment seeded with --seed, so the two differ in their episodes' start states after the first.
+environment seeded with --seed, so the two differ in their episodes' start states after the first. Both take
+at most 2**32 - --seed episodes (the several-level one seeds each), and show a progress bar on a terminal.
+
+A multi-seed run's directory (`flexsuite-train --seeds`) is refused with its members listed: each member is a
+run directory of its own, evaluated by naming it (a run of 180 members is 180 evaluations, not started unasked).
 """
 
 from __future__ import annotations
@@ -26,8 +30,9 @@ from flexsuite.levels import parse_levels
 PROG = "flexsuite-eval"
 
 
-def evaluate_run(run_dir, flex=None, episodes=100, seed=0, which="best") -> dict:
-    """The evaluation flexsuite-eval prints; ValueError for a bad argument or run directory."""
+def evaluate_run(run_dir, flex=None, episodes=100, seed=0, which="best", progress: bool | None = False) -> dict:
+    """The evaluation flexsuite-eval prints; ValueError for a bad argument or run directory. `progress`: a bar
+    over the episodes (None: on a terminal only)."""
     from agents import envs
     from agents.policy import evaluate, load_policy
 
@@ -35,12 +40,10 @@ def evaluate_run(run_dir, flex=None, episodes=100, seed=0, which="best") -> dict
     cfg = rundir.read_config(run_dir)
     if flex is not None and cfg.suite != "flexsuite":
         raise ValueError(f"--flex applies to flexsuite tasks only; {run_dir} trained on {cfg.suite}")
-    if episodes <= 0:
-        raise ValueError(f"--episodes must be positive, got {episodes}")
-    cli.check_seed(seed)
+    cli.check_episodes(episodes, seed)
     env = envs.make_env(cfg, seed, flex=flex)
     policy = load_policy(run_dir, which, action_spec=env.action_spec(), obs_spec=env.observation_spec())
-    res = evaluate(env, policy, episodes)
+    res = evaluate(env, policy, episodes, progress=progress)
     return {"run_dir": str(run_dir), "checkpoint": which, "env": cfg.env_key(),
             "flex": cfg.flex if flex is None else flex, "seed": seed, "episodes": episodes,
             "return": res["return"], "return_std": res["return_std"], "success_rate": res["success"],
@@ -56,10 +59,7 @@ def evaluate_levels(run_dir, levels, episodes=100, seed=0, which="best", threads
     cfg = rundir.read_config(run_dir)
     if cfg.suite != "flexsuite":
         raise ValueError(f"--levels applies to flexsuite tasks only; {run_dir} trained on {cfg.suite}")
-    if episodes <= 0:
-        raise ValueError(f"--episodes must be positive, got {episodes}")
-    cli.check_seed(seed)
-    cli.check_seed(seed + episodes - 1, "--seed + --episodes - 1 (the last episode's seed)")
+    cli.check_episodes(episodes, seed)
     rows = evaluate_batched([run_dir], levels, episodes, seed=seed, threads=threads, which=which)
     return {"run_dir": str(run_dir), "checkpoint": which, "env": cfg.env_key(), "seed": seed,
             "episode_seeds": f"episode k at each level runs from seed {seed} + k", "episodes": episodes,
@@ -101,7 +101,7 @@ def _main(argv) -> int:
     if args.out is not None:
         cli.check_new_file(args.out, args.force, "the result")
     if levels is None:
-        result = evaluate_run(args.run_dir, args.flex, args.episodes, args.seed, args.checkpoint)
+        result = evaluate_run(args.run_dir, args.flex, args.episodes, args.seed, args.checkpoint, progress=None)
     else:
         result = evaluate_levels(args.run_dir, levels, args.episodes, args.seed, args.checkpoint,
                                  1 if args.threads is None else args.threads)

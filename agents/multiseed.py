@@ -26,7 +26,8 @@ different seeds' runs would not.
 Checkpoints: every `checkpoint_every_steps` env steps all members write their `latest/` at the same step,
 mid-episode included (the batch row's whole simulation state and the episode so far are in it). Each member
 keeps its previous `latest/` until all have written the new one, so a run killed at any moment, even between
-two members' writes, resumes: members ahead are rolled back to the step all share (`align_checkpoints`).
+two members' writes, resumes: members ahead are rolled back to the step all share. A resume checks every
+member before it changes any, and keeps what it moves until the next checkpoint (`agents.multiseed_resume`).
 Evaluation and the final re-evaluation run each member's policy on its own composer environments, exactly as
 a single run's.
 """
@@ -36,7 +37,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
-import shutil
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -47,8 +48,9 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
-from agents import checkpoint, ddpg, envs, networks
+from agents import checkpoint, ddpg, envs, multiseed_resume, networks
 from agents import run_dir as rundir
+from agents.cli import MAX_MEMBERS
 from agents.config import Config
 from agents.faults import NO_FAULTS, Faults
 from agents.replay import FIELDS as REPLAY_FIELDS
@@ -56,7 +58,10 @@ from agents.resumable import Part
 from agents.trainer import DivergedError, Trainer, physics_errors, seeds
 from agents.trainer import run_name as trainer_run_name
 
-MANIFEST = "multiseed.json"
+MANIFEST = rundir.MULTISEED_MANIFEST
+# A member's memory besides its replay: its evaluation environments, networks and optimiser states, measured at
+# 2.8 MiB (flex_reacher) and 4.5 MiB (flex_ant) with 400-300 networks (RSS of 28 members less that of 4).
+MEMBER_BYTES = 5 * 2**20
 SEED_PARALLEL = ("vmap", "loop")
 # Members may differ only in these Config fields.
 MEMBER_FIELDS = ("flex", "seed")
@@ -78,6 +83,10 @@ def member_configs(cfg: Config, seed_list: Sequence[int], levels: Sequence[int])
         if repeated:
             raise ValueError(f"{name} lists {', '.join(map(str, repeated))} more than once; each member is one "
                              f"(level, seed) pair, so give each value once")
+    if len(seed_list) * len(levels) > MAX_MEMBERS:
+        raise ValueError(f"{len(levels)} levels x {len(seed_list)} seeds make {len(seed_list) * len(levels)} members; "
+                         f"a multi-seed run trains at most {MAX_MEMBERS} in one process: split them over several "
+                         "runs")
     if cfg.suite != "flexsuite":
         raise ValueError("several seeds in one run step flexsuite tasks (rows of a flexsuite.batched.BatchedEnv); "
                          f"train {cfg.suite} tasks one --seed at a time")
@@ -88,6 +97,41 @@ def member_configs(cfg: Config, seed_list: Sequence[int], levels: Sequence[int])
         raise ValueError("--overlap-updates applies to single runs; a multi-seed run updates all members in one "
                          "call already (leave it false)")
     return [dataclasses.replace(cfg, flex=int(level), seed=int(seed)) for level in levels for seed in seed_list]
+
+
+def memory_estimate(cfg: Config, members: int, obs_dim: int, act_dim: int) -> int:
+    """Bytes `members` members take once their replays are full: `MEMBER_BYTES` each (environments, networks,
+    optimiser states; measured) plus the float32 replay of min(replay_size, steps) transitions (observation and
+    next observation, action, reward, discount)."""
+    capacity = min(cfg.replay_size, max(cfg.steps, 1))
+    return members * (MEMBER_BYTES + capacity * (2 * obs_dim + act_dim + 2) * 4)
+
+
+def available_memory() -> int | None:
+    """The memory this machine can give a new process (Linux's MemAvailable), in bytes; None where unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError):
+        return None
+
+
+def check_memory(cfg: Config, members: int, obs_dim: int, act_dim: int, available: int | None = None) -> None:
+    """ValueError where the run's members (`memory_estimate`) would not fit in the memory available."""
+    need = memory_estimate(cfg, members, obs_dim, act_dim)
+    available = available_memory() if available is None else available
+    if available is not None and need > available:
+        raise ValueError(f"{members} members need about {need / 2**30:.1f} GiB once their replays are full "
+                         f"({MEMBER_BYTES / 2**20:.0f} MiB each plus min(--replay-size, --steps) = "
+                         f"{min(cfg.replay_size, max(cfg.steps, 1))} transitions of {obs_dim} + {obs_dim} + "
+                         f"{act_dim} + 2 float32 values), but {available / 2**30:.1f} GiB are available: train "
+                         "fewer members per run or lower --replay-size (nothing was written)")
 
 
 def member_dir(run_dir: Path | str, cfg: Config, several_levels: bool) -> Path:
@@ -127,60 +171,6 @@ def read_manifest(run_dir: Path | str) -> dict:
 
 def is_multiseed(run_dir: Path | str) -> bool:
     return (Path(run_dir) / MANIFEST).exists()
-
-
-# ---- bringing the members' checkpoints to one step -------------------------------------------------------------
-
-def _checkpoint_step(directory: Path, target: Path | None = None) -> int | None:
-    if target is None and not (directory / "latest").is_symlink():
-        return None
-    return int(checkpoint.read_meta(directory, "latest", target)["step"])
-
-
-def align_checkpoints(directories: Sequence[Path], log=None) -> int | None:
-    """Bring every member's `latest/` to the step all of them can resume from, and return it (None: from the
-    start). A run killed while its members were writing a checkpoint has some at the new step, the others at
-    the one before, which the ones ahead kept (`checkpoint.write(keep_previous=True)`): those go back to it.
-    Where some member had none yet, every member restarts from step 0 (its outputs but config.json removed);
-    the steps are replayed identically, so nothing is lost but time.
-
-    Raises:
-      CheckpointError: where the members' checkpoints cannot be brought to one step (not written together).
-    """
-    steps = {d: _checkpoint_step(d) for d in directories}
-    known = [s for s in steps.values() if s is not None]
-    if len(set(steps.values())) <= 1:
-        return known[0] if known else None
-    target = None if len(known) < len(steps) else min(known)
-    for directory, step in steps.items():
-        if step == target:
-            continue
-        if target is None:
-            _restart(directory)
-            if log is not None:
-                log(f"{directory}: restarting from step 0 (another member had no checkpoint yet)")
-            continue
-        kept = checkpoint.previous(directory, "latest")
-        if kept is None or _checkpoint_step(directory, kept) != target:
-            raise checkpoint.CheckpointError(
-                f"the members' checkpoints are at steps {sorted(set(known))} and {directory} kept none at step "
-                f"{target}: they were not written by one multi-seed run (nothing was changed)")
-        checkpoint.rollback(directory, "latest")
-        if log is not None:
-            log(f"{directory}: back to step {target}, the checkpoint every member has")
-    return target
-
-
-def _restart(directory: Path) -> None:
-    """Remove a member's run outputs except config.json, so that it starts again from step 0."""
-    for name in rundir.outputs(directory):
-        if name == rundir.CONFIG:
-            continue
-        path = directory / name
-        if path.is_symlink() or path.is_file():
-            path.unlink()
-        else:
-            shutil.rmtree(path, ignore_errors=True)
 
 
 # ---- one member -------------------------------------------------------------------------------------------------
@@ -309,13 +299,25 @@ class MultiSeedTrainer:
         levels = list(dict.fromkeys(c.flex for c in self.configs))
         self.dirs = [member_dir(self.run_dir, c, len(levels) > 1) for c in self.configs]
         rundir.check_location(self.run_dir)
-        self._open_manifest(first, levels, resume)
-        if resume:
-            align_checkpoints([d for d in self.dirs if (d / rundir.CONFIG).exists()], self.log)
-        # Environments first: a bad task or level fails before any member directory is written.
+        manifest = self._check_manifest(first, levels, resume)
+        # Every check of a resume (settings, every member's files, their steps) before anything changes.
+        resume_plan = multiseed_resume.plan(self.configs, self.dirs) if resume else None
+        # Environments and the memory estimate next: a bad task or level, or a run too large for this machine,
+        # fails before any directory is written.
         self.env = BatchedEnv(first.domain, first.task, flex=[c.flex for c in self.configs], sensors=first.sensors,
                               seeds=[seeds(c.seed)["train_env"] for c in self.configs], threads=threads,
                               **envs.flexsuite_task_options(first))
+        try:
+            obs_dim = envs.ObsFlattener(self.env.observation_spec()).dim
+            check_memory(first, len(self.configs), obs_dim, int(np.prod(self.env.action_spec().shape)))
+            if resume_plan is None:
+                self.run_dir.mkdir(parents=True, exist_ok=True)
+                rundir.write_text(self.run_dir / MANIFEST, json.dumps(manifest, indent=1) + "\n")
+            else:
+                multiseed_resume.apply(resume_plan, self.log)
+        except BaseException:
+            self.env.close()
+            raise
         self.members: list[_Member] = []
         try:
             for k, (cfg, directory) in enumerate(zip(self.configs, self.dirs, strict=True)):
@@ -334,22 +336,22 @@ class MultiSeedTrainer:
         self.update_fn = make_multi_update_fn(ddpg.DDPGHyperparams.from_config(first), seed_parallel)
         self.state = stack_states([m.state for m in self.members])
 
-    def _open_manifest(self, first: Config, levels: list[int], resume: bool) -> None:
-        path = self.run_dir / MANIFEST
+    def _check_manifest(self, first: Config, levels: list[int], resume: bool) -> dict:
+        """The manifest a fresh run writes (refused where the directory holds a run), or, resuming, the one
+        it has (refused for another --seed-parallel)."""
         seed_list = list(dict.fromkeys(c.seed for c in self.configs))
         manifest = {"config": first.to_dict(), "levels": levels, "seeds": seed_list,
                     "seed_parallel": self.seed_parallel}
         if not resume:
-            if path.exists() or any(rundir.outputs(d) for d in self.dirs):
+            if (self.run_dir / MANIFEST).exists() or any(rundir.outputs(d) for d in self.dirs):
                 raise rundir.RunDirError(f"{self.run_dir} already holds a multi-seed run; pass --resume to continue "
                                          "it or choose another --run-dir (nothing was changed)")
-            self.run_dir.mkdir(parents=True, exist_ok=True)
-            rundir.write_text(path, json.dumps(manifest, indent=1) + "\n")
-            return
+            return manifest
         saved = read_manifest(self.run_dir)
         if saved["seed_parallel"] != self.seed_parallel:
             raise rundir.RunDirError(f"{self.run_dir} was started with --seed-parallel {saved['seed_parallel']}; "
                                      "resume it with the same (the two round differently)")
+        return saved
 
     @property
     def step(self) -> int:
@@ -388,6 +390,7 @@ class MultiSeedTrainer:
             self._pull(k)._save_latest(keep_previous=True)
         for m in self.members:
             checkpoint.drop_previous(m.run_dir, "latest")
+        multiseed_resume.discard(self.dirs)  # what a resume moved aside: every member has a newer checkpoint
 
     # ---- the loop ------------------------------------------------------------------------------------------------
     def train(self) -> list[dict]:

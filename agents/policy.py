@@ -59,11 +59,16 @@ def episode_success(env) -> bool | None:
     return rollout.success(env)
 
 
-def evaluate(env, policy, episodes: int) -> dict:
+def evaluate(env, policy, episodes: int, progress: bool | None = False) -> dict:
     """Noise-free episodes (`flexsuite.rollout.run_episode`): mean/std return, success rate (None where the
     task has no `success`) and the mean of each of the task's result measures (``outcomes``, e.g. the
-    thrower's ``puck_displacement`` in metres; {} where the task declares none)."""
-    results = [rollout.run_episode(env, rollout.observation_policy(policy)) for _ in range(episodes)]
+    thrower's ``puck_displacement`` in metres; {} where the task declares none). `progress`: a bar over the
+    episodes (None: on a terminal only)."""
+    from tqdm import tqdm
+
+    act = rollout.observation_policy(policy)
+    results = [rollout.run_episode(env, act) for _ in tqdm(range(episodes), unit="episode", dynamic_ncols=True,
+                                                           disable=None if progress is None else not progress)]
     returns = [r.episode_return for r in results]
     successes = [r.success for r in results]
     rate = None if not successes or successes[0] is None else float(np.mean(successes))

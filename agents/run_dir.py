@@ -28,12 +28,14 @@ from pathlib import Path
 from agents import checkpoint
 from agents.cli import SEED_LIMIT, check_new_file, check_seed  # noqa: F401 - re-exported (they lived here)
 from agents.config import OUTPUT_ONLY_FIELDS, Config
+from flexsuite import atomic
 
 CONFIG = "config.json"
 METRICS = "metrics.jsonl"
 SUMMARY = "summary.json"
 RECORDINGS = "recordings"
 LOCK = ".lock"
+MULTISEED_MANIFEST = "multiseed.json"  # agents.multiseed's: a run directory whose members are run directories
 CHECKPOINTS = ("latest", "best")
 # Everything a trainer writes into a run directory (besides `.lock`): a directory holding any of these holds
 # (part of) a run.
@@ -58,8 +60,10 @@ def outputs(run_dir: Path | str) -> list[str]:
         return []
     found = [n for n in OUTPUTS if os.path.lexists(run_dir / n)]
     hidden = tuple(f".{c}-" for c in CHECKPOINTS) + tuple(f".{c}.tmp-" for c in CHECKPOINTS)
+    written = tuple(f".{n}." for n in (CONFIG, METRICS, SUMMARY))  # `atomic.replacing`'s temporary files
     found += sorted(p.name for p in run_dir.iterdir()
-                    if p.name.startswith(hidden) or p.name in (CONFIG + ".tmp", SUMMARY + ".tmp"))
+                    if p.name.startswith(hidden) or (p.name.startswith(written) and atomic.is_temporary(p.name))
+                    or p.name in (CONFIG + ".tmp", SUMMARY + ".tmp"))  # (the fixed names of earlier versions)
     return found
 
 
@@ -67,6 +71,12 @@ def check_location(run_dir: Path | str) -> None:
     """RunDirError unless `run_dir` is a directory or can be made one: not a file, not under a file, under a
     writable directory. Creates nothing."""
     run_dir = Path(run_dir)
+    parts = run_dir.absolute().parts
+    for k, part in enumerate(parts):
+        before = Path(*parts[:k])
+        if part == ".." and not before.is_dir():
+            raise RunDirError(f"--run-dir {run_dir}: {before} does not exist, so the '..' after it leads nowhere; "
+                              "give the path without '..'")
     if os.path.lexists(run_dir):
         if not run_dir.is_dir():
             raise RunDirError(f"--run-dir {run_dir} exists and is not a directory; choose a directory")
@@ -90,6 +100,12 @@ def read_config(run_dir: Path | str) -> Config:
     if not run_dir.is_dir():
         raise RunDirError(f"run dir {run_dir} is not a directory")
     path = run_dir / CONFIG
+    if not path.exists() and (run_dir / MULTISEED_MANIFEST).exists():
+        members = sorted(str(p.parent) for p in run_dir.glob(f"**/{CONFIG}"))
+        shown = ", ".join(members[:4]) + (f" and {len(members) - 4} more" if len(members) > 4 else "")
+        raise RunDirError(f"{run_dir} is a multi-seed run ({MULTISEED_MANIFEST}) of {len(members)} members, each a "
+                          f"training run of its own: {shown}; give one member's directory"
+                          + (f", e.g. {members[0]}" if members else ""))
     if not path.exists():
         found = outputs(run_dir)
         what = f" (it holds {', '.join(found)}: a run whose {CONFIG} was removed?)" if found else ""
@@ -138,12 +154,12 @@ def had_checkpoint(run_dir: Path | str, every: int) -> bool:
     return False
 
 
-def check_metrics(run_dir: Path | str, meta: dict) -> None:
+def check_metrics(run_dir: Path | str, meta: dict, name: str = "latest/") -> None:
     """RunDirError unless metrics.jsonl holds, in its first `meta["metrics_offset"]` bytes, exactly the rows
-    the `latest` checkpoint with `meta` counted (one train row per episode, one eval row per evaluation)."""
+    the checkpoint `name` with `meta` counted (one train row per episode, one eval row per evaluation)."""
     path = Path(run_dir) / METRICS
     offset, step = meta["metrics_offset"], meta["step"]
-    saved_at = f"latest/ (step {step}) was saved after its first {offset} bytes"
+    saved_at = f"{name} (step {step}) was saved after its first {offset} bytes"
     if not path.is_file():
         raise RunDirError(f"{path} is missing, but {saved_at}: resuming would lose the rows before the "
                           "checkpoint; restore the file or choose another --run-dir (nothing was changed)")
@@ -171,13 +187,13 @@ def check_metrics(run_dir: Path | str, meta: dict) -> None:
     counted = (kinds.count("train"), kinds.count("eval"))
     if counted != (meta["episode"], meta["evals"]):
         raise RunDirError(f"{path} holds {counted[0]} training episodes and {counted[1]} evaluations before "
-                          f"byte {offset}, but latest/ (step {step}) counted {meta['episode']} and {meta['evals']}: "
+                          f"byte {offset}, but {name} (step {step}) counted {meta['episode']} and {meta['evals']}: "
                           "the file was edited or belongs to another run; restore it (nothing was changed)")
 
 
-def _check_saved_config(run_dir: Path, name: str, meta: dict, cfg: Config) -> None:
-    """CheckpointError unless checkpoint `name`'s saved config learns the same as `cfg` (config.json)."""
-    meta_path = run_dir / name / checkpoint.META
+def _check_saved_config(meta_path: Path, meta: dict, cfg: Config, config_path: Path) -> None:
+    """CheckpointError unless the checkpoint config saved in `meta_path` learns the same as `cfg` (read from
+    `config_path`)."""
     try:
         saved = Config.from_dict(meta["config"])
     except (KeyError, ValueError, TypeError) as e:
@@ -186,33 +202,37 @@ def _check_saved_config(run_dir: Path, name: str, meta: dict, cfg: Config) -> No
     if diff:
         fields = ", ".join(f"{k}: {a!r} in {CONFIG}, {b!r} in the checkpoint" for k, (a, b) in diff.items())
         raise checkpoint.CheckpointError(
-            f"{run_dir / CONFIG} does not match the settings saved in {meta_path} ({fields}): {CONFIG} was "
+            f"{config_path} does not match the settings saved in {meta_path} ({fields}): {CONFIG} was "
             f"edited; restore it (nothing was changed)")
 
 
-def verified_latest(run_dir: Path | str, cfg: Config) -> tuple[dict, dict] | None:
-    """(arrays, meta) of `latest/`, after checking everything a resume depends on against `cfg` (the run's
-    config.json): latest's files and settings, best/ where the run saved one, metrics.jsonl. None where there
-    is no latest/ and the run cannot have written one (it restarts from step 0). Raises, naming the file."""
+def verified_latest(run_dir: Path | str, cfg: Config, target: Path | None = None,
+                    load: bool = True) -> tuple[dict, dict] | None:
+    """(arrays, meta) of `latest/` (or of the hidden checkpoint directory `target` a resume will go back to),
+    after checking everything a resume depends on against `cfg` (the run's config.json): the checkpoint's
+    files and settings, best/ where the run saved one, metrics.jsonl. None where there is no latest/ and the
+    run cannot have written one (it restarts from step 0). `load` False checks the digests without loading
+    the arrays ({} for them). Raises, naming the file."""
     run_dir = Path(run_dir)
-    if not os.path.lexists(run_dir / "latest"):
+    if target is None and not os.path.lexists(run_dir / "latest"):
         if had_checkpoint(run_dir, cfg.checkpoint_every_steps):
             raise checkpoint.CheckpointError(
                 f"{run_dir} has no latest/ checkpoint, but its {SUMMARY} or {METRICS} show it wrote one: "
                 "restarting would overwrite them; choose another --run-dir (nothing was changed)")
         return None
-    arrays, meta = checkpoint.read(run_dir, "latest")
-    _check_saved_config(run_dir, "latest", meta, cfg)
-    check_metrics(run_dir, meta)
+    arrays, meta = checkpoint.read(run_dir, "latest", target, load=load)
+    where = target if target is not None else run_dir / "latest"
+    _check_saved_config(where / checkpoint.META, meta, cfg, run_dir / CONFIG)
+    check_metrics(run_dir, meta, where.name if target is not None else "latest/")
     if meta.get("best_step") is not None or os.path.lexists(run_dir / "best"):
         try:
-            best_meta = checkpoint.read(run_dir, "best")[1]
+            best_meta = checkpoint.read(run_dir, "best", load=load)[1]
         except checkpoint.CheckpointError as e:
             raise checkpoint.CheckpointError(
                 f"{e}; latest/ (step {meta['step']}) records a best policy saved at step {meta.get('best_step')}, "
                 "which the run's end re-evaluates: restore best/ or choose another --run-dir (nothing was "
                 "changed)") from e
-        _check_saved_config(run_dir, "best", best_meta, cfg)
+        _check_saved_config(run_dir / "best" / checkpoint.META, best_meta, cfg, run_dir / CONFIG)
         if (best_meta.get("obs_dim"), best_meta.get("act_dim")) != (meta.get("obs_dim"), meta.get("act_dim")):
             raise checkpoint.CheckpointError(f"{run_dir / 'best'} holds a policy for other observation/action "
                                              "sizes than latest/: from another run (nothing was changed)")
@@ -242,12 +262,13 @@ class RunLock:
 
     def owner(self) -> str:
         try:
-            return (self.run_dir / LOCK).read_text().strip() or "unknown"
-        except OSError:
+            return atomic.read_text_no_follow(self.run_dir / LOCK).strip()[:20] or "unknown"
+        except OSError:  # missing, or a link (never followed)
             return "unknown"
 
     def claim(self) -> None:
-        """Write this process's pid to `.lock` (informational: the lock is the flock)."""
+        """Write this process's pid to `.lock` (informational: the lock is the flock), replacing the file by a
+        rename (a link planted there is replaced, never written through)."""
         write_text(self.run_dir / LOCK, f"{os.getpid()}\n")
 
     def release(self) -> None:
@@ -272,18 +293,14 @@ def _write_error(path: Path, e: OSError) -> WriteError:
 
 
 def write_text(path: Path | str, text: str) -> None:
-    """Atomically replace `path` with `text` (a temporary file, fsynced, then os.replace); WriteError if it
-    cannot be written, the old file intact."""
+    """Atomically replace `path` with `text` (`flexsuite.atomic.replacing`: a new temporary file, fsynced, then
+    renamed; a link at `path` is replaced, not followed); WriteError if it cannot be written, the old file
+    intact."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
     try:
-        with open(tmp, "wb") as f:
+        with atomic.replacing(path) as f:
             _write_bytes(f, text.encode())
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
     except OSError as e:
-        tmp.unlink(missing_ok=True)
         raise _write_error(path, e) from e
 
 
@@ -296,7 +313,7 @@ def append_row(path: Path | str, row: dict) -> None:
     line: it truncates the file to the offset its checkpoint saved)."""
     path = Path(path)
     try:
-        with open(path, "ab") as f:
+        with atomic.open_append(path) as f:  # never through a link
             _write_bytes(f, (json.dumps(row) + "\n").encode())
     except OSError as e:
         raise _write_error(path, e) from e
@@ -308,8 +325,11 @@ def truncate(path: Path | str, size: int) -> None:
     if path.stat().st_size < size:
         raise RunDirError(f"{path} is shorter than {size} bytes; it is never padded (nothing was changed)")
     try:
-        with open(path, "r+b") as f:
-            f.truncate(size)
+        fd = os.open(path, os.O_RDWR | os.O_NOFOLLOW | os.O_CLOEXEC)
+        try:
+            os.ftruncate(fd, size)
+        finally:
+            os.close(fd)
     except OSError as e:
         raise _write_error(path, e) from e
 

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from flexsuite import atomic
 from flexsuite.sensors import SENSOR_SETS
 
 
@@ -95,6 +96,6 @@ def plot_fig4(rows: Sequence[dict[str, object]], path: str | None = None):
     fig.legend(handles, names, loc="lower center", ncol=3, fontsize=7, frameon=False)
     fig.tight_layout(rect=(0, 0.1, 1, 0.94))
     if path is not None:
-        fig.savefig(path, dpi=110)
+        atomic.savefig(fig, path, dpi=110)
     plt.close(fig)  # out of pyplot's figure list; the returned Figure stays usable
     return fig

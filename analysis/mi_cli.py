@@ -35,6 +35,7 @@ import numpy as np
 
 from analysis import batched_rollouts, rollouts, rollouts_io
 from analysis.mi import mutual_information
+from flexsuite import atomic
 from flexsuite.argtypes import bounded_int, seed
 from flexsuite.levels import VALID_LEVELS
 from flexsuite.seeding import MAX_SEED
@@ -222,7 +223,8 @@ def _row(r) -> dict[str, object]:
 
 
 def write_csv(rows: Sequence[dict[str, object]], path: str) -> None:
-    with open(path, "w", newline="") as f:
+    """Write the rows of `analyse` as CSV to `path` (`flexsuite.atomic.replacing`: renamed into place)."""
+    with atomic.replacing(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=FIELDS, extrasaction="ignore")
         w.writeheader()
         for row in rows:
@@ -386,8 +388,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     stem = os.path.join(args.out, "mi_" + "_".join(r.replace("flex_", "") for r in args.robot))
     write_csv(rows, stem + ".csv")
     log(f"wrote {stem}.csv ({len(rows)} rows)")
-    with open(stem + ".md", "w") as f:
-        f.write(markdown_tables(rows))
+    atomic.write_text(stem + ".md", markdown_tables(rows))
     log(f"wrote {stem}.md")
     if not args.no_figure and rows:
         from analysis.figure import plot_fig4

@@ -19,6 +19,7 @@ import zipfile
 import numpy as np
 
 from analysis.rollouts import Rollouts
+from flexsuite import atomic
 
 FORMAT = "flexsuite.rollouts"
 VERSION = 1
@@ -44,8 +45,9 @@ def save_rollouts(data: Rollouts, path: str | os.PathLike, overwrite: bool = Fal
         raise ValueError(f"rollouts meta must be JSON values (strings, numbers): {error}") from error
     arrays = {f"observation_{i}": v for i, v in enumerate(data.observations.values())}
     arrays |= {f"position_{i}": v for i, v in enumerate(data.positions.values())}
-    np.savez_compressed(path, header=np.array(header), reward=data.reward, episode=data.episode, step=data.step,
-                        **arrays)
+    with atomic.replacing(path) as f:  # a file object: numpy appends no suffix
+        np.savez_compressed(f, header=np.array(header), reward=data.reward, episode=data.episode, step=data.step,
+                            **arrays)
     return path
 
 

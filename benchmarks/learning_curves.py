@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.learning_table import load_runs
+from flexsuite import atomic
 
 COLOURS = {"paper": "tab:blue", "modern": "tab:orange"}
 RUN_NAME = re.compile(r"(?P<task>.+)-(?P<preset>paper|modern)-s(?P<seed>\d+)")
@@ -80,7 +81,7 @@ def plot(logdir: Path, out: Path) -> Path:
         ax.set_ylabel("mean evaluation return (5 episodes)")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
+    atomic.savefig(fig, out, dpi=110)
     plt.close(fig)
     return out
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from analysis.mi import ash_mutual_information
 from benchmarks.infotheory_ref import ROOT, reference_values, unavailable_reason
+from flexsuite import atomic
 
 
 def gaussian(n: int, seed: int = 0, rho: float = 0.6) -> tuple[np.ndarray, np.ndarray]:
@@ -122,8 +123,7 @@ def main(argv=None) -> int:
               f"(tracemalloc), process peak RSS {big['process_peak_rss_kib'] / 1024:.0f} MiB "
               f"(data alone {big['rss_before_kib'] / 1024:.0f} MiB), MI {big['value']:.4f} bits")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=1)
+        atomic.write_json(args.json, out, indent=1)
     return 0
 
 

@@ -36,7 +36,7 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-from flexsuite import rollout
+from flexsuite import atomic, rollout
 from flexsuite.argtypes import seed
 from flexsuite.levels import VALID_LEVELS, parse_levels
 from flexsuite.tasks import ant_gait
@@ -318,8 +318,7 @@ def main(argv: list[str] | None = None) -> int:
     from flexsuite.report import splice
 
     try:
-        with open(args.write, "w", encoding="utf-8") as f:
-            f.write(splice(document, block, GENERATED_START, GENERATED_END))
+        atomic.write_text(args.write, splice(document, block, GENERATED_START, GENERATED_END))
     except OSError as e:
         print(f"flexsuite-baselines: error: cannot write {args.write}: {e.strerror}", file=sys.stderr)
         return 2

@@ -10,7 +10,7 @@ import dataclasses
 import math
 from collections.abc import Callable
 
-from flexsuite import ant_dynamics, dynamics, suite
+from flexsuite import ant_dynamics, atomic, dynamics, suite
 from flexsuite.baselines import reference_scores
 from flexsuite.dynamics import pulse_response
 from flexsuite.entities.ant import BALL_STOP, ball_bending_inertias, ball_period, ball_spring_constants
@@ -260,8 +260,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.write:
         with open(args.write, encoding="utf-8") as f:
             document = f.read()
-        with open(args.write, "w", encoding="utf-8") as f:
-            f.write(splice(document, generated))
+        atomic.write_text(args.write, splice(document, generated))
     else:
         print(generated)
     return 0

@@ -22,3 +22,12 @@ def finished_cli_run(tmp_path_factory, name: str, *extra: str):
 def reference(tmp_path_factory):
     """A finished `flexsuite-train` run of tests/test_train_cli.py's TINY settings; tests only read it (or copy it)."""
     return finished_cli_run(tmp_path_factory, "ref")
+
+
+@pytest.fixture(scope="session")
+def cli_reference(tmp_path_factory):
+    """The CLI's multi-seed run of tests/test_multiseed.py's MEMBERS (default seed_parallel "vmap"), never
+    killed; tests only read it (or copy it)."""
+    from tests.test_multiseed import MEMBERS
+
+    return finished_cli_run(tmp_path_factory, "cli", *MEMBERS)

@@ -9,13 +9,21 @@ import numpy as np
 import pytest
 
 from agents import checkpoint, load_policy, train
+from agents import evaluate as evaluate_cli
+from agents.cli import parse_seeds
 from agents.config import make_config
 from agents.envs import make_env
 from agents.loop import TIMING_FIELDS
-from agents.multiseed import MultiSeedTrainer, align_checkpoints, member_configs, member_dir
+from agents.multiseed import (
+    MEMBER_BYTES,
+    MultiSeedTrainer,
+    check_memory,
+    member_configs,
+    member_dir,
+    memory_estimate,
+)
 from agents.policy import evaluate
 from agents.trainer import Trainer, seeds
-from tests.conftest import finished_cli_run
 from tests.test_train_cli import TINY
 from tests.test_train_cli import _cli as single_cli
 
@@ -123,10 +131,7 @@ def _cli(run_dir, *extra, kill=None):
     return single_cli(run_dir, *MEMBERS, *extra, kill=kill)
 
 
-@pytest.fixture(scope="module")
-def cli_reference(tmp_path_factory):
-    """The CLI's multi-seed run (default seed_parallel "vmap"), never killed."""
-    return finished_cli_run(tmp_path_factory, "cli", *MEMBERS)
+# `cli_reference` (tests/conftest.py): the CLI's multi-seed run of MEMBERS, never killed.
 
 
 def _assert_same_members(a_run, b_run):
@@ -155,36 +160,6 @@ def test_sigkill_then_resume_ends_as_the_run_never_killed(cli_reference, tmp_pat
     _assert_same_members(cli_reference, run)
 
 
-def test_align_checkpoints_goes_back_to_the_step_all_members_kept(tmp_path):
-    dirs = [tmp_path / "a", tmp_path / "b"]
-    for d in dirs:
-        d.mkdir()
-        checkpoint.write(d, "latest", {}, {"step": 300})
-    checkpoint.write(dirs[0], "latest", {}, {"step": 600}, keep_previous=True)
-    assert align_checkpoints(dirs) == 300
-    assert [checkpoint.read_meta(d, "latest")["step"] for d in dirs] == [300, 300]
-    assert checkpoint.previous(dirs[0], "latest") is None  # the newer one is gone
-    checkpoint.write(dirs[1], "latest", {}, {"step": 600}, keep_previous=True)
-    assert checkpoint.previous(dirs[1], "latest") is not None
-    checkpoint.drop_previous(dirs[1], "latest")  # what the trainer does once every member has written
-    assert checkpoint.previous(dirs[1], "latest") is None
-    assert checkpoint.read_meta(dirs[1], "latest")["step"] == 600
-    checkpoint.write(dirs[1], "latest", {}, {"step": 900})  # written without keeping 600
-    with pytest.raises(checkpoint.CheckpointError, match="not written by one multi-seed run"):
-        align_checkpoints(dirs)
-
-
-def test_a_member_without_a_checkpoint_restarts_every_member(tmp_path):
-    first, second = tmp_path / "a", tmp_path / "b"
-    for d in (first, second):
-        d.mkdir()
-        (d / "config.json").write_text("{}")
-    checkpoint.write(first, "latest", {}, {"step": 300})
-    (first / "metrics.jsonl").write_text("{}\n")
-    assert align_checkpoints([first, second]) is None
-    assert sorted(p.name for p in first.iterdir()) == ["config.json"]
-
-
 @pytest.mark.parametrize("args, message", [
     (["--seeds", "0,0"], "seed 0 twice"),
     (["--seeds", "3-1"], "is empty"),
@@ -197,6 +172,12 @@ def test_a_member_without_a_checkpoint_restarts_every_member(tmp_path):
     (["--seed-parallel", "loop"], "--seed-parallel applies to several seeds"),
     (["--seeds", "0-1", "--seed-parallel", "jit"], "invalid choice: 'jit'"),
     (["--seeds", "0-1", "--threads", "-1"], "expected an integer >= 0"),
+    (["--seeds", "0-4294967295"], "names 4294967296 seeds or more; a multi-seed run trains at most 1024 members"),
+    (["--seeds", "0-5000"], "at most 1024 members"),
+    (["--seeds", "0-199", "--flex", "0-8"], "9 levels x 200 seeds make 1800 members; a multi-seed run trains at "
+                                           "most 1024"),
+    (["--seeds", "0-3", "--steps", "1000000000", "--replay-size", "1000000000"],
+     "GiB are available: train fewer members per run or lower --replay-size"),
 ])
 def test_bad_input_is_one_clear_error_and_writes_nothing(tmp_path, capsys, args, message):
     base = ["--domain", "flex_reacher", "--task", "stay", "--steps", "300", "--run-dir", str(tmp_path / "run")]
@@ -204,6 +185,32 @@ def test_bad_input_is_one_clear_error_and_writes_nothing(tmp_path, capsys, args,
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1, err
     assert not (tmp_path / "run").exists()
+
+
+def test_seeds_are_parsed_in_linear_time():
+    """200,000 seeds: the membership check was quadratic (40,000 took 14 s, these would take about 6 minutes)."""
+    seeds = parse_seeds("0-199999", limit=200_000)
+    assert seeds == tuple(range(200_000))
+    assert parse_seeds("7, 0-2 5") == (7, 0, 1, 2, 5)
+    with pytest.raises(ValueError, match="seed 1 twice"):
+        parse_seeds("0-2,1")
+
+
+def test_the_memory_estimate_counts_the_full_replays(tmp_path):
+    cfg = make_config("paper", domain="flex_reacher", task="stay", steps=2_000_000)  # replay 1e6 transitions
+    need = memory_estimate(cfg, 10, obs_dim=6, act_dim=2)
+    assert need == 10 * (MEMBER_BYTES + 1_000_000 * (6 + 6 + 2 + 2) * 4)
+    check_memory(cfg, 10, 6, 2, available=need)
+    with pytest.raises(ValueError, match=r"10 members need about 0\.6 GiB .* but 0\.5 GiB are available"):
+        check_memory(cfg, 10, 6, 2, available=2**29)
+
+
+def test_eval_on_a_multi_seed_run_names_its_members(cli_reference, capsys):
+    assert evaluate_cli.main([str(cli_reference), "--episodes", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is a multi-seed run (multiseed.json) of 4 members" in err, err
+    assert f"{cli_reference / 'flex0' / 'seed_0'}" in err and "give one member's directory" in err
+    assert evaluate_cli.main([str(cli_reference / "flex8" / "seed_1"), "--episodes", "1"]) == 0
 
 
 def test_resume_refuses_new_members_and_a_fresh_start_refuses_the_run(cli_reference, capsys):

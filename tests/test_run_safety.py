@@ -309,6 +309,14 @@ def test_run_dirs_that_cannot_be_directories_are_one_line(tmp_path, capsys):
     assert blocker.read_text() == "mine" and sorted(p.name for p in tmp_path.iterdir()) == ["file"]
 
 
+def test_a_run_dir_through_a_missing_folder_and_dot_dot_is_one_clear_line(tmp_path, capsys):
+    target = tmp_path / "missing" / ".." / "run"
+    assert train.main([*TINY, "--run-dir", str(target)]) == 2
+    line = _one_line_error(capsys.readouterr().err)
+    assert f"{tmp_path / 'missing'} does not exist, so the '..' after it leads nowhere" in line, line
+    assert "File exists" not in line and list(tmp_path.iterdir()) == []
+
+
 def _enospc(*_args, **_kwargs):
     raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
@@ -377,6 +385,18 @@ def test_eval_out_and_seed_are_checked_before_the_evaluation(reference, tmp_path
     assert not (tmp_path / "new").exists()  # nothing left behind
     assert evaluate.main([str(reference), "--episodes", "1", "--out", str(mine), "--force"]) == 0
     assert json.loads(mine.read_text())["episodes"] == 1
+
+
+def test_eval_episodes_are_bounded_on_one_level_as_on_several_and_show_progress(reference, capsys):
+    for levels in ([], ["--levels", "0-8"]):
+        assert evaluate.main([str(reference), "--episodes", "100000000000", *levels]) == 2
+        line = _one_line_error(capsys.readouterr().err, "flexsuite-eval")
+        assert "--episodes at most 4294967296 from --seed 0, got 100000000000" in line, line
+    assert evaluate.main([str(reference), "--episodes", "4294967295", "--seed", "2"]) == 2
+    assert "--episodes at most 4294967294 from --seed 2" in capsys.readouterr().err
+    result = evaluate.evaluate_run(reference, episodes=3, progress=True)
+    assert result["episodes"] == 3
+    assert "3/3" in capsys.readouterr().err  # the bar over the episodes
 
 
 def test_record_refuses_existing_files_and_bad_seeds(reference, tmp_path, capsys):

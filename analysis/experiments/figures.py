@@ -31,6 +31,7 @@ import numpy as np
 
 from analysis.experiments.definitions import ALL_LEVELS
 from analysis.figure import colour
+from flexsuite import atomic
 
 
 def level_label(domain: str, prefix: str = "flexibility level") -> str:
@@ -72,7 +73,7 @@ def _finish(fig, path: Path | str | None):
     plt = pyplot()
     fig.tight_layout()
     if path is not None:
-        fig.savefig(path, dpi=110)
+        atomic.savefig(fig, path, dpi=110)
     plt.close(fig)
     return fig
 

@@ -28,6 +28,7 @@ from pathlib import Path
 from analysis.experiments import layout, tables
 from analysis.experiments.definitions import InformationSize
 from analysis.experiments.sweep import Sweep
+from flexsuite import atomic
 from flexsuite.sensors import SENSOR_SETS
 
 INFORMATION_PNG = "information.png"
@@ -155,7 +156,7 @@ def plot_information(rows: Sequence[dict], path: Path | str | None = None):
     fig.legend(handles=handles, loc="upper center", ncol=len(handles), fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / (3.4 * len(robots))))
     if path is not None:
-        fig.savefig(path, dpi=110)
+        atomic.savefig(fig, path, dpi=110)
     return fig
 
 

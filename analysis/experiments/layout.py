@@ -17,11 +17,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import tempfile
 from pathlib import Path
 
 from analysis.experiments.sweep import RunSpec, Sweep
+from flexsuite import atomic
 
 DEFINITION = "definition.json"
 KINDS = ("reference", "train", "robustness", "information")
@@ -99,16 +98,7 @@ def write_json_atomic(path: Path, obj) -> None:
     """Write `obj` as JSON to `path` through a temporary file and a rename: a reader or a killed writer sees
     the old file or the new one, never a part."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(obj, f, indent=1, sort_keys=True)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic.write_json(path, obj, indent=1, sort_keys=True)
 
 
 def read_json(path: Path):

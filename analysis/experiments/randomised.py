@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from flexsuite import atomic
+
 RANDOMISED_PNG = "randomised.png"
 POLICIES = ("best", "final")
 BASELINES = {"on_level": "on-level fixed policy", "fixed_mean": "fixed-level average"}
@@ -141,7 +143,7 @@ def plot_randomised(table: list[dict], path: Path, policy: str = "final") -> Pat
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
+    atomic.savefig(fig, path, dpi=100)
     plt.close(fig)
     return path
 

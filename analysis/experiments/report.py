@@ -23,6 +23,7 @@ from analysis.experiments import claims, figures, layout, tables
 from analysis.experiments.claims import Estimate
 from analysis.experiments.progress import RUN_TIME_NOTE, run_time_text
 from analysis.experiments.sweep import Sweep
+from flexsuite import atomic
 
 REPORT = "report.md"
 PERFORMANCE_PNG, ROBUSTNESS_PNG, HEATMAP_PNG, SENSORS_PNG = ("performance.png", "robustness.png",
@@ -346,7 +347,7 @@ def _title(sweep: Sweep) -> str:
 
 
 def _write(found: Sequence[Results], root: Path, path: Path, title: str) -> Path:
-    path.write_text(report_text(found, root, path.parent, title))
+    atomic.write_text(path, report_text(found, root, path.parent, title))
     return path
 
 

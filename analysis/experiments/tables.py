@@ -28,6 +28,7 @@ from pathlib import Path
 
 from analysis.experiments import layout
 from analysis.experiments.sweep import RunSpec, Sweep
+from flexsuite import atomic
 
 KEY = ("experiment", "domain", "task", "level", "sensors", "task_inputs", "seed", "eval_level")
 METRICS = ("best_eval_return", "final_eval_return", "final_success_rate", "best_policy_return",
@@ -173,15 +174,14 @@ def aggregate_columns(key: tuple[str, ...] = KEY, metrics: tuple[str, ...] = MET
 
 
 def write_csv(path: Path, columns: tuple[str, ...], table: list[dict]) -> None:
-    """Write `table` (dicts) to `path` with `columns`; None is an empty cell. Written to a temporary file,
-    then renamed over the old table (a table is derived from the results, so it is replaced, never merged)."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", newline="") as f:
+    """Write `table` (dicts) to `path` with `columns`; None is an empty cell. Written to a new temporary file,
+    then renamed over the old table (`flexsuite.atomic.replacing`: a table is derived from the results, so it is
+    replaced, never merged, and never written through a link)."""
+    with atomic.replacing(path, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=columns, extrasaction="raise")
         writer.writeheader()
         for row in table:
             writer.writerow({c: "" if row.get(c) is None else row[c] for c in columns})
-    tmp.replace(path)
 
 
 def read_csv(path: Path) -> list[dict]:

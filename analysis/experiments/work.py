@@ -8,7 +8,6 @@ latest checkpoint (`agents.trainer.Trainer(resume=True)`), so running a job agai
 from __future__ import annotations
 
 import math
-import os
 import time
 from pathlib import Path
 
@@ -18,6 +17,7 @@ from agents.config import Config
 from agents.trainer import Trainer
 from analysis.experiments.definitions import InformationSize
 from analysis.experiments.layout import read_json, write_json_atomic
+from flexsuite import atomic
 from flexsuite.baselines import reference_scores
 
 # A run directory still locked by a trainer (one of a killed sweep's workers, not yet gone) is waited for
@@ -36,8 +36,8 @@ def inject(key: str, fail: tuple[str, ...], attempts_log: str | None) -> None:
     attempt, so a test counts the retries)."""
     if key in fail:
         if attempts_log:
-            with open(attempts_log, "a") as f:
-                f.write(key + "\n")
+            with atomic.open_append(attempts_log) as f:
+                f.write((key + "\n").encode())
         raise InjectedFailure(f"injected failure of {key}")
 
 
@@ -108,9 +108,7 @@ def information(robot: str, task: str, level: int, size: InformationSize, seed: 
     rows = mi_cli.analyse(args, log=lambda msg: None)
     csv_path = out.with_suffix(".csv")
     csv_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = csv_path.with_name(f".{csv_path.name}.tmp")
-    mi_cli.write_csv(rows, str(tmp))
-    os.replace(tmp, csv_path)
+    mi_cli.write_csv(rows, str(csv_path))
     clean = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()} for row in rows]
     result = {"robot": robot, "task": task, "level": level, "seed": seed,
               "size": {k: v for k, v in vars(size).items() if k != "reason"}, "arguments": arguments,

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import rerun as rr
 
+from flexsuite import atomic
 from flexsuite.recording.errors import RecordingError, ViewerFallbackWarning, ViewerUnavailableError
 
 VIEWER_PORT = 9876  # rerun's default: where spawn=True starts (or finds) a live viewer
@@ -76,10 +77,12 @@ def check_writable(path: str | os.PathLike) -> Path:
     path = Path(path)
     if path.is_dir():
         raise RecordingError(f"cannot write a recording to {path}: it is a directory (give a file name, *.rrd)")
+    if path.is_symlink():
+        raise RecordingError(f"cannot write a recording to {path}: it is a symbolic link (a recording is never "
+                             "written through a link; give the file's own path)")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "ab"):
-            pass
+        atomic.open_append(path).close()  # O_NOFOLLOW: a link planted since is refused too
     except OSError as e:
         raise RecordingError(f"cannot write a recording to {path}: {e.strerror or e}") from e
     return path
