@@ -7,8 +7,11 @@ was added; a checkpoint without the digest is accepted only where its `meta.json
 before), and refused where it has one (the digest was removed). The new directory is complete and fsynced
 before `os.replace` swaps the link (atomic on POSIX), so a reader, or a run killed with SIGKILL at any moment,
 sees either the old checkpoint or the new one, never a mix. Leftovers of a killed write are removed on the next
-write. A checkpoint whose files are missing or do not match their digests raises `CheckpointError`; so does a
-write that fails (a full disk), after removing its partial directory: the previous checkpoint stays intact.
+write. The temporary directory and link get random names (`tempfile.mkdtemp`), the files in it are created
+with `O_EXCL | O_NOFOLLOW` (`flexsuite.atomic.new_file`), and a link planted at the next `.<name>-<n>` is
+removed, never followed. A checkpoint whose files are missing or do not match their digests raises
+`CheckpointError`; so does a write that fails (a full disk), after removing its partial directory: the previous
+checkpoint stays intact.
 """
 
 from __future__ import annotations
@@ -39,14 +42,6 @@ class CheckpointError(ValueError):
 
 class CheckpointWriteError(CheckpointError):
     """A checkpoint that could not be written (a full disk, say); the previous one is intact."""
-
-
-def _fsync_path(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 def _sha256(path: Path) -> str:
@@ -121,7 +116,7 @@ def write(run_dir: Path, name: str, arrays: dict[str, dict[str, np.ndarray]], me
         _write_synced(tmp / META, meta_bytes)
         _write_synced(tmp / META_DIGEST, (hashlib.sha256(meta_bytes).hexdigest() + "\n").encode())
         os.chmod(tmp, 0o777 & ~atomic.umask())  # mkdtemp's 0o700 while it was written
-        _fsync_path(tmp)
+        atomic.fsync_dir(tmp)
         if final.is_symlink():  # planted: removed, never followed
             final.unlink()
         elif final.exists():
@@ -141,7 +136,7 @@ def write(run_dir: Path, name: str, arrays: dict[str, dict[str, np.ndarray]], me
         hint = " (the disk is full)" if e.errno == errno.ENOSPC else ""
         raise CheckpointWriteError(f"cannot write checkpoint {link}: {e.strerror or e}{hint}; the previous {name}/ "
                               "is intact") from e
-    _fsync_path(run_dir)
+    atomic.fsync_dir(run_dir)
     keep = {final.name, old_target} if keep_previous else {final.name}
     for old in run_dir.glob(f".{name}-*"):
         if old.name not in keep:
@@ -178,7 +173,7 @@ def drop_previous(run_dir: Path, name: str) -> None:
     for old in _generations(run_dir, name):
         if old.name != current:
             shutil.rmtree(old, ignore_errors=True)
-    _fsync_path(Path(run_dir))
+    atomic.fsync_dir(run_dir)
 
 
 def rollback(run_dir: Path, name: str, keep_in: Path | None = None) -> None:
@@ -192,7 +187,7 @@ def rollback(run_dir: Path, name: str, keep_in: Path | None = None) -> None:
     link = run_dir / name
     newer = os.readlink(link) if link.is_symlink() else None
     _point(link, older.name, run_dir / f".{name}.tmp-link-{secrets.token_hex(8)}")
-    _fsync_path(run_dir)
+    atomic.fsync_dir(run_dir)
     if newer is None:
         return
     if keep_in is None:

@@ -159,6 +159,10 @@ def read_manifest(run_dir: Path | str) -> dict:
     """`<run>/multiseed.json`: {"config": the first member's Config dict, "levels", "seeds", "seed_parallel"};
     RunDirError where it is missing or unreadable."""
     path = Path(run_dir) / MANIFEST
+    if not path.is_file():
+        raise rundir.RunDirError(f"{run_dir} has no {MANIFEST} (the list of a multi-seed run's members and their "
+                                 "settings): not a multi-seed run, or its manifest was removed; restore it "
+                                 "(nothing was changed)")
     try:
         manifest = json.loads(path.read_text())
         Config.from_dict(manifest["config"])
@@ -300,26 +304,27 @@ class MultiSeedTrainer:
         self.dirs = [member_dir(self.run_dir, c, len(levels) > 1) for c in self.configs]
         rundir.check_location(self.run_dir)
         manifest = self._check_manifest(first, levels, resume)
-        # Every check of a resume (settings, every member's files, their steps) before anything changes.
-        resume_plan = multiseed_resume.plan(self.configs, self.dirs) if resume else None
-        # Environments and the memory estimate next: a bad task or level, or a run too large for this machine,
-        # fails before any directory is written.
-        self.env = BatchedEnv(first.domain, first.task, flex=[c.flex for c in self.configs], sensors=first.sensors,
-                              seeds=[seeds(c.seed)["train_env"] for c in self.configs], threads=threads,
-                              **envs.flexsuite_task_options(first))
+        self.env, self.members, self._lock = None, [], None
         try:
+            resume_plan = None
+            if resume:  # one multi-seed trainer per run: the run directory's lock, then every check
+                self._lock = rundir.RunLock(self.run_dir)
+                resume_plan = multiseed_resume.plan(self.configs, self.dirs)
+            # Environments and the memory estimate next: a bad task or level, or a run too large for this
+            # machine, fails before any directory is written.
+            self.env = BatchedEnv(first.domain, first.task, flex=[c.flex for c in self.configs],
+                                  sensors=first.sensors, seeds=[seeds(c.seed)["train_env"] for c in self.configs],
+                                  threads=threads, **envs.flexsuite_task_options(first))
             obs_dim = envs.ObsFlattener(self.env.observation_spec()).dim
             check_memory(first, len(self.configs), obs_dim, int(np.prod(self.env.action_spec().shape)))
             if resume_plan is None:
                 self.run_dir.mkdir(parents=True, exist_ok=True)
+                self._lock = rundir.RunLock(self.run_dir)
+                self._lock.claim()
                 rundir.write_text(self.run_dir / MANIFEST, json.dumps(manifest, indent=1) + "\n")
             else:
+                self._lock.claim()  # its pid in .lock, once it owns the run
                 multiseed_resume.apply(resume_plan, self.log)
-        except BaseException:
-            self.env.close()
-            raise
-        self.members: list[_Member] = []
-        try:
             for k, (cfg, directory) in enumerate(zip(self.configs, self.dirs, strict=True)):
                 member_resume = resume and (directory / rundir.CONFIG).exists()
                 self.members.append(_Member(cfg, directory, member_resume, self.env, k, self.log, faults))
@@ -360,7 +365,10 @@ class MultiSeedTrainer:
     def close(self) -> None:
         for m in self.members:
             m.close()
-        self.env.close()
+        if self.env is not None:
+            self.env.close()
+        if self._lock is not None:
+            self._lock.release()
 
     # ---- the members' slices of the stacked state ---------------------------------------------------------------
     def _pull(self, k: int) -> _Member:

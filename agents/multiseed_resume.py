@@ -129,10 +129,14 @@ def plan(configs: Sequence[Config], directories: Sequence[Path]) -> Plan:
     """Check every member of a multi-seed run for a resume and decide how it resumes; changes nothing.
 
     `configs` and `directories` are the members' in the order they write their checkpoints. Raises
-    RunDirError or CheckpointError naming the member and the file: a member directory or config.json missing
+    RunDirError or CheckpointError naming the member and the file: a member in use by another trainer, a member
+    directory or config.json missing
     where the run has checkpoints, settings other than the saved ones, a removed or damaged checkpoint,
     checkpoints the members cannot be brought to one step from, a damaged metrics.jsonl or best/."""
     directories = [Path(d) for d in directories]
+    for d in directories:  # a single trainer on a member's directory
+        if d.is_dir():
+            rundir.RunLock(d).release()
     made = [d for d in directories if (d / rundir.CONFIG).exists()]
     steps = {d: _step(d) for d in made}
     if len(made) < len(directories) and all(s is None for s in steps.values()):

@@ -101,11 +101,17 @@ def read_config(run_dir: Path | str) -> Config:
         raise RunDirError(f"run dir {run_dir} is not a directory")
     path = run_dir / CONFIG
     if not path.exists() and (run_dir / MULTISEED_MANIFEST).exists():
-        members = sorted(str(p.parent) for p in run_dir.glob(f"**/{CONFIG}"))
+        members = _member_runs(run_dir)
         shown = ", ".join(members[:4]) + (f" and {len(members) - 4} more" if len(members) > 4 else "")
         raise RunDirError(f"{run_dir} is a multi-seed run ({MULTISEED_MANIFEST}) of {len(members)} members, each a "
                           f"training run of its own: {shown}; give one member's directory"
                           + (f", e.g. {members[0]}" if members else ""))
+    members = [] if path.exists() else _member_runs(run_dir)
+    if members:
+        raise RunDirError(f"{run_dir} has no {CONFIG} but holds runs in {', '.join(members[:4])}"
+                          f"{' and more' if len(members) > 4 else ''}: a multi-seed run whose {MULTISEED_MANIFEST} "
+                          f"was removed? Restore it to resume the run, or give one run's directory (nothing was "
+                          "changed)")
     if not path.exists():
         found = outputs(run_dir)
         what = f" (it holds {', '.join(found)}: a run whose {CONFIG} was removed?)" if found else ""
@@ -115,6 +121,13 @@ def read_config(run_dir: Path | str) -> Config:
         return Config.from_dict(json.loads(path.read_text()))
     except (OSError, ValueError, TypeError) as e:
         raise RunDirError(f"{path} is not a valid config ({e})") from e
+
+
+def _member_runs(run_dir: Path) -> list[str]:
+    """The run directories one or two levels below `run_dir` (a multi-seed run's `seed_<k>` or
+    `flex<L>/seed_<k>`)."""
+    found = [*run_dir.glob(f"*/{CONFIG}"), *run_dir.glob(f"*/*/{CONFIG}")]
+    return sorted(str(p.parent) for p in found)
 
 
 def config_diff(a: Config, b: Config) -> dict[str, tuple]:

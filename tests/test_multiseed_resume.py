@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from agents import checkpoint, train
+from agents import run_dir as rundir
 from agents.multiseed_resume import ASIDE_PREFIX
 from tests.test_multiseed import MEMBERS, _assert_same_members, _cli
 from tests.test_train_cli import TINY
@@ -120,6 +121,27 @@ def test_other_settings_are_refused_before_any_member_goes_back(split, tmp_path,
     assert (run / "flex0/seed_0/.latest-000001").is_dir()  # the step 600 a resume would roll back
     err = _refused_unchanged(run, capsys, flag, value)
     assert f"{run / 'flex0/seed_0/config.json'} was started with other settings ({field}:" in err, err
+
+
+def test_a_removed_manifest_is_refused_naming_it(at_300, tmp_path, capsys):
+    run = _copy(at_300, tmp_path)
+    (run / "multiseed.json").unlink()
+    assert f"{run} has no multiseed.json" in _refused_unchanged(run, capsys)
+    before = tree(run)
+    assert train.main(["--run-dir", str(run), "--resume"]) == 2  # without --seeds: read as a single run
+    err = capsys.readouterr().err
+    assert f"holds runs in {run / 'flex0/seed_0'}" in err and "multiseed.json was removed?" in err, err
+    assert tree(run) == before
+
+
+@pytest.mark.parametrize("where", [".", "flex8/seed_1"])
+def test_a_run_or_member_in_use_by_another_trainer_is_refused(at_300, tmp_path, capsys, where):
+    run = _copy(at_300, tmp_path)
+    lock = rundir.RunLock(run / where)  # another trainer, as the kernel sees it
+    try:
+        assert "is in use by another trainer" in _refused_unchanged(run, capsys)
+    finally:
+        lock.release()
 
 
 def _truncate_metrics(member: Path) -> str:
