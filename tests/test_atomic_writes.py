@@ -134,6 +134,17 @@ def test_metrics_are_never_appended_or_truncated_through_a_link(tmp_path, victim
     assert victim.read_bytes() == VICTIM
 
 
+def test_a_recording_is_never_written_through_a_link(tmp_path, victim):
+    from flexsuite.recording.errors import RecordingError
+    from flexsuite.recording.viewer import check_writable
+
+    link = tmp_path / "episode.rrd"
+    link.symlink_to(victim)
+    with pytest.raises(RecordingError, match="it is a symbolic link"):
+        check_writable(link)
+    assert victim.read_bytes() == VICTIM
+
+
 def test_a_checkpoint_never_writes_into_a_planted_directory_link(tmp_path):
     """`.latest-000000` is the name the first checkpoint's directory will take: a link there to another
     directory is replaced, and that directory keeps its files."""
