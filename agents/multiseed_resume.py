@@ -111,8 +111,8 @@ def _check_member_config(directory: Path, cfg: Config) -> None:
     """RunDirError unless the member's config.json exists and learns as `cfg` (the settings given)."""
     if not directory.is_dir():
         raise rundir.RunDirError(f"member {directory} (level {cfg.flex}, seed {cfg.seed}) is missing: the run's "
-                                 f"{'multiseed.json'} lists it and the other members have checkpoints; restore the "
-                                 f"directory or start a new --run-dir {NOTHING}")
+                                 f"{rundir.MULTISEED_MANIFEST} lists it and the other members have checkpoints; "
+                                 f"restore the directory or start a new --run-dir {NOTHING}")
     with _naming(directory):
         saved = rundir.read_config(directory)
     if saved.env_key() != cfg.env_key():
@@ -130,9 +130,9 @@ def plan(configs: Sequence[Config], directories: Sequence[Path]) -> Plan:
 
     `configs` and `directories` are the members' in the order they write their checkpoints. Raises
     RunDirError or CheckpointError naming the member and the file: a member in use by another trainer, a member
-    directory or config.json missing
-    where the run has checkpoints, settings other than the saved ones, a removed or damaged checkpoint,
-    checkpoints the members cannot be brought to one step from, a damaged metrics.jsonl or best/."""
+    directory or config.json missing where the run has checkpoints, settings other than the saved ones, a
+    removed or damaged checkpoint, checkpoints the members cannot be brought to one step from, a damaged
+    metrics.jsonl or best/."""
     directories = [Path(d) for d in directories]
     for d in directories:  # a single trainer on a member's directory
         if d.is_dir():
