@@ -19,12 +19,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import tempfile
 from pathlib import Path
 
 from analysis.experiments import results
 from analysis.experiments.sweep import RunSpec, Sweep
+from flexsuite import atomic
 
 DEFINITION = "definition.json"
 KINDS = ("reference", "train", "robustness", "information")
@@ -116,16 +115,7 @@ def write_json_atomic(path: Path, obj) -> None:
     """Write `obj` as JSON to `path` through a temporary file and a rename: a reader or a killed writer sees
     the old file or the new one, never a part."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(obj, f, indent=1, sort_keys=True)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic.write_json(path, obj, indent=1, sort_keys=True)
 
 
 RECORDS = "jobs.jsonl"
@@ -134,15 +124,12 @@ RECORDS = "jobs.jsonl"
 def append_record(job: Job, record: dict) -> None:
     """Append one line to the sweep's job record, ``<folder>/jobs.jsonl`` of the folder holding the job's
     result: which job ended when, whether it succeeded, in how many seconds, and where (the Ray node's id and
-    IP, the host, the worker's pid). One `os.write` of one line on an ``O_APPEND`` descriptor, so two sweeps on
-    one root never interleave within a line."""
+    IP, the host, the worker's pid). One write of one line, opened without following a link
+    (`flexsuite.atomic.open_append`: ``O_APPEND``), so two sweeps on one root never interleave within a line."""
     path = job.failure.parent.parent / RECORDS
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644)
-    try:
-        os.write(fd, (json.dumps(record, sort_keys=True) + "\n").encode())
-    finally:
-        os.close(fd)
+    with atomic.open_append(path) as f:
+        f.write((json.dumps(record, sort_keys=True) + "\n").encode())
 
 
 def read_records(folder: Path) -> list[dict]:
