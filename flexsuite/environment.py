@@ -7,10 +7,11 @@ from collections.abc import Mapping
 import dm_env
 import numpy as np
 from absl import logging
-from dm_control import composer
+from dm_control import composer, mjcf
 from dm_control.composer.observation import updater as observation_updater
 from dm_control.rl import control
 
+from flexsuite._gl import rendering_status
 from flexsuite.seeding import check_random
 
 # Settings we fix: all sensors describe the same instant (legacy_step=False), observation shapes without the
@@ -26,8 +27,24 @@ ALLOWED_ENVIRONMENT_KWARGS = ("raise_exception_on_physics_error", "max_reset_att
                               "strip_singleton_obs_buffer_dim", "stock_composer_stepping")
 
 
+class FlexPhysics(mjcf.Physics):
+    """dm_control's `mjcf.Physics` whose first rendering (``render``, a ``Camera``: anything that needs an OpenGL
+    context) checks `flexsuite._gl.rendering_status` first: where this process cannot render, it raises
+    RuntimeError saying why (rendering switched off, or glfw without a display) and how to switch it on,
+    instead of dm_control's "No OpenGL rendering backend is available." or a GLFW crash."""
+
+    def _make_rendering_contexts(self):
+        rendering_status().require()
+        super()._make_rendering_contexts()
+
+
+UNPICKLABLE = ("{what} cannot be pickled or copied: it holds live MuJoCo state and dm_control's weak references. "
+               "Pickle (or send to another process) how to make one instead: {factory}.")
+
+
 class FlexEnvironment(composer.Environment):
-    """A composer Environment that runs a control step's physics substeps in one ``mj_step(nstep)`` call.
+    """A composer Environment that runs a control step's physics substeps in one ``mj_step(nstep)`` call, with
+    `FlexPhysics`; ``copy.deepcopy`` and pickling raise TypeError naming what to pickle instead.
 
     composer steps the physics one substep at a time from Python, updating the observation buffers and
     calling substep hooks in between; that costs more than the physics of our small models. When no task or
@@ -36,6 +53,19 @@ class FlexEnvironment(composer.Environment):
     bit-identical (tests/test_environment.py checks it against composer's own Environment). Otherwise this
     falls back to composer's loop.
     """
+
+    def _recompile_physics(self) -> None:  # composer's, with FlexPhysics
+        physics = getattr(self, "_physics", None)
+        if physics:
+            physics.free()
+        self._physics = FlexPhysics.from_mjcf_model(self._task.root_entity.mjcf_model)
+        self._physics.legacy_step = self._legacy_step
+
+    def __reduce_ex__(self, protocol):
+        raise TypeError(UNPICKLABLE.format(
+            what=f"a flexsuite environment ({type(self._task).__name__} task)",
+            factory="functools.partial(flexsuite.suite.load, domain_name, task_name, task_kwargs=...) or the "
+                    "Gymnasium id and keywords"))
 
     def _substeps_can_be_fused(self) -> bool:
         for hook_name in ("before_substep", "after_substep"):
@@ -122,4 +152,6 @@ def make_environment(
         kwargs[key] = value
     environment_class = composer.Environment if kwargs.pop("stock_composer_stepping", False) else FlexEnvironment
     task.raise_exception_on_physics_error = bool(kwargs.get("raise_exception_on_physics_error", True))
-    return environment_class(task, random_state=random, **kwargs)
+    environment = environment_class(task, random_state=random, **kwargs)
+    task.random = environment.random_state  # until the first episode hands the task its random state
+    return environment

@@ -15,14 +15,24 @@ task's `flexsuite.suite.load` ``task_kwargs`` (``flex``, ``sensors``, ``task_inp
 ``reset(seed=...)``), plus ``render_mode``, ``width``, ``height`` and ``camera_id`` for rendering; anything
 else raises ValueError naming the valid keys.
 
-* Observations: the dm_env observation dict flattened, key by key in the order of the environment's
-  ``observation_spec()``, each entry raveled (C order), into one float32 vector; `FlexEnv.observation_keys` and
-  `FlexEnv.observation_slices` name the parts (units: `FlexEnv.units`). The space is an unbounded float32 Box.
-* Actions: the dm_env action spec as a Box of its dtype (float64) and bounds ([-1, 1] for every flexsuite
-  actuator); actions are clipped to it, as the dm_env tasks do.
+* Observations: the dm_env observation dict flattened, key by key in sorted (alphabetical) order, each entry
+  raveled (C order), into one float32 vector: Gymnasium's own order for a dict of arrays
+  (``gymnasium.spaces.flatten`` of the ``Dict`` space, which sorts its keys), so the vector equals shimmy's
+  ``FlattenObservation(DmControlCompatibilityV0(suite.load(...)))`` cast to float32 and a policy moves between
+  the two adapters unchanged. `FlexEnv.observation_keys` and `FlexEnv.observation_slices` name the parts
+  (units: `FlexEnv.units`). The space is an unbounded float32 Box.
+* Actions: a float32 Box of the dm_env action spec's bounds ([-1, 1] for every flexsuite actuator), as
+  Gymnasium's MuJoCo environments have; actions are cast to the dm_env's float64 and clipped to the bounds, as
+  the dm_env tasks do (the dm_env keeps its float64 spec).
 * Episodes end as the dm_env's do (`end_flags`): ``terminated`` where the step is LAST with discount 0 (the
   reacher at its goal in ``reach``, the ant unhealthy in ``walk``), ``truncated`` where it is LAST with discount
-  1 (the 200-step time limit, `flexsuite.tasks.base.EPISODE_STEPS`). Rewards are the dm_env's.
+  1. The time limit is registered with Gymnasium (``max_episode_steps=200``, `flexsuite.tasks.base.EPISODE_STEPS`,
+  so ``env.spec.max_episode_steps`` is 200 and ``gymnasium.make`` wraps a ``TimeLimit``); it is also the task's
+  own length (the thrower pays its distance reward at the 200th step), so the environment's own end coincides
+  with the TimeLimit's. ``max_episode_steps=n`` shorter than 200 truncates at n; longer is an error where the
+  value reaches flexsuite (the vector entry point; `check_episode_steps`), and Gymnasium's ``make`` never hands
+  it to a single environment, which then still ends at the 200th step (see docs/gym.md). Rewards are the
+  dm_env's.
 * ``info``: the task's diagnostics of the current state (``task.diagnostics``, fresh arrays; units in
   `FlexEnv.units`: metres, radians, ...) and, for tasks with a notion of success (the reacher, the thrower),
   ``is_success``: the task's verdict on the current state (meaningful at the episode's last step).
@@ -33,9 +43,15 @@ else raises ValueError naming the valid keys.
   integers in [0, 2**32 - 1] (`flexsuite.seeding.MAX_SEED`). ``self.np_random`` is seeded as Gymnasium
   prescribes (``super().reset(seed=seed)``) but nothing in the dynamics draws from it.
 * Rendering: ``render_mode="rgb_array"`` renders ``(height, width, 3)`` uint8 frames through dm_control with
-  the OpenGL backend of ``MUJOCO_GL`` (egl, osmesa, glfw; `flexsuite._gl`); with rendering off
-  (``MUJOCO_GL=disable``, flexsuite's choice on a machine without a display) it raises ValueError at make
-  time. ``render_mode=None`` (the default) does not render.
+  its OpenGL backend (egl, osmesa, glfw; `flexsuite._gl`). As with Gymnasium's MuJoCo environments, making the
+  environment always works; where this process cannot render (``MUJOCO_GL=disable``, flexsuite's choice on a
+  machine without a display, or glfw without a display), ``render()`` raises RuntimeError naming
+  ``MUJOCO_GL=egl`` / ``osmesa`` and whether their libraries are installed, and ``metadata["render_modes"]`` is
+  empty, so Gymnasium's ``check_env``, Stable-Baselines3's ``make_vec_env`` and sbx's id-string path (which ask
+  for ``render_mode="rgb_array"``) work on a machine without a display. ``render_mode=None`` (the default)
+  does not render.
+* Copies: `FlexEnv` and `FlexVectorEnv` refuse ``copy.deepcopy`` and pickling (TypeError naming the
+  ``gymnasium.make`` call to pickle instead).
 * Vector environment: `FlexVectorEnv` (``make_vec(..., vectorization_mode="vector_entry_point")``), N
   simulations in one `flexsuite.batched.BatchedEnv`, with Gymnasium's NEXT_STEP autoreset (see its docstring).
 """
@@ -54,18 +70,25 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from flexsuite import suite
-from flexsuite._gl import render_backend
+from flexsuite._gl import rendering_status
 from flexsuite.batched import LAST, BatchedEnv
+from flexsuite.environment import UNPICKLABLE
 from flexsuite.levels import DEFAULT_LEVEL
 from flexsuite.seeding import MAX_SEED
 from flexsuite.sensors import DEFAULT_SENSORS
-from flexsuite.tasks.base import CONTROL_TIMESTEP
+from flexsuite.tasks.base import CONTROL_TIMESTEP, EPISODE_STEPS
 
 NAMESPACE = "flexsuite"
 VERSION = 0
 RENDER_KWARGS = ("render_mode", "width", "height", "camera_id")
 RENDER_MODES = ("rgb_array",)
-VECTOR_KWARGS = ("threads",)
+VECTOR_KWARGS = ("threads", "max_episode_steps")
+
+
+def available_render_modes() -> list[str]:
+    """The render modes this process can honour: ``["rgb_array"]`` where dm_control can render, else none
+    (`flexsuite._gl.rendering_status`): what ``metadata["render_modes"]`` declares."""
+    return list(RENDER_MODES) if rendering_status().available else []
 
 
 def env_id(domain_name: str, task_name: str) -> str:
@@ -82,6 +105,7 @@ def register_envs() -> tuple[str, ...]:
         name = env_id(domain_name, task_name)
         if name not in gymnasium.registry:
             gymnasium.register(name, entry_point=f"{__name__}:FlexEnv", vector_entry_point=f"{__name__}:FlexVectorEnv",
+                               max_episode_steps=EPISODE_STEPS,
                                kwargs=dict(domain_name=domain_name, task_name=task_name))
         ids.append(name)
     return tuple(ids)
@@ -89,10 +113,11 @@ def register_envs() -> tuple[str, ...]:
 
 # --- pure pieces shared by the single and the vector environment -------------------------------------------
 def observation_layout(observation_spec: Mapping) -> dict[str, slice]:
-    """Where each observation key lies in the flat observation: key -> slice, in the spec's order."""
+    """Where each observation key lies in the flat observation: key -> slice, keys sorted (Gymnasium's ``Dict``
+    order, which shimmy's view flattens in)."""
     layout, start = {}, 0
-    for key, spec in observation_spec.items():
-        size = int(np.prod(spec.shape, dtype=int))
+    for key in sorted(observation_spec):
+        size = int(np.prod(observation_spec[key].shape, dtype=int))
         layout[key] = slice(start, start + size)
         start += size
     return layout
@@ -119,10 +144,34 @@ def observation_space(size: int) -> spaces.Box:
 
 
 def action_space(spec) -> spaces.Box:
-    """The dm_env BoundedArray action spec as a Box of its dtype and bounds."""
-    return spaces.Box(np.broadcast_to(spec.minimum, spec.shape).astype(spec.dtype),
-                      np.broadcast_to(spec.maximum, spec.shape).astype(spec.dtype), shape=spec.shape,
-                      dtype=spec.dtype)
+    """The dm_env BoundedArray action spec as a float32 Box of its bounds (Gymnasium's MuJoCo convention)."""
+    return spaces.Box(np.broadcast_to(spec.minimum, spec.shape).astype(np.float32),
+                      np.broadcast_to(spec.maximum, spec.shape).astype(np.float32), shape=spec.shape,
+                      dtype=np.float32)
+
+
+def check_episode_steps(max_episode_steps: object) -> None:
+    """ValueError unless `max_episode_steps` is None or the task's `EPISODE_STEPS` (200 control steps, 4 s):
+    the episode length is part of the task (the thrower pays its distance reward at the last step)."""
+    if max_episode_steps is not None and max_episode_steps != EPISODE_STEPS:
+        raise ValueError(
+            f"max_episode_steps={max_episode_steps!r}: the flexsuite vector environment runs the tasks' "
+            f"{EPISODE_STEPS}-step episodes (registered as max_episode_steps={EPISODE_STEPS}); a longer limit is "
+            "not the task, and for a shorter one use gymnasium.make_vec(..., vectorization_mode='sync'), whose "
+            "TimeLimit truncates each environment.")
+
+
+def refuse_copy(env) -> None:
+    """TypeError for pickling or copying a Gymnasium environment of flexsuite, naming what to pickle instead."""
+    spec = env.spec
+    if spec is None:
+        factory = "functools.partial(gymnasium.make, id, **keywords)"
+    else:
+        keywords = ", ".join(f"{key}={value!r}" for key, value in spec.kwargs.items()
+                             if key not in ("domain_name", "task_name"))
+        factory = f"functools.partial(gymnasium.make, {', '.join([repr(spec.id), *filter(None, [keywords])])})"
+    raise TypeError(UNPICKLABLE.format(what=f"a flexsuite Gymnasium environment ({type(env).__name__})",
+                                       factory=factory))
 
 
 def check_kwargs(domain_name: str, task_name: str, kwargs: Mapping[str, object],
@@ -168,21 +217,24 @@ class FlexEnv(gymnasium.Env):
 
     Raises:
       ValueError: for an unknown task or keyword (naming the valid ones), bad task_kwargs values (the suite's
-        messages), a render mode other than None and "rgb_array", or "rgb_array" with rendering off.
+        messages), or a render mode other than None and "rgb_array".
     """
 
-    metadata: ClassVar[dict] = {"render_modes": list(RENDER_MODES), "render_fps": round(1 / CONTROL_TIMESTEP)}
+    metadata: ClassVar[dict] = {"render_modes": available_render_modes(), "render_fps": round(1 / CONTROL_TIMESTEP)}
 
     def __init__(self, domain_name: str, task_name: str, render_mode: str | None = None, width: int = 320,
                  height: int = 240, camera_id: int | str = -1, **task_kwargs) -> None:
         task_kwargs = check_kwargs(domain_name, task_name, task_kwargs, RENDER_KWARGS)
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode must be one of {[None, *RENDER_MODES]}, got {render_mode!r}.")
-        if render_mode is not None and render_backend() is None:
-            raise ValueError('render_mode="rgb_array" needs an OpenGL backend, but MuJoCo rendering is off '
-                             "(MUJOCO_GL=disable, set when there is no display): set MUJOCO_GL=egl (GPU) or "
-                             "MUJOCO_GL=osmesa (software) before importing flexsuite.")
         self.render_mode = render_mode
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            # This process cannot render (the class's metadata says so, which is what gymnasium.make and
+            # check_env read); the instance declares the mode it was made with, so that render() reaches this
+            # environment and raises the reason, rather than Gymnasium's checker asserting first.
+            gymnasium.logger.warn(f"render_mode={render_mode!r}: {rendering_status().problem} Until then render() "
+                                  "raises RuntimeError.")
+            self.metadata = {**self.metadata, "render_modes": [render_mode]}
         self._render_args = dict(height=int(height), width=int(width), camera_id=camera_id)
         self.dm_env = suite.load(domain_name, task_name, task_kwargs={**task_kwargs, "random": None})
         self.observation_slices = observation_layout(self.dm_env.observation_spec())
@@ -213,7 +265,7 @@ class FlexEnv(gymnasium.Env):
         if self._needs_reset:
             raise ResetNeeded("call reset() before step(): the episode has not started or has ended "
                               "(terminated or truncated).")
-        timestep = self.dm_env.step(np.asarray(action, dtype=self.action_space.dtype))
+        timestep = self.dm_env.step(np.asarray(action, dtype=np.float64))
         terminated, truncated = end_flags(timestep.step_type, timestep.discount)
         self._needs_reset = bool(timestep.last())
         return (flatten_observation(timestep.observation, self.observation_slices), float(timestep.reward),
@@ -228,10 +280,18 @@ class FlexEnv(gymnasium.Env):
         return info
 
     def render(self) -> np.ndarray | None:
-        """A (height, width, 3) uint8 frame of the current state with ``render_mode="rgb_array"``; else None."""
+        """A (height, width, 3) uint8 frame of the current state with ``render_mode="rgb_array"``; else None.
+
+        Raises:
+          RuntimeError: where this process cannot render (`flexsuite._gl.rendering_status`), saying why and
+            how to switch rendering on.
+        """
         if self.render_mode is None:
             return None
         return self.dm_env.physics.render(**self._render_args)
+
+    def __reduce_ex__(self, protocol):
+        refuse_copy(self)
 
     def close(self) -> None:
         """Frees the dm_env environment; closing again does nothing."""
@@ -252,18 +312,20 @@ class FlexVectorEnv(VectorEnv):
     and stepped with row i's actions, bit for bit. Observations, terminated / truncated, and ``info`` as FlexEnv's,
     batched: ``info[key]`` (num_envs, ...) with its Gymnasium mask ``info["_" + key]`` (all True). ``flex`` may
     be one level or one per sub-environment; ``threads`` is the batch's MuJoCo threads (0: all CPUs). No
-    rendering (``render_mode=None`` only).
+    rendering (``render_mode=None`` only). ``max_episode_steps`` (which ``make_vec`` passes from the
+    registration) must be the tasks' 200 (`check_episode_steps`).
 
     Raises:
-      ValueError: as `FlexEnv`, for num_envs < 1, and for a render mode.
+      ValueError: as `FlexEnv`, for num_envs < 1, a render mode, or another max_episode_steps.
     """
 
     metadata: ClassVar[dict] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, domain_name: str, task_name: str, num_envs: int, flex: int | Sequence[int] = DEFAULT_LEVEL,
                  sensors: str = DEFAULT_SENSORS, threads: int = 1, render_mode: str | None = None,
-                 **task_kwargs) -> None:
+                 max_episode_steps: int | None = None, **task_kwargs) -> None:
         task_kwargs = check_kwargs(domain_name, task_name, task_kwargs, ("render_mode", *VECTOR_KWARGS))
+        check_episode_steps(max_episode_steps)
         if render_mode is not None:
             raise ValueError(f"FlexVectorEnv does not render (got render_mode={render_mode!r}); render a FlexEnv "
                              "(gymnasium.make) instead.")
@@ -321,7 +383,7 @@ class FlexVectorEnv(VectorEnv):
         Raises `gymnasium.error.ResetNeeded` before the first reset."""
         if not self._started:
             raise ResetNeeded("call reset() before step().")
-        timestep = self._batched.step(np.asarray(actions, dtype=self.single_action_space.dtype))
+        timestep = self._batched.step(np.asarray(actions, dtype=np.float64))
         terminated, truncated = end_flags(timestep.step_type, timestep.discount)
         reward = np.where(timestep.first(), 0.0, timestep.reward)
         observation = flatten_observation(timestep.observation, self.observation_slices, (self.num_envs,))
@@ -337,6 +399,9 @@ class FlexVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs) -> None:
         self._batched.close()
+
+    def __reduce_ex__(self, protocol):
+        refuse_copy(self)
 
 
 register_envs()

@@ -1,10 +1,14 @@
 """flexsuite.gym: the Gymnasium environments equal the dm_env ones (observations, rewards, ends) bit for bit,
-seed as Gymnasium prescribes, pass Gymnasium's checker, and the vector environment equals the single ones row
-by row."""
+seed as Gymnasium prescribes, pass Gymnasium's checker (its default call too, without a display), flatten
+observations as Gymnasium's Dict spaces do, leave truncation to the registered TimeLimit, make with any render
+mode and explain at render() why they cannot render, refuse copies clearly, and the vector environment equals
+the single ones row by row."""
 
 from __future__ import annotations
 
+import copy
 import os
+import pickle
 import subprocess
 import sys
 import textwrap
@@ -20,7 +24,7 @@ from gymnasium.error import ResetNeeded  # noqa: E402
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 from flexsuite import suite  # noqa: E402
-from flexsuite._gl import render_backend  # noqa: E402
+from flexsuite._gl import rendering_status  # noqa: E402
 from flexsuite.gym import FlexEnv, FlexVectorEnv, env_id, register_envs  # noqa: E402
 from flexsuite.tasks import reacher  # noqa: E402
 from flexsuite.tasks.base import EPISODE_STEPS  # noqa: E402
@@ -36,8 +40,8 @@ def _make(domain: str, task: str, **kwargs):
 
 
 def _flat(observation: dict, spec: dict) -> np.ndarray:
-    """The dm_env observation flattened as the documented order says: spec keys in order, each raveled."""
-    return np.concatenate([np.ravel(observation[key]) for key in spec]).astype(np.float32)
+    """The dm_env observation flattened as the documented order says: keys sorted, each raveled."""
+    return np.concatenate([np.ravel(observation[key]) for key in sorted(spec)]).astype(np.float32)
 
 
 def test_ids_are_the_suite_registry_s_tasks():
@@ -61,8 +65,9 @@ def test_gymnasium_env_checker_passes(domain, task):
     env = _make(domain, task, flex=4, sensors="angles")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        # rendering is checked in test_rgb_array_rendering, where an OpenGL backend is switched on
-        check_env(env.unwrapped, skip_render_check=render_backend() is None)
+        # with its render checks: none where this process cannot render (metadata["render_modes"] is empty),
+        # rgb_array frames where it can (test_rgb_array_rendering switches an OpenGL backend on)
+        check_env(env.unwrapped)
     # the only warnings: the observation Box is unbounded (velocities, accelerations have no bound)
     messages = [str(w.message) for w in caught]
     assert all(any(text in m for text in UNBOUNDED_BOX) for m in messages), messages
@@ -148,13 +153,14 @@ def test_reset_seed_is_deterministic_and_later_resets_continue_the_stream():
 def test_observation_keys_and_slices_name_the_flat_observation():
     env = _make("flex_ant", "walk", sensors="both").unwrapped
     spec = env.dm_env.observation_spec()
-    assert env.observation_keys == tuple(spec)
+    assert env.observation_keys == tuple(sorted(spec))
     observation, _ = env.reset(seed=0)
     reference = suite.load("flex_ant", "walk", task_kwargs=dict(sensors="both", random=0)).reset().observation
     for key, where in env.observation_slices.items():
         np.testing.assert_array_equal(observation[where], np.ravel(reference[key]).astype(np.float32))
     assert env.observation_space.shape == (sum(int(np.prod(s.shape)) for s in spec.values()),)
-    assert env.action_space.shape == (8,) and env.action_space.dtype == np.float64
+    assert env.action_space.shape == (8,) and env.action_space.dtype == np.float32
+    assert env.dm_env.action_spec().dtype == np.float64  # the dm_env keeps its own
     assert set(env.units) >= set(env.observation_keys)
 
 
@@ -199,21 +205,78 @@ def test_bad_seeds_and_options_raise_clear_errors():
 NO_RENDER_SCRIPT = textwrap.dedent("""
     import gymnasium
     import pytest
+    from gymnasium.utils.env_checker import check_env
     import flexsuite.gym
-    from flexsuite._gl import render_backend
-    assert render_backend() is None
-    with pytest.raises(ValueError, match="MUJOCO_GL=egl"):
-        gymnasium.make("flexsuite/FlexReacherReach-v0", render_mode="rgb_array")
-    print("refused")
+    from flexsuite.gym import FlexEnv
+    assert FlexEnv.metadata["render_modes"] == []  # honest: this process cannot render
+    for name in flexsuite.gym.register_envs():
+        check_env(gymnasium.make(name))  # Gymnasium's default call, render checks included
+    # what Stable-Baselines3 and sbx do with an id string: ask for rgb_array frames, then only step
+    env = gymnasium.make("flexsuite/FlexReacherReach-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    for _ in range(2):  # the second call too raises cleanly (no GLFW crash)
+        with pytest.raises(RuntimeError, match="(?s)rendering is off.*MUJOCO_GL=egl.*MUJOCO_GL=osmesa"):
+            env.render()
+    print("explained")
 """)
 
 
-def test_rgb_array_without_a_rendering_backend_raises_at_make():
-    """In a process with rendering off (MUJOCO_GL=disable, whatever this one has)."""
-    env = {**os.environ, "MUJOCO_GL": "disable", "PYTHONPATH": str(ROOT)}
-    done = subprocess.run([sys.executable, "-c", NO_RENDER_SCRIPT], env=env, capture_output=True, text=True,
-                          timeout=300)
-    assert done.returncode == 0 and "refused" in done.stdout, done.stderr
+def test_without_a_display_make_works_and_render_explains():
+    """In a process without a display and MUJOCO_GL unset (flexsuite switches rendering off)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY")}
+    done = subprocess.run([sys.executable, "-c", NO_RENDER_SCRIPT], env={**env, "PYTHONPATH": str(ROOT)},
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and "explained" in done.stdout, done.stderr
+
+
+ID_STRING_SCRIPT = textwrap.dedent("""
+    # Stable-Baselines3's make_vec_env / maybe_make_env with an id string, with Gymnasium alone
+    import gymnasium
+    import numpy as np
+    import flexsuite.gym  # noqa: F401
+    from gymnasium.wrappers import RecordEpisodeStatistics
+    name = "flexsuite/FlexReacherReach-v0"
+    try:
+        env = gymnasium.make(name, render_mode="rgb_array")
+    except TypeError:
+        env = gymnasium.make(name)
+    env = RecordEpisodeStatistics(env)
+    assert env.spec.max_episode_steps == 200
+    assert env.action_space.dtype == np.float32 and env.observation_space.dtype == np.float32
+    observation, info = env.reset(seed=0)
+    lengths = []
+    while len(lengths) < 2:
+        observation, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        if terminated or truncated:
+            lengths.append(int(info["episode"]["l"]))
+            observation, info = env.reset()
+    assert all(0 < n <= 200 for n in lengths), lengths
+    vector = gymnasium.make_vec(name, num_envs=2, vectorization_mode="sync",
+                                vector_kwargs=dict(autoreset_mode=gymnasium.vector.AutoresetMode.NEXT_STEP))
+    vector.reset(seed=0)
+    vector.step(vector.action_space.sample())
+    print("trained", lengths)
+""")
+
+
+def test_the_id_string_path_of_sb3_and_sbx_without_a_display():
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY")}
+    done = subprocess.run([sys.executable, "-c", ID_STRING_SCRIPT], env={**env, "PYTHONPATH": str(ROOT)},
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and "trained" in done.stdout, done.stderr
+
+
+def test_render_mode_is_accepted_where_rendering_is_off_and_render_explains():
+    if rendering_status().available:
+        pytest.skip("this process can render (test_rgb_array_rendering covers it)")
+    with pytest.warns(UserWarning, match="render_mode='rgb_array': MuJoCo rendering is off"):
+        env = FlexEnv("flex_reacher", "stay", render_mode="rgb_array")
+    env.reset(seed=0)
+    with pytest.raises(RuntimeError, match="MUJOCO_GL=egl"):
+        env.render()
+    assert FlexEnv.metadata["render_modes"] == [] and env.metadata["render_modes"] == ["rgb_array"]
+    assert FlexEnv("flex_reacher", "stay").render() is None
 
 
 RENDER_SCRIPT = textwrap.dedent("""
@@ -229,6 +292,9 @@ RENDER_SCRIPT = textwrap.dedent("""
     import gymnasium
     from gymnasium.utils.env_checker import check_env
     import flexsuite.gym
+    from flexsuite.gym import FlexEnv
+    assert FlexEnv.metadata["render_modes"] == ["rgb_array"]
+    check_env(gymnasium.make("flexsuite/FlexReacherStay-v0"))  # the default call re-makes it with rgb_array
     env = gymnasium.make("flexsuite/FlexReacherStay-v0", render_mode="rgb_array", width=64, height=48)
     check_env(env.unwrapped)  # with its render checks
     env.reset(seed=0)
@@ -240,6 +306,10 @@ RENDER_SCRIPT = textwrap.dedent("""
     plain = gymnasium.make("flexsuite/FlexReacherStay-v0")
     plain.reset(seed=0)
     assert plain.render() is None
+    from dm_control.suite.wrappers import pixels  # dm_control's pixel wrapper over the dm_env
+    wrapped = pixels.Wrapper(suite.load("flex_reacher", "stay", task_kwargs=dict(random=0)),
+                             render_kwargs=dict(height=32, width=40))
+    assert wrapped.reset().observation["pixels"].shape == (32, 40, 3)
     print("rendered")
 """)
 
@@ -314,7 +384,7 @@ def test_vector_env_seeds_lists_and_bad_arguments():
         FlexVectorEnv("flex_reacher", "stay", num_envs=2, render_mode="rgb_array")
     with pytest.raises(ValueError, match=r"valid keywords are \['flex', 'sensors', 'flex_range', 'period_range', "
                                          r"'damping_ratio_range', 'terminate_when_unhealthy', 'render_mode', "
-                                         r"'threads'\]"):
+                                         r"'threads', 'max_episode_steps'\]"):
         FlexVectorEnv("flex_ant", "walk", num_envs=2, task_inputs="goal")
     with pytest.raises(ResetNeeded):
         FlexVectorEnv("flex_reacher", "stay", num_envs=2).step(np.zeros((2, 1)))
@@ -335,3 +405,80 @@ def test_vector_entry_point_equals_gymnasium_s_own_sync_vector_env():
                     np.testing.assert_array_equal(a[key], b[key])
             else:
                 np.testing.assert_array_equal(a, b)
+
+
+def _wrappers(env) -> list[type]:
+    chain = []
+    while env is not env.unwrapped:
+        chain.append(type(env))
+        env = env.env
+    return chain
+
+
+def _steps_to_truncation(env, seed: int) -> int:
+    env.reset(seed=seed)
+    for step in range(1, 10 * EPISODE_STEPS):
+        _, _, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape, np.float32))
+        assert not terminated
+        if truncated:
+            return step
+    raise AssertionError("no truncation")
+
+
+def test_the_time_limit_is_registered_and_gymnasium_s_time_limit_truncates():
+    env = gymnasium.make("flexsuite/FlexReacherStay-v0")
+    assert env.spec.max_episode_steps == EPISODE_STEPS == 200
+    assert gymnasium.wrappers.TimeLimit in _wrappers(env)
+    assert _steps_to_truncation(env, 0) == EPISODE_STEPS
+    short = gymnasium.make("flexsuite/FlexReacherStay-v0", max_episode_steps=50)  # a shorter limit works truly
+    assert short.spec.max_episode_steps == 50
+    assert _steps_to_truncation(short, 0) == 50
+    assert _steps_to_truncation(short, 1) == 50  # and the next episode starts after it
+    synced = gymnasium.make_vec("flexsuite/FlexReacherStay-v0", num_envs=2, vectorization_mode="sync",
+                                max_episode_steps=30)
+    synced.reset(seed=0)
+    truncations = [synced.step(np.zeros((2, 1), np.float32))[3] for _ in range(30)]
+    assert not np.any(truncations[:-1]) and np.all(truncations[-1])
+
+
+def test_the_vector_entry_point_takes_the_registered_limit_and_refuses_another():
+    vector = gymnasium.make_vec("flexsuite/FlexReacherStay-v0", num_envs=2)  # make_vec passes 200 on
+    assert vector.spec.max_episode_steps == EPISODE_STEPS
+    assert vector.single_action_space.dtype == np.float32
+    vector.close()
+    for steps in (EPISODE_STEPS + 100, 50):
+        with pytest.raises(ValueError, match=rf"max_episode_steps={steps}: .*vectorization_mode='sync'"):
+            gymnasium.make_vec("flexsuite/FlexReacherStay-v0", num_envs=2, max_episode_steps=steps)
+
+
+def test_observations_follow_gymnasium_s_dict_order():
+    """The flat observation is what gymnasium.spaces.flatten makes of the dm_env observation as a Dict space
+    (sorted keys, each raveled): the view of shimmy's DmControlCompatibilityV0 + FlattenObservation."""
+    for domain, task in TASKS:
+        env = _make(domain, task, sensors="both").unwrapped
+        reference = suite.load(domain, task, task_kwargs=dict(sensors="both", random=2))
+        spec = reference.observation_spec()
+        space = gymnasium.spaces.Dict({key: gymnasium.spaces.Box(-np.inf, np.inf, s.shape, np.float64)
+                                       for key, s in spec.items()})
+        assert list(space.spaces) == sorted(spec) != list(spec) or len(spec) == 1
+        assert env.observation_keys == tuple(space.spaces)
+        observation, _ = env.reset(seed=2)
+        expected = gymnasium.spaces.flatten(space, reference.reset().observation)
+        assert expected.dtype == np.float64 and observation.dtype == np.float32
+        np.testing.assert_array_equal(observation, expected.astype(np.float32))
+        assert gymnasium.spaces.flatdim(space) == env.observation_space.shape[0]
+
+
+@pytest.mark.parametrize("make", [
+    lambda: gymnasium.make("flexsuite/FlexReacherReach-v0", flex=2),
+    lambda: FlexVectorEnv("flex_reacher", "reach", num_envs=2),
+], ids=["FlexEnv", "FlexVectorEnv"])
+def test_copies_and_pickles_are_refused_naming_what_to_pickle(make):
+    env = make()
+    for attempt, target in [(copy.deepcopy, env), (pickle.dumps, env), (copy.copy, env.unwrapped)]:
+        with pytest.raises(TypeError, match=r"cannot be pickled or copied.*functools.partial\(gymnasium.make"):
+            attempt(target)
+    if isinstance(env, gymnasium.Wrapper):  # the exact call, from the spec
+        with pytest.raises(TypeError, match=r"gymnasium.make, 'flexsuite/FlexReacherReach-v0', flex=2\)"):
+            pickle.dumps(env.unwrapped)
+    env.close()

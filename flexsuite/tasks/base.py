@@ -92,6 +92,7 @@ class FlexTask(composer.Task):
         self._episode_parameters: dict[str, np.ndarray] = {}
         self._task_observables: dict[str, observable.Observable] = {}
         self._steps = 0
+        self._random: np.random.RandomState | None = None
         self._last_action = np.zeros(0)
         self._action_bounds = (np.zeros(0), np.zeros(0))  # the action spec's (minimum, maximum), per episode
         # Set by `flexsuite.environment.make_environment` from the environment's flag of the same name.
@@ -139,7 +140,21 @@ class FlexTask(composer.Task):
     def last_step(self) -> bool:
         return bool(time_limit_reached(self._steps))
 
+    @property
+    def random(self) -> np.random.RandomState:
+        """The random state of the environment running this task (dm_control.suite's ``Task.random``, which
+        ``dm_control.suite.wrappers.action_noise`` draws from): the one handed to the latest episode's
+        initialisation, or the environment's own before the first episode (`make_environment` sets it)."""
+        if self._random is None:
+            raise AttributeError(f"{type(self).__name__}.random: the task is not part of an environment yet.")
+        return self._random
+
+    @random.setter
+    def random(self, random_state: np.random.RandomState) -> None:
+        self._random = random_state
+
     def initialize_episode(self, physics, random_state) -> None:
+        self._random = random_state
         self._steps = 0
         spec = self.action_spec(physics)
         self._last_action = np.zeros(spec.shape)
