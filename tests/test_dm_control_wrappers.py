@@ -8,7 +8,7 @@ import pickle
 
 import numpy as np
 import pytest
-from dm_control.suite.wrappers import action_noise, action_scale, pixels
+from dm_control.suite.wrappers import action_noise, action_scale, mujoco_profiling, pixels
 
 from flexsuite import suite
 from flexsuite._gl import rendering_status
@@ -56,6 +56,13 @@ def test_action_scale_wraps_the_flexsuite_environments():
     reference.reset()
     np.testing.assert_array_equal(env.step(np.array([1.5])).observation["arm/base_velocity"],
                                   reference.step(np.array([0.5])).observation["arm/base_velocity"])
+
+
+def test_mujoco_profiling_times_the_flexsuite_physics():
+    env = mujoco_profiling.Wrapper(_load())
+    env.reset()
+    timing = env.step(np.array([0.1])).observation["step_timing"]
+    assert np.all(np.isfinite(timing)) and float(np.max(timing)) > 0.0
 
 
 def test_pixels_wrapper_explains_where_rendering_is_off():
