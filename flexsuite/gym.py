@@ -51,7 +51,7 @@ else raises ValueError naming the valid keys.
   for ``render_mode="rgb_array"``) work on a machine without a display. ``render_mode=None`` (the default)
   does not render.
 * Copies: `FlexEnv` and `FlexVectorEnv` refuse ``copy.deepcopy`` and pickling (TypeError naming the
-  ``gymnasium.make`` call to pickle instead).
+  ``gymnasium.make`` / ``make_vec`` call to pickle instead).
 * Vector environment: `FlexVectorEnv` (``make_vec(..., vectorization_mode="vector_entry_point")``), N
   simulations in one `flexsuite.batched.BatchedEnv`, with Gymnasium's NEXT_STEP autoreset (see its docstring).
 """
@@ -161,15 +161,16 @@ def check_episode_steps(max_episode_steps: object) -> None:
             "TimeLimit truncates each environment.")
 
 
-def refuse_copy(env) -> None:
-    """TypeError for pickling or copying a Gymnasium environment of flexsuite, naming what to pickle instead."""
+def refuse_copy(env, maker: str) -> None:
+    """TypeError for pickling or copying a Gymnasium environment of flexsuite, naming what to pickle instead:
+    the `maker` call (``"gymnasium.make"``, ``"gymnasium.make_vec"``) with the environment's id and keywords."""
     spec = env.spec
     if spec is None:
-        factory = "functools.partial(gymnasium.make, id, **keywords)"
+        factory = f"functools.partial({maker}, id, **keywords)"
     else:
         keywords = ", ".join(f"{key}={value!r}" for key, value in spec.kwargs.items()
                              if key not in ("domain_name", "task_name"))
-        factory = f"functools.partial(gymnasium.make, {', '.join([repr(spec.id), *filter(None, [keywords])])})"
+        factory = f"functools.partial({maker}, {', '.join([repr(spec.id), *filter(None, [keywords])])})"
     raise TypeError(UNPICKLABLE.format(what=f"a flexsuite Gymnasium environment ({type(env).__name__})",
                                        factory=factory))
 
@@ -291,7 +292,7 @@ class FlexEnv(gymnasium.Env):
         return self.dm_env.physics.render(**self._render_args)
 
     def __reduce_ex__(self, protocol):
-        refuse_copy(self)
+        refuse_copy(self, "gymnasium.make")
 
     def close(self) -> None:
         """Frees the dm_env environment; closing again does nothing."""
@@ -401,7 +402,7 @@ class FlexVectorEnv(VectorEnv):
         self._batched.close()
 
     def __reduce_ex__(self, protocol):
-        refuse_copy(self)
+        refuse_copy(self, "gymnasium.make_vec")
 
 
 register_envs()

@@ -472,7 +472,8 @@ def test_observations_follow_gymnasium_s_dict_order():
 @pytest.mark.parametrize("make", [
     lambda: gymnasium.make("flexsuite/FlexReacherReach-v0", flex=2),
     lambda: FlexVectorEnv("flex_reacher", "reach", num_envs=2),
-], ids=["FlexEnv", "FlexVectorEnv"])
+    lambda: gymnasium.make_vec("flexsuite/FlexReacherReach-v0", num_envs=2),
+], ids=["FlexEnv", "FlexVectorEnv", "make_vec"])
 def test_copies_and_pickles_are_refused_naming_what_to_pickle(make):
     env = make()
     for attempt, target in [(copy.deepcopy, env), (pickle.dumps, env), (copy.copy, env.unwrapped)]:
@@ -481,4 +482,7 @@ def test_copies_and_pickles_are_refused_naming_what_to_pickle(make):
     if isinstance(env, gymnasium.Wrapper):  # the exact call, from the spec
         with pytest.raises(TypeError, match=r"gymnasium.make, 'flexsuite/FlexReacherReach-v0', flex=2\)"):
             pickle.dumps(env.unwrapped)
+    if isinstance(env, gymnasium.vector.VectorEnv):
+        with pytest.raises(TypeError, match=r"functools.partial\(gymnasium.make_vec, "):
+            pickle.dumps(env)
     env.close()

@@ -18,6 +18,7 @@ from flexsuite import suite  # noqa: E402
 from flexsuite._gl import rendering_status  # noqa: E402
 
 ID = "flexsuite/FlexReacherReach-v0"
+NO_SHIMMY = "shimmy with its dm-control extra is not importable (pip install 'shimmy[dm-control]')"
 NO_SB3 = "Stable-Baselines3 is not installed (it pulls PyTorch, which no flexsuite extra installs)"
 
 
@@ -28,7 +29,7 @@ def test_sb3_make_vec_env_from_the_id_string():
     vec = make_vec_env(ID, n_envs=2, seed=0)  # gymnasium.make(ID, render_mode="rgb_array") inside
     observations = vec.reset()
     assert observations.shape == (2, 5) and observations.dtype == np.float32
-    observations, rewards, dones, infos = vec.step(np.zeros((2, 1), np.float32))
+    observations, rewards, dones, _ = vec.step(np.zeros((2, 1), np.float32))
     assert rewards.shape == (2,) and not dones.any()
     if not rendering_status().available:  # asked for rgb_array frames, it explains at render()
         with pytest.raises(RuntimeError, match="MUJOCO_GL=egl"):
@@ -63,7 +64,7 @@ def test_sbx_ddpg_trains_from_the_id_string():
 
 @pytest.mark.parametrize(("domain", "task"), list(suite.ALL_TASKS), ids=[f"{d}/{t}" for d, t in suite.ALL_TASKS])
 def test_shimmy_s_flattened_view_equals_flexsuite_s_observation(domain, task):
-    shimmy = pytest.importorskip("shimmy", reason="shimmy with its dm-control extra is not importable (pip install 'shimmy[dm-control]')")
+    shimmy = pytest.importorskip("shimmy", reason=NO_SHIMMY)
     from gymnasium.wrappers import FlattenObservation
 
     kwargs = dict(flex=8, sensors="both")
