@@ -22,7 +22,9 @@ string (``sbx.DDPG("MlpPolicy", "flexsuite/FlexReacherReach-v0")``), the path th
 layer (Lillicrap et al.), sbx's at its first; their initialisations differ.
 
 Timing: flexsuite-train's ``train_time_s`` (its training episodes' wall time, no evaluation in it) and the wall
-time of sbx's ``model.learn``; both include their JIT compilation. Final return: the mean undiscounted return of
+time of sbx's ``model.learn``; both include their JIT compilation. Also per CPU-second (the process's CPU time,
+all threads: flexsuite-train's per-episode ``cpu_steps_per_s``, ``time.process_time`` around ``learn``), which
+other jobs on shared cores disturb less than the wall time. Final return: the mean undiscounted return of
 the final (noise-free) policy over ``--eval-episodes`` episodes on a separately seeded environment.
 """
 
@@ -65,8 +67,13 @@ def flexsuite_train(steps: int, seed: int, eval_episodes: int) -> dict:
                    "--final-eval-episodes", str(eval_episodes), "--checkpoint-every-steps", str(10 * steps)]
         subprocess.run(command, check=True, capture_output=True, text=True)
         summary = json.loads((run_dir / "summary.json").read_text())
+        rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+    # CPU seconds of the training episodes (all threads), from each episode's length and CPU rate
+    cpu_s = sum(row["length"] / row["cpu_steps_per_s"] for row in rows if row["kind"] == "train")
+    cpu_steps = sum(row["length"] for row in rows if row["kind"] == "train")
     return {"train_s": summary["train_time_s"], "steps": summary["steps"], "updates": summary["updates"],
-            "final_return": summary["final_eval_return"], "success": summary["final_success_rate"]}
+            "cpu_steps_per_s": round(cpu_steps / cpu_s, 1), "final_return": summary["final_eval_return"],
+            "success": summary["final_success_rate"]}
 
 
 def sbx_run(steps: int, seed: int, eval_episodes: int, train_freq: int, gradient_steps: int) -> dict:
@@ -84,9 +91,9 @@ def sbx_run(steps: int, seed: int, eval_episodes: int, train_freq: int, gradient
                      tau=s["tau"], gamma=s["discount"], train_freq=train_freq, gradient_steps=gradient_steps,
                      action_noise=NormalActionNoise(np.zeros(1), s["noise_sigma"] * np.ones(1)),
                      policy_kwargs=dict(net_arch=list(s["hidden"])), seed=seed)
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=steps)
-    train_s = time.perf_counter() - start
+    train_s, cpu_s = time.perf_counter() - start, time.process_time() - cpu_start
     env = gymnasium.make(ENV_ID)
     returns, successes = [], []
     for episode in range(eval_episodes):
@@ -100,7 +107,8 @@ def sbx_run(steps: int, seed: int, eval_episodes: int, train_freq: int, gradient
         returns.append(total)
         successes.append(bool(info.get("is_success")))
     return {"train_s": round(train_s, 1), "steps": steps, "updates": int(model._n_updates),
-            "final_return": float(np.mean(returns)), "success": float(np.mean(successes))}
+            "cpu_steps_per_s": round(steps / cpu_s, 1), "final_return": float(np.mean(returns)),
+            "success": float(np.mean(successes))}
 
 
 def cpu_name() -> str:
@@ -129,13 +137,16 @@ def one(variant: str, steps: int, seed: int, eval_episodes: int) -> dict:
 def table(runs: list[dict]) -> str:
     """The runs as a markdown table, each sbx run's speed also as a ratio to the flexsuite-train run of its
     alternation (measured minutes apart in the same run of this benchmark)."""
-    lines = ["| alternation | variant | steps/s | flexsuite-train / this (speed) | updates | final return | "
-             "success |", "|---|---|---|---|---|---|---|"]
+    lines = ["| alternation | variant | steps/s | flexsuite-train / this (speed) | steps per CPU-second | "
+             "flexsuite-train / this (per CPU-second) | updates | final return | success |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for run in runs:
         base = next(r for r in runs if r["alternation"] == run["alternation"] and r["variant"] == "flexsuite-train")
         ratio = base["steps_per_s"] / run["steps_per_s"]
+        cpu_ratio = base["cpu_steps_per_s"] / run["cpu_steps_per_s"]
         lines.append(f"| {run['alternation']} | {run['variant']} | {run['steps_per_s']:,.0f} | {ratio:.2f} | "
-                     f"{run['updates']:,} | {run['final_return']:.1f} | {run['success']:.0%} |")
+                     f"{run['cpu_steps_per_s']:,.0f} | {cpu_ratio:.2f} | {run['updates']:,} | "
+                     f"{run['final_return']:.1f} | {run['success']:.0%} |")
     return "\n".join(lines)
 
 
