@@ -4,7 +4,8 @@ Top row: information about the end-effector position, bottom row: about the rewa
 in the rows (in their order); x axis the flexibility level, one colour per sensor set. On the left axis
 (solid, filled, with intervals): KSG corrected and ASH null-corrected estimates, the numbers to quote. On the
 right axis (dotted, hollow): the raw paper-style ASH number, which in many dimensions is mostly bias and must
-not be compared across sensor sets of different dimension.
+not be compared across sensor sets of different dimension. The cross-validated decoder lower bound
+(dash-dot, `analysis.mi.decoder`) beside them, where the rows have it.
 """
 
 from __future__ import annotations
@@ -52,8 +53,9 @@ def plot_fig4(rows: Sequence[dict[str, object]], path: str | None = None):
     robots = list(dict.fromkeys(r["robot"] for r in rows))
     sensor_sets = list(dict.fromkeys(r["sensors"] for r in rows))
     labels = list(dict.fromkeys(r["label"] for r in rows))
-    ksg = [lab for lab in labels if lab.startswith("ksg")]
+    ksg = [lab for lab in labels if lab.startswith(("ksg", "mksg"))]
     ash = [lab for lab in labels if lab.startswith("ash")]
+    bound = [lab for lab in labels if lab.startswith("bound")]
     fig, axes = plt.subplots(2, len(robots), figsize=(max(6.0, 5.2 * len(robots)), 8.5), squeeze=False)
     handles, names = [], []
     letters = "ABCDEFGHIJ"
@@ -63,7 +65,9 @@ def plot_fig4(rows: Sequence[dict[str, object]], path: str | None = None):
             twin = ax.twinx()
             for s in sensor_sets:
                 c = colour(s)
-                for lab, style, marker in ((ksg[0] if ksg else None, "-", "o"), (ash[0] if ash else None, "--", "s")):
+                knn = [lab for lab in ksg if any(r["label"] == lab and r["target"] == target for r in rows)]
+                for lab, style, marker in ((knn[0] if knn else None, "-", "o"), (ash[0] if ash else None, "--", "s"),
+                                           (bound[0] if bound else None, "-.", "D")):
                     if lab is None:
                         continue
                     ser = _series(rows, robot, target, s, lab, "corrected")
@@ -91,7 +95,8 @@ def plot_fig4(rows: Sequence[dict[str, object]], path: str | None = None):
                 h2, l2 = twin.get_legend_handles_labels()
                 handles, names = h1 + h2, l1 + l2
     fig.suptitle("Random-policy information by sensor set\nleft axis: KSG corrected (solid), ASH null-corrected "
-                 "(dashed), 95% intervals\nright axis: raw ASH as in the paper (dotted)", fontsize=9)
+                 "(dashed), decoder lower bound (dash-dot), 95% intervals\nright axis: raw ASH as in the paper "
+                 "(dotted; grows with the dimension whatever the sensors carry)", fontsize=9)
     fig.legend(handles, names, loc="lower center", ncol=3, fontsize=7, frameon=False)
     fig.tight_layout(rect=(0, 0.1, 1, 0.94))
     if path is not None:

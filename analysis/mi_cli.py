@@ -35,6 +35,8 @@ import numpy as np
 
 from analysis import batched_rollouts, rollouts, rollouts_io
 from analysis.mi import mutual_information
+from analysis.mi.consistency import nesting_status
+from analysis.mi.decoder import DECODERS, decoder_bound
 from flexsuite.argtypes import bounded_int, seed
 from flexsuite.levels import VALID_LEVELS
 from flexsuite.seeding import MAX_SEED
@@ -49,6 +51,14 @@ COLLECTORS = ("batched", "dm_env")
 # the batched one preallocates one float64 per column and sample and copies one array at a time to order them.)
 MAX_SAMPLES = 1_000_000
 PEAK_BYTES_PER_SAMPLE = 4_800
+# Estimator settings, chosen from the validation table (docs/mutual_information.md, "Validation"):
+KSG_K = 3
+KSG_SAMPLES = 50_000
+REWARD_ESTIMATORS = ("ksg", "mixed_ksg")
+REWARD_ESTIMATOR = "ksg"
+DECODER_SAMPLES = 50_000
+DECODER_FOLDS = 5
+DECODER_STEPS = 3000
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -67,9 +77,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="sensor sets (default: all of SENSOR_SETS)")
     p.add_argument("--samples", type=bounded_int(1), default=200_000,
                    help=f"samples per (robot, level), whole episodes; at most {MAX_SAMPLES}")
-    p.add_argument("--position", default=None,
-                   help="diagnostic used as end-effector position (default: the task's end-effector, "
-                        "analysis.rollouts.end_effector)")
+    p.add_argument("--position", default=None, metavar="KEY[a:b]",
+                   help="diagnostic used as end-effector position, optionally its columns a..b-1 (default: "
+                        "analysis.rollouts.mi_position: the task's end-effector; the ant's first foot)")
     p.add_argument("--obs", choices=["all", "sensors"], default="all",
                    help="all: the agent's whole observation (the paper); sensors: only the sensor set's keys")
     p.add_argument("--bins", nargs="+", type=bounded_int(2), default=[50])
@@ -77,12 +87,24 @@ def _parser() -> argparse.ArgumentParser:
                    help="ASH nreps (2*nreps+1 grids): 3 and 1 are the two readings of the paper's '3 shifts'")
     p.add_argument("--null", type=bounded_int(0), default=20, help="episode shuffles for the binned null")
     p.add_argument("--boot", type=bounded_int(0), default=20, help="episode-block bootstrap resamples (binned)")
-    p.add_argument("--ksg-k", type=bounded_int(1), default=3)
-    p.add_argument("--ksg-samples", type=bounded_int(1), default=10_000,
+    p.add_argument("--ksg-k", type=bounded_int(1), default=KSG_K)
+    p.add_argument("--ksg-samples", type=bounded_int(1), default=KSG_SAMPLES,
                    help="KSG on every m-th step of every episode, at most this many samples")
     p.add_argument("--ksg-null", type=bounded_int(0), default=3)
     p.add_argument("--ksg-boot", type=bounded_int(0), default=6, help="KSG half-samples for its interval")
+    p.add_argument("--reward-ksg", choices=REWARD_ESTIMATORS, default=REWARD_ESTIMATOR,
+                   help="the k-NN estimator of I(obs; reward): ksg, or mixed_ksg (Gao et al. 2017, for atoms)")
     p.add_argument("--no-ksg", action="store_true")
+    p.add_argument("--decoder", choices=(*DECODERS, "none"), default=DECODERS[0],
+                   help="the decoder of the cross-validated lower bound (none: no bound)")
+    p.add_argument("--decoder-samples", type=bounded_int(1), default=DECODER_SAMPLES,
+                   help="the bound on every m-th step of every episode, at most this many samples")
+    p.add_argument("--decoder-folds", type=bounded_int(2), default=DECODER_FOLDS,
+                   help="cross-validation folds of the bound, whole episodes each")
+    p.add_argument("--decoder-steps", type=bounded_int(1), default=DECODER_STEPS,
+                   help="Adam steps of each fold's MLP decoder")
+    p.add_argument("--decoder-boot", type=bounded_int(0), default=20,
+                   help="episode-block bootstrap resamples of the bound's held-out errors")
     p.add_argument("--seed", type=seed(MAX_SEED - VALID_LEVELS[-1], "level L's rollouts use seed + L"), default=0,
                    help="level L's simulation i uses seed + L * envs + i (dm_env: seed + L)")
     p.add_argument("--collector", choices=COLLECTORS, default=COLLECTORS[0],
@@ -165,14 +187,19 @@ def analyse(args: argparse.Namespace, log=print) -> list[dict[str, object]]:
         keys = {s: rollouts.observation_keys(robot, task, level, s) for s in SENSOR_SETS}
         # task inputs are the keys every sensor set has; --obs sensors leaves them out
         always = set.intersection(*map(set, keys.values())) if args.obs == "sensors" else set()
-        position_key = args.position or data.meta["end_effector"]
+        spec = args.position or rollouts.mi_position(robot, data.meta["end_effector"])
+        position_key, columns = rollouts.parse_position(spec)
         if position_key not in data.positions:
             raise ValueError(f"{robot} has no diagnostic {position_key!r}; it has {sorted(data.positions)}.")
-        pos_raw = data.positions[position_key]
-        pos, _, pos_dropped = rollouts.drop_constant_columns(
-            pos_raw, [f"{position_key}[{i}]" for i in range(pos_raw.shape[1])])
-        targets = {"end_effector": (pos, position_key, pos_dropped), "reward": (data.reward[:, None], "reward", [])}
+        width = data.positions[position_key].shape[1]
+        if columns.stop is not None and columns.stop > width:
+            raise ValueError(f"position {spec!r}: {position_key} has {width} columns.")
+        names = [f"{position_key}[{i}]" for i in range(width)][columns]
+        pos, _, pos_dropped = rollouts.drop_constant_columns(data.positions[position_key][:, columns], names)
+        targets = {"end_effector": (pos, spec, pos_dropped), "reward": (data.reward[:, None], "reward", [])}
         ksg_idx = thin(data.step, args.ksg_samples)
+        bound_idx = thin(data.step, args.decoder_samples)
+        first = len(rows)
         for s in sensor_sets:
             obs_keys = [k for k in keys[s] if k not in always]
             missing = [k for k in obs_keys if k not in data.observations]
@@ -197,21 +224,71 @@ def analyse(args: argparse.Namespace, log=print) -> list[dict[str, object]]:
                                      "seconds": time.perf_counter() - t1})
                 if not args.no_ksg:
                     t1 = time.perf_counter()
-                    r = mutual_information(x[ksg_idx], y[ksg_idx], estimator="ksg", k=args.ksg_k,
+                    estimator = knn_estimator(args, target)
+                    r = mutual_information(x[ksg_idx], y[ksg_idx], estimator=estimator, k=args.ksg_k,
                                            episodes=data.episode[ksg_idx], n_null=args.ksg_null,
                                            n_boot=args.ksg_boot, seed=args.seed, warn=False)
-                    done.append({**base, **_row(r), "label": f"ksg{args.ksg_k}",
+                    done.append({**base, **_row(r), "label": knn_label(args, target),
+                                 "seconds": time.perf_counter() - t1})
+                if args.decoder != "none":
+                    t1 = time.perf_counter()
+                    b = decoder_bound(x[bound_idx], y[bound_idx], episodes=data.episode[bound_idx],
+                                      decoder=args.decoder, folds=args.decoder_folds, n_boot=args.decoder_boot,
+                                      seed=args.seed,
+                                      **({"steps": args.decoder_steps} if args.decoder == "mlp" else {}))
+                    done.append({**base, **bound_row(b), "label": bound_label(args),
                                  "seconds": time.perf_counter() - t1})
                 log(f"  {s:>6} / {target:<12} {x.shape[1]:>2}-D x {y.shape[1]:>2}-D  " + "  ".join(
                     f"{d['label']} {d['estimate']:.3f} (corr {d['corrected']:.3f})" for d in done))
                 rows.extend(done)
+        annotate_nesting(rows[first:])
     return rows
+
+
+def knn_estimator(args: argparse.Namespace, target: str) -> str:
+    """The k-nearest-neighbour estimator of ``target``: KSG, or ``--reward-ksg`` for the reward."""
+    return args.reward_ksg if target == "reward" else "ksg"
+
+
+def knn_label(args: argparse.Namespace, target: str) -> str:
+    """The row label of the k-NN estimate of ``target``: ``ksg3``, or ``mksg3`` for the mixed estimator."""
+    return f"{'mksg' if knn_estimator(args, target) == 'mixed_ksg' else 'ksg'}{args.ksg_k}"
+
+
+def bound_label(args: argparse.Namespace) -> str:
+    """The row label of the decoder bound: ``bound_mlp`` or ``bound_knn``."""
+    return f"bound_{args.decoder}"
+
+
+def bound_row(b) -> dict[str, object]:
+    """A `analysis.mi.decoder.DecoderBound` as a table row: the bound is the estimate and its own corrected
+    value (a bound needs no shuffle null), with its interval."""
+    return dict(estimator="decoder", estimate=b.bound, null_mean=math.nan, null_std=math.nan, corrected=b.bound,
+                ci_low=b.ci_low, ci_high=b.ci_high, miller_madow=math.nan, n=b.n, n_episodes=b.n_episodes,
+                n_boot=b.n_boot, ci_method="bootstrap" if b.n_boot else "", confidence=b.confidence, h_y=b.h_y,
+                r2=" ".join(f"{v:.3f}" for v in b.r2), decoder=b.decoder, folds=b.folds)
+
+
+def annotate_nesting(rows: Sequence[dict[str, object]]) -> None:
+    """Sets ``nesting`` and ``nesting_note`` of every row (`analysis.mi.consistency.nesting_status`, per robot,
+    level, target and label, on the number each label is read by: ``corrected`` with its interval; the raw
+    ASH number is checked on ``estimate``, without one)."""
+    groups: dict[tuple, dict[str, dict]] = {}
+    for r in rows:
+        groups.setdefault((r["robot"], r["level"], r["target"], r["label"]), {})[r["sensors"]] = r
+    for (_, _, _, label), by_set in groups.items():
+        raw = str(label).startswith("ash")
+        values = {s: ((float(r["estimate"]), math.nan, math.nan) if raw else
+                      (float(r["corrected"]), float(r["ci_low"]), float(r["ci_high"]))) for s, r in by_set.items()}
+        status, note = nesting_status(values)
+        for r in by_set.values():
+            r["nesting"], r["nesting_note"] = status, note
 
 
 FIELDS = ("robot", "task", "level", "sensors", "target", "y", "label", "estimator", "estimate", "null_mean",
           "null_std", "corrected", "ci_low", "ci_high", "miller_madow", "n", "n_episodes", "x_dims", "y_dims",
           "bins", "nreps", "grids", "k", "occupied_cells", "n_null", "n_boot", "ci_method", "confidence",
-          "seconds", "dropped", "warnings")
+          "h_y", "r2", "decoder", "folds", "nesting", "nesting_note", "seconds", "dropped", "warnings")
 
 
 def _row(r) -> dict[str, object]:
@@ -230,14 +307,19 @@ def write_csv(rows: Sequence[dict[str, object]], path: str) -> None:
                             ("" if isinstance(v, float) else v)) for k, v in row.items()})
 
 
+def _first_label(rows: Sequence[dict[str, object]], *prefixes: str) -> str | None:
+    return next((str(r["label"]) for r in rows if str(r["label"]).startswith(prefixes)), None)
+
+
 def markdown_tables(rows: Sequence[dict[str, object]]) -> str:
-    """Per robot and target: raw paper-style ASH, its null and corrected value, and KSG corrected (bits)."""
-    ash = next((r["label"] for r in rows if str(r["label"]).startswith("ash")), None)
-    ksg = next((r["label"] for r in rows if str(r["label"]).startswith("ksg")), None)
+    """Per robot and target: raw paper-style ASH (labelled: it grows with the dimension), its null and corrected
+    value, the k-NN estimate (KSG, or the mixed KSG for the reward) less its null, and the decoder lower bound,
+    bits with intervals; under each level the nesting check of each estimate (`annotate_nesting`)."""
+    ash = _first_label(rows, "ash")
     index = {(r["robot"], r["level"], r["sensors"], r["target"], r["label"]): r for r in rows}
 
     def ci(r) -> str:
-        return "" if math.isnan(r["ci_low"]) else f" [{r['ci_low']:.2f}, {r['ci_high']:.2f}]"
+        return "" if _nan(r["ci_low"]) else f" [{r['ci_low']:.2f}, {r['ci_high']:.2f}]"
 
     out = []
     for robot in dict.fromkeys(r["robot"] for r in rows):
@@ -245,27 +327,44 @@ def markdown_tables(rows: Sequence[dict[str, object]]) -> str:
             keys = [k for k in index if k[0] == robot and k[3] == target]
             if not keys:
                 continue
+            mine = [index[k] for k in keys]
+            knn, bound = _first_label(mine, "ksg", "mksg"), _first_label(mine, "bound")
             out.append(f"\n{robot}, I(observations; {target}):\n")
             head = "| level | sensors | dims |"
             if ash:
-                head += f" raw {ash} (paper) | {ash} null | {ash} corrected [CI] |"
-            if ksg:
-                head += f" {ksg} corrected [CI] |"
+                head += f" raw {ash} (paper; grows with dims) | {ash} null | {ash} corrected [CI] |"
+            if knn:
+                head += f" {knn} corrected [CI] |"
+            if bound:
+                head += f" {bound} lower bound [CI] |"
             out += [head, "|" + "---|" * (head.count("|") - 1)]
+            notes = []
             for level in sorted({k[1] for k in keys}):
-                for s in dict.fromkeys(k[2] for k in keys):
-                    a, k = index.get((robot, level, s, target, ash)), index.get((robot, level, s, target, ksg))
-                    some = a or k
+                for s in dict.fromkeys(k[2] for k in keys if k[1] == level):
+                    a, k, b = (index.get((robot, level, s, target, lab)) for lab in (ash, knn, bound))
+                    some = a or k or b
                     if some is None:
                         continue
                     line = f"| {level} | {s} | {some['x_dims']}x{some['y_dims']} |"
                     if ash:
                         line += (f" {a['estimate']:.2f} | {a['null_mean']:.2f} | {a['corrected']:.2f}{ci(a)} |"
                                  if a else " | | |")
-                    if ksg:
+                    if knn:
                         line += f" {k['corrected']:.2f}{ci(k)} |" if k else " |"
+                    if bound:
+                        line += f" {b['corrected']:.2f}{ci(b)} |" if b else " |"
                     out.append(line)
+                for lab in (ash, knn, bound):
+                    r = next((index[k] for k in keys if k[1] == level and k[4] == lab), None)
+                    if r is not None and r.get("nesting"):
+                        text = f"{r['nesting']}" + (f" ({r['nesting_note']})" if r.get("nesting_note") else "")
+                        notes.append(f"- level {level}, {lab}: both >= angles, imu {text}")
+            out += ["", *notes]
     return "\n".join(out) + "\n"
+
+
+def _nan(value: object) -> bool:
+    return value is None or (isinstance(value, float) and math.isnan(value))
 
 
 def check_rollouts_files(p: argparse.ArgumentParser, args: argparse.Namespace) -> list[dict]:
@@ -323,11 +422,15 @@ def check_args(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
         if args.task is not None and args.task not in tasks:
             p.error(f"argument --task: {args.task!r} is not a task of {robot}; valid: {', '.join(tasks)}")
     if args.position is not None:
+        try:
+            position_key, _ = rollouts.parse_position(args.position)
+        except ValueError as error:
+            p.error(f"argument --position: {error}")
         for robot in args.robot:
             env = suite.load(robot, args.task or rollouts.default_task(robot))
             env.reset()
             valid = rollouts.position_keys(env)
-            if args.position not in valid:
+            if position_key not in valid:
                 p.error(f"argument --position: {args.position!r} is not a position of {robot}; valid: "
                         f"{', '.join(valid)}")
     resampling = ("null", "boot") + (() if args.no_ksg else ("ksg_null", "ksg_boot"))
@@ -360,6 +463,10 @@ def check_args(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
                     "overwritten)")
     if args.collect_only:
         return
+    episodes = min(h["meta"]["episodes"] for h in headers) if headers is not None else -(-samples // EPISODE_STEPS)
+    if args.decoder != "none" and episodes < args.decoder_folds:
+        p.error(f"argument --decoder-folds: {args.decoder_folds} folds of whole episodes need at least as many "
+                f"episodes; {source} gives {episodes}: give fewer folds, more samples or --decoder none")
     if samples < max(args.bins):
         p.error(f"argument {source}: {samples} samples are fewer than --bins {max(args.bins)} (ASH needs one "
                 "sample per bin)")

@@ -66,6 +66,35 @@ def end_effector(env) -> tuple[str, np.ndarray]:
     return name, np.asarray(task.end_effector(physics), dtype=np.float64).reshape(-1)
 
 
+# The information analysis' end-effector, where it is not the whole of the task's `end_effector`: for the ant,
+# one foot (the first of `flexsuite.entities.ant.LEG_NAMES`, x, y, z in metres). The paper adds its IMUs "at
+# each end-effector" and names "the tip of the arm and feet of the robots" as the places that sense the
+# flexing, so a foot, not the torso, is the ant's end-effector; one foot (3-D) rather than all four (12-D)
+# keeps Y near the 1-2 dimensions the estimators are validated at (docs/mutual_information.md).
+MI_END_EFFECTOR = {"flex_ant": "feet_position[0:3]"}
+
+
+def mi_position(domain: str, declared: str) -> str:
+    """The position spec (`parse_position`) the information analysis uses as ``domain``'s end-effector:
+    `MI_END_EFFECTOR`'s entry, else the task's declared end-effector key ``declared``."""
+    return MI_END_EFFECTOR.get(domain, declared)
+
+
+def parse_position(spec: str) -> tuple[str, slice]:
+    """``"key"`` or ``"key[a:b]"`` (columns a..b-1 of the flattened position) -> (key, column slice).
+
+    Raises:
+      ValueError: a malformed spec.
+    """
+    if "[" not in spec:
+        return spec, slice(None)
+    key, _, rest = spec.partition("[")
+    a, sep, b = rest.rstrip("]").partition(":")
+    if not rest.endswith("]") or not sep or not a.isdigit() or not b.isdigit() or int(b) <= int(a) or not key:
+        raise ValueError(f"position {spec!r}: give KEY or KEY[a:b] with integers 0 <= a < b (columns a..b-1)")
+    return key, slice(int(a), int(b))
+
+
 @dataclasses.dataclass
 class Rollouts:
     """Samples of random-policy rollouts, one row per environment step.

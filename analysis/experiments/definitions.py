@@ -84,6 +84,16 @@ class InformationSize:
     ksg_null: int
     ksg_boot: int
     reason: str
+    decoder_steps: int = 3000
+    # (domain, levels) pairs: the robots and levels of the information jobs; empty: the robots of the
+    # experiment's own tasks at their levels
+    cells: tuple[tuple[str, tuple[int, ...]], ...] = ()
+    # (domain, ((field, value), ...)) pairs: a robot's own values of the fields above
+    per_robot: tuple[tuple[str, tuple[tuple[str, int], ...]], ...] = ()
+
+    def for_robot(self, domain: str) -> InformationSize:
+        """This size with `domain`'s own values of `per_robot` (the ant's smaller KSG subsample)."""
+        return dataclasses.replace(self, **dict(dict(self.per_robot).get(domain, ())))
 
     def __post_init__(self):
         # flexsuite-mi's own checks, here so that a bad size is refused when defined, not in a worker
@@ -187,14 +197,21 @@ _ANT_500K = Budget(500_000, "modern", "benchmarks/learning_runs.sh trains the an
 
 # Measured with flexsuite-mi on the shared 2-core machine (docs/mutual_information.md): 2,000 reacher or ant
 # samples with these counts take 2-3 s per level, collection included.
-_MI_TINY = InformationSize(2000, 2, 2, 500, 1, 2, "10 episodes, 2 shuffles and resamples: every file and "
-                           "column of an information job in seconds; the numbers mean nothing")
+_MI_TINY = InformationSize(2000, 2, 2, 500, 1, 2, "10 episodes, 2 shuffles and resamples, 200 decoder steps: "
+                           "every file and column of an information job in seconds; the numbers mean nothing",
+                           decoder_steps=200)
 # flexsuite-mi's defaults. The paper does not state its sample size; 200,000 samples (1,000 episodes) of the
 # reacher at levels 0, 4, 8 took 4 minutes in all on 2 shared cores (docs/mutual_information.md), the
 # thrower's 100,000 5 minutes, and the ant 300-600 steps/s to collect.
-_MI_FULL = InformationSize(200_000, 20, 20, 10_000, 3, 6, "flexsuite-mi's defaults (the paper does not state "
-                           "its sample size): 1,000 episodes per level; docs/mutual_information.md's reacher "
-                           "table at this size took 4 minutes for 3 levels on 2 shared cores")
+_MI_FULL = InformationSize(200_000, 20, 20, 50_000, 3, 6, "flexsuite-mi's defaults (the paper does not state "
+                           "its sample size): 1,000 episodes per level, KSG and the decoder bound on 50,000 of "
+                           "them (docs/mutual_information.md's validation table); the ant's KSG on 5,000, since "
+                           "a k-d tree in its 41-71 dimensions searches nearly every sample "
+                           "(benchmarks/RESULTS.md has the cost per robot)",
+                           per_robot=(("flex_ant", (("ksg_samples", 5_000),)),))
+# the laptop's Fig. 4: all three robots at the rigid, middle and floppiest levels
+_MI_LAPTOP = dataclasses.replace(_MI_FULL, cells=tuple((robot, (0, 4, 8)) for robot in
+                                                       ("flex_reacher", "flex_thrower", "flex_ant")))
 
 # ---- scales -------------------------------------------------------------------------------------------------
 
@@ -212,7 +229,7 @@ SCALES: dict[str, Scale] = {s.name: s for s in (
           seeds=(0, 1, 2), budgets={REACH: _ARM_50K, STAY: _ARM_50K, THROW: _ARM_50K, WALK: _ANT_300K},
           eval_episodes=5, eval_every_episodes=10, final_eval_episodes=100, robustness_episodes=20,
           reference_episodes=20, experiment_levels={"exp3": {REACH: (0, 8), STAY: (0, 8)}},
-          information=_MI_FULL,
+          information=_MI_LAPTOP,
           about="exp1: reach, stay and throw at all 9 levels and the ant at level 0, seeds 0-2 (81 arm runs of "
                 "50k steps, 3 ant runs of 300k); exp2: their best and final policies at all 9 levels, 20 "
                 "episodes each; exp3: reach and stay at levels 0 (rigid) and 8 (floppiest) with the 5 other "

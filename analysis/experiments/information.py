@@ -33,24 +33,38 @@ from flexsuite.sensors import SENSOR_SETS
 INFORMATION_PNG = "information.png"
 TARGETS = ("end_effector", "reward")  # analysis.mi_cli.TARGETS: the figure's columns
 TARGET_TEXT = {"end_effector": "end-effector position", "reward": "reward"}
-RAW, HONEST = "raw", "honest"
+RAW, HONEST, BOUND = "raw", "honest", "bound"
+WHICH = (RAW, HONEST, BOUND)
+WHICH_TEXT = {RAW: "raw ASH (paper)", HONEST: "k-NN corrected", BOUND: "decoder bound"}
 
 
-def _labels() -> tuple[str, str]:
-    """flexsuite-mi's labels of the paper's estimator and of KSG at its default settings (ash50x7, ksg3)."""
+def _labels(target: str = "end_effector") -> tuple[str, str, str]:
+    """flexsuite-mi's labels, at its default settings, of the paper's estimator (ash50x7), of the k-NN
+    estimate of `target` (ksg3, or mksg3 where the reward's is the mixed KSG) and of the decoder bound
+    (bound_mlp)."""
     from analysis import mi_cli
 
     parser = mi_cli._parser()
-    bins, nreps, k = parser.get_default("bins")[0], parser.get_default("nreps")[0], parser.get_default("ksg_k")
-    return f"ash{bins}x{2 * nreps + 1}", f"ksg{k}"
+    args = parser.parse_args([])
+    return (f"ash{args.bins[0]}x{2 * args.nreps[0] + 1}", mi_cli.knn_label(args, target),
+            mi_cli.bound_label(args))
+
+
+def _label(which: str, target: str) -> tuple[str, str]:
+    """(row label, field) of number `which` of `target`: the raw ASH estimate, or the corrected k-NN estimate
+    or decoder bound (a bound is its own corrected value)."""
+    raw, honest, bound = _labels(target)
+    return {RAW: (raw, "estimate"), HONEST: (honest, "corrected"), BOUND: (bound, "corrected")}[which]
 
 
 def mi_arguments(robot: str, task: str, level: int, size: InformationSize, seed: int) -> list[str]:
-    """The `flexsuite-mi` command line of one information job (what `work.information` parses and runs)."""
+    """The `flexsuite-mi` command line of one information job (what `work.information` parses and runs), with
+    the robot's own size (`InformationSize.for_robot`)."""
+    size = size.for_robot(robot)
     return ["--robot", robot, "--task", task, "--levels", str(level), "--samples", str(size.samples),
             "--null", str(size.null), "--boot", str(size.boot), "--ksg-samples", str(size.ksg_samples),
-            "--ksg-null", str(size.ksg_null), "--ksg-boot", str(size.ksg_boot), "--seed", str(seed), "--quiet",
-            "--no-figure"]
+            "--ksg-null", str(size.ksg_null), "--ksg-boot", str(size.ksg_boot),
+            "--decoder-steps", str(size.decoder_steps), "--seed", str(seed), "--quiet", "--no-figure"]
 
 
 def information_rows(sweep: Sweep, root: Path) -> list[dict]:
@@ -77,20 +91,46 @@ def _sensor_sets(rows: Sequence[dict]) -> list[str]:
     return [s for s in SENSOR_SETS if s in present]
 
 
+def nesting(rows: Sequence[dict], robot: str, level: int, target: str, which: str) -> tuple[str, str]:
+    """The nesting check of number `which` in one cell (`analysis.mi.consistency.nesting_status`): whether
+    ``both >= angles, imu`` holds, within the intervals, or is violated beyond them (the estimate biased there)."""
+    from analysis.mi.consistency import nesting_status
+
+    label, field = _label(which, target)
+    index = _index(rows)
+    values = {}
+    for s in _sensor_sets(rows):
+        r = index.get((robot, level, s, target, label))
+        if r is not None:
+            lo, hi = (math.nan, math.nan) if which == RAW else (_value(r, "ci_low"), _value(r, "ci_high"))
+            values[s] = (_value(r, field), lo, hi)
+    return nesting_status(values)
+
+
 def ranking(rows: Sequence[dict], robot: str, level: int, target: str, which: str) -> list[str]:
-    """The sensor sets, most information first, by the paper's raw ASH number (`which` = "raw") or by KSG
-    less its null ("honest"); sets without that number are left out."""
-    raw, honest = _labels()
-    label, field = (raw, "estimate") if which == RAW else (honest, "corrected")
+    """The sensor sets, most information first, by the paper's raw ASH number (`which` = "raw"), by the k-NN
+    estimate less its null ("honest") or by the decoder bound ("bound"); sets without that number are left
+    out, and every set where the number fails the nesting check beyond its intervals (`nesting`: it ranks
+    nothing there)."""
+    from analysis.mi.consistency import VIOLATED
+
+    if which != RAW and nesting(rows, robot, level, target, which)[0] == VIOLATED:
+        return []
+    label, field = _label(which, target)
     index = _index(rows)
     values = {s: _value(index.get((robot, level, s, target, label)), field) for s in _sensor_sets(rows)}
     return sorted((s for s, v in values.items() if not math.isnan(v)), key=lambda s: -values[s])
 
 
 def _ranked(rows, robot, level, target, which) -> str:
+    from analysis.mi.consistency import VIOLATED
+
+    status, note = nesting(rows, robot, level, target, which)
+    if which != RAW and status == VIOLATED:
+        return f"not ranked: {note}"
     order = ranking(rows, robot, level, target, which)
-    if which == HONEST and len(order) > 1:
-        index, label = _index(rows), _labels()[1]
+    if which != RAW and len(order) > 1:
+        index, label = _index(rows), _label(which, target)[0]
         first, second = (index[(robot, level, s, target, label)] for s in order[:2])
         if first["ci_low"] is not None and second["ci_high"] is not None and first["ci_low"] <= second["ci_high"]:
             return " > ".join(order) + " (the first two's intervals overlap)"
@@ -107,12 +147,22 @@ def _bits(row: dict | None, field: str, interval: bool = False) -> str:
     return text
 
 
+def _mark(status: str) -> str:
+    from analysis.mi.consistency import HOLDS, VIOLATED, WITHIN
+
+    return {HOLDS: "ok", WITHIN: "~", VIOLATED: "X"}.get(status, "-")
+
+
 def plot_information(rows: Sequence[dict], path: Path | str | None = None):
     """Fig. 4 as grouped bars: one row of panels per robot, one panel per target (end-effector position,
-    reward); per level a group of two bars per sensor set (its colour, `analysis.figure.colour`): the paper's
-    raw ASH number (light, hatched) and KSG less its shuffle null (solid, with its interval as whiskers), in
-    bits on one axis. Returns the `matplotlib.figure.Figure` (its axes in robot, target order; per panel two
-    `BarContainer`s per sensor set, raw then corrected, one bar per level); writes it to `path` if given."""
+    reward); per level a group of three bars per sensor set (its colour, `analysis.figure.colour`): the paper's
+    raw ASH number (light, hatched: it grows with the observation's dimension whatever the sensors carry), the
+    k-NN estimate less its shuffle null (solid) and the cross-validated decoder lower bound (dark edge, dotted
+    hatch), the last two with their intervals as whiskers, in bits on one axis. Under each level the nesting
+    check ``both >= angles, imu`` of each number (`nesting`): raw / k-NN / bound, each "ok" (holds), "~"
+    (within the intervals) or "X" (violated: biased there, ranks nothing). Returns the
+    `matplotlib.figure.Figure` (its axes in robot, target order; per panel three `BarContainer`s per sensor
+    set, raw, corrected, bound, one bar per level); writes it to `path` if given."""
     import numpy as np
     from matplotlib.patches import Patch
 
@@ -120,40 +170,48 @@ def plot_information(rows: Sequence[dict], path: Path | str | None = None):
     from analysis.figure import colour, title
 
     plt = pyplot()
-    raw, honest = _labels()
     robots = list(dict.fromkeys(r["robot"] for r in rows))
     if not robots:
         raise ValueError("no information rows to plot")
     sensors = _sensor_sets(rows)
     index = _index(rows)
-    fig, axes = plt.subplots(len(robots), len(TARGETS), figsize=(5.5 * len(TARGETS), 3.4 * len(robots)),
+    fig, axes = plt.subplots(len(robots), len(TARGETS), figsize=(6.0 * len(TARGETS), 3.8 * len(robots)),
                              squeeze=False)
-    width = 0.8 / (2 * len(sensors))
+    width = 0.8 / (3 * len(sensors))
     for axes_row, robot in zip(axes, robots, strict=True):
         levels = sorted({r["level"] for r in rows if r["robot"] == robot})
         x = np.arange(len(levels), dtype=float)
         for ax, target in zip(axes_row, TARGETS, strict=True):
+            (raw, _), (honest, _), (bound, _) = (_label(w, target) for w in WHICH)
             for j, s in enumerate(sensors):
+                left = x - 0.4 + width / 2 + 3 * j * width
                 got_raw = [index.get((robot, lv, s, target, raw)) for lv in levels]
-                got = [index.get((robot, lv, s, target, honest)) for lv in levels]
-                left = x - 0.4 + width / 2 + 2 * j * width
                 ax.bar(left, [_value(r, "estimate") for r in got_raw], width, color=colour(s), alpha=0.3,
                        hatch="///", edgecolor=colour(s), linewidth=0.8)
-                corrected = np.array([_value(r, "corrected") for r in got])
-                low, high = np.array([_value(r, "ci_low") for r in got]), np.array([_value(r, "ci_high") for r in got])
-                whiskers = np.nan_to_num(np.stack([corrected - low, high - corrected]), nan=0.0).clip(min=0.0)
-                ax.bar(left + width, corrected, width, color=colour(s), yerr=whiskers, capsize=2,
-                       error_kw={"elinewidth": 0.8, "ecolor": "black"})
+                for offset, label, style in ((1, honest, {}), (2, bound, {"hatch": "..", "edgecolor": "black"})):
+                    got = [index.get((robot, lv, s, target, label)) for lv in levels]
+                    value = np.array([_value(r, "corrected") for r in got])
+                    low = np.array([_value(r, "ci_low") for r in got])
+                    high = np.array([_value(r, "ci_high") for r in got])
+                    whiskers = np.nan_to_num(np.stack([value - low, high - value]), nan=0.0).clip(min=0.0)
+                    ax.bar(left + offset * width, value, width, color=colour(s), yerr=whiskers, capsize=2,
+                           linewidth=0.6, error_kw={"elinewidth": 0.8, "ecolor": "black"}, **style)
             ax.axhline(0.0, color="black", linewidth=0.6)
-            ax.set_xticks(x, [f"level {lv}" for lv in levels])
+            ticks = [f"level {lv}\n" + "/".join(_mark(nesting(rows, robot, lv, target, w)[0]) for w in WHICH)
+                     for lv in levels]
+            ax.set_xticks(x, ticks, fontsize=8)
             ax.set_ylabel("bits")
             ax.set_title(f"{title(robot)}: I(observation; {TARGET_TEXT[target]})", fontsize=10)
             ax.grid(axis="y", alpha=0.3)
+    raw, honest, bound = _labels()
     handles = [Patch(color=colour(s), label=s) for s in sensors]
-    handles += [Patch(facecolor="white", edgecolor="grey", hatch="///", label=f"raw {raw} (the paper's number)"),
-                Patch(facecolor="grey", label=f"{honest} less its shuffle null, with its interval")]
-    fig.legend(handles=handles, loc="upper center", ncol=len(handles), fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / (3.4 * len(robots))))
+    handles += [Patch(facecolor="white", edgecolor="grey", hatch="///", label=f"raw {raw} (paper; grows with dims)"),
+                Patch(facecolor="grey", label="k-NN (KSG) less its shuffle null"),
+                Patch(facecolor="grey", edgecolor="black", hatch="..", label=f"{bound} lower bound"),
+                Patch(facecolor="white", label="under each level: both >= angles, imu by raw/k-NN/bound: "
+                                               "ok holds, ~ within intervals, X violated (biased)")]
+    fig.legend(handles=handles, loc="upper center", ncol=4, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.6 / (3.8 * len(robots))))
     if path is not None:
         fig.savefig(path, dpi=110)
     return fig
@@ -172,15 +230,16 @@ def _learning(sweep: Sweep, root: Path) -> dict[tuple, list[tuple[str, float, fl
 
 def _claim_lines(sweep: Sweep, root: Path, rows: Sequence[dict]) -> list[str]:
     learning = _learning(sweep, root)
-    head = ["task", "level", "learns best (best eval return, mean +- CI)", "end effector: most by raw",
-            "most by corrected", "reward: most by raw", "most by corrected"]
+    head = ["task", "level", "learns best (best eval return, mean +- CI)",
+            *(f"{'end effector' if t == 'end_effector' else t}: most by {WHICH_TEXT[w]}"
+              for t in TARGETS for w in WHICH)]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    agree = {(t, w): 0 for t in TARGETS for w in (RAW, HONEST)}
+    agree = {(t, w): 0 for t in TARGETS for w in WHICH}
     cells = 0
     for (domain, task, level), learned in learning.items():
         if not any(r["robot"] == domain and r["level"] == level for r in rows):
             continue
-        tops = {(t, w): (ranking(rows, domain, level, t, w) or ["-"])[0] for t in TARGETS for w in (RAW, HONEST)}
+        tops = {(t, w): (ranking(rows, domain, level, t, w) or ["-"])[0] for t in TARGETS for w in WHICH}
         best = " > ".join(f"{s} {m:.1f}" + ("" if ci is None else f" +- {ci:.1f}") for s, m, ci in learned)
         complete = len(learned) == len(_sensor_sets(rows))
         if complete:
@@ -188,26 +247,29 @@ def _claim_lines(sweep: Sweep, root: Path, rows: Sequence[dict]) -> list[str]:
             for key, top in tops.items():
                 agree[key] += top == learned[0][0]
         lines.append(f"| {domain}/{task} | {level} | {best}{'' if complete else ' (not every set yet)'} | "
-                     + " | ".join(tops[(t, w)] for t in TARGETS for w in (RAW, HONEST)) + " |")
+                     + " | ".join(tops[(t, w)] for t in TARGETS for w in WHICH) + " |")
     if len(lines) == 2:
         return ["No task has both learning results and information results yet: claim (iii) cannot be read."]
     lines.append("")
     if cells:
         lines.append(f"Of {cells} (task, level) cells with every sensor set trained, the set that learns best is "
                      "the one with the most information about the end effector in "
-                     f"{agree['end_effector', RAW]} by the raw number and {agree['end_effector', HONEST]} by the "
-                     f"corrected one; about the reward in {agree['reward', RAW]} and {agree['reward', HONEST]}. "
-                     "Learning means here are over seeds; when their intervals overlap the best set is not "
-                     "settled.")
+                     + ", ".join(f"{agree['end_effector', w]} by the {WHICH_TEXT[w]}" for w in WHICH)
+                     + "; about the reward in " + ", ".join(f"{agree['reward', w]}" for w in WHICH)
+                     + " (a '-' where the number fails the nesting check ranks nothing). Learning means here are "
+                     "over seeds; when their intervals overlap the best set is not settled.")
     return lines
 
 
 def report_section(sweep: Sweep, root: Path) -> list[str]:
     """The ``## Information (Fig. 4)`` section of a sweep's report.md, as Markdown lines: what was measured at
-    which size, the table of the paper's raw ASH and the corrected estimates with intervals per robot, level,
-    sensor set and target, the sensor sets ranked by each, claim (iii) read against exp3's learning results,
-    and the figure (written to the sweep's folder as `INFORMATION_PNG`). Says what is missing when some or
-    all of the information results are."""
+    which size, the table of the paper's raw ASH, the corrected estimates and the decoder bound with intervals
+    per robot, level, sensor set and target, the nesting check ``both >= angles, imu`` of each number per cell
+    (where it fails beyond the intervals the number is biased there and ranks nothing), the sensor sets ranked
+    by each, claim (iii) read against exp3's learning results, and the figure (written to the sweep's folder as
+    `INFORMATION_PNG`). Says what is missing when some or all of the information results are."""
+    from analysis.rollouts import MI_END_EFFECTOR
+
     root = Path(root)
     lines = ["## Information (Fig. 4)", ""]
     size = sweep.scale.information
@@ -215,22 +277,28 @@ def report_section(sweep: Sweep, root: Path) -> list[str]:
         why = "the experiment has none" if not sweep.experiment.information else \
             f"scale {sweep.scale.name} does not size them"
         return [*lines, f"No information jobs in {sweep.experiment.name} at scale {sweep.scale.name} ({why})."]
-    raw, honest = _labels()
+    raw, honest, bound = _labels()
+    reward_knn = _labels("reward")[1]
     jobs = [job for job in layout.jobs(sweep, root) if job.kind == "information"]
     done = [job for job in jobs if job.done]
     robot, task, level = sweep.information[0]
     example = " ".join(mi_arguments(robot, task, level, size, 0))
+    own = "; ".join(f"{r}: " + ", ".join(f"{k} {v}" for k, v in fields) for r, fields in size.per_robot)
     lines += [f"Under a random policy, per robot and level, the mutual information (bits) between each sensor "
               "set's whole observation (task inputs included, as in the paper) and the end-effector position "
-              "(the reacher's tip, the thrower's puck, the ant's four feet) and the reward: `flexsuite-mi`'s "
-              f"analysis, {size.samples} samples per level ({size.samples // 200} episodes of 200 steps), "
-              f"{size.null} whole-episode shuffles and {size.boot} bootstrap resamples for ASH, KSG on at most "
-              f"{size.ksg_samples} of the samples with {size.ksg_null} shuffles and {size.ksg_boot} half-samples "
-              f"({size.reason}). One job is `flexsuite-mi {example}`.", "",
+              "(the reacher's tip, the thrower's puck, the ant's "
+              f"{MI_END_EFFECTOR.get('flex_ant', 'feet')}: one foot, where the paper puts an IMU) and the "
+              f"reward: `flexsuite-mi`'s analysis, {size.samples} samples per level ({size.samples // 200} "
+              f"episodes of 200 steps), {size.null} whole-episode shuffles and {size.boot} bootstrap resamples "
+              f"for ASH, KSG on at most {size.ksg_samples} of the samples with {size.ksg_null} shuffles and "
+              f"{size.ksg_boot} half-samples, the decoder bound with {size.decoder_steps} MLP steps per fold"
+              + (f" ({own})" if own else "") + f" ({size.reason}). One job is `flexsuite-mi {example}`.", "",
               f"raw {raw} is the paper's number (infotheory's ASH, 50 bins, 3 shifts); in 5+ dimensions it is "
-              "mostly bias and grows with the observation's dimension, so it cannot rank sensor sets of "
-              f"different size. corrected is the estimate less its whole-episode shuffle null, with its "
-              f"episode-block interval; {honest} corrected is the number to quote (docs/mutual_information.md).",
+              "mostly bias and grows with the observation's dimension whatever the sensors carry, so it cannot "
+              f"rank sensor sets of different size. corrected is the estimate less its whole-episode shuffle "
+              f"null, with its episode-block interval ({honest} for the end effector, {reward_knn} for the "
+              f"reward); {bound} is the cross-validated decoder lower bound, which cannot put `both` below its "
+              "parts where its decoder is at least as good (docs/mutual_information.md).",
               "", f"- information: {len(done)} of {len(jobs)} done"]
     missing = [job.key + (f" (failed: {layout.read_json(job.failure).get('error', '')})" if job.failure.exists()
                           else "") for job in jobs if not job.done]
@@ -241,26 +309,39 @@ def report_section(sweep: Sweep, root: Path) -> list[str]:
         return [*lines, "", "No information results yet."]
     index = _index(rows)
     head = ["robot", "level", "target", "sensors", "dims", f"raw {raw} (paper)", f"{raw} corrected [CI]",
-            f"{honest} corrected [CI]"]
+            "k-NN corrected [CI]", f"{bound} [CI]"]
     lines += ["", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     cells = sorted({(r["robot"], r["level"], r["target"]) for r in rows},
                    key=lambda c: ([r["robot"] for r in rows].index(c[0]), c[1], TARGETS.index(c[2])))
     for robot, level, target in cells:
         for s in _sensor_sets(rows):
-            a, k = index.get((robot, level, s, target, raw)), index.get((robot, level, s, target, honest))
-            some = a or k
+            a, k, b = (index.get((robot, level, s, target, _label(w, target)[0])) for w in WHICH)
+            some = a or k or b
             if some is None:
                 continue
             lines.append(f"| {robot} | {level} | {target} | {s} | {some['x_dims']}x{some['y_dims']} | "
-                         f"{_bits(a, 'estimate')} | {_bits(a, 'corrected', True)} | {_bits(k, 'corrected', True)} |")
-    lines += ["", "Sensor sets ranked, most information first:", "",
-              f"| robot | level | target | by raw {raw} (paper) | by {honest} corrected |", "|---|---|---|---|---|"]
+                         f"{_bits(a, 'estimate')} | {_bits(a, 'corrected', True)} | {_bits(k, 'corrected', True)} | "
+                         f"{_bits(b, 'corrected', True)} |")
+    lines += ["", "The nesting check: `both` holds every key of `angles` and of `imu`, so the true "
+              "I(both; Y) >= I(angles; Y), I(imu; Y). Per cell and number: holds, within intervals (`both` "
+              "below a part, intervals overlapping) or violated (below beyond both intervals: the estimate is "
+              "biased there and ranks nothing):", "",
+              "| robot | level | target | " + " | ".join(WHICH_TEXT[w] for w in WHICH) + " |",
+              "|---|---|---|---|---|---|"]
     for robot, level, target in cells:
-        lines.append(f"| {robot} | {level} | {target} | {_ranked(rows, robot, level, target, RAW)} | "
-                     f"{_ranked(rows, robot, level, target, HONEST)} |")
-    first = {w: sum((ranking(rows, *cell, w) or [""])[0] == "both" for cell in cells) for w in (RAW, HONEST)}
-    lines += ["", f"The paper's reading, more sensors carry more information (`both` first): by the raw number in "
-              f"{first[RAW]} of {len(cells)} (robot, level, target) cells, by {honest} corrected in {first[HONEST]}."]
+        checks = [nesting(rows, robot, level, target, w) for w in WHICH]
+        lines.append(f"| {robot} | {level} | {target} | "
+                     + " | ".join(status + (f": {note}" if note else "") for status, note in checks) + " |")
+    lines += ["", "Sensor sets ranked, most information first:", "",
+              "| robot | level | target | " + " | ".join(f"by {WHICH_TEXT[w]}" for w in WHICH) + " |",
+              "|---|---|---|---|---|---|"]
+    for robot, level, target in cells:
+        lines.append(f"| {robot} | {level} | {target} | "
+                     + " | ".join(_ranked(rows, robot, level, target, w) for w in WHICH) + " |")
+    first = {w: sum((ranking(rows, *cell, w) or [""])[0] == "both" for cell in cells) for w in WHICH}
+    lines += ["", f"The paper's reading, more sensors carry more information (`both` first), in {len(cells)} "
+              "(robot, level, target) cells: " + ", ".join(f"by the {WHICH_TEXT[w]} in {first[w]}" for w in WHICH)
+              + "."]
     lines += ["", "Claim (iii): does the sensor set that carries the most information also learn best? (the "
               "paper: more information with more sensors is not indicative of better performance)", ""]
     lines += _claim_lines(sweep, root, rows)

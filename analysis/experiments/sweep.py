@@ -123,14 +123,15 @@ def experiment_content(experiment: Experiment) -> dict:
 
 def information_cells(experiment: Experiment, scale: Scale) -> tuple[InformationCell, ...]:
     """The information jobs of an experiment at a scale: one per robot of its tasks there (in TASKS' order;
-    reach and stay share flex_reacher) and level any of the robot's tasks runs at, sampling the robot's
+    reach and stay share flex_reacher) and level any of the robot's tasks runs at, or the robots and levels
+    the scale's information size names (`InformationSize.cells`), sampling the robot's
     `flexsuite.suite.mi_task`; none unless the experiment has them and the scale sizes them."""
     if not experiment.information or scale.information is None:
         return ()
     from flexsuite.suite import mi_task
 
-    levels: dict[str, set[int]] = {}
-    for (domain, _), task_levels in scale.levels_for(experiment.name).items():
+    levels: dict[str, set[int]] = {domain: set(lv) for domain, lv in scale.information.cells}
+    for (domain, _), task_levels in () if levels else scale.levels_for(experiment.name).items():
         levels.setdefault(domain, set()).update(task_levels)
     return tuple((domain, mi_task(domain), level) for domain, lv in levels.items() for level in sorted(lv))
 

@@ -112,8 +112,10 @@ def information(robot: str, task: str, level: int, size: InformationSize, seed: 
     mi_cli.write_csv(rows, str(tmp))
     os.replace(tmp, csv_path)
     clean = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()} for row in rows]
+    own = size.for_robot(robot)
     result = {"robot": robot, "task": task, "level": level, "seed": seed,
-              "size": {k: v for k, v in vars(size).items() if k != "reason"}, "arguments": arguments,
+              "size": {k: v for k, v in vars(own).items() if k not in ("reason", "cells", "per_robot")},
+              "arguments": arguments,
               "seconds": time.monotonic() - start, "rows": clean}
     write_json_atomic(out, result)
     return result

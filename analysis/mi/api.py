@@ -11,6 +11,7 @@ corrected value. See ``docs/mutual_information.md``.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import warnings
 
@@ -20,13 +21,16 @@ from analysis.mi.ash import SPARSE_RATIO, BinnedMI, SparseCellsWarning
 from analysis.mi.checks import check_bins, check_count, check_episodes, check_nreps, check_pair
 from analysis.mi.resampling import episode_blocks, null_and_interval, resampling_warnings
 
+ESTIMATORS = ("ash", "ksg", "mixed_ksg")
+
 
 @dataclasses.dataclass(frozen=True)
 class MIResult:
     """One mutual-information estimate with its bias and uncertainty, all in bits.
 
     Attributes:
-      estimator: "ash" (infotheory's averaged shifted histogram; ``nreps=0`` is the plain histogram) or "ksg".
+      estimator: "ash" (infotheory's averaged shifted histogram; ``nreps=0`` is the plain histogram), "ksg" or
+        "mixed_ksg" (Gao et al.'s estimator for discrete-continuous mixtures, `analysis.mi.ksg`).
       estimate: the raw estimate (for "ash" the paper's number).
       null_mean, null_std: mean and spread of the estimate over ``n_null`` whole-episode shuffles of Y against
         X (the estimate of data that share every marginal but no information); NaN when ``n_null == 0``.
@@ -91,10 +95,11 @@ def mutual_information(
 
     Args:
       x, y: samples, shape (N,) or (N, d); finite, same length, no constant column.
-      estimator: "ash" (the paper's binned estimator, `ash_mutual_information`) or "ksg" (`analysis.mi.ksg`).
+      estimator: "ash" (the paper's binned estimator, `ash_mutual_information`), "ksg" or "mixed_ksg"
+        (`analysis.mi.ksg`; the mixed one takes no tie-breaking jitter).
       bins, nreps, ranges: binning of "ash" (see `ash_mutual_information`); ranges are fixed from the full
         data for every resample so all resamples share one grid.
-      k: neighbours of "ksg".
+      k: neighbours of "ksg" and "mixed_ksg".
       episodes: an integer episode label per sample (None: samples are independent). Shuffles move whole
         episodes; resamples draw whole episodes.
       n_null: shuffles for the null distribution (0: none).
@@ -109,8 +114,8 @@ def mutual_information(
       ValueError: NaN/inf, mismatched lengths, constant columns, bins < 2, fewer samples than bins (ash) or
         than k + 1 (ksg), fewer than 2 episodes when a null or an interval is asked for, unknown options.
     """
-    if estimator not in ("ash", "ksg"):
-        raise ValueError(f"estimator must be 'ash' or 'ksg'; got {estimator!r}.")
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"estimator must be one of {', '.join(map(repr, ESTIMATORS))}; got {estimator!r}.")
     ci_method = ci_method or ("bootstrap" if estimator == "ash" else "halfsample")
     if ci_method not in ("bootstrap", "halfsample"):
         raise ValueError(f"ci_method must be 'bootstrap' or 'halfsample'; got {ci_method!r}.")
@@ -149,18 +154,19 @@ def mutual_information(
                         grids=b.grids, occupied_cells=t["mxy"], warnings=tuple(notes), **common)
 
     # Imported here so the binned estimators need no scipy.
-    from analysis.mi.ksg import ksg_mutual_information, prepare
+    from analysis.mi.ksg import ksg_mutual_information, mixed_ksg_mutual_information, prepare
 
     if n <= k + 1:
         raise ValueError(f"too few samples for KSG with k={k}: got {n}, need more than {k + 1}.")
-    xs, ys = prepare(x, y, seed=seed)
+    mixed = estimator == "mixed_ksg"
+    xs, ys = prepare(x, y, seed=seed, jitter=0.0 if mixed else 1e-10)
+    fn = mixed_ksg_mutual_information if mixed else functools.partial(ksg_mutual_information, jitter=0.0)
 
     def stat(ix: np.ndarray | None, iy: np.ndarray | None) -> float:
-        return ksg_mutual_information(xs if ix is None else xs[ix], ys if iy is None else ys[iy], k=k,
-                                      transform="none", jitter=0.0)
+        return fn(xs if ix is None else xs[ix], ys if iy is None else ys[iy], k=k, transform="none")
 
     estimate = stat(None, None)
     null_mean, null_std, corrected, lo, hi = null_and_interval(
         stat, lambda p: stat(None, p), estimate, blocks, n_null, n_boot, ci_method, confidence, rng)
-    return MIResult("ksg", estimate, null_mean, null_std, corrected, lo, hi, math.nan, k=k,
+    return MIResult(estimator, estimate, null_mean, null_std, corrected, lo, hi, math.nan, k=k,
                     warnings=tuple(notes), **common)

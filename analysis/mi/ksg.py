@@ -20,6 +20,12 @@ available. Columns holding repeated values (a sparse reward, a saturated sensor)
 zero distances); continuous columns get none. Equal distances between distinct points (the Gaussianised
 ranks of a column lie on a fixed lattice) need no jitter: eps and the strict counts are well defined.
 Needs scipy (``scipy.spatial.cKDTree``).
+
+`mixed_ksg_mutual_information` is the estimator of Gao, Kannan, Oh & Viswanath, "Estimating mutual information
+for discrete-continuous mixtures" (NeurIPS 2017, algorithm 1), for variables with atoms (a reward that is often
+exactly 0, a saturated sensor): where the k-th neighbour distance is 0 (ties), k is replaced by the number of
+samples tied with sample i, and the counts include the samples at distance eps. It takes no jitter: ties are
+what it is built for. On continuous data it is KSG up to ``log`` for ``digamma`` and ``<=`` for ``<``.
 """
 
 from __future__ import annotations
@@ -33,7 +39,7 @@ from scipy.stats import rankdata
 
 from analysis.mi.checks import as_samples, check_pair
 
-__all__ = ["ksg_mutual_information", "prepare"]
+__all__ = ["ksg_mutual_information", "mixed_ksg_mutual_information", "prepare"]
 
 
 def _transform(a: np.ndarray, transform: str) -> np.ndarray:
@@ -72,6 +78,64 @@ def prepare(
     return out[0], out[1]
 
 
+def _inputs(x: object, y: object, k: int, transform: str, jitter: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+        raise ValueError(f"k must be an integer >= 1; got {k!r}.")
+    if transform == "none" and jitter == 0.0:
+        x, y = as_samples(x, "x"), as_samples(y, "y")
+        if x.shape[0] != y.shape[0]:
+            raise ValueError(f"x and y must have the same number of samples; got {x.shape[0]} and {y.shape[0]}.")
+    else:
+        x, y = prepare(x, y, transform=transform, jitter=jitter, seed=seed)
+    if x.shape[0] <= k + 1:
+        raise ValueError(f"too few samples for KSG with k={k}: got {x.shape[0]}, need more than {k + 1}.")
+    return x, y
+
+
+def _count_within(a: np.ndarray, r: np.ndarray, workers: int) -> np.ndarray:
+    """Per sample, the other samples of ``a`` within max-norm distance <= r (a sorted search for one column)."""
+    if a.shape[1] == 1:
+        s = np.sort(a[:, 0])
+        return np.searchsorted(s, a[:, 0] + r, "right") - np.searchsorted(s, a[:, 0] - r, "left") - 1
+    return cKDTree(a).query_ball_point(a, r, p=math.inf, return_length=True, workers=workers) - 1
+
+
+def mixed_ksg_mutual_information(
+    x: object,
+    y: object,
+    k: int = 3,
+    *,
+    transform: str = "gauss",
+    workers: int = 1,
+) -> float:
+    """I(X; Y) in bits by the mixed discrete-continuous estimator of Gao et al. (NeurIPS 2017, algorithm 1):
+
+        I = < psi(k_i) + log N - log(n_x(i) + 1) - log(n_y(i) + 1) >
+
+    with rho_i the max-norm distance to the k-th neighbour in (X, Y), k_i = k where rho_i > 0 and the number
+    of samples at distance 0 where rho_i = 0, and n_x(i), n_y(i) the other samples within distance <= rho_i in
+    X and in Y alone. Consistent where X, Y or both have atoms. No jitter; ``transform`` as in
+    `ksg_mutual_information` (average ranks keep ties tied).
+
+    Raises:
+      ValueError: bad input (see `analysis.mi.checks.check_pair`), k < 1 or N <= k + 1.
+    """
+    x, y = _inputs(x, y, k, transform, 0.0, 0)
+    n = x.shape[0]
+    z = np.concatenate([x, y], axis=1)
+    tree = cKDTree(z)
+    dist, _ = tree.query(z, k=k + 1, p=math.inf, workers=workers)
+    rho = dist[:, k]
+    k_i = np.full(n, float(k))
+    tied = rho == 0
+    if tied.any():
+        k_i[tied] = tree.query_ball_point(z[tied], 0.0, p=math.inf, return_length=True, workers=workers) - 1
+    nx = _count_within(x, rho, workers)
+    ny = _count_within(y, rho, workers)
+    nats = np.mean(digamma(k_i) + math.log(n) - np.log(nx + 1.0) - np.log(ny + 1.0))
+    return float(nats / math.log(2))
+
+
 def ksg_mutual_information(
     x: object,
     y: object,
@@ -96,17 +160,8 @@ def ksg_mutual_information(
     Raises:
       ValueError: bad input (see `analysis.mi.checks.check_pair`), k < 1 or N <= k + 1.
     """
-    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
-        raise ValueError(f"k must be an integer >= 1; got {k!r}.")
-    if transform == "none" and jitter == 0.0:
-        x, y = as_samples(x, "x"), as_samples(y, "y")
-        if x.shape[0] != y.shape[0]:
-            raise ValueError(f"x and y must have the same number of samples; got {x.shape[0]} and {y.shape[0]}.")
-    else:
-        x, y = prepare(x, y, transform=transform, jitter=jitter, seed=seed)
+    x, y = _inputs(x, y, k, transform, jitter, seed)
     n = x.shape[0]
-    if n <= k + 1:
-        raise ValueError(f"too few samples for KSG with k={k}: got {n}, need more than {k + 1}.")
     z = np.concatenate([x, y], axis=1)
     dist, _ = cKDTree(z).query(z, k=k + 1, p=math.inf, workers=workers)
     eps = dist[:, k]
