@@ -1,3 +1,5 @@
 """The KSG estimator's former import path: it lives in `analysis.mi.ksg` (re-exported here unchanged)."""
 
-from analysis.mi.ksg import __all__, ksg_mutual_information, prepare  # noqa: F401
+from analysis.mi.ksg import ksg_mutual_information, prepare
+
+__all__ = ["ksg_mutual_information", "prepare"]

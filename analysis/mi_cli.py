@@ -463,16 +463,16 @@ def check_args(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
                     "overwritten)")
     if args.collect_only:
         return
-    episodes = min(h["meta"]["episodes"] for h in headers) if headers is not None else -(-samples // EPISODE_STEPS)
-    if args.decoder != "none" and episodes < args.decoder_folds:
-        p.error(f"argument --decoder-folds: {args.decoder_folds} folds of whole episodes need at least as many "
-                f"episodes; {source} gives {episodes}: give fewer folds, more samples or --decoder none")
     if samples < max(args.bins):
         p.error(f"argument {source}: {samples} samples are fewer than --bins {max(args.bins)} (ASH needs one "
                 "sample per bin)")
     if not args.no_ksg and min(samples, args.ksg_samples) <= args.ksg_k + 1:
         p.error(f"argument --ksg-samples: KSG with --ksg-k {args.ksg_k} needs more than {args.ksg_k + 1} samples; "
                 f"got {source} {samples}, --ksg-samples {args.ksg_samples}")
+    episodes = min(h["meta"]["episodes"] for h in headers) if headers is not None else -(-samples // EPISODE_STEPS)
+    if args.decoder != "none" and episodes < args.decoder_folds:
+        p.error(f"argument --decoder-folds: {args.decoder_folds} folds of whole episodes need at least as many "
+                f"episodes; {source} gives {episodes}: give fewer folds, more samples or --decoder none")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

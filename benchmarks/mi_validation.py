@@ -9,7 +9,7 @@ Y of 1-2 (the reward; the tip's x, y) and 1.5-6 bits (the tip: 4-5 bits; the rew
 KSG (`analysis.mi.ksg.ksg_mutual_information`, k = 3 and 10), the mixed KSG of Gao et al.
 (`mixed_ksg_mutual_information`, k = 3), and the cross-validated decoder bound
 (`analysis.mi.decoder.decoder_bound`, MLP and k-NN decoders, 5 folds of 50-sample "episodes"), each at
-n = 2,000, 10,000, 50,000 and (the cheap ones, and KSG k = 3 once) 200,000, over a few seeds. Every
+n = 2,000, 10,000 and 50,000 over three seeds (KSG k = 10 to 10,000), and the MLP bound at 200,000 once. Every
 estimate is one CSV row, appended as it is made (a killed run keeps what it did; a rerun skips what the CSV
 has). ``--table`` writes the summary (mean error, standard deviation over seeds) between the markers of
 docs/mutual_information.md.
@@ -41,12 +41,10 @@ def estimators(family: str):
     """(label, function of (x, y, seed) -> bits, largest n, seeds) per estimator of the grid."""
     ksg = [("ksg3", lambda x, y, s: ksg_mutual_information(x, y, 3, seed=s), 50_000, SEEDS),
            ("ksg10", lambda x, y, s: ksg_mutual_information(x, y, 10, seed=s), 10_000, SEEDS)]
-    if family == "gaussian":
-        ksg.append(("ksg3", lambda x, y, s: ksg_mutual_information(x, y, 3, seed=s), 200_000, (0,)))
     mixed = [("mixed_ksg3", lambda x, y, s: mixed_ksg_mutual_information(x, y, 3), 50_000, SEEDS)]
     bounds = [(f"bound_{d}", lambda x, y, s, d=d: decoder_bound(x, y, episodes=np.arange(len(x)) // EPISODE,
-                                                                decoder=d, n_boot=0, seed=s).bound, 200_000, SEEDS)
-              for d in ("mlp", "knn")]
+                                                                decoder=d, n_boot=0, seed=s).bound, most, seeds)
+              for d, most, seeds in (("mlp", 200_000, (0,)), ("knn", 50_000, SEEDS))]
     return ksg + (mixed if family in ("mixed", "gaussian") else []) + bounds
 
 

@@ -41,10 +41,12 @@ def test_binned_estimator_needs_no_scipy():
     assert proc.stdout.strip() == "False"
 
 
-@pytest.mark.parametrize("name", ["ash", "ksg", "checks", "resampling"])
+@pytest.mark.parametrize("name", ["ash", "ksg", "checks", "resampling", "decoder", "consistency", "synthetic"])
 def test_estimators_and_helpers_never_import_the_front_door(name):
     imported = {m for m in _imported_modules(ROOT / "analysis" / "mi" / f"{name}.py") if m.startswith("analysis")}
     allowed = {"analysis.mi.checks", "analysis.mi.resampling"} - {f"analysis.mi.{name}"}
+    if name == "decoder":  # h(Y) of two or more columns: their total correlation by KSG
+        allowed.add("analysis.mi.ksg")
     assert imported <= allowed, imported - allowed
 
 

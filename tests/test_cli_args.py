@@ -35,6 +35,11 @@ MI_CASES = [  # (arguments, what the error line must say)
     (["--seed", "-1"], "argument --seed: must be an integer in [0, 4294967287]"),
     (["--position", "elbow"], "'elbow' is not a position of flex_reacher; valid: base_position, "
                               "pseudo_joint_position, tip_position, rigid_tip_position, goal_position"),
+    (["--position", "tip_position[2:1]"], "give KEY or KEY[a:b] with integers 0 <= a < b"),
+    (["--samples", "600"], "argument --decoder-folds: 5 folds of whole episodes need at least as many episodes; "
+                           "--samples gives 3: give fewer folds, more samples or --decoder none"),
+    (["--decoder-folds", "1"], "argument --decoder-folds: must be an integer >= 2; got 1"),
+    (["--decoder", "forest"], "argument --decoder: invalid choice: 'forest'"),
 ]
 
 
@@ -57,7 +62,8 @@ def test_flexsuite_mi_accepts_the_bounds(monkeypatch):
     collector (level L uses seed + L; the batched collector's bound: tests/test_mi_batched.py)."""
     monkeypatch.setattr(mi_cli, "analyse", _no_work)
     with pytest.raises(AssertionError, match="work started"):
-        mi_cli.main(["--samples", "201", "--bins", "2", "--nreps", "0", "--ksg-k", "1", "--seed",
+        mi_cli.main(["--samples", "201", "--bins", "2", "--nreps", "0", "--ksg-k", "1", "--decoder-folds", "2",
+                     "--seed",
                      str(2**32 - 1 - 8), "--levels", "0", "8", "--robot", "flex_reacher", "--task", "reach",
                      "--collector", "dm_env"])
 

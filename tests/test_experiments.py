@@ -536,13 +536,23 @@ def test_exp3_has_one_information_job_per_robot_and_level_and_exp1_exp2_keep_the
     from analysis.experiments.definitions import InformationSize
 
     laptop = build_sweep("exp3", "laptop")
-    # reach and stay share the arm: one robot, at exp3's levels, sampling its information task
-    assert laptop.information == tuple(("flex_reacher", "stay", lv) for lv in (0, 8))
+    # the laptop's Fig. 4: all three robots at levels 0, 4, 8, each sampling its information task (reach and
+    # stay share the arm), whatever levels exp3's own runs train at
+    assert laptop.information == tuple((robot, task, lv) for robot, task in
+                                       (("flex_reacher", "stay"), ("flex_thrower", "throw"), ("flex_ant", "walk"))
+                                       for lv in (0, 4, 8))
     assert laptop.scale.information.samples == 200_000
+    # the ant's KSG runs on a smaller subsample (a k-d tree in 41-71 dimensions); its job's command says so
+    assert laptop.scale.information.for_robot("flex_ant").ksg_samples == 5_000
+    assert laptop.scale.information.for_robot("flex_reacher").ksg_samples == 50_000
+    from analysis.experiments.information import mi_arguments
+
+    ant = mi_arguments("flex_ant", "walk", 4, laptop.scale.information, 0)
+    assert ant[ant.index("--ksg-samples") + 1] == "5000" and ant[ant.index("--decoder-steps") + 1] == "3000"
     smoke = build_sweep("exp3", "smoke")
     assert {c[0] for c in smoke.information} == {"flex_reacher", "flex_thrower", "flex_ant"}
     assert len(smoke.information) == 6 and len(build_sweep("exp3", "paper").information) == 27
-    assert [job.kind for job in layout.jobs(laptop, Path("r"))].count("information") == 2
+    assert [job.kind for job in layout.jobs(laptop, Path("r"))].count("information") == 9
     # exp1 and exp2 have none, and their laptop versions are those of the results already there
     assert build_sweep("exp1", "laptop").information == build_sweep("exp2", "laptop").information == ()
     assert build_sweep("exp1", "laptop").version == "3b8e2d5032"
@@ -556,6 +566,26 @@ def test_exp3_has_one_information_job_per_robot_and_level_and_exp1_exp2_keep_the
     assert build_sweep("exp3", "ci").version != before["exp3"]
     with pytest.raises(ValueError, match="more than one 200-step episode"):
         InformationSize(200, 2, 2, 100, 1, 2, "one episode")
+
+
+def test_a_sweep_runs_one_kind_of_job_alone_only_where_it_needs_no_other(tmp_path, monkeypatch):
+    """`flexsuite-experiment run exp3 --scale laptop --only information`: the information jobs alone (the
+    other kinds untouched); a robustness job needs its training run, so it cannot run alone."""
+    from analysis.experiments import runner
+
+    sweep = build_sweep("exp3", "ci")
+    with pytest.raises(runner.SweepError, match="need no other job's result: reference, train, information"):
+        runner.run_sweep(sweep, tmp_path, kinds=("robustness",))
+    assert not any(tmp_path.iterdir())
+    submitted = []
+    monkeypatch.setattr(runner, "connect", lambda *a, **k: None)
+    monkeypatch.setattr(runner, "_import_ray", lambda: type("Ray", (), {
+        "cluster_resources": staticmethod(lambda: {"CPU": 2}), "shutdown": staticmethod(lambda: None)}))
+    monkeypatch.setattr(runner, "_run", lambda ray, sweep, todo, *a, **k: submitted.extend(todo))
+    runner.run_sweep(sweep, tmp_path, kinds=("information",))
+    assert [job.key for job in submitted] == ["information-flex_reacher-flex0", "information-flex_reacher-flex8"]
+    args = cli.build_parser().parse_args(["run", "exp3", "--scale", "laptop", "--only", "information"])
+    assert args.only == ["information"]
 
 
 def test_the_information_section_says_what_is_missing_before_any_result(tmp_path):
@@ -598,8 +628,9 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
     data = json.loads(saved.read_text())
     assert (data["robot"], data["task"], data["level"]) == ("flex_reacher", "stay", 0)
     assert data["size"]["samples"] == sweep.scale.information.samples
-    rows = data["rows"]  # 3 sensor sets x 2 targets x (ash50x7, ash50x3, ksg3)
-    assert len(rows) == 18 and {r["sensors"] for r in rows} == {"angles", "imu", "both"}
+    rows = data["rows"]  # 3 sensor sets x 2 targets x (ash50x7, ash50x3, ksg3, bound_mlp)
+    assert len(rows) == 24 and {r["sensors"] for r in rows} == {"angles", "imu", "both"}
+    assert all(r["nesting"] in ("holds", "within intervals", "violated") for r in rows)
     size = sweep.scale.information
     assert all((r["n"], r["n_null"], r["n_boot"]) == (size.samples, size.null, size.boot) for r in rows
                if r["label"].startswith("ash"))
@@ -625,19 +656,27 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
     raw = {(r["sensors"], r["target"]): r for r in rows if r["label"] == "ash50x7"}
     by_raw, by_ksg = (" > ".join(sorted(("angles", "imu", "both"), key=lambda s, d=d, f=f: -d[s, "reward"][f]))
                       for d, f in ((raw, "estimate"), (ksg, "corrected")))
+    ksg_reward = information.nesting(rows, "flex_reacher", 0, "reward", information.HONEST)
+    if ksg_reward[0] == "violated":  # the k-NN estimate ranks nothing where it puts both below a part
+        by_ksg = f"not ranked: {ksg_reward[1]}"
     assert f"| flex_reacher | 0 | reward | {by_raw} | {by_ksg}" in text
-    # how often `both` comes first, over the two targets, by each number
-    both_first = [sum(max(("angles", "imu", "both"), key=lambda s, d=d, f=f, t=t: d[s, t][f]) == "both"
-                      for t in ("end_effector", "reward")) for d, f in ((raw, "estimate"), (ksg, "corrected"))]
-    assert (f"`both` first): by the raw number in {both_first[0]} of 2 (robot, level, target) cells, by ksg3 "
-            f"corrected in {both_first[1]}.") in text
+    # the nesting check of each number, per cell
+    checks = [information.nesting(rows, "flex_reacher", 0, "end_effector", w) for w in information.WHICH]
+    assert "| flex_reacher | 0 | end_effector | " + " | ".join(
+        status + (f": {note}" if note else "") for status, note in checks) + " |" in text
+    # how often `both` comes first, over the two targets, by the raw number
+    both_first = sum(max(("angles", "imu", "both"), key=lambda s, t=t: raw[s, t]["estimate"]) == "both"
+                     for t in ("end_effector", "reward"))
+    assert f"`both` first), in 2 (robot, level, target) cells: by the raw ASH (paper) in {both_first}," in text
     assert "| flex_reacher/reach | 0 | " in text and "Of 1 (task, level) cells" in text
     assert plt_image(sweep.folder(root) / information.INFORMATION_PNG).ndim == 3
     fig = information.plot_information(rows)
     assert len(fig.axes) == 2 and [ax.get_ylabel() for ax in fig.axes] == ["bits", "bits"]
-    for ax in fig.axes:  # per sensor set a raw and a corrected bar at the one level
+    for ax in fig.axes:  # per sensor set a raw, a corrected and a bound bar at the one level
         bars = [c for c in ax.containers if isinstance(c, BarContainer)]
-        assert len(bars) == 6 and all(len(b) == 1 for b in bars)
+        assert len(bars) == 9 and all(len(b) == 1 for b in bars)
+        # under the level, the nesting check of each number
+        assert ax.get_xticklabels()[0].get_text().startswith("level 0\n")
     heights = [b[0].get_height() for b in fig.axes[0].containers if isinstance(b, BarContainer)]
     assert math.isclose(heights[1], angles["corrected"])  # angles' corrected bar follows its raw one
     raw_angles = next(r for r in rows if (r["sensors"], r["target"], r["label"]) == ("angles", "end_effector",

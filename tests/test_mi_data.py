@@ -48,18 +48,42 @@ def test_thinning_takes_every_mth_step_of_every_episode():
 def test_cli_writes_table_and_figure(tmp_path):
     rc = mi_cli.main(["--robot", "flex_reacher", "--levels", "3", "--samples", "600", "--sensors", "angles",
                       "both", "--nreps", "1", "--null", "2", "--boot", "2", "--ksg-samples", "300", "--ksg-null",
-                      "1", "--ksg-boot", "2", "--bins", "10", "--out", str(tmp_path), "--quiet"])
+                      "1", "--ksg-boot", "2", "--bins", "10", "--decoder", "knn", "--decoder-folds", "2",
+                      "--decoder-boot", "3", "--out", str(tmp_path), "--quiet"])
     assert rc == 0
     with open(tmp_path / "mi_reacher.csv") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 2 * 2 * 2  # sensor sets x targets x (ash nreps 1, ksg)
-    assert {r["label"] for r in rows} == {"ash10x3", "ksg3"}
+    assert len(rows) == 2 * 2 * 3  # sensor sets x targets x (ash nreps 1, ksg, decoder bound)
+    assert {r["label"] for r in rows} == {"ash10x3", "ksg3", "bound_knn"}
+    bounds = [r for r in rows if r["label"] == "bound_knn"]
+    assert all(r["estimator"] == "decoder" and r["folds"] == "2" and r["estimate"] == r["corrected"]
+               and float(r["ci_low"]) <= float(r["estimate"]) <= float(r["ci_high"]) for r in bounds)
+    # every row carries the nesting check of its (level, target, label); angles and both only: both >= angles
+    assert all(r["nesting"] in ("holds", "within intervals", "violated") for r in rows)
+    for r in rows:
+        twin = next(o for o in rows if (o["target"], o["label"]) == (r["target"], r["label"]) and o is not r)
+        both, angles = (r, twin) if r["sensors"] == "both" else (twin, r)
+        value = "estimate" if r["label"].startswith("ash") else "corrected"
+        if float(both[value]) >= float(angles[value]):
+            assert r["nesting"] == "holds" and r["nesting_note"] == ""
     assert {r["task"] for r in rows} == {"stay"}
     assert {r["target"] for r in rows} == {"end_effector", "reward"}
     assert all(r["dropped"] == "tip_position[2]" or "tip_position[2]" in r["dropped"]
                for r in rows if r["target"] == "end_effector")
     assert (tmp_path / "mi_reacher.png").stat().st_size > 10_000
-    assert "| 3 | angles |" in (tmp_path / "mi_reacher.md").read_text()
+    text = (tmp_path / "mi_reacher.md").read_text()
+    assert "| 3 | angles |" in text and "bound_knn lower bound [CI]" in text
+    assert "- level 3, ksg3: both >= angles, imu " in text
+
+
+def test_the_ants_end_effector_is_its_first_foot_and_positions_take_columns():
+    assert rollouts.mi_position("flex_ant", "feet_position") == "feet_position[0:3]"
+    assert rollouts.mi_position("flex_reacher", "tip_position") == "tip_position"
+    assert rollouts.parse_position("feet_position[3:6]") == ("feet_position", slice(3, 6))
+    assert rollouts.parse_position("puck_position") == ("puck_position", slice(None))
+    for bad in ("feet_position[3]", "feet_position[6:3]", "[0:3]", "feet_position[a:b]"):
+        with pytest.raises(ValueError, match="KEY or KEY"):
+            rollouts.parse_position(bad)
 
 
 @pytest.mark.parametrize("domain,task,name,diagnostic,width", [

@@ -2,6 +2,7 @@
 
     flexsuite-experiment run exp1 --scale smoke                 # an embedded local Ray on this machine
     flexsuite-experiment run exp2 --scale paper --address head:6379 --root /mnt/nfs/logs   # a cluster
+    flexsuite-experiment run exp3 --scale laptop --only information   # Fig. 4's jobs alone
     flexsuite-experiment status exp1 --scale smoke
     flexsuite-experiment tables exp1 --scale smoke
     flexsuite-experiment report exp1 --scale smoke               # report.md and the figures
@@ -74,6 +75,10 @@ def build_parser() -> argparse.ArgumentParser:
                                   "core, the fastest layout on a laptop: benchmarks/RESULTS.md)")
             sub.add_argument("--retries", type=bounded_int(0), default=runner.DEFAULT_RETRIES,
                              help=f"retries of a failed job (default {runner.DEFAULT_RETRIES})")
+            sub.add_argument("--only", nargs="+", choices=runner.INDEPENDENT_KINDS, default=None, metavar="KIND",
+                             help="run only the jobs of these kinds (of "
+                                  f"{', '.join(runner.INDEPENDENT_KINDS)}: those that need no other job), e.g. "
+                                  "exp3's information jobs alone")
     return parser
 
 
@@ -114,7 +119,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             if address:  # before anything is written
                 runner.check_reachable(address)
             result = runner.run_sweep(sweep, args.root, address=address, num_cpus=args.num_cpus,
-                                      retries=args.retries, cpus_per_run=args.cpus_per_run)
+                                      retries=args.retries, cpus_per_run=args.cpus_per_run,
+                                      kinds=None if args.only is None else tuple(args.only))
         else:
             result = {"failures": {}}
         per_run, aggregate = tables.write_tables(sweep, args.root)

@@ -133,18 +133,26 @@ def error_text(error: BaseException) -> str:
     return f"{type(error).__name__}: {' '.join(str(error).split())}"
 
 
+# The job kinds a sweep may run alone (`run_sweep(kinds=...)`): a robustness job needs its training run.
+INDEPENDENT_KINDS = ("reference", "train", "information")
+
+
 def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cpus: int | None = None,
               retries: int = DEFAULT_RETRIES, stream: TextIO | None = None, fail: tuple[str, ...] = (),
-              attempts_log: str | None = None, cpus_per_run: int = 1) -> dict:
+              attempts_log: str | None = None, cpus_per_run: int = 1, kinds: tuple[str, ...] | None = None) -> dict:
     """Run every job of `sweep` not yet done (module docstring), printing progress on `stream` (stderr).
-    Each job declares `cpus_per_run` CPUs and its worker runs that many threads.
+    Each job declares `cpus_per_run` CPUs and its worker runs that many threads. `kinds`: only the jobs of
+    these kinds (`INDEPENDENT_KINDS`: jobs that need no other job's result; None: every job).
 
     `fail` / `attempts_log` are a test hook: the jobs whose keys are in `fail` raise on every attempt, each
     attempt appending its key to the file `attempts_log`. Returns {"done", "failed", "total", "failures":
     {key: error}}."""
     root = Path(root)
     jobs = layout.jobs(sweep, root)
-    todo = [job for job in jobs if not job.done]
+    if kinds is not None and not set(kinds) <= set(INDEPENDENT_KINDS):
+        raise SweepError(f"only jobs that need no other job's result can run alone: {', '.join(INDEPENDENT_KINDS)}; "
+                         f"got {', '.join(kinds)}")
+    todo = [job for job in jobs if not job.done and (kinds is None or job.kind in kinds)]
     label = f"{sweep.experiment.name} {sweep.scale.name}-{sweep.version}"
     progress = Progress(label, Counter(job.kind for job in todo), len(jobs) - len(todo), stream)
     failures: dict[str, str] = {}
