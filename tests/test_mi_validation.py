@@ -60,7 +60,7 @@ def test_skew_normal_entropy_matches_scipy():
 
 
 def test_mixed_pairs_have_an_atom_at_zero_and_a_continuous_part_apart_from_it():
-    x, y, bits = mixed_pair(100_000, 6, 2.5, seed=1)
+    _, y, bits = mixed_pair(100_000, 6, 2.5, seed=1)
     zero = y[:, 0] == 0
     assert abs(zero.mean() - 0.5) < 0.01 and np.all((y[~zero, 0] > 0.5) & (y[~zero, 0] < 1.5))
     assert bits == 2.5
