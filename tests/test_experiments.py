@@ -574,7 +574,8 @@ def test_a_sweep_runs_one_kind_of_job_alone_only_where_it_needs_no_other(tmp_pat
     from analysis.experiments import runner
 
     sweep = build_sweep("exp3", "ci")
-    with pytest.raises(runner.SweepError, match="need no other job's result can run alone: reference, train, information; got robustness"):
+    with pytest.raises(runner.SweepError,
+                       match="need no other job's result can run alone: reference, train, information; got robustness"):
         runner.run_sweep(sweep, tmp_path, kinds=("robustness",))
     assert not any(tmp_path.iterdir())
     submitted = []

@@ -90,3 +90,16 @@ def test_columns_titles_and_colours_come_from_the_rows():
                                                        "B  Newbot: I(obs; reward)"]
     imu, both = (c.lines[0].get_color() for c in fig.axes[0].containers[::2])
     assert (imu, both) == ("C1", "C2")  # imu orange and both green, as in the full figure
+
+
+def test_fig4_draws_the_decoder_bound_beside_the_estimates_dash_dotted():
+    rows = [r for r in _rows() if r["robot"] == "flex_reacher"]
+    rows += [{**r, "label": "bound_mlp", "corrected": 0.3, "estimate": 0.3, "ci_low": 0.2, "ci_high": 0.4}
+             for r in rows if r["label"] == "ksg3"]
+    fig = plot_fig4(rows)
+    for ax in fig.axes[:2]:
+        labels = [c.get_label() for c in ax.containers]
+        assert labels == [f"{s}: {lab} corrected" for s in SENSORS for lab in ("ksg3", "ash50x7", "bound_mlp")]
+        bound = [c for c in ax.containers if "bound_mlp" in c.get_label()]
+        assert all(c.lines[0].get_linestyle() == "-." for c in bound)
+        np.testing.assert_allclose(bound[0].lines[0].get_ydata(), 0.3)
