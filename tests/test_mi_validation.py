@@ -177,3 +177,18 @@ def test_the_nesting_check_flags_a_superset_below_a_subset_beyond_both_intervals
     # without intervals (the raw ASH number) any shortfall is beyond them
     assert nesting_status({"angles": (2.0, nan, nan), "both": (1.9, nan, nan)})[0] == VIOLATED
     assert nesting_status({"angles": (2.0, nan, nan), "imu": (1.0, nan, nan)}) == (UNKNOWN, "")
+
+
+def test_the_front_door_runs_the_mixed_ksg_with_its_null_and_interval():
+    from analysis.mi import mutual_information
+
+    x, y, bits = mixed_pair(2000, 5, 2.0, seed=3)
+    r = mutual_information(x, y, estimator="mixed_ksg", episodes=_episodes(2000), n_null=2, n_boot=3)
+    assert r.estimator == "mixed_ksg" and r.k == 3 and r.n_null == 2
+    assert math.isclose(r.estimate, mixed_ksg_mutual_information(x, y, 3), rel_tol=1e-12)
+    # on independent data with an atom in Y it is biased low (log for digamma, <= counts): its null is
+    # negative, and the corrected estimate adds that back
+    assert -0.6 < r.null_mean < -0.1 and r.corrected > r.estimate
+    assert r.ci_low <= r.corrected <= r.ci_high and r.corrected < bits
+    with pytest.raises(ValueError, match="'ash', 'ksg', 'mixed_ksg'"):
+        mutual_information(x, y, estimator="gao")
