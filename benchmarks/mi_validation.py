@@ -51,7 +51,8 @@ def estimators(family: str):
 FIELDS = ("family", "x_dims", "y_dims", "true_bits", "n", "estimator", "seed", "estimate", "seconds")
 
 
-def run_grid(out: str, log=print) -> None:
+def run_grid(out: str, log=print, cases=CASES, seeds=None) -> None:
+    """Runs the grid (or the given `cases`, and only `seeds` where given), appending to the CSV `out`."""
     done = set()
     if os.path.exists(out):
         with open(out) as f:
@@ -63,11 +64,11 @@ def run_grid(out: str, log=print) -> None:
         if new:
             w.writeheader()
         for n in SIZES:  # small sizes first: a short run covers the whole table at small n
-            for family, dx, dy, bits in CASES:
-                for label, fn, most, seeds in estimators(family):
+            for family, dx, dy, bits in cases:
+                for label, fn, most, own_seeds in estimators(family):
                     if n > most:
                         continue
-                    for s in seeds:
+                    for s in [s for s in own_seeds if seeds is None or s in seeds]:
                         key = (family, dx, dy, float(bits), n, label, s)
                         if key in done:
                             continue
@@ -124,11 +125,20 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=None, help="run the grid, appending to this CSV")
     p.add_argument("--table", default=None, metavar="CSV", help="write the table of this CSV into --doc")
     p.add_argument("--doc", default="docs/mutual_information.md")
+    p.add_argument("--case", action="append", default=None, metavar="FAMILY:XDIMS:YDIMS:BITS",
+                   help="only this case of CASES (repeatable), e.g. gaussian:8:2:4.5")
+    p.add_argument("--seeds", nargs="+", type=int, default=None, help="only these seeds")
     args = p.parse_args(argv)
     if not args.out and not args.table:
         p.error("give --out CSV (run the grid) or --table CSV (write the table)")
+    cases = CASES
+    if args.case:
+        wanted = {tuple(c.split(":")) for c in args.case}
+        cases = tuple(c for c in CASES if (c[0], str(c[1]), str(c[2]), f"{c[3]:g}") in wanted)
+        if len(cases) != len(wanted):
+            p.error(f"--case: valid cases are {', '.join(f'{f}:{x}:{y}:{b:g}' for f, x, y, b in CASES)}")
     if args.out:
-        run_grid(args.out, log=lambda m: print(m, flush=True))
+        run_grid(args.out, log=lambda m: print(m, flush=True), cases=cases, seeds=args.seeds)
     if args.table:
         write_table(args.table, args.doc)
         print(f"wrote the table of {args.table} into {args.doc}")
