@@ -5,10 +5,12 @@
 For each robot, flexibility level and sensor set it rolls out a random policy (`analysis.rollouts`),
 measures I(observations; end-effector position) and I(observations; reward) with infotheory's ASH estimator
 (50 bins; nreps 3 = 7 grids and nreps 1 = 3 grids, the two readings of the paper's "3 shifts") and with KSG,
-each with a whole-episode shuffle null, the null-corrected estimate and an episode-block interval, and
-writes ``mi_<robots>.csv`` (every field), ``mi_<robots>.md`` (summary tables) and ``mi_<robots>.png`` (top
-row: end-effector, bottom row: reward; corrected estimates with intervals on the left axis, the raw
-paper-style numbers on the right axis).
+each with a whole-episode shuffle null, the null-corrected estimate and an episode-block interval, and the
+cross-validated decoder lower bound (`analysis.mi.decoder`), which ranks the sensor sets; every estimate carries
+the nesting check ``both >= angles, imu`` (`analysis.mi.consistency`: where it fails beyond the intervals the
+estimate is biased there and ranks nothing). It writes ``mi_<robots>.csv`` (every field), ``mi_<robots>.md``
+(summary tables) and ``mi_<robots>.png`` (top row: end-effector, bottom row: reward; corrected estimates and
+the bound with intervals on the left axis, the raw paper-style numbers on the right axis).
 
 Rollouts are collected once per (robot, level) with ``sensors="both"``: sensors do not change the physics,
 so each sensor set's observation is the subset of keys its own environment declares. They come from one
