@@ -207,7 +207,7 @@ _MI_FULL = InformationSize(200_000, 20, 20, 50_000, 3, 6, "flexsuite-mi's defaul
                            "its sample size): 1,000 episodes per level, KSG and the decoder bound on 50,000 of "
                            "them (docs/mutual_information.md's validation table); the ant's KSG on 5,000, since "
                            "a k-d tree in its 41-71 dimensions searches nearly every sample "
-                           "(benchmarks/RESULTS.md has the cost per robot)",
+                           "(benchmarks/RESULTS.md has the cost of a job)",
                            per_robot=(("flex_ant", (("ksg_samples", 5_000),)),))
 # the laptop's Fig. 4: all three robots at the rigid, middle and floppiest levels
 _MI_LAPTOP = dataclasses.replace(_MI_FULL, cells=tuple((robot, (0, 4, 8)) for robot in
