@@ -138,7 +138,7 @@ def test_the_bound_stays_below_the_truth(family, x_dims, y_dims, bits):
     assert b.bound == max(b.joint, *b.columns) and len(b.columns) == y_dims
 
 
-def test_the_bound_ranks_a_superset_above_its_subset_where_ksg_inverts_them():
+def test_the_bound_ranks_a_superset_above_its_subset():
     """X_a carries part of the information, X_b the rest; the superset (X_a, X_b, and noise columns) carries
     all of it. The bound with an MLP decoder keeps superset >= subset, below the closed-form truths."""
     rng = np.random.default_rng(3)
