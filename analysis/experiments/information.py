@@ -28,6 +28,7 @@ from pathlib import Path
 from analysis.experiments import layout, tables
 from analysis.experiments.definitions import InformationSize
 from analysis.experiments.sweep import Sweep
+from flexsuite import atomic
 from flexsuite.sensors import SENSOR_SETS
 
 INFORMATION_PNG = "information.png"
@@ -213,7 +214,7 @@ def plot_information(rows: Sequence[dict], path: Path | str | None = None):
     fig.legend(handles=handles, loc="upper center", ncol=4, fontsize=7, frameon=False)
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.6 / (3.8 * len(robots))))
     if path is not None:
-        fig.savefig(path, dpi=110)
+        atomic.savefig(fig, path, dpi=110)
     return fig
 
 
