@@ -433,7 +433,8 @@ def check_args(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
         for robot in args.robot:
             env = suite.load(robot, args.task or rollouts.default_task(robot))
             env.reset()
-            valid = rollouts.position_keys(env)
+            # the task's diagnostics in metres and its end-effector (the ant's "feet_position", 12 columns)
+            valid = tuple(dict.fromkeys((*rollouts.position_keys(env), rollouts.end_effector(env)[0])))
             if position_key not in valid:
                 p.error(f"argument --position: {args.position!r} is not a position of {robot}; valid: "
                         f"{', '.join(valid)}")

@@ -76,6 +76,12 @@ def test_cli_writes_table_and_figure(tmp_path):
     assert "- level 3, ksg3: both >= angles, imu " in text
 
 
+def test_position_may_name_the_tasks_end_effector_with_columns(monkeypatch):
+    monkeypatch.setattr(mi_cli, "analyse", lambda *a, **k: (_ for _ in ()).throw(AssertionError("work started")))
+    with pytest.raises(AssertionError, match="work started"):
+        mi_cli.main(["--robot", "flex_ant", "--levels", "0", "--position", "feet_position[3:6]", "--quiet"])
+
+
 def test_the_ants_end_effector_is_its_first_foot_and_positions_take_columns():
     assert rollouts.mi_position("flex_ant", "feet_position") == "feet_position[0:3]"
     assert rollouts.mi_position("flex_reacher", "tip_position") == "tip_position"
