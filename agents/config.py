@@ -21,6 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from flexsuite.levels import DEFAULT_LEVEL
+from flexsuite.versions import TASKS_VERSION, UNVERSIONED, VERSIONS
 
 SUITES = ("dm_control", "flexsuite")
 NOISES = ("ou", "gaussian")
@@ -45,6 +46,10 @@ class Config:
     # flexsuite only: (a, b), 1 <= a <= b <= 8: every episode, training and evaluation alike, draws a level
     # uniform in [a, b] (`flexsuite.flexibility`); it replaces `flex`, which is then None. None: train at `flex`.
     flex_range: tuple[float, float] | None = None
+    # flexsuite only: the tasks version trained on (`flexsuite.versions`: the arm's physics and the thrower's
+    # puck differ between versions, so results of two never compare). A config.json without it (written
+    # before versions existed) reads as version 1, the physics those runs were trained on.
+    tasks_version: int = TASKS_VERSION
     seed: int = 0
     steps: int = 100_000  # environment steps of training (heat-up included)
 
@@ -122,6 +127,8 @@ class Config:
         if len(self.critic_hidden) < 2:
             raise ValueError("--critic-hidden needs at least 2 layers (the action joins at the second), got "
                              f"{','.join(map(str, self.critic_hidden))}")
+        if self.tasks_version not in VERSIONS:
+            raise ValueError(f"unknown --tasks-version {self.tasks_version}; valid: {', '.join(map(str, VERSIONS))}")
         if self.suite == "flexsuite":
             if self.flex_range is not None:
                 self._check_flex_range()
@@ -159,12 +166,14 @@ class Config:
     @classmethod
     def from_dict(cls, d: dict) -> Config:
         """The Config of `to_dict` output (a config.json); ValueError for an unknown field or a bad value. A
-        field missing from `d` (a config written before the field existed) takes its default."""
+        field missing from `d` (a config written before the field existed) takes its default, except the tasks
+        version, which reads as `flexsuite.versions.UNVERSIONED` (1: the tasks of the time)."""
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = set(d) - names
         if unknown:
             raise ValueError(f"unknown config fields {sorted(unknown)}; valid: {', '.join(sorted(names))}")
         d = dict(d)
+        d.setdefault("tasks_version", UNVERSIONED)
         for k in ("actor_hidden", "critic_hidden", "flex_range"):  # JSON has lists, not tuples
             if isinstance(d.get(k), list):
                 d[k] = tuple(d[k])
@@ -176,6 +185,8 @@ class Config:
         key = {k: getattr(self, k) for k in keys}
         if self.flex_range is not None:  # left out at None: the key of every fixed-level run stays as it was
             key["flex_range"] = list(self.flex_range)
+        if self.suite == "flexsuite" and self.tasks_version != UNVERSIONED:  # version 1 keys stay as they were
+            key["tasks_version"] = self.tasks_version
         return key
 
     def flex_label(self) -> str:

@@ -48,10 +48,12 @@ def flexsuite_flex(cfg, flex: int | None = None) -> dict:
 
 def flexsuite_task_options(cfg) -> dict:
     """The task-specific `suite.load` task_kwargs of a flexsuite Config (besides flex, sensors and random):
-    ``task_inputs`` where it is not the default "tip" (which is also right for tasks without the choice). The
-    flexibility is not among them (`flexsuite_flex`): runs of one task at any levels share these options, so
-    `agents.batched_eval` evaluates them in one batch."""
-    return {} if cfg.task_inputs in (None, "tip") else {"task_inputs": cfg.task_inputs}
+    the tasks ``version`` (the physics the run trained on) and ``task_inputs`` where it is not the default "tip"
+    (which is also right for tasks without the choice). The flexibility is not among them (`flexsuite_flex`):
+    runs of one task and version at any levels share these options, so `agents.batched_eval` evaluates them
+    in one batch."""
+    inputs = {} if cfg.task_inputs in (None, "tip") else {"task_inputs": cfg.task_inputs}
+    return {"version": cfg.tasks_version, **inputs}
 
 
 class ObsFlattener:

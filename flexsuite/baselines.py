@@ -13,16 +13,29 @@ tip-to-goal distance, the throw's puck displacement, the ant's forward progress)
 is added with one entry. Every policy of a task plays the same episodes (the environment is seeded with
 `seed`), so the scores compare.
 
-The scripted controllers (all **ours**):
+The scripted controllers (all **ours**), per tasks version (`flexsuite.versions`; the environment's
+``env.task.version`` picks the tables):
 
 * ``pd`` (reach, stay): ``ctrl = clip(kp * (goal angle - base angle) - kd * base velocity, -1, 1)``, the
   angle error wrapped to [-pi, pi), with the per-level gains of `PD_GAINS` (found by `tune_pd_gains`: the
-  best mean `stay` return over a small grid). It reads the base angle, its velocity and the goal's angle
-  about the base from the task; it never sees the bend.
+  best mean `stay` return over a small grid at that level): the controller that knows the level. It reads
+  the base angle, its velocity and the goal's angle about the base from the task; it never sees the bend.
+* ``pd_rigid`` (reach, stay; version 2): the same PD with level 0's gains at every level: tuned once on the
+  rigid arm, it ignores the flexibility.
 * ``trot`` (walk): the open-loop trot of `flexsuite.tasks.ant_gait` (the same gait at every level).
 * ``open_loop_throw`` (throw): a bang-bang schedule, ``+1`` for ``m`` steps (a back-swing towards the puck),
   then ``-1`` (the long way round, clockwise) for ``n`` steps, then 0, with ``(m, n)`` the best mean return
   of `THROW_SEARCH` on `SEARCH_EPISODES` episodes of another seed (`best_throw_schedule`).
+* ``aimed_throw`` (throw; version 2): the best scripted throw, with feedback. ``+1`` (a back-swing towards
+  the puck) while the angle left to ``margin`` radians short of the puck exceeds the stopping distance
+  ``v^2 / (2 a) + v dt`` (``v`` the base velocity, ``a`` the rigid arm's acceleration at full torque, ``dt``
+  one control step), then ``-1`` (braking, then the run-up the long way round) until ``follow`` control steps
+  after the puck first moves, then 0; ``(margin, follow)`` per level from `AIMED_THROWS` (found by
+  `best_aimed_throw` over `AIMED_SEARCH`). It reads the base angle and velocity and the puck's position.
+* ``aimed_throw_level0`` (throw; version 2): the aimed throw with level 0's parameters at every level.
+* ``push_plus``, ``push_minus`` (throw; version 2): the constant actions +1 and -1 for the whole episode.
+* ``single_switch`` (throw; version 2): ``s`` (+1 or -1) for ``m`` steps, then ``-s`` to the end, with the
+  best ``(m, s)`` of `SWITCH_SEARCH` per level (`best_single_switch`, `SINGLE_SWITCHES`).
 """
 
 from __future__ import annotations
@@ -34,34 +47,52 @@ import math
 import sys
 from collections.abc import Callable, Mapping, Sequence
 
+import mujoco
 import numpy as np
 
 from flexsuite import rollout
 from flexsuite.argtypes import seed
 from flexsuite.levels import VALID_LEVELS, parse_levels
 from flexsuite.tasks import ant_gait
+from flexsuite.versions import TASKS_VERSION, VERSIONS, check_version
 
 Policy = Callable[[object], np.ndarray]  # a dm_env.TimeStep -> an action
 PolicyFactory = Callable[[object, int, int], Policy]  # (environment, level, seed) -> a policy
 
-# PD gains per level: (kp per radian of angle error, kd per rad/s of base velocity), from `tune_pd_gains`.
-# Stiff levels take the stiffest gains of the grid (a near bang-bang move with braking); from level 5 on the
-# softest win (a gentle approach excites the bending less).
-PD_GAINS: Mapping[int, tuple[float, float]] = {
-    0: (16.0, 4.0), 1: (16.0, 4.0), 2: (16.0, 4.0), 3: (16.0, 4.0), 4: (16.0, 4.0),
-    5: (1.0, 0.5), 6: (1.0, 0.5), 7: (1.0, 0.5), 8: (1.0, 0.5),
+# PD gains per tasks version and level: (kp per radian of angle error, kd per rad/s of base velocity), from
+# `tune_pd_gains` (`flexsuite-baselines --tune`). Version 1: stiff levels take the stiffest gains of the grid
+# (a near bang-bang move with braking); from level 5 on the softest win (a gentle approach excites the
+# bending less).
+PD_GAINS: Mapping[int, Mapping[int, tuple[float, float]]] = {
+    1: {0: (16.0, 4.0), 1: (16.0, 4.0), 2: (16.0, 4.0), 3: (16.0, 4.0), 4: (16.0, 4.0),
+        5: (1.0, 0.5), 6: (1.0, 0.5), 7: (1.0, 0.5), 8: (1.0, 0.5)},
+    2: {0: (2.0, 0.5), 1: (2.0, 0.5), 2: (2.0, 0.5), 3: (2.0, 0.5), 4: (2.0, 0.5),
+        5: (2.0, 0.5), 6: (2.0, 0.5), 7: (2.0, 0.5), 8: (1.0, 0.5)},
 }
 PD_GRID = {"kp": (0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0), "kd": (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)}
-TUNE_EPISODES = 5
+TUNE_EPISODES = {1: 5, 2: 20}  # per tasks version
 THROW_SEARCH = {"back_swing": (0, 4, 8, 12), "swing": tuple(range(30, 201, 10))}  # control steps
 SEARCH_EPISODES = 2
 SEARCH_SEED_OFFSET = 1000  # the schedule search plays episodes of seed + this, not the scored ones
+# The aimed throw's search (version 2): margin (radians short of the puck where the back-swing stops) and
+# follow (control steps of full torque after the puck first moves).
+AIMED_SEARCH = {"margin": (0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.2, 1.4), "follow": (0, 5, 10, 20, 200)}
+SWITCH_SEARCH = {"steps": tuple(range(2, 41, 2)), "first": (1.0, -1.0)}
+THROW_SEARCH_EPISODES = 10  # the aimed throw and the single switch (the puck's angle is drawn per episode)
+# Per level (version 2), found by `best_aimed_throw` and `best_single_switch` (`flexsuite-baselines --tune`).
+AIMED_THROWS: Mapping[int, Mapping[int, tuple[float, int]]] = {
+    2: {level: (0.3, 200) for level in VALID_LEVELS},
+}
+SINGLE_SWITCHES: Mapping[int, Mapping[int, tuple[int, float]]] = {
+    2: {level: (26, -1.0) for level in VALID_LEVELS},
+}
+MOVED = 0.002  # metres: the puck has been struck once it moved this far
 
 
-def _load(domain: str, task: str, level: int, seed: int):
+def _load(domain: str, task: str, level: int, seed: int, version: int = TASKS_VERSION):
     from flexsuite import suite
 
-    return suite.load(domain, task, task_kwargs=dict(flex=level, random=seed))
+    return suite.load(domain, task, task_kwargs=dict(flex=level, random=seed, version=version))
 
 
 # --- policies ---------------------------------------------------------------------------------------------
@@ -95,9 +126,21 @@ def pd_controller(env, kp: float, kd: float) -> Policy:
     return act
 
 
+def tables_version(env) -> int:
+    """The tasks version whose tables (`PD_GAINS`, `AIMED_THROWS`, `SINGLE_SWITCHES`) an environment's
+    references use: its own, or for a candidate design (`flexsuite.versions.registered`) the default's."""
+    version = env.task.version
+    return version if version in PD_GAINS else TASKS_VERSION
+
+
 def pd_policy(env, level: int, seed: int) -> Policy:
-    """`pd_controller` with the gains of `PD_GAINS` for `level`."""
-    return pd_controller(env, *PD_GAINS[level])
+    """`pd_controller` with the gains of `PD_GAINS` for the environment's tasks version and `level`."""
+    return pd_controller(env, *PD_GAINS[tables_version(env)][level])
+
+
+def pd_rigid_policy(env, level: int, seed: int) -> Policy:
+    """`pd_controller` with level 0's gains (tuned on the rigid arm) at every level."""
+    return pd_controller(env, *PD_GAINS[tables_version(env)][0])
 
 
 def throw_schedule(back_swing: int, swing: int, steps: int = 200) -> np.ndarray:
@@ -120,23 +163,115 @@ def open_loop(schedule: np.ndarray) -> Policy:
     return act
 
 
-def best_throw_schedule(level: int, seed: int = 0, episodes: int = SEARCH_EPISODES) -> tuple[int, int]:
+def _best(level: int, seed: int, episodes: int, version: int, candidates, policy_of, domain: str = "flex_thrower",
+          task: str = "throw"):
+    """The candidate whose policy (``policy_of(env, candidate)``) has the best mean return on `episodes`
+    episodes of seed ``seed + SEARCH_SEED_OFFSET`` (the same episodes for every candidate; ties: the first)."""
+    env = _load(domain, task, level, seed + SEARCH_SEED_OFFSET, version)
+    best, best_return = None, -math.inf
+    for candidate in candidates:
+        env.random_state.seed(seed + SEARCH_SEED_OFFSET)
+        mean = float(np.mean([r for r, _ in _play(env, policy_of(env, candidate), episodes, _no_metrics)]))
+        if mean > best_return:
+            best, best_return = candidate, mean
+    return best
+
+
+def best_throw_schedule(level: int, seed: int = 0, episodes: int = SEARCH_EPISODES,
+                        version: int = TASKS_VERSION) -> tuple[int, int]:
     """The (back_swing, swing) of `THROW_SEARCH` with the best mean throw return on `episodes` episodes of
     seed ``seed + SEARCH_SEED_OFFSET``."""
-    env = _load("flex_thrower", "throw", level, seed + SEARCH_SEED_OFFSET)
-    best, best_return = (0, 0), -math.inf
-    for back_swing, swing in itertools.product(THROW_SEARCH["back_swing"], THROW_SEARCH["swing"]):
-        env.random_state.seed(seed + SEARCH_SEED_OFFSET)  # the same episodes for every schedule
-        returns = [episode[0] for episode in _play(env, open_loop(throw_schedule(back_swing, swing)), episodes,
-                                                      _no_metrics)]
-        if np.mean(returns) > best_return:
-            best, best_return = (back_swing, swing), float(np.mean(returns))
-    return best
+    return _best(level, seed, episodes, version, itertools.product(THROW_SEARCH["back_swing"], THROW_SEARCH["swing"]),
+                 lambda env, c: open_loop(throw_schedule(*c)))
 
 
 def open_loop_throw_policy(env, level: int, seed: int) -> Policy:
     """The best bang-bang throw schedule for `level` (`best_throw_schedule`)."""
-    return open_loop(throw_schedule(*best_throw_schedule(level, seed)))
+    return open_loop(throw_schedule(*best_throw_schedule(level, seed, version=env.task.version)))
+
+
+def constant_policy(value: float) -> PolicyFactory:
+    """A factory of the policy that holds the action at `value` for the whole episode."""
+    def factory(env, level: int, seed: int) -> Policy:
+        action = np.full(env.action_spec().shape, value)
+        return lambda timestep: action
+    return factory
+
+
+def single_switch(first: float, steps: int) -> np.ndarray:
+    """`first` for `steps` control steps, then ``-first`` to the episode's end; shape (200, 1)."""
+    return np.where(np.arange(200) < steps, first, -first)[:, None]
+
+
+def best_single_switch(level: int, seed: int = 0, episodes: int = THROW_SEARCH_EPISODES,
+                       version: int = TASKS_VERSION) -> tuple[int, float]:
+    """The (steps, first) of `SWITCH_SEARCH` with the best mean throw return (`single_switch`)."""
+    return _best(level, seed, episodes, version, itertools.product(SWITCH_SEARCH["steps"], SWITCH_SEARCH["first"]),
+                 lambda env, c: open_loop(single_switch(c[1], c[0])))
+
+
+def single_switch_policy(env, level: int, seed: int) -> Policy:
+    """The level's best single switch (`SINGLE_SWITCHES`)."""
+    steps, first = SINGLE_SWITCHES[tables_version(env)][level]
+    return open_loop(single_switch(first, steps))
+
+
+def rigid_acceleration(env) -> float:
+    """The arm's angular acceleration (rad/s^2) at full torque, turning as one rigid body: the motor's gear
+    over the arm's inertia about the base (the arm's block of the joint-space inertia matrix, summed)."""
+    physics, arm = env.physics, env.task.arm
+    model, data = physics.model.ptr, physics.data.ptr
+    dofs = [int(physics.bind(arm.base_joint).dofadr)]
+    if arm.pseudo_joint is not None:
+        dofs.append(int(physics.bind(arm.pseudo_joint).dofadr))
+    inertia = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, inertia)
+    return float(arm.design.motor_gear / inertia[np.ix_(dofs, dofs)].sum())
+
+
+def aimed_throw(env, margin: float, follow: int) -> Policy:
+    """The aimed throw (the module docstring) with `margin` radians and `follow` control steps."""
+    task = env.task
+    state = {"phase": 0, "since_hit": None, "acceleration": None}
+    dt = env.control_timestep()
+
+    def act(timestep) -> np.ndarray:
+        physics, arm = env.physics, task.arm
+        if timestep.first():
+            state.update(phase=0, since_hit=None, acceleration=rigid_acceleration(env))
+        if state["since_hit"] is None and task.puck_displacement(physics) > MOVED:
+            state["since_hit"] = 0
+        if state["since_hit"] is not None:
+            state["since_hit"] += 1
+            return np.array([-1.0 if state["since_hit"] <= follow else 0.0])
+        if state["phase"] == 0:
+            puck = task.puck_start(physics) - arm.base_position(physics)
+            angle, velocity = arm.base_angle(physics), float(physics.bind(arm.base_joint).qvel[0])
+            left = wrap_angle(math.atan2(puck[1], puck[0]) - angle) - margin
+            speed = max(velocity, 0.0)
+            if left > speed**2 / (2 * state["acceleration"]) + speed * dt:
+                return np.array([1.0])
+            state["phase"] = 1
+        return np.array([-1.0])
+
+    return act
+
+
+def best_aimed_throw(level: int, seed: int = 0, episodes: int = THROW_SEARCH_EPISODES,
+                     version: int = TASKS_VERSION) -> tuple[float, int]:
+    """The (margin, follow) of `AIMED_SEARCH` with the best mean throw return (`aimed_throw`)."""
+    return _best(level, seed, episodes, version, itertools.product(AIMED_SEARCH["margin"], AIMED_SEARCH["follow"]),
+                 lambda env, c: aimed_throw(env, *c))
+
+
+def aimed_throw_policy(env, level: int, seed: int) -> Policy:
+    """The level's aimed throw (`AIMED_THROWS`)."""
+    return aimed_throw(env, *AIMED_THROWS[tables_version(env)][level])
+
+
+def aimed_throw_level0_policy(env, level: int, seed: int) -> Policy:
+    """Level 0's aimed throw at any level."""
+    return aimed_throw(env, *AIMED_THROWS[tables_version(env)][0])
 
 
 # --- scoring ----------------------------------------------------------------------------------------------
@@ -163,17 +298,29 @@ def _play(env, policy: Policy, episodes: int, metrics: Callable) -> list[tuple[f
 
 @dataclasses.dataclass(frozen=True)
 class TaskBaselines:
-    """One task's reference policies (name -> factory) and its per-episode metrics (environment -> dict)."""
+    """One task's reference policies (name -> factory), its per-episode metrics (environment -> dict) and the
+    tasks version each policy was added in (`since`: name -> version; absent: every version)."""
 
     policies: Mapping[str, PolicyFactory]
     metrics: Callable[[object], dict[str, float]] = episode_metrics
+    since: Mapping[str, int] = dataclasses.field(default_factory=dict)
+
+    def for_version(self, version: int) -> dict[str, PolicyFactory]:
+        """The policies of a tasks version, in order (the first scripted one is the task's own reference)."""
+        return {name: f for name, f in self.policies.items() if self.since.get(name, VERSIONS[0]) <= version}
 
 
 _COMMON = {"zero": zero_policy, "random": random_policy}
+_ARM = {**_COMMON, "pd": pd_policy, "pd_rigid": pd_rigid_policy}
 BASELINES: dict[tuple[str, str], TaskBaselines] = {
-    ("flex_reacher", "reach"): TaskBaselines({**_COMMON, "pd": pd_policy}),
-    ("flex_reacher", "stay"): TaskBaselines({**_COMMON, "pd": pd_policy}),
-    ("flex_thrower", "throw"): TaskBaselines({**_COMMON, "open_loop_throw": open_loop_throw_policy}),
+    ("flex_reacher", "reach"): TaskBaselines(_ARM, since={"pd_rigid": 2}),
+    ("flex_reacher", "stay"): TaskBaselines(_ARM, since={"pd_rigid": 2}),
+    ("flex_thrower", "throw"): TaskBaselines(
+        {**_COMMON, "aimed_throw": aimed_throw_policy, "aimed_throw_level0": aimed_throw_level0_policy,
+         "single_switch": single_switch_policy, "push_minus": constant_policy(-1.0),
+         "push_plus": constant_policy(1.0), "open_loop_throw": open_loop_throw_policy},
+        since={name: 2 for name in ("aimed_throw", "aimed_throw_level0", "single_switch", "push_minus",
+                                    "push_plus")}),
     ("flex_ant", "walk"): TaskBaselines({  # the ant's own references (`flexsuite.tasks.ant_gait`)
         "zero": lambda env, level, seed: ant_gait.zero_policy(level),
         "random": lambda env, level, seed: ant_gait.random_policy(level, seed),
@@ -182,7 +329,8 @@ BASELINES: dict[tuple[str, str], TaskBaselines] = {
 }
 
 
-def _check(domain: str, task: str, level: object, episodes: object) -> TaskBaselines:
+def _check(domain: str, task: str, level: object, episodes: object, version: object = TASKS_VERSION
+           ) -> TaskBaselines:
     if (domain, task) not in BASELINES:
         valid = [f"{d}/{t}" for d, t in BASELINES]
         raise ValueError(f"no reference scores for {domain}/{task}; valid tasks are {valid}.")
@@ -190,14 +338,17 @@ def _check(domain: str, task: str, level: object, episodes: object) -> TaskBasel
         raise ValueError(f"unknown flex level {level!r}; valid levels are the integers 0..8.")
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}.")
+    check_version(version)
     return BASELINES[domain, task]
 
 
-def reference_scores(domain: str, task: str, level: int, episodes: int = 20, seed: int = 0
-                     ) -> dict[str, dict[str, float]]:
-    """Mean scores of every reference policy of a task at a level over `episodes` seeded episodes.
+def reference_scores(domain: str, task: str, level: int, episodes: int = 20, seed: int = 0,
+                     version: int = TASKS_VERSION) -> dict[str, dict[str, float]]:
+    """Mean scores of every reference policy of a task at a level of a tasks version over `episodes` seeded
+    episodes.
 
-    Returns: policy name -> {"return": mean episode return, "return_std": its standard deviation, "length":
+    Returns: policy name -> {"return": mean episode return, "return_std": its standard deviation,
+    "return_se": the mean's standard error (std / sqrt(episodes)), "length":
     mean episode length (control steps), plus the mean of each of `episode_metrics` (``success`` rate where
     the task has one; its result measure in metres: ``tip_to_goal_distance``, ``puck_displacement``,
     ``forward_progress``)}.
@@ -205,29 +356,27 @@ def reference_scores(domain: str, task: str, level: int, episodes: int = 20, see
     Raises:
       ValueError: an unknown task, level or a non-positive episode count, naming the valid choices.
     """
-    baselines = _check(domain, task, level, episodes)
+    baselines = _check(domain, task, level, episodes, version)
     scores = {}
-    for name, factory in baselines.policies.items():
-        env = _load(domain, task, level, seed)
+    for name, factory in baselines.for_version(version).items():
+        env = _load(domain, task, level, seed, version)
         played = _play(env, factory(env, level, seed), episodes, baselines.metrics)
         returns = np.array([total for total, _ in played])
-        row = {"return": float(returns.mean()), "return_std": float(returns.std())}
+        row = {"return": float(returns.mean()), "return_std": float(returns.std()),
+               "return_se": float(returns.std() / math.sqrt(episodes))}
         for key in played[0][1]:
             row[key] = float(np.mean([metrics[key] for _, metrics in played]))
         scores[name] = row
     return scores
 
 
-def tune_pd_gains(level: int, episodes: int = TUNE_EPISODES, seed: int = 0) -> tuple[float, float]:
-    """The (kp, kd) of `PD_GRID` with the best mean `stay` return (seed ``seed + SEARCH_SEED_OFFSET``)."""
-    best, best_return = (0.0, 0.0), -math.inf
-    env = _load("flex_reacher", "stay", level, seed + SEARCH_SEED_OFFSET)
-    for kp, kd in itertools.product(PD_GRID["kp"], PD_GRID["kd"]):
-        env.random_state.seed(seed + SEARCH_SEED_OFFSET)  # the same episodes for every pair of gains
-        mean = float(np.mean([r for r, _ in _play(env, pd_controller(env, kp, kd), episodes, _no_metrics)]))
-        if mean > best_return:
-            best, best_return = (kp, kd), mean
-    return best
+def tune_pd_gains(level: int, episodes: int | None = None, seed: int = 0, version: int = TASKS_VERSION
+                  ) -> tuple[float, float]:
+    """The (kp, kd) of `PD_GRID` with the best mean `stay` return (seed ``seed + SEARCH_SEED_OFFSET``;
+    `TUNE_EPISODES` of the version by default)."""
+    episodes = TUNE_EPISODES[version] if episodes is None else episodes
+    return _best(level, seed, episodes, version, itertools.product(PD_GRID["kp"], PD_GRID["kd"]),
+                 lambda env, gains: pd_controller(env, *gains), "flex_reacher", "stay")
 
 
 # --- the table and the command line -----------------------------------------------------------------------
@@ -235,33 +384,37 @@ GENERATED_START = "<!-- generated by `flexsuite-baselines --write docs/baselines
 GENERATED_END = "<!-- end of generated table -->"
 
 
-def table_rows(domain: str, task: str, level: int, episodes: int, seed: int) -> list[str]:
+def table_rows(domain: str, task: str, level: int, episodes: int, seed: int, version: int = TASKS_VERSION
+               ) -> list[str]:
     """The Markdown rows of one task and level: one per policy."""
     rows = []
-    for name, row in reference_scores(domain, task, level, episodes, seed).items():
+    for name, row in reference_scores(domain, task, level, episodes, seed, version).items():
         success = f"{100 * row['success']:.0f}" if "success" in row else "-"
-        measures = [key for key in row if key not in ("return", "return_std", "length", "success")]
+        measures = [key for key in row if key not in ("return", "return_std", "return_se", "length", "success")]
         results = ", ".join(f"{key} {row[key]:.3f}" for key in measures)
-        rows.append(f"| {domain}/{task} | {level} | {name} | {row['return']:.1f} | {row['return_std']:.1f}"
-                    f" | {success} | {results or '-'} |")
+        rows.append(f"| {domain}/{task} | {level} | {name} | {row['return']:.1f} | {row['return_se']:.1f}"
+                    f" | {row['return_std']:.1f} | {success} | {results or '-'} |")
     return rows
 
 
-TABLE_HEADER = ("| task | level | policy | mean return | return std | success (%) | mean result (m) |\n"
-                "|---|---|---|---|---|---|---|")
+TABLE_HEADER = ("| task | level | policy | mean return | standard error | return std | success (%)"
+                " | mean result (m) |\n|---|---|---|---|---|---|---|---|")
 
 
-def table_markdown(tasks: Sequence[tuple[str, str]], levels: Sequence[int], episodes: int, seed: int) -> str:
+def table_markdown(tasks: Sequence[tuple[str, str]], levels: Sequence[int], episodes: int, seed: int,
+                   version: int = TASKS_VERSION) -> str:
     rows = [TABLE_HEADER]
     for (domain, task), level in itertools.product(tasks, levels):
-        rows += table_rows(domain, task, level, episodes, seed)
+        rows += table_rows(domain, task, level, episodes, seed, version)
     return "\n".join(rows)
 
 
-def generated_block(tasks: Sequence[tuple[str, str]], levels: Sequence[int], episodes: int, seed: int) -> str:
-    settings = (f"{episodes} episodes per row, seed {seed} (every policy plays the same episodes);"
-                f" `flexsuite-baselines --episodes {episodes} --seed {seed}`.")
-    return "\n\n".join([GENERATED_START, settings, table_markdown(tasks, levels, episodes, seed), GENERATED_END])
+def generated_block(tasks: Sequence[tuple[str, str]], levels: Sequence[int], episodes: int, seed: int,
+                    version: int = TASKS_VERSION) -> str:
+    settings = (f"Tasks version {version}; {episodes} episodes per row, seed {seed} (every policy plays the same"
+                f" episodes); `flexsuite-baselines --version {version} --episodes {episodes} --seed {seed}`.")
+    return "\n\n".join([GENERATED_START, settings, table_markdown(tasks, levels, episodes, seed, version),
+                        GENERATED_END])
 
 
 def _task(text: str) -> tuple[str, str]:
@@ -291,6 +444,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="levels 0..8, as a list (0 4 8) or ranges (0-8); default all")
     parser.add_argument("--episodes", type=_positive, default=20, help="episodes per task, level and policy")
     parser.add_argument("--seed", type=seed(), default=0, help="seeds the environments and the random policy")
+    parser.add_argument("--version", type=int, choices=VERSIONS, default=TASKS_VERSION,
+                        help=f"the tasks version (default {TASKS_VERSION})")
+    parser.add_argument("--tune", action="store_true",
+                        help="print the tuned tables (PD gains, aimed throws, single switches) of --levels for "
+                             "--version instead of scores")
     parser.add_argument("--write", metavar="FILE",
                         help="rewrite the generated block of this Markdown file (created if missing)")
     return parser
@@ -311,7 +469,13 @@ def main(argv: list[str] | None = None) -> int:
             document = ""
         except OSError as e:
             parser.error(f"cannot read {args.write}: {e.strerror}")
-    block = generated_block(args.tasks, args.levels, args.episodes, args.seed)
+    if args.tune:
+        for level in args.levels:
+            print(f"level {level}: pd {tune_pd_gains(level, version=args.version)}"
+                  + (f", aimed_throw {best_aimed_throw(level, version=args.version)}, single_switch "
+                     f"{best_single_switch(level, version=args.version)}" if args.version >= 2 else ""), flush=True)
+        return 0
+    block = generated_block(args.tasks, args.levels, args.episodes, args.seed, args.version)
     if not args.write:
         print(block)
         return 0

@@ -1,16 +1,18 @@
 """Measured dynamics of the flexible arm: what the level table promises, checked on the compiled model.
 
 Pure-ish functions: each takes a flexibility level (an int 0..8, or any ``flex`` of `flexsuite.flexibility`:
-a float level, ``dict(period=..., damping_ratio=...)``), builds the arm of `flex_reacher/stay` (no puck, no
-goal contact; the release functions also take its other task_kwargs, such as a tip ``payload``), runs MuJoCo
-on it with the suite's physics and control timesteps and returns numbers. `flexsuite.report` prints them in
+a float level, ``dict(period=..., damping_ratio=...)``) and a tasks ``version`` (`flexsuite.versions`, default
+the current), builds the arm of `flex_reacher/stay` (no puck, no goal contact; the release functions also take
+its other task_kwargs, such as a tip ``payload``), runs MuJoCo on it with the suite's physics and control
+timesteps and returns numbers. `flexsuite.report` prints them in
 docs/tasks.md and the tests assert them.
 
 * `free_release`: the base free and the motor off, the pseudo-joint bent and let go. The bending mode of
   a free base is the one the table's springdamper is built on (MuJoCo takes the joint's effective inertia
   from ``dof_invweight0``, i.e. with every other joint free).
 * `held_release`: the same with the base hinge locked, as a high-gain position controller holds it; the
-  distal half then swings about the pseudo-joint on its own, a larger inertia, so the period is longer.
+  distal half then swings about the pseudo-joint on its own, a larger inertia, so the period is longer
+  (version 1's heavy rotor kept the two within 7%; version 2's light one lets the base swing: 1.4 times).
 * `pulse_response`: the peak bend under a 0.1 s full-torque pulse.
 * `bang_bang_response`: the peak bend and the time spent near the stop under full-torque bang-bang,
   switching sign every ``half_period`` control steps; `worst_bang_bang` searches the switching period.
@@ -25,7 +27,9 @@ import mujoco
 import numpy as np
 
 from flexsuite.flexibility import resolve
+from flexsuite.levels import ladder
 from flexsuite.tasks.base import CONTROL_TIMESTEP, EPISODE_STEPS
+from flexsuite.versions import TASKS_VERSION
 
 RELEASE_BEND = 0.1  # radians: the pseudo-joint's initial bend in the release tests
 PULSE_STEPS = 5  # control steps of full torque (0.1 s at 0.02 s per step)
@@ -67,10 +71,11 @@ class BangBang:
 class _Arm:
     """The compiled arm of `flex_reacher/stay` at one level, stepped through raw MuJoCo."""
 
-    def __init__(self, level: object, **task_kwargs) -> None:
+    def __init__(self, level: object, version: int = TASKS_VERSION, **task_kwargs) -> None:
         from flexsuite import suite  # import here: suite imports the tasks, which import this module's users
 
-        env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=level, random=0, **task_kwargs))
+        env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=level, random=0, version=version,
+                                                                    **task_kwargs))
         env.reset()
         physics = env.physics
         self.model = physics.model.ptr
@@ -106,8 +111,9 @@ class _Arm:
         return bends
 
 
-def _release(level: object, hold: bool, bend: float, seconds: float, **task_kwargs) -> Release | None:
-    arm = _Arm(level, **task_kwargs)
+def _release(level: object, hold: bool, bend: float, seconds: float, version: int, **task_kwargs
+             ) -> Release | None:
+    arm = _Arm(level, version, **task_kwargs)
     if arm.pseudo_qpos is None:
         return None
     if hold:
@@ -136,25 +142,32 @@ def _decay(signal: np.ndarray, dt: float) -> Release:
                    damping_ratio=delta / math.sqrt(4 * math.pi**2 + delta**2), peaks=len(idx))
 
 
-def _release_seconds(level: object) -> float:
+def _period(level: object, version: int) -> float | None:
+    return resolve(level, ladder(version)).period
+
+
+def _release_seconds(level: object, version: int) -> float:
     """Long enough for about 8 periods of the held base (the longer of the two; 5 with a 0.02 kg payload)."""
-    period = resolve(level).period
+    period = _period(level, version)
     return 0.0 if period is None else 8 * 2.2 * period
 
 
-def free_release(level: object, bend: float = RELEASE_BEND, **task_kwargs) -> Release | None:
+def free_release(level: object, bend: float = RELEASE_BEND, version: int = TASKS_VERSION, **task_kwargs
+                 ) -> Release | None:
     """Base free, motor off: release the pseudo-joint from `bend` radians (None at level 0); `task_kwargs`
     go to the task (a ``payload``, kg)."""
-    return _release(level, hold=False, bend=bend, seconds=_release_seconds(level), **task_kwargs)
+    return _release(level, False, bend, _release_seconds(level, version), version, **task_kwargs)
 
 
-def held_release(level: object, bend: float = RELEASE_BEND, **task_kwargs) -> Release | None:
+def held_release(level: object, bend: float = RELEASE_BEND, version: int = TASKS_VERSION, **task_kwargs
+                 ) -> Release | None:
     """Base hinge held: release the pseudo-joint from `bend` radians (None at level 0); `task_kwargs` go to
     the task (a ``payload``, kg)."""
-    return _release(level, hold=True, bend=bend, seconds=_release_seconds(level), **task_kwargs)
+    return _release(level, True, bend, _release_seconds(level, version), version, **task_kwargs)
 
 
-def pulse_response(level: int, pulse_steps: int = PULSE_STEPS, steps: int = SETTLE_STEPS) -> dict[str, float]:
+def pulse_response(level: int, pulse_steps: int = PULSE_STEPS, steps: int = SETTLE_STEPS,
+                   version: int = TASKS_VERSION) -> dict[str, float]:
     """Peak pseudo-joint bend (radians) and tip deflection (metres) after a full-torque base pulse.
 
     The arm starts at rest and straight, the motor gets ctrl = +1 for `pulse_steps` control steps and 0
@@ -163,7 +176,7 @@ def pulse_response(level: int, pulse_steps: int = PULSE_STEPS, steps: int = SETT
     """
     from flexsuite.entities.arm import HALF_LENGTH
 
-    arm = _Arm(level)
+    arm = _Arm(level, version)
     controls = np.where(np.arange(steps) < pulse_steps, 1.0, 0.0)
     peak = float(np.max(np.abs(arm.run(controls))))
     return {"peak_bend": peak, "peak_tip_deflection": 2 * HALF_LENGTH * abs(math.sin(peak / 2))}
@@ -178,9 +191,10 @@ def bang_bang_controls(half_period: float, steps: int = EPISODE_STEPS) -> np.nda
     return np.where(np.floor(np.arange(steps) / half_period) % 2 == 0, 1.0, -1.0)
 
 
-def bang_bang_response(level: int, half_period: float, steps: int = EPISODE_STEPS) -> BangBang:
+def bang_bang_response(level: int, half_period: float, steps: int = EPISODE_STEPS,
+                       version: int = TASKS_VERSION) -> BangBang:
     """Bang-bang switching every `half_period` control steps for `steps` steps, from rest."""
-    arm = _Arm(level)
+    arm = _Arm(level, version)
     bends = np.abs(arm.run(bang_bang_controls(half_period, steps)))
     if not np.all(np.isfinite(bends)):
         raise FloatingPointError(f"level {level}: the bend became non-finite under bang-bang")
@@ -190,16 +204,18 @@ def bang_bang_response(level: int, half_period: float, steps: int = EPISODE_STEP
                     past_stop=float(np.mean(bends > stop)))
 
 
-def bang_bang_half_periods(level: int) -> np.ndarray:
+def bang_bang_half_periods(level: int, version: int = TASKS_VERSION) -> np.ndarray:
     """The switching half-periods searched (control steps): `BANG_BANG_STEP` apart, from one step up to the
-    held-base half-period and a bit (which is about twice the free one, the mode a torque excites)."""
-    period = resolve(level).period or 0.0
-    top = max(1.0, math.ceil(1.2 * period / CONTROL_TIMESTEP))  # held period ~ 2.02 x free: half ~ 1.01 x
+    held-base half-period and a bit (version 1: the held period is at most 2.02 times the free one, so a
+    half-period up to 1.2 times the free period; version 2: 1.4 times it, searched up to 0.9 times)."""
+    period = _period(level, version) or 0.0
+    reach = 1.2 if version == 1 else 0.9
+    top = max(1.0, math.ceil(reach * period / CONTROL_TIMESTEP))
     return np.arange(1.0, top + BANG_BANG_STEP / 2, BANG_BANG_STEP)
 
 
-def worst_bang_bang(level: int, half_periods: np.ndarray | None = None) -> BangBang:
+def worst_bang_bang(level: int, half_periods: np.ndarray | None = None, version: int = TASKS_VERSION) -> BangBang:
     """The bang-bang schedule (of `half_periods`, default `bang_bang_half_periods`) with the largest peak."""
-    half_periods = bang_bang_half_periods(level) if half_periods is None else half_periods
-    return max((bang_bang_response(level, float(h)) for h in half_periods),
+    half_periods = bang_bang_half_periods(level, version) if half_periods is None else half_periods
+    return max((bang_bang_response(level, float(h), version=version) for h in half_periods),
                key=lambda r: (r.peak_bend, r.near_stop))

@@ -2,11 +2,12 @@
 
 ``flex`` (`resolve`) takes:
 
-* an integer level 0..8: the table's `flexsuite.levels.LEVELS` entry itself, so the compiled model and every
-  trajectory are exactly the integer level's (a float with an integer value, 4.0, is that level too);
+* an integer level 0..8: the ladder's entry itself (the task's ladder, `flexsuite.levels.ladder` of its
+  tasks version; `flexsuite.levels.LEVELS` by default), so the compiled model and every trajectory are
+  exactly the integer level's (a float with an integer value, 4.0, is that level too);
 * a float in [1, 8]: a point on the same ladder between two levels (`interpolate`): log-period linear and
   damping-ratio linear in the level, ``T(x) = T_i ** (1 - f) * T_(i+1) ** f`` and
-  ``zeta(x) = (1 - f) zeta_i + f zeta_(i+1)`` with ``i = floor(x)``, ``f = x - i``; on the table's geometric
+  ``zeta(x) = (1 - f) zeta_i + f zeta_(i+1)`` with ``i = floor(x)``, ``f = x - i``; on version 1's geometric
   ladder that is ``T(x) = 0.05 s * 10 ** ((x - 1) / 7)``. A float in (0, 1) is refused: level 0 has no
   pseudo-joint to interpolate towards (a stiffer spring than level 1's is ``dict(period=...)``);
 * ``dict(period=T, damping_ratio=zeta)``: an explicit spring, period in seconds, for the robot as it is
@@ -77,14 +78,15 @@ def _number(value: object, name: str, valid: str) -> float:
     return float(value)
 
 
-def interpolate(level: float) -> FlexLevel:
-    """The ladder's point at a level in [1, 8]: log-period and damping-ratio linear between the two table
-    levels around it (the module docstring); an integral value gives the table's entry itself."""
+def interpolate(level: float, levels: tuple[FlexLevel, ...] = LEVELS) -> FlexLevel:
+    """The point of `levels` (a `flexsuite.levels.ladder`) at a level in [1, 8]: log-period and damping-ratio
+    linear between the two table levels around it (the module docstring); an integral value gives the
+    table's entry itself."""
     if level == int(level):
-        return LEVELS[int(level)]
+        return levels[int(level)]
     low = math.floor(level)
     f = level - low
-    a, b = LEVELS[low], LEVELS[low + 1]
+    a, b = levels[low], levels[low + 1]
     period = math.exp((1.0 - f) * math.log(a.period) + f * math.log(b.period))
     return FlexLevel(level=float(level), period=period, damping_ratio=(1.0 - f) * a.damping_ratio
                      + f * b.damping_ratio)
@@ -110,8 +112,9 @@ def _explicit(spec: Mapping) -> FlexLevel:
     return RIGID if period == 0 else FlexLevel(level=None, period=period, damping_ratio=zeta)
 
 
-def resolve(flex: object = DEFAULT_LEVEL) -> FlexLevel:
-    """The `FlexLevel` of a ``flex`` value in any of the module docstring's forms (a `FlexLevel` passes).
+def resolve(flex: object = DEFAULT_LEVEL, levels: tuple[FlexLevel, ...] = LEVELS) -> FlexLevel:
+    """The `FlexLevel` of a ``flex`` value in any of the module docstring's forms (a `FlexLevel` passes), on
+    the ladder `levels` (`flexsuite.levels.ladder` of a tasks version; default `flexsuite.levels.LEVELS`).
 
     Raises:
       ValueError: for a level outside [0, 8] or in (0, 1), a non-finite or negative period, time constant or
@@ -122,19 +125,19 @@ def resolve(flex: object = DEFAULT_LEVEL) -> FlexLevel:
     if isinstance(flex, Mapping):
         return _explicit(flex)
     if isinstance(flex, numbers.Integral) and not isinstance(flex, bool):
-        return get_level(flex)  # its message names the integer levels, as the command lines take them
+        return get_level(flex, levels)  # its message names the integer levels, as the command lines take them
     if isinstance(flex, bool) or not isinstance(flex, numbers.Real):
         raise ValueError(f"flex must be a level or a dict, got {flex!r} ({type(flex).__name__}); {_valid()}.")
     level = _number(flex, "flex", _valid())
     if not 0 <= level <= TOP_LEVEL:
         raise ValueError(f"flex level {flex!r} is outside [0, {TOP_LEVEL}]; {_valid()}.")
     if level == int(level):
-        return LEVELS[int(level)]
+        return levels[int(level)]
     if level < 1:
         raise ValueError(f"flex level {flex!r} lies between level 0, which has no pseudo-joint, and level 1: "
                          f"nothing to interpolate; a spring stiffer than level 1's (period "
-                         f"{LEVELS[1].period} s) is dict(period=..., damping_ratio=...); {_valid()}.")
-    return interpolate(level)
+                         f"{levels[1].period:.4g} s) is dict(period=..., damping_ratio=...); {_valid()}.")
+    return interpolate(level, levels)
 
 
 def check_range(value: object, name: str, low: float, high: float = math.inf, unit: str = "",
@@ -176,6 +179,7 @@ class EpisodeDraws:
       damping_ratio_range: (lo, hi), uniform, or None.
       payload: a fixed tip mass (kg), or None.
       payload_range: (lo, hi) kg, uniform, or None.
+      levels: the ladder `level_range` draws on (`flexsuite.levels.ladder`).
     """
 
     fixed: FlexLevel
@@ -184,6 +188,7 @@ class EpisodeDraws:
     damping_ratio_range: tuple[float, float] | None = None
     payload: float | None = None
     payload_range: tuple[float, float] | None = None
+    levels: tuple[FlexLevel, ...] = LEVELS
 
     @property
     def draws_spring(self) -> bool:
@@ -196,7 +201,7 @@ class EpisodeDraws:
     def spring(self, random_state: np.random.RandomState) -> FlexLevel:
         """The episode's spring, drawn from `random_state` (advanced in place)."""
         if self.level_range is not None:
-            return interpolate(float(random_state.uniform(*self.level_range)))
+            return interpolate(float(random_state.uniform(*self.level_range)), self.levels)
         period, zeta = self.fixed.period, self.fixed.damping_ratio
         if self.period_range is not None:
             period = float(np.exp(random_state.uniform(*np.log(self.period_range))))
@@ -214,10 +219,12 @@ class EpisodeDraws:
 
 
 def episode_draws(flex: object = None, flex_range: object = None, period_range: object = None,
-                  damping_ratio_range: object = None) -> tuple[FlexLevel, EpisodeDraws | None]:
+                  damping_ratio_range: object = None, levels: tuple[FlexLevel, ...] = LEVELS
+                  ) -> tuple[FlexLevel, EpisodeDraws | None]:
     """The compiled `FlexLevel` and the per-episode spring draws (None when nothing is drawn) of the ``flex``,
-    ``flex_range``, ``period_range`` and ``damping_ratio_range`` task keywords (the module docstring). With
-    ``flex_range`` the compiled spring is the default level's (the draws replace it before every episode).
+    ``flex_range``, ``period_range`` and ``damping_ratio_range`` task keywords (the module docstring), on the
+    ladder `levels`. With ``flex_range`` the compiled spring is the default level's (the draws replace it
+    before every episode).
 
     Raises:
       ValueError: for a bad value of any of them (`resolve`, `check_range`), ``flex_range`` together with
@@ -226,9 +233,9 @@ def episode_draws(flex: object = None, flex_range: object = None, period_range: 
     if flex_range is not None and (flex is not None or period_range is not None or damping_ratio_range is not None):
         raise ValueError("flex_range draws the whole spring: give it without flex, period_range and "
                          "damping_ratio_range (or give those without flex_range).")
-    level = resolve(DEFAULT_LEVEL if flex is None else flex)
+    level = resolve(DEFAULT_LEVEL if flex is None else flex, levels)
     draws = EpisodeDraws(
-        fixed=level,
+        fixed=level, levels=levels,
         level_range=None if flex_range is None else check_range(flex_range, "flex_range", 1, TOP_LEVEL),
         period_range=(None if period_range is None
                       else check_range(period_range, "period_range", 0, unit=" s", above_low=True)),

@@ -19,13 +19,13 @@ import dataclasses
 
 import numpy as np
 
-from flexsuite.entities.arm import HALF_LENGTH, PSEUDO_JOINT_RANGE
+from flexsuite.entities.arm import HALF_LENGTH
 from flexsuite.tasks.reacher import GOAL_RADIUS
 from flexsuite.tasks.thrower import PUCK_START
 
 PINNED = 1e-3  # radians: a recovered bend within this of the true one counts as "pinned down"
 RESTING = 1e-5  # metres: the puck counts as resting at its start while it has moved less than this
-_ROOT_GRID = 2001  # bend values searched for the reacher's roots, over +-PSEUDO_JOINT_RANGE
+_ROOT_GRID = 2001  # bend values searched for the reacher's roots, over +- the pseudo-joint's stop
 
 
 def _unit(angle: np.ndarray) -> np.ndarray:
@@ -34,16 +34,17 @@ def _unit(angle: np.ndarray) -> np.ndarray:
 
 def thrower_bend(base_angle: np.ndarray, tip_to_puck: np.ndarray, puck: np.ndarray = PUCK_START[:2]) -> np.ndarray:
     """The bend (radians, shape (N,)) from the base angle (N,), tip_to_puck (N, 2) and the resting puck's
-    position relative to the base (2,), metres."""
+    position relative to the base ((2,) or per step (N, 2)), metres."""
     distal = np.asarray(puck) - tip_to_puck - HALF_LENGTH * _unit(base_angle)
     bend = np.arctan2(distal[:, 1], distal[:, 0]) - base_angle
     return (bend + np.pi) % (2 * np.pi) - np.pi
 
 
-def reacher_bend_roots(base_angle: float, tip_to_goal: np.ndarray, radius: float = GOAL_RADIUS) -> np.ndarray:
-    """Every bend within the stop (radians) for which the goal, tip_to_goal (2,) metres from the tip, lies on
-    the goal circle of `radius` metres around the base."""
-    bends = np.linspace(-PSEUDO_JOINT_RANGE, PSEUDO_JOINT_RANGE, _ROOT_GRID)
+def reacher_bend_roots(base_angle: float, tip_to_goal: np.ndarray, radius: float = GOAL_RADIUS,
+                       stop: float = 1.0) -> np.ndarray:
+    """Every bend within the stop (+-`stop` radians) for which the goal, tip_to_goal (2,) metres from the tip,
+    lies on the goal circle of `radius` metres around the base."""
+    bends = np.linspace(-stop, stop, _ROOT_GRID)
 
     def miss(bend: np.ndarray) -> np.ndarray:
         tip = HALF_LENGTH * (_unit(np.full_like(bend, base_angle)) + _unit(base_angle + bend))
@@ -78,14 +79,15 @@ class Recovery:
 
 def random_rollout(domain: str, task: str, level: int, task_inputs: str, episodes: int, seed: int):
     """Per step of a uniformly random policy (sensors ``angles``): (observation dict of (N, d) arrays,
-    true bends (N,) radians, puck displacement (N,) metres or zeros)."""
+    true bends (N,) radians, puck displacement (N,) metres or zeros, the puck's start (N, 2) metres relative
+    to the base or zeros, the pseudo-joint's stop in radians)."""
     from flexsuite import suite
     from flexsuite.rollout import random_policy, run_episodes
 
     env = suite.load(domain, task, task_kwargs=dict(flex=level, sensors="angles", task_inputs=task_inputs,
                                                     random=seed))
     obs: dict[str, list[np.ndarray]] = {k: [] for k in env.observation_spec()}
-    bends, moved = [], []
+    bends, moved, starts = [], [], []
 
     def collect(timestep, action) -> None:
         if action is None:  # the reset: no step taken yet
@@ -95,25 +97,29 @@ def random_rollout(domain: str, task: str, level: int, task_inputs: str, episode
         diagnostics = env.task.diagnostics(env.physics)
         bends.append(float(diagnostics["pseudo_joint_angles"][0]))
         moved.append(float(diagnostics.get("puck_displacement", 0.0)))
+        start = diagnostics.get("puck_start_position", diagnostics["base_position"])
+        starts.append(np.array(start - diagnostics["base_position"])[:2])
 
     run_episodes(env, random_policy(env.action_spec(), seed), episodes, on_step=collect)
-    return {k: np.array(v) for k, v in obs.items()}, np.array(bends), np.array(moved)
+    return ({k: np.array(v) for k, v in obs.items()}, np.array(bends), np.array(moved), np.array(starts),
+            env.task.arm.design.stop)
 
 
 def closed_form_recovery(domain: str, task: str, level: int = 8, episodes: int = 5, seed: int = 0) -> Recovery:
     """Recovers the bend from the paper's inputs (``task_inputs="tip"``) plus the base angle, step by step
     (the thrower's steps while the puck still rests)."""
-    obs, bends, moved = random_rollout(domain, task, level, "tip", episodes, seed)
+    obs, bends, moved, starts, stop = random_rollout(domain, task, level, "tip", episodes, seed)
     base_angle = np.arctan2(obs["arm/base_angle"][:, 1], obs["arm/base_angle"][:, 0])
     if domain == "flex_thrower":
         resting = moved < RESTING
-        errors = np.abs(thrower_bend(base_angle[resting], obs["tip_to_puck"][resting]) - bends[resting])
+        errors = np.abs(thrower_bend(base_angle[resting], obs["tip_to_puck"][resting], starts[resting])
+                        - bends[resting])
         pinned, two = float(np.mean(errors < PINNED)), 0.0
         truth = bends[resting]
     else:
         errors, counts = [], []
         for angle, vector, bend in zip(base_angle, obs["tip_to_goal"], bends, strict=True):
-            roots = reacher_bend_roots(angle, vector)
+            roots = reacher_bend_roots(angle, vector, stop=stop)
             errors.append(np.min(np.abs(roots - bend)) if roots.size else np.inf)
             counts.append(roots.size)
         errors, counts = np.array(errors), np.array(counts)

@@ -1,11 +1,15 @@
-"""The flexibility table: the single source of truth for levels 0..8.
+"""The flexibility tables: levels 0..8 of every tasks version (`ladder`), and `LEVELS`, the first one.
 
-Level 0 is rigid (no pseudo-joint in the model). Levels 1..8 give the hidden pseudo-joint a spring whose
-natural period runs on a geometric ladder from 0.05 s (stiff) to 0.5 s (floppy), lightly damped
-(damping ratio 0.1). The arm's motor is sized (`flexsuite.entities.arm`) so that the worst open-loop input,
-full-torque bang-bang at the bending resonance, bends level 8 to about 0.7 rad, short of its 1 rad stop; a
-full-torque 0.1 s pulse then bends it from 0.002 rad (level 1) to 0.12 rad (level 8). The paper scanned
-flexibility "by adjusting the time-constant on the middle joint"; we use
+Level 0 is rigid (no pseudo-joint in the model). Levels 1..8 give the hidden pseudo-joint a spring of a
+natural period and damping ratio from the version's `flexsuite.versions.ArmDesign` (the periods and damping
+ratios are data there, the one source of truth):
+
+* `LEVELS` (version 1, and the ant's ladder in every version, `flexsuite.entities.ant.ball_period`): a
+  geometric ladder from 0.05 s (stiff) to 0.5 s (floppy), damping ratio 0.1.
+* version 2 (the arm's default): the periods at which a PD controller tuned once on the rigid arm loses a
+  comparable share of its ``stay`` return per level (docs/tasks.md), damping ratio 0.02.
+
+The paper scanned flexibility "by adjusting the time-constant on the middle joint"; we use
 MuJoCo's ``springdamper="timeconst dampratio"`` joint attribute, which makes the compiler choose stiffness
 and damping from the joint's effective inertia so the mass-spring-damper has that time constant and damping
 ratio. In MuJoCo's convention the natural period is ``2 * pi * timeconst * dampratio``.
@@ -18,17 +22,18 @@ per episode are `flexsuite.flexibility`'s.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import numbers
 import re
 
-import numpy as np
+from flexsuite import versions
 
 NUM_LEVELS = 9
 DEFAULT_LEVEL = 4
-STIFFEST_PERIOD = 0.05  # seconds, level 1
-FLOPPIEST_PERIOD = 0.5  # seconds, level 8
-DAMPING_RATIO = 0.1
+STIFFEST_PERIOD = versions.DESIGNS[1].arm.periods[0]  # seconds, level 1 of `LEVELS` (0.05 s)
+FLOPPIEST_PERIOD = versions.DESIGNS[1].arm.periods[-1]  # seconds, level 8 of `LEVELS` (0.5 s)
+DAMPING_RATIO = versions.DESIGNS[1].arm.damping_ratio  # of `LEVELS` (0.1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,20 +70,25 @@ class FlexLevel:
         return (self.time_constant, self.damping_ratio)
 
 
-def _build_table() -> tuple[FlexLevel, ...]:
-    periods = np.geomspace(STIFFEST_PERIOD, FLOPPIEST_PERIOD, NUM_LEVELS - 1)
-    flexible = tuple(
-        FlexLevel(level=i + 1, period=float(p), damping_ratio=DAMPING_RATIO) for i, p in enumerate(periods)
-    )
+@functools.cache
+def _build_table(arm: versions.ArmDesign) -> tuple[FlexLevel, ...]:
+    flexible = tuple(FlexLevel(level=i + 1, period=float(p), damping_ratio=arm.damping_ratio)
+                     for i, p in enumerate(arm.periods))
     return (FlexLevel(level=0, period=None, damping_ratio=None), *flexible)
 
 
-LEVELS: tuple[FlexLevel, ...] = _build_table()
+LEVELS: tuple[FlexLevel, ...] = _build_table(versions.DESIGNS[1].arm)
 VALID_LEVELS: tuple[int, ...] = tuple(level.level for level in LEVELS)
 
 
-def get_level(level: object) -> FlexLevel:
-    """Returns the `FlexLevel` for an integer level 0..8.
+def ladder(version: object = versions.TASKS_VERSION) -> tuple[FlexLevel, ...]:
+    """The arm's levels 0..8 of a tasks version (`flexsuite.versions`; ValueError naming the valid ones); the
+    same tuple of the same `FlexLevel` objects at every call."""
+    return _build_table(versions.design(version).arm)
+
+
+def get_level(level: object, levels: tuple[FlexLevel, ...] = LEVELS) -> FlexLevel:
+    """Returns the `FlexLevel` of `levels` (a `ladder`, default `LEVELS`) for an integer level 0..8.
 
     Raises:
       ValueError: for anything that is not an integer in 0..8 (floats such as 2.5, strings, booleans),
@@ -89,7 +99,7 @@ def get_level(level: object) -> FlexLevel:
         raise ValueError(f"flex level must be an integer, got {level!r} ({type(level).__name__}); {valid}.")
     if not 0 <= int(level) < NUM_LEVELS:
         raise ValueError(f"unknown flex level {level!r}; {valid}.")
-    return LEVELS[int(level)]
+    return levels[int(level)]
 
 
 def parse_levels(tokens: list[str] | tuple[str, ...]) -> tuple[int, ...]:

@@ -2,6 +2,11 @@
 
     python -m flexsuite.report                          # prints the generated tables as Markdown
     python -m flexsuite.report --write docs/tasks.md    # rewrites the generated block of the docs
+    python -m flexsuite.report --effects --write docs/tasks.md   # the control effects' block (100 episodes:
+                                                                 # an hour on one core)
+
+The arm's tables are the current tasks version's (`flexsuite.versions.TASKS_VERSION`); the ant is the same in
+every version.
 """
 
 from __future__ import annotations
@@ -10,14 +15,14 @@ import dataclasses
 import math
 from collections.abc import Callable
 
-from flexsuite import ant_dynamics, dynamics, suite
+from flexsuite import ant_dynamics, control_effects, dynamics, suite, versions
 from flexsuite.baselines import reference_scores
 from flexsuite.dynamics import pulse_response
 from flexsuite.entities.ant import BALL_STOP, ball_bending_inertias, ball_period, ball_spring_constants
-from flexsuite.entities.arm import PSEUDO_JOINT_RANGE
-from flexsuite.levels import LEVELS, FlexLevel
+from flexsuite.levels import LEVELS, FlexLevel, ladder
 from flexsuite.sensors import SENSOR_SETS, constant_channels
 from flexsuite.tasks.base import CONTROL_TIMESTEP
+from flexsuite.versions import TASKS_VERSION
 
 
 @dataclasses.dataclass(frozen=True)
@@ -34,9 +39,9 @@ class CompiledSpring:
     period: float
 
 
-def compiled_arm_spring(level: FlexLevel) -> CompiledSpring | None:
+def compiled_arm_spring(level: FlexLevel, version: int = TASKS_VERSION) -> CompiledSpring | None:
     """Reads the arm's pseudo-joint stiffness and damping back from the compiled model (None if rigid)."""
-    env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=level.level, random=0))
+    env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=level.level, random=0, version=version))
     joint = env.task.arm.pseudo_joint
     if joint is None:
         return None
@@ -53,16 +58,37 @@ def compiled_arm_spring(level: FlexLevel) -> CompiledSpring | None:
     )
 
 
-def levels_markdown() -> str:
+def arm_design_markdown(version: int = TASKS_VERSION) -> str:
+    """The version's arm: motor, rotor, link, stop (`flexsuite.versions.ArmDesign`)."""
+    env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex=0, random=0, version=version))
+    model = env.physics.model
+    arm = versions.design(version).arm
+    link_mass = sum(float(model.body_mass[i]) for i in range(model.nbody) if model.body(i).name.startswith("arm/"))
+    base_dof = int(env.physics.bind(env.task.arm.base_joint).dofadr)
+    inverse = float(model.dof_invweight0[base_dof])  # 1 / the rigid arm's inertia about the base, rotor included
+    link_inertia = 1.0 / inverse - arm.base_armature
+    rows = ["| quantity | value |", "|---|---|",
+            f"| motor torque at ctrl 1 (N m) | {arm.motor_gear:g} |",
+            f"| rotor inertia, reflected (kg m^2) | {arm.base_armature:.3g} |",
+            f"| link mass (kg) | {link_mass:.4f} |",
+            f"| link inertia about the base (kg m^2) | {link_inertia:.3g} |",
+            f"| rotor / link inertia | {arm.base_armature / link_inertia:.2f} |",
+            f"| rigid arm's acceleration at full torque (rad/s^2) | {arm.motor_gear / (1 / inverse):.1f} |",
+            f"| damping ratio of the spring | {arm.damping_ratio:g} |",
+            f"| pseudo-joint stop (rad), stop time constant (s) | +-{arm.stop:g}, {arm.stop_timeconst:g} |"]
+    return "\n".join(rows)
+
+
+def levels_markdown(version: int = TASKS_VERSION) -> str:
     rows = [
         "| level | natural period (s) | damping ratio | timeconst (s) | stiffness k (N m/rad)"
         " | damping b (N m s/rad) | effective inertia (kg m^2) | compiled period (s)"
         " | peak bend, 0.1 s pulse (rad) | peak tip deflection (mm) |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for level in LEVELS:
-        response = pulse_response(level.level)
-        spring = compiled_arm_spring(level)
+    for level in ladder(version):
+        response = pulse_response(level.level, version=version)
+        spring = compiled_arm_spring(level, version)
         if spring is None:
             physical = "rigid | - | - | - | - | - | -"
         else:
@@ -77,27 +103,29 @@ def levels_markdown() -> str:
     return "\n".join(rows)
 
 
-def arm_dynamics_markdown() -> str:
+def arm_dynamics_markdown(version: int = TASKS_VERSION) -> str:
     """The arm's measured dynamics per level (`flexsuite.dynamics`) beside the table's promise."""
+    stop = versions.design(version).arm.stop
     rows = [
         "Free: base free, motor off; held: base hinge locked. Both released from a 0.1 rad bend; period from"
         " successive peaks, damping ratio from their logarithmic decrement. Pulse: 0.1 s of full torque from"
         f" rest. Bang-bang: full torque for one episode, switching sign every half-period (searched in"
         f" steps of {dynamics.BANG_BANG_STEP * CONTROL_TIMESTEP:.2f} s, the worst shown); near stop: share of the"
-        f" episode with |bend| above {dynamics.NEAR_STOP_FRACTION:g} of the {PSEUDO_JOINT_RANGE:g} rad stop.",
+        f" episode with |bend| above {dynamics.NEAR_STOP_FRACTION:g} of the {stop:g} rad stop.",
         "",
         "| level | table period (s) | table damping ratio | free period (s) | free damping ratio"
         " | held period (s) | held damping ratio | pulse peak bend (rad) | bang-bang half-period (s)"
         " | bang-bang peak bend (rad) | bang-bang near stop (%) |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for level in LEVELS:
-        pulse = pulse_response(level.level)["peak_bend"]
+    for level in ladder(version):
+        pulse = pulse_response(level.level, version=version)["peak_bend"]
         if level.rigid:
             rows.append(f"| 0 | rigid | - | - | - | - | - | {pulse:.4f} | - | 0 | 0 |")
             continue
-        free, held = dynamics.free_release(level.level), dynamics.held_release(level.level)
-        worst = dynamics.worst_bang_bang(level.level)
+        free = dynamics.free_release(level.level, version=version)
+        held = dynamics.held_release(level.level, version=version)
+        worst = dynamics.worst_bang_bang(level.level, version=version)
         rows.append(
             f"| {level.level} | {level.period:.4f} | {level.damping_ratio:.3f} | {free.period:.4f}"
             f" | {free.damping_ratio:.3f} | {held.period:.4f} | {held.damping_ratio:.3f} | {pulse:.4f}"
@@ -219,6 +247,7 @@ GENERATED_END = "<!-- end of generated tables -->"
 # The generated sections, robot by robot: (heading, function returning the Markdown). A robot's measured
 # dynamics go in its own entries (the arm's from `flexsuite.dynamics`); add the ant's beside its springs.
 ARM_SECTIONS: tuple[tuple[str, Callable[[], str]], ...] = (
+    ("The arm of the current tasks version", arm_design_markdown),
     ("Flexibility levels of the arm (read back from the compiled models)", levels_markdown),
     ("Measured dynamics of the arm", arm_dynamics_markdown),
 )
@@ -240,6 +269,32 @@ def generated_markdown() -> str:
     return "\n\n".join([GENERATED_START, *sections, GENERATED_END])
 
 
+EFFECTS_START = ("<!-- generated by `python -m flexsuite.report --effects --write docs/tasks.md`: do not edit"
+                 " below -->")
+EFFECTS_END = "<!-- end of generated control effects -->"
+EFFECTS_EPISODES = 100
+
+
+def effects_markdown(episodes: int = EFFECTS_EPISODES, seed: int = 0, version: int = TASKS_VERSION) -> str:
+    """The control effects' block (`flexsuite.control_effects`): the arm's criteria on ``stay`` and ``reach``
+    and the thrower's, per level, every figure a mean over `episodes` seeded episodes +- its standard error."""
+    parts = [EFFECTS_START,
+             f"Tasks version {version}; {episodes} episodes per figure (seed {seed}; every policy plays the same"
+             " episodes), mean +- standard error. keep: the rigid-tuned PD's margin over random as a share of"
+             " its level-0 margin; recovers: the level-aware PD's gain over the rigid-tuned one as a share of the"
+             " rigid-tuned one's loss since level 0 (- where there is no loss beyond twice its error). Peaks:"
+             " the largest tip deflection and |bend| of each episode, averaged.",
+             *(part for task in ("stay", "reach") for part in (
+                 f"#### `flex_reacher/{task}`",
+                 control_effects.arm_markdown(control_effects.arm_effects(task, episodes=episodes, seed=seed,
+                                                                          version=version), task))),
+             "#### `flex_thrower/throw`",
+             control_effects.thrower_markdown(control_effects.thrower_effects(episodes=episodes, seed=seed,
+                                                                            version=version)),
+             EFFECTS_END]
+    return "\n\n".join(parts)
+
+
 def splice(document: str, generated: str, start: str = GENERATED_START, end: str = GENERATED_END) -> str:
     """Replaces the generated block of `document`, from the marker `start` to `end` (or appends one), with
     `generated`."""
@@ -255,13 +310,19 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = argparse.ArgumentParser(description="Print or rewrite the generated tables of docs/tasks.md.")
     parser.add_argument("--write", metavar="PATH", help="rewrite the generated block of this Markdown file")
+    parser.add_argument("--effects", action="store_true",
+                        help="the control effects' block instead (`flexsuite.control_effects`; slow)")
+    parser.add_argument("--episodes", type=int, default=EFFECTS_EPISODES, help="episodes per figure (--effects)")
     args = parser.parse_args(argv)
-    generated = generated_markdown()
+    if args.effects:
+        generated, markers = effects_markdown(args.episodes), (EFFECTS_START, EFFECTS_END)
+    else:
+        generated, markers = generated_markdown(), (GENERATED_START, GENERATED_END)
     if args.write:
         with open(args.write, encoding="utf-8") as f:
             document = f.read()
         with open(args.write, "w", encoding="utf-8") as f:
-            f.write(splice(document, generated))
+            f.write(splice(document, generated, *markers))
     else:
         print(generated)
     return 0

@@ -8,18 +8,21 @@ float level between two levels or an explicit spring, ``dict(period=s, damping_r
 ``dict(timeconst=s, dampratio=zeta)``: `flexsuite.flexibility`), ``flex_range``, ``period_range``,
 ``damping_ratio_range`` (the spring drawn per episode, every built-in task), ``payload`` or ``payload_range``
 (a tip mass, kg, fixed or drawn per episode; arm tasks),
+``version`` (the tasks version, `flexsuite.versions`: default ``TASKS_VERSION`` = 2, or 1, the first design;
+the arm's motor, rotor, spring ladder and stop and the thrower's puck differ; the ant is the same),
 ``sensors`` (``"angles"`` default, ``"imu"``, ``"both"``), ``random`` (an integer seed in [0, 2**32 - 1],
 a `np.random.RandomState`, used and advanced in place, or None), ``task_inputs`` (arm tasks only: ``"tip"``
 default, ``"goal"``; see `flexsuite.sensors.TASK_INPUTS`); for `flex_ant/walk` also
 ``terminate_when_unhealthy`` (True default, or False). `environment_kwargs` are passed to the composer
 Environment (see `flexsuite.environment.ALLOWED_ENVIRONMENT_KWARGS`).
 
-A domain is a module (or any object) with a ``SUITE = containers.TaggedTasks()`` of task factories
-``(level, sensors, random=None, environment_kwargs=None, **task_specific) -> Environment`` and, optionally,
-``MI_TASK`` (the task `mi_task` names). The three built-in ones live in `flexsuite.tasks`; a new one is added
+A domain is a module (or any object) with a ``SUITE = containers.TaggedTasks()`` of task factories ``(level,
+sensors, random=None, environment_kwargs=None, **task_specific) -> Environment`` (given ``version`` where they take
+it) and, optionally, ``MI_TASK`` (the task `mi_task` names) and ``ladder(version)`` (its levels 0..8 per tasks
+version; default `flexsuite.levels.LEVELS`). The three built-in ones live in `flexsuite.tasks`; a new one is added
 with one call, `register(domain_name, domain)` (or, undone on exit, ``with registered(domain_name, domain):``),
-after which `load`, `ALL_TASKS`, `BENCHMARKING` and `TASKS_BY_DOMAIN` include it (read them as
-``suite.ALL_TASKS``: `register` rebinds them).
+after which `load`, `ALL_TASKS`, `BENCHMARKING` and `TASKS_BY_DOMAIN` include it (read them as ``suite.ALL_TASKS``:
+`register` rebinds them).
 """
 
 from __future__ import annotations
@@ -31,9 +34,11 @@ from collections.abc import Iterator, Mapping
 from dm_control import composer
 
 from flexsuite.flexibility import check_payloads, episode_draws
+from flexsuite.levels import LEVELS, FlexLevel
 from flexsuite.seeding import check_random
 from flexsuite.sensors import DEFAULT_SENSORS, check_task_inputs, groups_for
 from flexsuite.tasks import ant, reacher, thrower
+from flexsuite.versions import TASKS_VERSION, check_version
 
 BUILTIN_DOMAINS = {
     "flex_reacher": reacher,
@@ -41,7 +46,7 @@ BUILTIN_DOMAINS = {
     "flex_ant": ant,
 }
 _DOMAINS = dict(BUILTIN_DOMAINS)
-COMMON_TASK_KWARGS = ("flex", "sensors", "random")
+COMMON_TASK_KWARGS = ("flex", "sensors", "random", "version")
 # The spring drawn per episode: `load` makes them one `flexsuite.flexibility.EpisodeDraws`, given to the
 # factories that take a ``draws`` argument.
 SPRING_DRAW_KWARGS = ("flex_range", "period_range", "damping_ratio_range")
@@ -114,6 +119,16 @@ def registered(domain_name: str, domain) -> Iterator[None]:
         unregister(domain_name)
 
 
+def ladder(domain_name: str, version: object = TASKS_VERSION) -> tuple[FlexLevel, ...]:
+    """The flexibility levels 0..8 a domain's ``flex`` means in a tasks version (its ``ladder``, else
+    `flexsuite.levels.LEVELS`); ValueError for an unknown domain or version, naming the valid ones."""
+    if domain_name not in _DOMAINS:
+        raise ValueError(f"unknown domain {domain_name!r}; valid domains are {list(_DOMAINS)}.")
+    version = check_version(version)
+    own = getattr(_DOMAINS[domain_name], "ladder", None)
+    return LEVELS if own is None else own(version)
+
+
 def mi_task(domain_name: str) -> str:
     """The task the information analysis samples for a domain: its ``MI_TASK``, else its first task.
 
@@ -147,7 +162,9 @@ def load(
     unknown = sorted(set(kwargs) - set(TASK_KWARGS))
     if unknown:
         raise ValueError(f"unknown task_kwargs {unknown}; valid task_kwargs are {list(TASK_KWARGS)}.")
-    level, draws = episode_draws(kwargs.get("flex"), **{k: kwargs[k] for k in SPRING_DRAW_KWARGS if k in kwargs})
+    version = check_version(kwargs.get("version", TASKS_VERSION))
+    level, draws = episode_draws(kwargs.get("flex"), **{k: kwargs[k] for k in SPRING_DRAW_KWARGS if k in kwargs},
+                                 levels=ladder(domain_name, version))
     sensors = kwargs.get("sensors", DEFAULT_SENSORS)
     groups_for(sensors)  # validates
     random = check_random(kwargs.get("random"))
@@ -163,6 +180,11 @@ def load(
     specific = {name: value for name, value in specific.items() if name not in SPRING_DRAW_KWARGS}
     if draws is not None:
         specific["draws"] = draws
+    if "version" in inspect.signature(factory).parameters:
+        specific["version"] = version
+    elif version != TASKS_VERSION:
+        raise ValueError(f"{domain_name}/{task_name} has one version only (its factory takes no version); "
+                         f"leave version out or give {TASKS_VERSION}.")
     return factory(level, sensors, random=random, environment_kwargs=environment_kwargs, **specific)
 
 

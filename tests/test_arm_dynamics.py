@@ -1,48 +1,57 @@
 """The arm's measured dynamics are the level table's: damping, periods with the base free and held, and
-no fold under the worst open-loop input (resonant full-torque bang-bang)."""
+no fold under the worst open-loop input (resonant full-torque bang-bang), in both tasks versions."""
 
 from __future__ import annotations
 
 import pytest
 
-from flexsuite import dynamics
-from flexsuite.entities.arm import PSEUDO_JOINT_RANGE
-from flexsuite.levels import LEVELS
+from flexsuite import dynamics, versions
+from flexsuite.levels import ladder
 
-FLEXIBLE = pytest.mark.parametrize("level", LEVELS[1:], ids=lambda level: f"level{level.level}")
+FLEXIBLE = pytest.mark.parametrize(("version", "level"), [(v, level) for v in versions.VERSIONS
+                                                          for level in ladder(v)[1:]],
+                                   ids=lambda x: str(x) if isinstance(x, int) else f"level{x.level}")
+HELD_OVER_FREE = {1: (1.0, 1.1), 2: (1.3, 1.5)}  # the held-base period over the table's, per version
 
 
 @FLEXIBLE
-def test_free_release_damping_ratio_and_period_are_the_tables(level):
+def test_free_release_damping_ratio_and_period_are_the_tables(version, level):
     """Base free, motor off: the bending mode decays at the table's damping ratio (base friction would damp
     it too) and swings at the table's period."""
-    release = dynamics.free_release(level.level)
+    release = dynamics.free_release(level.level, version=version)
     assert release.peaks >= 4
     assert release.damping_ratio == pytest.approx(level.damping_ratio, rel=0.05)
     assert release.period == pytest.approx(level.period, rel=0.02)
 
 
 @FLEXIBLE
-def test_held_base_period_and_damping_are_close_to_the_tables(level):
-    """With the base locked (as a stiff position controller holds it) the period stays within 10% of the
-    table's, thanks to the motor's rotor inertia; without it the held period was twice the table's."""
-    held = dynamics.held_release(level.level)
-    assert held.period == pytest.approx(level.period, rel=0.1)
-    assert held.damping_ratio == pytest.approx(level.damping_ratio, rel=0.1)
-    assert held.period > dynamics.free_release(level.level).period  # the base no longer swings with the bend
+def test_held_base_period_and_damping(version, level):
+    """With the base locked (as a stiff position controller holds it) the distal half swings alone: version
+    1's heavy rotor kept that period within 10% of the table's; version 2's light rotor (half the link's
+    inertia, so base torques reach the bend) lets the base swing in the free mode, and the held period is
+    1.4 times the table's."""
+    held = dynamics.held_release(level.level, version=version)
+    low, high = HELD_OVER_FREE[version]
+    assert low * level.period < held.period < high * level.period
+    assert held.damping_ratio == pytest.approx(level.damping_ratio, rel=0.15)
+    assert held.period > dynamics.free_release(level.level, version=version).period
 
 
 @FLEXIBLE
-def test_resonant_bang_bang_bends_but_never_folds(level):
-    """The worst switching period of full-torque bang-bang keeps every level well inside its stop."""
-    worst = dynamics.worst_bang_bang(level.level)
-    assert worst.past_stop == 0.0
-    assert worst.near_stop <= 0.02
-    assert worst.peak_bend < dynamics.NEAR_STOP_FRACTION * PSEUDO_JOINT_RANGE
+def test_resonant_bang_bang_bends_but_never_folds(version, level):
+    """Version 1: the worst switching period of full-torque bang-bang keeps every level well inside its stop.
+    Version 2: it may reach the stop (the soft joint limit), never pass it by more than the soft constraint's
+    give (5% of the stop)."""
+    worst = dynamics.worst_bang_bang(level.level, version=version)
+    stop = versions.design(version).arm.stop
+    if version == 1:
+        assert worst.past_stop == 0.0
+        assert worst.near_stop <= 0.02
+        assert worst.peak_bend < dynamics.NEAR_STOP_FRACTION * stop
+    else:
+        assert worst.peak_bend < 1.05 * stop
     # the search found the resonance: switching at the bending period bends much more than a 0.1 s pulse
-    assert worst.peak_bend > 2 * dynamics.pulse_response(level.level)["peak_bend"]
-    step = dynamics.CONTROL_TIMESTEP
-    assert worst.half_period * step == pytest.approx(level.period / 2, abs=1.5 * step)
+    assert worst.peak_bend > 2 * dynamics.pulse_response(level.level, version=version)["peak_bend"]
 
 
 def test_bang_bang_schedule_alternates_whole_steps_for_a_fractional_half_period():

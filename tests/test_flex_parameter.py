@@ -14,8 +14,10 @@ from flexsuite import ant_dynamics, dynamics, flexibility, suite
 from flexsuite.entities.arm import HALF_LENGTH
 from flexsuite.levels import LEVELS
 
-# (model, rollout) fingerprints of the integer levels, recorded with the code before flexibility became a
-# parameter (MuJoCo 4.0.1): `_fingerprint` of seed 7 and 30 steps of the random actions below.
+# (model, rollout) fingerprints of the integer levels of tasks version 1, recorded with the code before
+# flexibility became a parameter (MuJoCo 4.0.1): `_fingerprint` of seed 7 and 30 steps of the random actions
+# below. Version 1 stays loadable (``version=1``) with exactly its models and trajectories; the ant is the
+# same in every version.
 INTEGER_LEVEL_FINGERPRINTS = {
     ("flex_reacher", "stay", 0): ("45c0026a2ac29a65", "338ad6182dbdf002"),
     ("flex_reacher", "stay", 1): ("d620b354f77f1c88", "43c4d5c6c18eb6b5"),
@@ -29,10 +31,10 @@ INTEGER_LEVEL_FINGERPRINTS = {
 }
 
 
-def _fingerprint(domain: str, task: str, flex, steps: int = 30) -> tuple[str, str]:
+def _fingerprint(domain: str, task: str, flex, steps: int = 30, version: int = 1) -> tuple[str, str]:
     """SHA-256 prefixes of the compiled model (MuJoCo's binary model file: every field) and of a rollout's
     qpos, qvel and rewards."""
-    env = suite.load(domain, task, task_kwargs=dict(flex=flex, random=7))
+    env = suite.load(domain, task, task_kwargs=dict(flex=flex, random=7, version=version))
     env.reset()
     model = env.physics.model.ptr
     buffer = np.zeros(mujoco.mj_sizeModel(model), np.uint8)
@@ -50,6 +52,17 @@ def _fingerprint(domain: str, task: str, flex, steps: int = 30) -> tuple[str, st
 def test_integer_levels_build_the_same_models_and_trajectories_as_before(domain, task, level):
     assert _fingerprint(domain, task, level) == INTEGER_LEVEL_FINGERPRINTS[(domain, task, level)]
     assert _fingerprint(domain, task, float(level)) == INTEGER_LEVEL_FINGERPRINTS[(domain, task, level)]
+
+
+@pytest.mark.parametrize("level", [0, 8])
+def test_the_ant_is_the_same_in_every_tasks_version(level):
+    assert _fingerprint("flex_ant", "walk", level, version=2) == _fingerprint("flex_ant", "walk", level, version=1)
+
+
+@pytest.mark.parametrize("task", ["stay", "throw"])
+def test_version_2_is_another_arm(task):
+    domain = "flex_reacher" if task == "stay" else "flex_thrower"
+    assert _fingerprint(domain, task, 8, version=2)[0] != _fingerprint(domain, task, 8, version=1)[0]
 
 
 def test_integer_levels_resolve_to_the_table_itself():

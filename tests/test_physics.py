@@ -8,16 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from flexsuite import suite
+from flexsuite import suite, versions
 from flexsuite.dynamics import pulse_response, worst_bang_bang
-from flexsuite.levels import LEVELS, VALID_LEVELS
+from flexsuite.levels import VALID_LEVELS, ladder
 from flexsuite.report import compiled_arm_spring
 from tests.helpers import bang_bang_actions, make, random_actions, rollout, warning_counts
 
 
-@pytest.mark.parametrize("level", LEVELS[1:], ids=lambda level: f"level{level.level}")
-def test_compiled_spring_has_the_table_period(level):
-    spring = compiled_arm_spring(level)
+@pytest.mark.parametrize(("version", "level"), [(v, level) for v in versions.VERSIONS for level in ladder(v)[1:]])
+def test_compiled_spring_has_the_table_period(version, level):
+    spring = compiled_arm_spring(level, version)
     assert spring.period == pytest.approx(level.period, rel=1e-6)
     # MuJoCo's springdamper convention: b = 2 I / timeconst
     assert spring.damping == pytest.approx(2 * spring.inertia / level.time_constant, rel=1e-6)
@@ -31,8 +31,8 @@ def test_level_zero_has_no_pseudo_joint():
     assert make("flex_reacher", "stay", flex=1).physics.model.njnt == 2
 
 
-def test_tip_deflection_under_a_torque_pulse_grows_with_the_level():
-    responses = [pulse_response(level) for level in VALID_LEVELS]
+def test_tip_deflection_under_a_torque_pulse_grows_with_the_level_version_1():
+    responses = [pulse_response(level, version=1) for level in VALID_LEVELS]
     deflections = [r["peak_tip_deflection"] for r in responses]
     bends = [r["peak_bend"] for r in responses]
     assert deflections[0] < 1e-12 and bends[0] == 0.0

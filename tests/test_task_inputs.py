@@ -86,7 +86,7 @@ def test_no_regression_recovers_the_bend_from_the_goal_inputs(domain, task):
     """A nearest-neighbour regression of the bend on the goal-variant observation (base angle, velocity,
     goal or puck in the base frame) does no better than guessing the mean; the same regression does far
     better as soon as one input carries the bend (control)."""
-    obs, bends, _ = leak.random_rollout(domain, task, 8, "goal", episodes=10, seed=0)
+    obs, bends, *_ = leak.random_rollout(domain, task, 8, "goal", episodes=10, seed=0)
     features = np.concatenate(list(obs.values()), axis=1)
     train = np.arange(len(bends)) < len(bends) // 2
     spread = float(np.std(bends[~train]))

@@ -32,6 +32,7 @@ from analysis.experiments.definitions import (
     get_experiment,
     get_scale,
 )
+from flexsuite.versions import UNVERSIONED
 
 VERSION_CHARS = 10
 InformationCell = tuple[str, str, int]  # (robot, the task its rollouts sample, level)
@@ -137,8 +138,11 @@ def information_cells(experiment: Experiment, scale: Scale) -> tuple[Information
 
 def versioned_config(cfg: Config) -> dict:
     """What a version hashes of a run's Config: every field, less the optional ones left at None (a feature
-    added later and not used changes no version: agents.config.OPTIONAL_FIELDS)."""
-    return {k: v for k, v in cfg.to_dict().items() if not (k in OPTIONAL_FIELDS and v is None)}
+    added later and not used changes no version: agents.config.OPTIONAL_FIELDS) and less the tasks version
+    where it is 1 (so the hashes of results measured before versions existed stay theirs, while every
+    version-2 experiment hashes differently from its version-1 twin)."""
+    return {k: v for k, v in cfg.to_dict().items()
+            if not (k in OPTIONAL_FIELDS and v is None) and not (k == "tasks_version" and v == UNVERSIONED)}
 
 
 def _hash(content: dict) -> str:

@@ -113,18 +113,20 @@ class ReacherAdapter(TaskAdapter):
 
 
 class ThrowerAdapter(TaskAdapter):
-    """`throw`: the puck's start per simulation."""
+    """`throw`: the puck's start and the success distance per simulation."""
 
     robot_readers = arm.READERS
-    EPISODE_VALUES = ("puck_start",)
+    EPISODE_VALUES = ("puck_start", "success_displacement")
 
     def __init__(self, task: thrower.Thrower, n: int, observation_keys: tuple[str, ...]) -> None:
         super().__init__(task, n, observation_keys)
         self.puck_body = task.puck.body_id
         self.puck_start = np.zeros((n, 3))
+        self.success_displacement = np.zeros(n)
 
     def capture(self, row: int, task: thrower.Thrower, physics) -> None:
         self.puck_start[row] = task.puck_start(physics)
+        self.success_displacement[row] = task.success_displacement
 
     def observation(self, data: Fields) -> dict[str, np.ndarray]:
         position = puck.position_of(data, self.puck_body)
@@ -141,7 +143,7 @@ class ThrowerAdapter(TaskAdapter):
         return rewards.thrower_reward(action, self._displacement(data), last_step)
 
     def success(self, data: Fields) -> np.ndarray:
-        return thrower.throw_success(self._displacement(data))
+        return thrower.throw_success(self._displacement(data), self.success_displacement)
 
     def diagnostics(self, data: Fields) -> dict[str, np.ndarray]:
         return thrower.thrower_diagnostics(data, self.ids, self.puck_body, self.puck_start)

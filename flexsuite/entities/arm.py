@@ -1,21 +1,17 @@
 """`FlexArm`: a planar single-link arm with a hidden passive spring pseudo-joint in the middle of its link.
 
-Geometry (metres): the link is 0.2 m long, two capsules of radius 0.01 m meeting at 0.1 m, lying in the
-horizontal plane (gravity along -z does not load the spring). A torque motor drives the base hinge (axis z)
-with ``ctrl`` in [-1, 1] and gear `MOTOR_GEAR` N m. At flexibility levels 1..8 the distal half hangs on a
-passive hinge (the pseudo-joint) with the spring of `flexsuite.levels`; at level 0 the distal half is welded
-(no pseudo-joint in the model). The pseudo-joint is never observed.
+Geometry (metres): the link is 0.2 m long, two capsules of radius 0.01 m meeting at 0.1 m (0.071 kg in all,
+density 1000 kg/m^3), lying in the horizontal plane (gravity along -z does not load the spring). A torque
+motor drives the base hinge (axis z) with ``ctrl`` in [-1, 1]. At flexibility levels 1..8 the distal half
+hangs on a passive hinge (the pseudo-joint) with the spring of `flexsuite.levels`; at level 0 the distal half
+is welded (no pseudo-joint in the model). The pseudo-joint is never observed.
 
-The motor (ours) is frictionless with a rotor inertia: base damping 0 and armature `BASE_ARMATURE`.
-* Base damping would also damp the bending mode (the base swings in it): at 1e-3 N m s/rad it raised the
-  measured damping ratio of a free release from the table's 0.1 to 0.15 (level 1) and 0.32 (level 8), so
-  the floppy arm stopped vibrating by itself. With none, the measured ratio is the table's (docs/tasks.md).
-* The rotor inertia (5 times the link's, about 1e-3 kg m^2) makes the base nearly still in the bending mode:
-  MuJoCo's effective inertia of the pseudo-joint (``dof_invweight0``, from which ``springdamper`` sizes the
-  spring) is then close to the held-base one, so the table's period holds whether the base is free (motor
-  off) or held by a stiff controller (within 7%; without a rotor the held period was 2.02 times the table's).
-  It also lets the gear be large enough to throw the puck about a metre while resonant bang-bang, the
-  worst open-loop input, still bends the floppiest level to no more than about 0.7 rad of its 1 rad stop.
+The motor's gear, its rotor inertia (armature), the spring ladder and the pseudo-joint's soft stop are a
+tasks version's `flexsuite.versions.ArmDesign` (docs/tasks.md says how each was chosen). The motor (ours) is
+frictionless: base damping 0. Base damping would also damp the bending mode (the base swings in it): at
+1e-3 N m s/rad it raised the measured damping ratio of a free release from 0.1 to 0.15 (level 1) and 0.32
+(level 8) on version 1, so the floppy arm stopped vibrating by itself. With none, the measured ratio is the
+table's (docs/tasks.md).
 """
 
 from __future__ import annotations
@@ -26,7 +22,7 @@ import numpy as np
 from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
 
-from flexsuite import flexibility
+from flexsuite import flexibility, versions
 from flexsuite.drawables import Drawable
 from flexsuite.levels import FlexLevel
 from flexsuite.tasks import observations
@@ -34,10 +30,7 @@ from flexsuite.tasks import observations
 LINK_LENGTH = 0.2  # metres, base to tip
 HALF_LENGTH = LINK_LENGTH / 2
 LINK_RADIUS = 0.01  # metres
-MOTOR_GEAR = 0.04  # N m of base torque at ctrl = 1
 BASE_DAMPING = 0.0  # N m s / rad on the base hinge: a frictionless motor (see the module docstring)
-BASE_ARMATURE = 5e-3  # kg m^2 of motor rotor inertia on the base hinge (reflected through the gearbox)
-PSEUDO_JOINT_RANGE = 1.0  # radians; a soft physical stop past the largest bend of resonant bang-bang
 ARM_COLLISION_BITS = 2  # collides with free objects (bits 1|2), not with the floor (bit 1)
 SEGMENT_COLOURS = ((0.85, 0.45, 0.1, 1.0), (0.1, 0.55, 0.85, 1.0))  # proximal, distal
 # Colours (RGBA, 0..1) a recording draws what the model does not colour itself in.
@@ -146,6 +139,8 @@ class FlexArm(composer.Entity):
 
     With ``payload=True`` the tip carries a point mass (`set_payload`): a body at the tip without geoms, of
     mass 0 when compiled (so ``springdamper`` sizes the spring for the bare arm) and written per episode.
+    `design` (`flexsuite.versions.ArmDesign`, default the current tasks version's) gives the motor, the rotor
+    and the stop; the spring is `level`'s.
     """
 
     # The model fields `set_spring` and `set_payload` write (per episode, without recompiling).
@@ -153,14 +148,16 @@ class FlexArm(composer.Entity):
     FLEXIBILITY_KEYS: ClassVar[tuple[str, ...]] = ("period", "damping_ratio", "stiffness", "damping", "payload")
 
     def _build(self, level: FlexLevel, name: str = "arm", mount_height: float = LINK_RADIUS,
-               payload: bool = False) -> None:
+               payload: bool = False, design: versions.ArmDesign | None = None) -> None:
+        design = versions.design().arm if design is None else design
         self._level = level
+        self._design = design
         root = mjcf.RootElement(model=name)
         root.compiler.angle = "radian"
         self._mjcf_root = root
         link = root.worldbody.add("body", name="proximal", pos=(0, 0, mount_height))
         self._base_joint = link.add("joint", name="base", type="hinge", axis=(0, 0, 1), damping=BASE_DAMPING,
-                                    armature=BASE_ARMATURE)
+                                    armature=design.base_armature)
         collision = dict(contype=ARM_COLLISION_BITS, conaffinity=ARM_COLLISION_BITS)
         link.add("geom", name="proximal", type="capsule", fromto=(0, 0, 0, HALF_LENGTH, 0, 0),
                  size=(LINK_RADIUS,), rgba=SEGMENT_COLOURS[0], **collision)
@@ -170,7 +167,7 @@ class FlexArm(composer.Entity):
         if not level.rigid:
             self._pseudo_joint = distal.add(
                 "joint", name="pseudo", type="hinge", axis=(0, 0, 1), springdamper=level.springdamper(),
-                limited=True, range=(-PSEUDO_JOINT_RANGE, PSEUDO_JOINT_RANGE), solreflimit=(0.02, 1.0),
+                limited=True, range=(-design.stop, design.stop), solreflimit=(design.stop_timeconst, 1.0),
             )
         distal.add("geom", name="distal", type="capsule", fromto=(0, 0, 0, HALF_LENGTH, 0, 0),
                    size=(LINK_RADIUS,), rgba=SEGMENT_COLOURS[1], **collision)
@@ -183,7 +180,7 @@ class FlexArm(composer.Entity):
         root.sensor.add("accelerometer", name="tip_accelerometer", site=self._tip_site)
         root.sensor.add("gyro", name="tip_gyro", site=self._tip_site)
         self._actuator = root.actuator.add(
-            "motor", name="base", joint=self._base_joint, gear=(MOTOR_GEAR,), ctrllimited=True,
+            "motor", name="base", joint=self._base_joint, gear=(design.motor_gear,), ctrllimited=True,
             ctrlrange=(-1.0, 1.0),
         )
 
@@ -197,6 +194,11 @@ class FlexArm(composer.Entity):
     @property
     def level(self) -> FlexLevel:
         return self._level
+
+    @property
+    def design(self) -> versions.ArmDesign:
+        """The motor, rotor, ladder and stop this arm was built with (`flexsuite.versions.ArmDesign`)."""
+        return self._design
 
     @property
     def base_joint(self) -> mjcf.Element:

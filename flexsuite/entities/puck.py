@@ -10,7 +10,7 @@ from flexsuite.drawables import Drawable
 PUCK_RADIUS = 0.02  # metres
 PUCK_HALF_HEIGHT = 0.01  # metres
 PUCK_MASS = 0.02  # kg
-PUCK_SLIDING_FRICTION = 0.1  # a smooth puck; priority=1 makes its friction win over the floor's
+PUCK_SLIDING_FRICTION = 0.1  # version 1's smooth puck; priority=1 makes its friction win over the floor's
 PUCK_COLOUR = (0.9, 0.8, 0.1, 1.0)
 START_COLOUR = (0.9, 0.8, 0.1, 0.35)  # where the puck started
 PATH_COLOUR = (0.9, 0.8, 0.1, 0.6)  # the puck's path over an episode
@@ -19,13 +19,13 @@ PATH_COLOUR = (0.9, 0.8, 0.1, 0.6)  # the puck's path over an episode
 class Puck(composer.Entity):
     """A puck that collides with the floor and the arm (collision bits 1|2)."""
 
-    def _build(self, name: str = "puck") -> None:
+    def _build(self, name: str = "puck", sliding_friction: float = PUCK_SLIDING_FRICTION) -> None:
         self._mjcf_root = mjcf.RootElement(model=name)
         self._mjcf_root.compiler.angle = "radian"
         body = self._mjcf_root.worldbody.add("body", name="puck")
         self._geom = body.add(
             "geom", name="puck", type="cylinder", size=(PUCK_RADIUS, PUCK_HALF_HEIGHT), mass=PUCK_MASS,
-            friction=(PUCK_SLIDING_FRICTION, 0.005, 0.0001), contype=3, conaffinity=3, priority=1,
+            friction=(sliding_friction, 0.005, 0.0001), contype=3, conaffinity=3, priority=1,
             rgba=PUCK_COLOUR,
         )
         self._body = body

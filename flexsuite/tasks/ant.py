@@ -43,6 +43,7 @@ from flexsuite.flexibility import EpisodeDraws
 from flexsuite.levels import FlexLevel
 from flexsuite.tasks import observations, rewards
 from flexsuite.tasks.base import FlexTask
+from flexsuite.versions import TASKS_VERSION
 
 SUITE = containers.TaggedTasks()
 MI_TASK = "walk"  # the task the information analysis samples
@@ -123,7 +124,7 @@ class Walk(FlexTask):
     OUTCOMES = ("forward_progress",)  # the episode's result, metres
 
     def __init__(self, level: FlexLevel, sensors: str, terminate_when_unhealthy: bool = True,
-                 draws: EpisodeDraws | None = None) -> None:
+                 draws: EpisodeDraws | None = None, version: int = TASKS_VERSION) -> None:
         self._terminate_when_unhealthy = check_terminate_when_unhealthy(terminate_when_unhealthy)
         self._arena = FlexArena(floor_size=FLOOR_SIZE)
         self._robot = FlexAnt(level)
@@ -131,7 +132,7 @@ class Walk(FlexTask):
         self._root_joint = mjcf.get_frame_freejoint(self._robot.mjcf_model)
         self._start_x = 0.0
         self._x_before_step = 0.0
-        super().__init__(sensors, control_timestep=CONTROL_TIMESTEP, draws=draws)
+        super().__init__(sensors, control_timestep=CONTROL_TIMESTEP, draws=draws, version=version)
         self._set_task_observables({name: observable.Generic(self._reader(reader))
                                     for name, reader in OBSERVATIONS.items()})
 
@@ -250,7 +251,10 @@ class Walk(FlexTask):
 
 @SUITE.add("benchmarking")
 def walk(level: FlexLevel, sensors: str, random=None, environment_kwargs=None,
-         terminate_when_unhealthy: bool = True, draws: EpisodeDraws | None = None) -> composer.Environment:
+         terminate_when_unhealthy: bool = True, draws: EpisodeDraws | None = None,
+         version: int = TASKS_VERSION) -> composer.Environment:
     """Walk along +x: forward velocity minus energy and contact costs plus a healthy bonus; 200 steps, or
-    until the ant is unhealthy (lying on its torso, flipped) if `terminate_when_unhealthy` (default)."""
-    return make_environment(Walk(level, sensors, terminate_when_unhealthy, draws), random, environment_kwargs)
+    until the ant is unhealthy (lying on its torso, flipped) if `terminate_when_unhealthy` (default). The ant
+    is the same in every tasks version (its own ladder)."""
+    return make_environment(Walk(level, sensors, terminate_when_unhealthy, draws, version=version), random,
+                            environment_kwargs)

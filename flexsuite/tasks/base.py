@@ -23,7 +23,7 @@ import numpy as np
 from dm_control import composer
 from dm_control.composer.observation import observable
 
-from flexsuite import flexibility
+from flexsuite import flexibility, versions
 from flexsuite.drawables import Camera, Drawable, geom_drawables
 from flexsuite.flexibility import EpisodeDraws
 from flexsuite.sensors import groups_for
@@ -53,6 +53,7 @@ class FlexTask(composer.Task):
     Interface (everything about a task is declared here, in its own module):
 
     * ``robot`` (property): the robot entity (`FlexArm`, `FlexAnt`, ...); its ``level`` is the `FlexLevel`.
+    * ``version`` (property): the tasks version it was built to (`flexsuite.versions`).
     * ``flexibility(physics)``: the robot's current spring (and payload) read from the compiled model
       (`flexsuite.flexibility.UNITS`). With per-episode draws (`flexsuite.flexibility.EpisodeDraws`, given to
       the constructor) the episode's initialisation draws them first from its random state and writes them
@@ -86,9 +87,12 @@ class FlexTask(composer.Task):
     OUTCOMES: ClassVar[tuple[str, ...]] = ()  # scalar diagnostics that measure an episode's result
 
     def __init__(self, sensors: str, control_timestep: float = CONTROL_TIMESTEP,
-                 physics_timestep: float | None = None, draws: EpisodeDraws | None = None) -> None:
+                 physics_timestep: float | None = None, draws: EpisodeDraws | None = None,
+                 version: int = versions.TASKS_VERSION) -> None:
+        self._version = versions.check_version(version)
         self._sensors = sensors
         self._draws = draws
+        self._episode_level = None if draws is None else draws.fixed  # the spring of the current episode
         self._episode_parameters: dict[str, np.ndarray] = {}
         self._task_observables: dict[str, observable.Observable] = {}
         self._steps = 0
@@ -131,6 +135,11 @@ class FlexTask(composer.Task):
         return self._sensors
 
     @property
+    def version(self) -> int:
+        """The tasks version this task was built to (`flexsuite.versions`)."""
+        return self._version
+
+    @property
     def steps(self) -> int:
         """Control steps taken in the current episode."""
         return self._steps
@@ -153,7 +162,8 @@ class FlexTask(composer.Task):
         if draws is None:
             return
         if draws.draws_spring:
-            self._robot.set_spring(physics, draws.spring(random_state))
+            self._episode_level = draws.spring(random_state)
+            self._robot.set_spring(physics, self._episode_level)
         if draws.has_payload:
             self._robot.set_payload(physics, draws.payload_mass(random_state))
         # NaN for the spring of a rigid robot (no pseudo-joint), so every level has the same diagnostics.

@@ -15,11 +15,15 @@ from flexsuite.entities.arm import LINK_LENGTH
 from flexsuite.environment import make_environment
 from flexsuite.flexibility import EpisodeDraws, with_payload
 from flexsuite.levels import FlexLevel
+from flexsuite.levels import ladder as arm_ladder
 from flexsuite.sensors import DEFAULT_TASK_INPUTS, TIP, check_task_inputs
 from flexsuite.tasks import observations, rewards
 from flexsuite.tasks.base import FlexTask
+from flexsuite.versions import TASKS_VERSION, design
 
 SUITE = containers.TaggedTasks()
+# The flexibility levels of each tasks version (`flexsuite.suite.load` resolves ``flex`` on them).
+ladder = arm_ladder
 # The task the information analysis samples: the reacher's two tasks share the robot and the reward function
 # (the paper's Fig. 4 shows one column for both); "stay" always lasts 200 steps, so every episode can be
 # shuffled against another of equal length, while "reach" ends at the goal and leaves episodes of odd lengths.
@@ -93,10 +97,11 @@ class Reacher(FlexTask):
     OUTCOMES = ("tip_to_goal_distance",)  # the episode's result, metres
 
     def __init__(self, level: FlexLevel, sensors: str, terminate_at_goal: bool,
-                 task_inputs: str = DEFAULT_TASK_INPUTS, draws: EpisodeDraws | None = None) -> None:
+                 task_inputs: str = DEFAULT_TASK_INPUTS, draws: EpisodeDraws | None = None,
+                 version: int = TASKS_VERSION) -> None:
         self._task_inputs = check_task_inputs(task_inputs)
         self._arena = FlexArena()
-        self._robot = FlexArm(level, payload=draws is not None and draws.has_payload)
+        self._robot = FlexArm(level, payload=draws is not None and draws.has_payload, design=design(version).arm)
         self._arena.attach(self._robot)
         self._goal = self._arena.mjcf_model.worldbody.add(
             "site", name="goal", type="sphere", size=(rewards.GOAL_THRESHOLD,), rgba=(0.2, 0.8, 0.2, 0.3),
@@ -104,7 +109,7 @@ class Reacher(FlexTask):
         )
         self._goal_position = np.array([GOAL_RADIUS, 0.0, 0.0])  # until the first episode places it
         self._terminate_at_goal = terminate_at_goal
-        super().__init__(sensors, draws=draws)
+        super().__init__(sensors, draws=draws, version=version)
         if task_inputs == TIP:
             self._set_task_observables({"tip_to_goal": observable.Generic(self.tip_to_goal)})
         else:
@@ -188,22 +193,23 @@ class Reacher(FlexTask):
 
 
 # The arm factories take, besides the suite's arguments, ``draws`` (`flexsuite.flexibility.EpisodeDraws`: the
-# spring drawn per episode) and a tip ``payload`` (kg) or ``payload_range`` (kg, drawn per episode).
+# spring drawn per episode), a tip ``payload`` (kg) or ``payload_range`` (kg, drawn per episode) and the tasks
+# ``version`` (`flexsuite.versions`: the arm's motor, rotor, spring ladder and stop).
 @SUITE.add("benchmarking")
 def reach(level: FlexLevel, sensors: str, random=None, environment_kwargs=None,
           task_inputs: str = DEFAULT_TASK_INPUTS, draws: EpisodeDraws | None = None, payload: float | None = None,
-          payload_range: tuple[float, float] | None = None) -> composer.Environment:
+          payload_range: tuple[float, float] | None = None, version: int = TASKS_VERSION) -> composer.Environment:
     """Reach the goal as soon as possible; the episode ends (discount 0) on reaching it, else at 200 steps."""
     task = Reacher(level, sensors, terminate_at_goal=True, task_inputs=task_inputs,
-                   draws=with_payload(level, draws, payload, payload_range))
+                   draws=with_payload(level, draws, payload, payload_range), version=version)
     return make_environment(task, random, environment_kwargs)
 
 
 @SUITE.add("benchmarking")
 def stay(level: FlexLevel, sensors: str, random=None, environment_kwargs=None,
          task_inputs: str = DEFAULT_TASK_INPUTS, draws: EpisodeDraws | None = None, payload: float | None = None,
-         payload_range: tuple[float, float] | None = None) -> composer.Environment:
+         payload_range: tuple[float, float] | None = None, version: int = TASKS_VERSION) -> composer.Environment:
     """Reach the goal and stay there; episodes always last 200 steps."""
     task = Reacher(level, sensors, terminate_at_goal=False, task_inputs=task_inputs,
-                   draws=with_payload(level, draws, payload, payload_range))
+                   draws=with_payload(level, draws, payload, payload_range), version=version)
     return make_environment(task, random, environment_kwargs)

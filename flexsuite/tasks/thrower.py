@@ -1,4 +1,10 @@
-"""The `flex_thrower` domain: strike a puck so it slides as far as possible."""
+"""The `flex_thrower` domain: strike a puck so it slides as far as possible.
+
+Where the puck lies and what counts as a success are the tasks version's `flexsuite.versions.ThrowerDesign`:
+version 1 a fixed puck a quarter turn counter-clockwise from the arm's reference and success at 0.1 m;
+version 2 the puck's angle drawn every episode within +-0.5 rad of that quarter turn (so no fixed schedule
+of torques strikes every puck well: the arm must aim its back-swing), and success at 80% of the distance
+the level's best scripted throw reaches (`flexsuite.baselines`, docs/baselines.md)."""
 
 from __future__ import annotations
 
@@ -15,18 +21,49 @@ from flexsuite.entities.puck import PUCK_HALF_HEIGHT, position_of
 from flexsuite.environment import make_environment
 from flexsuite.flexibility import EpisodeDraws, with_payload
 from flexsuite.levels import FlexLevel
+from flexsuite.levels import ladder as arm_ladder
 from flexsuite.sensors import DEFAULT_TASK_INPUTS, TIP, check_task_inputs
 from flexsuite.tasks import observations, rewards
 from flexsuite.tasks.base import FlexTask
 from flexsuite.tasks.reacher import arm_camera, start_angle, target_in_base, tip_to_target
+from flexsuite.versions import TASKS_VERSION, ThrowerDesign, design
 
 SUITE = containers.TaggedTasks()
 MI_TASK = "throw"  # the task the information analysis samples
+ladder = arm_ladder  # the flexibility levels of each tasks version, as the reacher's
 
-# Ours (the paper says only "a fixed position"): a quarter turn counter-clockwise from the arm's reference,
-# under the distal half of the link, so a swing of about 1.4 rad reaches it.
+# Ours (the paper says only "a fixed position"): the centre of the puck's range, a quarter turn
+# counter-clockwise from the arm's reference, under the distal half of the link (`ThrowerDesign`).
 PUCK_START = np.array([0.0, 0.15, PUCK_HALF_HEIGHT])  # metres, relative to the arm's base
-SUCCESS_DISPLACEMENT = 0.1  # metres: ours, a throw that moves the puck at least this far "succeeds"
+
+
+def puck_position(thrower_design: ThrowerDesign, angle: float) -> np.ndarray:
+    """The puck's centre at `angle` radians about the base, metres relative to the base, shape (3,); rounded
+    to a picometre, so that a quarter turn lies exactly on the axis (version 1's `PUCK_START`)."""
+    horizontal = thrower_design.puck_distance * np.array([np.cos(angle), np.sin(angle)])
+    return np.array([*np.round(horizontal, 12), PUCK_HALF_HEIGHT])
+
+
+def puck_angle(thrower_design: ThrowerDesign, random_state: np.random.RandomState) -> float:
+    """The episode's puck angle, radians: uniform within the design's spread (no draw for a fixed puck, so a
+    fixed-puck version's episodes use the random state as they always did)."""
+    spread = thrower_design.puck_angle_spread
+    if spread == 0:
+        return thrower_design.puck_angle
+    return float(thrower_design.puck_angle + random_state.uniform(-spread, spread))
+
+
+def success_displacement(thrower_design: ThrowerDesign, level: FlexLevel, levels: tuple[FlexLevel, ...]) -> float:
+    """Metres the puck must travel at `level` for a success: the design's value at an integer level, linear
+    in the level between two, and for an explicit spring (``level.level`` None) the value at its period on
+    the ladder `levels` (log-period linear, clamped to levels 1..8)."""
+    table = np.asarray(thrower_design.success_displacements, dtype=float)
+    if level.rigid:
+        return float(table[0])
+    if level.level is not None:
+        return float(np.interp(level.level, np.arange(len(table)), table))
+    periods = np.log([entry.period for entry in levels[1:]])
+    return float(np.interp(np.log(level.period), periods, table[1:]))
 
 
 def horizontal_displacement(start: np.ndarray, now: np.ndarray) -> np.ndarray:
@@ -34,9 +71,9 @@ def horizontal_displacement(start: np.ndarray, now: np.ndarray) -> np.ndarray:
     return observations.planar_norm(observations.planar_offset(start, now))
 
 
-def throw_success(displacement: np.ndarray) -> np.ndarray:
-    """True where the puck moved at least `SUCCESS_DISPLACEMENT` metres (horizontal displacement)."""
-    return np.asarray(displacement) >= SUCCESS_DISPLACEMENT
+def throw_success(displacement: np.ndarray, threshold: np.ndarray) -> np.ndarray:
+    """True where the puck moved at least `threshold` metres (horizontal displacement; broadcasts)."""
+    return np.asarray(displacement) >= np.asarray(threshold)
 
 
 def thrower_diagnostics(data, ids: dict, puck_body: int, puck_start: np.ndarray) -> dict[str, np.ndarray]:
@@ -56,7 +93,8 @@ class Thrower(FlexTask):
     """Throw the puck: only the energy penalty per step, and at the last of 200 steps a reward of
     `rewards.THROW_REWARD_PER_METRE` per metre of horizontal puck displacement. ``task_inputs``
     (`flexsuite.sensors.TASK_INPUTS`): ``"tip"`` observes ``tip_to_puck`` (the paper's), ``"goal"``
-    observes ``puck_in_base`` (hides the bend)."""
+    observes ``puck_in_base`` (hides the bend). The puck's place and the success distance are the tasks
+    `version`'s (`flexsuite.versions.ThrowerDesign`; the module docstring)."""
 
     UNITS: ClassVar[dict[str, str]] = {  # the task's own diagnostics and observations
         "puck_position": "m", "puck_start_position": "m", "puck_displacement": "m", "tip_to_puck": "m",
@@ -65,15 +103,18 @@ class Thrower(FlexTask):
     OUTCOMES = ("puck_displacement",)  # the episode's result, metres
 
     def __init__(self, level: FlexLevel, sensors: str, task_inputs: str = DEFAULT_TASK_INPUTS,
-                 draws: EpisodeDraws | None = None) -> None:
+                 draws: EpisodeDraws | None = None, version: int = TASKS_VERSION) -> None:
         self._task_inputs = check_task_inputs(task_inputs)
+        self._design = design(version)
         self._arena = FlexArena()
-        self._robot = FlexArm(level, payload=draws is not None and draws.has_payload)
+        self._robot = FlexArm(level, payload=draws is not None and draws.has_payload, design=self._design.arm)
         self._arena.attach(self._robot)
-        self._puck = Puck()
+        self._puck = Puck(sliding_friction=self._design.thrower.puck_friction)
         self._arena.add_free_entity(self._puck)
-        self._puck_start = PUCK_START.copy()
-        super().__init__(sensors, draws=draws)
+        self._puck_start = puck_position(self._design.thrower, self._design.thrower.puck_angle)
+        self._levels = arm_ladder(version)
+        self._success_displacement = success_displacement(self._design.thrower, level, self._levels)
+        super().__init__(sensors, draws=draws, version=version)
         if task_inputs == TIP:
             self._set_task_observables({"tip_to_puck": observable.Generic(self.tip_to_puck)})
         else:
@@ -95,6 +136,11 @@ class Thrower(FlexTask):
         """Where the puck started this episode, metres, shape (3,)."""
         return np.array(self._puck_start)
 
+    @property
+    def success_displacement(self) -> float:
+        """Metres the puck must travel this episode for a success (`success_displacement`)."""
+        return self._success_displacement
+
     def tip_to_puck(self, physics) -> np.ndarray:
         """Puck minus tip in the horizontal plane, metres, shape (2,)."""
         return tip_to_target(physics.data, self._robot.indices, self._puck.position(physics))
@@ -109,8 +155,12 @@ class Thrower(FlexTask):
 
     def initialize_episode(self, physics, random_state) -> None:
         super().initialize_episode(physics, random_state)
+        if self._draws is not None and self._draws.draws_spring:  # the episode's spring sets the success distance
+            self._success_displacement = success_displacement(self._design.thrower, self._episode_level,
+                                                              self._levels)
         self._robot.set_state(physics, start_angle(random_state))
-        self._puck.set_pose(physics, position=PUCK_START, quaternion=np.array([1.0, 0.0, 0.0, 0.0]))
+        position = puck_position(self._design.thrower, puck_angle(self._design.thrower, random_state))
+        self._puck.set_pose(physics, position=position, quaternion=np.array([1.0, 0.0, 0.0, 0.0]))
         self._puck.set_velocity(physics, velocity=np.zeros(3), angular_velocity=np.zeros(3))
         physics.forward()
         self._puck_start = self._puck.position(physics)
@@ -119,7 +169,7 @@ class Thrower(FlexTask):
         return float(rewards.thrower_reward(self._last_action, self.puck_displacement(physics), self.last_step))
 
     def success(self, physics) -> bool:
-        return bool(throw_success(self.puck_displacement(physics)))
+        return bool(throw_success(self.puck_displacement(physics), self._success_displacement))
 
     def end_effector(self, physics) -> np.ndarray:
         """The puck's centre, metres, shape (1, 3) (`puck_end_effector`)."""
@@ -140,7 +190,8 @@ class Thrower(FlexTask):
 @SUITE.add("benchmarking")
 def throw(level: FlexLevel, sensors: str, random=None, environment_kwargs=None,
           task_inputs: str = DEFAULT_TASK_INPUTS, draws: EpisodeDraws | None = None, payload: float | None = None,
-          payload_range: tuple[float, float] | None = None) -> composer.Environment:
+          payload_range: tuple[float, float] | None = None, version: int = TASKS_VERSION) -> composer.Environment:
     """Strike the puck as far as possible; 200 steps; energy penalty per step, distance reward at the end."""
-    task = Thrower(level, sensors, task_inputs=task_inputs, draws=with_payload(level, draws, payload, payload_range))
+    task = Thrower(level, sensors, task_inputs=task_inputs, draws=with_payload(level, draws, payload, payload_range),
+                   version=version)
     return make_environment(task, random, environment_kwargs)
