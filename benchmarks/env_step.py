@@ -1,6 +1,7 @@
 """Control steps per second of every flexsuite task, beside dm_control's reacher and raw mj_step.
 
     python -m benchmarks.env_step [--steps 4000] [--repeats 5] [--randomise]
+    python -m benchmarks.env_step --versions [--steps 4000] [--repeats 5]
 
 For each task at levels 0 and 8 it measures, in the same run: the `dm_env` step time of the flexsuite task
 (random actions, resets included), the raw `mujoco.mj_step` time of one physics substep of the same model,
@@ -11,6 +12,8 @@ a flexsuite arm task is "dm_control's reacher step plus the raw cost of our extr
 Times are medians over `--repeats` repeats. ``--randomise`` adds a row per task, beside its fixed levels in the
 same run, for the spring drawn every episode (``flex_range=(1, 8)``, `RANDOMISED`) and, on the arm tasks, a tip
 payload drawn too (``payload_range``): the per-episode writes into the model's fields, what exp4 trains on.
+``--versions`` instead times every task at levels 0 and 8 in tasks version 1 and in the current version
+(`flexsuite.versions`), interleaved repeat by repeat, and prints the ratio of their step times.
 """
 
 from __future__ import annotations
@@ -80,13 +83,38 @@ def cpu_name() -> str:
     return platform.processor() or "unknown CPU"
 
 
+def versions_table(steps: int, repeats: int) -> None:
+    """Prints, per task and level 0 and 8, the control steps/s of tasks version 1 and of the current one and
+    the ratio of their step times (median of interleaved pairs, so a change of load moves both)."""
+    from flexsuite.versions import TASKS_VERSION
+
+    print(f"| task | level | version 1 steps/s | version {TASKS_VERSION} steps/s | step time, version {TASKS_VERSION}"
+          " / version 1 |")
+    print("|---|---|---|---|---|")
+    for domain, task in suite.ALL_TASKS:
+        for flex in (0, 8):
+            old, new = (suite.load(domain, task, task_kwargs=dict(flex=flex, random=0, version=v))
+                        for v in (1, TASKS_VERSION))
+            pairs = [(env_step_seconds(old, steps), env_step_seconds(new, steps)) for _ in range(repeats)]
+            t_old, t_new = (statistics.median(p[i] for p in pairs) for i in (0, 1))
+            ratio = statistics.median(p[1] / p[0] for p in pairs)
+            print(f"| {domain}/{task} | {flex} | {1 / t_old:,.0f} | {1 / t_new:,.0f} | {ratio:.2f} |", flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=4000)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--randomise", action="store_true",
                         help="also time each task with its spring (and the arm's payload) drawn every episode")
+    parser.add_argument("--versions", action="store_true",
+                        help="time tasks version 1 against the current version instead (levels 0 and 8)")
     args = parser.parse_args(argv)
+    if args.versions:
+        print(f"# {cpu_name()}, {os.cpu_count()} cores, mujoco {mujoco.__version__}, "
+              f"{time.strftime('%Y-%m-%d')}, steps={args.steps} repeats={args.repeats}")
+        versions_table(args.steps, args.repeats)
+        return 0
 
     reacher = dm_suite.load("reacher", "easy", task_kwargs={"random": 0})
     t_reacher = median_of(lambda: env_step_seconds(reacher, args.steps), args.repeats)

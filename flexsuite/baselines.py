@@ -66,8 +66,8 @@ PolicyFactory = Callable[[object, int, int], Policy]  # (environment, level, see
 PD_GAINS: Mapping[int, Mapping[int, tuple[float, float]]] = {
     1: {0: (16.0, 4.0), 1: (16.0, 4.0), 2: (16.0, 4.0), 3: (16.0, 4.0), 4: (16.0, 4.0),
         5: (1.0, 0.5), 6: (1.0, 0.5), 7: (1.0, 0.5), 8: (1.0, 0.5)},
-    2: {0: (2.0, 0.5), 1: (2.0, 0.5), 2: (2.0, 0.5), 3: (2.0, 0.5), 4: (2.0, 0.5),
-        5: (2.0, 0.5), 6: (2.0, 0.5), 7: (2.0, 0.5), 8: (1.0, 0.5)},
+    2: {0: (2.0, 0.5), 1: (8.0, 2.0), 2: (1.0, 0.5), 3: (1.0, 0.5), 4: (1.0, 0.5),
+        5: (1.0, 0.5), 6: (1.0, 0.5), 7: (1.0, 0.5), 8: (1.0, 0.5)},
 }
 PD_GRID = {"kp": (0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0), "kd": (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)}
 TUNE_EPISODES = {1: 5, 2: 20}  # per tasks version
@@ -76,15 +76,17 @@ SEARCH_EPISODES = 2
 SEARCH_SEED_OFFSET = 1000  # the schedule search plays episodes of seed + this, not the scored ones
 # The aimed throw's search (version 2): margin (radians short of the puck where the back-swing stops) and
 # follow (control steps of full torque after the puck first moves).
-AIMED_SEARCH = {"margin": (0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.2, 1.4), "follow": (0, 5, 10, 20, 200)}
-SWITCH_SEARCH = {"steps": tuple(range(2, 41, 2)), "first": (1.0, -1.0)}
-THROW_SEARCH_EPISODES = 10  # the aimed throw and the single switch (the puck's angle is drawn per episode)
+AIMED_SEARCH = {"margin": (0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.2), "follow": (0, 5, 200)}
+SWITCH_SEARCH = {"steps": tuple(range(4, 41, 4)), "first": (1.0, -1.0)}
+THROW_SEARCH_EPISODES = 8  # the aimed throw and the single switch (the puck's angle is drawn per episode)
 # Per level (version 2), found by `best_aimed_throw` and `best_single_switch` (`flexsuite-baselines --tune`).
 AIMED_THROWS: Mapping[int, Mapping[int, tuple[float, int]]] = {
-    2: {level: (0.3, 200) for level in VALID_LEVELS},
+    2: {0: (0.3, 5), 1: (0.6, 0), 2: (1.2, 0), 3: (1.2, 0), 4: (1.0, 0), 5: (1.0, 0), 6: (1.0, 0), 7: (0.6, 0),
+        8: (0.6, 0)},
 }
 SINGLE_SWITCHES: Mapping[int, Mapping[int, tuple[int, float]]] = {
-    2: {level: (26, -1.0) for level in VALID_LEVELS},
+    2: {0: (12, 1.0), 1: (12, 1.0), 2: (16, 1.0), 3: (4, 1.0), 4: (4, 1.0), 5: (24, -1.0), 6: (24, -1.0),
+        7: (8, 1.0), 8: (8, 1.0)},
 }
 MOVED = 0.002  # metres: the puck has been struck once it moved this far
 

@@ -13,10 +13,11 @@ from flexsuite import baselines
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.parametrize("version", [1, 2])
 @pytest.mark.parametrize("level", [0, 8])
-def test_pd_stay_beats_random_and_zero(level):
-    scores = baselines.reference_scores("flex_reacher", "stay", level, episodes=5, seed=0)
-    assert set(scores) == {"zero", "random", "pd"}
+def test_pd_stay_beats_random_and_zero(level, version):
+    scores = baselines.reference_scores("flex_reacher", "stay", level, episodes=5, seed=0, version=version)
+    assert set(scores) == ({"zero", "random", "pd"} if version == 1 else {"zero", "random", "pd", "pd_rigid"})
     assert scores["pd"]["return"] > scores["random"]["return"] + 50
     assert scores["pd"]["return"] > scores["zero"]["return"] + 50
     assert scores["pd"]["success"] == 1.0 and scores["zero"]["success"] == 0.0
@@ -24,8 +25,9 @@ def test_pd_stay_beats_random_and_zero(level):
 
 
 @pytest.mark.parametrize("level", [0, 4, 8])
-def test_best_open_loop_throw_goes_further_than_30_cm(level):
-    scores = baselines.reference_scores("flex_thrower", "throw", level, episodes=3, seed=0)
+def test_best_open_loop_throw_goes_further_than_30_cm_in_version_1(level):
+    scores = baselines.reference_scores("flex_thrower", "throw", level, episodes=3, seed=0, version=1)
+    assert list(scores) == ["zero", "random", "open_loop_throw"]  # version 1's references, as they were
     assert scores["open_loop_throw"]["puck_displacement"] > 0.3
     assert scores["open_loop_throw"]["success"] == 1.0
     assert scores["open_loop_throw"]["return"] > scores["random"]["return"] + 20
@@ -39,8 +41,32 @@ def test_scores_are_seeded():
     assert baselines.reference_scores("flex_reacher", "reach", 3, episodes=2, seed=8) != first
 
 
-def test_pd_gains_cover_every_level_and_the_schedule_is_as_documented():
-    assert set(baselines.PD_GAINS) == set(range(9))
+def test_version_2s_thrower_references_come_in_order_with_the_aimed_throw_first():
+    names = list(baselines.BASELINES["flex_thrower", "throw"].for_version(2))
+    assert names[:3] == ["zero", "random", "aimed_throw"]  # the first scripted one is the task's reference
+    assert {"aimed_throw_level0", "single_switch", "push_minus", "push_plus", "open_loop_throw"} <= set(names)
+
+
+def test_the_aimed_throw_stops_its_back_swing_short_of_the_puck_and_strikes_it():
+    """Rigid arm, one episode: the base never turns past the puck's angle less the margin while swinging
+    back, then the puck moves."""
+    import math
+
+    from flexsuite import rollout
+
+    env = baselines._load("flex_thrower", "throw", 0, 3)
+    margin = baselines.AIMED_THROWS[2][0][0]
+    angles = []
+    result = rollout.run_episode(env, baselines.aimed_throw(env, margin, 5),
+                                 on_step=lambda ts, a: angles.append(env.task.arm.base_angle(env.physics)))
+    puck = env.task.puck_start(env.physics)
+    assert max(angles) < math.atan2(puck[1], puck[0])  # the back-swing stops short of the puck (no touch)
+    assert result.outcomes["puck_displacement"] > 0.3
+
+
+@pytest.mark.parametrize("version", [1, 2])
+def test_pd_gains_cover_every_level_and_the_schedule_is_as_documented(version):
+    assert set(baselines.PD_GAINS[version]) == set(range(9))
     schedule = baselines.throw_schedule(2, 3, steps=7)[:, 0].tolist()
     assert schedule == [1, 1, -1, -1, -1, 0, 0]
 
@@ -98,7 +124,15 @@ def test_every_task_has_references_and_each_row_carries_its_result_measure():
     assert set(baselines.BASELINES) == set(suite.ALL_TASKS)
     ant = baselines.reference_scores("flex_ant", "walk", 0, episodes=1, seed=0)
     assert set(ant) == {"zero", "random", "trot"}
-    assert set(ant["trot"]) == {"return", "return_std", "length", "forward_progress"}  # the ant has no success
+    assert set(ant["trot"]) == {"return", "return_std", "return_se", "length", "forward_progress"}  # no success
     assert ant["trot"]["forward_progress"] > 1.0 > abs(ant["zero"]["forward_progress"])
     row = baselines.table_rows("flex_ant", "walk", 0, 1, 0)[2]
     assert row.startswith("| flex_ant/walk | 0 | trot |") and "| - | forward_progress " in row
+
+
+@pytest.mark.slow
+def test_the_tables_are_what_the_tuners_find_at_level_0():
+    """`PD_GAINS`, `AIMED_THROWS` and `SINGLE_SWITCHES` of version 2 are the searches' results (minutes)."""
+    assert baselines.tune_pd_gains(0, version=2) == baselines.PD_GAINS[2][0]
+    assert baselines.best_aimed_throw(0, version=2) == baselines.AIMED_THROWS[2][0]
+    assert baselines.best_single_switch(0, version=2) == baselines.SINGLE_SWITCHES[2][0]

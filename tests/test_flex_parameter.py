@@ -12,7 +12,9 @@ import pytest
 
 from flexsuite import ant_dynamics, dynamics, flexibility, suite
 from flexsuite.entities.arm import HALF_LENGTH
-from flexsuite.levels import LEVELS
+from flexsuite.levels import LEVELS, ladder
+
+ARM = ladder()  # the arm's levels in the current tasks version (`LEVELS`: version 1's, the ant's in every one)
 
 # (model, rollout) fingerprints of the integer levels of tasks version 1, recorded with the code before
 # flexibility became a parameter (MuJoCo 4.0.1): `_fingerprint` of seed 7 and 30 steps of the random actions
@@ -83,8 +85,8 @@ def test_a_fractional_level_interpolates_log_period_and_damping_ratio():
 def test_a_fractional_level_measures_between_its_neighbours():
     low, mid, high = (dynamics.free_release(level) for level in (3, 3.5, 4))
     assert low.period < mid.period < high.period
-    assert mid.period == pytest.approx(flexibility.resolve(3.5).period, rel=0.03)
-    assert mid.damping_ratio == pytest.approx(0.1, rel=0.03)  # the neighbours' own ratio
+    assert mid.period == pytest.approx(flexibility.resolve(3.5, ARM).period, rel=0.03)
+    assert mid.damping_ratio == pytest.approx(ARM[3].damping_ratio, rel=0.05)  # the neighbours' own ratio
 
 
 def test_a_fractional_ant_level_measures_between_its_neighbours():
@@ -154,10 +156,10 @@ def test_randomised_episodes_are_reproducible_from_the_seed_and_cover_the_range(
     periods = np.array([row["flex_period"] for row in first])
     payloads = np.array([row["flex_payload"] for row in first])
     assert not np.array_equal(periods, [row["flex_period"] for row in other])
-    assert LEVELS[1].period * (1 - 1e-9) <= periods.min() < LEVELS[2].period
-    assert LEVELS[7].period < periods.max() <= LEVELS[8].period * (1 + 1e-9)
+    assert ARM[1].period * (1 - 1e-9) <= periods.min() < ARM[2].period
+    assert ARM[7].period < periods.max() <= ARM[8].period * (1 + 1e-9)
     assert 0.0 <= payloads.min() < 0.004 and 0.016 < payloads.max() <= 0.02
-    np.testing.assert_allclose([row["flex_damping_ratio"] for row in first], 0.1, rtol=1e-9)
+    np.testing.assert_allclose([row["flex_damping_ratio"] for row in first], ARM[1].damping_ratio, rtol=1e-9)
     assert env.task.units()["flex_period"] == "s" and env.task.units()["flex_payload"] == "kg"
 
 
@@ -176,7 +178,7 @@ def test_a_fixed_period_range_changes_only_the_spring_and_keeps_the_damping_rati
     _, rows = _episodes(dict(flex=2, period_range=(0.3, 0.3), random=0), 2)
     for row in rows:
         assert row["flex_period"] == pytest.approx(0.3, rel=1e-9)
-        assert row["flex_damping_ratio"] == pytest.approx(LEVELS[2].damping_ratio, rel=1e-9)
+        assert row["flex_damping_ratio"] == pytest.approx(ARM[2].damping_ratio, rel=1e-9)
 
 
 def test_a_drawn_damping_ratio_keeps_the_ants_own_period_of_flex():

@@ -18,6 +18,7 @@ exit status 2, with nothing written. docs/experiments.md describes the experimen
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 from collections.abc import Sequence
@@ -29,6 +30,7 @@ from analysis.experiments.definitions import EXPERIMENTS, SCALES
 from analysis.experiments.progress import RUN_TIME_NOTE, run_time_text
 from analysis.experiments.sweep import build_sweep
 from flexsuite.argtypes import bounded_int
+from flexsuite.versions import TASKS_VERSION, VERSIONS
 
 PROG = "flexsuite-experiment"
 DEFAULT_ROOT = Path("logs")
@@ -63,6 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
                          help=f"one of {', '.join(SCALES)} (default smoke)")
         sub.add_argument("--root", type=Path, default=DEFAULT_ROOT,
                          help="results root: <root>/<experiment>/<scale>-<version>/ (default logs)")
+        sub.add_argument("--tasks-version", type=int, choices=VERSIONS, default=TASKS_VERSION,
+                         help=f"the tasks version of the runs and references (default {TASKS_VERSION}; the "
+                              "committed laptop results are version 1's)")
         if name == "run":
             sub.add_argument("--address", default=None,
                              help="a running Ray cluster (host:port, ray://host:port, auto); default "
@@ -100,12 +105,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def body() -> int:
         args = build_parser().parse_args(args_list)
+        scale = dataclasses.replace(SCALES[args.scale], tasks_version=args.tasks_version)
         if args.command == "report":
             names = list(dict.fromkeys(args.experiment))  # a name given twice is reported once
-            for path in report.write_reports([build_sweep(n, args.scale) for n in names], args.root):
+            for path in report.write_reports([build_sweep(n, scale) for n in names], args.root):
                 print(path)
             return 0
-        sweep = build_sweep(args.experiment, args.scale)
+        sweep = build_sweep(args.experiment, scale)
         if args.command == "status":
             _print_status(sweep, args.root)
             return 0

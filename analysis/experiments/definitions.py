@@ -39,6 +39,7 @@ from collections.abc import Mapping
 
 from flexsuite.levels import VALID_LEVELS
 from flexsuite.sensors import SENSOR_SETS
+from flexsuite.versions import TASKS_VERSION
 
 Task = tuple[str, str]  # (domain, task)
 Variant = tuple[str, str]  # (sensors, task_inputs)
@@ -113,6 +114,9 @@ class Scale:
     about: str
     experiment_levels: Mapping[str, Mapping[Task, tuple[int, ...]]] = dataclasses.field(default_factory=dict)
     information: InformationSize | None = None
+    # The tasks version every run and reference of the scale is on (`flexsuite.versions`); the committed laptop
+    # results are version 1's (`flexsuite-experiment ... --tasks-version 1` reads them).
+    tasks_version: int = TASKS_VERSION
 
     @property
     def tasks(self) -> tuple[Task, ...]:

@@ -116,9 +116,9 @@ def _robustness_task(trained, key, run_dir, levels, episodes, seed, out, fail, a
     return _timed(work.robustness, run_dir, levels, episodes, seed, out)
 
 
-def _reference_task(key, cell, episodes, seed, out, fail, attempts_log):
+def _reference_task(key, cell, episodes, seed, out, fail, attempts_log, version):
     work.inject(key, fail, attempts_log)
-    return _timed(work.references, *cell, episodes, seed, out)
+    return _timed(work.references, *cell, episodes, seed, out, version)
 
 
 def _information_task(key, cell, size, seed, out, fail, attempts_log):
@@ -177,7 +177,7 @@ def _run(ray, sweep: Sweep, todo: list[Job], progress: Progress, failures: dict,
     for job in todo:
         if job.kind == "reference":
             ref = reference_task.remote(job.key, job.cell, scale.reference_episodes, REFERENCE_SEED,
-                                        str(job.result), fail, attempts_log)
+                                        str(job.result), fail, attempts_log, scale.tasks_version)
         elif job.kind == "information":
             ref = information_task.remote(job.key, job.cell, scale.information, INFORMATION_SEED, str(job.result),
                                           fail, attempts_log)

@@ -100,7 +100,8 @@ def run_config(scale: Scale, task: Task, level: int | None, sensors: str, task_i
     return make_config(budget.preset, suite="flexsuite", domain=task[0], task=task[1], **flex, sensors=sensors,
                        task_inputs=task_inputs, seed=seed, steps=budget.steps, eval_episodes=scale.eval_episodes,
                        eval_every_episodes=scale.eval_every_episodes,
-                       final_eval_episodes=scale.final_eval_episodes, **dict(budget.overrides))
+                       final_eval_episodes=scale.final_eval_episodes, tasks_version=scale.tasks_version,
+                       **dict(budget.overrides))
 
 
 def own_runs(experiment: Experiment, scale: Scale) -> tuple[RunSpec, ...]:
@@ -182,6 +183,8 @@ def build_sweep(experiment: str, scale: str | Scale) -> Sweep:
                               "episodes": sc.robustness_episodes, "seed": ROBUSTNESS_SEED},
                "references": {"cells": [list(c) for c in references], "episodes": sc.reference_episodes,
                               "seed": REFERENCE_SEED}}
+    if sc.tasks_version != UNVERSIONED:  # version 1's content (and so its hash) stays what it was
+        content["references"]["tasks_version"] = sc.tasks_version
     if information:
         size = {k: v for k, v in dataclasses.asdict(sc.information).items() if k != "reason"}
         content["information"] = {"cells": [list(c) for c in information], **size, "seed": INFORMATION_SEED}

@@ -19,6 +19,7 @@ from agents.trainer import Trainer
 from analysis.experiments.definitions import InformationSize
 from analysis.experiments.layout import read_json, write_json_atomic
 from flexsuite.baselines import reference_scores
+from flexsuite.versions import TASKS_VERSION
 
 # A run directory still locked by a trainer (one of a killed sweep's workers, not yet gone) is waited for
 # this long before the job fails (and is retried).
@@ -75,13 +76,14 @@ def robustness(run_dir: Path | str, levels: tuple[int, ...], episodes: int, seed
     return result
 
 
-def references(domain: str, task: str, level: int, episodes: int, seed: int, out: Path | str) -> dict:
-    """`flexsuite.baselines.reference_scores` of the task at `level`, written to `out`."""
+def references(domain: str, task: str, level: int, episodes: int, seed: int, out: Path | str,
+               version: int = TASKS_VERSION) -> dict:
+    """`flexsuite.baselines.reference_scores` of the task at `level` of tasks `version`, written to `out`."""
     out = Path(out)
     if out.exists():
         return read_json(out)
     result = {"domain": domain, "task": task, "level": level, "episodes": episodes, "seed": seed,
-              "scores": reference_scores(domain, task, level, episodes, seed)}
+              "tasks_version": version, "scores": reference_scores(domain, task, level, episodes, seed, version)}
     write_json_atomic(out, result)
     return result
 
