@@ -97,6 +97,13 @@ def test_goal_task_inputs_are_the_suites_bit_for_bit(task):
     run_side_by_side(task, "angles", steps=230, mix=([0, 8, 4], [1, 2, 3]), task_inputs="goal")
 
 
+@pytest.mark.parametrize("version", [1, 2])
+@pytest.mark.parametrize("task", ["stay", "throw"])
+def test_each_tasks_version_is_the_suites_bit_for_bit(task, version):
+    """A level means the tasks version's spring in a batch as in the suite (its ladder, not version 1's)."""
+    run_side_by_side(task, "angles", steps=230, mix=([0, 8, 4], [1, 2, 3]), version=version)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("task", ["reach", "stay", "throw", "walk"])
 def test_every_level_is_the_suites_bit_for_bit(task):

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from flexsuite import report
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
@@ -31,3 +33,15 @@ def test_baselines_doc_has_the_recomputed_rows_of_one_level():
     assert "Tasks version 2; 100 episodes per row, seed 0" in document
     for row in baselines.table_rows("flex_reacher", "reach", 8, episodes=100, seed=0):
         assert row in document, "docs/baselines.md is stale: run `flexsuite-baselines --write docs/baselines.md`"
+
+
+@pytest.mark.slow
+def test_tasks_doc_has_the_recomputed_control_effects_of_level_8():
+    """docs/tasks.md's control effects (`python -m flexsuite.report --effects --write`, an hour) hold level 8's
+    `stay` row as `flexsuite.control_effects` recomputes it on the documented 100 episodes (minutes)."""
+    from flexsuite import control_effects
+
+    document = (DOCS / "tasks.md").read_text(encoding="utf-8")
+    assert report.EFFECTS_START in document and report.EFFECTS_END in document
+    rows = control_effects.arm_effects("stay", (8,), episodes=report.EFFECTS_EPISODES)
+    assert control_effects.arm_markdown(rows, "stay").splitlines()[-1] in document

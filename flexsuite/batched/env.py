@@ -19,6 +19,7 @@ from flexsuite.levels import FlexLevel
 from flexsuite.seeding import check_random
 from flexsuite.sensors import constant_channels
 from flexsuite.tasks.base import discount, time_limit_reached
+from flexsuite.versions import TASKS_VERSION
 
 FIRST, MID, LAST = (int(t) for t in (dm_env.StepType.FIRST, dm_env.StepType.MID, dm_env.StepType.LAST))
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -234,7 +235,8 @@ class BatchedEnv:
         count = _simulation_count(flex, seeds, n)
         # Each simulation's compiled spring (`flexsuite.flexibility.resolve`); None: the suite's default (as
         # with flex_range, which draws the spring per episode).
-        levels = [None if spec is None else resolve(spec) for spec in (_as_list(flex) or [flex] * count)]
+        ladder = suite.ladder(domain, task_kwargs.get("version", TASKS_VERSION))  # the tasks version's levels
+        levels = [None if spec is None else resolve(spec, ladder) for spec in (_as_list(flex) or [flex] * count)]
         seed_list = _as_list(seeds)
         if seed_list is None:
             first = check_random(seeds)
