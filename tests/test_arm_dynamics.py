@@ -33,7 +33,8 @@ def test_held_base_period_and_damping(version, level):
     held = dynamics.held_release(level.level, version=version)
     low, high = HELD_OVER_FREE[version]
     assert low * level.period < held.period < high * level.period
-    assert held.damping_ratio == pytest.approx(level.damping_ratio, rel=0.15)
+    # the same damper on a larger inertia: zeta_held = zeta sqrt(I_free / I_held) = zeta T / T_held
+    assert held.damping_ratio == pytest.approx(level.damping_ratio * level.period / held.period, rel=0.1)
     assert held.period > dynamics.free_release(level.level, version=version).period
 
 
@@ -52,6 +53,9 @@ def test_resonant_bang_bang_bends_but_never_folds(version, level):
         assert worst.peak_bend < 1.05 * stop
     # the search found the resonance: switching at the bending period bends much more than a 0.1 s pulse
     assert worst.peak_bend > 2 * dynamics.pulse_response(level.level, version=version)["peak_bend"]
+    if version == 1:  # (version 2's stop bounds the bend before the resonance does)
+        step = dynamics.CONTROL_TIMESTEP
+        assert worst.half_period * step == pytest.approx(level.period / 2, abs=1.5 * step)
 
 
 def test_bang_bang_schedule_alternates_whole_steps_for_a_fractional_half_period():
