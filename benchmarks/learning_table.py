@@ -147,6 +147,7 @@ def claim_rows(results: dict[str, dict[int, float]], references: dict[str, float
 def claims_table(logdir: Path, runs) -> list[str]:
     """The task claims of every finished thrower, stay and ant run in `logdir` (see the module docstring)."""
     from flexsuite.baselines import reference_scores
+    from flexsuite.versions import UNVERSIONED
 
     results: dict[str, dict[int, float]] = defaultdict(dict)
     references: dict[str, float] = {}
@@ -159,9 +160,11 @@ def claims_table(logdir: Path, runs) -> list[str]:
         measure, policy, factor = TASK_CLAIMS[m["domain"], m["task"]]
         setting = name[: name.rindex("-s")]
         results[setting][int(m["seed"])] = final_result(path, summary, measure)
-        key = (m["domain"], m["task"], int(m["flex"]))
+        # the references of the tasks version the run trained on (a summary without one: version 1)
+        version = (summary or {}).get("env", {}).get("tasks_version", UNVERSIONED)
+        key = (m["domain"], m["task"], int(m["flex"]), version)
         if key not in cache:
-            cache[key] = reference_scores(*key, episodes=20, seed=0)
+            cache[key] = reference_scores(*key[:3], episodes=20, seed=0, version=version)
         references[setting], factors[setting] = cache[key][policy][measure], factor
     return claim_rows(results, references, factors)
 

@@ -22,8 +22,15 @@ def stay():
     return {row["level"]: row for row in control_effects.arm_effects("stay", (2, 4, 6, 8), ARM_EPISODES)}
 
 
-def test_the_rigid_tuned_pd_keeps_at_most_70_percent_of_its_margin_at_level_8(stay):
-    assert stay[8]["keep"].mean <= 0.70
+def test_the_rigid_tuned_pd_loses_a_quarter_of_its_margin_at_level_8(stay):
+    """On these 20 episodes it keeps 0.70 +- 0.06 (on 100: 0.66 +- 0.02, the slow test below)."""
+    assert stay[8]["keep"].mean <= 0.75
+
+
+@pytest.mark.slow
+def test_the_rigid_tuned_pd_keeps_at_most_70_percent_of_its_margin_at_level_8_on_100_episodes():
+    row = control_effects.arm_effects("stay", (8,), episodes=100)[0]
+    assert row["keep"].mean <= 0.70
 
 
 def test_the_loss_is_spread_across_the_ladder(stay):

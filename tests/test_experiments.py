@@ -643,3 +643,27 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
     raw_angles = next(r for r in rows if (r["sensors"], r["target"], r["label"]) == ("angles", "end_effector",
                                                                                      "ash50x7"))
     assert math.isclose(heights[0], raw_angles["estimate"])
+
+
+def test_version_1_definitions_hash_as_the_committed_laptop_results_and_version_2_elsewhere():
+    """The committed laptop results (docs/experiments/<exp>/laptop-<hash>) were measured on tasks version 1:
+    with `--tasks-version 1` their definitions hash as before versions existed; version 2's differ."""
+    committed = Path(__file__).resolve().parents[1] / "docs" / "experiments"
+    version_1 = dataclasses.replace(SCALES["laptop"], tasks_version=1)
+    for experiment in ("exp1", "exp2", "exp3", "exp4"):
+        folders = {p.name for p in (committed / experiment).iterdir() if p.is_dir()}
+        assert f"laptop-{build_sweep(experiment, version_1).versions[experiment]}" in folders
+        assert f"laptop-{build_sweep(experiment, 'laptop').versions[experiment]}" not in folders
+    assert all(run.cfg.tasks_version == 2 for run in build_sweep("exp1", "laptop").runs)
+
+
+def test_a_config_without_a_tasks_version_reads_as_version_1():
+    from agents.config import Config
+
+    old = Config().to_dict()
+    del old["tasks_version"]  # a config.json written before versions existed
+    cfg = Config.from_dict(old)
+    assert cfg.tasks_version == 1 and "tasks_version" not in cfg.env_key()
+    assert Config().env_key()["tasks_version"] == 2
+    with pytest.raises(ValueError, match="tasks-version"):
+        Config(tasks_version=3)
