@@ -104,10 +104,12 @@ DESIGNS: dict[int, TaskDesign] = {
         # random on `stay` (docs/tasks.md, `flexsuite.control_effects.equal_share_periods`).
         arm=ArmDesign(motor_gear=0.02, base_armature=5e-4, periods=(0.5, 0.59, 0.66, 0.73, 0.79, 0.84, 0.875, 0.92),
                       damping_ratio=0.02, stop=1.7, stop_timeconst=0.01),
-        # Success: 80% of the mean distance of the level's best scripted throw (`flexsuite.baselines.aimed_throw`,
-        # 100 episodes of seed 0: 0.953, 0.605, 0.505, 0.711, 0.786, 0.789, 0.769, 0.757, 0.780 m).
+        # Success: 80% of the mean distance of the level's best scripted throw, the best return among the
+        # scripted references of `flexsuite.baselines` (100 episodes of seed 0, docs/baselines.md): the aimed throw
+        # (0.953, -, -, 0.711, 0.786, 0.789, 0.769, 0.757, 0.780 m), at level 1 the open-loop schedule (0.827 m), at
+        # level 2 the single switch (0.716 m).
         thrower=ThrowerDesign(puck_distance=0.15, puck_angle=math.pi / 2, puck_angle_spread=0.5, puck_friction=0.3,
-                              success_displacements=(0.762, 0.484, 0.404, 0.569, 0.629, 0.631, 0.615, 0.606, 0.624)),
+                              success_displacements=(0.762, 0.662, 0.573, 0.569, 0.629, 0.631, 0.615, 0.606, 0.624)),
     ),
 }
 
