@@ -413,8 +413,9 @@ def table_markdown(tasks: Sequence[tuple[str, str]], levels: Sequence[int], epis
 
 def generated_block(tasks: Sequence[tuple[str, str]], levels: Sequence[int], episodes: int, seed: int,
                     version: int = TASKS_VERSION) -> str:
+    chosen = "" if list(tasks) == list(BASELINES) else " --tasks " + " ".join(f"{d}/{t}" for d, t in tasks)
     settings = (f"Tasks version {version}; {episodes} episodes per row, seed {seed} (every policy plays the same"
-                f" episodes); `flexsuite-baselines --version {version} --episodes {episodes} --seed {seed}`.")
+                f" episodes); `flexsuite-baselines --version {version}{chosen} --episodes {episodes} --seed {seed}`.")
     return "\n\n".join([GENERATED_START, settings, table_markdown(tasks, levels, episodes, seed, version),
                         GENERATED_END])
 
