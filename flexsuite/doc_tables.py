@@ -63,8 +63,10 @@ COLUMN_TOLERANCES: Mapping[str, Tolerance] = {
     "peak bend, bang-bang (rad)": Tolerance(0.12, "the ant's contacts, 200 control steps: ranges up to 0.056 rad"),
     "peak bend, trot (rad)": Tolerance(0.1, "the ant's contacts, 200 control steps: ranges up to 0.047 rad"),
     # "The bend in the arm tasks' inputs": the thrower's rows, a random policy and a puck at rest in contact.
-    "median error (rad)": Tolerance(5e-5, "the puck's resting contact: 2.9e-10 to 1.8e-5 rad (pinned: < 1e-3)",
-                                    rows=_PUCK_AT_REST),
+    # Every row: the thrower's from the puck's resting contact; the reacher's is rounding noise of the bend's
+    # closed-form roots (tasks version 2, level 8: 5.2e-16 to 5.6e-16 rad under nudged starts).
+    "median error (rad)": Tolerance(5e-5, "the puck's resting contact: 2.9e-10 to 1.8e-5 rad; the reacher's"
+                                    " roots: rounding noise, about 5e-16 rad (pinned: < 1e-3)"),
     "bend spread (rad)": Tolerance(0.012, "the puck's contacts under a random policy: ranges up to 0.006 rad",
                                    rows=_PUCK_AT_REST),
 }

@@ -1,6 +1,7 @@
 """Batched evaluation (agents.batched_eval, Policy.act_batch, flexsuite-eval --levels) against the one-episode
 dm_env path, bit for bit."""
 
+import dataclasses
 import json
 
 import jax
@@ -35,7 +36,8 @@ def _episode_by_episode(policy, cfg, level, episodes, seed):
     """The reference: episode k on its own suite.load(random=seed + k) environment, Policy.__call__ per step."""
     results = []
     for k in range(episodes):
-        env = suite.load(cfg.domain, cfg.task, task_kwargs=dict(flex=level, sensors=cfg.sensors, random=seed + k))
+        env = suite.load(cfg.domain, cfg.task, task_kwargs=dict(flex=level, sensors=cfg.sensors, random=seed + k,
+                                                                version=cfg.tasks_version))
         results.append(rollout.run_episode(env, rollout.observation_policy(policy)))
         env.close()
     return results
@@ -95,7 +97,10 @@ def test_flattener_batch_checks_the_rows():
     ("flex_ant", "walk", (0, 8), 2, 0),           # no success notion: None
 ])
 def test_batched_evaluation_equals_episode_by_episode(domain, task, levels, episodes, actor_seed):
+    """On tasks version 1, where these random actors end some reach episodes early and throw the puck past
+    its 0.1 m success (version 2's batch is the suite's too: tests/test_batched.py)."""
     policy, cfg = _random_policy(domain, task, seed=actor_seed)
+    cfg = dataclasses.replace(cfg, tasks_version=1)
     rows = _assert_same_as_episode_by_episode(policy, cfg, levels, episodes, seed=5)
     assert all(r.seed == 5 and len(r.returns) == episodes for r in rows)
     lengths = np.concatenate([r.lengths for r in rows])

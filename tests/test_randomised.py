@@ -4,6 +4,7 @@ the paired table and its summary) and exp4 end to end at scale ci on an embedded
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -75,17 +76,19 @@ def _levels_of_episodes(env, episodes: int) -> list[float]:
 
 
 def test_a_randomised_env_draws_a_level_every_episode_within_the_range_reproducibly():
+    from flexsuite import suite
     from flexsuite.flexibility import interpolate
 
     cfg = make_config(flex_range=(2, 6))
+    ladder = suite.ladder(cfg.domain, cfg.tasks_version)
     periods = _levels_of_episodes(envs.make_env(cfg, 11), 8)
     assert len(set(periods)) == 8  # a new spring every episode
-    assert all(interpolate(2).period <= p <= interpolate(6).period for p in periods)
+    assert all(interpolate(2, ladder).period <= p <= interpolate(6, ladder).period for p in periods)
     assert _levels_of_episodes(envs.make_env(cfg, 11), 8) == periods  # the seed reproduces them
     assert _levels_of_episodes(envs.make_env(cfg, 12), 8) != periods
     # a fixed level given (an evaluation at that level) overrides the draws
     fixed = _levels_of_episodes(envs.make_env(cfg, 11, flex=8), 3)
-    assert fixed == pytest.approx([interpolate(8).period] * 3, rel=1e-12)
+    assert fixed == pytest.approx([interpolate(8, ladder).period] * 3, rel=1e-12)
 
 
 def test_a_randomised_run_trains_and_evaluates_on_drawn_levels_and_evaluates_at_any_fixed_level(tmp_path):
@@ -113,7 +116,8 @@ def test_a_randomised_run_trains_and_evaluates_on_drawn_levels_and_evaluates_at_
 # ---- exp4: definition, versions, tables ---------------------------------------------------------------------------
 
 def test_exp4_trains_each_arm_task_once_per_seed_across_the_ladder_and_keeps_the_other_versions():
-    versions = {e: build_sweep(e, "laptop").version for e in ("exp1", "exp2", "exp3")}
+    version_1 = dataclasses.replace(SCALES["laptop"], tasks_version=1)  # the committed laptop results' tasks
+    versions = {e: build_sweep(e, version_1).version for e in ("exp1", "exp2", "exp3")}
     assert versions == {"exp1": "3b8e2d5032", "exp2": "d8b6d0dba2", "exp3": "bab331c8cd"}
     for scale in ("ci", "smoke", "laptop"):
         sweep = build_sweep("exp4", scale)
