@@ -545,8 +545,9 @@ def test_exp3_has_one_information_job_per_robot_and_level_and_exp1_exp2_keep_the
     assert [job.kind for job in layout.jobs(laptop, Path("r"))].count("information") == 2
     # exp1 and exp2 have none, and their laptop versions are those of the results already there
     assert build_sweep("exp1", "laptop").information == build_sweep("exp2", "laptop").information == ()
-    assert build_sweep("exp1", "laptop").version == "3b8e2d5032"
-    assert build_sweep("exp2", "laptop").version == "d8b6d0dba2"
+    version_1 = dataclasses.replace(SCALES["laptop"], tasks_version=1)  # the committed laptop results' tasks
+    assert build_sweep("exp1", version_1).version == "3b8e2d5032"
+    assert build_sweep("exp2", version_1).version == "d8b6d0dba2"
     # the size is part of exp3's version, not of exp1's
     before = {name: build_sweep(name, "ci").version for name in ("exp1", "exp3")}
     ci = SCALES["ci"]
