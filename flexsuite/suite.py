@@ -33,6 +33,7 @@ from collections.abc import Iterator, Mapping
 
 from dm_control import composer
 
+from flexsuite import stability
 from flexsuite.flexibility import check_payloads, episode_draws
 from flexsuite.levels import LEVELS, FlexLevel
 from flexsuite.seeding import check_random
@@ -150,8 +151,9 @@ def load(
 
     Raises:
       ValueError: for an unknown domain, task, task_kwargs key (or one that does not apply to the task),
-        flexibility level, sensor set, task inputs or ``random`` (`flexsuite.seeding.check_random`); the
-        message names the valid choices.
+        flexibility level, sensor set, task inputs or ``random`` (`flexsuite.seeding.check_random`), and for
+        a spring the physics timestep cannot integrate or a payload beyond the arm's bound
+        (`flexsuite.stability`); the message names the valid choices.
     """
     if domain_name not in _DOMAINS:
         raise ValueError(f"unknown domain {domain_name!r}; valid domains are {list(_DOMAINS)}.")
@@ -185,7 +187,15 @@ def load(
     elif version != TASKS_VERSION:
         raise ValueError(f"{domain_name}/{task_name} has one version only (its factory takes no version); "
                          f"leave version out or give {TASKS_VERSION}.")
-    return factory(level, sensors, random=random, environment_kwargs=environment_kwargs, **specific)
+    env = factory(level, sensors, random=random, environment_kwargs=environment_kwargs, **specific)
+    payloads = specific.get("payload"), specific.get("payload_range")
+    if level.level is None or draws is not None or payloads != (None, None):  # the user's own spring or payload
+        try:
+            stability.check_load(env, level, draws, *payloads)
+        except ValueError:
+            env.close()
+            raise
+    return env
 
 
 def valid_task_kwargs(domain_name: str, task_name: str) -> list[str]:
