@@ -328,7 +328,9 @@ def test_every_table_level_is_well_inside_the_integrable_springs(domain, task):
     ("flex_reacher", "stay", dict(flex=dict(period=0.005, damping_ratio=0.1)),
      ["period 0.005 s", "0.002 s timestep", "valid periods at this damping ratio are >= 0.00568"]),
     ("flex_reacher", "reach", dict(flex=dict(timeconst=0.004, dampratio=0.1)), [">= 0.00568"]),
-    ("flex_reacher", "stay", dict(flex=4, period_range=(0.003, 0.2)), ["period_range=(0.003, 0.2)", ">= 0.00568"]),
+    ("flex_reacher", "stay", dict(flex=4, period_range=(0.003, 0.2), version=1),  # version 1's damping ratio 0.1
+     ["period_range=(0.003, 0.2)", ">= 0.00568"]),
+    ("flex_reacher", "stay", dict(flex=4, period_range=(0.003, 0.2)), ["period_range=(0.003, 0.2)", ">= 0.00615"]),
     ("flex_reacher", "stay", dict(flex=dict(period=0.0058, damping_ratio=0.2), damping_ratio_range=(0.01, 0.2)),
      ["damping ratio 0.01", ">= 0.00622"]),
     ("flex_ant", "walk", dict(flex=dict(period=0.02, damping_ratio=0.1)), ["period 0.02 s", ">= 0.029"]),
