@@ -35,7 +35,9 @@ STEPS = 30
 ENV_SEED = 7
 ACTIONS_SEED = 0
 MODEL_RTOL = 1e-12  # measured rounding noise: about 4e-15 (16 ulps) between the ant's mirror-image legs
-RECORDED_TASK_KWARGS: dict = {}  # further `task_kwargs` of the recorded environments (none)
+# Further `task_kwargs` of the recorded environments: tasks version 1's, the tasks of the time (`flexsuite.versions`;
+# version 2's arm is another model, the ant is the same in every version).
+RECORDED_TASK_KWARGS: dict = {"version": 1}
 ROLLOUT_ATOL = 1e-9  # measured under 1-ulp nudged starts: 2.2e-16 (arm joints, rewards); a 1% change: >= 1e-5
 
 

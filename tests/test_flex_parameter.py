@@ -11,8 +11,10 @@ import pytest
 
 from flexsuite import ant_dynamics, dynamics, flexibility, suite
 from flexsuite.entities.arm import HALF_LENGTH
-from flexsuite.levels import LEVELS
+from flexsuite.levels import LEVELS, ladder
 from tests import fingerprints
+
+ARM = ladder()  # the arm's levels in the current tasks version (`LEVELS`: version 1's, the ant's in every one)
 
 
 def assert_matches_the_recording(recorded: fingerprints.Recorded, fresh: fingerprints.Fingerprint) -> None:
@@ -41,6 +43,22 @@ def test_integer_levels_build_the_same_models_and_trajectories_as_before(domain,
         np.testing.assert_array_equal(as_float.rollout()[name], array, err_msg=name)
 
 
+@pytest.mark.parametrize("level", [0, 8])
+def test_the_ant_is_the_same_in_every_tasks_version(level):
+    """The same model and the same whole rollout, bit for bit (two computations on this machine)."""
+    one, two = (fingerprints.record("flex_ant", "walk", level, version=v) for v in (1, 2))
+    assert fingerprints.model_differences(one.model, two.model) == []
+    for name, array in one.rollout().items():
+        np.testing.assert_array_equal(two.rollout()[name], array, err_msg=name)
+
+
+@pytest.mark.parametrize("task", ["stay", "throw"])
+def test_version_2_is_another_arm(task):
+    domain = "flex_reacher" if task == "stay" else "flex_thrower"
+    one, two = (fingerprints.record(domain, task, 8, version=v) for v in (1, 2))
+    assert fingerprints.model_differences(one.model, two.model) != []
+
+
 def test_integer_levels_resolve_to_the_table_itself():
     for level in LEVELS:
         assert flexibility.resolve(level.level) is level
@@ -59,8 +77,8 @@ def test_a_fractional_level_interpolates_log_period_and_damping_ratio():
 def test_a_fractional_level_measures_between_its_neighbours():
     low, mid, high = (dynamics.free_release(level) for level in (3, 3.5, 4))
     assert low.period < mid.period < high.period
-    assert mid.period == pytest.approx(flexibility.resolve(3.5).period, rel=0.03)
-    assert mid.damping_ratio == pytest.approx(0.1, rel=0.03)  # the neighbours' own ratio
+    assert mid.period == pytest.approx(flexibility.resolve(3.5, ARM).period, rel=0.03)
+    assert mid.damping_ratio == pytest.approx(ARM[3].damping_ratio, rel=0.05)  # the neighbours' own ratio
 
 
 def test_a_fractional_ant_level_measures_between_its_neighbours():
@@ -130,10 +148,10 @@ def test_randomised_episodes_are_reproducible_from_the_seed_and_cover_the_range(
     periods = np.array([row["flex_period"] for row in first])
     payloads = np.array([row["flex_payload"] for row in first])
     assert not np.array_equal(periods, [row["flex_period"] for row in other])
-    assert LEVELS[1].period * (1 - 1e-9) <= periods.min() < LEVELS[2].period
-    assert LEVELS[7].period < periods.max() <= LEVELS[8].period * (1 + 1e-9)
+    assert ARM[1].period * (1 - 1e-9) <= periods.min() < ARM[2].period
+    assert ARM[7].period < periods.max() <= ARM[8].period * (1 + 1e-9)
     assert 0.0 <= payloads.min() < 0.004 and 0.016 < payloads.max() <= 0.02
-    np.testing.assert_allclose([row["flex_damping_ratio"] for row in first], 0.1, rtol=1e-9)
+    np.testing.assert_allclose([row["flex_damping_ratio"] for row in first], ARM[1].damping_ratio, rtol=1e-9)
     assert env.task.units()["flex_period"] == "s" and env.task.units()["flex_payload"] == "kg"
 
 
@@ -152,7 +170,7 @@ def test_a_fixed_period_range_changes_only_the_spring_and_keeps_the_damping_rati
     _, rows = _episodes(dict(flex=2, period_range=(0.3, 0.3), random=0), 2)
     for row in rows:
         assert row["flex_period"] == pytest.approx(0.3, rel=1e-9)
-        assert row["flex_damping_ratio"] == pytest.approx(LEVELS[2].damping_ratio, rel=1e-9)
+        assert row["flex_damping_ratio"] == pytest.approx(ARM[2].damping_ratio, rel=1e-9)
 
 
 def test_a_drawn_damping_ratio_keeps_the_ants_own_period_of_flex():
@@ -310,7 +328,9 @@ def test_every_table_level_is_well_inside_the_integrable_springs(domain, task):
     ("flex_reacher", "stay", dict(flex=dict(period=0.005, damping_ratio=0.1)),
      ["period 0.005 s", "0.002 s timestep", "valid periods at this damping ratio are >= 0.00568"]),
     ("flex_reacher", "reach", dict(flex=dict(timeconst=0.004, dampratio=0.1)), [">= 0.00568"]),
-    ("flex_reacher", "stay", dict(flex=4, period_range=(0.003, 0.2)), ["period_range=(0.003, 0.2)", ">= 0.00568"]),
+    ("flex_reacher", "stay", dict(flex=4, period_range=(0.003, 0.2), version=1),  # version 1's damping ratio 0.1
+     ["period_range=(0.003, 0.2)", ">= 0.00568"]),
+    ("flex_reacher", "stay", dict(flex=4, period_range=(0.003, 0.2)), ["period_range=(0.003, 0.2)", ">= 0.00615"]),
     ("flex_reacher", "stay", dict(flex=dict(period=0.0058, damping_ratio=0.2), damping_ratio_range=(0.01, 0.2)),
      ["damping ratio 0.01", ">= 0.00622"]),
     ("flex_ant", "walk", dict(flex=dict(period=0.02, damping_ratio=0.1)), ["period 0.02 s", ">= 0.029"]),

@@ -32,6 +32,7 @@ from analysis.experiments.definitions import (
     get_experiment,
     get_scale,
 )
+from flexsuite.versions import UNVERSIONED
 
 VERSION_CHARS = 10
 InformationCell = tuple[str, str, int]  # (robot, the task its rollouts sample, level)
@@ -99,7 +100,8 @@ def run_config(scale: Scale, task: Task, level: int | None, sensors: str, task_i
     return make_config(budget.preset, suite="flexsuite", domain=task[0], task=task[1], **flex, sensors=sensors,
                        task_inputs=task_inputs, seed=seed, steps=budget.steps, eval_episodes=scale.eval_episodes,
                        eval_every_episodes=scale.eval_every_episodes,
-                       final_eval_episodes=scale.final_eval_episodes, **dict(budget.overrides))
+                       final_eval_episodes=scale.final_eval_episodes, tasks_version=scale.tasks_version,
+                       **dict(budget.overrides))
 
 
 def own_runs(experiment: Experiment, scale: Scale) -> tuple[RunSpec, ...]:
@@ -138,8 +140,11 @@ def information_cells(experiment: Experiment, scale: Scale) -> tuple[Information
 
 def versioned_config(cfg: Config) -> dict:
     """What a version hashes of a run's Config: every field, less the optional ones left at None (a feature
-    added later and not used changes no version: agents.config.OPTIONAL_FIELDS)."""
-    return {k: v for k, v in cfg.to_dict().items() if not (k in OPTIONAL_FIELDS and v is None)}
+    added later and not used changes no version: agents.config.OPTIONAL_FIELDS) and less the tasks version
+    where it is 1 (so the hashes of results measured before versions existed stay theirs, while every
+    version-2 experiment hashes differently from its version-1 twin)."""
+    return {k: v for k, v in cfg.to_dict().items()
+            if not (k in OPTIONAL_FIELDS and v is None) and not (k == "tasks_version" and v == UNVERSIONED)}
 
 
 def _hash(content: dict) -> str:
@@ -179,6 +184,8 @@ def build_sweep(experiment: str, scale: str | Scale) -> Sweep:
                               "episodes": sc.robustness_episodes, "seed": ROBUSTNESS_SEED},
                "references": {"cells": [list(c) for c in references], "episodes": sc.reference_episodes,
                               "seed": REFERENCE_SEED}}
+    if sc.tasks_version != UNVERSIONED:  # version 1's content (and so its hash) stays what it was
+        content["references"]["tasks_version"] = sc.tasks_version
     if information:
         size = {k: v for k, v in dataclasses.asdict(sc.information).items() if k != "reason"}
         content["information"] = {"cells": [list(c) for c in information], **size, "seed": INFORMATION_SEED}
