@@ -112,7 +112,7 @@ def check_spring(robot, physics, period: float, damping_ratio: float, what: str)
         f"implicitfast integrator cannot integrate at the {timestep:g} s timestep: the oscillation grows every "
         f"step (springs are explicit in position: one mode needs omega h < 2 zeta + 2 sqrt(1 + zeta^2)); valid "
         f"periods at this damping ratio are >= {bound:.6g} s for this robot (derived from the linearised step; "
-        "measured, MuJoCo diverges just below it: flexsuite.stability); the ladder's stiffest level has 0.05 s.")
+        "measured, MuJoCo diverges just below it: flexsuite.stability).")
 
 
 def max_payload(robot, physics) -> float:
@@ -135,7 +135,7 @@ def check_load(env, level: FlexLevel, draws, payload=None, payload_range=None) -
     """The checks `flexsuite.suite.load` makes on a built environment `env` whose user asked for an explicit
     spring (`level` with no table level), spring draws (`draws`: `flexsuite.flexibility.EpisodeDraws`) or a
     payload: the shortest period and smallest damping ratio it can meet are integrated stably, and the
-    heaviest payload is at most `max_payload`. Table levels (periods >= 0.05 s) are not checked here: a test
+    heaviest payload is at most `max_payload`. Table levels are not checked here: a test
     checks every one of them."""
     robot, physics = env.task.robot, env.physics
     if not level.rigid and level.level is None:
