@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import io
 import os
 import subprocess
 import sys
@@ -23,6 +24,7 @@ import time
 
 from analysis.experiments.definitions import INFORMATION_SEED, SCALES
 from analysis.experiments.information import mi_arguments
+from flexsuite import atomic
 
 ROBOTS = ("flex_reacher", "flex_thrower", "flex_ant")
 OLD = {"--ksg-samples": "10000", "--decoder": "none"}
@@ -60,7 +62,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, "mi_job.csv")
-    with open(path, "a", newline="") as f:
+    with io.TextIOWrapper(atomic.open_append(path), encoding="utf-8", newline="") as f:  # never through a link
         w = csv.writer(f)
         if f.tell() == 0:
             w.writerow(["robot", "level", "setting", "seconds", "peak_mib", "status", "arguments"])

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import io
 import os
 import time
 from collections import defaultdict
@@ -28,6 +29,7 @@ import numpy as np
 from analysis.mi.decoder import decoder_bound
 from analysis.mi.ksg import ksg_mutual_information, mixed_ksg_mutual_information
 from analysis.mi.synthetic import synthetic
+from flexsuite import atomic
 
 # (family, x_dims, y_dims, true bits): the cases of the table
 CASES = (("gaussian", 5, 2, 4.5), ("gaussian", 8, 2, 4.5), ("gaussian", 8, 2, 1.5), ("gaussian", 8, 1, 6.0),
@@ -59,7 +61,7 @@ def run_grid(out: str, log=print, cases=CASES, seeds=None) -> None:
             done = {(r["family"], int(r["x_dims"]), int(r["y_dims"]), float(r["true_bits"]), int(r["n"]),
                      r["estimator"], int(r["seed"])) for r in csv.DictReader(f)}
     new = not os.path.exists(out)
-    with open(out, "a", newline="") as f:
+    with io.TextIOWrapper(atomic.open_append(out), encoding="utf-8", newline="") as f:  # never through a link
         w = csv.DictWriter(f, fieldnames=FIELDS)
         if new:
             w.writeheader()
@@ -116,8 +118,7 @@ def write_table(csv_path: str, doc: str) -> None:
         raise ValueError(f"{doc} has no validation-table markers ({BEGIN!r} ... {END!r})")
     head, rest = text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
-    with open(doc, "w") as f:
-        f.write(head + BEGIN + "\n" + table(csv_path) + END + tail)
+    atomic.write_text(doc, head + BEGIN + "\n" + table(csv_path) + END + tail)
 
 
 def main(argv=None) -> int:

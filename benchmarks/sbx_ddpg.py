@@ -41,6 +41,8 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
+from flexsuite import atomic
+
 ENV_ID = "flexsuite/FlexReacherReach-v0"
 TASK = dict(domain="flex_reacher", task="reach", flex=4, sensors="angles")
 SETTINGS = dict(hidden=(400, 300), batch_size=64, actor_lr=1e-4, critic_lr=1e-3, discount=0.99, tau=0.005,
@@ -174,8 +176,8 @@ def main(argv: list[str] | None = None) -> None:
             print(json.dumps(run), flush=True)
     print(table(runs))
     if args.out:
-        args.out.write_text(json.dumps({"started": started, "args": {k: str(v) for k, v in vars(args).items()},
-                                        "runs": runs}, indent=1))
+        atomic.write_text(args.out, json.dumps({"started": started, "args": {k: str(v) for k, v in vars(args).items()},
+                                                "runs": runs}, indent=1))
 
 
 if __name__ == "__main__":
