@@ -122,7 +122,8 @@ def test_loading_refuses_what_is_not_a_rollouts_file(tmp_path):
 
 
 SMALL = ["--sensors", "angles", "--bins", "10", "--nreps", "1", "--null", "2", "--boot", "2", "--ksg-samples", "300",
-         "--ksg-null", "1", "--ksg-boot", "2", "--no-figure", "--quiet"]
+         "--ksg-null", "1", "--ksg-boot", "2", "--decoder", "knn", "--decoder-folds", "2", "--decoder-boot", "2",
+         "--no-figure", "--quiet"]
 
 
 def _csv_rows(path) -> list[dict]:
@@ -149,7 +150,8 @@ def test_cli_collects_to_files_and_analyses_them_as_if_collecting(tmp_path):
     assert mi_cli.main(["--robot", "flex_reacher", "--levels", "0", "3", "--samples", "400", "--envs", "2",
                         "--out", str(tmp_path / "collected"), *SMALL]) == 0
     rows = _csv_rows(tmp_path / "from_files" / "mi_reacher.csv")
-    assert len(rows) == 2 * 2 * 2 and rows == _csv_rows(tmp_path / "collected" / "mi_reacher.csv")
+    # 2 levels x 2 targets (end effector, reward) x 3 numbers (binned, KSG, decoder bound)
+    assert len(rows) == 2 * 2 * 3 and rows == _csv_rows(tmp_path / "collected" / "mi_reacher.csv")
 
 
 def test_cli_one_simulation_gives_the_dm_env_collectors_numbers(tmp_path):
