@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import pickle
 
+import mujoco
 import numpy as np
 import pytest
 from dm_control.suite.wrappers import action_noise, action_scale, mujoco_profiling, pixels
@@ -59,10 +60,15 @@ def test_action_scale_wraps_the_flexsuite_environments():
 
 
 def test_mujoco_profiling_times_the_flexsuite_physics():
-    env = mujoco_profiling.Wrapper(_load())
-    env.reset()
-    timing = env.step(np.array([0.1])).observation["step_timing"]
-    assert np.all(np.isfinite(timing)) and float(np.max(timing)) > 0.0
+    try:
+        env = mujoco_profiling.Wrapper(_load())
+        env.reset()
+        timing = env.step(np.array([0.1])).observation["step_timing"]
+        assert np.all(np.isfinite(timing)) and float(np.max(timing)) > 0.0
+    finally:
+        # the wrapper installs a process-wide Python timer (mujoco.set_mjcb_time) and never removes it;
+        # mujoco.batch refuses Python callbacks, so a BatchedEnv made later in this process would fail
+        mujoco.set_mjcb_time(None)
 
 
 def test_pixels_wrapper_explains_where_rendering_is_off():
