@@ -462,8 +462,8 @@ def test_bad_terminate_when_unhealthy_is_a_value_error_naming_the_choices(value)
 
 def test_terminate_when_unhealthy_is_only_for_the_ant():
     assert make(4, terminate=np.bool_(True)).task.terminate_when_unhealthy is True
-    valid = (r"\['flex', 'sensors', 'random', 'version', 'flex_range', 'period_range', 'damping_ratio_range', 'task_inputs', "
-             r"'payload', 'payload_range'\]")
+    valid = (r"\['flex', 'sensors', 'random', 'version', 'flex_range', 'period_range', 'damping_ratio_range', "
+             r"'task_inputs', 'payload', 'payload_range'\]")
     with pytest.raises(ValueError, match=rf"not apply to flex_reacher/reach.*{valid}.*applies to \[.flex_ant/walk.\]"):
         suite.load("flex_reacher", "reach", task_kwargs=dict(terminate_when_unhealthy=False))
 

@@ -582,7 +582,8 @@ def test_a_sweep_runs_one_kind_of_job_alone_only_where_it_needs_no_other(tmp_pat
     submitted = []
     monkeypatch.setattr(runner, "connect", lambda *a, **k: None)
     monkeypatch.setattr(runner, "_import_ray", lambda: type("Ray", (), {
-        "cluster_resources": staticmethod(lambda: {"CPU": 2}), "shutdown": staticmethod(lambda: None)}))
+        "cluster_resources": staticmethod(lambda: {"CPU": 2}), "shutdown": staticmethod(lambda: None),
+        "nodes": staticmethod(lambda: [{"Alive": True, "Resources": {"CPU": 2}}])}))
     monkeypatch.setattr(runner, "_run", lambda ray, sweep, todo, *a, **k: submitted.extend(todo))
     runner.run_sweep(sweep, tmp_path, kinds=("information",))
     assert [job.key for job in submitted] == ["information-flex_reacher-flex0", "information-flex_reacher-flex8"]
@@ -693,7 +694,10 @@ def test_version_1_definitions_hash_as_the_committed_laptop_results_and_version_
     version_1 = dataclasses.replace(SCALES["laptop"], tasks_version=1)
     for experiment in ("exp1", "exp2", "exp3", "exp4"):
         folders = {p.name for p in (committed / experiment).iterdir() if p.is_dir()}
-        assert f"laptop-{build_sweep(experiment, version_1).versions[experiment]}" in folders
+        # exp3's information jobs changed since (three robots, the decoder bound, 50,000 KSG samples), so its
+        # committed folder is the old definition's and is read by no current one
+        kept = experiment != "exp3"
+        assert (f"laptop-{build_sweep(experiment, version_1).versions[experiment]}" in folders) == kept
         assert f"laptop-{build_sweep(experiment, 'laptop').versions[experiment]}" not in folders
     assert all(run.cfg.tasks_version == 2 for run in build_sweep("exp1", "laptop").runs)
 

@@ -382,8 +382,8 @@ def test_vector_env_seeds_lists_and_bad_arguments():
         FlexVectorEnv("flex_reacher", "stay", num_envs=0)
     with pytest.raises(ValueError, match="does not render"):
         FlexVectorEnv("flex_reacher", "stay", num_envs=2, render_mode="rgb_array")
-    with pytest.raises(ValueError, match=r"valid keywords are \['flex', 'sensors', 'version', 'flex_range', 'period_range', "
-                                         r"'damping_ratio_range', 'terminate_when_unhealthy', 'render_mode', "
+    with pytest.raises(ValueError, match=r"valid keywords are \['flex', 'sensors', 'version', 'flex_range', "
+                                         r"'period_range', 'damping_ratio_range', 'terminate_when_unhealthy', 'render_mode', "
                                          r"'threads', 'max_episode_steps'\]"):
         FlexVectorEnv("flex_ant", "walk", num_envs=2, task_inputs="goal")
     with pytest.raises(ResetNeeded):

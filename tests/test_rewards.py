@@ -152,4 +152,5 @@ def test_thrower_pays_only_at_the_end_for_the_puck_distance():
     assert rewards_seen[-1] == pytest.approx(rewards.THROW_REWARD_PER_METRE * displacement)
     np.testing.assert_allclose(rewards_seen[:40], -0.1)
     np.testing.assert_allclose(rewards_seen[40:-1], 0.0)
-    assert env.task.success(env.physics)
+    # success is the level's share of its best scripted throw (metres), not any strike
+    assert env.task.success(env.physics) == (displacement >= env.task.success_displacement)
