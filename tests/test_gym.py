@@ -383,8 +383,8 @@ def test_vector_env_seeds_lists_and_bad_arguments():
     with pytest.raises(ValueError, match="does not render"):
         FlexVectorEnv("flex_reacher", "stay", num_envs=2, render_mode="rgb_array")
     with pytest.raises(ValueError, match=r"valid keywords are \['flex', 'sensors', 'version', 'flex_range', "
-                                         r"'period_range', 'damping_ratio_range', 'terminate_when_unhealthy', 'render_mode', "
-                                         r"'threads', 'max_episode_steps'\]"):
+                                         r"'period_range', 'damping_ratio_range', 'terminate_when_unhealthy', "
+                                         r"'render_mode', 'threads', 'max_episode_steps'\]"):
         FlexVectorEnv("flex_ant", "walk", num_envs=2, task_inputs="goal")
     with pytest.raises(ResetNeeded):
         FlexVectorEnv("flex_reacher", "stay", num_envs=2).step(np.zeros((2, 1)))
