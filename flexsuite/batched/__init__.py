@@ -68,7 +68,7 @@ How:
   step's substeps and then mj_forward at the new state, as `FlexTask.after_step`'s ``physics.forward()`` does,
   so derived fields (site and body positions, sensors, ``cfrc_ext``) describe the end of the step.
 * Formulas: observations, rewards, terminal states, success and diagnostics come from the same readers and
-  pure functions as the composer tasks (`flexsuite.tasks.observations`, `flexsuite.tasks.rewards`, the
+  pure functions as the composer tasks (`flexsuite.geometry`, `flexsuite.tasks.rewards`, the
   readers of `flexsuite.entities.arm`, `flexsuite.entities.ant`, `flexsuite.tasks.reacher`, ``thrower``,
   ``ant``), applied to the batch's (n, ...) fields (`flexsuite.batched.adapters`).
 

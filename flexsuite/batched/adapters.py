@@ -3,7 +3,7 @@
 One adapter per composer task class. It holds the per-episode values of each simulation (the goal, the puck's
 start, the ant's start x), taken from the composer task right after that simulation's reset, and evaluates
 observations, rewards, terminal states, success, diagnostics and the end-effector by calling the same readers and pure
-functions as the composer task (`flexsuite.tasks.observations`, `flexsuite.tasks.rewards`, the readers of
+functions as the composer task (`flexsuite.geometry`, `flexsuite.tasks.rewards`, the readers of
 `flexsuite.entities` and `flexsuite.tasks`), on the batch's (n, ...) fields instead of ``physics.data``.
 """
 

@@ -373,7 +373,7 @@ class FlexAnt(composer.Entity):
         return diagnostics(physics.data, self._ids)
 
 
-# --- readers: the ant's quantities from MjData-like fields (`flexsuite.tasks.observations`), shared by the
+# --- readers: the ant's quantities from MjData-like fields (`flexsuite.geometry`), shared by the
 # composer entity (one simulation's ``physics.data``) and `flexsuite.batched` (a batch's (N, ...) fields),
 # with the entity's `FlexAnt.indices`.
 def joint_angles(data, ids: dict) -> np.ndarray:

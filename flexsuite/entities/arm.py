@@ -22,10 +22,9 @@ import numpy as np
 from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
 
-from flexsuite import flexibility, versions
+from flexsuite import flexibility, geometry, versions
 from flexsuite.drawables import Drawable
 from flexsuite.levels import FlexLevel
-from flexsuite.tasks import observations
 
 LINK_LENGTH = 0.2  # metres, base to tip
 HALF_LENGTH = LINK_LENGTH / 2
@@ -85,7 +84,7 @@ class FlexArmObservables(composer.Observables):
         return self._reader("tip_gyro")
 
 
-# --- readers: the arm's quantities from MjData-like fields (`flexsuite.tasks.observations`), shared by the
+# --- readers: the arm's quantities from MjData-like fields (`flexsuite.geometry`), shared by the
 # composer entity (one simulation's ``physics.data``) and `flexsuite.batched` (a batch's (N, ...) fields).
 def base_angle(data, ids: dict) -> np.ndarray:
     """Base hinge angle, radians, shape (...)."""
@@ -100,7 +99,7 @@ def site_position(data, ids: dict, site: str, copy: bool = True) -> np.ndarray:
 
 
 READERS = {  # observable name -> reader(data, ids), shape (..., k)
-    "base_angle": lambda data, ids: observations.cos_sin(base_angle(data, ids)),
+    "base_angle": lambda data, ids: geometry.cos_sin(base_angle(data, ids)),
     "base_velocity": lambda data, ids: data.qvel[..., ids["base_dof"]],
     "tip_accelerometer": lambda data, ids: data.sensordata[..., ids["tip_accelerometer"]],
     "tip_gyro": lambda data, ids: data.sensordata[..., ids["tip_gyro"]],
@@ -109,7 +108,7 @@ READERS = {  # observable name -> reader(data, ids), shape (..., k)
 
 def rigid_tip_position(data, ids: dict) -> np.ndarray:
     """Where a rigid arm's tip would be at the current base angle, metres, shape (..., 3)."""
-    return observations.point_along(site_position(data, ids, "base_site", copy=False), base_angle(data, ids),
+    return geometry.point_along(site_position(data, ids, "base_site", copy=False), base_angle(data, ids),
                                     LINK_LENGTH)
 
 
@@ -129,7 +128,7 @@ def diagnostics(data, ids: dict) -> dict[str, np.ndarray]:
         "pseudo_joint_position": site_position(data, ids, "pseudo_site"),
         "tip_position": tip,
         "rigid_tip_position": rigid_tip,
-        "tip_deflection": observations.euclidean_norm(tip - rigid_tip),
+        "tip_deflection": geometry.euclidean_norm(tip - rigid_tip),
         "pseudo_joint_angles": pseudo_joint_angles(data, ids),
     }
 
@@ -251,7 +250,7 @@ class FlexArm(composer.Entity):
         """A world point in the base frame (x along the straight arm, z up), horizontal part, metres, (2,).
 
         Depends on the base angle and the point only, not on the bend."""
-        return observations.in_base_frame(base_angle(physics.data, self._ids), self.base_position(physics), point)
+        return geometry.in_base_frame(base_angle(physics.data, self._ids), self.base_position(physics), point)
 
     # --- state -------------------------------------------------------------------------------------------
     def set_state(self, physics, base_angle: float) -> None:

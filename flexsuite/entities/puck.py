@@ -59,6 +59,6 @@ class Puck(composer.Entity):
 
 
 def position_of(data, body_id: int) -> np.ndarray:
-    """World position of the puck's centre from MjData-like fields (`flexsuite.tasks.observations`), metres,
+    """World position of the puck's centre from MjData-like fields (`flexsuite.geometry`), metres,
     shape (..., 3)."""
     return np.array(data.xpos[..., body_id, :])

@@ -36,12 +36,13 @@ from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
 from dm_control.utils import containers
 
+from flexsuite import geometry
 from flexsuite.drawables import Camera, Drawable
 from flexsuite.entities import FlexAnt, FlexArena, ant
 from flexsuite.environment import make_environment
 from flexsuite.flexibility import EpisodeDraws
 from flexsuite.levels import FlexLevel
-from flexsuite.tasks import observations, rewards
+from flexsuite.tasks import rewards
 from flexsuite.tasks.base import FlexTask
 from flexsuite.versions import TASKS_VERSION
 
@@ -55,7 +56,7 @@ FLOOR_SIZE = 10.0  # metres, half-width of the drawn floor (the plane collides e
 TERMINATE_CHOICES = (True, False)  # valid values of `terminate_when_unhealthy`
 
 
-# --- readers (`flexsuite.tasks.observations`): one simulation's ``physics.data`` or a batch's (N, ...) fields,
+# --- readers (`flexsuite.geometry`): one simulation's ``physics.data`` or a batch's (N, ...) fields,
 # with the ant's `FlexAnt.indices` and the task's ``root_dofs`` (the free joint's linear velocity dofs).
 def torso_velocity(data, root_dofs: np.ndarray) -> np.ndarray:
     """World-frame linear velocity of the torso centre, m/s, shape (..., 3)."""
@@ -82,7 +83,7 @@ def walk_reward(data, ids: dict, root_dofs: np.ndarray, x_before_step: np.ndarra
     """`rewards.ant_reward` of the state after a control step of `control_timestep` seconds that started
     with the torso at x = `x_before_step` metres, under `action` (clipped to the spec), shape (...)."""
     position = ant.torso_position(data, ids)
-    forward_velocity = observations.rate(position[..., 0], x_before_step, control_timestep)
+    forward_velocity = geometry.rate(position[..., 0], x_before_step, control_timestep)
     return rewards.ant_reward(forward_velocity, action, ant.contact_forces(data, ids), position[..., 2],
                               torso_up(ant.torso_orientation(data, ids)))
 
@@ -94,8 +95,8 @@ def walk_diagnostics(data, ids: dict, x_before_step: np.ndarray, start_x: np.nda
     x = ant.torso_position(data, ids)[..., 0]
     return {
         **ant.diagnostics(data, ids),
-        "forward_progress": observations.rate(x, start_x, 1.0),
-        "forward_velocity": observations.rate(x, x_before_step, control_timestep),
+        "forward_progress": geometry.rate(x, start_x, 1.0),
+        "forward_velocity": geometry.rate(x, x_before_step, control_timestep),
         "healthy": np.asarray(healthy(data, ids)),
     }
 

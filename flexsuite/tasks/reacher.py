@@ -9,6 +9,7 @@ from dm_control import composer
 from dm_control.composer.observation import observable
 from dm_control.utils import containers
 
+from flexsuite import geometry
 from flexsuite.drawables import Camera, Drawable
 from flexsuite.entities import FlexArena, FlexArm, arm
 from flexsuite.entities.arm import LINK_LENGTH
@@ -17,7 +18,7 @@ from flexsuite.flexibility import EpisodeDraws, with_payload
 from flexsuite.levels import FlexLevel
 from flexsuite.levels import ladder as arm_ladder
 from flexsuite.sensors import DEFAULT_TASK_INPUTS, TIP, check_task_inputs
-from flexsuite.tasks import observations, rewards
+from flexsuite.tasks import rewards
 from flexsuite.tasks.base import FlexTask
 from flexsuite.versions import TASKS_VERSION, design
 
@@ -48,22 +49,22 @@ def start_angle(random_state: np.random.RandomState) -> float:
     return REFERENCE_ANGLE + random_state.uniform(-START_ANGLE_RANGE, START_ANGLE_RANGE)
 
 
-# --- readers (`flexsuite.tasks.observations`): one simulation's ``physics.data`` or a batch's (N, ...) fields,
+# --- readers (`flexsuite.geometry`): one simulation's ``physics.data`` or a batch's (N, ...) fields,
 # with the arm's `FlexArm.indices` and a target (the goal, the puck) of shape (..., 3), metres.
 def tip_to_target(data, ids: dict, target: np.ndarray) -> np.ndarray:
     """Target minus tip in the horizontal plane, metres, shape (..., 2)."""
-    return observations.planar_offset(arm.site_position(data, ids, "tip_site", copy=False), target)
+    return geometry.planar_offset(arm.site_position(data, ids, "tip_site", copy=False), target)
 
 
 def target_in_base(data, ids: dict, target: np.ndarray) -> np.ndarray:
     """The target in the arm's base frame (x along the straight arm), metres, shape (..., 2); no bend in it."""
-    return observations.in_base_frame(arm.base_angle(data, ids), arm.site_position(data, ids, "base_site", copy=False),
+    return geometry.in_base_frame(arm.base_angle(data, ids), arm.site_position(data, ids, "base_site", copy=False),
                                       target)
 
 
 def tip_to_target_distance(data, ids: dict, target: np.ndarray) -> np.ndarray:
     """Horizontal tip-to-target distance, metres, shape (...)."""
-    return observations.planar_norm(tip_to_target(data, ids, target))
+    return geometry.planar_norm(tip_to_target(data, ids, target))
 
 
 def reacher_diagnostics(data, ids: dict, goal: np.ndarray) -> dict[str, np.ndarray]:
@@ -155,7 +156,7 @@ class Reacher(FlexTask):
         while True:
             goal_angle = random_state.uniform(-np.pi, np.pi)
             goal = base + GOAL_RADIUS * np.array([np.cos(goal_angle), np.sin(goal_angle), 0.0])
-            if not rewards.at_goal(observations.planar_norm(observations.planar_offset(tip, goal))):
+            if not rewards.at_goal(geometry.planar_norm(geometry.planar_offset(tip, goal))):
                 break
         physics.bind(self._goal).pos = goal
         physics.forward()

@@ -15,6 +15,7 @@ from dm_control import composer
 from dm_control.composer.observation import observable
 from dm_control.utils import containers
 
+from flexsuite import geometry
 from flexsuite.drawables import Camera, Drawable
 from flexsuite.entities import FlexArena, FlexArm, Puck, arm
 from flexsuite.entities.puck import PUCK_HALF_HEIGHT, position_of
@@ -23,7 +24,7 @@ from flexsuite.flexibility import EpisodeDraws, with_payload
 from flexsuite.levels import FlexLevel
 from flexsuite.levels import ladder as arm_ladder
 from flexsuite.sensors import DEFAULT_TASK_INPUTS, TIP, check_task_inputs
-from flexsuite.tasks import observations, rewards
+from flexsuite.tasks import rewards
 from flexsuite.tasks.base import FlexTask
 from flexsuite.tasks.reacher import arm_camera, start_angle, target_in_base, tip_to_target
 from flexsuite.versions import TASKS_VERSION, ThrowerDesign, design
@@ -68,7 +69,7 @@ def success_displacement(thrower_design: ThrowerDesign, level: FlexLevel, levels
 
 def horizontal_displacement(start: np.ndarray, now: np.ndarray) -> np.ndarray:
     """Distance in the horizontal plane between positions of shape (..., 3), metres, shape (...)."""
-    return observations.planar_norm(observations.planar_offset(start, now))
+    return geometry.planar_norm(geometry.planar_offset(start, now))
 
 
 def throw_success(displacement: np.ndarray, threshold: np.ndarray) -> np.ndarray:
