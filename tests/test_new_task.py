@@ -1,7 +1,8 @@
 """A worked example: a fifth task added from this file alone, with one registry call.
 
 `flex_spinner/spin` turns the flexible arm's base a quarter turn from where it starts. This module is the
-whole domain (a composer task on `FlexArm` declaring the `FlexTask` interface, a `SUITE` registry and
+whole domain (a composer task on `FlexArm` declaring the `FlexTask` interface and its computations as a
+`TaskDeclaration`, a `SUITE` registry and
 `MI_TASK`); ``suite.registered(DOMAIN, this module)`` adds it. The tests load it through `suite.load`, roll
 it out with `flexsuite.rollout`, record it with `flexsuite.recording` (reading the `.rrd` back) and sample it
 for the information analysis with `analysis.mi_data.collect_random_policy`, editing no other module.
@@ -14,15 +15,15 @@ import sys
 
 import numpy as np
 import pytest
-from dm_control.composer.observation import observable
 from dm_control.utils import containers
 
 from flexsuite import rollout, suite
 from flexsuite.drawables import Camera
-from flexsuite.entities import FlexArena, FlexArm
+from flexsuite.entities import FlexArena, FlexArm, arm
 from flexsuite.environment import make_environment
 from flexsuite.recording import record_episodes
 from flexsuite.tasks.base import EPISODE_STEPS, FlexTask
+from flexsuite.tasks.declaration import TaskDeclaration
 from tests.test_recording import SCALARS, read_recording
 
 DOMAIN = "flex_spinner"
@@ -31,41 +32,49 @@ SUITE = containers.TaggedTasks()
 MI_TASK = "spin"
 
 
+# The task's computations, declared once as pure functions of (data, ids, episode): the composer task and
+# `BatchedEnv` both read them. The episode value "start" is the base angle at the episode's start, radians.
+def turned(data, ids, episode) -> np.ndarray:
+    """Base rotation since the episode started, radians, (...)."""
+    return arm.base_angle(data, ids) - episode["start"]
+
+
+def spun(data, ids, episode) -> np.ndarray:
+    """Whether the base has turned at least `GOAL_TURN`, (...) bool."""
+    return turned(data, ids, episode) >= GOAL_TURN
+
+
+DECLARATION = TaskDeclaration(
+    robot_readers=arm.READERS,
+    observations={"turned": lambda data, ids, episode: turned(data, ids, episode)[..., None]},
+    reward=lambda data, ids, episode, action, last_step: spun(data, ids, episode).astype(float),
+    diagnostics=lambda data, ids, episode: {**arm.diagnostics(data, ids), "turned": turned(data, ids, episode)},
+    end_effector=lambda data, ids, episode: arm.site_position(data, ids, "tip_site")[..., None, :],
+    success=spun)
+
+
 class Spin(FlexTask):
     """Reward 1 per step while the base has turned at least `GOAL_TURN` counter-clockwise from its start."""
 
     UNITS = {"turned": "rad"}  # noqa: RUF012 - the task's own diagnostic and observation
     END_EFFECTOR = "tip"
+    OUTCOMES = ("turned",)  # the episode's result, radians
 
     def __init__(self, level, sensors) -> None:
         self._arena = FlexArena()
         self._robot = FlexArm(level)
         self._arena.attach(self._robot)
-        self._start = 0.0
-        super().__init__(sensors)
-        self._set_task_observables({"turned": observable.Generic(lambda physics: np.array([self.turned(physics)]))})
+        super().__init__(sensors, DECLARATION, episode=dict(start=0.0))
 
     def turned(self, physics) -> float:
         """Base rotation since the episode started, radians."""
-        return self._robot.base_angle(physics) - self._start
+        return float(turned(physics.data, self.ids, self.episode_values()))
 
     def initialize_episode(self, physics, random_state) -> None:
         super().initialize_episode(physics, random_state)
         self._robot.set_state(physics, random_state.uniform(-0.1, 0.1))
         physics.forward()
-        self._start = self._robot.base_angle(physics)
-
-    def get_reward(self, physics) -> float:
-        return float(self.success(physics))
-
-    def success(self, physics) -> bool:
-        return self.turned(physics) >= GOAL_TURN
-
-    def diagnostics(self, physics) -> dict[str, np.ndarray]:
-        return {**self._robot.diagnostics(physics), "turned": np.asarray(self.turned(physics))}
-
-    def end_effector(self, physics) -> np.ndarray:
-        return self._robot.tip_position(physics)[None]
+        self._set_episode(start=self._robot.base_angle(physics))
 
     def scene(self, physics):
         return self._robot.drawables()

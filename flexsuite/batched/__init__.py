@@ -56,7 +56,8 @@ How:
   simulation's ``np.random.RandomState(seed)``, the stream its own ``suite.load(random=seed)`` environment
   would draw from, copies the integration state (``mj_getState``, ``mjSTATE_INTEGRATION``: time, qpos, qvel,
   act, warm start, ctrl, applied forces, mocap) into its row and takes the task's per-episode values (goal,
-  puck start, the ant's start x) from the task. The goal is a model site that no physics depends on: the
+  puck start, the ant's start x) from the task
+  (``task.episode_values()``). The goal is a model site that no physics depends on: the
   batch's copy of the model keeps the first episode's, so ``get_model``/``get_data`` of the batch would draw a
   stale goal.
 * Draws: a task with per-episode draws (`flexsuite.flexibility`) writes the drawn spring and payload into its
@@ -67,10 +68,11 @@ How:
 * Steps: the controls go into the rows and ``Batch.step(nstep=substeps, stage=mjSTAGE_ACC)`` runs the control
   step's substeps and then mj_forward at the new state, as `FlexTask.after_step`'s ``physics.forward()`` does,
   so derived fields (site and body positions, sensors, ``cfrc_ext``) describe the end of the step.
-* Formulas: observations, rewards, terminal states, success and diagnostics come from the same readers and
-  pure functions as the composer tasks (`flexsuite.geometry`, `flexsuite.tasks.rewards`, the
-  readers of `flexsuite.entities.arm`, `flexsuite.entities.ant`, `flexsuite.tasks.reacher`, ``thrower``,
-  ``ant``), applied to the batch's (n, ...) fields (`flexsuite.batched.adapters`).
+* Formulas: observations, rewards, terminal states, success, diagnostics and the end-effector come from the
+  task's declaration (`flexsuite.tasks.declaration.TaskDeclaration`, ``task.declaration``): the pure functions
+  of ``(data, ids, episode)`` the composer task itself interprets, applied to the batch's (n, ...) fields with
+  the episode values of each row (taken from the composer task after that row's reset). Any task that declares
+  one is batched; nothing here names a task.
 
 A MuJoCo error or a new MuJoCo warning in a simulation raises `dm_control.rl.control.PhysicsError` naming it
 (as the suite's environments do by default).

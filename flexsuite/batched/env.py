@@ -13,7 +13,6 @@ from dm_control.rl.control import PhysicsError
 from mujoco import batch as mujoco_batch
 
 from flexsuite import suite
-from flexsuite.batched.adapters import FIELDS, Fields, adapter_for
 from flexsuite.flexibility import resolve
 from flexsuite.levels import FlexLevel
 from flexsuite.seeding import check_random
@@ -24,6 +23,17 @@ from flexsuite.versions import TASKS_VERSION
 FIRST, MID, LAST = (int(t) for t in (dm_env.StepType.FIRST, dm_env.StepType.MID, dm_env.StepType.LAST))
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 _FORWARD = mujoco.mjtStage.mjSTAGE_ACC  # mj_forward at the new state, as FlexTask.after_step
+# The MjData fields the declarations' readers use (`flexsuite.tasks.declaration`); bound before the batch's first
+# call (a field bound later reads zero until the next call on a simulation).
+FIELDS = ("qpos", "qvel", "xpos", "xmat", "site_xpos", "sensordata", "cfrc_ext")
+
+
+class Fields:
+    """A batch's bound (n, ...) arrays under MjData's field names: the ``data`` of the readers."""
+
+    def __init__(self, bound: dict[str, np.ndarray]) -> None:
+        for name, array in bound.items():
+            setattr(self, name, array)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,7 +77,15 @@ class _Group:
         self.data = Fields({name: self.batch.bind(name) for name in FIELDS})
         self.ctrl = self.batch.bind("ctrl")
         self.spec = self.env.action_spec()
-        self.adapter = adapter_for(self.env.task, len(rows), tuple(self.env.observation_spec()))
+        # The task's declaration (`flexsuite.tasks.declaration`), its indices, the robot observations the sensor
+        # set enables (observation key -> the robot reader's name) and the episode values, (n, ...) each.
+        task = self.env.task
+        self.declaration = task.declaration
+        self.ids = task.ids
+        prefix = task.robot.mjcf_model.model + "/"
+        self.robot_keys = {key: key[len(prefix):] for key in self.env.observation_spec() if key.startswith(prefix)}
+        self.episode = {name: np.zeros((len(rows), *value.shape), value.dtype)
+                        for name, value in task.episode_values().items()}
         self.n_substeps = self.env.task.physics_steps_per_control_step
         self.steps = np.zeros(len(rows), dtype=np.int64)
         self.action = np.zeros((len(rows), *self.spec.shape))  # the applied (clipped) action of each row
@@ -89,23 +107,34 @@ class _Group:
                 values[j] = getattr(physics.model, name)
             for name, value in self.env.task.episode_parameters().items():
                 self.parameters[name][j] = value
-            self.adapter.capture(j, self.env.task, physics)
+            for name, value in self.env.task.episode_values().items():
+                self.episode[name][j] = value
         self.steps[ids] = 0
         self.action[ids] = 0.0
         self._call(ids, lambda: self.batch.forward(ids))
 
     def diagnostics(self) -> dict[str, np.ndarray]:
         """The task's diagnostics of every group row, with the episode's drawn values (copies)."""
-        return {**self.adapter.diagnostics(self.data), **{name: v.copy() for name, v in self.parameters.items()}}
+        return {**self.declaration.diagnostics(self.data, self.ids, self.episode),
+                **{name: v.copy() for name, v in self.parameters.items()}}
+
+    def end_effector(self) -> np.ndarray:
+        """The task's end-effector of every group row, metres, (n, k, 3)."""
+        return self.declaration.end_effector(self.data, self.ids, self.episode)
+
+    def success(self) -> np.ndarray | None:
+        """The task's success of every group row, (n,) bool; None where it has no notion of success."""
+        rule = self.declaration.success
+        return None if rule is None else rule(self.data, self.ids, self.episode)
 
     def _saved_names(self) -> set[str]:
         return {"task", "integration", "steps", "action", "stream_keys", "stream_position", "stream_gaussian",
-                *("episode_" + name for name in self.adapter.EPISODE_VALUES),
+                *("episode_" + name for name in self.episode),
                 *("model_" + name for name in self.models), *("parameter_" + name for name in self.parameters)}
 
     def state_of(self, j: int) -> dict[str, np.ndarray]:
         """Group row j's whole state: MuJoCo's integration state, the control steps of its episode, the applied
-        action, its seed stream, the adapter's episode values and the episode's drawn model fields and values
+        action, its seed stream, the task's episode values and the episode's drawn model fields and values
         (copies)."""
         _, keys, pos, has_gauss, cached = self.streams[j].get_state()
         state = {"task": np.array(self.task_name), "integration": self.batch.state[j].copy(),
@@ -113,8 +142,8 @@ class _Group:
                  "stream_keys": np.array(keys, dtype=np.uint32),
                  "stream_position": np.array([pos, has_gauss], dtype=np.int64),
                  "stream_gaussian": np.array(cached, dtype=np.float64)}
-        for name in self.adapter.EPISODE_VALUES:
-            state["episode_" + name] = np.array(getattr(self.adapter, name)[j])
+        for name, values in self.episode.items():
+            state["episode_" + name] = np.array(values[j])
         for name, values in self.models.items():
             state["model_" + name] = values[j].copy()
         for name, values in self.parameters.items():
@@ -144,8 +173,8 @@ class _Group:
         self.action[j] = state["action"]
         pos, has_gauss = (int(v) for v in state["stream_position"])
         self.streams[j].set_state(("MT19937", state["stream_keys"], pos, has_gauss, float(state["stream_gaussian"])))
-        for name in self.adapter.EPISODE_VALUES:
-            getattr(self.adapter, name)[j] = state["episode_" + name]
+        for name, values in self.episode.items():
+            values[j] = state["episode_" + name]
         for name, values in self.models.items():
             values[j] = state["model_" + name]
         for name, values in self.parameters.items():
@@ -157,7 +186,9 @@ class _Group:
         """One control step of simulations `ids` (group rows, sorted) under `action` ((len(ids), A))."""
         if not ids.size:
             return
-        self.adapter.before_step(self.data, ids)
+        if self.declaration.before_step is not None:  # the episode values read from the state before the step
+            for name, value in self.declaration.before_step(self.data, self.ids, self.episode).items():
+                self.episode[name][ids] = value[ids]
         self.action[ids] = np.clip(action, self.spec.minimum, self.spec.maximum)
         self.ctrl[ids] = self.action[ids]
         self._call(ids, lambda: self.batch.step(ids, nstep=self.n_substeps, stage=_FORWARD))
@@ -181,11 +212,14 @@ class _Group:
 
     def outputs(self, reset: np.ndarray):
         """Observation, reward, discount and step type of every group row; `reset` marks the FIRST rows."""
-        data = self.data
-        observation = self.adapter.observation(data)
+        data, ids, episode, declared = self.data, self.ids, self.episode, self.declaration
+        observation = {key: reader(data, ids, episode) for key, reader in declared.observations.items()}
+        readers = declared.robot_readers
+        observation.update({key: readers[name](data, ids) for key, name in self.robot_keys.items()})
         last_step = time_limit_reached(self.steps)
-        reward = np.asarray(self.adapter.reward(data, self.action, last_step), dtype=float)
-        terminal = np.asarray(self.adapter.terminal(data), dtype=bool)
+        reward = np.asarray(declared.reward(data, ids, episode, self.action, last_step), dtype=float)
+        terminal = (np.zeros(len(self.rows), dtype=bool) if declared.terminal is None
+                    else np.asarray(declared.terminal(data, ids, episode), dtype=bool))
         step_discount = discount(terminal)
         step_type = np.where(last_step | terminal, LAST, MID)
         step_type[reset] = FIRST
@@ -430,7 +464,7 @@ class BatchedEnv:
     def end_effector(self) -> np.ndarray:
         """The task's end-effector (``task.end_effector``: the reacher's tip, the thrower's puck, the ant's feet)
         in every simulation's current state, metres, (N, k, 3); `end_effector_name` names it."""
-        return self._gather(lambda group: {"end_effector": group.adapter.end_effector(group.data)})["end_effector"]
+        return self._gather(lambda group: {"end_effector": group.end_effector()})["end_effector"]
 
     @property
     def end_effector_name(self) -> str:
@@ -451,9 +485,10 @@ class BatchedEnv:
     def success(self) -> np.ndarray | None:
         """(N,) bool: the task's verdict on each simulation's current state (ask at its LAST timestep); None
         where the task has no notion of success."""
-        if self._groups[0].adapter.success(self._groups[0].data) is None:
+        self._check_open()
+        if self._groups[0].declaration.success is None:
             return None
-        return self._gather(lambda group: {"success": group.adapter.success(group.data)})["success"]
+        return self._gather(lambda group: {"success": group.success()})["success"]
 
     def _gather(self, per_group) -> dict[str, np.ndarray]:
         self._check_open()

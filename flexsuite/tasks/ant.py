@@ -33,7 +33,6 @@ from typing import ClassVar
 
 import numpy as np
 from dm_control import composer, mjcf
-from dm_control.composer.observation import observable
 from dm_control.utils import containers
 
 from flexsuite import geometry
@@ -44,6 +43,7 @@ from flexsuite.flexibility import EpisodeDraws
 from flexsuite.levels import FlexLevel
 from flexsuite.tasks import rewards
 from flexsuite.tasks.base import FlexTask
+from flexsuite.tasks.declaration import TaskDeclaration
 from flexsuite.versions import TASKS_VERSION
 
 SUITE = containers.TaggedTasks()
@@ -101,11 +101,28 @@ def walk_diagnostics(data, ids: dict, x_before_step: np.ndarray, start_x: np.nda
     }
 
 
-OBSERVATIONS = {  # the task's own observation keys -> reader(data, ids, root_dofs), shape (..., k)
-    "torso_height": lambda data, ids, root_dofs: ant.torso_position(data, ids)[..., 2:],
-    "torso_velocity": lambda data, ids, root_dofs: torso_velocity(data, root_dofs),
-    "torso_orientation": lambda data, ids, root_dofs: ant.torso_orientation(data, ids),
+# --- the task's declaration (`flexsuite.tasks.declaration`): ids ``root_dofs``; episode values ``start_x``
+# (the torso's x at the start, metres, (...)) and ``x_before_step`` (its x before the control step, metres, (...))
+OBSERVATIONS = {  # the task's own observation keys -> reader(data, ids, episode), shape (..., k)
+    "torso_height": lambda data, ids, episode: ant.torso_position(data, ids)[..., 2:],
+    "torso_velocity": lambda data, ids, episode: torso_velocity(data, ids["root_dofs"]),
+    "torso_orientation": lambda data, ids, episode: ant.torso_orientation(data, ids),
 }
+
+
+def declaration(control_timestep: float, terminate_when_unhealthy: bool) -> TaskDeclaration:
+    """`walk` with control steps of `control_timestep` seconds; an unhealthy state is terminal if
+    `terminate_when_unhealthy`; no notion of success."""
+    return TaskDeclaration(
+        robot_readers=ant.READERS,
+        observations=OBSERVATIONS,
+        reward=lambda data, ids, episode, action, last_step: walk_reward(
+            data, ids, ids["root_dofs"], episode["x_before_step"], control_timestep, action),
+        diagnostics=lambda data, ids, episode: walk_diagnostics(data, ids, episode["x_before_step"],
+                                                                episode["start_x"], control_timestep),
+        end_effector=lambda data, ids, episode: ant.feet_positions(data, ids),
+        terminal=(lambda data, ids, episode: fell(healthy(data, ids), True)) if terminate_when_unhealthy else None,
+        before_step=lambda data, ids, episode: {"x_before_step": ant.torso_position(data, ids)[..., 0]})
 
 
 def check_terminate_when_unhealthy(value: object) -> bool:
@@ -131,14 +148,13 @@ class Walk(FlexTask):
         self._robot = FlexAnt(level)
         self._arena.add_free_entity(self._robot)
         self._root_joint = mjcf.get_frame_freejoint(self._robot.mjcf_model)
-        self._start_x = 0.0
-        self._x_before_step = 0.0
-        super().__init__(sensors, control_timestep=CONTROL_TIMESTEP, draws=draws, version=version)
-        self._set_task_observables({name: observable.Generic(self._reader(reader))
-                                    for name, reader in OBSERVATIONS.items()})
+        super().__init__(sensors, declaration(CONTROL_TIMESTEP, self._terminate_when_unhealthy),
+                         episode=dict(start_x=0.0, x_before_step=0.0), control_timestep=CONTROL_TIMESTEP,
+                         draws=draws, version=version)
 
-    def _reader(self, reader):
-        return lambda physics: reader(physics.data, self._robot.indices, self._root_dofs)
+    def task_indices(self) -> dict:
+        """The free joint's linear-velocity dofs (``root_dofs``)."""
+        return {"root_dofs": self._root_dofs}
 
     @property
     def ant(self) -> FlexAnt:
@@ -176,7 +192,7 @@ class Walk(FlexTask):
     @property
     def start_x(self) -> float:
         """The torso's x at the episode's start, metres."""
-        return self._start_x
+        return float(self._episode["start_x"])
 
     def torso_orientation(self, physics) -> np.ndarray:
         """The torso's rotation matrix (torso frame to world), row-major, shape (9,)."""
@@ -213,29 +229,8 @@ class Walk(FlexTask):
         physics.forward()
         ant.set_pose(physics, position=np.array([0.0, 0.0, -ant.lowest_point(physics)]), quaternion=identity)
         physics.forward()
-        self._start_x = float(self.torso_position(physics)[0])
-        self._x_before_step = self._start_x
-
-    def before_step(self, physics, action, random_state) -> None:
-        self._x_before_step = float(self.torso_position(physics)[0])
-        super().before_step(physics, action, random_state)
-
-    def get_reward(self, physics) -> float:
-        return float(walk_reward(physics.data, self._robot.indices, self._root_dofs, self._x_before_step,
-                                 self.control_timestep, self._last_action))
-
-    def terminal(self, physics) -> bool:
-        """True at an unhealthy state if `terminate_when_unhealthy` (discount 0)."""
-        return bool(fell(self.healthy(physics), self._terminate_when_unhealthy))
-
-    def success(self, physics) -> None:
-        """Walking has no notion of success."""
-        return None
-
-    def end_effector(self, physics) -> np.ndarray:
-        """The four feet, metres, shape (4, 3), legs in `flexsuite.entities.ant.LEG_NAMES` order
-        (`flexsuite.entities.ant.feet_positions`)."""
-        return np.array(ant.feet_positions(physics.data, self._robot.indices))
+        start_x = self.torso_position(physics)[0]
+        self._set_episode(start_x=start_x, x_before_step=start_x)
 
     def scene(self, physics) -> tuple[Drawable, ...]:
         """The ant's geoms, torso centre and feet (`FlexAnt.drawables`)."""
@@ -244,10 +239,6 @@ class Walk(FlexTask):
     def camera(self, physics) -> Camera:
         torso = self.torso_position(physics)
         return Camera(position=torso + CAMERA_OFFSET, look_target=torso, tracking="torso")
-
-    def diagnostics(self, physics) -> dict[str, np.ndarray]:
-        return {**walk_diagnostics(physics.data, self._robot.indices, self._x_before_step, self._start_x,
-                                   self.control_timestep), **self.episode_parameters()}
 
 
 @SUITE.add("benchmarking")

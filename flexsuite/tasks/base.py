@@ -16,6 +16,7 @@ reward 0, discount 0; the next ``step`` resets).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import ClassVar
 
 import mujoco
@@ -27,6 +28,7 @@ from flexsuite import flexibility, versions
 from flexsuite.drawables import Camera, Drawable, geom_drawables
 from flexsuite.flexibility import EpisodeDraws
 from flexsuite.sensors import groups_for
+from flexsuite.tasks.declaration import TaskDeclaration
 
 EPISODE_STEPS = 200  # control steps per episode (the paper's)
 CONTROL_TIMESTEP = 0.02  # seconds: 10 physics substeps of 0.002 s
@@ -48,7 +50,12 @@ class FlexTask(composer.Task):
     which recordings, rollouts and the information analysis ask a task about itself (they guess nothing).
 
     Subclasses set ``self._arena`` and ``self._robot`` (an entity whose observables class has ``GROUPS``)
-    before calling ``super().__init__`` and implement ``get_reward`` and the interface below.
+    before calling ``super().__init__`` with the task's `TaskDeclaration` (its observations, reward, terminal
+    rule, success, diagnostics and end-effector as pure functions, `flexsuite.tasks.declaration`) and its
+    episode values' initial values; their episode initialisation sets the episode values (`_set_episode`) and
+    ``task_indices`` adds the task's own MuJoCo indices. The base class interprets the declaration for one
+    simulation (observables, ``get_reward``, ``terminal``, ``success``, ``diagnostics``, ``end_effector``), as
+    `flexsuite.batched.BatchedEnv` does for N.
 
     Interface (everything about a task is declared here, in its own module):
 
@@ -86,10 +93,14 @@ class FlexTask(composer.Task):
     END_EFFECTOR: ClassVar[str] = "end-effector"  # what `end_effector` returns, for labels
     OUTCOMES: ClassVar[tuple[str, ...]] = ()  # scalar diagnostics that measure an episode's result
 
-    def __init__(self, sensors: str, control_timestep: float = CONTROL_TIMESTEP,
-                 physics_timestep: float | None = None, draws: EpisodeDraws | None = None,
-                 version: int = versions.TASKS_VERSION) -> None:
+    def __init__(self, sensors: str, declaration: TaskDeclaration, episode: Mapping[str, object] | None = None,
+                 control_timestep: float = CONTROL_TIMESTEP, physics_timestep: float | None = None,
+                 draws: EpisodeDraws | None = None, version: int = versions.TASKS_VERSION) -> None:
         self._version = versions.check_version(version)
+        self._declaration = declaration
+        self._episode: dict[str, np.ndarray] = {}
+        self._set_episode(**(episode or {}))  # the values until the first episode sets its own
+        self._ids: dict | None = None
         self._sensors = sensors
         self._draws = draws
         self._episode_level = None if draws is None else draws.fixed  # the spring of the current episode
@@ -104,6 +115,11 @@ class FlexTask(composer.Task):
         physics_timestep = physics_timestep or self._arena.mjcf_model.option.timestep
         self.set_timesteps(control_timestep=control_timestep, physics_timestep=physics_timestep)
         self._enable_sensors(sensors)
+        self._set_task_observables({key: observable.Generic(self._task_reader(reader))
+                                    for key, reader in declaration.observations.items()})
+
+    def _task_reader(self, reader):
+        return lambda physics: reader(physics.data, self.ids, self._episode)
 
     def _enable_sensors(self, sensors: str) -> None:
         robot_observables = self._robot.observables
@@ -117,6 +133,35 @@ class FlexTask(composer.Task):
         for obs in observables.values():
             obs.enabled = True
         self._task_observables = observables
+
+    @property
+    def declaration(self) -> TaskDeclaration:
+        """What the task computes, as pure functions (`flexsuite.tasks.declaration`)."""
+        return self._declaration
+
+    @property
+    def ids(self) -> dict:
+        """The ``ids`` of the declaration's functions (after compiling): the robot's ``indices`` and the
+        task's own (`task_indices`)."""
+        if self._ids is None:
+            self._ids = {**self._robot.indices, **self.task_indices()}
+        return self._ids
+
+    def task_indices(self) -> dict:
+        """The task's own MuJoCo indices beside the robot's (the puck's body, the ant's root dofs); none here."""
+        return {}
+
+    def after_compile(self, physics, random_state) -> None:
+        super().after_compile(physics, random_state)
+        self._ids = None  # the entities cache their indices after this hook
+
+    def episode_values(self) -> dict[str, np.ndarray]:
+        """The current episode's values the declaration reads (copies; `flexsuite.tasks.declaration`)."""
+        return {name: value.copy() for name, value in self._episode.items()}
+
+    def _set_episode(self, **values) -> None:
+        """Sets episode values (copied, so a view into ``physics.data`` does not change with the state)."""
+        self._episode.update({name: np.array(value) for name, value in values.items()})
 
     @property
     def task_observables(self) -> dict[str, observable.Observable]:
@@ -212,6 +257,8 @@ class FlexTask(composer.Task):
           ValueError: for a non-finite action, naming the offending entries, unless
             ``raise_exception_on_physics_error`` is False (see the module docstring).
         """
+        if self._declaration.before_step is not None:  # the episode values read from the state before the step
+            self._set_episode(**self._declaration.before_step(physics.data, self.ids, self._episode))
         action = np.asarray(action, dtype=float)
         # math.isfinite over a list and np.minimum/np.maximum: the same checks as np.isfinite and np.clip at
         # a third of their cost for a handful of actuators (this runs every control step).
@@ -222,6 +269,7 @@ class FlexTask(composer.Task):
                              "=False) hands it to the physics as dm_control does.")
         low, high = self._action_bounds
         self._last_action = np.minimum(np.maximum(action, low), high)
+
         super().before_step(physics, self._last_action, random_state)
 
     def after_step(self, physics, random_state) -> None:
@@ -235,9 +283,16 @@ class FlexTask(composer.Task):
             mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
         self._steps += 1
 
+    def get_reward(self, physics) -> float:
+        """The declaration's reward of the control step just taken, under the applied (clipped) action."""
+        return float(self._declaration.reward(physics.data, self.ids, self._episode, self._last_action,
+                                              self.last_step))
+
     def terminal(self, physics) -> bool:
-        """Whether the current state ends the episode as a terminal state (discount 0): none by default."""
-        return False
+        """Whether the current state ends the episode as a terminal state (discount 0): the declaration's
+        ``terminal`` (never where it declares none)."""
+        rule = self._declaration.terminal
+        return False if rule is None else bool(rule(physics.data, self.ids, self._episode))
 
     def episode_end(self, physics) -> tuple[float, bool]:
         """(discount, whether the episode ends) after a control step, from one `terminal` call: what
@@ -252,8 +307,9 @@ class FlexTask(composer.Task):
         return self.episode_end(physics)[0]
 
     def diagnostics(self, physics) -> dict[str, np.ndarray]:
-        """Quantities for logging that are never observations (units: `units`)."""
-        raise NotImplementedError
+        """Quantities for logging that are never observations (units: `units`): the declaration's, and the
+        episode's drawn spring and payload."""
+        return {**self._declaration.diagnostics(physics.data, self.ids, self._episode), **self.episode_parameters()}
 
     def units(self) -> dict[str, str]:
         """The unit of every diagnostic and observation key: the robot's and the task's own `UNITS`."""
@@ -263,8 +319,9 @@ class FlexTask(composer.Task):
 
     def success(self, physics) -> bool | None:
         """Whether the episode (judged at its LAST step) achieved the task; None where the task has no
-        notion of success."""
-        return None
+        notion of success (the declaration declares none)."""
+        rule = self._declaration.success
+        return None if rule is None else bool(rule(physics.data, self.ids, self._episode))
 
     def outcomes(self, physics) -> dict[str, float]:
         """The `OUTCOMES` diagnostics (units: `units`) of the current state; ask at an episode's LAST step."""
@@ -273,7 +330,7 @@ class FlexTask(composer.Task):
 
     def end_effector(self, physics) -> np.ndarray:
         """World positions (metres, shape (k, 3)) of the task's end-effector (`END_EFFECTOR`)."""
-        raise NotImplementedError(f"{type(self).__name__} declares no end_effector(physics)")
+        return np.array(self._declaration.end_effector(physics.data, self.ids, self._episode))
 
     def scene(self, physics) -> tuple[Drawable, ...]:
         """What a recording draws (default: every capsule, cylinder and sphere geom of the model)."""

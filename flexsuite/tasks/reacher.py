@@ -6,7 +6,6 @@ from typing import ClassVar
 
 import numpy as np
 from dm_control import composer
-from dm_control.composer.observation import observable
 from dm_control.utils import containers
 
 from flexsuite import geometry
@@ -20,6 +19,7 @@ from flexsuite.levels import ladder as arm_ladder
 from flexsuite.sensors import DEFAULT_TASK_INPUTS, TIP, check_task_inputs
 from flexsuite.tasks import rewards
 from flexsuite.tasks.base import FlexTask
+from flexsuite.tasks.declaration import Reader, TaskDeclaration
 from flexsuite.versions import TASKS_VERSION, design
 
 SUITE = containers.TaggedTasks()
@@ -84,6 +84,45 @@ def reached(distance: np.ndarray, terminate_at_goal: bool) -> np.ndarray:
     return np.logical_and(terminate_at_goal, rewards.at_goal(distance))
 
 
+def target_observations(task_inputs: str, target: Reader, tip_key: str, base_key: str) -> dict[str, Reader]:
+    """An arm task's own observation of a target (`target(data, ids, episode)`, metres, (..., 3)): with
+    ``task_inputs`` ``"tip"`` the target minus the tip under `tip_key`, with ``"goal"`` the target in the base
+    frame under `base_key` (`flexsuite.sensors.TASK_INPUTS`)."""
+    if task_inputs == TIP:
+        return {tip_key: lambda data, ids, episode: tip_to_target(data, ids, target(data, ids, episode))}
+    return {base_key: lambda data, ids, episode: target_in_base(data, ids, target(data, ids, episode))}
+
+
+# --- the task's declaration (`flexsuite.tasks.declaration`): episode values ``goal`` (world, metres, (..., 3))
+def goal(data, ids: dict, episode) -> np.ndarray:
+    """The episode's goal, world, metres, (..., 3)."""
+    return episode["goal"]
+
+
+def goal_distance(data, ids: dict, episode) -> np.ndarray:
+    """Horizontal tip-to-goal distance, metres, (...)."""
+    return tip_to_target_distance(data, ids, episode["goal"])
+
+
+def reach_reward(data, ids: dict, episode, action: np.ndarray, last_step: np.ndarray) -> np.ndarray:
+    """`rewards.reacher_reward` of the tip-to-goal distance and the applied action, (...)."""
+    return rewards.reacher_reward(goal_distance(data, ids, episode), action)
+
+
+def declaration(task_inputs: str, terminate_at_goal: bool) -> TaskDeclaration:
+    """`reach` (`terminate_at_goal`: the goal is a terminal state) or `stay`, observing the goal as
+    `task_inputs` says; success is the tip within the goal threshold."""
+    return TaskDeclaration(
+        robot_readers=arm.READERS,
+        observations=target_observations(task_inputs, goal, "tip_to_goal", "goal_in_base"),
+        reward=reach_reward,
+        diagnostics=lambda data, ids, episode: reacher_diagnostics(data, ids, episode["goal"]),
+        end_effector=lambda data, ids, episode: tip_end_effector(data, ids),
+        terminal=(lambda data, ids, episode: reached(goal_distance(data, ids, episode), True)) if terminate_at_goal
+        else None,
+        success=lambda data, ids, episode: rewards.at_goal(goal_distance(data, ids, episode)))
+
+
 class Reacher(FlexTask):
     """Reach a goal on the tip's circle; `terminate_at_goal` makes it `reach`, otherwise `stay`.
 
@@ -108,13 +147,10 @@ class Reacher(FlexTask):
             "site", name="goal", type="sphere", size=(rewards.GOAL_THRESHOLD,), rgba=(0.2, 0.8, 0.2, 0.3),
             pos=(GOAL_RADIUS, 0, 0),
         )
-        self._goal_position = np.array([GOAL_RADIUS, 0.0, 0.0])  # until the first episode places it
         self._terminate_at_goal = terminate_at_goal
-        super().__init__(sensors, draws=draws, version=version)
-        if task_inputs == TIP:
-            self._set_task_observables({"tip_to_goal": observable.Generic(self.tip_to_goal)})
-        else:
-            self._set_task_observables({"goal_in_base": observable.Generic(self.goal_in_base)})
+        super().__init__(sensors, declaration(self._task_inputs, terminate_at_goal),
+                         episode=dict(goal=[GOAL_RADIUS, 0.0, 0.0]),  # until the first episode places it
+                         draws=draws, version=version)
 
     @property
     def arm(self) -> FlexArm:
@@ -123,19 +159,19 @@ class Reacher(FlexTask):
     # --- quantities the task talks about --------------------------------------------------------------
     def goal_position(self, physics) -> np.ndarray:
         """World position of the goal, metres, shape (3,)."""
-        return self._goal_position.copy()
+        return self._episode["goal"].copy()
 
     def tip_to_goal(self, physics) -> np.ndarray:
         """Goal minus tip in the horizontal plane, metres, shape (2,)."""
-        return tip_to_target(physics.data, self._robot.indices, self._goal_position)
+        return tip_to_target(physics.data, self.ids, self._episode["goal"])
 
     def goal_in_base(self, physics) -> np.ndarray:
         """The goal in the arm's base frame (x along the straight arm), metres, shape (2,); no bend in it."""
-        return target_in_base(physics.data, self._robot.indices, self._goal_position)
+        return target_in_base(physics.data, self.ids, self._episode["goal"])
 
     def tip_to_goal_distance(self, physics) -> float:
         """Horizontal tip-to-goal distance, metres."""
-        return float(tip_to_target_distance(physics.data, self._robot.indices, self._goal_position))
+        return float(goal_distance(physics.data, self.ids, self._episode))
 
     @property
     def terminate_at_goal(self) -> bool:
@@ -160,24 +196,7 @@ class Reacher(FlexTask):
                 break
         physics.bind(self._goal).pos = goal
         physics.forward()
-        self._goal_position = np.array(physics.bind(self._goal).xpos)  # the goal is fixed within an episode
-
-    def get_reward(self, physics) -> float:
-        return float(rewards.reacher_reward(self.tip_to_goal_distance(physics), self._last_action))
-
-    def terminal(self, physics) -> bool:
-        """True at the goal in `reach` (discount 0), never in `stay`."""
-        if not self._terminate_at_goal:  # `stay`: no distance to compute (this runs twice per control step)
-            return False
-        return bool(reached(self.tip_to_goal_distance(physics), True))
-
-    def success(self, physics) -> bool:
-        """True while the tip is within the goal threshold."""
-        return bool(rewards.at_goal(self.tip_to_goal_distance(physics)))
-
-    def end_effector(self, physics) -> np.ndarray:
-        """The arm's tip, metres, shape (1, 3) (`tip_end_effector`)."""
-        return tip_end_effector(physics.data, self._robot.indices)
+        self._set_episode(goal=physics.bind(self._goal).xpos)  # the goal is fixed within an episode
 
     def scene(self, physics) -> tuple[Drawable, ...]:
         """The arm (`FlexArm.drawables`) and the goal as a sphere of the goal threshold."""
@@ -187,10 +206,6 @@ class Reacher(FlexTask):
 
     def camera(self, physics) -> Camera:
         return arm_camera(self._robot, physics)
-
-    def diagnostics(self, physics) -> dict[str, np.ndarray]:
-        return {**reacher_diagnostics(physics.data, self._robot.indices, self._goal_position),
-                **self.episode_parameters()}
 
 
 # The arm factories take, besides the suite's arguments, ``draws`` (`flexsuite.flexibility.EpisodeDraws`: the

@@ -12,7 +12,6 @@ from typing import ClassVar
 
 import numpy as np
 from dm_control import composer
-from dm_control.composer.observation import observable
 from dm_control.utils import containers
 
 from flexsuite import geometry
@@ -23,10 +22,11 @@ from flexsuite.environment import make_environment
 from flexsuite.flexibility import EpisodeDraws, with_payload
 from flexsuite.levels import FlexLevel
 from flexsuite.levels import ladder as arm_ladder
-from flexsuite.sensors import DEFAULT_TASK_INPUTS, TIP, check_task_inputs
+from flexsuite.sensors import DEFAULT_TASK_INPUTS, check_task_inputs
 from flexsuite.tasks import rewards
 from flexsuite.tasks.base import FlexTask
-from flexsuite.tasks.reacher import arm_camera, start_angle, target_in_base, tip_to_target
+from flexsuite.tasks.declaration import TaskDeclaration
+from flexsuite.tasks.reacher import arm_camera, start_angle, target_in_base, target_observations, tip_to_target
 from flexsuite.versions import TASKS_VERSION, ThrowerDesign, design
 
 SUITE = containers.TaggedTasks()
@@ -90,6 +90,37 @@ def puck_end_effector(data, puck_body: int) -> np.ndarray:
     return position_of(data, puck_body)[..., None, :]
 
 
+# --- the task's declaration (`flexsuite.tasks.declaration`): ids ``puck_body``; episode values ``puck_start``
+# (world, metres, (..., 3)) and ``success_displacement`` (metres, (...))
+def puck(data, ids: dict, episode) -> np.ndarray:
+    """The puck's centre, world, metres, (..., 3)."""
+    return position_of(data, ids["puck_body"])
+
+
+def displacement(data, ids: dict, episode) -> np.ndarray:
+    """The puck's horizontal distance from its start this episode, metres, (...)."""
+    return horizontal_displacement(episode["puck_start"], puck(data, ids, episode))
+
+
+def throw_reward(data, ids: dict, episode, action: np.ndarray, last_step: np.ndarray) -> np.ndarray:
+    """`rewards.thrower_reward`: the energy penalty of the applied action, and at the last step the puck's
+    displacement, (...)."""
+    return rewards.thrower_reward(action, displacement(data, ids, episode), last_step)
+
+
+def declaration(task_inputs: str) -> TaskDeclaration:
+    """`throw`, observing the puck as `task_inputs` says; success is the puck past the episode's success
+    displacement."""
+    return TaskDeclaration(
+        robot_readers=arm.READERS,
+        observations=target_observations(task_inputs, puck, "tip_to_puck", "puck_in_base"),
+        reward=throw_reward,
+        diagnostics=lambda data, ids, episode: thrower_diagnostics(data, ids, ids["puck_body"], episode["puck_start"]),
+        end_effector=lambda data, ids, episode: puck_end_effector(data, ids["puck_body"]),
+        success=lambda data, ids, episode: throw_success(displacement(data, ids, episode),
+                                                         episode["success_displacement"]))
+
+
 class Thrower(FlexTask):
     """Throw the puck: only the energy penalty per step, and at the last of 200 steps a reward of
     `rewards.THROW_REWARD_PER_METRE` per metre of horizontal puck displacement. ``task_inputs``
@@ -112,14 +143,14 @@ class Thrower(FlexTask):
         self._arena.attach(self._robot)
         self._puck = Puck(sliding_friction=self._design.thrower.puck_friction)
         self._arena.add_free_entity(self._puck)
-        self._puck_start = puck_position(self._design.thrower, self._design.thrower.puck_angle)
         self._levels = arm_ladder(version)
-        self._success_displacement = success_displacement(self._design.thrower, level, self._levels)
-        super().__init__(sensors, draws=draws, version=version)
-        if task_inputs == TIP:
-            self._set_task_observables({"tip_to_puck": observable.Generic(self.tip_to_puck)})
-        else:
-            self._set_task_observables({"puck_in_base": observable.Generic(self.puck_in_base)})
+        super().__init__(sensors, declaration(self._task_inputs), version=version, draws=draws, episode=dict(
+            puck_start=puck_position(self._design.thrower, self._design.thrower.puck_angle),
+            success_displacement=success_displacement(self._design.thrower, level, self._levels)))
+
+    def task_indices(self) -> dict:
+        """The puck's body (``puck_body``)."""
+        return {"puck_body": self._puck.body_id}
 
     @property
     def arm(self) -> FlexArm:
@@ -135,57 +166,43 @@ class Thrower(FlexTask):
 
     def puck_start(self, physics) -> np.ndarray:
         """Where the puck started this episode, metres, shape (3,)."""
-        return np.array(self._puck_start)
+        return self._episode["puck_start"].copy()
 
     @property
     def success_displacement(self) -> float:
         """Metres the puck must travel this episode for a success (`success_displacement`)."""
-        return self._success_displacement
+        return float(self._episode["success_displacement"])
 
     def tip_to_puck(self, physics) -> np.ndarray:
         """Puck minus tip in the horizontal plane, metres, shape (2,)."""
-        return tip_to_target(physics.data, self._robot.indices, self._puck.position(physics))
+        return tip_to_target(physics.data, self.ids, self._puck.position(physics))
 
     def puck_in_base(self, physics) -> np.ndarray:
         """The puck in the arm's base frame (x along the straight arm), metres, shape (2,); no bend in it."""
-        return target_in_base(physics.data, self._robot.indices, self._puck.position(physics))
+        return target_in_base(physics.data, self.ids, self._puck.position(physics))
 
     def puck_displacement(self, physics) -> float:
         """Horizontal distance of the puck from where it started this episode, metres."""
-        return float(horizontal_displacement(self._puck_start, self._puck.position(physics)))
+        return float(displacement(physics.data, self.ids, self._episode))
 
     def initialize_episode(self, physics, random_state) -> None:
         super().initialize_episode(physics, random_state)
         if self._draws is not None and self._draws.draws_spring:  # the episode's spring sets the success distance
-            self._success_displacement = success_displacement(self._design.thrower, self._episode_level,
-                                                              self._levels)
+            self._set_episode(success_displacement=success_displacement(self._design.thrower, self._episode_level,
+                                                                        self._levels))
         self._robot.set_state(physics, start_angle(random_state))
         position = puck_position(self._design.thrower, puck_angle(self._design.thrower, random_state))
         self._puck.set_pose(physics, position=position, quaternion=np.array([1.0, 0.0, 0.0, 0.0]))
         self._puck.set_velocity(physics, velocity=np.zeros(3), angular_velocity=np.zeros(3))
         physics.forward()
-        self._puck_start = self._puck.position(physics)
-
-    def get_reward(self, physics) -> float:
-        return float(rewards.thrower_reward(self._last_action, self.puck_displacement(physics), self.last_step))
-
-    def success(self, physics) -> bool:
-        return bool(throw_success(self.puck_displacement(physics), self._success_displacement))
-
-    def end_effector(self, physics) -> np.ndarray:
-        """The puck's centre, metres, shape (1, 3) (`puck_end_effector`)."""
-        return puck_end_effector(physics.data, self._puck.body_id)
+        self._set_episode(puck_start=self._puck.position(physics))
 
     def scene(self, physics) -> tuple[Drawable, ...]:
         """The arm (`FlexArm.drawables`) and the puck (`Puck.drawables`)."""
-        return (*self._robot.drawables(), *self._puck.drawables(lambda physics: self._puck_start))
+        return (*self._robot.drawables(), *self._puck.drawables(self.puck_start))
 
     def camera(self, physics) -> Camera:
         return arm_camera(self._robot, physics)
-
-    def diagnostics(self, physics) -> dict[str, np.ndarray]:
-        return {**thrower_diagnostics(physics.data, self._robot.indices, self._puck.body_id, self._puck_start),
-                **self.episode_parameters()}
 
 
 @SUITE.add("benchmarking")
