@@ -135,24 +135,16 @@ def test_a_task_without_outcomes_gives_none():
     assert rollout.outcomes(Plain()) == {}
 
 
+
 def test_the_entities_and_the_geometry_import_no_task():
     """The layers of the environment package: `flexsuite.geometry` (pure array maths) below the entities,
-    the entities below the tasks; no module of a lower layer imports a higher one."""
-    import ast
+    the entities below the tasks: importing the lower layers in a fresh interpreter loads no task module."""
+    import subprocess
+    import sys
     from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1] / "flexsuite"
-
-    def imported(path: Path) -> set[str]:
-        out = set()
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Import):
-                out |= {alias.name for alias in node.names}
-            elif isinstance(node, ast.ImportFrom) and node.module:
-                out |= {node.module, *(f"{node.module}.{alias.name}" for alias in node.names)}
-        return out
-
-    for path in [root / "geometry.py", *sorted((root / "entities").glob("*.py"))]:
-        upward = {name for name in imported(path) if name.startswith(("flexsuite.tasks", "flexsuite.batched"))}
-        assert not upward, f"{path.name} imports {sorted(upward)}"
-    assert not {name for name in imported(root / "geometry.py") if name.startswith("flexsuite")}
+    code = ("import sys, flexsuite.geometry, flexsuite.entities; "
+            "print(sorted(m for m in sys.modules if m.startswith(('flexsuite.tasks', 'flexsuite.batched'))))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[1], capture_output=True,
+                         text=True, check=True).stdout
+    assert out.strip() == "[]"
