@@ -15,8 +15,9 @@ level) is one call: all levels x episodes of a policy are simulations of one bat
 * Batches: the policies of one task (domain, task, sensors, task inputs) share one BatchedEnv, each policy's
   simulations a contiguous block of rows; a policy acts on its whole block in one NumPy call per control step
   (`Policy.act_batch`, row for row bit-identical to ``Policy.__call__``).
-* One episode per simulation: a simulation's return, length, success and outcomes are taken up to its first
-  LAST timestep; BatchedEnv then auto-resets it and steps it on with the others, and those rows are ignored.
+* One episode per simulation (`agents.evaluation.run_episodes`, the loop `agents.policy.evaluate` runs too): a
+  simulation's return, length, success and outcomes are taken up to its first LAST timestep; BatchedEnv then
+  auto-resets it and steps it on with the others, and those rows are ignored.
 
 Equivalence: each episode's return, length, success and outcomes are bit for bit those of running
 ``Policy.__call__`` through `flexsuite.rollout.run_episode` on that one-episode environment
@@ -27,7 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import numbers
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +36,7 @@ import numpy as np
 from agents import envs
 from agents import run_dir as rundir
 from agents.config import Config
+from agents.evaluation import run_episodes
 from agents.policy import CHECKPOINTS, Policy, load_policy
 from flexsuite.batched import BatchedEnv
 from flexsuite.levels import get_level
@@ -113,39 +115,6 @@ def _check_arguments(levels, episodes, seed, which) -> tuple[int, ...]:
     return levels
 
 
-def run_first_episodes(env: BatchedEnv, blocks: Sequence[tuple[slice, Policy]]) -> dict:
-    """Every simulation's first episode from ``env.reset()``, each block of rows acted on by its policy (one
-    `Policy.act_batch` call per block and control step).
-
-    Returns {"returns": (N,) float64, "lengths": (N,) int, "successes": (N,) bool or None, "outcomes": {name:
-    (N,)}}, each simulation's values up to its first LAST timestep (rows stepped after it are ignored).
-    """
-    n = env.num_simulations
-    returns, lengths = np.zeros(n), np.zeros(n, dtype=np.int64)
-    done = np.zeros(n, dtype=bool)
-    successes: np.ndarray | None = None
-    outcomes: dict[str, np.ndarray] = {}
-    actions = np.zeros((n, *env.action_spec().shape))
-    timestep = env.reset()
-    while not done.all():
-        for rows, policy in blocks:
-            actions[rows] = policy.act_batch({k: v[rows] for k, v in timestep.observation.items()})
-        timestep = env.step(actions)
-        live = ~done
-        returns[live] += timestep.reward[live]
-        lengths[live] += 1
-        ended = live & timestep.last()
-        if ended.any():
-            verdict = env.success()
-            if verdict is not None:
-                successes = np.zeros(n, dtype=bool) if successes is None else successes
-                successes[ended] = verdict[ended]
-            for name, value in env.outcomes().items():
-                outcomes.setdefault(name, np.zeros(n, dtype=value.dtype))[ended] = value[ended]
-            done |= ended
-    return {"returns": returns, "lengths": lengths, "successes": successes, "outcomes": outcomes}
-
-
 def evaluate_batched(policies_or_run_dirs: Iterable, levels: Iterable[int], episodes: int, seed: int = 0,
                      threads: int = 1, which: str = "best") -> list[LevelResult]:
     """Noise-free episodes of each policy at each level, all of one task in one BatchedEnv (module docstring).
@@ -183,16 +152,16 @@ def _evaluate_task(subjects, members, levels, episodes, seed, threads, which) ->
             policy = subject.policy or load_policy(subject.run_dir, which, action_spec=env.action_spec(),
                                                    obs_spec=env.observation_spec())
             blocks.append((slice(b * per_policy, (b + 1) * per_policy), policy))
-        result = run_first_episodes(env, blocks)
+        result = run_episodes(env, blocks, episodes=1)
     finally:
         env.close()
     cells = {}
     for b, i in enumerate(members):
         for c, level in enumerate(levels):
             rows = slice(b * per_policy + c * episodes, b * per_policy + (c + 1) * episodes)
-            successes = result["successes"]
+            successes = result.successes
             cells[i, level] = LevelResult(
-                source=subjects[i].name, level=level, seed=seed, returns=result["returns"][rows],
-                lengths=result["lengths"][rows], successes=None if successes is None else successes[rows],
-                outcomes={k: v[rows] for k, v in result["outcomes"].items()})
+                source=subjects[i].name, level=level, seed=seed, returns=result.returns[rows, 0],
+                lengths=result.lengths[rows, 0], successes=None if successes is None else successes[rows, 0],
+                outcomes={k: v[rows, 0] for k, v in result.outcomes.items()})
     return cells

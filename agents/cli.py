@@ -15,6 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from agents.config import PRESETS, SUITES, Config, field_kinds
+from flexsuite.levels import parse_levels
 from flexsuite.seeding import MAX_SEED
 
 EXIT_ERROR = 2
@@ -165,6 +166,18 @@ def preset_values(name: str) -> str:
     if len(set(map(_show, values.values()))) == 1:
         return f"(default: {_show(default)})"
     return "(" + ", ".join(f"{p}: {_show(v)}" for p, v in values.items()) + ")"
+
+
+def levels_arg(text: str) -> tuple[int, ...] | None:
+    """``--flex``'s argument, the same in every command: one level or several, integers and inclusive ranges
+    separated by commas (``4``, ``0-8``, ``0,4,8``, ``0,2-4``; `flexsuite.levels.parse_levels`), or ``none`` (a
+    dm_control task, which has no level)."""
+    if text.strip().lower() == "none":
+        return None
+    try:
+        return parse_levels(text.replace(",", " ").split())
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def add_config_flags(parser: argparse.ArgumentParser, types: dict[str, tuple[Callable, str]] | None = None) -> None:

@@ -5,12 +5,13 @@ the thrower's puck displacement in metres) and optionally writes it to --out (an
 --force). The environment is seeded with --seed (default 0), separately from the training run's
 environments. Every argument is checked before the evaluation starts.
 
-`flexsuite-eval RUN_DIR --levels 0-8 --episodes 100 [--threads T]` evaluates at several levels at once
-(`agents.batched_eval`: all levels x episodes in one batch of simulations): one JSON object whose "levels"
-holds a row per level (the same measures, and the per-episode returns). There episode k runs from seed
---seed + k at every level; the one-level evaluation instead runs its episodes back to back on one
-environment seeded with --seed, so the two differ in their episodes' start states after the first. Both take
-at most 2**32 - --seed episodes (the several-level one seeds each), and show a progress bar on a terminal.
+--flex takes what flexsuite-train's --flex takes: one level, or several as ranges and lists (0-8, 0,4,8).
+Several levels are evaluated at once (`agents.batched_eval`: all levels x episodes in one batch of
+simulations): one JSON object whose "levels" holds a row per level (the same measures, and the per-episode
+returns); there episode k runs from seed --seed + k at every level, while one level runs its episodes back to
+back on one environment seeded with --seed, so the two differ in their episodes' start states after the
+first. Both take at most 2**32 - --seed episodes (the several-level one seeds each), and show a progress bar on
+a terminal.
 
 A multi-seed run's directory (`flexsuite-train --seeds`) is refused with its members listed: each member is a
 run directory of its own, evaluated by naming it (a run of 180 members is 180 evaluations, not started unasked).
@@ -18,6 +19,7 @@ run directory of its own, evaluated by naming it (a run of 180 members is 180 ev
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -25,7 +27,6 @@ from pathlib import Path
 from agents import cli
 from agents import run_dir as rundir
 from flexsuite.argtypes import bounded_int
-from flexsuite.levels import parse_levels
 
 PROG = "flexsuite-eval"
 
@@ -51,14 +52,14 @@ def evaluate_run(run_dir, flex=None, episodes=100, seed=0, which="best", progres
 
 
 def evaluate_levels(run_dir, levels, episodes=100, seed=0, which="best", threads=1) -> dict:
-    """The evaluation flexsuite-eval --levels prints: a row per level (`LevelResult.summary`); ValueError for a
-    bad argument or run directory."""
+    """The evaluation flexsuite-eval --flex 0-8 (several levels) prints: a row per level
+    (`LevelResult.summary`); ValueError for a bad argument or run directory."""
     from agents.batched_eval import evaluate_batched
 
     run_dir = Path(run_dir)
     cfg = rundir.read_config(run_dir)
     if cfg.suite != "flexsuite":
-        raise ValueError(f"--levels applies to flexsuite tasks only; {run_dir} trained on {cfg.suite}")
+        raise ValueError(f"--flex applies to flexsuite tasks only; {run_dir} trained on {cfg.suite}")
     cli.check_episodes(episodes, seed)
     rows = evaluate_batched([run_dir], levels, episodes, seed=seed, threads=threads, which=which)
     return {"run_dir": str(run_dir), "checkpoint": which, "env": cfg.env_key(), "seed": seed,
@@ -69,11 +70,12 @@ def evaluate_levels(run_dir, levels, episodes=100, seed=0, which="best", threads
 def build_parser() -> cli.Parser:
     p = cli.Parser(prog=PROG, description=__doc__.split("\n\n")[0])
     p.add_argument("run_dir", type=Path)
-    p.add_argument("--flex", type=int, default=None, help="flexibility level (default: the training level)")
-    p.add_argument("--levels", nargs="*", default=None, metavar="LEVEL",
-                   help="evaluate at these levels at once (after RUN_DIR): integers and ranges, e.g. 0-8 or 0 4 8")
+    p.add_argument("--flex", type=cli.levels_arg, default=None, metavar="LEVELS",
+                   help="flexibility level 0..8 (default: the training level); several (0-8, 0,4,8) are evaluated "
+                        "at once, episode k from seed --seed + k at every level")
+    p.add_argument("--levels", nargs="*", default=None, help=argparse.SUPPRESS)  # refused, naming --flex
     p.add_argument("--threads", type=bounded_int(0, why="0: all CPUs"), default=None,
-                   help="with --levels: the batch's threads (default 1; the results do not depend on it)")
+                   help="with several levels: the batch's threads (default 1; the results do not depend on it)")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--seed", type=int, default=0, help=f"environment seed, 0..{cli.SEED_LIMIT - 1}")
     p.add_argument("--checkpoint", choices=("best", "latest"), default="best")
@@ -88,23 +90,20 @@ def main(argv=None) -> int:
 
 def _main(argv) -> int:
     args = build_parser().parse_args(argv)
-    levels = None
     if args.levels is not None:
-        if args.flex is not None:
-            raise cli.UsageError("give --flex or --levels, not both")
-        try:
-            levels = parse_levels(args.levels)
-        except ValueError as e:
-            raise cli.UsageError(f"argument --levels: {e}") from None
-    elif args.threads is not None:
-        raise cli.UsageError("--threads applies to --levels (batched) evaluation only")
+        raise cli.UsageError("--levels is not an argument: give the levels to --flex, as flexsuite-train takes them "
+                             "(--flex 0-8, --flex 0,4,8)")
+    several = args.flex is not None and len(args.flex) > 1
+    if args.threads is not None and not several:
+        raise cli.UsageError("--threads applies to the evaluation of several levels (--flex 0-8) only")
     if args.out is not None:
         cli.check_new_file(args.out, args.force, "the result")
-    if levels is None:
-        result = evaluate_run(args.run_dir, args.flex, args.episodes, args.seed, args.checkpoint, progress=None)
-    else:
-        result = evaluate_levels(args.run_dir, levels, args.episodes, args.seed, args.checkpoint,
+    if several:
+        result = evaluate_levels(args.run_dir, args.flex, args.episodes, args.seed, args.checkpoint,
                                  1 if args.threads is None else args.threads)
+    else:
+        flex = None if args.flex is None else args.flex[0]
+        result = evaluate_run(args.run_dir, flex, args.episodes, args.seed, args.checkpoint, progress=None)
     text = json.dumps(result, indent=2)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -15,7 +15,9 @@ import numpy as np
 
 from agents import checkpoint, ddpg, envs, networks
 from agents import run_dir as rundir
+from agents.evaluation import run_episodes
 from flexsuite import rollout
+from flexsuite.vector import as_vector
 
 CHECKPOINTS = ("best", "latest")
 
@@ -60,23 +62,23 @@ def episode_success(env) -> bool | None:
 
 
 def evaluate(env, policy, episodes: int, progress: bool | None = False) -> dict:
-    """Noise-free episodes (`flexsuite.rollout.run_episode`): mean/std return, success rate (None where the
-    task has no `success`) and the mean of each of the task's result measures (``outcomes``, e.g. the
-    thrower's ``puck_displacement`` in metres; {} where the task declares none). `progress`: a bar over the
-    episodes (None: on a terminal only)."""
-    from tqdm import tqdm
+    """Noise-free episodes of `policy` (`agents.evaluation.run_episodes`): mean/std return, success rate (None
+    where the task has no `success`) and the mean of each of the task's result measures (``outcomes``, e.g. the
+    thrower's ``puck_displacement`` in metres; {} where the task declares none).
 
-    act = rollout.observation_policy(policy)
-    results = [rollout.run_episode(env, act) for _ in tqdm(range(episodes), unit="episode", dynamic_ncols=True,
-                                                           disable=None if progress is None else not progress)]
-    returns = [r.episode_return for r in results]
-    successes = [r.success for r in results]
-    rate = None if not successes or successes[0] is None else float(np.mean(successes))
-    names = results[0].outcomes.keys() if results else ()
-    return {"return": float(np.mean(returns)) if returns else float("nan"),
-            "return_std": float(np.std(returns)) if returns else float("nan"),
-            "success": rate, "episodes": episodes,
-            "outcomes": {k: float(np.mean([r.outcomes[k] for r in results])) for k in names}}
+    env: one `dm_env.Environment`, run as a vector of one (its episodes back to back from its current random
+    stream, as `flexsuite.rollout.run_episode` runs them), or a `flexsuite.vector.VectorEnv` (`episodes`
+    episodes in each row, all averaged). policy: a `Policy` or any callable obs -> action. `progress`: a bar
+    over the episodes (None: on a terminal only)."""
+    if episodes < 1:
+        return {"return": float("nan"), "return_std": float("nan"), "success": None, "episodes": episodes,
+                "outcomes": {}}
+    vector = as_vector(env)
+    result = run_episodes(vector, [(slice(0, vector.num_simulations), policy)], episodes, progress=progress)
+    returns = result.returns.ravel()
+    return {"return": float(np.mean(returns)), "return_std": float(np.std(returns)),
+            "success": None if result.successes is None else float(np.mean(result.successes.ravel())),
+            "episodes": episodes, "outcomes": {k: float(np.mean(v.ravel())) for k, v in result.outcomes.items()}}
 
 
 def load_policy(run_dir, which: str = "best", action_spec=None, obs_spec=None) -> Policy:

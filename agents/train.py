@@ -29,7 +29,6 @@ from agents import run_dir as rundir
 from agents.config import PRESETS, Config, make_config
 from agents.faults import NO_FAULTS, Faults
 from agents.multiseed import SEED_PARALLEL
-from flexsuite.levels import parse_levels
 
 PROG = "flexsuite-train"
 
@@ -49,18 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed-parallel", choices=SEED_PARALLEL, default=None,
                    help="a multi-seed run's update over members: vmap (batched, default) or loop (one after "
                         "another, bit for bit the single runs)")
-    cli.add_config_flags(p, types={"flex": (_levels_arg, "flexibility level 0..8 (flexsuite); several (0-8, "
+    cli.add_config_flags(p, types={"flex": (cli.levels_arg, "flexibility level 0..8 (flexsuite); several (0-8, "
                                                          "0,4,8) train one multi-seed run")})
     return p
-
-
-def _levels_arg(text: str) -> tuple[int, ...] | None:
-    if text.strip().lower() == "none":  # a dm_control task has no level (as the other Config flags read it)
-        return None
-    try:
-        return parse_levels(text.replace(",", " ").split())
-    except ValueError as e:
-        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def _seeds_arg(text: str) -> tuple[int, ...]:

@@ -14,10 +14,10 @@ the bound with intervals on the left axis, the raw paper-style numbers on the ri
 
 Rollouts are collected once per (robot, level) with ``sensors="both"``: sensors do not change the physics,
 so each sensor set's observation is the subset of keys its own environment declares. They come from one
-`flexsuite.batched.BatchedEnv` of ``--envs`` simulations (`analysis.batched_rollouts`; level L's simulation i
-is seeded ``seed + L * envs + i``, so no two simulations of a run share a stream) or, with ``--collector
-dm_env``, from one environment seeded ``seed + L`` (`analysis.rollouts.collect_random_policy`); with one
-simulation both give the same samples. ``--collect-only`` writes them as ``rollouts_<robot>_flex<L>.npz``
+`flexsuite.batched.BatchedEnv` of ``--envs`` simulations (`analysis.rollouts.collect_random_policy`; level L's
+simulation i is seeded ``seed + L * envs + i``, so no two simulations of a run share a stream) or, with
+``--collector dm_env``, from one simulation seeded ``seed + L``: the episodes of one environment seeded so.
+``--collect-only`` writes them as ``rollouts_<robot>_flex<L>.npz``
 (`analysis.rollouts_io`) and stops; ``--rollouts FILE...`` analyses such files instead of collecting. Columns that are
 constant (to 1e-9 of their magnitude, e.g. the height of a planar arm's tip) or declared constant by their
 entity (the arm's vertical acceleration, its gyro about the horizontal axes) are dropped and listed.
@@ -35,7 +35,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from analysis import batched_rollouts, rollouts, rollouts_io
+from analysis import rollouts, rollouts_io
 from analysis.mi import mutual_information
 from analysis.mi.consistency import nesting_status
 from analysis.mi.decoder import DECODERS, decoder_bound
@@ -50,8 +50,9 @@ DEFAULT_LEVELS = (0, 4, 8)
 COLLECTORS = ("batched", "dm_env")
 # Upper bound of --samples. Collecting the rollouts peaks at about 4.8 kB per sample for the ant (74 float64
 # columns kept as per-step arrays, then stacked; tracemalloc, 2000 samples, sensors "both") and 2.3 kB for the
-# reacher, so 10^6 samples need about 5 GB; the paper's analysis uses 2 x 10^5. (That is the dm_env collector;
-# the batched one preallocates one float64 per column and sample and copies one array at a time to order them.)
+# reacher, so 10^6 samples need about 5 GB; the paper's analysis uses 2 x 10^5. (That was measured on the former
+# per-step collector; the collector preallocates one float64 per column and sample and copies one array at a
+# time to order them, which needs less.)
 MAX_SAMPLES = 1_000_000
 PEAK_BYTES_PER_SAMPLE = 4_800
 # Estimator settings, chosen from the validation table (docs/mutual_information.md, "Validation"):
@@ -111,8 +112,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=seed(MAX_SEED - VALID_LEVELS[-1], "level L's rollouts use seed + L"), default=0,
                    help="level L's simulation i uses seed + L * envs + i (dm_env: seed + L)")
     p.add_argument("--collector", choices=COLLECTORS, default=COLLECTORS[0],
-                   help="batched: one BatchedEnv of --envs simulations; dm_env: one environment")
-    p.add_argument("--envs", type=bounded_int(1), default=batched_rollouts.DEFAULT_ENVS,
+                   help="batched: one BatchedEnv of --envs simulations; dm_env: one simulation (one environment's "
+                        "episodes)")
+    p.add_argument("--envs", type=bounded_int(1), default=rollouts.DEFAULT_ENVS,
                    help="simulations of the batched collector (fewer where the samples need fewer episodes)")
     p.add_argument("--threads", type=bounded_int(0, why="0: all CPUs"), default=1,
                    help="threads of the batched collector")
@@ -138,23 +140,24 @@ def thin(step: np.ndarray, max_samples: int) -> np.ndarray:
 
 
 def n_envs(args: argparse.Namespace) -> int:
-    """Simulations of the batched collector: ``--envs``, or fewer where ``--samples`` needs fewer episodes."""
-    return batched_rollouts.default_envs(None, args.samples, most=args.envs)
+    """Simulations per level: one with ``--collector dm_env``; else ``--envs``, or fewer where ``--samples``
+    needs fewer episodes."""
+    if args.collector == "dm_env":
+        return 1
+    return rollouts.default_envs(None, args.samples, most=args.envs)
 
 
 def level_seed(args: argparse.Namespace, level: int) -> int:
-    """The first seed of level ``level``'s rollouts: ``seed + level * envs`` (batched; simulation i adds i) or
-    ``seed + level`` (dm_env, one environment)."""
-    return args.seed + level * (n_envs(args) if args.collector == "batched" else 1)
+    """The first seed of level ``level``'s rollouts: ``seed + level * envs`` (simulation i adds i; with one
+    simulation, dm_env, ``seed + level``)."""
+    return args.seed + level * n_envs(args)
 
 
 def collect(args: argparse.Namespace, robot: str, task: str, level: int) -> rollouts.Rollouts:
-    """The rollouts of one (robot, level), sensors "both", with ``--collector``."""
-    common = dict(max_samples=args.samples, seed=level_seed(args, level), progress=not args.quiet)
-    if args.collector == "dm_env":
-        return rollouts.collect_random_policy(robot, task, level, "both", **common)
-    return batched_rollouts.collect_random_policy_batched(robot, task, level, "both", n_envs=n_envs(args),
-                                                          threads=args.threads, **common)
+    """The rollouts of one (robot, level), sensors "both" (`analysis.rollouts.collect_random_policy`)."""
+    return rollouts.collect_random_policy(robot, task, level, "both", max_samples=args.samples,
+                                          seed=level_seed(args, level), n_envs=n_envs(args), threads=args.threads,
+                                          progress=not args.quiet)
 
 
 def rollouts_path(out: str, robot: str, level: int) -> str:
@@ -178,7 +181,7 @@ def datasets(args: argparse.Namespace, log=print):
             t0 = time.perf_counter()
             data = collect(args, robot, task, level)
             log(f"{robot}/{task} flex={level}: {len(data)} samples, {data.meta['episodes']} episodes "
-                f"({data.meta['collector']}, {data.meta['n_envs']} simulations) in {time.perf_counter() - t0:.0f} s")
+                f"({data.meta['n_envs']} simulations) in {time.perf_counter() - t0:.0f} s")
             yield robot, task, level, data
 
 
@@ -456,7 +459,7 @@ def check_args(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
             p.error(f"argument --samples: {args.samples} samples may be a single episode ({EPISODE_STEPS} steps), "
                     f"but {' '.join(resampled)} need at least 2 episodes: give --samples {EPISODE_STEPS + 1} or "
                     "more, or --null 0 --boot 0 --ksg-null 0 --ksg-boot 0")
-        top = level_seed(args, max(args.levels)) + (n_envs(args) - 1 if args.collector == "batched" else 0)
+        top = level_seed(args, max(args.levels)) + n_envs(args) - 1
         if top > MAX_SEED:
             p.error(f"argument --seed: level {max(args.levels)}'s last simulation would use seed {top} (seed + L * "
                     f"envs + i with --envs {n_envs(args)}), beyond {MAX_SEED}; give --seed "

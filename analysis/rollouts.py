@@ -1,23 +1,45 @@
-"""Random-policy rollouts for the information analysis (the paper's Fig. 4): `Rollouts` and the dm_env collector.
+"""Random-policy rollouts for the information analysis (the paper's Fig. 4): `Rollouts` and its collector.
 
-`collect_random_policy` steps a flexsuite environment through ``dm_env`` with uniformly random actions and
-returns every step's observation (by key), reward, positions (from ``task.diagnostics``, and the end-effector
-from `end_effector`) and episode label. `analysis.batched_rollouts.collect_random_policy_batched` collects the
-same `Rollouts` through one `flexsuite.batched.BatchedEnv` (``flexsuite-mi``'s default), and
-`analysis.rollouts_io` saves and loads them (``.npz``).
+    from analysis.rollouts import collect_random_policy
+    data = collect_random_policy("flex_reacher", "stay", 4, "both", episodes=1000, seed=0, n_envs=64)
+
+`collect_random_policy` steps ``n_envs`` simulations of a flexsuite task (one `flexsuite.batched.BatchedEnv`;
+one by default) with uniformly random actions and returns every step's observation (by key), reward,
+positions (the task's diagnostics in metres, and the end-effector, ``BatchedEnv.end_effector``, from the task's
+own declaration) and episode label; `analysis.rollouts_io` saves and loads them (``.npz``).
+
+Seeds and actions: simulation i (0 <= i < n_envs) is seeded with ``seed + i`` (its task's ``random``) and takes
+its actions from its own ``flexsuite.rollout.random_policy(spec, np.random.default_rng(seed + i))``, one draw per
+step it takes and none at a reset. Simulation i's episodes are therefore, bit for bit, those of
+``suite.load(domain, task, task_kwargs=dict(flex=flex, sensors=sensors, random=seed + i))`` run back to back by
+`flexsuite.rollout.run_episode` under that policy (`flexsuite.batched`'s equivalence; tests/test_mi_batched.py),
+and with one simulation the rollouts are that environment's.
+
+Episodes: ``episodes`` are dealt out, simulation i running k_i = episodes // n_envs + (i < episodes % n_envs).
+With ``max_samples``, no simulation starts an episode once the samples recorded (counted after each batched
+step) reach ``max_samples``; the episodes under way are finished (whole episodes only).
+
+Order: rows are sorted by simulation, then its episode, then step; the episode labels 0, 1, ... count
+simulation 0's episodes first, then simulation 1's, and so on.
+
+Pairing: sample t holds the observation and reward of the timestep a step returned and the diagnostics of the
+physics state that produced that observation; the reset timestep (no reward) is skipped.
+
+Memory: one (capacity, width) float64 array per observation key and position, capacity ``episodes *
+EPISODE_STEPS`` (at most ``max_samples - 1 + n_envs * EPISODE_STEPS`` with max_samples), filled in arrival
+order; at the end each array in turn is put into order (one copy of one array at a time).
 
 Constant channels: some observation channels are constant by construction (the planar arm's vertical
 acceleration and its gyro about the horizontal axes, declared by the entity and listed by
 `flexsuite.sensors.constant_channels`). They carry no information and make a bin width zero, so
 `Rollouts.informative_matrix` drops them, and any other column without spread in the data, before binning.
-
-Pairing: sample t holds the observation and reward of the timestep returned by ``env.step`` and the
-diagnostics of the physics state that produced that observation; the reset timestep (no reward) is skipped.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
+import numbers
 import sys
 from collections.abc import Sequence
 
@@ -106,8 +128,8 @@ class Rollouts:
       reward: (N,) rewards.
       episode: (N,) integer episode labels 0, 1, ...
       step: (N,) step index within the episode (0 = first step after reset).
-      meta: domain, task, flex, sensors, seed, episodes, end_effector (the key of its positions), collector
-        ("dm_env": `collect_random_policy`, "batched": `analysis.batched_rollouts`) and n_envs (simulations).
+      meta: domain, task, flex, sensors, seed, episodes, end_effector (the key of its positions) and n_envs
+        (simulations).
       constant: observation key -> indices of its channels that are constant by construction (declared).
     """
 
@@ -178,6 +200,22 @@ def progress_bar(total: int | None, desc: str):
     return tqdm(total=total, unit="step", file=sys.stderr, desc=desc, leave=False, mininterval=1.0)
 
 
+DEFAULT_ENVS = 64  # simulations per BatchedEnv when n_envs is not given (fewer for fewer episodes)
+
+
+def default_envs(episodes: int | None, max_samples: int | None = None, most: int = DEFAULT_ENVS) -> int:
+    """``most`` simulations (`DEFAULT_ENVS`), or fewer where fewer episodes are asked for (``episodes``, or the
+    200-step episodes ``max_samples`` needs)."""
+    from flexsuite.tasks.base import EPISODE_STEPS
+
+    wanted = [most]
+    if episodes is not None:
+        wanted.append(episodes)
+    if max_samples is not None:
+        wanted.append(math.ceil(max_samples / EPISODE_STEPS))
+    return max(1, min(wanted))
+
+
 def observation_keys(domain: str, task: str, flex: int, sensors: str) -> list[str]:
     """The observation keys of a sensor set, in spec order (loads the environment, takes no step)."""
     from flexsuite import suite  # dm_control is imported only when data is collected
@@ -189,75 +227,93 @@ def observation_keys(domain: str, task: str, flex: int, sensors: str) -> list[st
         env.close()
 
 
-def collect_random_policy(
-    domain: str,
-    task: str,
-    flex: int,
-    sensors: str,
-    episodes: int | None = None,
-    seed: int = 0,
-    *,
-    max_samples: int | None = None,
-    progress: bool = False,
-) -> Rollouts:
-    """Rolls out a uniformly random policy and records every step.
+def collect_random_policy(domain: str, task: str, flex: int, sensors: str, episodes: int | None = None, seed: int = 0,
+                          *, max_samples: int | None = None, n_envs: int | None = 1, threads: int = 1,
+                          progress: bool = False) -> Rollouts:
+    """Rolls out a uniformly random policy in ``n_envs`` simulations at once and records every step (the module
+    docstring: seeds, episodes, order).
 
     Args:
-      domain, task, flex, sensors: as for ``flexsuite.suite.load``.
-      episodes: number of episodes (None: as many as ``max_samples`` needs).
-      seed: seeds the task (``random=seed``) and the actions.
-      max_samples: stop after the episode during which this many samples were reached (whole episodes only).
+      domain, task, flex, sensors: as for ``flexsuite.suite.load`` (one level for every simulation).
+      episodes: episodes in all (None: as many as ``max_samples`` needs).
+      seed: simulation i uses ``seed + i`` for its task and its actions (module docstring).
+      max_samples: no episode starts once this many samples are recorded (whole episodes only).
+      n_envs: simulations (default 1: the environment ``suite.load(..., random=seed)``'s episodes back to back;
+        None: `default_envs`); at most ``episodes``.
+      threads: the batch's threads (`flexsuite.batched.BatchedEnv`; 0: all CPUs).
       progress: show a progress bar on stderr.
 
     Raises:
-      ValueError: neither ``episodes`` nor ``max_samples`` given, or either < 1.
+      ValueError: neither ``episodes`` nor ``max_samples`` given, either < 1, n_envs < 1 or more than
+        ``episodes``, and `BatchedEnv`'s errors (a seed ``seed + n_envs - 1`` out of range, an unknown task).
     """
-    from flexsuite import suite
-    from flexsuite.rollout import random_policy, run_episode
-    from flexsuite.sensors import constant_channels
+    from flexsuite.batched import BatchedEnv
+    from flexsuite.rollout import random_policy
+    from flexsuite.tasks.base import EPISODE_STEPS
 
     check_budget(episodes, max_samples)
-    env = suite.load(domain, task, task_kwargs=dict(flex=flex, sensors=sensors, random=seed))
-    constant = constant_channels(env)
-    spec = env.action_spec()
-    obs: dict[str, list[np.ndarray]] = {k: [] for k in env.observation_spec()}
-    pos: dict[str, list[np.ndarray]] = {}
-    reward, episode, step = [], [], []
-    bar = progress_bar(max_samples, f"{domain}/{task} flex={flex} {sensors}") if progress else None
-    n = ep = 0
-    ee_name = None
-    policy = random_policy(spec, np.random.default_rng(seed))
-    keys = position_keys(env)
-
-    def record(ts, action) -> None:
-        nonlocal ee_name
-        if action is None:  # the reset: no step taken yet
-            return
-        for k, v in ts.observation.items():
-            obs[k].append(np.asarray(v, dtype=np.float64).reshape(-1))
-        diag = env.task.diagnostics(env.physics)
-        row = {k: np.asarray(diag[k], dtype=np.float64).reshape(-1) for k in keys}
-        ee_name, ee = end_effector(env)
-        row.setdefault(ee_name, ee)
-        for k, v in row.items():
-            pos.setdefault(k, []).append(v)
-        reward.append(float(ts.reward))
-        episode.append(ep)
-        step.append(len(step) - n)
-
+    n = default_envs(episodes, max_samples) if n_envs is None else n_envs
+    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
+        raise ValueError(f"n_envs must be an integer >= 1 (simulations), got {n_envs!r}.")
+    if episodes is not None and n > episodes:
+        raise ValueError(f"n_envs {n} is more than the {episodes} episodes: every simulation runs at least one; "
+                         f"give n_envs <= {episodes}.")
+    n = int(n)
+    quota = (np.full(n, np.iinfo(np.int64).max) if episodes is None else
+             episodes // n + (np.arange(n) < episodes % n))
+    capacity = min(episodes * EPISODE_STEPS if episodes is not None else math.inf,
+                   max_samples - 1 + n * EPISODE_STEPS if max_samples is not None else math.inf)
+    env = BatchedEnv(domain, task, flex, sensors, seeds=seed, n=n, threads=threads)
+    bar = progress_bar(int(capacity), f"{domain}/{task} flex={flex} {sensors} x{n}") if progress else None
     try:
-        while (episodes is None or ep < episodes) and (max_samples is None or n < max_samples):
-            t = run_episode(env, policy, record).length
-            n += t
-            ep += 1
+        timestep = env.reset()
+        pos_keys = position_names(env.diagnostics(), env.units())
+        ee_key = end_effector_key(env.end_effector_name)
+        widths = {k: math.prod(spec.shape) for k, spec in env.observation_spec().items()}
+        obs = {k: np.empty((capacity, w)) for k, w in widths.items()}
+        pos = {k: np.empty((capacity, math.prod(v.shape[1:]))) for k, v in env.diagnostics().items()
+               if k in pos_keys}
+        if ee_key not in pos:  # a diagnostic of that name is the end-effector
+            pos[ee_key] = np.empty((capacity, math.prod(env.end_effector().shape[1:])))
+        reward = np.empty(capacity)
+        simulation, local_episode, step = (np.empty(capacity, dtype=np.int64) for _ in range(3))
+        policies = [random_policy(env.action_spec(), np.random.default_rng(seed + i)) for i in range(n)]
+        actions = np.zeros((n, *env.action_spec().shape), env.action_spec().dtype)
+        done = np.zeros(n, dtype=np.int64)  # episodes completed per simulation
+        length = np.zeros(n, dtype=np.int64)  # steps into the current episode
+        active = np.ones(n, dtype=bool)
+        rows = 0
+        while active.any():
+            stepping = np.flatnonzero(active & ~timestep.last())  # a LAST row resets now and takes no action
+            for i in stepping:
+                actions[i] = policies[i]()
+            timestep = env.step(actions)
+            at = slice(rows, rows + stepping.size)
+            for k, v in timestep.observation.items():
+                obs[k][at] = v[stepping].reshape(stepping.size, widths[k])
+            diagnostics = env.diagnostics()
+            for k in pos:
+                value = diagnostics[k] if k in diagnostics else env.end_effector()
+                pos[k][at] = value[stepping].reshape(stepping.size, pos[k].shape[1])
+            reward[at] = timestep.reward[stepping]
+            simulation[at], local_episode[at], step[at] = stepping, done[stepping], length[stepping]
+            rows += stepping.size
+            length[stepping] += 1
+            ended = stepping[timestep.last()[stepping]]
+            done[ended] += 1
+            length[ended] = 0
+            active[ended[(done[ended] >= quota[ended]) | (max_samples is not None and rows >= max_samples)]] = False
             if bar is not None:
-                bar.update(t)
+                bar.update(stepping.size)
+        constant = env.constant_channels()
     finally:
         if bar is not None:
             bar.close()
         env.close()
-    meta = dict(domain=domain, task=task, flex=flex, sensors=sensors, seed=seed, episodes=ep,
-                end_effector=ee_name, collector="dm_env", n_envs=1)
-    return Rollouts({k: np.stack(v) for k, v in obs.items()}, {k: np.stack(v) for k, v in pos.items()},
-                    np.asarray(reward), np.asarray(episode, dtype=np.int64), np.asarray(step, dtype=np.int64),
-                    meta, constant)
+    order = np.lexsort((step[:rows], local_episode[:rows], simulation[:rows]))
+    first_label = np.concatenate([[0], np.cumsum(done)[:-1]])  # simulation i's first episode label
+    episode = (first_label[simulation[:rows]] + local_episode[:rows])[order]
+    meta = dict(domain=domain, task=task, flex=flex, sensors=sensors, seed=seed, episodes=int(done.sum()),
+                end_effector=ee_key, n_envs=n)
+    return Rollouts({k: obs.pop(k)[order] for k in list(obs)}, {k: pos.pop(k)[order] for k in list(pos)},
+                    reward[order], episode, step[:rows][order], meta, constant)

@@ -1,4 +1,4 @@
-"""Batched evaluation (agents.batched_eval, Policy.act_batch, flexsuite-eval --levels) against the one-episode
+"""Batched evaluation (agents.batched_eval, Policy.act_batch, flexsuite-eval --flex 0-8) against the one-episode
 dm_env path, bit for bit."""
 
 import dataclasses
@@ -139,7 +139,7 @@ def test_bad_arguments(reference, kwargs, message):
 
 def test_eval_cli_levels_end_to_end(reference, tmp_path, capsys):
     out = tmp_path / "sub" / "levels.json"
-    assert evaluate.main([str(reference), "--levels", "0", "4", "8", "--episodes", "2", "--seed", "3",
+    assert evaluate.main([str(reference), "--flex", "0,4,8", "--episodes", "2", "--seed", "3",
                           "--threads", "2", "--out", str(out)]) == 0
     printed = json.loads(capsys.readouterr().out)
     assert json.loads(out.read_text()) == printed
@@ -150,18 +150,18 @@ def test_eval_cli_levels_end_to_end(reference, tmp_path, capsys):
         assert row["returns"] == cell.returns.tolist()
         assert row["return"] == pytest.approx(float(np.mean(cell.returns)))
         assert 0.0 <= row["success_rate"] <= 1.0
-    assert evaluate.main([str(reference), "--levels", "0-2", "--episodes", "1"]) == 0
+    assert evaluate.main([str(reference), "--flex", "0-2", "--episodes", "1"]) == 0
     assert [row["flex"] for row in json.loads(capsys.readouterr().out)["levels"]] == [0, 1, 2]
 
 
 @pytest.mark.parametrize("levels,message", [
-    (["9"], "unknown flex level 9"), (["-1"], "unknown flex level -1"), (["a"], "cannot read the level 'a'"),
-    (["0", "4", "0"], "level 0 is given twice"), (["0-3", "2"], "level 2 is given twice"), ([], "no levels given"),
-    (["5-2"], "is empty"),
+    ("9", "unknown flex level 9"), ("-1", "unknown flex level -1"), ("a", "cannot read the level 'a'"),
+    ("0,4,0", "level 0 is given twice"), ("0-3,2", "level 2 is given twice"), ("", "no levels given"),
+    ("5-2", "is empty"),
 ])
 def test_eval_cli_bad_levels_one_line_exit_2_nothing_written(reference, tmp_path, capsys, levels, message):
     out = tmp_path / "x.json"
-    assert evaluate.main([str(reference), "--episodes", "1", "--out", str(out), "--levels", *levels]) == 2
+    assert evaluate.main([str(reference), "--episodes", "1", "--out", str(out), f"--flex={levels}"]) == 2
     captured = capsys.readouterr()
     err = captured.err.strip()
     assert err.startswith("flexsuite-eval: error: ") and "\n" not in err and message in err
@@ -170,8 +170,11 @@ def test_eval_cli_bad_levels_one_line_exit_2_nothing_written(reference, tmp_path
 
 
 @pytest.mark.parametrize("args,message", [
-    (["--levels", "0", "--flex", "4"], "--flex or --levels"), (["--threads", "2"], "--threads applies to --levels"),
-    (["--levels", "0", "--threads", "-1"], "argument --threads"),
+    (["--levels", "0", "4"], "--levels is not an argument: give the levels to --flex"),
+    (["--levels", "0", "--flex", "4"], "give the levels to --flex, as flexsuite-train takes them"),
+    (["--threads", "2"], "--threads applies to the evaluation of several levels"),
+    (["--flex", "4", "--threads", "2"], "--threads applies to the evaluation of several levels"),
+    (["--flex", "0,8", "--threads", "-1"], "argument --threads"),
 ])
 def test_eval_cli_levels_with_other_flags(reference, tmp_path, capsys, args, message):
     out = tmp_path / "x.json"
@@ -197,3 +200,41 @@ def test_dm_control_policies_and_other_items_are_refused(reference):
         evaluate_batched([policy], [0], 1)
     with pytest.raises(ValueError, match="no policies given"):
         evaluate_batched([], [0], 1)
+
+
+@pytest.mark.parametrize("domain,task,level", [("flex_reacher", "reach", 0), ("flex_thrower", "throw", 8)])
+def test_one_environment_is_a_vector_of_one_its_episodes_back_to_back(domain, task, level):
+    """`agents.policy.evaluate` on one environment: the numbers of `run_episode` run back to back on it
+    (reach at level 0 ends early, so episodes of several lengths follow one another), and the environment
+    left where that loop leaves it (its next episode is the same)."""
+    from agents.policy import evaluate as evaluate_policy
+
+    policy, cfg = _random_policy(domain, task, seed=3)
+    env, again = (suite.load(domain, task, task_kwargs=dict(flex=level, sensors=cfg.sensors, random=7))
+                  for _ in range(2))
+    result = evaluate_policy(env, policy, episodes=4)
+    episodes = [rollout.run_episode(again, rollout.observation_policy(policy)) for _ in range(4)]
+    returns = [e.episode_return for e in episodes]
+    assert result["return"] == float(np.mean(returns)) and result["return_std"] == float(np.std(returns))
+    assert result["success"] == float(np.mean([e.success for e in episodes])) and result["episodes"] == 4
+    assert result["outcomes"] == {k: float(np.mean([e.outcomes[k] for e in episodes])) for k in episodes[0].outcomes}
+    if task == "reach":
+        assert len({e.length for e in episodes}) > 1, "no early end: the back-to-back path went untested"
+    following = [rollout.run_episode(e, rollout.observation_policy(policy)).episode_return for e in (env, again)]
+    assert following[0] == following[1]
+
+
+def test_a_dm_control_environment_is_a_vector_of_one_too():
+    """A dm_control task (no success, no outcomes) through the same loop, against `run_episode`."""
+    from dm_control import suite as dm_suite
+
+    from agents.policy import evaluate as evaluate_policy
+    from flexsuite.vector import DmEnvVector
+
+    env, again = (dm_suite.load("cartpole", "balance", task_kwargs=dict(random=1)) for _ in range(2))
+    push = lambda observation: np.array([0.3 * np.tanh(observation["velocity"][0])])  # noqa: E731
+    result = evaluate_policy(env, push, episodes=2)
+    returns = [rollout.run_episode(again, rollout.observation_policy(push)).episode_return for _ in range(2)]
+    assert result["return"] == float(np.mean(returns)) and result["success"] is None and result["outcomes"] == {}
+    with pytest.raises(ValueError, match="other specs"):
+        DmEnvVector([env, suite.load("flex_reacher", "stay")])

@@ -1,4 +1,5 @@
-"""Batched random-policy collection (analysis.batched_rollouts) against the dm_env collector, the ``.npz``
+"""The random-policy collector (analysis.rollouts.collect_random_policy, one BatchedEnv) against one dm_env
+environment's episodes, the ``.npz``
 rollouts files (analysis.rollouts_io) and ``flexsuite-mi --collect-only`` / ``--rollouts``."""
 
 from __future__ import annotations
@@ -9,9 +10,51 @@ import pytest
 pytest.importorskip("flexsuite.suite", reason="flexsuite.suite is needed to collect rollouts")
 
 from analysis import rollouts
-from analysis.batched_rollouts import collect_random_policy_batched
+from analysis.rollouts import collect_random_policy
 
-COLLECTOR_META = ("collector", "n_envs")  # the only meta that says how, not what, was collected
+COLLECTOR_META = ("n_envs",)  # the only meta that says how, not what, was collected
+
+
+def one_environment(domain, task, flex, sensors, episodes, seed) -> rollouts.Rollouts:
+    """The reference: ``episodes`` episodes of one ``suite.load(..., random=seed)`` environment run back to back by
+    `flexsuite.rollout.run_episode` under ``random_policy(spec, default_rng(seed))``, every step recorded from the
+    timestep and the composer task (its diagnostics in metres and its end-effector)."""
+    from flexsuite import suite
+    from flexsuite.rollout import random_policy, run_episode
+    from flexsuite.sensors import constant_channels
+
+    env = suite.load(domain, task, task_kwargs=dict(flex=flex, sensors=sensors, random=seed))
+    keys = rollouts.position_keys(env)
+    obs, pos, reward, episode, step = {k: [] for k in env.observation_spec()}, {}, [], [], []
+    policy = random_policy(env.action_spec(), np.random.default_rng(seed))
+    ee_name = None
+
+    def record(timestep, action) -> None:
+        nonlocal ee_name
+        if action is None:
+            step.append(None)  # marks the reset
+            return
+        for k, v in timestep.observation.items():
+            obs[k].append(np.asarray(v, dtype=np.float64).reshape(-1))
+        diagnostics = env.task.diagnostics(env.physics)
+        row = {k: np.asarray(diagnostics[k], dtype=np.float64).reshape(-1) for k in keys}
+        ee_name, ee = rollouts.end_effector(env)
+        row.setdefault(ee_name, ee)
+        for k, v in row.items():
+            pos.setdefault(k, []).append(v)
+        reward.append(float(timestep.reward))
+        episode.append(len(episode) and episode[-1] + (step[-1] is None))
+        step.append(0 if step[-1] is None else step[-1] + 1)
+
+    for _ in range(episodes):
+        run_episode(env, policy, record)
+    steps = [t for t in step if t is not None]
+    labels = np.cumsum([t == 0 for t in steps]) - 1
+    meta = dict(domain=domain, task=task, flex=flex, sensors=sensors, seed=seed, episodes=episodes,
+                end_effector=ee_name, n_envs=1)
+    return rollouts.Rollouts({k: np.stack(v) for k, v in obs.items()}, {k: np.stack(v) for k, v in pos.items()},
+                             np.asarray(reward), labels.astype(np.int64), np.asarray(steps, dtype=np.int64), meta,
+                             constant_channels(env))
 
 
 def assert_same_rollouts(a: rollouts.Rollouts, b: rollouts.Rollouts, meta: bool = True) -> None:
@@ -39,22 +82,21 @@ def simulation_part(data: rollouts.Rollouts, first: int, count: int) -> rollouts
 
 @pytest.mark.parametrize(("domain", "task"), [("flex_reacher", "stay"), ("flex_thrower", "throw"),
                                               ("flex_ant", "walk")])
-def test_one_simulation_is_the_dm_env_collection_bit_for_bit(domain, task):
-    single = rollouts.collect_random_policy(domain, task, 3, "both", episodes=2, seed=5)
-    batched = collect_random_policy_batched(domain, task, 3, "both", episodes=2, seed=5, n_envs=1)
-    assert_same_rollouts(single, batched)
-    assert batched.meta["collector"] == "batched" and single.meta["collector"] == "dm_env"
-    assert batched.meta["end_effector"] in batched.positions
+def test_one_simulation_is_one_environments_episodes_bit_for_bit(domain, task):
+    single = one_environment(domain, task, 3, "both", episodes=2, seed=5)
+    collected = collect_random_policy(domain, task, 3, "both", episodes=2, seed=5)  # n_envs=1 by default
+    assert_same_rollouts(single, collected)
+    assert collected.meta == single.meta and collected.meta["end_effector"] in collected.positions
 
 
-def test_each_simulation_is_its_own_dm_env_collection_with_early_ends():
+def test_each_simulation_is_its_own_environments_collection_with_early_ends():
     # level-0 `reach` ends at the goal: with seed 0 the first simulation's episodes are 123, 200 and 43 steps
-    batched = collect_random_policy_batched("flex_reacher", "reach", 0, "both", episodes=7, seed=0, n_envs=3)
+    batched = collect_random_policy("flex_reacher", "reach", 0, "both", episodes=7, seed=0, n_envs=3)
     lengths = np.bincount(batched.episode)
     assert (lengths < 200).any(), "no early end: the variable-length path went untested"
     first = 0
     for i, count in enumerate([3, 2, 2]):  # 7 episodes dealt to 3 simulations, simulation-major labels
-        single = rollouts.collect_random_policy("flex_reacher", "reach", 0, "both", episodes=count, seed=i)
+        single = collect_random_policy("flex_reacher", "reach", 0, "both", episodes=count, seed=i)
         assert_same_rollouts(single, simulation_part(batched, first, count), meta=False)
         first += count
     assert first == batched.meta["episodes"] == 7 and batched.meta["n_envs"] == 3
@@ -63,14 +105,14 @@ def test_each_simulation_is_its_own_dm_env_collection_with_early_ends():
 
 
 def test_max_samples_finishes_the_episodes_under_way():
-    single = rollouts.collect_random_policy("flex_reacher", "reach", 0, "angles", max_samples=250, seed=1)
-    assert_same_rollouts(single, collect_random_policy_batched("flex_reacher", "reach", 0, "angles",
-                                                               max_samples=250, seed=1, n_envs=1))
-    batched = collect_random_policy_batched("flex_reacher", "reach", 0, "angles", max_samples=500, seed=1,
-                                            n_envs=2)
+    collected = collect_random_policy("flex_reacher", "reach", 0, "angles", max_samples=250, seed=1)
+    episodes = collected.meta["episodes"]  # the first episodes whose samples reach 250, the last one whole
+    assert_same_rollouts(one_environment("flex_reacher", "reach", 0, "angles", episodes, seed=1), collected)
+    assert len(collected) >= 250 > len(collected.select_episodes(np.arange(episodes - 1)))
+    batched = collect_random_policy("flex_reacher", "reach", 0, "angles", max_samples=500, seed=1, n_envs=2)
     assert 500 <= len(batched) < 500 + 2 * 200
     # each simulation ran whole episodes, the first ones of its own stream: find where simulation 0's end
-    own = [rollouts.collect_random_policy("flex_reacher", "reach", 0, "angles", episodes=6, seed=1 + i)
+    own = [collect_random_policy("flex_reacher", "reach", 0, "angles", episodes=6, seed=1 + i)
            for i in range(2)]
     lengths = [np.bincount(r.episode).tolist() for r in (batched, *own)]
     splits = [k for k in range(1, len(lengths[0]))
@@ -84,19 +126,19 @@ def test_max_samples_finishes_the_episodes_under_way():
 
 def test_bad_arguments_are_refused():
     with pytest.raises(ValueError, match="episodes or max_samples"):
-        collect_random_policy_batched("flex_reacher", "stay", 0, "angles")
+        collect_random_policy("flex_reacher", "stay", 0, "angles")
     with pytest.raises(ValueError, match="n_envs 3 is more than the 2 episodes"):
-        collect_random_policy_batched("flex_reacher", "stay", 0, "angles", episodes=2, n_envs=3)
+        collect_random_policy("flex_reacher", "stay", 0, "angles", episodes=2, n_envs=3)
     with pytest.raises(ValueError, match="n_envs must be an integer >= 1"):
-        collect_random_policy_batched("flex_reacher", "stay", 0, "angles", episodes=2, n_envs=0)
+        collect_random_policy("flex_reacher", "stay", 0, "angles", episodes=2, n_envs=0)
     with pytest.raises(ValueError, match="out of range"):
-        collect_random_policy_batched("flex_reacher", "stay", 0, "angles", episodes=2, seed=2**32 - 1, n_envs=2)
+        collect_random_policy("flex_reacher", "stay", 0, "angles", episodes=2, seed=2**32 - 1, n_envs=2)
 
 
 def test_npz_round_trip_keeps_arrays_dtypes_and_meta(tmp_path):
     from analysis.rollouts_io import load_rollouts, save_rollouts
 
-    data = collect_random_policy_batched("flex_ant", "walk", 2, "both", episodes=2, seed=4, n_envs=2)
+    data = collect_random_policy("flex_ant", "walk", 2, "both", episodes=2, seed=4, n_envs=2)
     path = save_rollouts(data, tmp_path / "ant")
     assert path == str(tmp_path / "ant.npz")
     back = load_rollouts(path)
@@ -143,7 +185,7 @@ def test_cli_collects_to_files_and_analyses_them_as_if_collecting(tmp_path):
     paths = [files / "rollouts_flex_reacher_flex0.npz", files / "rollouts_flex_reacher_flex3.npz"]
     assert sorted(files.iterdir()) == paths  # the rollouts and nothing else
     for level, path in zip((0, 3), paths, strict=True):  # level L's simulation i: seed + L * envs + i
-        expected = collect_random_policy_batched("flex_reacher", "stay", level, "both", max_samples=400,
+        expected = collect_random_policy("flex_reacher", "stay", level, "both", max_samples=400,
                                                  seed=2 * level, n_envs=2)
         assert_same_rollouts(expected, load_rollouts(path))
     assert mi_cli.main(["--rollouts", *map(str, paths), "--out", str(tmp_path / "from_files"), *SMALL]) == 0
@@ -176,7 +218,7 @@ def saved(tmp_path_factory):
             "r0": ("flex_reacher", "stay", 0, "both"), "r1": ("flex_reacher", "stay", 1, "both"),
             "r0_again": ("flex_reacher", "stay", 0, "both"), "a0": ("flex_ant", "walk", 0, "both"),
             "angles": ("flex_reacher", "stay", 0, "angles")}.items():
-        data = collect_random_policy_batched(domain, task, level, sensors, episodes=2, n_envs=2)
+        data = collect_random_policy(domain, task, level, sensors, episodes=2, n_envs=2)
         made[name] = save_rollouts(data, out / name)
     (out / "junk.npz").write_bytes(b"junk")
     made["junk"] = str(out / "junk.npz")

@@ -388,7 +388,7 @@ def test_eval_out_and_seed_are_checked_before_the_evaluation(reference, tmp_path
 
 
 def test_eval_episodes_are_bounded_on_one_level_as_on_several_and_show_progress(reference, capsys):
-    for levels in ([], ["--levels", "0-8"]):
+    for levels in ([], ["--flex", "0-8"]):
         assert evaluate.main([str(reference), "--episodes", "100000000000", *levels]) == 2
         line = _one_line_error(capsys.readouterr().err, "flexsuite-eval")
         assert "--episodes at most 4294967296 from --seed 0, got 100000000000" in line, line

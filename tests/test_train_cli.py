@@ -265,4 +265,5 @@ def test_load_policy_and_eval_cli(reference, capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["flex"] == 8 and out["episodes"] == 2 and 0.0 <= out["success_rate"] <= 1.0
     assert evaluate.main([str(reference), "--flex", "12", "--episodes", "2"]) == 2
-    assert "unknown flex level 12; valid levels are the integers 0..8" in capsys.readouterr().err
+    assert "argument --flex: unknown flex level 12 (in '12'); valid levels are the integers 0..8" in \
+        capsys.readouterr().err  # flexsuite-train's words: the commands share the parser of --flex
