@@ -9,8 +9,9 @@ tip-to-goal distance, the throw's puck displacement, the ant's forward progress)
     flexsuite-baselines --tasks flex_reacher/stay --levels 0 8 --episodes 20
     flexsuite-baselines --write docs/baselines.md      # rewrites the generated table of that file
 
-`BASELINES` is the registry: (domain, task) -> `TaskBaselines` (its policies and per-episode metrics). A task
-is added with one entry. Every policy of a task plays the same episodes (the environment is seeded with
+`BASELINES` holds the built-in tasks' references: (domain, task) -> `TaskBaselines` (its policies and
+per-episode metrics); a domain added with ``flexsuite.suite.register(..., references={task: TaskBaselines(...)})``
+brings its own (`registry` has both). Every policy of a task plays the same episodes (the environment is seeded with
 `seed`), so the scores compare.
 
 The scripted controllers (all **ours**), per tasks version (`flexsuite.versions`; the environment's
@@ -331,17 +332,26 @@ BASELINES: dict[tuple[str, str], TaskBaselines] = {
 }
 
 
+def registry() -> dict[tuple[str, str], TaskBaselines]:
+    """Every task's references: the built-in tasks' (`BASELINES`) and those of the domains added with
+    `flexsuite.suite.register` (its ``references``)."""
+    from flexsuite import suite
+
+    return {**BASELINES, **suite.registered_references()}
+
+
 def _check(domain: str, task: str, level: object, episodes: object, version: object = TASKS_VERSION
            ) -> TaskBaselines:
-    if (domain, task) not in BASELINES:
-        valid = [f"{d}/{t}" for d, t in BASELINES]
+    known = registry()
+    if (domain, task) not in known:
+        valid = [f"{d}/{t}" for d, t in known]
         raise ValueError(f"no reference scores for {domain}/{task}; valid tasks are {valid}.")
     if isinstance(level, bool) or not isinstance(level, int) or level not in VALID_LEVELS:
         raise ValueError(f"unknown flex level {level!r}; valid levels are the integers 0..8.")
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}.")
     check_version(version)
-    return BASELINES[domain, task]
+    return known[domain, task]
 
 
 def reference_scores(domain: str, task: str, level: int, episodes: int = 20, seed: int = 0,
@@ -422,8 +432,9 @@ def generated_block(tasks: Sequence[tuple[str, str]], levels: Sequence[int], epi
 
 def _task(text: str) -> tuple[str, str]:
     domain, _, task = text.partition("/")
-    if (domain, task) not in BASELINES:
-        valid = ", ".join(f"{d}/{t}" for d, t in BASELINES)
+    known = registry()
+    if (domain, task) not in known:
+        valid = ", ".join(f"{d}/{t}" for d, t in known)
         raise argparse.ArgumentTypeError(f"unknown task {text!r}; valid tasks are {valid}")
     return domain, task
 
@@ -441,8 +452,8 @@ def _positive(text: str) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="flexsuite-baselines",
                                      description="Reference scores (zero, random, scripted) per task and level.")
-    parser.add_argument("--tasks", nargs="+", type=_task, default=list(BASELINES), metavar="DOMAIN/TASK",
-                        help=f"tasks (default all: {', '.join(f'{d}/{t}' for d, t in BASELINES)})")
+    parser.add_argument("--tasks", nargs="+", type=_task, default=list(registry()), metavar="DOMAIN/TASK",
+                        help=f"tasks (default all: {', '.join(f'{d}/{t}' for d, t in registry())})")
     parser.add_argument("--levels", nargs="+", default=None, metavar="LEVEL",
                         help="levels 0..8, as a list (0 4 8) or ranges (0-8); default all")
     parser.add_argument("--episodes", type=_positive, default=20, help="episodes per task, level and policy")

@@ -20,9 +20,11 @@ A domain is a module (or any object) with a ``SUITE = containers.TaggedTasks()``
 sensors, random=None, environment_kwargs=None, **task_specific) -> Environment`` (given ``version`` where they take
 it) and, optionally, ``MI_TASK`` (the task `mi_task` names) and ``ladder(version)`` (its levels 0..8 per tasks
 version; default `flexsuite.levels.LEVELS`). The three built-in ones live in `flexsuite.tasks`; a new one is added
-with one call, `register(domain_name, domain)` (or, undone on exit, ``with registered(domain_name, domain):``),
-after which `load`, `ALL_TASKS`, `BENCHMARKING` and `TASKS_BY_DOMAIN` include it (read them as ``suite.ALL_TASKS``:
-`register` rebinds them).
+with one call, `register(domain_name, domain, references=..., budgets=...)` (or, undone on exit, ``with
+registered(domain_name, domain, ...):``), after which `load`, `ALL_TASKS`, `BENCHMARKING`, `TASKS_BY_DOMAIN` and
+`TASK_KWARGS` include it (read them as ``suite.ALL_TASKS``: `register` rebinds them), `flexsuite.batched`
+steps it (its tasks' `flexsuite.tasks.declaration`), `flexsuite.baselines` scores its references and the
+experiments run it at the scales of its budgets.
 """
 
 from __future__ import annotations
@@ -47,14 +49,22 @@ BUILTIN_DOMAINS = {
     "flex_ant": ant,
 }
 _DOMAINS = dict(BUILTIN_DOMAINS)
+_EXTRAS: dict[str, dict[str, dict[str, object]]] = {}  # a registered domain's references and budgets, per task
 COMMON_TASK_KWARGS = ("flex", "sensors", "random", "version")
 # The spring drawn per episode: `load` makes them one `flexsuite.flexibility.EpisodeDraws`, given to the
 # factories that take a ``draws`` argument.
 SPRING_DRAW_KWARGS = ("flex_range", "period_range", "damping_ratio_range")
-# Task-specific kwargs, passed to the task factories that take them (arm tasks: task_inputs, payload,
-# payload_range; flex_ant/walk: terminate_when_unhealthy).
-TASK_KWARGS = (*COMMON_TASK_KWARGS, *SPRING_DRAW_KWARGS, "task_inputs", "terminate_when_unhealthy", "payload",
-               "payload_range")
+# A factory's parameters that are no task_kwargs: the suite's own arguments (``level`` and ``sensors`` are made
+# from ``flex`` and ``sensors``).
+FACTORY_ARGUMENTS = ("level", "sensors", "random", "environment_kwargs")
+# The order task_kwargs are listed in (the built-in ones; a registered task's own follow in its signature's
+# order).
+_KWARGS_ORDER = (*COMMON_TASK_KWARGS, *SPRING_DRAW_KWARGS, "task_inputs", "terminate_when_unhealthy", "payload",
+                 "payload_range")
+# Every task_kwarg some registered task takes (`register` rebinds it): the common ones, and each factory's
+# task-specific ones, read from its signature (`factory_kwargs`: arm tasks task_inputs, payload, payload_range;
+# flex_ant/walk terminate_when_unhealthy; every built-in task the spring draws through ``draws``).
+TASK_KWARGS: tuple[str, ...] = _KWARGS_ORDER
 
 
 def _tasks_with_tag(tag: str | None) -> tuple[tuple[str, str], ...]:
@@ -71,21 +81,52 @@ TASKS_BY_DOMAIN: dict[str, tuple[str, ...]] = {}
 
 
 def _refresh() -> None:
-    global ALL_TASKS, BENCHMARKING, TASKS_BY_DOMAIN
+    global ALL_TASKS, BENCHMARKING, TASKS_BY_DOMAIN, TASK_KWARGS
     ALL_TASKS = _tasks_with_tag(None)
     BENCHMARKING = _tasks_with_tag("benchmarking")
     TASKS_BY_DOMAIN = {domain_name: tuple(module.SUITE) for domain_name, module in _DOMAINS.items()}
+    TASK_KWARGS = _in_order([*COMMON_TASK_KWARGS, *(name for d, t in ALL_TASKS
+                                                    for name in factory_kwargs(_DOMAINS[d].SUITE[t]))])
+
+
+def factory_kwargs(factory) -> tuple[str, ...]:
+    """The task-specific task_kwargs a factory takes, read from its signature: each keyword parameter beyond
+    `FACTORY_ARGUMENTS` by its own name, ``draws`` as the `SPRING_DRAW_KWARGS`, ``version`` (common to all)."""
+    taken: list[str] = []
+    for name, parameter in inspect.signature(factory).parameters.items():
+        if name in FACTORY_ARGUMENTS or parameter.kind in (parameter.VAR_POSITIONAL, parameter.VAR_KEYWORD):
+            continue
+        taken.extend(SPRING_DRAW_KWARGS if name == "draws" else (name,))
+    return tuple(taken)
+
+
+def _in_order(names) -> tuple[str, ...]:
+    """`names` without repeats, the built-in ones in `_KWARGS_ORDER`, then the others as they come."""
+    names = list(dict.fromkeys(names))
+    return (*(n for n in _KWARGS_ORDER if n in names), *(n for n in names if n not in _KWARGS_ORDER))
 
 
 _refresh()
 
 
-def register(domain_name: str, domain) -> None:
+def register(domain_name: str, domain, *, references: Mapping[str, object] | None = None,
+             budgets: Mapping[str, Mapping[str, object]] | None = None) -> None:
     """Adds a domain (an object with a non-empty ``SUITE`` `TaggedTasks` of task factories, see the module
-    docstring) under `domain_name`; `unregister` removes it.
+    docstring) under `domain_name`, with everything else its tasks need; `unregister` removes it.
+
+    Args:
+      domain_name: the name `load` takes.
+      domain: the domain module (or any object): ``SUITE``, optionally ``MI_TASK`` and ``ladder``. The task_kwargs
+        its tasks accept are read from their factories' signatures (`factory_kwargs`).
+      references: task name -> its reference policies (a `flexsuite.baselines.TaskBaselines`): what
+        `flexsuite.baselines.reference_scores` and ``flexsuite-baselines`` score for it.
+      budgets: task name -> {scale name: how the task runs in the experiments at that scale (an
+        `analysis.experiments.definitions.TaskScale`: its levels and training budget)}; the experiments run a
+        registered task at the scales named here.
 
     Raises:
-      ValueError: if `domain_name` is taken (naming the registered domains) or `domain` has no tasks.
+      ValueError: if `domain_name` is taken (naming the registered domains), `domain` has no tasks, or
+        `references` or `budgets` name a task the domain does not have (naming its tasks).
     """
     if domain_name in _DOMAINS:
         raise ValueError(f"domain {domain_name!r} is already registered; registered domains are {list(_DOMAINS)}.")
@@ -93,8 +134,26 @@ def register(domain_name: str, domain) -> None:
     if tasks is None or not len(tuple(tasks)):
         raise ValueError(f"domain {domain_name!r} needs a non-empty SUITE (dm_control.utils.containers.TaggedTasks "
                          "of task factories)")
+    extras = {"references": dict(references or {}), "budgets": {t: dict(b) for t, b in (budgets or {}).items()}}
+    for kind, given in extras.items():
+        for task_name in sorted(set(given) - set(tasks)):
+            raise ValueError(f"{kind} for {domain_name}/{task_name}: the domain has no task {task_name!r}; its tasks "
+                             f"are {list(tasks)}.")
     _DOMAINS[domain_name] = domain
+    _EXTRAS[domain_name] = extras
     _refresh()
+
+
+def registered_references() -> dict[tuple[str, str], object]:
+    """(domain, task) -> the reference policies `register` was given (registered domains only; the built-in
+    tasks' are `flexsuite.baselines.BASELINES`)."""
+    return {(d, t): refs for d, extras in _EXTRAS.items() for t, refs in extras["references"].items()}
+
+
+def registered_budgets() -> dict[tuple[str, str], dict[str, object]]:
+    """(domain, task) -> {scale name: its experiment entry} as `register` was given them (registered domains
+    only; the built-in tasks' are `analysis.experiments.definitions.SCALES`)."""
+    return {(d, t): dict(scales) for d, extras in _EXTRAS.items() for t, scales in extras["budgets"].items()}
 
 
 def unregister(domain_name: str) -> None:
@@ -107,13 +166,15 @@ def unregister(domain_name: str) -> None:
     if domain_name not in removable:
         raise ValueError(f"cannot unregister {domain_name!r}: registered (removable) domains are {removable}.")
     del _DOMAINS[domain_name]
+    _EXTRAS.pop(domain_name, None)
     _refresh()
 
 
 @contextlib.contextmanager
-def registered(domain_name: str, domain) -> Iterator[None]:
-    """`register` for the duration of a ``with`` block (tests, experiments): unregistered on exit."""
-    register(domain_name, domain)
+def registered(domain_name: str, domain, **extras) -> Iterator[None]:
+    """`register` (with its keyword arguments) for the duration of a ``with`` block (tests, experiments):
+    unregistered on exit."""
+    register(domain_name, domain, **extras)
     try:
         yield
     finally:
@@ -200,14 +261,13 @@ def load(
 
 def valid_task_kwargs(domain_name: str, task_name: str) -> list[str]:
     """The `task_kwargs` keys `load` accepts for a registered task: `COMMON_TASK_KWARGS` and the task-specific
-    ones its factory takes, in `TASK_KWARGS` order."""
-    factory = _DOMAINS[domain_name].SUITE[task_name]
-    return [name for name in TASK_KWARGS if name in COMMON_TASK_KWARGS or _takes(factory, name)]
+    ones its factory takes (`factory_kwargs`), in `TASK_KWARGS` order."""
+    return list(_in_order([*COMMON_TASK_KWARGS, *factory_kwargs(_DOMAINS[domain_name].SUITE[task_name])]))
 
 
 def _takes(factory, kwarg: str) -> bool:
     """Whether a task factory takes a task-specific kwarg (the spring draws: a ``draws`` argument)."""
-    return ("draws" if kwarg in SPRING_DRAW_KWARGS else kwarg) in inspect.signature(factory).parameters
+    return kwarg in factory_kwargs(factory)
 
 
 def _tasks_taking(kwarg: str) -> list[str]:

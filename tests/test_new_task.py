@@ -1,8 +1,7 @@
 """A worked example: a fifth task added from this file alone, with one registry call.
 
 `flex_spinner/spin` turns the flexible arm's base a quarter turn from where it starts. This module is the
-whole domain (a composer task on `FlexArm` declaring the `FlexTask` interface and its computations as a
-`TaskDeclaration`, a `SUITE` registry and
+whole domain (a composer task on `FlexArm` declaring the `FlexTask` interface, a `SUITE` registry and
 `MI_TASK`); ``suite.registered(DOMAIN, this module)`` adds it. The tests load it through `suite.load`, roll
 it out with `flexsuite.rollout`, record it with `flexsuite.recording` (reading the `.rrd` back) and sample it
 for the information analysis with `analysis.mi_data.collect_random_policy`, editing no other module.
@@ -17,7 +16,8 @@ import numpy as np
 import pytest
 from dm_control.utils import containers
 
-from flexsuite import rollout, suite
+from analysis.experiments.definitions import Budget, TaskScale
+from flexsuite import baselines, rollout, suite
 from flexsuite.drawables import Camera
 from flexsuite.entities import FlexArena, FlexArm, arm
 from flexsuite.environment import make_environment
@@ -39,32 +39,32 @@ def turned(data, ids, episode) -> np.ndarray:
     return arm.base_angle(data, ids) - episode["start"]
 
 
-def spun(data, ids, episode) -> np.ndarray:
-    """Whether the base has turned at least `GOAL_TURN`, (...) bool."""
-    return turned(data, ids, episode) >= GOAL_TURN
+def declaration(goal_turn: float) -> TaskDeclaration:
+    """Reward 1 per step and success while the base has turned at least `goal_turn` radians."""
+    def spun(data, ids, episode) -> np.ndarray:
+        return turned(data, ids, episode) >= goal_turn
 
-
-DECLARATION = TaskDeclaration(
-    robot_readers=arm.READERS,
-    observations={"turned": lambda data, ids, episode: turned(data, ids, episode)[..., None]},
-    reward=lambda data, ids, episode, action, last_step: spun(data, ids, episode).astype(float),
-    diagnostics=lambda data, ids, episode: {**arm.diagnostics(data, ids), "turned": turned(data, ids, episode)},
-    end_effector=lambda data, ids, episode: arm.site_position(data, ids, "tip_site")[..., None, :],
-    success=spun)
+    return TaskDeclaration(
+        robot_readers=arm.READERS,
+        observations={"turned": lambda data, ids, episode: turned(data, ids, episode)[..., None]},
+        reward=lambda data, ids, episode, action, last_step: spun(data, ids, episode).astype(float),
+        diagnostics=lambda data, ids, episode: {**arm.diagnostics(data, ids), "turned": turned(data, ids, episode)},
+        end_effector=lambda data, ids, episode: arm.site_position(data, ids, "tip_site")[..., None, :],
+        success=spun)
 
 
 class Spin(FlexTask):
-    """Reward 1 per step while the base has turned at least `GOAL_TURN` counter-clockwise from its start."""
+    """Reward 1 per step while the base has turned at least `goal_turn` counter-clockwise from its start."""
 
     UNITS = {"turned": "rad"}  # noqa: RUF012 - the task's own diagnostic and observation
     END_EFFECTOR = "tip"
     OUTCOMES = ("turned",)  # the episode's result, radians
 
-    def __init__(self, level, sensors) -> None:
+    def __init__(self, level, sensors, goal_turn: float = GOAL_TURN) -> None:
         self._arena = FlexArena()
         self._robot = FlexArm(level)
         self._arena.attach(self._robot)
-        super().__init__(sensors, DECLARATION, episode=dict(start=0.0))
+        super().__init__(sensors, declaration(goal_turn), episode=dict(start=0.0))
 
     def turned(self, physics) -> float:
         """Base rotation since the episode started, radians."""
@@ -85,14 +85,24 @@ class Spin(FlexTask):
 
 
 @SUITE.add("benchmarking")
-def spin(level, sensors, random=None, environment_kwargs=None):
-    """Turn the base a quarter turn; 200 steps, reward 1 per step past the quarter turn."""
-    return make_environment(Spin(level, sensors), random, environment_kwargs)
+def spin(level, sensors, random=None, environment_kwargs=None, goal_turn: float = GOAL_TURN):
+    """Turn the base a quarter turn (`goal_turn` radians); 200 steps, reward 1 per step past it."""
+    return make_environment(Spin(level, sensors, goal_turn), random, environment_kwargs)
+
+
+# What else the task needs, given to the one `suite.register` call: its reference policies (scored by
+# `flexsuite.baselines.reference_scores`) and how it runs in the experiments at the `ci` scale.
+REFERENCES = {"spin": baselines.TaskBaselines({"zero": baselines.zero_policy, "random": baselines.random_policy,
+                                                "push": baselines.constant_policy(1.0)})}
+BUDGETS = {"spin": {"ci": TaskScale(levels=(0, 8), budget=Budget(
+    300, "paper", "the smallest run that writes every file", (("heatup_steps", 100), ("checkpoint_every_steps", 200),
+                                                             ("actor_hidden", (16, 16)), ("critic_hidden", (16, 16)),
+                                                             ("batch_size", 16))))}}
 
 
 @pytest.fixture
 def spinner():
-    with suite.registered(DOMAIN, sys.modules[__name__]):
+    with suite.registered(DOMAIN, sys.modules[__name__], references=REFERENCES, budgets=BUDGETS):
         yield
 
 
@@ -170,3 +180,141 @@ def test_information_analysis_samples_the_new_task(spinner):
     env = suite.load(DOMAIN, "spin", task_kwargs=dict(flex=4, random=0))
     rollout.run_episodes(env, rollout.random_policy(env.action_spec(), seed=0), 2)
     np.testing.assert_allclose(env.task.end_effector(env.physics)[0], data.positions["tip_position"][-1])
+
+
+def test_task_kwargs_come_from_the_factory_signature(spinner):
+    assert suite.valid_task_kwargs(DOMAIN, "spin") == ["flex", "sensors", "random", "version", "goal_turn"]
+    assert "goal_turn" in suite.TASK_KWARGS
+    env = suite.load(DOMAIN, "spin", task_kwargs=dict(flex=4, random=0, goal_turn=0.0))
+    assert rollout.run_episode(env, push(-1.0)).success is False  # turned backwards: below even a zero turn
+    assert rollout.run_episode(env, push(1.0)).episode_return == EPISODE_STEPS  # past it from the first step
+    with pytest.raises(ValueError, match=r"'goal_turn' does not apply to flex_reacher/reach .* it applies to "
+                                         r"\['flex_spinner/spin'\]"):
+        suite.load("flex_reacher", "reach", task_kwargs=dict(goal_turn=1.0))
+    with pytest.raises(ValueError, match=r"references for flex_spinner_2/twirl: the domain has no task 'twirl'; "
+                                         r"its tasks are \['spin'\]"):
+        suite.register("flex_spinner_2", sys.modules[__name__], references={"twirl": REFERENCES["spin"]})
+    assert "flex_spinner_2" not in suite.TASKS_BY_DOMAIN  # the refused registration left nothing behind
+
+
+def test_batched_env_steps_the_new_task_bit_for_bit(spinner):
+    """`BatchedEnv` reads the task's declaration: each simulation is its own `suite.load` environment, across
+    the automatic reset after 200 steps."""
+    from flexsuite.batched import BatchedEnv
+
+    levels, seeds = [0, 8, 8], [0, 1, 2]
+    batched = BatchedEnv(DOMAIN, "spin", flex=levels, sensors="both", seeds=seeds, goal_turn=0.3)
+    envs = [suite.load(DOMAIN, "spin", task_kwargs=dict(flex=level, sensors="both", random=seed, goal_turn=0.3))
+            for level, seed in zip(levels, seeds, strict=True)]
+    rng = np.random.default_rng(0)
+    timestep, singles = batched.reset(), [env.reset() for env in envs]
+    for step in range(EPISODE_STEPS + 20):
+        for i, (env, single) in enumerate(zip(envs, singles, strict=True)):
+            assert timestep.step_type[i] == single.step_type, (step, i)
+            if not single.first():
+                assert timestep.reward[i] == single.reward and timestep.discount[i] == single.discount
+            for key, value in single.observation.items():
+                np.testing.assert_array_equal(timestep.observation[key][i], value, err_msg=f"{key} {step} {i}")
+            diagnostics = env.task.diagnostics(env.physics)
+            for key, value in batched.diagnostics().items():
+                np.testing.assert_array_equal(value[i], diagnostics[key], err_msg=f"{key} {step} {i}")
+            np.testing.assert_array_equal(batched.end_effector()[i], env.task.end_effector(env.physics))
+            assert batched.success()[i] == env.task.success(env.physics)
+        actions = rng.uniform(-1.0, 1.0, size=(3, 1))
+        timestep = batched.step(actions)
+        singles = [env.reset() if single.last() else env.step(action)
+                   for env, single, action in zip(envs, singles, actions, strict=True)]
+    assert set(batched.outcomes()) == {"turned"} and batched.end_effector_name == "tip"
+
+
+def _spin_policy(seed: int = 0):
+    """(Policy, Config) of a freshly initialised actor whose actions vary with the observation."""
+    import jax
+
+    from agents import ddpg
+    from agents.config import make_config
+    from agents.policy import Policy
+
+    cfg = make_config(domain=DOMAIN, task="spin", actor_hidden=(16, 16), critic_hidden=(16, 16), final_init=1.0)
+    env = suite.load(DOMAIN, "spin", task_kwargs=dict(random=0))
+    obs_dim = sum(int(np.prod(spec.shape)) for spec in env.observation_spec().values())
+    actor = ddpg.init_actor(jax.random.PRNGKey(seed), obs_dim, 1, ddpg.DDPGHyperparams.from_config(cfg))
+    return Policy(actor.params, actor.stats, env.action_spec(), env.observation_spec()), cfg
+
+
+def test_batched_evaluation_of_the_new_task_is_each_episode_on_its_own(spinner):
+    from agents.batched_eval import evaluate_batched
+
+    policy, cfg = _spin_policy()
+    rows = evaluate_batched([(policy, cfg)], [0, 8], episodes=2, seed=3)
+    assert [row.level for row in rows] == [0, 8]
+    for row in rows:
+        for k in range(2):
+            env = suite.load(DOMAIN, "spin", task_kwargs=dict(flex=row.level, random=3 + k))
+            alone = rollout.run_episode(env, rollout.observation_policy(policy))
+            assert row.returns[k] == alone.episode_return and row.lengths[k] == alone.length
+            assert row.successes[k] == alone.success and row.outcomes["turned"][k] == alone.outcomes["turned"]
+
+
+def test_multi_seed_training_of_the_new_task(spinner, tmp_path):
+    """Two seeds of the task in one process (`agents.multiseed`, the rows of one BatchedEnv): each member
+    writes the single run's files, and its final policy evaluates on the task."""
+    import json
+
+    from agents.config import make_config
+    from agents.multiseed import MultiSeedTrainer, member_configs
+    from agents.policy import evaluate, load_policy
+
+    cfg = make_config("paper", domain=DOMAIN, task="spin", steps=300, heatup_steps=100, actor_hidden=(16, 16),
+                      critic_hidden=(16, 16), batch_size=16, eval_every_episodes=1, eval_episodes=1,
+                      final_eval_episodes=1, checkpoint_every_steps=200)
+    MultiSeedTrainer(member_configs(cfg, [0, 1], [4]), tmp_path / "run", seed_parallel="loop", progress=False).train()
+    members = sorted(p for p in (tmp_path / "run").iterdir() if p.is_dir())
+    assert [p.name for p in members] == ["seed_0", "seed_1"]
+    for member in members:
+        summary = json.loads((member / "summary.json").read_text())
+        assert summary["steps"] == 300 and np.isfinite(summary["final_eval_return"])
+        env = suite.load(DOMAIN, "spin", task_kwargs=dict(flex=4, random=0))
+        result = evaluate(env, load_policy(member, "latest"), episodes=1)
+        assert 0.0 <= result["return"] <= EPISODE_STEPS and result["success"] in (0.0, 1.0)
+
+
+def test_references_score_the_new_task(spinner):
+    scores = baselines.reference_scores(DOMAIN, "spin", 4, episodes=2, seed=0)
+    assert list(scores) == ["zero", "random", "push"]
+    assert scores["zero"]["return"] == 0.0 and scores["zero"]["success"] == 0.0
+    assert scores["push"]["success"] == 1.0 and scores["push"]["return"] > 100  # full torque turns it past
+    assert scores["push"]["turned"] > GOAL_TURN
+
+
+def test_references_leave_with_the_domain():
+    with pytest.raises(ValueError, match="no reference scores for flex_spinner/spin"):
+        baselines.reference_scores(DOMAIN, "spin", 4, episodes=1)
+
+
+@pytest.mark.slow
+def test_a_ci_scale_sweep_of_the_new_task(spinner, tmp_path):
+    """The experiments take the task at the scale its budgets name: exp2 at ``ci`` trains it at levels 0 and 8
+    with ci's seeds, evaluates the runs at every level and scores its references; its jobs, run here in this
+    process (`analysis.experiments.work`: what a sweep's Ray workers run), write every result."""
+    from analysis.experiments import work
+    from analysis.experiments.definitions import REFERENCE_SEED, ROBUSTNESS_SEED
+    from analysis.experiments.sweep import build_sweep
+
+    sweep = build_sweep("exp2", "ci")
+    spin_runs = [run for run in sweep.runs if run.task == (DOMAIN, "spin")]
+    assert sorted((run.cfg.flex, run.cfg.seed) for run in spin_runs) == [(0, 0), (0, 1), (8, 0), (8, 1)]
+    assert all(run.cfg.steps == 300 and run.cfg.sensors == "angles" for run in spin_runs)
+    assert set(spin_runs) <= set(sweep.evaluations) and sweep.eval_levels == tuple(range(9))
+    cells = [cell for cell in sweep.references if cell[:2] == (DOMAIN, "spin")]
+    assert cells == [(DOMAIN, "spin", level) for level in range(9)]
+    assert build_sweep("exp2", "ci").version == sweep.version
+    for run in spin_runs:
+        run_dir = sweep.run_dir(tmp_path, run)
+        assert work.train(run.cfg, run_dir)["steps"] == 300
+        result = work.robustness(run_dir, sweep.eval_levels, sweep.scale.robustness_episodes, ROBUSTNESS_SEED,
+                                 tmp_path / f"{run.name}.json")
+        assert [row["flex"] for row in result["best"]] == list(range(9))
+        assert all(np.isfinite(row["return"]) for row in result["best"] + result["final"])
+    scored = work.references(*cells[8], sweep.scale.reference_episodes, REFERENCE_SEED, tmp_path / "ref.json")
+    assert scored["scores"]["push"]["success"] == 1.0

@@ -32,7 +32,7 @@ from pathlib import Path
 
 from agents.cli import Parser, run
 from analysis.experiments import layout, report, runner, tables
-from analysis.experiments.definitions import EXPERIMENTS, SCALES
+from analysis.experiments.definitions import EXPERIMENTS, SCALES, get_scale
 from analysis.experiments.progress import RUN_TIME_NOTE, run_time_text
 from analysis.experiments.sweep import build_sweep
 from flexsuite.argtypes import bounded_int
@@ -149,7 +149,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     def body() -> int:
         args = build_parser().parse_args(args_list)
         _check_root(args.root)
-        scale = dataclasses.replace(SCALES[args.scale], tasks_version=args.tasks_version)
+        scale = dataclasses.replace(get_scale(args.scale), tasks_version=args.tasks_version)
         if args.command == "report":
             names = list(dict.fromkeys(args.experiment))  # a name given twice is reported once
             sweeps = [build_sweep(n, scale) for n in names]

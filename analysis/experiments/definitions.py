@@ -29,7 +29,10 @@ Beyond the paper:
   evaluation level (`analysis.experiments.randomised`).
 
 A scale says which tasks, levels and seeds run, each task's training budget and the evaluation sizes.
-`analysis.experiments.sweep.build_sweep(experiment, scale)` expands the two into runs and evaluations.
+`analysis.experiments.sweep.build_sweep(experiment, scale)` expands the two into runs and evaluations. A task
+of a domain added with `flexsuite.suite.register` runs at the scales its ``budgets`` name (a `TaskScale` per
+scale: its levels and budget; `get_scale` adds them), with every variant of an experiment, the arm variants
+(``task_inputs="goal"``) where its factory takes ``task_inputs``.
 """
 
 from __future__ import annotations
@@ -46,8 +49,8 @@ Variant = tuple[str, str]  # (sensors, task_inputs)
 
 REACH, STAY, THROW, WALK = ("flex_reacher", "reach"), ("flex_reacher", "stay"), ("flex_thrower", "throw"), \
     ("flex_ant", "walk")
-TASKS: tuple[Task, ...] = (REACH, STAY, THROW, WALK)
-ARM_TASKS: tuple[Task, ...] = (REACH, STAY, THROW)  # the tasks that take task_inputs="goal"
+TASKS: tuple[Task, ...] = (REACH, STAY, THROW, WALK)  # the built-in tasks (`registered_tasks` adds the others)
+ARM_TASKS: tuple[Task, ...] = (REACH, STAY, THROW)  # the built-in tasks that take task_inputs="goal"
 ALL_LEVELS: tuple[int, ...] = VALID_LEVELS
 # Episode k of a robustness evaluation runs from seed ROBUSTNESS_SEED + k at every level (paired levels);
 # the reference policies play `reference_episodes` episodes of an environment seeded REFERENCE_SEED, as
@@ -105,6 +108,43 @@ class InformationSize:
 
 
 @dataclasses.dataclass(frozen=True)
+class TaskScale:
+    """How a task added with `flexsuite.suite.register` runs at one scale (its ``budgets``): at `levels`, with
+    `budget`. The scale's seeds and evaluation sizes are the scale's."""
+
+    levels: tuple[int, ...]
+    budget: Budget
+
+
+def registered_tasks() -> dict[Task, dict[str, TaskScale]]:
+    """The tasks of the domains added with `flexsuite.suite.register` that name experiment budgets: task ->
+    {scale name: `TaskScale`}.
+
+    Raises:
+      ValueError: a budget that is not a `TaskScale`, naming the task and scale.
+    """
+    from flexsuite import suite
+
+    tasks = suite.registered_budgets()
+    for task, scales in tasks.items():
+        for name, entry in scales.items():
+            if not isinstance(entry, TaskScale):
+                raise ValueError(f"the budget of {task[0]}/{task[1]} at scale {name!r} must be an analysis."
+                                 f"experiments.definitions.TaskScale (levels and budget), got {entry!r}")
+    return tasks
+
+
+def takes_task_inputs(task: Task) -> bool:
+    """Whether a task takes ``task_inputs`` (its factory's signature: `flexsuite.suite.valid_task_kwargs`), so
+    an experiment's arm variants (``task_inputs="goal"``) apply to it."""
+    if task in TASKS:
+        return task in ARM_TASKS
+    from flexsuite import suite
+
+    return "task_inputs" in suite.valid_task_kwargs(*task)
+
+
+@dataclasses.dataclass(frozen=True)
 class Scale:
     """What runs: per task its levels (a task absent from `levels` does not run), the seeds, each task's
     budget; how evaluations are sized (episodes). `experiment_levels` narrows the tasks and levels of an
@@ -130,12 +170,29 @@ class Scale:
 
     @property
     def tasks(self) -> tuple[Task, ...]:
-        return tuple(t for t in TASKS if t in self.levels)
+        return tuple(t for t in self._order() if t in self.levels)
+
+    def _order(self) -> tuple[Task, ...]:
+        """The built-in tasks in TASKS' order, then the registered ones this scale has, as registered."""
+        return (*TASKS, *(t for t in self.levels if t not in TASKS))
 
     def levels_for(self, experiment: str) -> Mapping[Task, tuple[int, ...]]:
-        """The tasks (in TASKS' order) and levels of `experiment`'s own runs at this scale."""
+        """The tasks (in TASKS' order, then the registered ones) and levels of `experiment`'s own runs at this
+        scale."""
         levels = self.experiment_levels.get(experiment, self.levels)
-        return {t: levels[t] for t in TASKS if t in levels}
+        return {t: levels[t] for t in self._order() if t in levels}
+
+    def with_registered(self) -> Scale:
+        """This scale with the registered tasks that name it (`registered_tasks`) added, at their levels and
+        budgets (in every experiment: an `experiment_levels` entry narrows the built-in tasks only)."""
+        own = {task: scales[self.name] for task, scales in registered_tasks().items() if self.name in scales}
+        if not own:
+            return self
+        narrowed = {name: {**levels, **{t: entry.levels for t, entry in own.items()}}
+                    for name, levels in self.experiment_levels.items()}
+        return dataclasses.replace(self, levels={**self.levels, **{t: e.levels for t, e in own.items()}},
+                                   budgets={**self.budgets, **{t: e.budget for t, e in own.items()}},
+                                   experiment_levels=narrowed)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,7 +213,7 @@ class Experiment:
     information: bool = False  # the Fig. 4 information jobs, per robot of its tasks and level
 
     def variants_for(self, task: Task) -> tuple[Variant, ...]:
-        return self.variants + (self.arm_variants if task in ARM_TASKS else ())
+        return self.variants + (self.arm_variants if takes_task_inputs(task) else ())
 
 
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
@@ -260,7 +317,8 @@ def get_experiment(name: str) -> Experiment:
 
 
 def get_scale(name: str) -> Scale:
-    """The scale `name`; ValueError naming the valid ones."""
+    """The scale `name`, with the registered tasks that name it (`Scale.with_registered`); ValueError naming the
+    valid ones."""
     if name not in SCALES:
         raise ValueError(f"unknown scale {name!r}; valid: {', '.join(SCALES)}")
-    return SCALES[name]
+    return SCALES[name].with_registered()
