@@ -123,13 +123,3 @@ def set_random_states(env, states) -> None:
     for rs, (name, keys, pos, has_gauss, cached) in zip(targets, states, strict=True):
         rs.set_state((name, np.asarray(keys, np.uint32), pos, has_gauss, cached))
 
-
-def success(env, timestep=None):
-    """Deprecated: `agents.policy.episode_success(env)` (the timestep was never used)."""
-    import warnings
-
-    from agents.policy import episode_success
-
-    warnings.warn("agents.envs.success(env, timestep) is deprecated; use agents.policy.episode_success(env)",
-                  DeprecationWarning, stacklevel=2)
-    return episode_success(env)

@@ -26,7 +26,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from agents import checkpoint
-from agents.cli import SEED_LIMIT, check_new_file, check_seed  # noqa: F401 - re-exported (they lived here)
 from agents.config import OUTPUT_ONLY_FIELDS, Config
 from flexsuite import atomic
 

@@ -140,13 +140,13 @@ def bench_updates(obs_dim, act_dim, ks, n_updates, rounds, cfg):
 
 def bench_end_to_end(steps, k, task="stay", overlap=False, preset="paper"):
     """flexsuite-train's training-phase steps/s after heat-up (no evaluation), and the pure update rate."""
-    from agents import loop
+    from agents import trainer
 
     cfg = make_config(preset, suite="flexsuite", domain="flex_reacher", task=task, flex=4, sensors="angles",
                       steps=steps, heatup_steps=1000, update_every=k, eval_episodes=0,
                       final_eval_episodes=1, checkpoint_every_steps=10 * steps, overlap_updates=overlap)
     with tempfile.TemporaryDirectory() as d:
-        tr = loop.Trainer(cfg, Path(d) / "run", progress=False)
+        tr = trainer.Trainer(cfg, Path(d) / "run", progress=False)
         tr.train()
         rows = [json.loads(x) for x in (Path(d) / "run" / "metrics.jsonl").read_text().splitlines()]
     train_rows = [r for r in rows if r["kind"] == "train" and r["step"] - r["length"] >= 1000]

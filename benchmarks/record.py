@@ -6,7 +6,7 @@ same entities at every step, interleaved in one run so the ratios compare like w
 
 Prints a markdown table (median seconds per control step over repeats; ratios to no recording) and an
 estimate of the end-to-end slowdown of training with `--record eval` (see --train-steps-per-s). With
-`--train` it also measures it: `agents.loop.Trainer` runs the same seeded training with `--record eval
+`--train` it also measures it: `agents.trainer.Trainer` runs the same seeded training with `--record eval
 --record-every K` and without recording, alternated, and checks that both end with the same parameters.
 """
 
@@ -117,7 +117,7 @@ def main(argv=None) -> int:
                         "in benchmarks/RESULTS.md, so the estimated overhead errs high)")
     p.add_argument("--eval-every", type=int, default=10, help="training episodes between evaluations")
     p.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation")
-    p.add_argument("--train", action="store_true", help="also measure training end to end (agents.loop.Trainer)")
+    p.add_argument("--train", action="store_true", help="also measure training end to end (agents.trainer.Trainer)")
     p.add_argument("--train-steps", type=int, default=6000, help="training steps per --train run")
     p.add_argument("--train-repeats", type=int, default=2, help="alternated --train runs of each kind")
     p.add_argument("--record-every", type=int, default=1, help="--train: record every K-th evaluation")
@@ -178,8 +178,8 @@ def train_benchmark(args) -> None:
 
     import jax
 
-    from agents import loop
     from agents.config import make_config
+    from agents.trainer import Trainer
 
     cfg = make_config("paper", domain="flex_reacher", task="stay", flex=4, sensors="angles", seed=0,
                       steps=args.train_steps, heatup_steps=1000, eval_every_episodes=args.eval_every,
@@ -189,7 +189,7 @@ def train_benchmark(args) -> None:
         """One training run: `--record eval --record-every every` (every > 0), or no recording (every = 0)."""
         run_dir = tmp / f"run-{every}"
         run_cfg = dataclasses.replace(cfg, record="eval", record_every=every) if every else cfg
-        trainer = loop.Trainer(run_cfg, run_dir, progress=False, log=lambda msg: None)
+        trainer = Trainer(run_cfg, run_dir, progress=False, log=lambda msg: None)
         t, c = time.perf_counter(), time.process_time()
         trainer.train()
         elapsed, cpu = time.perf_counter() - t, time.process_time() - c
@@ -197,7 +197,7 @@ def train_benchmark(args) -> None:
         leaves = [np.asarray(x) for x in jax.tree_util.tree_leaves(trainer.state)]
         return elapsed, cpu, leaves, files
 
-    print(f"\nEnd to end: `agents.loop.Trainer` on flex_reacher/stay (flex 4, angles, paper preset, seed 0), "
+    print(f"\nEnd to end: `agents.trainer.Trainer` on flex_reacher/stay (flex 4, angles, paper preset, seed 0), "
           f"{args.train_steps} steps, evaluation of {args.eval_episodes} episodes every {args.eval_every} episodes; "
           "train() process CPU and wall time, runs alternated:\n")
     with tempfile.TemporaryDirectory() as tmp:

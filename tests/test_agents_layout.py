@@ -1,12 +1,11 @@
 """The agents package's seams: a Config is checked however it is made, the learner takes its own
 hyperparameters, the commands share one error style and show each preset's values, what a resume restores is
-one record, and the old import paths keep working."""
+one record, and an episode's success is the task's verdict."""
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import warnings
 
 import jax
 import numpy as np
@@ -83,25 +82,15 @@ def test_resumable_parts_save_and_restore_one_record():
     assert other == state and got["r"] == {"s": 1} and np.array_equal(got["a"]["x"], np.arange(3))
 
 
-def test_the_old_import_paths_keep_working():
-    from agents import loop, policy, run_dir, trainer
-
-    assert loop.Trainer is trainer.Trainer and loop.Policy is policy.Policy and loop.evaluate is policy.evaluate
-    assert loop.load_policy is policy.load_policy and loop.RunDirError is run_dir.RunDirError
-    assert loop.run_name is trainer.run_name and loop.seeds is trainer.seeds
-    assert loop.prepare_run_dir is run_dir.prepare_run_dir and loop.TIMING_FIELDS == trainer.TIMING_FIELDS
-    assert run_dir.check_seed is cli.check_seed and run_dir.SEED_LIMIT == 2**32
-
-
-def test_envs_success_is_deprecated_for_episode_success():
-    from agents import envs
+def test_episode_success_asks_the_task_or_says_none():
+    from agents.policy import episode_success
 
     class Task:
         def success(self, physics):
             return physics == "at goal"
 
     env = type("Env", (), {"task": Task(), "physics": "at goal"})()
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        assert envs.success(env, None) is True
-    assert any(issubclass(w.category, DeprecationWarning) for w in caught)
+    assert episode_success(env) is True
+    env.physics = "elsewhere"
+    assert episode_success(env) is False
+    assert episode_success(type("Env", (), {"task": object(), "physics": None})()) is None  # dm_control's

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from dm_env import specs
 
-from agents import loop
+from agents import trainer
 from agents.config import make_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,7 +22,7 @@ class PointEnv(dm_env.Environment):
 
     def __init__(self, seed):
         self.random = np.random.RandomState(seed)
-        self.task = self  # so loop's RNG capture finds `task.random`
+        self.task = self  # so the trainer's RNG capture finds `task.random`
         self.x, self.t = 0.0, 0
 
     def reset(self):
@@ -58,7 +58,7 @@ def test_ddpg_learns_toy_task_and_critic_loss_falls(tmp_path):
     cfg = make_config("modern", suite="dm_control", domain="point", task="toy", steps=4000, heatup_steps=400,
                       actor_hidden=(64, 64), critic_hidden=(64, 64), actor_lr=1e-3, update_every=20,
                       eval_every_episodes=20, eval_episodes=5, final_eval_episodes=20)
-    summary = loop.Trainer(cfg, tmp_path / "run", progress=False, env_factory=PointEnv).train()
+    summary = trainer.Trainer(cfg, tmp_path / "run", progress=False, env_factory=PointEnv).train()
     rows = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
     losses = [r["critic_loss"] for r in rows if r["kind"] == "train" and r["critic_loss"] is not None]
     random_return = _random_return()
@@ -110,9 +110,9 @@ def test_overlap_mode_is_deterministic_and_counts_updates(tmp_path):
                       eval_every_episodes=5, eval_episodes=1, final_eval_episodes=2)
     runs = []
     for name in ("a", "b"):
-        s = loop.Trainer(cfg, tmp_path / name, progress=False, env_factory=PointEnv).train()
+        s = trainer.Trainer(cfg, tmp_path / name, progress=False, env_factory=PointEnv).train()
         rows = [json.loads(x) for x in (tmp_path / name / "metrics.jsonl").read_text().splitlines()]
-        runs.append(([{k: v for k, v in r.items() if k not in loop.TIMING_FIELDS} for r in rows], s))
+        runs.append(([{k: v for k, v in r.items() if k not in trainer.TIMING_FIELDS} for r in rows], s))
         assert s["updates"] == 800
     assert runs[0][0] == runs[1][0]
     assert runs[0][1]["final_eval_return"] == runs[1][1]["final_eval_return"]

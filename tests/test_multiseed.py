@@ -13,7 +13,6 @@ from agents import evaluate as evaluate_cli
 from agents.cli import parse_seeds
 from agents.config import make_config
 from agents.envs import make_env
-from agents.loop import TIMING_FIELDS
 from agents.multiseed import (
     MEMBER_BYTES,
     MultiSeedTrainer,
@@ -23,7 +22,7 @@ from agents.multiseed import (
     memory_estimate,
 )
 from agents.policy import evaluate
-from agents.trainer import Trainer, seeds
+from agents.trainer import TIMING_FIELDS, Trainer, seeds
 from tests.test_train_cli import TINY
 from tests.test_train_cli import _cli as single_cli
 

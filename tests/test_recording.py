@@ -213,7 +213,7 @@ def test_recording_does_not_change_the_trajectory(tmp_path):
 
 def test_recording_environment_in_an_unchanged_evaluation_loop(tmp_path):
     """The `--record eval` way: the training loop's own `evaluate` on a `RecordingEnvironment`."""
-    from agents.loop import evaluate
+    from agents.policy import evaluate
 
     def make():
         return suite.load("flex_thrower", "throw", task_kwargs=dict(flex=6, sensors="both", random=21))

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from agents import checkpoint, evaluate, load_policy, train
-from agents.loop import TIMING_FIELDS
+from agents.trainer import TIMING_FIELDS
 
 ROOT = Path(__file__).resolve().parents[1]
 # A tiny run of flex_reacher/stay (200-step episodes): a checkpoint at every episode end.

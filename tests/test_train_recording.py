@@ -11,7 +11,7 @@ import pytest
 
 from agents import checkpoint, train
 from agents.config import make_config
-from agents.loop import RunDirError, prepare_run_dir
+from agents.run_dir import RunDirError, prepare_run_dir
 from tests.test_recording import SCALARS, read_recording
 from tests.test_train_cli import TINY
 
