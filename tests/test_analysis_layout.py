@@ -1,4 +1,4 @@
-"""The layout of analysis/ and benchmarks/: one job per module, imports without cycles, old import paths kept."""
+"""The layout of analysis/ and benchmarks/: one job per module, the estimators below the front door."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ def _imported_modules(path: Path) -> set[str]:
     return out
 
 
-@pytest.mark.parametrize("module", ["analysis.mi.ksg", "analysis.mi.ash", "analysis.ksg", "analysis.mi"])
+@pytest.mark.parametrize("module", ["analysis.mi.ksg", "analysis.mi.ash", "analysis.mi"])
 def test_each_module_imports_alone_in_a_fresh_interpreter(module):
     proc = subprocess.run([sys.executable, "-c", f"import {module}"], cwd=ROOT, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
@@ -50,10 +50,9 @@ def test_estimators_and_helpers_never_import_the_front_door(name):
     assert imported <= allowed, imported - allowed
 
 
-def test_old_import_paths_reach_the_same_objects():
-    from analysis import ksg, mi
+def test_the_front_door_reexports_the_estimators_own_objects():
+    from analysis import mi
     from analysis.mi import api, ash, checks, resampling
-    from analysis.mi import ksg as mi_ksg
 
     assert mi.__all__ == ["MIResult", "SparseCellsWarning", "ash_counts", "ash_entropy", "ash_grids",
                           "ash_mutual_information", "bin_indices", "equal_interval_boundaries",
@@ -61,17 +60,6 @@ def test_old_import_paths_reach_the_same_objects():
     homes = (api, ash, checks, resampling)
     for name in MI_NAMES:
         assert any(getattr(m, name, None) is getattr(mi, name) for m in homes), name
-    assert ksg.ksg_mutual_information is mi_ksg.ksg_mutual_information and ksg.prepare is mi_ksg.prepare
-    assert ksg.__all__ == ["ksg_mutual_information", "prepare"]
-
-
-def test_moved_modules_keep_their_old_paths():
-    from analysis import figure, mi_data, mi_figure, rollouts
-
-    for name in ("collect_random_policy", "Rollouts", "observation_keys", "constant_columns",
-                 "drop_constant_columns", "position_keys", "end_effector", "default_task"):
-        assert getattr(mi_data, name) is getattr(rollouts, name), name
-    assert mi_figure.plot_fig4 is figure.plot_fig4
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "benchmarks").glob("*.py")), ids=lambda p: p.name)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from analysis import rollouts
-from analysis.ksg import ksg_mutual_information
 from analysis.mi import ash_mutual_information, mutual_information
+from analysis.mi.ksg import ksg_mutual_information
 from flexsuite import suite
 from flexsuite.sensors import constant_channels
 

@@ -1,4 +1,4 @@
-"""analysis.mi and analysis.ksg against known truth, on bad input, and the resampling helpers."""
+"""analysis.mi and analysis.mi.ksg against known truth, on bad input, and the resampling helpers."""
 
 from __future__ import annotations
 
@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from analysis import mi
-from analysis.ksg import ksg_mutual_information
 from analysis.mi import (
     SparseCellsWarning,
     ash_counts,
@@ -19,6 +18,7 @@ from analysis.mi import (
     equal_interval_boundaries,
     mutual_information,
 )
+from analysis.mi.ksg import ksg_mutual_information
 
 
 def gaussian_mi_bits(cov: np.ndarray, dx: int) -> float:

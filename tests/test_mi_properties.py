@@ -7,7 +7,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analysis.ksg import ksg_mutual_information
 from analysis.mi import (
     ash_counts,
     ash_grids,
@@ -16,6 +15,7 @@ from analysis.mi import (
     equal_interval_boundaries,
     mutual_information,
 )
+from analysis.mi.ksg import ksg_mutual_information
 
 FAST = settings(max_examples=25, deadline=None, database=None)
 # Statistical properties hold with a stated probability: fixed examples keep the suite deterministic.

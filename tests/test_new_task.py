@@ -4,7 +4,7 @@
 whole domain (a composer task on `FlexArm` declaring the `FlexTask` interface, a `SUITE` registry and
 `MI_TASK`); ``suite.registered(DOMAIN, this module)`` adds it. The tests load it through `suite.load`, roll
 it out with `flexsuite.rollout`, record it with `flexsuite.recording` (reading the `.rrd` back) and sample it
-for the information analysis with `analysis.mi_data.collect_random_policy`, editing no other module.
+for the information analysis with `analysis.rollouts.collect_random_policy`, editing no other module.
 """
 
 from __future__ import annotations
@@ -150,10 +150,10 @@ def test_recording_draws_the_declared_scene(spinner, tmp_path):
 
 
 def test_information_analysis_samples_the_new_task(spinner):
-    from analysis import mi_data
+    from analysis import rollouts
 
-    data = mi_data.collect_random_policy(DOMAIN, suite.mi_task(DOMAIN), flex=4, sensors="angles", episodes=2,
-                                         seed=0)
+    data = rollouts.collect_random_policy(DOMAIN, suite.mi_task(DOMAIN), flex=4, sensors="angles", episodes=2,
+                                          seed=0)
     assert len(data) == 2 * EPISODE_STEPS
     assert set(data.observations) == {"arm/base_angle", "arm/base_velocity", "turned"}
     assert data.positions["tip_position"].shape == (2 * EPISODE_STEPS, 3)
