@@ -356,9 +356,6 @@ def test_training_helpers(tmp_path):
     assert [should_record_evaluation(i, 3) for i in range(7)] == [True, False, False, True, False, False, True]
     assert not should_record_evaluation(0, 0)
     assert evaluation_recording_path(tmp_path, 12, 34000) == tmp_path / "recordings" / "eval-0012-step00034000.rrd"
-    with pytest.warns(DeprecationWarning, match="agents.eval_recording"):
-        from flexsuite.recording import should_record_evaluation as old
-    assert old is should_record_evaluation
 
 
 # --- flexsuite-record -------------------------------------------------------------------------------------------
@@ -520,15 +517,3 @@ def test_spawn_streams_to_a_live_viewer_and_the_file(tmp_path, monkeypatch):
         assert len(temporal["/reward/step"]["step"]) == 10
     finally:
         viewer.quit()
-
-
-def test_moved_colours_still_import_with_a_deprecation_warning():
-    import flexsuite.recording as recording
-    from flexsuite.entities import arm, puck
-
-    with pytest.warns(DeprecationWarning, match="flexsuite.entities.puck.PATH_COLOUR"):
-        assert recording.PUCK_PATH_COLOUR == puck.PATH_COLOUR
-    with pytest.warns(DeprecationWarning, match="flexsuite.entities.arm.TIP_COLOUR"):
-        assert recording.TIP_COLOUR == arm.TIP_COLOUR == (0.95, 0.2, 0.2, 1.0)
-    with pytest.raises(AttributeError):
-        recording.NO_SUCH_NAME  # noqa: B018

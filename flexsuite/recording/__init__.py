@@ -63,28 +63,3 @@ __all__ = [
     "RecordingEnvironment", "RecordingError", "ViewerFallbackWarning", "ViewerUnavailableError", "check_writable",
     "random_policy", "record_episodes", "viewer_unavailable_reason",
 ]
-
-# Names that lived here before the tasks declared their own scenes and the trainer owned its recording
-# schedule: old name -> (module, new name).
-_MOVED = {
-    "TIP_COLOUR": ("flexsuite.entities.arm", "TIP_COLOUR"),
-    "RIGID_COLOUR": ("flexsuite.entities.arm", "RIGID_COLOUR"),
-    "PATH_COLOUR": ("flexsuite.entities.arm", "PATH_COLOUR"),
-    "PUCK_PATH_COLOUR": ("flexsuite.entities.puck", "PATH_COLOUR"),
-    "GOAL_COLOUR": ("flexsuite.tasks.reacher", "GOAL_COLOUR"),
-    # The training helpers belong to the trainer (flexsuite-train --record eval); kept here for old imports.
-    "should_record_evaluation": ("agents.eval_recording", "should_record_evaluation"),
-    "evaluation_recording_path": ("agents.eval_recording", "evaluation_recording_path"),
-}
-
-
-def __getattr__(name: str):
-    if name in _MOVED:
-        import importlib
-        import warnings
-
-        module, new = _MOVED[name]
-        warnings.warn(f"flexsuite.recording.{name} is deprecated: use {module}.{new}", DeprecationWarning,
-                      stacklevel=2)
-        return getattr(importlib.import_module(module), new)
-    raise AttributeError(f"module 'flexsuite.recording' has no attribute {name!r}")
