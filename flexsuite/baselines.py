@@ -50,7 +50,7 @@ from collections.abc import Callable, Mapping, Sequence
 import mujoco
 import numpy as np
 
-from flexsuite import atomic, rollout
+from flexsuite import atomic, doc_tables, rollout
 from flexsuite.argtypes import seed
 from flexsuite.levels import VALID_LEVELS, parse_levels
 from flexsuite.tasks import ant_gait
@@ -482,10 +482,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.write:
         print(block)
         return 0
-    from flexsuite.report import splice
-
     try:
-        atomic.write_text(args.write, splice(document, block, GENERATED_START, GENERATED_END))
+        atomic.write_text(args.write, doc_tables.splice(document, block, GENERATED_START, GENERATED_END))
     except OSError as e:
         print(f"flexsuite-baselines: error: cannot write {args.write}: {e.strerror}", file=sys.stderr)
         return 2

@@ -1,5 +1,5 @@
 """Comparing a generated Markdown block (docs/tasks.md, docs/baselines.md) with a fresh regeneration, each
-numeric cell within the tolerance of its column.
+numeric cell within the tolerance of its column; reading a block out of its document and splicing a new one in.
 
 A number that comes out of a chaotic rollout (the ant's contacts) is reproducible only on the machine that
 recorded it: another CPU changes its last bits and the rollout amplifies them (`flexsuite.reproducibility`).
@@ -165,6 +165,16 @@ def block(document: str, start: str, end: str) -> str:
     if start not in document or end not in document:
         raise ValueError(f"the document has no generated block between {start!r} and {end!r}")
     return document[document.index(start): document.index(end) + len(end)]
+
+
+def splice(document: str, generated: str, start: str, end: str) -> str:
+    """`document` with its block from the marker `start` to `end` replaced by `generated` (which carries the
+    markers itself), or with `generated` appended where the document has no such block."""
+    if start in document and end in document:
+        head = document[: document.index(start)]
+        tail = document[document.index(end) + len(end):]
+        return head + generated + tail
+    return document.rstrip("\n") + "\n\n" + generated + "\n"
 
 
 def column_spread(reference: str, others: Sequence[str], tolerances: Mapping[str, Tolerance] = COLUMN_TOLERANCES

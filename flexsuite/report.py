@@ -15,7 +15,7 @@ import dataclasses
 import math
 from collections.abc import Callable
 
-from flexsuite import ant_dynamics, atomic, control_effects, dynamics, suite, versions
+from flexsuite import ant_dynamics, atomic, control_effects, doc_tables, dynamics, suite, versions
 from flexsuite.baselines import reference_scores
 from flexsuite.dynamics import pulse_response
 from flexsuite.entities.ant import BALL_STOP, ball_bending_inertias, ball_period, ball_spring_constants
@@ -295,16 +295,6 @@ def effects_markdown(episodes: int = EFFECTS_EPISODES, seed: int = 0, version: i
     return "\n\n".join(parts)
 
 
-def splice(document: str, generated: str, start: str = GENERATED_START, end: str = GENERATED_END) -> str:
-    """Replaces the generated block of `document`, from the marker `start` to `end` (or appends one), with
-    `generated`."""
-    if start in document and end in document:
-        head = document[: document.index(start)]
-        tail = document[document.index(end) + len(end):]
-        return head + generated + tail
-    return document.rstrip("\n") + "\n\n" + generated + "\n"
-
-
 def main(argv: list[str] | None = None) -> int:
     import argparse
 
@@ -321,7 +311,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.write:
         with open(args.write, encoding="utf-8") as f:
             document = f.read()
-        atomic.write_text(args.write, splice(document, generated, *markers))
+        atomic.write_text(args.write, doc_tables.splice(document, generated, *markers))
     else:
         print(generated)
     return 0

@@ -21,9 +21,11 @@ def test_tasks_doc_tables_match_the_compiled_models():
 
 
 def test_splice_replaces_only_the_generated_block():
+    markers = report.GENERATED_START, report.GENERATED_END
     old = f"intro\n\n{report.GENERATED_START}\nold table\n{report.GENERATED_END}\n\noutro\n"
-    new = report.splice(old, f"{report.GENERATED_START}\nnew\n{report.GENERATED_END}")
+    new = doc_tables.splice(old, f"{report.GENERATED_START}\nnew\n{report.GENERATED_END}", *markers)
     assert new == f"intro\n\n{report.GENERATED_START}\nnew\n{report.GENERATED_END}\n\noutro\n"
+    assert doc_tables.splice("intro\n", "generated", *markers) == "intro\n\ngenerated\n"  # no block yet: appended
 
 
 def test_baselines_doc_has_the_recomputed_rows_of_one_level():
