@@ -183,7 +183,8 @@ def test_the_graph_reads_every_module_and_its_imports(graph):
     """Not vacuous: the graph holds the packages' modules and the imports known to be there, deferred ones
     included."""
     assert {"flexsuite.suite", "agents.trainer", "analysis.mi.api", "benchmarks.batched"} <= set(graph)
-    assert len(graph) == len(modules(ROOT, LAYERS)) > 100
+    files = [path for layer in LAYERS for path in (ROOT / layer).rglob("*.py")]
+    assert len(graph) == len(files) > 100  # one module per file
 
     def targets(module):
         return {e.imported for e in graph[module]}
