@@ -77,6 +77,16 @@ def test_noninferiority_of_a_ratio_is_the_test_of_its_contrast():
     test, ratio = inference.noninferiority_ratio([9.5, 9.6, 9.7], [10.0, 10.0, 10.0], 0.9)
     assert test.interval.low == pytest.approx(0.6 - T95_2 * 0.1 / math.sqrt(3), rel=1e-6)
     assert test.reject and ratio == pytest.approx(0.96)
+    # Fieller's lower bound with on constant: (9.6 - 2.919986 x 0.1 / sqrt(3)) / 10 = (9.6 - 0.168585) / 10
+    # = 0.943141 > 0.9, the same decision as the contrast's test
+    assert inference.fieller_lower_bound([9.5, 9.6, 9.7], [10.0, 10.0, 10.0]) == pytest.approx(0.943141, abs=1e-6)
+    # on = (9, 10, 11), off = 0.9 on + (0.2, 0.0, 0.4): the bound is above 0.9 exactly when the test rejects
+    off, on = [8.3, 9.0, 10.3], [9.0, 10.0, 11.0]
+    bound = inference.fieller_lower_bound(off, on)
+    for fraction in (bound - 1e-6, bound + 1e-6):
+        assert inference.noninferiority_ratio(off, on, fraction)[0].reject == (bound > fraction)
+    # an on-level mean not shown positive: no bound
+    assert inference.fieller_lower_bound([1.0, 2.0, 3.0], [-1.0, 0.5, 1.0]) is None
     # a collapsed policy (on-level margin -2, off-level -3) stays in: contrast -3 - 0.9 x -2 = -1.2
     test, _ = inference.noninferiority_ratio([9.5, 9.6, -3.0], [10.0, 10.0, -2.0], 0.9)
     assert test.interval.estimate == pytest.approx((0.5 + 0.6 - 1.2) / 3)

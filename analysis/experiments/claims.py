@@ -38,14 +38,42 @@ touches or contains the threshold, fewer than 2 seeds, or no data. The claims (t
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 
+from analysis.experiments import inference
 from analysis.experiments.tables import summarise
 
 SUPPORTED, NOT_SUPPORTED, INCONCLUSIVE = "supported", "not supported", "inconclusive at this scale"
 VERDICTS = (SUPPORTED, NOT_SUPPORTED, INCONCLUSIVE)
-ROBUST_FRACTION = 0.9  # (ii): off-level policies keep at least 90% of their on-level margin over random
+
+
+@dataclasses.dataclass(frozen=True)
+class ClaimTests:
+    """The tests of the claims, stated before the data: the one table of their levels, margins and fractions
+    (docs/experiments.md, "Claims and their tests", gives the reasoning for each).
+
+    `alpha`: each one-sided test's level (a family's, under Holm). `power`: the power of the power line.
+    `score`: the primary score, the selected policy re-evaluated on fresh episodes. `learn_fraction`: (i) a
+    run learns when its score beats random and its margin over random is at least this fraction of the
+    level-aware reference's (the scripted policy's) margin. `reliable_share`: (i) a level is learned
+    reliably when the share of its runs that learn is shown above this (exact one-sided test).
+    `robust_fraction`: (ii) off-level the policies keep at least this fraction of their on-level margin
+    over random. `sensor_margin`: (iii) angles are non-inferior when their score is at most this fraction of
+    the level-aware reference's margin over random below the other sensor set's."""
+
+    alpha: float = 0.05
+    power: float = 0.8
+    score: str = "final_eval_return"
+    learn_fraction: float = 0.8
+    reliable_share: float = 0.5
+    robust_fraction: float = 0.9
+    sensor_margin: float = 0.1
+
+
+TESTS = ClaimTests()
+ROBUST_FRACTION = TESTS.robust_fraction  # (ii): off-level policies keep at least 90% of their on-level margin
 SCORE = "best_eval_return"
 REEVALUATED = "final_eval_return"  # the best policy re-evaluated on the run's final episodes after training
 BASE_SENSORS = "angles"
@@ -204,6 +232,19 @@ def trend(estimate: Estimate) -> str:
 
 # ---- (ii) robustness ------------------------------------------------------------------------------------------
 
+def _check_policy(policy: str) -> None:
+    if policy not in ("best", "final"):
+        raise ValueError(f"policy must be 'best' or 'final', not {policy!r}")
+
+
+def _margins_over_random(rows: Sequence[dict], task: Task, policy: str) -> dict[tuple[int, int, int], float]:
+    """exp2's cells of `task`: {(trained level, seed, evaluation level): the `policy` ("best" or "final")
+    policy's return there minus the random policy's}, cells without either left out."""
+    metric = f"{policy}_policy_return"
+    return {(r["level"], r["seed"], r["eval_level"]): r[metric] - r["ref_random_return"] for r in rows
+            if (r["domain"], r["task"]) == task and r[metric] is not None and r["ref_random_return"] is not None}
+
+
 def robustness_ratios(rows: Sequence[dict], policy: str = "final",
                       expected_levels: Mapping[Task, Sequence[int]] | None = None) -> dict[Task, dict]:
     """Claim (ii) per task from exp2 rows (module docstring): {"ratio": Estimate over seeds of the
@@ -212,26 +253,21 @@ def robustness_ratios(rows: Sequence[dict], policy: str = "final",
     not beat random; "missing": the trained levels of `expected_levels` with no rows; "verdict" (lower CI end
     above ROBUST_FRACTION; inconclusive while a level is missing)}. Tasks of `expected_levels` with no rows
     appear with n = 0."""
-    if policy not in ("best", "final"):
-        raise ValueError(f"policy must be 'best' or 'final', not {policy!r}")
-    metric = f"{policy}_policy_return"
+    _check_policy(policy)
     expected = expected_levels or {}
     out = {}
     for task in _tasks(rows, expected):
-        cells = {(r["level"], r["seed"], r["eval_level"]): r for r in rows
-                 if (r["domain"], r["task"]) == task and r[metric] is not None and r["ref_random_return"] is not None}
+        cells = _margins_over_random(rows, task, policy)
         off: dict[int, float] = defaultdict(float)  # per seed: the summed off-level margins ...
         on_sum: dict[int, float] = defaultdict(float)  # ... and the on-level margins they are measured against
         excluded = []
-        for (level, seed, eval_level), on in sorted(cells.items()):
+        for (level, seed, eval_level), on_margin in sorted(cells.items()):
             if eval_level != level:
                 continue
-            on_margin = on[metric] - on["ref_random_return"]
             if on_margin <= 0:
                 excluded.append((level, seed))
                 continue
-            margins = [cells[k][metric] - cells[k]["ref_random_return"]
-                       for k in cells if k[:2] == (level, seed) and k[2] != level]
+            margins = [cells[k] for k in cells if k[:2] == (level, seed) and k[2] != level]
             off[seed] += sum(margins)
             on_sum[seed] += on_margin * len(margins)
         ratio = Estimate.of(off[seed] / on_sum[seed] for seed in sorted(on_sum) if on_sum[seed] > 0)
@@ -288,3 +324,292 @@ def input_differences(rows: Sequence[dict], metric: str = SCORE) -> dict[Task, d
     sensors = list(dict.fromkeys(r["sensors"] for r in rows))
     by_sensor = {s: paired_differences(rows, "task_inputs", "tip", "goal", metric, {"sensors": s}) for s in sensors}
     return {task: {s: by_sensor[s][task] for s in sensors} for task in _tasks(rows)}
+
+
+# ---- the claims as tests stated before the data ------------------------------------------------------------------
+#
+# Each function below takes the table rows and returns `ClaimRecord`s: what was tested (the hypothesis, its
+# margin or fraction from `TESTS`), n, the correction, the p-value, the verdict and the power line. They test
+# the primary score (`TESTS.score`); the functions above test the paper's best-of-training score and stay as
+# they are for the version-1 report.
+
+# The reference's standard error per reference column: the standard deviation (ddof 1) of its episodes over
+# the square root of their number. A row without it treats the reference as exact, and the record says so.
+REFERENCE_SE = {"ref_random_return": "ref_random_return_se", "ref_scripted_return": "ref_scripted_return_se"}
+NO_REFERENCE_SE = "the reference's own uncertainty is not in the rows: it is treated as exact"
+
+
+@dataclasses.dataclass(frozen=True)
+class ClaimRecord:
+    """One claim's test on one task (and level or comparison): `claim` "(i)", "(ii)" or "(iii)"; `subject`
+    what part ("level 4", "imu vs angles, tip inputs"); `hypothesis` the alternative the test would show, with
+    its margin; `estimate` and `bound` (the one-sided 1 - alpha confidence bound on the hypothesis' side, or
+    the interval in `interval` for a two-sided estimate) in `units`; `n` the replicates (seeds, or runs for a
+    count); `correction` for multiple tests; `p` and `p_adjusted` (after the correction; p where none);
+    `verdict` one of VERDICTS (a trend's: its direction in `trend`'s words); `detectable` the power line in
+    `units` (None where it cannot be computed); `notes` anything the reader must know (levels missing,
+    collapsed policies, a reference treated as exact)."""
+
+    claim: str
+    task: Task
+    subject: str
+    hypothesis: str
+    units: str
+    estimate: float | None
+    bound: float | None
+    n: int
+    alpha: float
+    correction: str
+    p: float | None
+    p_adjusted: float | None
+    verdict: str
+    detectable: float | None
+    power_line: str
+    interval: tuple[float | None, float | None] | None = None
+    notes: tuple[str, ...] = ()
+
+    def sentence(self, digits: int = 2) -> str:
+        """The verdict in one sentence that says what was tested, n, the correction and the power line."""
+        def number(x: float | None) -> str:
+            return "-" if x is None else f"{x:.{digits}f}"
+
+        p = "no test" if self.p is None else f"p = {self.p:.3g}"
+        if self.p_adjusted is not None and self.p_adjusted != self.p:
+            p += f" (adjusted {self.p_adjusted:.3g})"
+        spread = (f"[{number(self.interval[0])}, {number(self.interval[1])}]" if self.interval is not None
+                  else f"bound {number(self.bound)}")
+        notes = "".join(f" {note[0].upper()}{note[1:]}." for note in self.notes)
+        return (f"{self.task[0]}/{self.task[1]}, {self.subject}: {self.verdict}. Tested: {self.hypothesis}; "
+                f"n = {self.n}, alpha = {self.alpha}, {self.correction}; estimate {number(self.estimate)} "
+                f"{self.units}, {spread}, {p}. Power: {self.power_line}.{notes}")
+
+
+def _reference_se(members: Sequence[dict], column: str) -> float | None:
+    """The reference's standard error at a level from its rows (one value, shared by every row of the level);
+    None where the rows do not carry it."""
+    values = {r.get(REFERENCE_SE[column]) for r in members}
+    return None if None in values or len(values) != 1 else float(next(iter(values)))
+
+
+def learns(row: Mapping, tests: ClaimTests = TESTS) -> bool | None:
+    """(i): does this run learn? Its score beats the random policy at its level and its margin over random is
+    at least `tests.learn_fraction` of the scripted policy's (when the scripted policy beats random; else
+    beating random is enough). None when the score or the random reference is missing."""
+    score, random, scripted = row.get(tests.score), row.get("ref_random_return"), row.get("ref_scripted_return")
+    if score is None or random is None:
+        return None
+    if score <= random:
+        return False
+    return scripted is None or scripted <= random or score - random >= tests.learn_fraction * (scripted - random)
+
+
+def _seed_matrix(cells: Mapping[tuple[int, int], float], levels: Sequence[int]) -> tuple[list[int], list[list]]:
+    """{(seed, level): value} as (seeds, matrix (seeds, levels), None where no value)."""
+    seeds = sorted({seed for seed, _ in cells})
+    return seeds, [[cells.get((seed, level)) for level in levels] for seed in seeds]
+
+
+def learning_tests(rows: Sequence[dict], expected_levels: Mapping[Task, Sequence[int]] | None = None,
+                   tests: ClaimTests = TESTS, reference_episodes: int | None = None, sensors: str = BASE_SENSORS,
+                   task_inputs: str = "tip") -> dict[Task, dict]:
+    """Claim (i), tested, per task: {"levels": a ClaimRecord per level (the count of runs that learn, `learns`,
+    with the exact one-sided test that their share is above `tests.reliable_share`: supported when shown
+    above, not supported when shown below it, Clopper-Pearson bound; beside it in "margins" the mean margin
+    over random at the level, a t interval over seeds with the random reference's own uncertainty when the
+    rows carry it, `reference_episodes` its episodes), "margins": {level: inference.Interval}, "mean_margin":
+    the margin averaged over levels with seeds as blocks (seeds with every level), "trend": a ClaimRecord of the
+    seed-blocked slope of the score on the level (two-sided), "verdict": every level supported (an
+    intersection-union test: each level at alpha, no correction), any not supported, else inconclusive}.
+    Levels of `expected_levels` with no rows are inconclusive and named."""
+    mine = [r for r in _own_level(rows) if (r["sensors"], r["task_inputs"]) == (sensors, task_inputs)]
+    expected = expected_levels or {}
+    out = {}
+    for task in _tasks(mine, expected):
+        members = [r for r in mine if (r["domain"], r["task"]) == task]
+        levels = sorted({*expected.get(task, ()), *(r["level"] for r in members)})
+        records, margins, notes = [], {}, set()
+        for level in levels:
+            at = [r for r in members if r["level"] == level]
+            outcomes = [o for o in (learns(r, tests) for r in at) if o is not None]
+            k, n = sum(outcomes), len(outcomes)
+            shown = inference.binomial_greater(k, n, tests.reliable_share, tests.alpha, tests.power)
+            against = inference.binomial_less(k, n, tests.reliable_share, tests.alpha)
+            result = SUPPORTED if shown.reject else NOT_SUPPORTED if against.reject else INCONCLUSIVE
+            power = (f"the test needs a true share of at least {shown.detectable + tests.reliable_share:.2f} "
+                     f"for power {tests.power} at n = {n}" if shown.detectable is not None else
+                     f"no count of {n} runs can show a share above {tests.reliable_share} at alpha {tests.alpha}")
+            records.append(ClaimRecord(
+                "(i)", task, f"level {level}",
+                f"the share of runs whose score beats random by at least {tests.learn_fraction:.0%} of the "
+                f"scripted policy's margin is above {tests.reliable_share} (exact binomial, one-sided)",
+                "(share)", None if n == 0 else k / n, shown.interval.low, n, tests.alpha,
+                "no correction (every level must pass: intersection-union)", shown.p, shown.p, result,
+                shown.detectable, power, notes=(f"{k} of {n} runs learn",) if n else ("no runs yet",)))
+            cells = [(r[tests.score], r["ref_random_return"]) for r in at
+                     if r.get(tests.score) is not None and r.get("ref_random_return") is not None]
+            se = _reference_se(at, "ref_random_return")
+            if se is None or reference_episodes is None:
+                if cells:
+                    notes.add(NO_REFERENCE_SE)
+                margins[level] = inference.mean_interval([s - rnd for s, rnd in cells])
+            else:
+                margins[level] = inference.margin_with_reference(
+                    [s for s, _ in cells], cells[0][1] if cells else 0.0, se, reference_episodes)
+        margin_cells = {(r["seed"], r["level"]): r[tests.score] - r["ref_random_return"] for r in members
+                        if r.get(tests.score) is not None and r.get("ref_random_return") is not None}
+        _, matrix = _seed_matrix(margin_cells, levels)
+        complete = [row for row in matrix if None not in row]
+        score_cells = {(r["seed"], r["level"]): r[tests.score] for r in members if r.get(tests.score) is not None}
+        _, scores = _seed_matrix(score_cells, levels)
+        trend_record = _trend_record(task, levels, scores, tests)
+        missing = [level for level in expected.get(task, ()) if not any(r["level"] == level for r in members)]
+        out[task] = {"levels": records, "margins": margins,
+                     "mean_margin": inference.blocked_mean(complete) if complete else inference.mean_interval([]),
+                     "trend": trend_record, "missing": missing, "notes": tuple(sorted(notes)),
+                     "verdict": INCONCLUSIVE if missing else combine_all(r.verdict for r in records)}
+    return out
+
+
+def _trend_record(task: Task, levels: Sequence[int], scores: list[list], tests: ClaimTests) -> ClaimRecord:
+    """(i)'s trend: the seed-blocked slope of the score on the level, its two-sided 1 - alpha interval."""
+    slope_ = inference.blocked_slope(levels, scores, 1 - tests.alpha) if len(levels) >= 2 and scores \
+        else inference.mean_interval([])
+    sd = None if slope_.se is None else slope_.se * math.sqrt(slope_.n)
+    detectable = None if sd is None else inference.detectable_shift(slope_.n, sd, tests.alpha, tests.power, "two")
+    verdict_ = {"below": "declines", "above": "rises", "contains": "no trend detected", None: INCONCLUSIVE}[
+        _side(slope_)]
+    return ClaimRecord(
+        "(i)", task, "trend over levels", "the score's slope on the level differs from 0 (seeds as blocks: "
+        "each seed's least-squares slope, a t interval over seeds)", "return per level", slope_.estimate, None,
+        slope_.n, tests.alpha, "no correction (descriptive, not part of the verdict)", None, None, verdict_,
+        detectable, "no interval yet" if detectable is None else
+        f"a slope of {detectable:.2f} per level would be detected with power {tests.power} at n = {slope_.n}",
+        interval=(slope_.low, slope_.high))
+
+
+def _side(interval: inference.Interval, threshold: float = 0.0) -> str | None:
+    """`side` of an `inference.Interval`: "above", "below" (strictly), "contains", None without bounds."""
+    if interval.low is None or interval.high is None:
+        return None
+    return "above" if interval.low > threshold else "below" if interval.high < threshold else "contains"
+
+
+def robustness_tests(rows: Sequence[dict], policy: str = "final",
+                     expected_levels: Mapping[Task, Sequence[int]] | None = None,
+                     tests: ClaimTests = TESTS) -> dict[Task, ClaimRecord]:
+    """Claim (ii), tested, per task from exp2 rows: off-level policies keep at least `tests.robust_fraction`
+    of their on-level margin over random, one-sided, seeds as blocks. Per seed: off = the sum over trained
+    levels L and evaluation levels E != L of R(L, E) - random(E); on = the sum of R(L, L) - random(L), each
+    counted once per E != L (the weighting of `robustness_ratios`); the test is of mean(off - fraction on) > 0
+    (`inference.noninferiority_ratio`, Fieller's test of the ratio). Every policy counts, those that do not beat
+    random at their own level (collapsed) included; the record counts them. Supported when shown,
+    not supported when the opposite one-sided test shows off < fraction on, inconclusive otherwise or while a
+    trained level has no rows. The estimate is the ratio of the summed margins."""
+    _check_policy(policy)
+    expected = expected_levels or {}
+    out = {}
+    for task in _tasks(rows, expected):
+        cells = _margins_over_random(rows, task, policy)
+        off: dict[int, float] = defaultdict(float)
+        on: dict[int, float] = defaultdict(float)
+        collapsed, policies = [], 0
+        for (level, seed, eval_level), on_margin in sorted(cells.items()):
+            if eval_level != level:
+                continue
+            policies += 1
+            if on_margin <= 0:
+                collapsed.append((level, seed))
+            others = [cells[k] for k in cells if k[:2] == (level, seed) and k[2] != level]
+            off[seed] += sum(others)
+            on[seed] += on_margin * len(others)
+        seeds = sorted(on)
+        off_, on_ = [off[s] for s in seeds], [on[s] for s in seeds]
+        shown, ratio = inference.noninferiority_ratio(off_, on_, tests.robust_fraction, tests.alpha, tests.power)
+        bound = inference.fieller_lower_bound(off_, on_, tests.alpha) if len(seeds) >= 2 else None
+        p_against = None if shown.p is None else 1.0 - shown.p
+        trained = {level for level, _, _ in cells}
+        missing = [level for level in expected.get(task, ()) if level not in trained]
+        result = (INCONCLUSIVE if missing or shown.p is None else SUPPORTED if shown.reject
+                  else NOT_SUPPORTED if p_against < tests.alpha else INCONCLUSIVE)
+        mean_on = sum(on.values()) / len(on) if on else 0.0
+        detectable = None if shown.detectable is None or mean_on <= 0 else shown.detectable / mean_on
+        notes = [f"{len(collapsed)} of {policies} policies do not beat random at their own level (collapsed); "
+                 "they are included"]
+        if missing:
+            notes.append(f"trained levels with no results: {', '.join(map(str, missing))}")
+        out[task] = ClaimRecord(
+            "(ii)", task, f"{policy} policies off-level",
+            f"off-level margin over random >= {tests.robust_fraction} x the on-level margin (one-sided, "
+            "Fieller's test of the ratio of summed margins, seeds as blocks)", "(ratio)", ratio, bound,
+            len(seeds), tests.alpha, "no correction (every task must pass: intersection-union)",
+            shown.p, shown.p, result, detectable,
+            "no interval yet" if detectable is None else f"a true ratio of about "
+            f"{tests.robust_fraction + detectable:.2f} or more would be shown with power {tests.power} at "
+            f"n = {len(seeds)}",
+            notes=tuple(notes))
+    return out
+
+
+def sensor_tests(rows: Sequence[dict], task_inputs: Sequence[str] = ("tip", "goal"),
+                 tests: ClaimTests = TESTS) -> list[ClaimRecord]:
+    """Claim (iii), tested: for every task, sensor set other than angles and task inputs in the rows, angles
+    are non-inferior to it: per (level, seed) the normalised difference (angles - other) / (scripted - random)
+    at the level (the level-aware reference's margin over random, from the angles row), per seed its mean over
+    levels (seeds as blocks), and the one-sided test of mean > -`tests.sensor_margin`. Holm's correction over
+    every comparison returned (one family: tip and goal inputs together); not supported when the opposite test
+    (angles worse by more than the margin) survives Holm over the same family. Comparisons whose reference
+    margin is missing or not positive are left out of a seed's mean and noted."""
+    comparisons, skipped = [], defaultdict(int)
+    own = _own_level(rows)
+    for inputs in task_inputs:
+        angles = {(r["domain"], r["task"], r["level"], r["seed"]): r for r in own
+                  if (r["sensors"], r["task_inputs"]) == (BASE_SENSORS, inputs) and r.get(tests.score) is not None}
+        others = list(dict.fromkeys(r["sensors"] for r in own if r["sensors"] != BASE_SENSORS
+                                    and r["task_inputs"] == inputs))
+        for task in _tasks(own):
+            for other in others:
+                per_seed: dict[int, list[float]] = defaultdict(list)
+                for r in own:
+                    key = (r["domain"], r["task"], r["level"], r["seed"])
+                    if key[:2] != task or (r["sensors"], r["task_inputs"]) != (other, inputs) \
+                            or r.get(tests.score) is None or key not in angles:
+                        continue
+                    base = angles[key]
+                    scale = (None if None in (base["ref_scripted_return"], base["ref_random_return"])
+                             else base["ref_scripted_return"] - base["ref_random_return"])
+                    if scale is None or scale <= 0:
+                        skipped[task, other, inputs] += 1
+                        continue
+                    per_seed[r["seed"]].append((base[tests.score] - r[tests.score]) / scale)
+                if per_seed:
+                    values = [sum(v) / len(v) for _, v in sorted(per_seed.items())]
+                    comparisons.append((task, other, inputs, values))
+    shown = [inference.noninferiority(v, tests.sensor_margin, tests.alpha, tests.power) for *_, v in comparisons]
+    testable = [i for i, t in enumerate(shown) if t.p is not None]
+    m = len(testable)
+    holm_for = inference.holm([shown[i].p for i in testable], tests.alpha)
+    holm_against = inference.holm([1.0 - shown[i].p for i in testable], tests.alpha)
+    adjusted = dict(zip(testable, holm_for.adjusted.tolist(), strict=True))
+    rejected = dict(zip(testable, holm_for.reject.tolist(), strict=True))
+    against = dict(zip(testable, holm_against.reject.tolist(), strict=True))
+    out = []
+    for i, (task, other, inputs, _) in enumerate(comparisons):
+        test = shown[i]
+        result = (INCONCLUSIVE if i not in adjusted else SUPPORTED if rejected[i]
+                  else NOT_SUPPORTED if against[i] else INCONCLUSIVE)
+        # the power line at Holm's first step (alpha / m), the level the most significant comparison meets
+        sd = None if test.interval.se is None else test.interval.se * math.sqrt(test.interval.n)
+        detectable = None if sd is None or m == 0 else inference.detectable_shift(
+            test.interval.n, sd, tests.alpha / m, tests.power)
+        notes = (f"{skipped[task, other, inputs]} (level, seed) pairs left out: no positive reference margin",) \
+            if skipped[task, other, inputs] else ()
+        out.append(ClaimRecord(
+            "(iii)", task, f"angles vs {other}, {inputs} inputs",
+            f"angles - {other} > -{tests.sensor_margin} x the scripted policy's margin over random (one-sided "
+            "non-inferiority, per seed the mean over levels)", "(of the reference margin)",
+            test.interval.estimate, test.interval.low, test.interval.n, tests.alpha,
+            f"Holm over the {m} comparisons of claim (iii)", test.p, adjusted.get(i), result, detectable,
+            "no interval yet" if detectable is None else f"angles would be shown non-inferior with power "
+            f"{tests.power} (at Holm's first step, alpha / {m}) where the true difference is at least "
+            f"{detectable - tests.sensor_margin:+.2f} of the reference margin", notes=notes))
+    return out

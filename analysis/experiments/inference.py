@@ -68,7 +68,7 @@ class Interval:
 
 
 @dataclasses.dataclass(frozen=True)
-class Test:
+class Decision:
     """A one-sided test's outcome: `interval` (its one-sided confidence bound at 1 - alpha), `threshold` (the
     value the alternative says the estimate exceeds), `p` (its p-value), `alpha`, `reject` (p < alpha: the
     alternative shown) and `detectable` (the power line: the smallest true distance beyond `threshold` the
@@ -203,21 +203,21 @@ def detectable_proportion(n: int, p0: float, alpha: float = 0.05, power: float =
 
 # ---- one-sided tests of a mean: non-inferiority --------------------------------------------------------------
 
-def _mean_test(values: np.ndarray, threshold: float, alpha: float, power: float) -> Test:
+def _mean_test(values: np.ndarray, threshold: float, alpha: float, power: float) -> Decision:
     """The one-sided t test of mean(values) > threshold (values: shape (n,))."""
     interval = mean_interval(values, 1 - alpha, "lower")
     if interval.se is None:
-        return Test(interval, threshold, None, alpha, False)
+        return Decision(interval, threshold, None, alpha, False)
     if interval.se == 0:
         p = 0.0 if interval.estimate > threshold else 1.0
     else:
         p = float(stats.t.sf((interval.estimate - threshold) / interval.se, interval.dof))
     sd = interval.se * math.sqrt(interval.n)
-    return Test(interval, threshold, p, alpha, p < alpha, detectable_shift(interval.n, sd, alpha, power))
+    return Decision(interval, threshold, p, alpha, p < alpha, detectable_shift(interval.n, sd, alpha, power))
 
 
 def noninferiority(differences: Sequence[float] | np.ndarray, margin: float, alpha: float = 0.05,
-                   power: float = 0.8) -> Test:
+                   power: float = 0.8) -> Decision:
     """One-sided non-inferiority of a paired difference (tested minus compared, higher better; shape (n,),
     one per replicate): H0 mean <= -margin against H1 mean > -margin, a t test with n - 1 degrees of freedom.
     `reject` (non-inferior) when p < alpha, equivalently when the one-sided 1 - alpha lower bound is strictly
@@ -229,19 +229,40 @@ def noninferiority(differences: Sequence[float] | np.ndarray, margin: float, alp
 
 
 def noninferiority_ratio(off: Sequence[float] | np.ndarray, on: Sequence[float] | np.ndarray, fraction: float,
-                         alpha: float = 0.05, power: float = 0.8) -> tuple[Test, float | None]:
+                         alpha: float = 0.05, power: float = 0.8) -> tuple[Decision, float | None]:
     """One-sided test that `off` keeps at least `fraction` of `on` (shapes (n,), paired per replicate: e.g. a
     seed's off-level and on-level margins over random): H0 mean(off) <= fraction mean(on) against H1 mean(off)
     > fraction mean(on), as the t test of the per-replicate contrast off - fraction on > 0. This is Fieller's
     test of the ratio of means at the value `fraction` (the one-sided Fieller bound of mean(off) / mean(on)
     lies above `fraction` exactly when this test rejects), and it stays defined when an on-level margin is 0
-    or negative. Returns the Test of the contrast (in the units of off and on) and the ratio of the means
+    or negative. Returns the Decision of the contrast (in the units of off and on) and the ratio of the means
     sum(off) / sum(on) (None when sum(on) is 0)."""
     off, on = np.asarray(off, dtype=float), np.asarray(on, dtype=float)
     if off.shape != on.shape or off.ndim != 1:
         raise ValueError(f"off and on must be paired 1-D arrays, not of shapes {off.shape} and {on.shape}")
     ratio = float(off.sum() / on.sum()) if on.sum() != 0 else None
     return _mean_test(off - fraction * on, 0.0, alpha, power), ratio
+
+
+def fieller_lower_bound(off: Sequence[float] | np.ndarray, on: Sequence[float] | np.ndarray,
+                        alpha: float = 0.05) -> float | None:
+    """Fieller's one-sided 1 - alpha lower confidence bound of the ratio of means mean(off) / mean(on) (shapes
+    (n,), paired per replicate): the smaller root rho of (a - rho b)^2 = t^2 (s_aa - 2 rho s_ab + rho^2 s_bb) / n,
+    a, b the means, s the sample (co)variances (ddof 1), t = t(1 - alpha, n - 1). It lies above a fraction f
+    exactly when `noninferiority_ratio(off, on, f, alpha)` rejects. None when mean(on) is not shown positive
+    (b^2 <= t^2 s_bb / n: the bound is unbounded) or n < 2."""
+    a_, b_ = np.asarray(off, dtype=float), np.asarray(on, dtype=float)
+    n = len(a_)
+    if n < 2 or b_.shape != a_.shape or b_.mean() <= 0:
+        return None
+    t2 = float(stats.t.ppf(1 - alpha, n - 1)) ** 2 / n
+    cov = np.cov(a_, b_, ddof=1)
+    a, b = float(a_.mean()), float(b_.mean())
+    qa, qb, qc = b * b - t2 * cov[1, 1], -2 * (a * b - t2 * cov[0, 1]), a * a - t2 * cov[0, 0]
+    if qa <= 0:
+        return None
+    root = max(qb * qb - 4 * qa * qc, 0.0)
+    return float((-qb - math.sqrt(root)) / (2 * qa))
 
 
 # ---- a count: exact and Wilson intervals, the exact test -------------------------------------------------------
@@ -283,29 +304,29 @@ def wilson(k: int, n: int, confidence: float = 0.95) -> Interval:
     return Interval(p, max(0.0, centre - half), min(1.0, centre + half), n, confidence)
 
 
-def binomial_greater(k: int, n: int, p0: float, alpha: float = 0.05, power: float = 0.8) -> Test:
+def binomial_greater(k: int, n: int, p0: float, alpha: float = 0.05, power: float = 0.8) -> Decision:
     """The exact one-sided test of "proportion > p0" from k successes in n trials: p = P(X >= k | n, p0);
     `reject` when p < alpha, which is when the one-sided 1 - alpha Clopper-Pearson lower bound is above p0.
     `detectable`: the power line as a proportion (`detectable_proportion`) minus p0. n = 0: no test."""
     _check_count(k, n)
     interval = clopper_pearson(k, n, 1 - alpha, "lower")
     if n == 0:
-        return Test(interval, p0, None, alpha, False)
+        return Decision(interval, p0, None, alpha, False)
     p = float(stats.binom.sf(k - 1, n, p0))
     found = detectable_proportion(n, p0, alpha, power)
-    return Test(interval, p0, p, alpha, p < alpha, None if found is None else found - p0)
+    return Decision(interval, p0, p, alpha, p < alpha, None if found is None else found - p0)
 
 
-def binomial_less(k: int, n: int, p0: float, alpha: float = 0.05) -> Test:
+def binomial_less(k: int, n: int, p0: float, alpha: float = 0.05) -> Decision:
     """The exact one-sided test of "proportion < p0": p = P(X <= k | n, p0), `reject` when p < alpha (the
-    one-sided upper Clopper-Pearson bound below p0). Its Test's threshold is p0 and its interval the upper
+    one-sided upper Clopper-Pearson bound below p0). Its Decision's threshold is p0 and its interval the upper
     bound."""
     _check_count(k, n)
     interval = clopper_pearson(k, n, 1 - alpha, "upper")
     if n == 0:
-        return Test(interval, p0, None, alpha, False)
+        return Decision(interval, p0, None, alpha, False)
     p = float(stats.binom.cdf(k, n, p0))
-    return Test(interval, p0, p, alpha, p < alpha)
+    return Decision(interval, p0, p, alpha, p < alpha)
 
 
 # ---- seeds as blocks -------------------------------------------------------------------------------------------
