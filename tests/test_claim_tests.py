@@ -135,26 +135,29 @@ def test_sensor_non_inferiority_is_holm_corrected_over_every_comparison():
     #      = 0.5 x 0.035099 = 0.017549
     # both: d = (-0.2, -0.1, 0.0): mean -0.1 = -margin: t = 0, p = 0.5
     two = claims.sensor_tests(_angles_rows(3) + _sensor_rows("imu", (0.1, 0.2, 0.3))
-                              + _sensor_rows("both", (-0.2, -0.1, 0.0)), task_inputs=("tip",))
+                              + _sensor_rows("both", (-0.2, -0.1, 0.0)))
     imu, both = two
     assert imu.estimate == pytest.approx(0.2) and imu.p == pytest.approx(0.017549, abs=1e-6)
     assert both.p == pytest.approx(0.5)
     # Holm over 2: 2 x 0.017549 = 0.035099 < 0.05: imu shown; both: max(0.035099, 0.5) = 0.5: inconclusive
     assert imu.p_adjusted == pytest.approx(0.035099, abs=1e-6) and imu.verdict == SUPPORTED
-    assert both.verdict == INCONCLUSIVE and "Holm over the 2 comparisons" in imu.sentence()
+    assert both.verdict == INCONCLUSIVE and "Holm over the 2 comparisons with tip inputs" in imu.sentence()
     # a third comparison, far worse: d = (-0.6, -0.5, -0.4): mean -0.5, t = (-0.5 + 0.1) / 0.057735 = -6.928203.
     # Holm over 3: 3 x 0.017549 = 0.052648 >= 0.05: imu is no longer shown (uncorrected it would be).
     # The opposite test of the worse set: P(T < -6.928203) = 0.5 (1 - 6.928203 / sqrt(50)) = 0.010102;
     # Holm over the opposite p-values (0.982451, 0.5, 0.010102): 3 x 0.010102 = 0.030306 < 0.05: not supported.
     three = claims.sensor_tests(_angles_rows(3) + _sensor_rows("imu", (0.1, 0.2, 0.3))
                                 + _sensor_rows("both", (-0.2, -0.1, 0.0))
-                                + _sensor_rows("imu_orientation", (-0.6, -0.5, -0.4)), task_inputs=("tip",))
+                                + _sensor_rows("imu_orientation", (-0.6, -0.5, -0.4)))
     verdicts = {r.subject: r.verdict for r in three}
     assert three[0].p_adjusted == pytest.approx(0.052648, abs=1e-6)
     assert verdicts == {"angles vs imu, tip inputs": INCONCLUSIVE, "angles vs both, tip inputs": INCONCLUSIVE,
                         "angles vs imu_orientation, tip inputs": NOT_SUPPORTED}
-    # the same comparisons with goal inputs join the same family: 6 comparisons
+    # goal inputs are a family of their own (the default), or one family with tip when asked
     goal = [{**r, "task_inputs": "goal"} for r in _angles_rows(3) + _sensor_rows("imu", (0.1, 0.2, 0.3))]
-    family = claims.sensor_tests(_angles_rows(3) + _sensor_rows("imu", (0.1, 0.2, 0.3)) + goal)
-    assert [r.subject for r in family] == ["angles vs imu, tip inputs", "angles vs imu, goal inputs"]
-    assert all(r.p_adjusted == pytest.approx(0.035099, abs=1e-6) for r in family)  # 2 x 0.017549, tie kept
+    rows = _angles_rows(3) + _sensor_rows("imu", (0.1, 0.2, 0.3)) + goal
+    apart = claims.sensor_tests(rows)
+    assert [r.subject for r in apart] == ["angles vs imu, tip inputs", "angles vs imu, goal inputs"]
+    assert all(r.p_adjusted == pytest.approx(0.017549, abs=1e-6) for r in apart)  # Holm over 1: p itself
+    together = claims.sensor_tests(rows, families=(("tip", "goal"),))
+    assert all(r.p_adjusted == pytest.approx(0.035099, abs=1e-6) for r in together)  # 2 x 0.017549, tie kept

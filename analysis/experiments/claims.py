@@ -7,6 +7,17 @@
     claims.sensor_differences(exp3_rows)       # (iii) per task: paired imu - angles and both - angles
     claims.input_differences(exp3_rows)        # goal - tip inputs per sensor set, paired
 
+and, as tests stated before the data (docs/experiments.md, "Claims and their tests"; their constants in the one
+table `TESTS`, the statistics in `analysis.experiments.inference`), each result a `ClaimRecord` whose
+`sentence()` says what was tested, n, the correction and the power line:
+
+    claims.learning_tests(exp1_rows, expected_levels, reference_episodes=100)   # (i) per task: levels, trend
+    claims.robustness_tests(exp2_rows, "final", expected_levels)               # (ii) per task
+    claims.sensor_tests(exp3_rows)                                             # (iii) Holm per task-input family
+
+The first group tests the paper's best-of-training score with t intervals over seeds, as the version-1 report
+does; the second the primary score (`TESTS.score`), seeds as blocks.
+
 Every estimate is an `Estimate` over seeds: the mean, the half-width of its t-based 95% interval
 (`tables.summarise`) and n. A verdict (`verdict`) is SUPPORTED when the interval lies wholly on the claimed side
 of a threshold, NOT_SUPPORTED when it lies wholly on the other side, and INCONCLUSIVE otherwise: the interval
@@ -550,15 +561,22 @@ def robustness_tests(rows: Sequence[dict], policy: str = "final",
     return out
 
 
-def sensor_tests(rows: Sequence[dict], task_inputs: Sequence[str] = ("tip", "goal"),
+def sensor_tests(rows: Sequence[dict], families: Sequence[Sequence[str]] = (("tip",), ("goal",)),
                  tests: ClaimTests = TESTS) -> list[ClaimRecord]:
     """Claim (iii), tested: for every task, sensor set other than angles and task inputs in the rows, angles
     are non-inferior to it: per (level, seed) the normalised difference (angles - other) / (scripted - random)
     at the level (the level-aware reference's margin over random, from the angles row), per seed its mean over
     levels (seeds as blocks), and the one-sided test of mean > -`tests.sensor_margin`. Holm's correction over
-    every comparison returned (one family: tip and goal inputs together); not supported when the opposite test
-    (angles worse by more than the margin) survives Holm over the same family. Comparisons whose reference
-    margin is missing or not positive are left out of a seed's mean and noted."""
+    every comparison of a family: `families` lists the task inputs of each (by default the paper's tip-to-goal
+    inputs one family, the goal inputs another); not supported when the opposite test (angles worse by more
+    than the margin) survives Holm over the same family. Comparisons whose reference margin is missing or not
+    positive are left out of a seed's mean and noted. The records in the families' order, then by task and
+    sensor set."""
+    return [record for family in families for record in _sensor_family(rows, family, tests)]
+
+
+def _sensor_family(rows: Sequence[dict], task_inputs: Sequence[str], tests: ClaimTests) -> list[ClaimRecord]:
+    """`sensor_tests`' records of one Holm family: the comparisons with these task inputs."""
     comparisons, skipped = [], defaultdict(int)
     own = _own_level(rows)
     for inputs in task_inputs:
@@ -608,7 +626,8 @@ def sensor_tests(rows: Sequence[dict], task_inputs: Sequence[str] = ("tip", "goa
             f"angles - {other} > -{tests.sensor_margin} x the scripted policy's margin over random (one-sided "
             "non-inferiority, per seed the mean over levels)", "(of the reference margin)",
             test.interval.estimate, test.interval.low, test.interval.n, tests.alpha,
-            f"Holm over the {m} comparisons of claim (iii)", test.p, adjusted.get(i), result, detectable,
+            f"Holm over the {m} comparisons with {' and '.join(task_inputs)} inputs", test.p, adjusted.get(i),
+            result, detectable,
             "no interval yet" if detectable is None else f"angles would be shown non-inferior with power "
             f"{tests.power} (at Holm's first step, alpha / {m}) where the true difference is at least "
             f"{detectable - tests.sensor_margin:+.2f} of the reference margin", notes=notes))
