@@ -27,7 +27,7 @@ def _row(level: int, seed: int, score: float | None, random: float = -100.0, scr
 def test_the_constants_are_one_table_and_the_version_1_rule_reads_it():
     assert claims.ROBUST_FRACTION == TESTS.robust_fraction == 0.9
     assert (TESTS.alpha, TESTS.power, TESTS.learn_fraction, TESTS.reliable_share, TESTS.sensor_margin) == (
-        0.05, 0.8, 0.8, 0.5, 0.1)
+        0.05, 0.8, 0.8, 0.5, 0.2)
     assert TESTS.score == "final_eval_return"  # the primary score, not the best-of-training one
 
 
@@ -130,12 +130,13 @@ def _angles_rows(seeds: int) -> list[dict]:
 
 
 def test_sensor_non_inferiority_is_holm_corrected_over_every_comparison():
+    tests = claims.ClaimTests(sensor_margin=0.1)  # a margin of 0.1 of the reference margin, for round numbers
     # imu: d = (0.1, 0.2, 0.3): mean 0.2, se 0.1 / sqrt(3) = 0.057735; t = (0.2 + 0.1) / 0.057735 = 5.196152;
     #      with 2 degrees of freedom P(T > t) = 0.5 (1 - t / sqrt(t^2 + 2)) = 0.5 (1 - 5.196152 / 5.385165)
     #      = 0.5 x 0.035099 = 0.017549
     # both: d = (-0.2, -0.1, 0.0): mean -0.1 = -margin: t = 0, p = 0.5
     two = claims.sensor_tests(_angles_rows(3) + _sensor_rows("imu", (0.1, 0.2, 0.3))
-                              + _sensor_rows("both", (-0.2, -0.1, 0.0)))
+                              + _sensor_rows("both", (-0.2, -0.1, 0.0)), tests=tests)
     imu, both = two
     assert imu.estimate == pytest.approx(0.2) and imu.p == pytest.approx(0.017549, abs=1e-6)
     assert both.p == pytest.approx(0.5)
@@ -148,7 +149,7 @@ def test_sensor_non_inferiority_is_holm_corrected_over_every_comparison():
     # Holm over the opposite p-values (0.982451, 0.5, 0.010102): 3 x 0.010102 = 0.030306 < 0.05: not supported.
     three = claims.sensor_tests(_angles_rows(3) + _sensor_rows("imu", (0.1, 0.2, 0.3))
                                 + _sensor_rows("both", (-0.2, -0.1, 0.0))
-                                + _sensor_rows("imu_orientation", (-0.6, -0.5, -0.4)))
+                                + _sensor_rows("imu_orientation", (-0.6, -0.5, -0.4)), tests=tests)
     verdicts = {r.subject: r.verdict for r in three}
     assert three[0].p_adjusted == pytest.approx(0.052648, abs=1e-6)
     assert verdicts == {"angles vs imu, tip inputs": INCONCLUSIVE, "angles vs both, tip inputs": INCONCLUSIVE,
@@ -156,8 +157,11 @@ def test_sensor_non_inferiority_is_holm_corrected_over_every_comparison():
     # goal inputs are a family of their own (the default), or one family with tip when asked
     goal = [{**r, "task_inputs": "goal"} for r in _angles_rows(3) + _sensor_rows("imu", (0.1, 0.2, 0.3))]
     rows = _angles_rows(3) + _sensor_rows("imu", (0.1, 0.2, 0.3)) + goal
-    apart = claims.sensor_tests(rows)
+    apart = claims.sensor_tests(rows, tests=tests)
     assert [r.subject for r in apart] == ["angles vs imu, tip inputs", "angles vs imu, goal inputs"]
     assert all(r.p_adjusted == pytest.approx(0.017549, abs=1e-6) for r in apart)  # Holm over 1: p itself
-    together = claims.sensor_tests(rows, families=(("tip", "goal"),))
+    together = claims.sensor_tests(rows, families=(("tip", "goal"),), tests=tests)
+    # the default margin, 0.2: imu's t = (0.2 + 0.2) / 0.057735 = 6.928203, p = 0.5 (1 - 6.928203 / sqrt(50))
+    # = 0.010102
+    assert claims.sensor_tests(rows)[0].p == pytest.approx(0.010102, abs=1e-6)
     assert all(r.p_adjusted == pytest.approx(0.035099, abs=1e-6) for r in together)  # 2 x 0.017549, tie kept

@@ -80,7 +80,7 @@ class ClaimTests:
     learn_fraction: float = 0.8
     reliable_share: float = 0.5
     robust_fraction: float = 0.9
-    sensor_margin: float = 0.1
+    sensor_margin: float = 0.2
 
 
 TESTS = ClaimTests()

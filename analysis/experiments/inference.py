@@ -22,9 +22,9 @@ Conventions, shared by every function:
   at every level of a run (`agents.trainer.SEED_STREAMS`), so the runs of one seed at several levels are
   correlated; a statistic over levels is computed per seed first and its interval taken over seeds
   (`blocked_mean`, `blocked_slope`). With every seed at every level this is the same estimate and the same
-  exact t interval as a linear mixed model with a random intercept (and a random slope) per seed, fitted by
-  REML, for the balanced design; `pooled_mean` and `pooled_slope`, which treat every run as independent, are
-  here to show the difference, not to be used for a claim.
+  exact t interval as a linear mixed model fitted by REML with a random intercept per seed (a mean) or a
+  random intercept and slope per seed (a slope); `pooled_mean` and `pooled_slope`, which treat every run as
+  independent, are here to show the difference, not to be used for a claim.
 
 Every interval is an `Interval`: the estimate, its bounds (None on the side a one-sided interval leaves open),
 the number of replicates n, the degrees of freedom, the confidence and which sides are bounded.
