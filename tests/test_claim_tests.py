@@ -56,6 +56,13 @@ def test_learning_counts_runs_per_level_with_the_exact_test_and_blocks_seeds():
     # the record says what was tested, n and the power line (7 of 8 needed; 80% power from p = 0.896)
     sentence = by_level["level 0"].sentence()
     assert "n = 8" in sentence and "7 of 8 runs learn" in sentence and "0.90" in sentence
+    # beside the one-sided test, the exact two-sided 95% interval of 7 of 8: the low end solves
+    # P(X >= 7 | p) = 8 p^7 - 7 p^8 = 0.025, p = 0.473490; the high end P(X <= 7 | p) = 1 - p^8 = 0.025,
+    # p = 0.975^(1/8) = 0.996840
+    low, high = by_level["level 0"].interval
+    assert 8 * low ** 7 - 7 * low ** 8 == pytest.approx(0.025) and low == pytest.approx(0.473490, abs=1e-6)
+    assert high == pytest.approx(0.975 ** (1 / 8))
+    assert "95% interval [0.47, 1.00]" in sentence
     # the mean margin with seeds as blocks: seed 0: (70 + 70 + 70) / 3 = 70; seeds 1-5: (70 + 40 + 70) / 3 = 60;
     # seed 6: (70 + 40 + 40) / 3 = 50; seed 7: (50 + 40 + 40) / 3 = 43.333333: mean 58.333333, n = 8 (not 24)
     assert result["mean_margin"].estimate == pytest.approx((70 + 5 * 60 + 50 + 130 / 3) / 8)

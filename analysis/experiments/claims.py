@@ -354,12 +354,12 @@ NO_REFERENCE_SE = "the reference's own uncertainty is not in the rows: it is tre
 class ClaimRecord:
     """One claim's test on one task (and level or comparison): `claim` "(i)", "(ii)" or "(iii)"; `subject`
     what part ("level 4", "imu vs angles, tip inputs"); `hypothesis` the alternative the test would show, with
-    its margin; `estimate` and `bound` (the one-sided 1 - alpha confidence bound on the hypothesis' side, or
-    the interval in `interval` for a two-sided estimate) in `units`; `n` the replicates (seeds, or runs for a
-    count); `correction` for multiple tests; `p` and `p_adjusted` (after the correction; p where none);
-    `verdict` one of VERDICTS (a trend's: its direction in `trend`'s words); `detectable` the power line in
-    `units` (None where it cannot be computed); `notes` anything the reader must know (levels missing,
-    collapsed policies, a reference treated as exact)."""
+    its margin; `estimate`, `bound` (the one-sided 1 - alpha confidence bound on the hypothesis' side) and
+    `interval` (a two-sided 1 - alpha interval: a count's exact one, a trend's) in `units`; `n` the replicates
+    (seeds, or runs for a count); `correction` for multiple tests; `p` and `p_adjusted` (after the
+    correction; p where none); `verdict` one of VERDICTS (a trend's: its direction in `trend`'s words);
+    `detectable` the power line in `units` (None where it cannot be computed); `notes` anything the reader
+    must know (levels missing, collapsed policies, a reference treated as exact)."""
 
     claim: str
     task: Task
@@ -387,8 +387,10 @@ class ClaimRecord:
         p = "no test" if self.p is None else f"p = {self.p:.3g}"
         if self.p_adjusted is not None and self.p_adjusted != self.p:
             p += f" (adjusted {self.p_adjusted:.3g})"
-        spread = (f"[{number(self.interval[0])}, {number(self.interval[1])}]" if self.interval is not None
-                  else f"bound {number(self.bound)}")
+        spread = ", ".join(part for part in (
+            None if self.bound is None else f"one-sided bound {number(self.bound)}",
+            None if self.interval is None else f"{1 - self.alpha:.0%} interval [{number(self.interval[0])}, "
+                                               f"{number(self.interval[1])}]") if part) or "no interval"
         notes = "".join(f" {note[0].upper()}{note[1:]}." for note in self.notes)
         return (f"{self.task[0]}/{self.task[1]}, {self.subject}: {self.verdict}. Tested: {self.hypothesis}; "
                 f"n = {self.n}, alpha = {self.alpha}, {self.correction}; estimate {number(self.estimate)} "
@@ -455,7 +457,8 @@ def learning_tests(rows: Sequence[dict], expected_levels: Mapping[Task, Sequence
                 f"scripted policy's margin is above {tests.reliable_share} (exact binomial, one-sided)",
                 "(share)", None if n == 0 else k / n, shown.interval.low, n, tests.alpha,
                 "no correction (every level must pass: intersection-union)", shown.p, shown.p, result,
-                shown.detectable, power, notes=(f"{k} of {n} runs learn",) if n else ("no runs yet",)))
+                shown.detectable, power, interval=_exact_interval(k, n, tests.alpha),
+                notes=(f"{k} of {n} runs learn",) if n else ("no runs yet",)))
             cells = [(r[tests.score], r["ref_random_return"]) for r in at
                      if r.get(tests.score) is not None and r.get("ref_random_return") is not None]
             se = _reference_se(at, "ref_random_return")
@@ -479,6 +482,12 @@ def learning_tests(rows: Sequence[dict], expected_levels: Mapping[Task, Sequence
                      "trend": trend_record, "missing": missing, "notes": tuple(sorted(notes)),
                      "verdict": INCONCLUSIVE if missing else combine_all(r.verdict for r in records)}
     return out
+
+
+def _exact_interval(k: int, n: int, alpha: float) -> tuple[float | None, float | None]:
+    """The two-sided 1 - alpha Clopper-Pearson interval of k of n, reported beside the one-sided test."""
+    interval = inference.clopper_pearson(k, n, 1 - alpha)
+    return interval.low, interval.high
 
 
 def _trend_record(task: Task, levels: Sequence[int], scores: list[list], tests: ClaimTests) -> ClaimRecord:
