@@ -150,6 +150,7 @@ def test_sensor_non_inferiority_is_holm_corrected_over_every_comparison():
     # Holm over 2: 2 x 0.017549 = 0.035099 < 0.05: imu shown; both: max(0.035099, 0.5) = 0.5: inconclusive
     assert imu.p_adjusted == pytest.approx(0.035099, abs=1e-6) and imu.verdict == SUPPORTED
     assert both.verdict == INCONCLUSIVE and "Holm over the 2 comparisons with tip inputs" in imu.sentence()
+    assert "(uncorrected)" in imu.sentence() and "adjusted 0.0351" in imu.sentence()
     # a third comparison, far worse: d = (-0.6, -0.5, -0.4): mean -0.5, t = (-0.5 + 0.1) / 0.057735 = -6.928203.
     # Holm over 3: 3 x 0.017549 = 0.052648 >= 0.05: imu is no longer shown (uncorrected it would be).
     # The opposite test of the worse set: P(T < -6.928203) = 0.5 (1 - 6.928203 / sqrt(50)) = 0.010102;

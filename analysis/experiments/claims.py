@@ -385,10 +385,12 @@ class ClaimRecord:
             return "-" if x is None else f"{x:.{digits}f}"
 
         p = "no test" if self.p is None else f"p = {self.p:.3g}"
-        if self.p_adjusted is not None and self.p_adjusted != self.p:
+        corrected = self.p_adjusted is not None and self.p_adjusted != self.p
+        if corrected:
             p += f" (adjusted {self.p_adjusted:.3g})"
         spread = ", ".join(part for part in (
-            None if self.bound is None else f"one-sided bound {number(self.bound)}",
+            None if self.bound is None else f"one-sided bound {number(self.bound)}"
+                                            + (" (uncorrected)" if corrected else ""),
             None if self.interval is None else f"{1 - self.alpha:.0%} interval [{number(self.interval[0])}, "
                                                f"{number(self.interval[1])}]") if part) or "no interval"
         notes = "".join(f" {note[0].upper()}{note[1:]}." for note in self.notes)
