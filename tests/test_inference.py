@@ -60,6 +60,8 @@ def test_noninferiority_decides_at_its_margin():
     margin = -inference.noninferiority(diffs, margin=0.0).interval.low  # the bound, computed by the module
     assert not inference.noninferiority(diffs, margin=margin).reject
     assert inference.noninferiority(diffs, margin=margin * (1 + 1e-9)).reject
+    # None and NaN are left out, and a generator is read like a list
+    assert inference.noninferiority((d for d in [-1.0, None, 0.0, float("nan"), 1.0]), margin=1.7).p == wide.p
     # the true mean at the margin itself (mean -margin): t = 0, p = 0.5
     assert inference.noninferiority([-3.0, -2.0, -1.0], margin=2.0).p == pytest.approx(0.5)
     with pytest.raises(ValueError, match=">= 0"):

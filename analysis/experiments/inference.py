@@ -93,8 +93,9 @@ def _check_sided(sided: str) -> None:
 
 
 def _values(values: Sequence[float] | np.ndarray) -> np.ndarray:
-    """`values` as a 1-D float array with NaN (and None) left out."""
-    array = np.array([np.nan if v is None else v for v in np.ravel(np.asarray(values, dtype=object))], dtype=float)
+    """`values` (any iterable of numbers and None, or an array) as a 1-D float array, NaN and None left out."""
+    flat = np.ravel(values) if isinstance(values, np.ndarray) else list(values)
+    array = np.array([np.nan if v is None else v for v in flat], dtype=float)
     return array[~np.isnan(array)]
 
 
