@@ -70,9 +70,9 @@ class Interval:
 @dataclasses.dataclass(frozen=True)
 class Decision:
     """A one-sided test's outcome: `interval` (its one-sided confidence bound at 1 - alpha), `threshold` (the
-    value the alternative says the estimate exceeds), `p` (its p-value), `alpha`, `reject` (p < alpha: the
-    alternative shown) and `detectable` (the power line: the smallest true distance beyond `threshold` the
-    test detects with the stated power at this n; None where it cannot be computed)."""
+    value the alternative says the estimate exceeds; `binomial_less`: lies below), `p` (its p-value), `alpha`,
+    `reject` (p < alpha: the alternative shown) and `detectable` (the power line: the smallest true distance
+    beyond `threshold` the test detects with the stated power at this n; None where it cannot be computed)."""
 
     interval: Interval
     threshold: float
