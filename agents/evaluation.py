@@ -7,7 +7,7 @@
 `run_episodes` runs ``episodes`` episodes in every row of a `flexsuite.vector.VectorEnv` from its ``reset()``,
 each block of rows acted on by its policy: a `agents.policy.Policy` acts on the whole block in one NumPy pass
 (``act_batch``, row for row bit-identical to one observation at a time), any other callable obs -> action row by
-row. Row i's k-th episode is that row's k-th episode after the reset: for a `flexsuite.vector.DmEnvVector` of one
+row. Row i's k-th episode is that row's k-th episode after the reset: for a `flexsuite.vector.SyncVectorEnv` of one
 environment the back-to-back episodes `flexsuite.rollout.run_episode` would run on it, for a
 `flexsuite.batched.BatchedEnv` row i's seed stream's. A row that has played its episodes is stepped on (its
 simulation auto-resets) until every row has, and those steps are ignored; a vector of one stops at its last

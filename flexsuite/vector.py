@@ -1,6 +1,6 @@
 """Vector environments: N simulations stepped as one, the path every evaluation and collection runs on.
 
-    from flexsuite.vector import DmEnvVector, VectorEnv, as_vector
+    from flexsuite.vector import SyncVectorEnv, VectorEnv, as_vector
     vector = as_vector(suite.load("flex_reacher", "stay", task_kwargs=dict(random=0)))   # a vector of one
     timestep = vector.reset()                       # a `flexsuite.batched.BatchedTimeStep`, (N, ...) rows
     timestep = vector.step(np.zeros((1, 1)))        # (N, A) actions
@@ -8,7 +8,7 @@
 `VectorEnv` is what `flexsuite.batched.BatchedEnv` offers (its docstring has the semantics): ``num_simulations``,
 ``observation_spec()`` / ``action_spec()`` per simulation, ``reset()`` (every row FIRST), ``step(actions)``
 ((N, A); a row whose previous timestep was LAST starts its next episode and ignores its action), ``success()``
-((N,) bool or None), ``outcomes()`` ({name: (N,)}), ``close()``. `DmEnvVector` is the same over N
+((N,) bool or None), ``outcomes()`` ({name: (N,)}), ``close()``. `SyncVectorEnv` is the same over N
 `dm_env.Environment` objects stepped one after another in Python (dm_control's tasks, a recording wrapper, any
 dm_env): row i's episodes are exactly ``envs[i]``'s, through the same ``reset``/``step`` calls that
 `flexsuite.rollout.run_episode` makes (a reset at each episode's start, steps until LAST), so a vector of one
@@ -32,7 +32,7 @@ _STEP_TYPES = {dm_env.StepType.FIRST: FIRST, dm_env.StepType.MID: MID, dm_env.St
 @runtime_checkable
 class VectorEnv(Protocol):
     """N simulations of one task stepped as one (the module docstring); `flexsuite.batched.BatchedEnv` and
-    `DmEnvVector` implement it."""
+    `SyncVectorEnv` implement it."""
 
     @property
     def num_simulations(self) -> int: ...
@@ -52,7 +52,7 @@ class VectorEnv(Protocol):
     def close(self) -> None: ...
 
 
-class DmEnvVector:
+class SyncVectorEnv:
     """N `dm_env.Environment` objects of one task as a `VectorEnv`, stepped one after another (module docstring).
 
     The environments stay the caller's: `close` closes them only with ``owns=True``. Observations keep each
@@ -65,12 +65,12 @@ class DmEnvVector:
     def __init__(self, envs: Sequence[dm_env.Environment], owns: bool = False) -> None:
         self._envs = list(envs)
         if not self._envs:
-            raise ValueError("a DmEnvVector needs at least one environment.")
+            raise ValueError("a SyncVectorEnv needs at least one environment.")
         self._action_spec = self._envs[0].action_spec()
         self._observation_spec = self._envs[0].observation_spec()
         for i, env in enumerate(self._envs[1:], start=1):
             if env.action_spec() != self._action_spec or env.observation_spec() != self._observation_spec:
-                raise ValueError(f"environment {i} has other specs than environment 0: a DmEnvVector holds "
+                raise ValueError(f"environment {i} has other specs than environment 0: a SyncVectorEnv holds "
                                  "environments of one task.")
         self._owns = owns
         self._needs_reset = np.ones(len(self._envs), dtype=bool)
@@ -137,5 +137,5 @@ class DmEnvVector:
 
 
 def as_vector(env) -> VectorEnv:
-    """`env` itself if it is a `VectorEnv`, else a `DmEnvVector` of the one dm_env environment (not owned)."""
-    return env if isinstance(env, VectorEnv) else DmEnvVector([env])
+    """`env` itself if it is a `VectorEnv`, else a `SyncVectorEnv` of the one dm_env environment (not owned)."""
+    return env if isinstance(env, VectorEnv) else SyncVectorEnv([env])

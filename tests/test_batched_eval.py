@@ -229,7 +229,7 @@ def test_a_dm_control_environment_is_a_vector_of_one_too():
     from dm_control import suite as dm_suite
 
     from agents.policy import evaluate as evaluate_policy
-    from flexsuite.vector import DmEnvVector
+    from flexsuite.vector import SyncVectorEnv
 
     env, again = (dm_suite.load("cartpole", "balance", task_kwargs=dict(random=1)) for _ in range(2))
     push = lambda observation: np.array([0.3 * np.tanh(observation["velocity"][0])])  # noqa: E731
@@ -237,4 +237,4 @@ def test_a_dm_control_environment_is_a_vector_of_one_too():
     returns = [rollout.run_episode(again, rollout.observation_policy(push)).episode_return for _ in range(2)]
     assert result["return"] == float(np.mean(returns)) and result["success"] is None and result["outcomes"] == {}
     with pytest.raises(ValueError, match="other specs"):
-        DmEnvVector([env, suite.load("flex_reacher", "stay")])
+        SyncVectorEnv([env, suite.load("flex_reacher", "stay")])

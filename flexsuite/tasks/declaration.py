@@ -63,6 +63,7 @@ class TaskDeclaration:
     reward: Reward
     diagnostics: Diagnostics
     end_effector: Reader
+    # what a task may leave out (None): no terminal state, no notion of success, no values changing in an episode
     terminal: Reader | None = None
     success: Reader | None = None
     before_step: Diagnostics | None = None
