@@ -3,7 +3,7 @@
 Production code calls `faults.point(name, **where)` at each point; the default `Faults` does nothing there.
 A test passes its own subclass (to `Trainer(faults=...)`, `agents.train.main(faults=...)` or
 `checkpoint.write(faults=...)`) to SIGKILL the process at a chosen moment and check that a resume loses nothing
-(tests/kill_launcher.py does it for a `flexsuite-train` subprocess). The points:
+(tests/helpers/kill_launcher.py does it for a `flexsuite-train` subprocess). The points:
 
 - `"after_env_step"` (step: the env steps taken so far): right after an environment step, before the updates
   that step makes due;

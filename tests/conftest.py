@@ -1,4 +1,5 @@
-"""Shared pytest set-up: no display on CI machines, so MuJoCo rendering is disabled before dm_control loads."""
+"""Shared pytest set-up: no display on CI machines, so MuJoCo rendering is disabled before dm_control loads; the
+session's shared runs and its one embedded Ray (the helpers are in `tests/helpers`)."""
 
 import os
 
@@ -6,28 +7,71 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
-
-def finished_cli_run(tmp_path_factory, name: str, *extra: str):
-    """A finished `flexsuite-train` run of tests/test_train_cli.py's TINY settings plus `extra` flags, in a new
-    temporary directory `name`/run."""
-    from tests.test_train_cli import _cli
-
-    run_dir = tmp_path_factory.mktemp(name) / "run"
-    r = _cli(run_dir, *extra)
-    assert r.returncode == 0, r.stderr
-    return run_dir
+from tests.helpers.ray_session import SessionRay
 
 
 @pytest.fixture(scope="session")
 def reference(tmp_path_factory):
-    """A finished `flexsuite-train` run of tests/test_train_cli.py's TINY settings; tests only read it (or copy it)."""
+    """A finished `flexsuite-train` run of `tests.helpers.train_cli.TINY`; tests only read it (or copy it)."""
+    from tests.helpers.train_cli import finished_cli_run
+
     return finished_cli_run(tmp_path_factory, "ref")
 
 
 @pytest.fixture(scope="session")
 def cli_reference(tmp_path_factory):
-    """The CLI's multi-seed run of tests/test_multiseed.py's MEMBERS (default seed_parallel "vmap"), never
+    """The CLI's multi-seed run of `tests.helpers.multiseed.MEMBERS` (default seed_parallel "vmap"), never
     killed; tests only read it (or copy it)."""
-    from tests.test_multiseed import MEMBERS
+    from tests.helpers.multiseed import MEMBERS
+    from tests.helpers.train_cli import finished_cli_run
 
     return finished_cli_run(tmp_path_factory, "cli", *MEMBERS)
+
+
+@pytest.fixture(scope="session")
+def ray_session():
+    """The session's embedded Ray (`tests.helpers.ray_session.SessionRay`), shut down at the end."""
+    session = SessionRay()
+    yield session
+    session.down()
+
+
+@pytest.fixture
+def local_ray(ray_session):
+    """This process connected to the session's embedded Ray: `run_sweep` (and `flexsuite-experiment run` called
+    in this process) runs its jobs there instead of starting a Ray of its own."""
+    return ray_session.up()
+
+
+@pytest.fixture
+def no_local_ray(ray_session):
+    """This process not connected to any Ray (the session's is shut down; a later test starts it again)."""
+    ray_session.down()
+
+
+@pytest.fixture(scope="session")
+def exp1_ci(ray_session, tmp_path_factory):
+    """exp1 at scale ci, swept once on the session's Ray: (its results root, `run_sweep`'s result). Tests copy
+    the root before they change anything in it."""
+    ray_session.up()
+    from analysis.experiments.runner import run_sweep
+    from analysis.experiments.sweep import build_sweep
+    from tests.helpers.ray_session import SESSION_CPUS
+
+    root = tmp_path_factory.mktemp("exp1-ci")
+    return root, run_sweep(build_sweep("exp1", "ci"), root, num_cpus=SESSION_CPUS)
+
+
+@pytest.fixture(scope="session")
+def _measurements_memo():
+    return {}
+
+
+@pytest.fixture
+def shared_measurements(_measurements_memo, monkeypatch):
+    """Within the test, the robots' measured dynamics are computed once per session
+    (`tests.helpers.shared_measurements`: the tests of `flexsuite.dynamics` and `flexsuite.ant_dynamics` and
+    the check of docs/tasks.md ask for the same ones)."""
+    from tests.helpers.shared_measurements import share
+
+    share(monkeypatch, _measurements_memo)

@@ -425,6 +425,7 @@ def test_lying_on_the_torso_or_flipped_is_unhealthy_and_terminates(level):
 
 
 @pytest.mark.parametrize("level", (0, 4, 8))
+@pytest.mark.usefixtures("shared_measurements")  # computed once per session (tests/conftest.py)
 def test_the_unpowered_ant_stands_through_a_whole_episode(level):
     """With no torque the knees settle onto their stops and the balls sag, but the springs hold the torso well
     inside the healthy band at every level (0.34-0.36 m, docs/tasks.md): standing is not a task."""
@@ -486,6 +487,7 @@ def test_no_ball_joint_passes_one_radian_under_any_gait(level):
 
 
 @pytest.mark.parametrize("level", VALID_LEVELS)
+@pytest.mark.usefixtures("shared_measurements")  # computed once per session (tests/conftest.py)
 def test_the_springs_not_the_stops_bound_the_bend(level):
     """The paper's pseudo-joints bend below the material's proportionality limit; they do not fold. Under
     bang-bang at the bending resonance and under the reference trot, no level spends more than 5% of an
@@ -497,6 +499,7 @@ def test_the_springs_not_the_stops_bound_the_bend(level):
         assert bends["resonant"] > 0.01 and bends["trot"] > 0.01  # the balls do bend
 
 
+@pytest.mark.usefixtures("shared_measurements")  # computed once per session (tests/conftest.py)
 def test_measured_free_bending_follows_the_ant_period_ladder():
     for level in (1, 4, 8):
         thigh, shin = ant_dynamics.free_bending(level)

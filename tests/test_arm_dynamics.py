@@ -12,6 +12,7 @@ FLEXIBLE = pytest.mark.parametrize(("version", "level"), [(v, level) for v in ve
                                                           for level in ladder(v)[1:]],
                                    ids=lambda x: str(x) if isinstance(x, int) else f"level{x.level}")
 HELD_OVER_FREE = {1: (1.0, 1.1), 2: (1.3, 1.5)}  # the held-base period over the table's, per version
+pytestmark = pytest.mark.usefixtures("shared_measurements")  # computed once per session (tests/conftest.py)
 
 
 @FLEXIBLE

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from flexsuite import baselines
+from tests.helpers.cli import in_process
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -85,8 +84,7 @@ def test_bad_arguments_name_the_valid_choices(args, message):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "flexsuite.baselines", *args], cwd=ROOT, capture_output=True,
-                          text=True, env={"PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable", "PATH": ""})
+    return in_process(baselines.main, args, "flexsuite-baselines")
 
 
 @pytest.mark.parametrize(("args", "message"), [

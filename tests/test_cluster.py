@@ -21,7 +21,10 @@ from analysis.experiments import layout
 from analysis.experiments.definitions import REACH, SCALES
 from analysis.experiments.sessions import alive, processes_naming, session_processes
 from analysis.experiments.sweep import build_sweep
-from tests.test_experiments import _check_runs_once, _check_table, _env, _free_port
+from tests.helpers.experiments import check_runs_once as _check_runs_once
+from tests.helpers.experiments import check_table as _check_table
+from tests.helpers.experiments import env as _env
+from tests.helpers.experiments import free_port as _free_port
 
 ROOT = Path(__file__).resolve().parents[1]
 RAY = Path(sys.executable).with_name("ray")
@@ -96,6 +99,7 @@ def _signal(processes: dict[int, int], sig: int) -> None:
             pass
 
 
+@pytest.mark.usefixtures("no_local_ray")  # the sweep connects this process to the cluster
 def test_a_sweep_through_address_runs_on_both_nodes_and_survives_losing_one(monkeypatch, tmp_path):
     pytest.importorskip("ray")
     from analysis.experiments.runner import SweepError, run_sweep

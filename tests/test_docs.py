@@ -13,6 +13,7 @@ from flexsuite import doc_tables, report
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
+@pytest.mark.usefixtures("shared_measurements")  # the robots' dynamics: once per session (tests/conftest.py)
 def test_tasks_doc_tables_match_the_compiled_models():
     document = (DOCS / "tasks.md").read_text(encoding="utf-8")
     recorded = doc_tables.block(document, report.GENERATED_START, report.GENERATED_END)

@@ -8,6 +8,7 @@ import dataclasses
 import json
 import math
 import re
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -200,14 +201,16 @@ def test_the_information_section_is_exp3s_and_says_what_is_missing_before_any_re
 # ---- end to end at scale ci --------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def reported(tmp_path_factory):
+def reported(tmp_path_factory, ray_session, exp1_ci):
     """exp1, exp2 and exp3 at scale ci, exp3 narrowed to level 0 and two variants (imu / tip, angles / goal:
     a paired sensor difference and a paired input difference, in seconds), then `flexsuite-experiment report
-    exp1 exp2 exp3`: the root and the sweeps."""
-    pytest.importorskip("ray")
+    exp1 exp2 exp3`: the root and the sweeps. On the session's Ray, from a copy of its exp1 sweep (`exp1_ci`,
+    tests/conftest.py: the narrowing leaves exp1's version as it is, so its runs are reused)."""
     from analysis.experiments.runner import run_sweep
 
-    root = tmp_path_factory.mktemp("report")
+    ray_session.up()
+    root = tmp_path_factory.mktemp("report") / "root"
+    shutil.copytree(exp1_ci[0], root, symlinks=True)
     with pytest.MonkeyPatch.context() as mp:
         mp.setitem(SCALES, "ci", dataclasses.replace(SCALES["ci"], experiment_levels={"exp3": {REACH: (0,)}}))
         mp.setitem(EXPERIMENTS, "exp3", dataclasses.replace(EXPERIMENTS["exp3"], variants=(("imu", "tip"),),

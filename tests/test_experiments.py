@@ -9,8 +9,8 @@ import io
 import json
 import math
 import os
+import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -22,80 +22,14 @@ import pytest
 from analysis.experiments import cli, definitions, layout, tables
 from analysis.experiments.definitions import ALL_LEVELS, REACH, SCALES, TASKS
 from analysis.experiments.sweep import build_sweep
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _env() -> dict:
-    return {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable"}
-
-
-def _cli(*args, timeout: float = 120, env: dict | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "analysis.experiments.cli", *args], cwd=ROOT,
-                          capture_output=True, text=True, timeout=timeout, env=env or _env())
-
-
-def _gcs_server_running() -> bool:
-    """Whether a Ray GCS server (the head of any Ray cluster, embedded or started) runs on this machine."""
-    for entry in Path("/proc").iterdir():
-        try:
-            if entry.name.isdigit() and b"gcs_server" in (entry / "cmdline").read_bytes():
-                return True
-        except OSError:
-            continue
-    return False
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _expected_keys(sweep) -> set[tuple]:
-    levels = sweep.eval_levels
-    return {(r.experiment, r.cfg.domain, r.cfg.task, r.cfg.flex, r.cfg.sensors, r.cfg.task_inputs, r.cfg.seed, lv)
-            for r in sweep.runs for lv in (levels or (r.cfg.flex,))}
-
-
-def _check_table(sweep, root: Path) -> list[dict]:
-    """The per-run CSV read back: one row per expected key, its numbers finite; the aggregate CSV too."""
-    per_run = tables.read_csv(sweep.folder(root) / f"{sweep.experiment.name}.csv")
-    keys = [tuple(row[k] for k in tables.KEY) for row in per_run]
-    assert len(keys) == len(set(keys))
-    assert set(keys) == _expected_keys(sweep)
-    numbers = ["best_eval_return", "final_eval_return", "final_success_rate", "ref_zero_return",
-               "ref_random_return", "ref_scripted_return"]
-    if sweep.experiment.robustness:
-        numbers += ["best_policy_return", "best_policy_success_rate", "final_policy_return",
-                    "final_policy_success_rate"]
-    for row in per_run:
-        for name in numbers:
-            assert isinstance(row[name], float) and math.isfinite(row[name]), (name, row)
-        assert 0.0 <= row["final_success_rate"] <= 1.0
-        assert row["ref_scripted_policy"] == "pd"
-    aggregate = tables.read_csv(sweep.folder(root) / f"{sweep.experiment.name}_aggregate.csv")
-    assert len(aggregate) == len({k[:6] + k[7:] for k in keys})
-    for row in aggregate:
-        assert row["best_eval_return_n"] == len(sweep.scale.seeds)
-        assert math.isfinite(row["best_eval_return_mean"]) and math.isfinite(row["best_eval_return_ci95"])
-    return per_run
-
-
-def _check_runs_once(sweep, root: Path) -> None:
-    """Every run of the sweep is one finished run directory whose metrics hold each episode exactly once; no
-    other run directory, no failure left."""
-    runs_dir = sweep.folder(root, "exp1") / "runs"
-    assert sorted(p.name for p in runs_dir.iterdir()) == sorted(r.name for r in sweep.runs)
-    for run in sweep.runs:
-        run_dir = sweep.run_dir(root, run)
-        summary = json.loads((run_dir / "summary.json").read_text())
-        rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
-        episodes = [row["episode"] for row in rows if row["kind"] == "train"]
-        assert episodes == list(range(1, summary["episodes"] + 1))
-        assert summary["steps"] == run.cfg.steps
-    assert not (sweep.folder(root) / "failures").exists() or not any((sweep.folder(root) / "failures").iterdir())
-
+from tests.helpers.experiments import ROOT
+from tests.helpers.experiments import check_runs_once as _check_runs_once
+from tests.helpers.experiments import check_table as _check_table
+from tests.helpers.experiments import env as _env
+from tests.helpers.experiments import experiment_cli as _cli
+from tests.helpers.experiments import experiment_main as _main
+from tests.helpers.experiments import free_port as _free_port
+from tests.helpers.experiments import gcs_server_running as _gcs_server_running
 
 # ---- definitions, versions, tables: no Ray ---------------------------------------------------------------------
 
@@ -183,7 +117,7 @@ def test_a_results_folder_of_another_version_is_kept_apart(tmp_path):
     tables.write_tables(sweep, tmp_path)
     assert tables.read_csv(sweep.folder(tmp_path) / "exp1.csv") == []
     assert (fake / "summary.json").exists()
-    proc = _cli("status", "exp1", "--scale", "ci", "--root", str(tmp_path))
+    proc = _main("status", "exp1", "--scale", "ci", "--root", str(tmp_path))
     assert proc.returncode == 0 and f"another version's results (not read): {other}" in proc.stdout
     # a folder named for this version whose definition says otherwise is refused, not mixed in
     (sweep.folder(tmp_path) / layout.DEFINITION).write_text(json.dumps({"scale": "ci"}))
@@ -247,6 +181,7 @@ def test_cpus_per_run_sets_the_workers_threads_and_more_than_the_local_cpus_is_o
 
 
 @pytest.mark.parametrize("how", ["flag", "environment", "auto"])
+@pytest.mark.usefixtures("no_local_ray")  # "auto" would find this process's own Ray
 def test_an_address_with_no_cluster_behind_it_fails_at_once_with_one_line(how, tmp_path):
     address = "auto" if how == "auto" else f"127.0.0.1:{_free_port()}"
     if how == "auto":
@@ -260,7 +195,7 @@ def test_an_address_with_no_cluster_behind_it_fails_at_once_with_one_line(how, t
         env["RAY_ADDRESS"] = address
     else:
         args += ["--address", address]
-    proc = _cli(*args, timeout=60, env=env)  # a hang would time out
+    proc = _cli(*args, timeout=60, environment=env)  # a hang would time out
     assert proc.returncode == 2
     expected = "cannot connect to a Ray cluster at auto" if how == "auto" else f"no Ray cluster at {address}"
     assert proc.stderr.startswith(f"flexsuite-experiment: error: {expected}")
@@ -270,17 +205,17 @@ def test_an_address_with_no_cluster_behind_it_fails_at_once_with_one_line(how, t
 
 # ---- on an embedded local Ray -----------------------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def ray_root(tmp_path_factory):
-    pytest.importorskip("ray")
-    return tmp_path_factory.mktemp("experiments")
+@pytest.fixture
+def ray_root(exp1_ci, local_ray, tmp_path):
+    """A copy of the session's finished exp1 sweep at scale ci (`exp1_ci`, tests/conftest.py), this process on
+    the session's Ray."""
+    shutil.copytree(exp1_ci[0], tmp_path / "root", symlinks=True)
+    return tmp_path / "root"
 
 
-def test_exp1_end_to_end_on_local_ray_writes_every_run_once_and_the_tables(ray_root):
-    from analysis.experiments.runner import run_sweep
-
+def test_exp1_end_to_end_on_local_ray_writes_every_run_once_and_the_tables(exp1_ci, ray_root):
     sweep = build_sweep("exp1", "ci")
-    result = run_sweep(sweep, ray_root, num_cpus=2)
+    result = exp1_ci[1]  # run_sweep's result on the session's Ray; ray_root a copy of what it wrote
     assert result == {"done": 6, "failed": 0, "total": 6, "failures": {}}
     tables.write_tables(sweep, ray_root)
     per_run = _check_table(sweep, ray_root)
@@ -294,14 +229,15 @@ def test_exp1_end_to_end_on_local_ray_writes_every_run_once_and_the_tables(ray_r
     assert counts["train"] == {"done": 4, "failed": 0, "started": 0, "pending": 0}
     # again: nothing is run (Ray is not even started), nothing changes
     before = {p: p.stat().st_mtime_ns for p in sweep.folder(ray_root).rglob("*") if p.is_file()}
-    proc = _cli("run", "exp1", "--scale", "ci", "--root", str(ray_root))
+    proc = _main("run", "exp1", "--scale", "ci", "--root", str(ray_root))
     assert proc.returncode == 0 and "6/6 done" in proc.stderr and "nothing to do" in proc.stderr
     after = {p: p.stat().st_mtime_ns for p in sweep.folder(ray_root).rglob("*") if p.is_file()}
     assert {p for p in after if p.suffix != ".csv"} == {p for p in before if p.suffix != ".csv"}
     assert all(after[p] == before[p] for p in before if p.suffix != ".csv")
 
 
-def test_a_job_that_raises_is_retried_then_reported_failed_and_the_others_finish(ray_root, monkeypatch, tmp_path):
+@pytest.mark.usefixtures("local_ray")  # on the session's Ray (tests/conftest.py)
+def test_a_job_that_raises_is_retried_then_reported_failed_and_the_others_finish(monkeypatch, tmp_path):
     from analysis.experiments.runner import run_sweep
 
     ci = SCALES["ci"]
@@ -351,6 +287,7 @@ def _train_workers(root_pid: int) -> list[int]:
     return found
 
 
+@pytest.mark.usefixtures("local_ray")  # on the session's Ray (tests/conftest.py)
 def test_a_ray_worker_killed_mid_run_is_retried_and_the_sweep_completes_with_each_run_once(monkeypatch, tmp_path):
     import threading
 
@@ -477,10 +414,6 @@ def test_the_report_has_a_row_per_aggregate_row_and_its_figure(ray_root):
     from analysis.experiments import report
 
     sweep = build_sweep("exp1", "ci")
-    if not all(job.done for job in layout.jobs(sweep, ray_root)):
-        from analysis.experiments.runner import run_sweep
-
-        run_sweep(sweep, ray_root, num_cpus=2)
     path = report.write_report(sweep, ray_root)
     text = path.read_text()
     aggregate = tables.read_csv(sweep.folder(ray_root) / "exp1_aggregate.csv")
@@ -580,7 +513,7 @@ def test_a_sweep_runs_one_kind_of_job_alone_only_where_it_needs_no_other(tmp_pat
         runner.run_sweep(sweep, tmp_path, kinds=("robustness",))
     assert not any(tmp_path.iterdir())
     submitted = []
-    monkeypatch.setattr(runner, "connect", lambda *a, **k: None)
+    monkeypatch.setattr(runner, "connect", lambda *a, **k: True)
     monkeypatch.setattr(runner, "_import_ray", lambda: type("Ray", (), {
         "cluster_resources": staticmethod(lambda: {"CPU": 2}), "shutdown": staticmethod(lambda: None),
         "nodes": staticmethod(lambda: [{"Alive": True, "Resources": {"CPU": 2}}])}))
@@ -602,6 +535,7 @@ def test_the_information_section_says_what_is_missing_before_any_result(tmp_path
     assert "has none" in information.report_section(build_sweep("exp1", "ci"), tmp_path)[-1]
 
 
+@pytest.mark.usefixtures("local_ray")  # on the session's Ray (tests/conftest.py)
 def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_section(monkeypatch, tmp_path):
     from matplotlib.container import BarContainer
 

@@ -12,23 +12,15 @@ import pytest
 from flexsuite import ant_dynamics, dynamics, flexibility, suite
 from flexsuite.entities.arm import HALF_LENGTH
 from flexsuite.levels import LEVELS, ladder
-from tests import fingerprints
+from tests.helpers import fingerprints
+from tests.helpers.fingerprints import assert_matches_the_recording
 
 ARM = ladder()  # the arm's levels in the current tasks version (`LEVELS`: version 1's, the ant's in every one)
 
 
-def assert_matches_the_recording(recorded: fingerprints.Recorded, fresh: fingerprints.Fingerprint) -> None:
-    """The model field by field and the stable parts of the rollout within their tolerances
-    (tests/fingerprints.py)."""
-    assert fingerprints.model_differences(recorded.model, fresh.model) == []
-    assert recorded.stable.keys() == fresh.stable().keys()
-    for name, array in recorded.stable.items():
-        np.testing.assert_allclose(fresh.stable()[name], array, rtol=0, atol=fingerprints.ROLLOUT_ATOL, err_msg=name)
-
-
 @pytest.mark.parametrize(("domain", "task", "level"), fingerprints.CASES)
 def test_integer_levels_build_the_same_models_and_trajectories_as_before(domain, task, level):
-    """Against the recording of the code before flexibility became a parameter (tests/fingerprints.py: the
+    """Against the recording of the code before flexibility became a parameter (tests/helpers/fingerprints.py: the
     model field by field, the rollout where a 1-ulp change cannot move it); and the integer and the float
     level build the same model and the same whole rollout bit for bit (two computations on this machine)."""
     kwargs = fingerprints.RECORDED_TASK_KWARGS
@@ -254,7 +246,7 @@ def test_a_payload_is_refused_for_the_ant_naming_the_arm_tasks():
 
 def test_the_drawn_values_are_recorded_with_the_diagnostics(tmp_path):
     from flexsuite.recording import EpisodeRecorder, random_policy
-    from tests.test_recording import SCALARS, read_recording, run_and_record
+    from tests.helpers.recording import SCALARS, read_recording, run_and_record
 
     env = suite.load("flex_reacher", "stay", task_kwargs=dict(flex_range=(1, 8), payload=0.01, random=5))
     with EpisodeRecorder(tmp_path / "drawn.rrd") as recorder:

@@ -3,7 +3,6 @@ and to a tolerance with "vmap"; the member layout; resume after SIGKILL at any m
 checkpoint writes included; one clear error per bad input."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +12,6 @@ from agents import evaluate as evaluate_cli
 from agents.cli import parse_seeds
 from agents.config import make_config
 from agents.envs import make_env
-from agents.loop import TIMING_FIELDS
 from agents.multiseed import (
     MEMBER_BYTES,
     MultiSeedTrainer,
@@ -24,29 +22,17 @@ from agents.multiseed import (
 )
 from agents.policy import evaluate
 from agents.trainer import Trainer, seeds
-from tests.test_train_cli import TINY
-from tests.test_train_cli import _cli as single_cli
+from tests.helpers.multiseed import MEMBERS
+from tests.helpers.multiseed import assert_same_members as _assert_same_members
+from tests.helpers.multiseed import multiseed_cli as _cli
+from tests.helpers.multiseed import summary as _summary
+from tests.helpers.train_cli import TINY
+from tests.helpers.train_cli import final_arrays as _agent
+from tests.helpers.train_cli import rows as _rows
 
 SMALL = dict(steps=1000, heatup_steps=200, actor_hidden=(32, 32), critic_hidden=(32, 32), batch_size=16,
              update_every=10, eval_every_episodes=2, eval_episodes=1, final_eval_episodes=2,
              checkpoint_every_steps=300)
-MEMBERS = ["--seeds", "0,1", "--flex", "0,8", "--checkpoint-every-steps", "300"]
-
-
-def _rows(run_dir):
-    rows = [json.loads(x) for x in (Path(run_dir) / "metrics.jsonl").read_text().splitlines()]
-    return [{k: v for k, v in r.items() if k not in TIMING_FIELDS} for r in rows]
-
-
-def _summary(run_dir):
-    summary = json.loads((Path(run_dir) / "summary.json").read_text())
-    return {k: v for k, v in summary.items() if k not in ("run_dir", "train_time_s")}
-
-
-def _agent(run_dir):
-    arrays, meta = checkpoint.read(run_dir, "latest")
-    assert meta["done"]
-    return arrays["agent"]
 
 
 def _assert_same_run(single, member):
@@ -125,24 +111,7 @@ def test_vmap_members_agree_with_single_runs_to_a_tolerance(tmp_path):
         assert np.allclose(*zip(*returns, strict=True), rtol=1e-5, atol=1e-5)
 
 
-def _cli(run_dir, *extra, kill=None):
-    """flexsuite-train with tests/test_train_cli.py's tiny settings, as a 4-member run (levels 0 and 8, seeds 0
-    and 1, a checkpoint every 300 steps); `kill` as there."""
-    return single_cli(run_dir, *MEMBERS, *extra, kill=kill)
-
-
 # `cli_reference` (tests/conftest.py): the CLI's multi-seed run of MEMBERS, never killed.
-
-
-def _assert_same_members(a_run, b_run):
-    for level in (0, 8):
-        for seed in (0, 1):
-            a, b = a_run / f"flex{level}" / f"seed_{seed}", b_run / f"flex{level}" / f"seed_{seed}"
-            assert _rows(a) == _rows(b)
-            assert _summary(a) == _summary(b)
-            agent_a, agent_b = _agent(a), _agent(b)
-            for key in agent_a:
-                assert np.array_equal(agent_a[key], agent_b[key]), key
 
 
 # 4 members, a checkpoint every 300 steps: latest/ writes 1-4 at step 300, 5-8 at step 600.

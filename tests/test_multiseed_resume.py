@@ -13,8 +13,10 @@ import pytest
 from agents import checkpoint, train
 from agents import run_dir as rundir
 from agents.multiseed_resume import ASIDE_PREFIX
-from tests.test_multiseed import MEMBERS, _assert_same_members, _cli
-from tests.test_train_cli import TINY
+from tests.helpers.multiseed import MEMBERS
+from tests.helpers.multiseed import assert_same_members as _assert_same_members
+from tests.helpers.multiseed import multiseed_cli as _cli
+from tests.helpers.train_cli import TINY
 
 # Members in the order they write their checkpoints (levels outermost); a checkpoint every 300 steps.
 ORDER = ["flex0/seed_0", "flex0/seed_1", "flex8/seed_0", "flex8/seed_1"]

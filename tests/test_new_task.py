@@ -23,7 +23,7 @@ from flexsuite.entities import FlexArena, FlexArm
 from flexsuite.environment import make_environment
 from flexsuite.recording import record_episodes
 from flexsuite.tasks.base import EPISODE_STEPS, FlexTask
-from tests.test_recording import SCALARS, read_recording
+from tests.helpers.recording import SCALARS, read_recording
 
 DOMAIN = "flex_spinner"
 GOAL_TURN = math.pi / 2  # radians of base rotation that count as success

@@ -16,8 +16,8 @@ from flexsuite.entities.ant import ball_period
 from flexsuite.levels import LEVELS
 from flexsuite.reproducibility import nudged_starts
 from flexsuite.tasks import rewards
-from tests import fingerprints
-from tests.test_flex_parameter import assert_matches_the_recording
+from tests.helpers import fingerprints
+from tests.helpers.fingerprints import assert_matches_the_recording
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 TOLERANCES = {"return": Tolerance(1.0, "test", rows={"policy": frozenset({"trot"})})}
@@ -135,16 +135,33 @@ def test_a_model_some_ulps_off_matches_and_one_a_billionth_off_does_not():
 ANT_REFERENCES = "Reference scores of the ant"
 
 
+def _chaotic_sections(recorded: str) -> list[tuple[str, object]]:
+    """(heading, function) of the generated sections whose tables have a column with a declared tolerance
+    (`doc_tables.COLUMN_TOLERANCES`): those whose numbers come from rollouts that a 1-ulp nudge of the start
+    moves. The others are read from the compiled models or measured from starts they set themselves (the arm's
+    measured dynamics, minutes to compute, regenerate bit for bit from nudged starts)."""
+    chaotic = []
+    for heading, make in (*report.ARM_SECTIONS, *report.ANT_SECTIONS, *report.TASK_SECTIONS):
+        headers = {cell for line in doc_tables.section(recorded, heading).splitlines()
+                   if (cells := doc_tables.table_cells(line)) for cell in cells}
+        if headers & set(doc_tables.COLUMN_TOLERANCES):
+            chaotic.append((heading, make))
+    return chaotic
+
+
 def test_the_generated_tables_from_nudged_starts_still_match_docs_tasks_md():
-    """The whole generated block from 1-ulp nudged starts (another CPU's kind of change) moves in the chaotic
-    columns (the ant's trot by many printed digits) and still passes: every column that a nudge moves has a
-    tolerance, so a table added later whose numbers are chaotic fails here, on the machine that adds it."""
+    """The generated sections with chaotic columns, regenerated from 1-ulp nudged starts (another CPU's kind of
+    change), move (the ant's trot by many printed digits) and still pass: every column that a nudge moves has
+    a tolerance, so a chaotic column added to them later without one fails here, on the machine that adds it."""
     document = (DOCS / "tasks.md").read_text(encoding="utf-8")
     recorded = doc_tables.block(document, report.GENERATED_START, report.GENERATED_END)
+    chaotic = _chaotic_sections(recorded)
+    assert {heading for heading, _ in chaotic} >= {ANT_REFERENCES, "Ball-joint dynamics of the ant (measured)"}
     with nudged_starts(0):
-        nudged = report.generated_markdown()
-    assert doc_tables.section(nudged, ANT_REFERENCES) != doc_tables.section(recorded, ANT_REFERENCES)
-    assert doc_tables.differences(recorded, nudged) == []
+        nudged = {heading: make() for heading, make in chaotic}
+    assert nudged[ANT_REFERENCES] != doc_tables.section(recorded, ANT_REFERENCES)
+    for heading, markdown in nudged.items():
+        assert doc_tables.differences(doc_tables.section(recorded, heading), markdown) == [], heading
 
 
 def test_a_one_percent_larger_healthy_reward_makes_the_ant_references_stale(monkeypatch):

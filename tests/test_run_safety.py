@@ -23,7 +23,12 @@ import pytest
 from agents import checkpoint, evaluate, record, train
 from agents.config import Config, make_config
 from flexsuite.levels import DEFAULT_LEVEL
-from tests.test_train_cli import ROOT, TINY, _assert_same_params, _cli, _final_arrays, _rows, _snapshot
+from tests.helpers.train_cli import ROOT, TINY
+from tests.helpers.train_cli import assert_same_params as _assert_same_params
+from tests.helpers.train_cli import final_arrays as _final_arrays
+from tests.helpers.train_cli import rows as _rows
+from tests.helpers.train_cli import snapshot as _snapshot
+from tests.helpers.train_cli import train_cli as _cli
 
 
 @pytest.fixture(scope="module")

@@ -18,12 +18,10 @@ import pytest
 
 from analysis.experiments import cli, layout, results, tables
 from analysis.experiments.sweep import build_sweep
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _env() -> dict:
-    return {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable"}
+from tests.helpers.experiments import ROOT
+from tests.helpers.experiments import env as _env
+from tests.helpers.experiments import experiment_cli as _cli
+from tests.helpers.experiments import experiment_main as _main
 
 
 def _summary() -> dict:
@@ -185,11 +183,6 @@ def test_a_failed_job_line_gives_its_real_duration_or_says_its_worker_died():
 
 # ---- on an embedded local Ray ---------------------------------------------------------------------------------
 
-def _cli(*args, timeout: float = 400) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "analysis.experiments.cli", *args], cwd=ROOT, capture_output=True,
-                          text=True, timeout=timeout, env=_env())
-
-
 @pytest.fixture(scope="module")
 def finished(tmp_path_factory):
     """A finished exp1 ci sweep (the command line's), with its job records, and its driver's pid; tests copy
@@ -215,6 +208,7 @@ def test_a_sweep_records_each_jobs_node_and_leaves_no_ray_session_behind(finishe
     assert not [p for p in Path("/tmp/ray").glob(f"session_*_{pid}") if p.is_dir()]
 
 
+@pytest.mark.usefixtures("local_ray")  # the command in this process, on the session's Ray (tests/conftest.py)
 def test_a_damaged_result_is_set_aside_and_its_job_redone_by_run(finished, tmp_path):
     root = tmp_path / "r"
     shutil.copytree(finished[0], root)
@@ -228,7 +222,7 @@ def test_a_damaged_result_is_set_aside_and_its_job_redone_by_run(finished, tmp_p
     for path, data in originals.items():
         path.write_bytes(data)
     untouched = {p: p.read_bytes() for p in (train[2].result, train[3].result)}
-    proc = _cli("run", "exp1", "--scale", "ci", "--root", str(root), "--num-cpus", "2")
+    proc = _main("run", "exp1", "--scale", "ci", "--root", str(root), "--num-cpus", "2")
     assert proc.returncode == 0, proc.stderr
     for path, data in originals.items():
         (aside,) = path.parent.glob(f"{path.name}.damaged-*")
@@ -248,10 +242,11 @@ def test_a_damaged_result_is_set_aside_and_its_job_redone_by_run(finished, tmp_p
         episodes = [json.loads(line)["episode"] for line in (job.run_dir / "metrics.jsonl").read_text().splitlines()
                     if json.loads(line)["kind"] == "train"]
         assert episodes == list(range(1, summary["episodes"] + 1))
-    out = _cli("status", "exp1", "--scale", "ci", "--root", str(root)).stdout
+    out = _main("status", "exp1", "--scale", "ci", "--root", str(root)).stdout
     assert out.count("set aside earlier (damaged, kept for you)") == len(originals)
 
 
+@pytest.mark.usefixtures("no_local_ray")  # afterwards, this process is still not connected to a Ray
 def test_cpus_per_run_beyond_the_embedded_rays_cpus_is_refused_naming_both_numbers(tmp_path):
     pytest.importorskip("ray")
     import ray
@@ -267,6 +262,7 @@ def test_cpus_per_run_beyond_the_embedded_rays_cpus_is_refused_naming_both_numbe
     assert not root.exists() and not ray.is_initialized()
 
 
+@pytest.mark.usefixtures("local_ray")  # the command in this process, the job in a Ray worker (another process)
 def test_a_run_locked_by_another_process_waits_the_documented_minute_once_and_says_so(tmp_path):
     pytest.importorskip("ray")
     from agents.run_dir import RunLock
@@ -277,7 +273,7 @@ def test_a_run_locked_by_another_process_waits_the_documented_minute_once_and_sa
     run_dir.mkdir(parents=True)
     lock = RunLock(run_dir)  # another trainer, alive for the whole sweep
     try:
-        proc = _cli("run", "exp1", "--scale", "ci", "--root", str(tmp_path), "--num-cpus", "2", "--retries", "2")
+        proc = _main("run", "exp1", "--scale", "ci", "--root", str(tmp_path), "--num-cpus", "2", "--retries", "2")
     finally:
         lock.release()
     assert proc.returncode == 1

@@ -3,51 +3,18 @@
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from agents import checkpoint, evaluate, load_policy, train
-from agents.loop import TIMING_FIELDS
-
-ROOT = Path(__file__).resolve().parents[1]
-# A tiny run of flex_reacher/stay (200-step episodes): a checkpoint at every episode end.
-TINY = ["--suite", "flexsuite", "--domain", "flex_reacher", "--task", "stay", "--flex", "4", "--sensors", "angles",
-        "--steps", "1000", "--heatup-steps", "200", "--actor-hidden", "32,32", "--critic-hidden", "32,32",
-        "--batch-size", "16", "--update-every", "10", "--eval-every-episodes", "2", "--eval-episodes", "1",
-        "--final-eval-episodes", "2", "--checkpoint-every-steps", "200", "--no-progress"]
-
-
-def _cli(run_dir, *extra, kill=None, wait=True):
-    """flexsuite-train TINY in a subprocess; `kill`: SIGKILL it at that point (tests/kill_launcher.py)."""
-    env = {**os.environ, "MUJOCO_GL": "disable", "JAX_PLATFORMS": "cpu"}
-    launcher = ["agents.train"] if kill is None else ["tests.kill_launcher", kill]
-    cmd = [sys.executable, "-m", *launcher, *TINY, "--run-dir", str(run_dir), *extra]
-    if not wait:
-        return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
-
-
-def _rows(run_dir):
-    rows = [json.loads(x) for x in (Path(run_dir) / "metrics.jsonl").read_text().splitlines()]
-    return [{k: v for k, v in r.items() if k not in TIMING_FIELDS} for r in rows]
-
-
-def _final_arrays(run_dir):
-    arrays, meta = checkpoint.read(run_dir, "latest")
-    assert meta["done"]
-    return arrays["agent"]
-
-
-def _assert_same_params(a, b):
-    assert a.keys() == b.keys()
-    for k in a:
-        assert np.array_equal(a[k], b[k]), k
-
+from tests.helpers.train_cli import TINY
+from tests.helpers.train_cli import assert_same_params as _assert_same_params
+from tests.helpers.train_cli import final_arrays as _final_arrays
+from tests.helpers.train_cli import rows as _rows
+from tests.helpers.train_cli import snapshot as _snapshot
+from tests.helpers.train_cli import train_cli as _cli
 
 # `reference` (tests/conftest.py): a finished run of TINY, shared by the test modules and never changed.
 
@@ -119,10 +86,6 @@ def test_sigkill_mid_checkpoint_write_then_resume_is_bit_identical(reference, tm
     assert not list(run_dir.glob(".latest.tmp-*"))
     _assert_same_params(_final_arrays(run_dir), _final_arrays(reference))
     assert _rows(run_dir) == _rows(reference)
-
-
-def _snapshot(run_dir):
-    return {p: p.read_bytes() for p in sorted(Path(run_dir).rglob("*")) if p.is_file()}
 
 
 @pytest.mark.parametrize("args,message", [

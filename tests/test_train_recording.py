@@ -12,8 +12,8 @@ import pytest
 from agents import checkpoint, train
 from agents.config import make_config
 from agents.loop import RunDirError, prepare_run_dir
-from tests.test_recording import SCALARS, read_recording
-from tests.test_train_cli import TINY
+from tests.helpers.recording import SCALARS, read_recording
+from tests.helpers.train_cli import TINY
 
 
 def _train(run_dir: Path, *extra: str) -> None:

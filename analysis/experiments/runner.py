@@ -6,7 +6,8 @@ information analysis).
 
 * **Where.** With no address (and no ``RAY_ADDRESS``) Ray starts inside this process
   (``ray.init(num_cpus=..., include_dashboard=False)``) and stops with it; nothing is installed or started by
-  hand. An address connects to a running cluster after a TCP check of at most `CONNECT_TIMEOUT_S` seconds (an
+  hand. A process already connected to a Ray (a test session's, say) runs its sweeps there and stays
+  connected. An address connects to a running cluster after a TCP check of at most `CONNECT_TIMEOUT_S` seconds (an
   address with nothing behind it is one clear error, not a hang); the results root must then be a folder every
   node sees at the same path (the workers write the run directories).
 * **Workers.** Each task declares ``num_cpus=cpus_per_run`` (default 1); the workers' environment
@@ -89,13 +90,16 @@ def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
                          "or leave --address and RAY_ADDRESS out to run on this machine") from e
 
 
-def connect(address: str | None, num_cpus: int | None, cpus_per_run: int = 1) -> None:
+def connect(address: str | None, num_cpus: int | None, cpus_per_run: int = 1) -> bool:
     """ray.init: an existing cluster at `address` (or $RAY_ADDRESS), else an embedded local one with
     `num_cpus` CPUs (all of this machine's when None); workers run `cpus_per_run` threads. The caller's
     SIGTERM handler is kept (Ray's driver would otherwise take the signal over). Raises SweepError with one
-    line."""
+    line. With no address, a Ray this process is already connected to is used as it is (its CPUs and its
+    workers' threads; the caller who connected it shuts it down): returns False then, True after a ray.init."""
     ray = _import_ray()
     address = address or os.environ.get("RAY_ADDRESS") or None
+    if address is None and ray.is_initialized():
+        return False
     options = dict(runtime_env={"env_vars": worker_env(cpus_per_run)}, log_to_driver=False,
                    logging_level=logging.WARNING)
     in_main_thread = threading.current_thread() is threading.main_thread()
@@ -111,6 +115,7 @@ def connect(address: str | None, num_cpus: int | None, cpus_per_run: int = 1) ->
     finally:
         if in_main_thread and handler is not None:
             signal.signal(signal.SIGTERM, handler)
+    return True
 
 
 def largest_node_cpus(ray) -> float:
@@ -228,9 +233,9 @@ def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cp
         if num_cpus is not None and cpus_per_run > num_cpus:
             raise SweepError(f"--cpus-per-run {cpus_per_run} is more than --num-cpus {num_cpus}: no job could start")
         address = address or os.environ.get("RAY_ADDRESS") or None
-        connect(address, num_cpus, cpus_per_run)  # first: a sweep that cannot start writes nothing
+        owned = connect(address, num_cpus, cpus_per_run)  # first: a sweep that cannot start writes nothing
         ray = _import_ray()
-        session = None if address else sessions.session_dir(ray)
+        session = sessions.session_dir(ray) if owned and not address else None  # an embedded Ray it started
         watchdog = sessions.Watchdog(session)  # stops the session's processes should this one be SIGKILLed
         try:
             check_cpus_per_run(ray, cpus_per_run, address)
@@ -239,7 +244,8 @@ def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cp
             layout.prepare_folders(sweep, root)
             _run(ray, sweep, todo, progress, failures, retries, tuple(fail), attempts_log, cpus_per_run)
         finally:
-            ray.shutdown()
+            if owned:
+                ray.shutdown()
             watchdog.close()
             sessions.clean_up(session, keep=bool(failures), stream=progress.stream)
     else:

@@ -1,8 +1,8 @@
 """Test-only: run flexsuite-train with a fault that SIGKILLs the process at a chosen point (`agents.faults`).
 
-    python -m tests.kill_launcher step:610 <flexsuite-train arguments>   # right after env step 610
-    python -m tests.kill_launcher final ...                               # after the final re-evaluation
-    python -m tests.kill_launcher checkpoint:latest:3 ...                 # inside the 3rd latest/ write
+    python -m tests.helpers.kill_launcher step:610 <flexsuite-train arguments>   # right after env step 610
+    python -m tests.helpers.kill_launcher final ...                               # after the final re-evaluation
+    python -m tests.helpers.kill_launcher checkpoint:latest:3 ...                 # inside the 3rd latest/ write
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ binary model file) and what is compared of a 30-control-step rollout (seed 7, th
 Recorded (MuJoCo 4.0.1, on an AMD EPYC; 7 of its 9 models are bit for bit those recorded on an Intel Xeon,
 the flexible ant's are not) with
 
-    python -m tests.fingerprints --write
+    python -m tests.helpers.fingerprints --write
 
 Compared so (docs/reliability.md, "Numbers recorded on another machine", has the measurements):
 - the model: integer, boolean and text fields exactly; floating-point fields within `MODEL_RTOL` of the
@@ -28,7 +28,7 @@ import numpy as np
 
 from flexsuite import suite
 
-DATA = Path(__file__).resolve().parent / "data" / "integer_levels.npz"
+DATA = Path(__file__).resolve().parents[1] / "data" / "integer_levels.npz"
 CASES = tuple((domain, task, level) for domain, task in (("flex_reacher", "stay"), ("flex_thrower", "throw"),
                                                          ("flex_ant", "walk")) for level in (0, 1, 8))
 STEPS = 30
@@ -138,7 +138,7 @@ def load(domain: str, task: str, level: int) -> Recorded:
         model = mujoco.MjModel.from_binary_path("recorded.mjb", {"recorded.mjb": arrays.pop("model").tobytes()})
     except ValueError as error:  # MuJoCo's binary models are read by the version that wrote them only
         raise RuntimeError(f"{DATA} was recorded with another MuJoCo ({error}); record it again with"
-                           " `python -m tests.fingerprints --write` on the code before the change") from error
+                           " `python -m tests.helpers.fingerprints --write` on the code before the change") from error
     return Recorded(model, arrays)
 
 
@@ -177,6 +177,15 @@ def write(path: Path = DATA) -> None:
     np.savez_compressed(path, **arrays)
 
 
+def assert_matches_the_recording(recorded: Recorded, fresh: Fingerprint) -> None:
+    """The model field by field and the stable parts of the rollout within their tolerances
+    (this module's docstring)."""
+    assert model_differences(recorded.model, fresh.model) == []
+    assert recorded.stable.keys() == fresh.stable().keys()
+    for name, array in recorded.stable.items():
+        np.testing.assert_allclose(fresh.stable()[name], array, rtol=0, atol=ROLLOUT_ATOL, err_msg=name)
+
+
 if __name__ == "__main__":
     import argparse
 
@@ -184,3 +193,4 @@ if __name__ == "__main__":
     parser.add_argument("--write", action="store_true", help=f"rewrite {DATA}")
     if parser.parse_args().write:
         write()
+
