@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from agents import checkpoint, train
-from agents.loop import TIMING_FIELDS
+from agents.trainer import TIMING_FIELDS
 from tests.helpers.cli import in_process
 
 ROOT = Path(__file__).resolve().parents[2]
