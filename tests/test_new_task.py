@@ -24,7 +24,7 @@ from flexsuite.environment import make_environment
 from flexsuite.recording import record_episodes
 from flexsuite.tasks.base import EPISODE_STEPS, FlexTask
 from flexsuite.tasks.declaration import TaskDeclaration
-from tests.test_recording import SCALARS, read_recording
+from tests.helpers.recording import SCALARS, read_recording
 
 DOMAIN = "flex_spinner"
 GOAL_TURN = math.pi / 2  # radians of base rotation that count as success
