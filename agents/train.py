@@ -29,7 +29,7 @@ from agents import run_dir as rundir
 from agents.config import PRESETS, Config, make_config
 from agents.faults import NO_FAULTS, Faults
 from agents.multiseed import SEED_PARALLEL
-from flexsuite.levels import parse_levels
+from flexsuite import argtypes
 
 PROG = "flexsuite-train"
 
@@ -57,10 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _levels_arg(text: str) -> tuple[int, ...] | None:
     if text.strip().lower() == "none":  # a dm_control task has no level (as the other Config flags read it)
         return None
-    try:
-        return parse_levels(text.replace(",", " ").split())
-    except ValueError as e:
-        raise argparse.ArgumentTypeError(str(e)) from None
+    return argtypes.levels(text)
 
 
 def _seeds_arg(text: str) -> tuple[int, ...]:

@@ -1,7 +1,10 @@
 """``flexsuite-mi``: the paper's information analysis (Fig. 4) with the paper's estimator and honest ones.
 
-    flexsuite-mi --robot flex_reacher --levels 0 4 8 --samples 200000
+    flexsuite-mi --robot flex_reacher --flex 0,4,8 --samples 200000
 
+A thin shell over the library call: its flags make an `analysis.mi.spec.MISpec` (the fields of the same
+names; ``--flex`` is ``levels``, in ``flexsuite-train``'s syntax: ``0-8``, ``0,4,8``), checked by
+`analysis.mi.spec.plan`, analysed by `analysis.mi.pipeline.run` and written by `analysis.mi.outputs`.
 For each robot, flexibility level and sensor set it rolls out a random policy (`analysis.rollouts`),
 measures I(observations; end-effector position) and I(observations; reward) with infotheory's ASH estimator
 (50 bins; nreps 3 = 7 grids and nreps 1 = 3 grids, the two readings of the paper's "3 shifts") and with KSG,
@@ -26,95 +29,114 @@ entity (the arm's vertical acceleration, its gyro about the horizontal axes) are
 from __future__ import annotations
 
 import argparse
-import csv
-import math
+import dataclasses
 import os
 import sys
-import time
 from collections.abc import Sequence
 
-import numpy as np
-
-from analysis import batched_rollouts, rollouts, rollouts_io
-from analysis.mi import mutual_information
-from analysis.mi.consistency import nesting_status
-from analysis.mi.decoder import DECODERS, decoder_bound
-from flexsuite import atomic
+from analysis import rollouts, rollouts_io
+from analysis.mi.decoder import DECODERS
+from analysis.mi.outputs import write_outputs
+from analysis.mi.pipeline import datasets, run
+from analysis.mi.spec import (
+    COLLECTORS,
+    ESTIMATORS,
+    MAX_SAMPLES,
+    OBSERVATIONS,
+    REWARD_ESTIMATORS,
+    MISpec,
+    Naming,
+    Plan,
+    SpecError,
+    plan,
+    rollouts_path,
+)
+from flexsuite import argtypes
 from flexsuite.argtypes import bounded_int, seed
 from flexsuite.levels import VALID_LEVELS
 from flexsuite.seeding import MAX_SEED
 from flexsuite.sensors import SENSOR_SETS
 
-TARGETS = ("end_effector", "reward")
-DEFAULT_LEVELS = (0, 4, 8)
-COLLECTORS = ("batched", "dm_env")
-# Upper bound of --samples. Collecting the rollouts peaks at about 4.8 kB per sample for the ant (74 float64
-# columns kept as per-step arrays, then stacked; tracemalloc, 2000 samples, sensors "both") and 2.3 kB for the
-# reacher, so 10^6 samples need about 5 GB; the paper's analysis uses 2 x 10^5. (That is the dm_env collector;
-# the batched one preallocates one float64 per column and sample and copies one array at a time to order them.)
-MAX_SAMPLES = 1_000_000
-PEAK_BYTES_PER_SAMPLE = 4_800
-# Estimator settings, chosen from the validation table (docs/mutual_information.md, "Validation"):
-KSG_K = 3
-KSG_SAMPLES = 50_000
-REWARD_ESTIMATORS = ("ksg", "mixed_ksg")
-REWARD_ESTIMATOR = "ksg"
-DECODER_SAMPLES = 50_000
-DECODER_FOLDS = 5
-DECODER_STEPS = 3000
+PROG = "flexsuite-mi"
+_DEFAULTS = {f.name: f.default for f in dataclasses.fields(MISpec)}
+# the flags whose names are not their MISpec field's (``--some-field`` for ``some_field``)
+FLAGS = {"robots": "--robot", "levels": "--flex"}
+# how the command leaves an estimator out
+WITHOUT = {"ksg": "--no-ksg", "decoder": "--decoder none"}
 
 
-def _parser() -> argparse.ArgumentParser:
+def flag(field: str) -> str:
+    """The flag of a `MISpec` field."""
+    return FLAGS.get(field, "--" + field.replace("_", "-"))
+
+
+CLI_NAMING = Naming(name=flag, setting=lambda field, value: f"{flag(field)} {value}",
+                    without=lambda estimator: WITHOUT[estimator])
+
+
+class _Renamed(argparse.Action):
+    """A flag that was renamed: one error line naming the new flag."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser.error(f"argument {option_string}: flexsuite-mi takes the levels as --flex, in flexsuite-train's "
+                     "syntax: --flex 0-8, --flex 0,4,8")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of ``flexsuite-mi``: each flag a `MISpec` field (`spec_from_args`) or an output setting."""
     from flexsuite import suite  # the robots are the suite's domains
 
     robots = list(suite.TASKS_BY_DOMAIN)
-    p = argparse.ArgumentParser(prog="flexsuite-mi", description=__doc__.split("\n\n")[0],
+    d = _DEFAULTS
+    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--robot", nargs="+", default=None, choices=robots, help=f"robots (default: {robots[0]})")
     p.add_argument("--task", default=None,
                    help=f"task (default per robot: {', '.join(map(rollouts.default_task, robots))})")
-    p.add_argument("--levels", nargs="+", type=int, default=None, choices=VALID_LEVELS, metavar="LEVEL",
-                   help=f"flexibility levels {VALID_LEVELS[0]}..{VALID_LEVELS[-1]} (default: "
-                        f"{' '.join(map(str, DEFAULT_LEVELS))})")
+    p.add_argument("--flex", type=argtypes.levels, default=None, metavar="LEVELS",
+                   help=f"flexibility levels {VALID_LEVELS[0]}..{VALID_LEVELS[-1]}, as flexsuite-train takes them: "
+                        "0-8, 0,4,8 (default: 0,4,8)")
+    p.add_argument("--levels", nargs="*", action=_Renamed, help=argparse.SUPPRESS)
     p.add_argument("--sensors", nargs="+", default=None, choices=SENSOR_SETS,
                    help="sensor sets (default: all of SENSOR_SETS)")
-    p.add_argument("--samples", type=bounded_int(1), default=200_000,
+    p.add_argument("--samples", type=bounded_int(1), default=d["samples"],
                    help=f"samples per (robot, level), whole episodes; at most {MAX_SAMPLES}")
     p.add_argument("--position", default=None, metavar="KEY[a:b]",
                    help="diagnostic used as end-effector position, optionally its columns a..b-1 (default: "
                         "analysis.rollouts.mi_position: the task's end-effector; the ant's first foot)")
-    p.add_argument("--obs", choices=["all", "sensors"], default="all",
+    p.add_argument("--obs", choices=OBSERVATIONS, default=d["obs"],
                    help="all: the agent's whole observation (the paper); sensors: only the sensor set's keys")
-    p.add_argument("--bins", nargs="+", type=bounded_int(2), default=[50])
-    p.add_argument("--nreps", nargs="+", type=bounded_int(0, why="2 * nreps + 1 grids"), default=[3, 1],
+    p.add_argument("--bins", nargs="+", type=bounded_int(2), default=list(d["bins"]))
+    p.add_argument("--nreps", nargs="+", type=bounded_int(0, why="2 * nreps + 1 grids"), default=list(d["nreps"]),
                    help="ASH nreps (2*nreps+1 grids): 3 and 1 are the two readings of the paper's '3 shifts'")
-    p.add_argument("--null", type=bounded_int(0), default=20, help="episode shuffles for the binned null")
-    p.add_argument("--boot", type=bounded_int(0), default=20, help="episode-block bootstrap resamples (binned)")
-    p.add_argument("--ksg-k", type=bounded_int(1), default=KSG_K)
-    p.add_argument("--ksg-samples", type=bounded_int(1), default=KSG_SAMPLES,
+    p.add_argument("--null", type=bounded_int(0), default=d["null"], help="episode shuffles for the binned null")
+    p.add_argument("--boot", type=bounded_int(0), default=d["boot"],
+                   help="episode-block bootstrap resamples (binned)")
+    p.add_argument("--ksg-k", type=bounded_int(1), default=d["ksg_k"])
+    p.add_argument("--ksg-samples", type=bounded_int(1), default=d["ksg_samples"],
                    help="KSG on every m-th step of every episode, at most this many samples")
-    p.add_argument("--ksg-null", type=bounded_int(0), default=3)
-    p.add_argument("--ksg-boot", type=bounded_int(0), default=6, help="KSG half-samples for its interval")
-    p.add_argument("--reward-ksg", choices=REWARD_ESTIMATORS, default=REWARD_ESTIMATOR,
+    p.add_argument("--ksg-null", type=bounded_int(0), default=d["ksg_null"])
+    p.add_argument("--ksg-boot", type=bounded_int(0), default=d["ksg_boot"], help="KSG half-samples for its interval")
+    p.add_argument("--reward-ksg", choices=REWARD_ESTIMATORS, default=d["reward_ksg"],
                    help="the k-NN estimator of I(obs; reward): ksg, or mixed_ksg (Gao et al. 2017, for atoms)")
     p.add_argument("--no-ksg", action="store_true")
-    p.add_argument("--decoder", choices=(*DECODERS, "none"), default=DECODERS[0],
+    p.add_argument("--decoder", choices=(*DECODERS, "none"), default=d["decoder"],
                    help="the decoder of the cross-validated lower bound (none: no bound)")
-    p.add_argument("--decoder-samples", type=bounded_int(1), default=DECODER_SAMPLES,
+    p.add_argument("--decoder-samples", type=bounded_int(1), default=d["decoder_samples"],
                    help="the bound on every m-th step of every episode, at most this many samples")
-    p.add_argument("--decoder-folds", type=bounded_int(2), default=DECODER_FOLDS,
+    p.add_argument("--decoder-folds", type=bounded_int(2), default=d["decoder_folds"],
                    help="cross-validation folds of the bound, whole episodes each")
-    p.add_argument("--decoder-steps", type=bounded_int(1), default=DECODER_STEPS,
+    p.add_argument("--decoder-steps", type=bounded_int(1), default=d["decoder_steps"],
                    help="Adam steps of each fold's MLP decoder")
-    p.add_argument("--decoder-boot", type=bounded_int(0), default=20,
+    p.add_argument("--decoder-boot", type=bounded_int(0), default=d["decoder_boot"],
                    help="episode-block bootstrap resamples of the bound's held-out errors")
-    p.add_argument("--seed", type=seed(MAX_SEED - VALID_LEVELS[-1], "level L's rollouts use seed + L"), default=0,
-                   help="level L's simulation i uses seed + L * envs + i (dm_env: seed + L)")
-    p.add_argument("--collector", choices=COLLECTORS, default=COLLECTORS[0],
+    p.add_argument("--seed", type=seed(MAX_SEED - VALID_LEVELS[-1], "level L's rollouts use seed + L"),
+                   default=d["seed"], help="level L's simulation i uses seed + L * envs + i (dm_env: seed + L)")
+    p.add_argument("--collector", choices=COLLECTORS, default=d["collector"],
                    help="batched: one BatchedEnv of --envs simulations; dm_env: one environment")
-    p.add_argument("--envs", type=bounded_int(1), default=batched_rollouts.DEFAULT_ENVS,
+    p.add_argument("--envs", type=bounded_int(1), default=d["envs"],
                    help="simulations of the batched collector (fewer where the samples need fewer episodes)")
-    p.add_argument("--threads", type=bounded_int(0, why="0: all CPUs"), default=1,
+    p.add_argument("--threads", type=bounded_int(0, why="0: all CPUs"), default=d["threads"],
                    help="threads of the batched collector")
     p.add_argument("--collect-only", action="store_true",
                    help="write the rollouts to --out as rollouts_<robot>_flex<L>.npz and stop")
@@ -126,385 +148,55 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def thin(step: np.ndarray, max_samples: int) -> np.ndarray:
-    """Indices of every m-th step of every episode, m the smallest stride leaving at most max_samples.
-
-    KSG assumes independent samples: in a dense rollout a sample's nearest neighbours are its own neighbours
-    in time, in X and in Y alike, and the estimate measures the smoothness of trajectories, not information.
-    Thinning in time, across all episodes, makes the neighbours come from other episodes.
-    """
-    stride = max(1, math.ceil(step.shape[0] / max_samples))
-    return np.flatnonzero(step % stride == 0)
-
-
-def n_envs(args: argparse.Namespace) -> int:
-    """Simulations of the batched collector: ``--envs``, or fewer where ``--samples`` needs fewer episodes."""
-    return batched_rollouts.default_envs(None, args.samples, most=args.envs)
-
-
-def level_seed(args: argparse.Namespace, level: int) -> int:
-    """The first seed of level ``level``'s rollouts: ``seed + level * envs`` (batched; simulation i adds i) or
-    ``seed + level`` (dm_env, one environment)."""
-    return args.seed + level * (n_envs(args) if args.collector == "batched" else 1)
+def spec_from_args(args: argparse.Namespace) -> MISpec:
+    """The `MISpec` of parsed flags: each flag its field (`flag`), ``--no-ksg`` and ``--decoder none`` leave
+    their estimator out, ``--quiet`` turns the progress bars off."""
+    left_out = {"ksg": args.no_ksg, "decoder": args.decoder == "none"}
+    return MISpec(robots=args.robot, task=args.task, levels=args.flex, sensors=args.sensors or SENSOR_SETS,
+                  samples=args.samples, estimators=tuple(e for e in ESTIMATORS if not left_out.get(e)),
+                  position=args.position, obs=args.obs, bins=args.bins, nreps=args.nreps, null=args.null,
+                  boot=args.boot, ksg_k=args.ksg_k, ksg_samples=args.ksg_samples, ksg_null=args.ksg_null,
+                  ksg_boot=args.ksg_boot, reward_ksg=args.reward_ksg,
+                  decoder=_DEFAULTS["decoder"] if args.decoder == "none" else args.decoder,
+                  decoder_samples=args.decoder_samples, decoder_folds=args.decoder_folds,
+                  decoder_steps=args.decoder_steps, decoder_boot=args.decoder_boot, seed=args.seed,
+                  collector=args.collector, envs=args.envs, threads=args.threads, rollouts=args.rollouts or (),
+                  progress=not args.quiet)
 
 
-def collect(args: argparse.Namespace, robot: str, task: str, level: int) -> rollouts.Rollouts:
-    """The rollouts of one (robot, level), sensors "both", with ``--collector``."""
-    common = dict(max_samples=args.samples, seed=level_seed(args, level), progress=not args.quiet)
-    if args.collector == "dm_env":
-        return rollouts.collect_random_policy(robot, task, level, "both", **common)
-    return batched_rollouts.collect_random_policy_batched(robot, task, level, "both", n_envs=n_envs(args),
-                                                          threads=args.threads, **common)
-
-
-def rollouts_path(out: str, robot: str, level: int) -> str:
-    """Where ``--collect-only`` writes the rollouts of (robot, level)."""
-    return os.path.join(out, f"rollouts_{robot}_flex{level}.npz")
-
-
-def datasets(args: argparse.Namespace, log=print):
-    """(robot, task, level, Rollouts) for each robot and level: read from ``--rollouts``, else collected."""
-    if args.rollouts:
-        for path in args.rollouts:
-            data = rollouts_io.load_rollouts(path)
-            meta = data.meta
-            log(f"{path}: {meta['domain']}/{meta['task']} flex={meta['flex']}, {len(data)} samples, "
-                f"{meta['episodes']} episodes")
-            yield meta["domain"], meta["task"], meta["flex"], data
-        return
-    for robot in args.robot:
-        task = args.task or rollouts.default_task(robot)
-        for level in args.levels:
-            t0 = time.perf_counter()
-            data = collect(args, robot, task, level)
-            log(f"{robot}/{task} flex={level}: {len(data)} samples, {data.meta['episodes']} episodes "
-                f"({data.meta['collector']}, {data.meta['n_envs']} simulations) in {time.perf_counter() - t0:.0f} s")
-            yield robot, task, level, data
-
-
-def analyse(args: argparse.Namespace, log=print) -> list[dict[str, object]]:
-    """Runs the analysis; returns the table rows (one per robot, level, sensors, target, estimator)."""
-    sensor_sets = list(args.sensors or SENSOR_SETS)
-    rows: list[dict[str, object]] = []
-    for robot, task, level, data in datasets(args, log):
-        keys = {s: rollouts.observation_keys(robot, task, level, s) for s in SENSOR_SETS}
-        # task inputs are the keys every sensor set has; --obs sensors leaves them out
-        always = set.intersection(*map(set, keys.values())) if args.obs == "sensors" else set()
-        spec = args.position or rollouts.mi_position(robot, data.meta["end_effector"])
-        position_key, columns = rollouts.parse_position(spec)
-        if position_key not in data.positions:
-            raise ValueError(f"{robot} has no diagnostic {position_key!r}; it has {sorted(data.positions)}.")
-        width = data.positions[position_key].shape[1]
-        if columns.stop is not None and columns.stop > width:
-            raise ValueError(f"position {spec!r}: {position_key} has {width} columns.")
-        names = [f"{position_key}[{i}]" for i in range(width)][columns]
-        pos, _, pos_dropped = rollouts.drop_constant_columns(data.positions[position_key][:, columns], names)
-        targets = {"end_effector": (pos, spec, pos_dropped), "reward": (data.reward[:, None], "reward", [])}
-        ksg_idx = thin(data.step, args.ksg_samples)
-        bound_idx = thin(data.step, args.decoder_samples)
-        first = len(rows)
-        for s in sensor_sets:
-            obs_keys = [k for k in keys[s] if k not in always]
-            missing = [k for k in obs_keys if k not in data.observations]
-            if missing:
-                raise ValueError(f"sensor set {s!r} has keys {missing} that sensors='both' does not record.")
-            x, _, dropped = data.informative_matrix(obs_keys)
-            for target, (y, y_name, y_dropped) in targets.items():
-                base = dict(robot=robot, task=task, level=level, sensors=s, target=target, y=y_name,
-                            x_dims=x.shape[1], y_dims=y.shape[1],
-                            dropped="; ".join(dropped + y_dropped))
-                if y.shape[1] == 0 or np.ptp(y) == 0:
-                    log(f"  {s} / {target}: {y_name} is constant, skipped")
-                    continue
-                done = []
-                for bins in args.bins:
-                    for nreps in args.nreps:
-                        t1 = time.perf_counter()
-                        r = mutual_information(x, y, estimator="ash", bins=bins, nreps=nreps,
-                                               episodes=data.episode, n_null=args.null, n_boot=args.boot,
-                                               seed=args.seed, warn=False)
-                        done.append({**base, **_row(r), "label": f"ash{bins}x{2 * nreps + 1}",
-                                     "seconds": time.perf_counter() - t1})
-                if not args.no_ksg:
-                    t1 = time.perf_counter()
-                    estimator = knn_estimator(args, target)
-                    r = mutual_information(x[ksg_idx], y[ksg_idx], estimator=estimator, k=args.ksg_k,
-                                           episodes=data.episode[ksg_idx], n_null=args.ksg_null,
-                                           n_boot=args.ksg_boot, seed=args.seed, warn=False)
-                    done.append({**base, **_row(r), "label": knn_label(args, target),
-                                 "seconds": time.perf_counter() - t1})
-                if args.decoder != "none":
-                    t1 = time.perf_counter()
-                    b = decoder_bound(x[bound_idx], y[bound_idx], episodes=data.episode[bound_idx],
-                                      decoder=args.decoder, folds=args.decoder_folds, n_boot=args.decoder_boot,
-                                      seed=args.seed,
-                                      **({"steps": args.decoder_steps} if args.decoder == "mlp" else {}))
-                    done.append({**base, **bound_row(b), "label": bound_label(args),
-                                 "seconds": time.perf_counter() - t1})
-                log(f"  {s:>6} / {target:<12} {x.shape[1]:>2}-D x {y.shape[1]:>2}-D  " + "  ".join(
-                    f"{d['label']} {d['estimate']:.3f} (corr {d['corrected']:.3f})" for d in done))
-                rows.extend(done)
-        annotate_nesting(rows[first:])
-    return rows
-
-
-def knn_estimator(args: argparse.Namespace, target: str) -> str:
-    """The k-nearest-neighbour estimator of ``target``: KSG, or ``--reward-ksg`` for the reward."""
-    return args.reward_ksg if target == "reward" else "ksg"
-
-
-def knn_label(args: argparse.Namespace, target: str) -> str:
-    """The row label of the k-NN estimate of ``target``: ``ksg3``, or ``mksg3`` for the mixed estimator."""
-    return f"{'mksg' if knn_estimator(args, target) == 'mixed_ksg' else 'ksg'}{args.ksg_k}"
-
-
-def bound_label(args: argparse.Namespace) -> str:
-    """The row label of the decoder bound: ``bound_mlp`` or ``bound_knn``."""
-    return f"bound_{args.decoder}"
-
-
-def bound_row(b) -> dict[str, object]:
-    """A `analysis.mi.decoder.DecoderBound` as a table row: the bound is the estimate and its own corrected
-    value (a bound needs no shuffle null), with its interval."""
-    return dict(estimator="decoder", estimate=b.bound, null_mean=math.nan, null_std=math.nan, corrected=b.bound,
-                ci_low=b.ci_low, ci_high=b.ci_high, miller_madow=math.nan, n=b.n, n_episodes=b.n_episodes,
-                n_boot=b.n_boot, ci_method="bootstrap" if b.n_boot else "", confidence=b.confidence, h_y=b.h_y,
-                r2=" ".join(f"{v:.3f}" for v in b.r2), decoder=b.decoder, folds=b.folds)
-
-
-def annotate_nesting(rows: Sequence[dict[str, object]]) -> None:
-    """Sets ``nesting`` and ``nesting_note`` of every row (`analysis.mi.consistency.nesting_status`, per robot,
-    level, target and label, on the number each label is read by: ``corrected`` with its interval; the raw
-    ASH number is checked on ``estimate``, without one)."""
-    groups: dict[tuple, dict[str, dict]] = {}
-    for r in rows:
-        groups.setdefault((r["robot"], r["level"], r["target"], r["label"]), {})[r["sensors"]] = r
-    for (_, _, _, label), by_set in groups.items():
-        raw = str(label).startswith("ash")
-        values = {s: ((float(r["estimate"]), math.nan, math.nan) if raw else
-                      (float(r["corrected"]), float(r["ci_low"]), float(r["ci_high"]))) for s, r in by_set.items()}
-        status, note = nesting_status(values)
-        for r in by_set.values():
-            r["nesting"], r["nesting_note"] = status, note
-
-
-FIELDS = ("robot", "task", "level", "sensors", "target", "y", "label", "estimator", "estimate", "null_mean",
-          "null_std", "corrected", "ci_low", "ci_high", "miller_madow", "n", "n_episodes", "x_dims", "y_dims",
-          "bins", "nreps", "grids", "k", "occupied_cells", "n_null", "n_boot", "ci_method", "confidence",
-          "h_y", "r2", "decoder", "folds", "nesting", "nesting_note", "seconds", "dropped", "warnings")
-
-
-def _row(r) -> dict[str, object]:
-    d = r.as_dict()
-    d.pop("x_dims")
-    d.pop("y_dims")
-    return d
-
-
-def write_csv(rows: Sequence[dict[str, object]], path: str) -> None:
-    """Write the rows of `analyse` as CSV to `path` (`flexsuite.atomic.replacing`: renamed into place)."""
-    with atomic.replacing(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=FIELDS, extrasaction="ignore")
-        w.writeheader()
-        for row in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) and not math.isnan(v) else
-                            ("" if isinstance(v, float) else v)) for k, v in row.items()})
-
-
-def _first_label(rows: Sequence[dict[str, object]], *prefixes: str) -> str | None:
-    return next((str(r["label"]) for r in rows if str(r["label"]).startswith(prefixes)), None)
-
-
-def markdown_tables(rows: Sequence[dict[str, object]]) -> str:
-    """Per robot and target: raw paper-style ASH (labelled: it grows with the dimension), its null and corrected
-    value, the k-NN estimate (KSG, or the mixed KSG for the reward) less its null, and the decoder lower bound,
-    bits with intervals; under each level the nesting check of each estimate (`annotate_nesting`)."""
-    ash = _first_label(rows, "ash")
-    index = {(r["robot"], r["level"], r["sensors"], r["target"], r["label"]): r for r in rows}
-
-    def ci(r) -> str:
-        return "" if _nan(r["ci_low"]) else f" [{r['ci_low']:.2f}, {r['ci_high']:.2f}]"
-
-    out = []
-    for robot in dict.fromkeys(r["robot"] for r in rows):
-        for target in TARGETS:
-            keys = [k for k in index if k[0] == robot and k[3] == target]
-            if not keys:
-                continue
-            mine = [index[k] for k in keys]
-            knn, bound = _first_label(mine, "ksg", "mksg"), _first_label(mine, "bound")
-            out.append(f"\n{robot}, I(observations; {target}):\n")
-            head = "| level | sensors | dims |"
-            if ash:
-                head += f" raw {ash} (paper; grows with dims) | {ash} null | {ash} corrected [CI] |"
-            if knn:
-                head += f" {knn} corrected [CI] |"
-            if bound:
-                head += f" {bound} lower bound [CI] |"
-            out += [head, "|" + "---|" * (head.count("|") - 1)]
-            notes = []
-            for level in sorted({k[1] for k in keys}):
-                for s in dict.fromkeys(k[2] for k in keys if k[1] == level):
-                    a, k, b = (index.get((robot, level, s, target, lab)) for lab in (ash, knn, bound))
-                    some = a or k or b
-                    if some is None:
-                        continue
-                    line = f"| {level} | {s} | {some['x_dims']}x{some['y_dims']} |"
-                    if ash:
-                        line += (f" {a['estimate']:.2f} | {a['null_mean']:.2f} | {a['corrected']:.2f}{ci(a)} |"
-                                 if a else " | | |")
-                    if knn:
-                        line += f" {k['corrected']:.2f}{ci(k)} |" if k else " |"
-                    if bound:
-                        line += f" {b['corrected']:.2f}{ci(b)} |" if b else " |"
-                    out.append(line)
-                for lab in (ash, knn, bound):
-                    r = next((index[k] for k in keys if k[1] == level and k[4] == lab), None)
-                    if r is not None and r.get("nesting"):
-                        text = f"{r['nesting']}" + (f" ({r['nesting_note']})" if r.get("nesting_note") else "")
-                        notes.append(f"- level {level}, {lab}: both >= angles, imu {text}")
-            out += ["", *notes]
-    return "\n".join(out) + "\n"
-
-
-def _nan(value: object) -> bool:
-    return value is None or (isinstance(value, float) and math.isnan(value))
-
-
-def check_rollouts_files(p: argparse.ArgumentParser, args: argparse.Namespace) -> list[dict]:
-    """For ``--rollouts``: the files' headers, each a rollouts file of a known robot, task and level with
-    sensors "both", one file per (robot, level), every robot at the same levels; sets ``args.robot`` and
-    ``args.levels`` from them. Else ``p.error`` (one line, exit 2)."""
-    from flexsuite import suite
-
-    if args.collect_only:
+def check(p: argparse.ArgumentParser, args: argparse.Namespace) -> Plan:
+    """The checked plan of the flags (`analysis.mi.spec.plan`), before any work; else ``p.error`` (one line,
+    exit 2) naming the flag and the valid choices."""
+    if args.rollouts is not None and args.collect_only:
         p.error("argument --rollouts: not allowed with --collect-only (the files are collected already)")
-    given = [flag for flag, value in (("--robot", args.robot), ("--levels", args.levels), ("--task", args.task))
-             if value is not None]
-    if given:
-        p.error(f"argument --rollouts: the files give the robots, tasks and levels; drop {' '.join(given)}")
-    headers, seen, tasks = [], {}, {}
-    for path in args.rollouts:
-        try:
-            header = rollouts_io.read_header(path)
-        except ValueError as error:
-            p.error(f"argument --rollouts: {error}")
-        meta = header["meta"]
-        robot, task, level = meta.get("domain"), meta.get("task"), meta.get("flex")
-        if robot not in suite.TASKS_BY_DOMAIN or task not in suite.TASKS_BY_DOMAIN[robot] or level not in VALID_LEVELS:
-            p.error(f"argument --rollouts: {path!r} holds {robot}/{task} level {level}; valid robots "
-                    f"{', '.join(suite.TASKS_BY_DOMAIN)}, their tasks, levels {VALID_LEVELS[0]}..{VALID_LEVELS[-1]}")
-        if meta.get("sensors") != "both":
-            p.error(f"argument --rollouts: {path!r} was collected with sensors {meta.get('sensors')!r}; the analysis "
-                    "needs sensors 'both' (every sensor set's keys), as --collect-only writes")
-        if (robot, level) in seen:
-            p.error(f"argument --rollouts: {seen[robot, level]!r} and {path!r} both hold {robot} level {level}")
-        if tasks.setdefault(robot, task) != task:
-            p.error(f"argument --rollouts: {robot} files hold the tasks {tasks[robot]} and {task}; give one task")
-        seen[robot, level] = path
-        headers.append(header)
-    levels = {robot: sorted(level for r, level in seen if r == robot) for robot in tasks}
-    if len({tuple(v) for v in levels.values()}) > 1:
-        p.error("argument --rollouts: every robot needs the same levels; the files hold "
-                + "; ".join(f"{robot} levels {' '.join(map(str, v))}" for robot, v in levels.items()))
-    args.robot, args.levels = list(tasks), next(iter(levels.values()))
-    return headers
-
-
-def check_args(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
-    """The checks between arguments, before any work: ``p.error`` (one line, exit 2) naming the valid choices.
-    Fills in the defaults of ``--robot`` and ``--levels`` (or, with ``--rollouts``, takes them from the files)."""
-    from flexsuite import suite
-    from flexsuite.tasks.base import EPISODE_STEPS
-
-    headers = check_rollouts_files(p, args) if args.rollouts is not None else None
-    if headers is None:
-        args.robot = args.robot or [next(iter(suite.TASKS_BY_DOMAIN))]
-        args.levels = args.levels or list(DEFAULT_LEVELS)
-    for robot in args.robot:
-        tasks = suite.TASKS_BY_DOMAIN[robot]
-        if args.task is not None and args.task not in tasks:
-            p.error(f"argument --task: {args.task!r} is not a task of {robot}; valid: {', '.join(tasks)}")
-    if args.position is not None:
-        try:
-            position_key, _ = rollouts.parse_position(args.position)
-        except ValueError as error:
-            p.error(f"argument --position: {error}")
-        for robot in args.robot:
-            env = suite.load(robot, args.task or rollouts.default_task(robot))
-            env.reset()
-            # the task's diagnostics in metres and its end-effector (the ant's "feet_position", 12 columns)
-            valid = tuple(dict.fromkeys((*rollouts.position_keys(env), rollouts.end_effector(env)[0])))
-            if position_key not in valid:
-                p.error(f"argument --position: {args.position!r} is not a position of {robot}; valid: "
-                        f"{', '.join(valid)}")
-    resampling = ("null", "boot") + (() if args.no_ksg else ("ksg_null", "ksg_boot"))
-    resampled = [f"--{name.replace('_', '-')} {getattr(args, name)}" for name in resampling if getattr(args, name)]
-    if headers is not None:
-        samples, source = min(h["samples"] for h in headers), "--rollouts"
-        few = [h for h in headers if h["meta"]["episodes"] < 2]
-        if resampled and few and not args.collect_only:
-            p.error(f"argument --rollouts: a file holds {few[0]['meta']['episodes']} episode, but "
-                    f"{' '.join(resampled)} need at least 2 episodes: give --null 0 --boot 0 --ksg-null 0 --ksg-boot 0")
-    else:
-        samples, source = args.samples, "--samples"
-        if args.samples > MAX_SAMPLES:
-            p.error(f"argument --samples: {args.samples} samples would need about "
-                    f"{args.samples * PEAK_BYTES_PER_SAMPLE / 1e9:.3g} GB of memory ({PEAK_BYTES_PER_SAMPLE} bytes "
-                    f"per sample); the limit is {MAX_SAMPLES}")
-        if resampled and args.samples <= EPISODE_STEPS and not args.collect_only:
-            p.error(f"argument --samples: {args.samples} samples may be a single episode ({EPISODE_STEPS} steps), "
-                    f"but {' '.join(resampled)} need at least 2 episodes: give --samples {EPISODE_STEPS + 1} or "
-                    "more, or --null 0 --boot 0 --ksg-null 0 --ksg-boot 0")
-        top = level_seed(args, max(args.levels)) + (n_envs(args) - 1 if args.collector == "batched" else 0)
-        if top > MAX_SEED:
-            p.error(f"argument --seed: level {max(args.levels)}'s last simulation would use seed {top} (seed + L * "
-                    f"envs + i with --envs {n_envs(args)}), beyond {MAX_SEED}; give --seed "
-                    f"{args.seed - (top - MAX_SEED)} or less, or fewer --envs")
-        existing = [path for robot in args.robot for level in args.levels
-                    if os.path.exists(path := rollouts_path(args.out, robot, level))]
-        if args.collect_only and existing:
-            p.error(f"argument --out: {existing[0]!r} exists; remove it or choose another --out (rollouts are never "
-                    "overwritten)")
+    try:
+        checked = plan(spec_from_args(args), analysing=not args.collect_only, say=CLI_NAMING)
+    except SpecError as error:
+        p.error(f"argument {flag(error.field)}: {error.message}")
     if args.collect_only:
-        return
-    if samples < max(args.bins):
-        p.error(f"argument {source}: {samples} samples are fewer than --bins {max(args.bins)} (ASH needs one "
-                "sample per bin)")
-    if not args.no_ksg and min(samples, args.ksg_samples) <= args.ksg_k + 1:
-        p.error(f"argument --ksg-samples: KSG with --ksg-k {args.ksg_k} needs more than {args.ksg_k + 1} samples; "
-                f"got {source} {samples}, --ksg-samples {args.ksg_samples}")
-    episodes = min(h["meta"]["episodes"] for h in headers) if headers is not None else -(-samples // EPISODE_STEPS)
-    if args.decoder != "none" and episodes < args.decoder_folds:
-        p.error(f"argument --decoder-folds: {args.decoder_folds} folds of whole episodes need at least as many "
-                f"episodes; {source} gives {episodes}: give fewer folds, more samples or --decoder none")
+        existing = [path for robot in checked.robots for level in checked.levels
+                    if os.path.exists(path := rollouts_path(args.out, robot, level))]
+        if existing:
+            p.error(f"argument --out: {existing[0]!r} exists; remove it or choose another --out (rollouts are "
+                    "never overwritten)")
+    return checked
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = _parser()
+    p = build_parser()
     args = p.parse_args(argv)
-    check_args(p, args)
+    checked = check(p, args)
 
     def log(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
     if args.collect_only:
-        for robot, _, level, data in datasets(args, log):
+        for robot, _, level, data in datasets(checked, log):
             os.makedirs(args.out, exist_ok=True)  # only once there is something to write
             log(f"wrote {rollouts_io.save_rollouts(data, rollouts_path(args.out, robot, level))}")
         return 0
-    rows = analyse(args, log=log)
-    os.makedirs(args.out, exist_ok=True)  # only once there is something to write
-    stem = os.path.join(args.out, "mi_" + "_".join(r.replace("flex_", "") for r in args.robot))
-    write_csv(rows, stem + ".csv")
-    log(f"wrote {stem}.csv ({len(rows)} rows)")
-    atomic.write_text(stem + ".md", markdown_tables(rows))
-    log(f"wrote {stem}.md")
-    if not args.no_figure and rows:
-        from analysis.figure import plot_fig4
-
-        plot_fig4(rows, stem + ".png")
-        log(f"wrote {stem}.png")
+    rows = run(checked, log=log)
+    write_outputs(rows, checked.robots, args.out, figure=not args.no_figure, log=log)
     return 0
 
 

@@ -1,11 +1,12 @@
-"""argparse ``type=`` helpers shared by the command-line tools: integers checked against a range, so a bad
-value is one ``prog: error: argument --x: ...`` line (exit 2) before any work starts."""
+"""argparse ``type=`` helpers shared by the command-line tools: integers checked against a range, flexibility
+levels, so a bad value is one ``prog: error: argument --x: ...`` line (exit 2) before any work starts."""
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
 
+from flexsuite.levels import parse_levels
 from flexsuite.seeding import MAX_SEED
 
 
@@ -33,3 +34,16 @@ def bounded_int(minimum: int, maximum: int | None = None, why: str = "") -> Call
 def seed(maximum: int = MAX_SEED, why: str = "") -> Callable[[str], int]:
     """An argparse type for a random seed: an integer in [0, maximum] (at most numpy's RandomState range)."""
     return bounded_int(0, maximum, "; ".join(filter(None, ["a numpy RandomState seed", why])))
+
+
+def levels(text: str) -> tuple[int, ...]:
+    """An argparse type: flexibility levels as one word of integers and inclusive ranges separated by commas
+    (``--flex 0-8``, ``--flex 0,4,8``, ``--flex 0,2-4``), in the order given (`flexsuite.levels.parse_levels`:
+    each level 0..8 at most once)."""
+    try:
+        return parse_levels(text.replace(",", " ").split())
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+levels.__name__ = "levels"

@@ -55,9 +55,9 @@ def test_old_import_paths_reach_the_same_objects():
     from analysis.mi import api, ash, checks, resampling
     from analysis.mi import ksg as mi_ksg
 
-    assert mi.__all__ == ["MIResult", "SparseCellsWarning", "ash_counts", "ash_entropy", "ash_grids",
-                          "ash_mutual_information", "bin_indices", "equal_interval_boundaries",
-                          "mutual_information", "plugin_entropy_bits"]
+    assert mi.__all__ == ["MIResult", "MISpec", "SparseCellsWarning", "SpecError", "analyse", "ash_counts",
+                          "ash_entropy", "ash_grids", "ash_mutual_information", "bin_indices",
+                          "equal_interval_boundaries", "mutual_information", "plugin_entropy_bits", "write_outputs"]
     homes = (api, ash, checks, resampling)
     for name in MI_NAMES:
         assert any(getattr(m, name, None) is getattr(mi, name) for m in homes), name

@@ -16,7 +16,8 @@ import pytest
 from agents import checkpoint
 from agents import run_dir as rundir
 from agents.config import make_config
-from analysis import mi_cli, rollouts_io
+from analysis import rollouts_io
+from analysis.mi.csv_table import write_csv
 from analysis.experiments import cli as experiment_cli
 from analysis.experiments import figures, layout, tables
 from analysis.experiments.sweep import build_sweep
@@ -76,7 +77,7 @@ WRITERS = {
     "report-ci.md": ("report-ci.md", lambda root, path: experiment_cli.main(
         ["report", "exp1", "exp2", "--scale", "ci", "--root", str(root)])),
     "performance.png": ("exp1-ci/performance.png", lambda root, path: _figure(path)),
-    "information / mi csv": ("info.csv", lambda root, path: mi_cli.write_csv([], str(path))),
+    "information / mi csv": ("info.csv", lambda root, path: write_csv([], str(path))),
     "rollouts": ("rollouts.npz", lambda root, path: rollouts_io.save_rollouts(_empty_rollouts(), path,
                                                                             overwrite=True)),
 }

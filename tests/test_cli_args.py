@@ -14,8 +14,11 @@ def _no_work(*args, **kwargs):
 
 
 MI_CASES = [  # (arguments, what the error line must say)
-    (["--levels", "9"], "argument --levels: invalid choice: 9 (choose from 0, 1, 2, 3, 4, 5, 6, 7, 8)"),
-    (["--levels", "4", "-1"], "argument --levels: invalid choice: -1"),
+    (["--flex", "9"], "argument --flex: unknown flex level 9 (in '9'); valid levels are the integers 0..8"),
+    (["--flex", "4,-1"], "argument --flex: unknown flex level -1"),
+    (["--flex", "4,4"], "argument --flex: level 4 is given twice"),
+    (["--levels", "0", "4", "8"], "argument --levels: flexsuite-mi takes the levels as --flex, in flexsuite-train's "
+                                  "syntax: --flex 0-8, --flex 0,4,8"),
     (["--task", "bogus"], "argument --task: 'bogus' is not a task of flex_reacher; valid: reach, stay"),
     (["--robot", "flex_ant", "--task", "stay"], "'stay' is not a task of flex_ant; valid: walk"),
     (["--sensors", "bogus"], "argument --sensors: invalid choice: 'bogus' (choose from 'angles', 'imu', 'both')"),
@@ -45,8 +48,8 @@ MI_CASES = [  # (arguments, what the error line must say)
 
 @pytest.mark.parametrize(("argv", "message"), MI_CASES)
 def test_flexsuite_mi_refuses_bad_arguments_before_any_work(argv, message, tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(mi_cli, "analyse", _no_work)
-    monkeypatch.setattr(mi_cli.rollouts, "collect_random_policy", _no_work)
+    monkeypatch.setattr(mi_cli, "run", _no_work)
+    monkeypatch.setattr(mi_cli, "datasets", _no_work)
     out = tmp_path / "out"
     with pytest.raises(SystemExit) as e:
         mi_cli.main([*argv, "--out", str(out), "--quiet"])
@@ -60,11 +63,11 @@ def test_flexsuite_mi_refuses_bad_arguments_before_any_work(argv, message, tmp_p
 def test_flexsuite_mi_accepts_the_bounds(monkeypatch):
     """The smallest valid values pass the checks (and then the work starts); the largest seed of the dm_env
     collector (level L uses seed + L; the batched collector's bound: tests/test_mi_batched.py)."""
-    monkeypatch.setattr(mi_cli, "analyse", _no_work)
+    monkeypatch.setattr(mi_cli, "run", _no_work)
     with pytest.raises(AssertionError, match="work started"):
         mi_cli.main(["--samples", "201", "--bins", "2", "--nreps", "0", "--ksg-k", "1", "--decoder-folds", "2",
                      "--seed",
-                     str(2**32 - 1 - 8), "--levels", "0", "8", "--robot", "flex_reacher", "--task", "reach",
+                     str(2**32 - 1 - 8), "--flex", "0,8", "--robot", "flex_reacher", "--task", "reach",
                      "--collector", "dm_env"])
 
 

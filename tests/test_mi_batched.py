@@ -138,7 +138,7 @@ def test_cli_collects_to_files_and_analyses_them_as_if_collecting(tmp_path):
     from analysis.rollouts_io import load_rollouts
 
     files = tmp_path / "files"
-    assert mi_cli.main(["--collect-only", "--robot", "flex_reacher", "--levels", "0", "3", "--samples", "400",
+    assert mi_cli.main(["--collect-only", "--robot", "flex_reacher", "--flex", "0,3", "--samples", "400",
                         "--envs", "2", "--out", str(files), "--quiet"]) == 0
     paths = [files / "rollouts_flex_reacher_flex0.npz", files / "rollouts_flex_reacher_flex3.npz"]
     assert sorted(files.iterdir()) == paths  # the rollouts and nothing else
@@ -147,7 +147,7 @@ def test_cli_collects_to_files_and_analyses_them_as_if_collecting(tmp_path):
                                                  seed=2 * level, n_envs=2)
         assert_same_rollouts(expected, load_rollouts(path))
     assert mi_cli.main(["--rollouts", *map(str, paths), "--out", str(tmp_path / "from_files"), *SMALL]) == 0
-    assert mi_cli.main(["--robot", "flex_reacher", "--levels", "0", "3", "--samples", "400", "--envs", "2",
+    assert mi_cli.main(["--robot", "flex_reacher", "--flex", "0,3", "--samples", "400", "--envs", "2",
                         "--out", str(tmp_path / "collected"), *SMALL]) == 0
     rows = _csv_rows(tmp_path / "from_files" / "mi_reacher.csv")
     # 2 levels x 2 targets (end effector, reward) x 3 numbers (binned, KSG, decoder bound)
@@ -157,7 +157,7 @@ def test_cli_collects_to_files_and_analyses_them_as_if_collecting(tmp_path):
 def test_cli_one_simulation_gives_the_dm_env_collectors_numbers(tmp_path):
     from analysis import mi_cli
 
-    argv = ["--robot", "flex_thrower", "--levels", "2", "--samples", "400", *SMALL]
+    argv = ["--robot", "flex_thrower", "--flex", "2", "--samples", "400", *SMALL]
     assert mi_cli.main([*argv, "--envs", "1", "--out", str(tmp_path / "batched")]) == 0
     assert mi_cli.main([*argv, "--collector", "dm_env", "--out", str(tmp_path / "dm_env")]) == 0
     rows = _csv_rows(tmp_path / "batched" / "mi_thrower.csv")
@@ -190,7 +190,7 @@ BAD_FILES = [  # (files, extra arguments, what the error line must say)
     (["r0", "r0_again"], [], "both hold flex_reacher level 0"),
     (["r0", "r1", "a0"], [], "every robot needs the same levels; the files hold flex_reacher levels 0 1; flex_ant "
                              "levels 0"),
-    (["r0"], ["--levels", "0"], "the files give the robots, tasks and levels; drop --levels"),
+    (["r0"], ["--flex", "0"], "the files give the robots, tasks and levels; drop --flex"),
     (["r0"], ["--collect-only"], "not allowed with --collect-only"),
 ]
 
@@ -216,11 +216,11 @@ def test_cli_never_overwrites_rollouts_and_bounds_the_batched_seeds(tmp_path, ca
     out.mkdir()
     (out / "rollouts_flex_reacher_flex4.npz").write_bytes(b"earlier")
     with pytest.raises(SystemExit) as e:
-        mi_cli.main(["--collect-only", "--levels", "4", "--samples", "400", "--out", str(out), "--quiet"])
+        mi_cli.main(["--collect-only", "--flex", "4", "--samples", "400", "--out", str(out), "--quiet"])
     assert e.value.code == 2 and "rollouts_flex_reacher_flex4.npz' exists" in capsys.readouterr().err
     assert (out / "rollouts_flex_reacher_flex4.npz").read_bytes() == b"earlier"
     top = 2**32 - 1 - (8 * 2 + 1)  # level 8's second simulation uses seed + 8 * 2 + 1
-    argv = ["--collect-only", "--levels", "8", "--samples", "400", "--out", str(tmp_path / "new"), "--quiet"]
+    argv = ["--collect-only", "--flex", "8", "--samples", "400", "--out", str(tmp_path / "new"), "--quiet"]
     with pytest.raises(SystemExit) as e:
         mi_cli.main([*argv, "--seed", str(top + 1)])
     assert e.value.code == 2 and f"give --seed {top} or less" in capsys.readouterr().err

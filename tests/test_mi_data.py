@@ -10,6 +10,7 @@ import pytest
 suite = pytest.importorskip("flexsuite.suite", reason="flexsuite.suite is needed to collect rollouts")
 
 from analysis import mi_cli, rollouts  # noqa: E402
+from analysis.mi.pipeline import thin  # noqa: E402
 
 
 def test_collect_random_policy_records_every_step_with_episode_labels():
@@ -41,12 +42,12 @@ def test_sensor_sets_are_subsets_of_both():
 
 def test_thinning_takes_every_mth_step_of_every_episode():
     step = np.tile(np.arange(100), 30)
-    idx = mi_cli.thin(step, 600)
+    idx = thin(step, 600)
     assert len(idx) == 600 and set(step[idx]) == set(range(0, 100, 5))
 
 
 def test_cli_writes_table_and_figure(tmp_path):
-    rc = mi_cli.main(["--robot", "flex_reacher", "--levels", "3", "--samples", "600", "--sensors", "angles",
+    rc = mi_cli.main(["--robot", "flex_reacher", "--flex", "3", "--samples", "600", "--sensors", "angles",
                       "both", "--nreps", "1", "--null", "2", "--boot", "2", "--ksg-samples", "300", "--ksg-null",
                       "1", "--ksg-boot", "2", "--bins", "10", "--decoder", "knn", "--decoder-folds", "2",
                       "--decoder-boot", "3", "--out", str(tmp_path), "--quiet"])
@@ -77,9 +78,9 @@ def test_cli_writes_table_and_figure(tmp_path):
 
 
 def test_position_may_name_the_tasks_end_effector_with_columns(monkeypatch):
-    monkeypatch.setattr(mi_cli, "analyse", lambda *a, **k: (_ for _ in ()).throw(AssertionError("work started")))
+    monkeypatch.setattr(mi_cli, "run", lambda *a, **k: (_ for _ in ()).throw(AssertionError("work started")))
     with pytest.raises(AssertionError, match="work started"):
-        mi_cli.main(["--robot", "flex_ant", "--levels", "0", "--position", "feet_position[3:6]", "--quiet"])
+        mi_cli.main(["--robot", "flex_ant", "--flex", "0", "--position", "feet_position[3:6]", "--quiet"])
 
 
 def test_the_ants_end_effector_is_its_first_foot_and_positions_take_columns():

@@ -28,11 +28,12 @@ from pathlib import Path
 from analysis.experiments import layout, results, tables
 from analysis.experiments.definitions import InformationSize
 from analysis.experiments.sweep import Sweep
+from analysis.mi.spec import MISpec
 from flexsuite import atomic
 from flexsuite.sensors import SENSOR_SETS
 
 INFORMATION_PNG = "information.png"
-TARGETS = ("end_effector", "reward")  # analysis.mi_cli.TARGETS: the figure's columns
+TARGETS = ("end_effector", "reward")  # analysis.mi.spec.TARGETS: the figure's columns
 TARGET_TEXT = {"end_effector": "end-effector position", "reward": "reward"}
 RAW, HONEST, BOUND = "raw", "honest", "bound"
 WHICH = (RAW, HONEST, BOUND)
@@ -40,15 +41,11 @@ WHICH_TEXT = {RAW: "raw ASH (paper)", HONEST: "k-NN corrected", BOUND: "decoder 
 
 
 def _labels(target: str = "end_effector") -> tuple[str, str, str]:
-    """flexsuite-mi's labels, at its default settings, of the paper's estimator (ash50x7), of the k-NN
+    """The row labels, at `analysis.mi.MISpec`'s defaults, of the paper's estimator (ash50x7), of the k-NN
     estimate of `target` (ksg3, or mksg3 where the reward's is the mixed KSG) and of the decoder bound
     (bound_mlp)."""
-    from analysis import mi_cli
-
-    parser = mi_cli._parser()
-    args = parser.parse_args([])
-    return (f"ash{args.bins[0]}x{2 * args.nreps[0] + 1}", mi_cli.knn_label(args, target),
-            mi_cli.bound_label(args))
+    spec = MISpec()
+    return spec.ash_label(spec.bins[0], spec.nreps[0]), spec.knn_label(target), spec.bound_label()
 
 
 def _label(which: str, target: str) -> tuple[str, str]:
@@ -58,14 +55,26 @@ def _label(which: str, target: str) -> tuple[str, str]:
     return {RAW: (raw, "estimate"), HONEST: (honest, "corrected"), BOUND: (bound, "corrected")}[which]
 
 
+# the InformationSize fields an information job sets, each the MISpec field (and flexsuite-mi flag) of its name
+SIZE_FIELDS = ("samples", "null", "boot", "ksg_samples", "ksg_null", "ksg_boot", "decoder_steps")
+
+
+def information_spec(robot: str, task: str, level: int, size: InformationSize, seed: int) -> MISpec:
+    """The `analysis.mi.MISpec` of one information job (what `work.information` analyses): `robot`'s rollouts
+    of `task` at `level`, with the robot's own size (`InformationSize.for_robot`), every other setting at its
+    default."""
+    own = size.for_robot(robot)
+    return MISpec(robots=(robot,), task=task, levels=(level,), seed=seed,
+                  **{name: getattr(own, name) for name in SIZE_FIELDS})
+
+
 def mi_arguments(robot: str, task: str, level: int, size: InformationSize, seed: int) -> list[str]:
-    """The `flexsuite-mi` command line of one information job (what `work.information` parses and runs), with
-    the robot's own size (`InformationSize.for_robot`)."""
-    size = size.for_robot(robot)
-    return ["--robot", robot, "--task", task, "--levels", str(level), "--samples", str(size.samples),
-            "--null", str(size.null), "--boot", str(size.boot), "--ksg-samples", str(size.ksg_samples),
-            "--ksg-null", str(size.ksg_null), "--ksg-boot", str(size.ksg_boot),
-            "--decoder-steps", str(size.decoder_steps), "--seed", str(seed), "--quiet", "--no-figure"]
+    """The `flexsuite-mi` command line of one information job: the same analysis as `information_spec`'s
+    (tests/test_mi_spec.py parses it back), without its figure."""
+    own = size.for_robot(robot)
+    sized = [word for name in SIZE_FIELDS for word in ("--" + name.replace("_", "-"), str(getattr(own, name)))]
+    return ["--robot", robot, "--task", task, "--flex", str(level), *sized, "--seed", str(seed), "--quiet",
+            "--no-figure"]
 
 
 def information_rows(sweep: Sweep, root: Path) -> list[dict]:

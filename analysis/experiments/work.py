@@ -98,33 +98,27 @@ def references(domain: str, task: str, level: int, episodes: int, seed: int, out
 
 
 def information(robot: str, task: str, level: int, size: InformationSize, seed: int, out: Path | str) -> dict:
-    """`flexsuite-mi`'s analysis of `robot` (rollouts of `task`) at `level`, sized by `size`
-    (`analysis.experiments.information.mi_arguments`: the same command line, its functions called here):
+    """`analysis.mi.analyse` of `robot` (rollouts of `task`) at `level`, sized by `size`
+    (`analysis.experiments.information.information_spec`; `mi_arguments` is its `flexsuite-mi` command line):
     its CSV rows written beside `out` (``.csv``), then `out`: {"robot", "task", "level", "seed", "size",
     "arguments", "seconds", "rows": [one per sensor set, target and estimator label, NaN as null]}."""
-    from analysis import mi_cli
-    from analysis.experiments.information import mi_arguments
+    from analysis.experiments.information import information_spec, mi_arguments
+    from analysis.mi import analyse
+    from analysis.mi.csv_table import write_csv
 
     out = Path(out)
     if out.exists():
         return results.read(out, "information")
     start = time.monotonic()
-    arguments = mi_arguments(robot, task, level, size, seed)
-    parser = mi_cli._parser()
-    try:
-        args = parser.parse_args(arguments)
-        mi_cli.check_args(parser, args)
-    except SystemExit:  # argparse's error has gone to stderr; the job fails with the command line
-        raise ValueError(f"flexsuite-mi refuses {' '.join(arguments)}") from None
-    rows = mi_cli.analyse(args, log=lambda msg: None)
+    rows = analyse(information_spec(robot, task, level, size, seed))
     csv_path = out.with_suffix(".csv")
     csv_path.parent.mkdir(parents=True, exist_ok=True)
-    mi_cli.write_csv(rows, str(csv_path))
+    write_csv(rows, csv_path)
     clean = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()} for row in rows]
     own = size.for_robot(robot)
     result = {"robot": robot, "task": task, "level": level, "seed": seed,
               "size": {k: v for k, v in vars(own).items() if k not in ("reason", "cells", "per_robot")},
-              "arguments": arguments,
+              "arguments": mi_arguments(robot, task, level, size, seed),
               "seconds": time.monotonic() - start, "rows": clean}
     write_json_atomic(out, result)
     return result

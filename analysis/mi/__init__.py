@@ -11,6 +11,17 @@ The package, by job (imports flow down this list; nothing below `api` imports it
 - `analysis.mi.resampling`: whole-episode shuffles, the episode-block bootstrap and half-samples;
 - `analysis.mi.checks`: input validation.
 
+The analysis of a robot's sensors, the library call behind ``flexsuite-mi``:
+
+- `analysis.mi.spec`: `MISpec`, one analysis as a typed value (robots, task, levels, sensor sets,
+  estimators, samples, ...), its checks (`plan`, `SpecError` naming the setting and its valid choices);
+- `analysis.mi.pipeline`: `analyse(spec)`, random-policy rollouts and every estimate, as table rows;
+- `analysis.mi.csv_table`, `analysis.mi.markdown_table`, `analysis.mi.outputs`: the rows as CSV, as Markdown,
+  and the files ``flexsuite-mi`` writes (`write_outputs`).
+
+    rows = analysis.mi.analyse(analysis.mi.MISpec(robots=("flex_reacher",), levels=(0, 8), samples=20_000))
+    analysis.mi.write_outputs(rows, ("flex_reacher",), "results/mi")
+
 This module re-exports the names other code uses from ``analysis.mi``. See ``docs/mutual_information.md``.
 """
 
@@ -28,6 +39,8 @@ from analysis.mi.ash import (  # noqa: F401
     plugin_entropy_bits,
 )
 from analysis.mi.checks import as_samples, check_episodes, check_pair, data_ranges  # noqa: F401
+from analysis.mi.outputs import write_outputs
+from analysis.mi.pipeline import analyse
 from analysis.mi.resampling import (  # noqa: F401
     block_bootstrap,
     block_halfsample,
@@ -35,10 +48,14 @@ from analysis.mi.resampling import (  # noqa: F401
     episode_permutation,
     is_permutation,
 )
+from analysis.mi.spec import MISpec, SpecError
 
 __all__ = [
     "MIResult",
+    "MISpec",
     "SparseCellsWarning",
+    "SpecError",
+    "analyse",
     "ash_counts",
     "ash_entropy",
     "ash_grids",
@@ -47,4 +64,5 @@ __all__ = [
     "equal_interval_boundaries",
     "mutual_information",
     "plugin_entropy_bits",
+    "write_outputs",
 ]
