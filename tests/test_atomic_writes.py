@@ -17,10 +17,10 @@ from agents import checkpoint
 from agents import run_dir as rundir
 from agents.config import make_config
 from analysis import rollouts_io
-from analysis.mi.csv_table import write_csv
 from analysis.experiments import cli as experiment_cli
 from analysis.experiments import figures, layout, tables
 from analysis.experiments.sweep import build_sweep
+from analysis.mi.csv_table import write_csv
 from analysis.rollouts import Rollouts
 from flexsuite import atomic
 
