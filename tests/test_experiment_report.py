@@ -256,7 +256,7 @@ def test_the_report_of_three_experiments_tests_each_claim(reported):
     for name, claim in (("exp1", "(i)"), ("exp2", "(ii)"), ("exp3", "(iii)")):
         own = (sweeps[name].folder(root) / report.REPORT).read_text()
         assert len(re.findall(r"^### \(", own, re.M)) == 1 and f"### {claim}" in own
-        for png, _, _ in report.FIGURES[name]:
+        for png, _, _ in report.report_of(name).figures:
             assert f"]({png})" in own
             assert f"]({sweeps[name].folder(root).relative_to(root).as_posix()}/{png})" in text
 
@@ -265,8 +265,8 @@ def test_every_figure_opens_and_has_the_papers_layout(reported):
     import matplotlib.image
 
     root, sweeps = reported
-    for name, entries in report.FIGURES.items():
-        for png, _, _ in entries:
+    for name, entries in report.REPORTS.items():
+        for png, _, _ in entries.figures:
             assert matplotlib.image.imread(sweeps[name].folder(root) / png).ndim == 3
     exp1 = _aggregate(sweeps["exp1"], root)
     (ax,) = figures.plot_performance(exp1).axes

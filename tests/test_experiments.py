@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analysis.experiments import cli, definitions, layout, tables
+from analysis.experiments import cli, definitions, layout, registry, tables
 from analysis.experiments.definitions import ALL_LEVELS, REACH, SCALES, TASKS
 from analysis.experiments.sweep import build_sweep
 
@@ -50,6 +50,26 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def _failing(kind: str, keys: set[str], attempts_log: Path | None = None) -> registry.JobKind:
+    """The registered kind `kind` whose jobs with keys in `keys` raise on every attempt, each attempt first
+    appending its key to `attempts_log` (so a test counts the retries); its other jobs run as before. Its run
+    is a closure, so Ray's workers get it by value (cloudpickle), never by importing this module."""
+    real = registry.get_kind(kind)
+
+    def run(job, sweep):
+        class InjectedFailure(RuntimeError):
+            pass
+
+        if job.key in keys:
+            if attempts_log is not None:
+                with open(attempts_log, "a") as f:
+                    f.write(job.key + "\n")
+            raise InjectedFailure(f"injected failure of {job.key}")
+        return real.run(job, sweep)
+
+    return dataclasses.replace(real, run=run)
 
 
 def _expected_keys(sweep) -> set[tuple]:
@@ -309,7 +329,8 @@ def test_a_job_that_raises_is_retried_then_reported_failed_and_the_others_finish
     sweep = build_sweep("exp1", "ci")
     bad = f"train-{sweep.runs[1].name}"
     log = tmp_path / "attempts"
-    result = run_sweep(sweep, tmp_path / "r", num_cpus=2, retries=1, fail=(bad,), attempts_log=str(log))
+    with registry.registered(_failing("train", {bad}, log)):  # a test's kind replaces the training jobs'
+        result = run_sweep(sweep, tmp_path / "r", num_cpus=2, retries=1)
     assert result["failed"] == 1 and result["done"] == result["total"] - 1
     assert result["failures"] == {bad: f"InjectedFailure: injected failure of {bad}"}
     assert log.read_text().splitlines() == [bad, bad]  # the first attempt and one retry
@@ -616,7 +637,8 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
     sweep = build_sweep("exp3", "ci")
     assert sweep.information == (("flex_reacher", "stay", 0),)
     key, root = "information-flex_reacher-flex0", tmp_path / "r"
-    result = run_sweep(sweep, root, num_cpus=2, retries=0, fail=(key,))
+    with registry.registered(_failing("information", {key})):
+        result = run_sweep(sweep, root, num_cpus=2, retries=0)
     assert result["failures"] == {key: f"InjectedFailure: injected failure of {key}"}
     assert result["done"] == result["total"] - 1 == 3 + 1 + 1  # 3 runs, their reference cell and exp1's
     state = layout.status(sweep, root)

@@ -34,6 +34,7 @@ from agents.cli import Parser, run
 from analysis.experiments import layout, report, runner, tables
 from analysis.experiments.definitions import EXPERIMENTS, SCALES
 from analysis.experiments.progress import RUN_TIME_NOTE, run_time_text
+from analysis.experiments.registry import independent_kinds
 from analysis.experiments.sweep import build_sweep
 from flexsuite.argtypes import bounded_int
 from flexsuite.versions import TASKS_VERSION, VERSIONS
@@ -85,9 +86,9 @@ def build_parser() -> argparse.ArgumentParser:
                                   "core, the fastest layout on a laptop: benchmarks/RESULTS.md)")
             sub.add_argument("--retries", type=bounded_int(0), default=runner.DEFAULT_RETRIES,
                              help=f"retries of a failed job (default {runner.DEFAULT_RETRIES})")
-            sub.add_argument("--only", nargs="+", choices=runner.INDEPENDENT_KINDS, default=None, metavar="KIND",
+            sub.add_argument("--only", nargs="+", choices=independent_kinds(), default=None, metavar="KIND",
                              help="run only the jobs of these kinds (of "
-                                  f"{', '.join(runner.INDEPENDENT_KINDS)}: those that need no other job), e.g. "
+                                  f"{', '.join(independent_kinds())}: those that need no other job), e.g. "
                                   "exp3's information jobs alone")
     return parser
 

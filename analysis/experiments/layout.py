@@ -21,21 +21,19 @@ import dataclasses
 import json
 from pathlib import Path
 
-from analysis.experiments import results
+from analysis.experiments import registry, results
+from analysis.experiments.registry import get_kind
 from analysis.experiments.sweep import RunSpec, Sweep
 from flexsuite import atomic
 
 DEFINITION = "definition.json"
-KINDS = ("reference", "train", "robustness", "information")
-RESULT_KINDS = {"reference": "reference", "train": "summary", "robustness": "robustness",
-                "information": "information"}  # a job's kind -> its result file's (`results.KINDS`)
 
 
 @dataclasses.dataclass(frozen=True)
 class Job:
-    """One unit of work. `kind`: one of KINDS; `result`: the file whose existence says it is done; `run`: the
-    training run (train, robustness) or None; `cell`: (domain, task, level) for a reference, (robot, task,
-    level) for an information job."""
+    """One unit of work. `kind`: a registered kind (`analysis.experiments.registry.KINDS`); `result`: the file
+    whose existence says it is done; `run`: the training run (train, robustness) or None; `cell`: (domain,
+    task, level) for a reference, (robot, task, level) for an information job."""
 
     kind: str
     key: str
@@ -48,8 +46,8 @@ class Job:
 
     @property
     def result_kind(self) -> str:
-        """The kind of its result file (`analysis.experiments.results.KINDS`)."""
-        return RESULT_KINDS[self.kind]
+        """The kind of its result file (`analysis.experiments.results.KINDS`), as its kind declares."""
+        return get_kind(self.kind).result_kind
 
     @property
     def done(self) -> bool:
@@ -83,32 +81,10 @@ def information_path(folder: Path, cell: tuple[str, str, int]) -> Path:
 
 
 def jobs(sweep: Sweep, root: Path) -> list[Job]:
-    """Every job of the sweep: references (its own, then the required experiments' in their folders,
-    `Sweep.inherited_references`), training runs, robustness evaluations (the required experiments',
-    `Sweep.inherited`, in their folders, then its own), information analyses, in that order."""
-    folder = sweep.folder(root)
-    out = []
-    own = [(None, cell) for cell in sweep.references]
-    for name, cell in (*own, *sweep.inherited_references):
-        home = folder if name is None else sweep.folder(root, name)
-        key = ("reference-{}-{}-flex{}" if name is None else f"reference-{name}-" + "{}-{}-flex{}").format(*cell)
-        out.append(Job("reference", key, reference_path(home, cell), home / "failures" / f"{key}.json", cell=cell,
-                       owner=name or sweep.experiment.name))
-    for run in sweep.runs:
-        run_dir = sweep.run_dir(root, run)
-        out.append(Job("train", f"train-{run.name}", run_dir / "summary.json",
-                       sweep.folder(root, run.experiment) / "failures" / f"train-{run.name}.json", run=run,
-                       run_dir=run_dir, owner=run.experiment))
-    evaluations = [(sweep.experiment.name, run) for run in sweep.evaluations]
-    for name, run in (*sweep.inherited, *evaluations):
-        key, home = f"robustness-{run.name}", sweep.folder(root, name)
-        out.append(Job("robustness", key, robustness_path(home, run), home / "failures" / f"{key}.json",
-                       run=run, run_dir=sweep.run_dir(root, run), owner=name))
-    for cell in sweep.information:
-        key = f"information-{cell[0]}-flex{cell[2]}"
-        out.append(Job("information", key, information_path(folder, cell), folder / "failures" / f"{key}.json",
-                       cell=cell, owner=sweep.experiment.name))
-    return out
+    """Every job of the sweep, kind after kind (`analysis.experiments.registry.jobs`; the built-in kinds:
+    references, its own then the required experiments'; training runs; robustness evaluations, the required
+    experiments' then its own; information analyses)."""
+    return registry.jobs(sweep, root)
 
 
 def write_json_atomic(path: Path, obj) -> None:
@@ -202,8 +178,8 @@ def status(sweep: Sweep, root: Path) -> dict:
     run by task ("domain/task"), in run order: the run's own `train_time_s` (training, evaluations and
     checkpoints, summed over the sessions it was resumed in); ("damaged") every damaged file it reads, with
     what is wrong (`damaged`: such a job counts as not done), and ("set_aside") those earlier runs moved aside."""
-    counts = {kind: {"done": 0, "failed": 0, "started": 0, "pending": 0} for kind in KINDS}
-    own = {kind: {"done": 0, "total": 0} for kind in KINDS}
+    counts = {kind: {"done": 0, "failed": 0, "started": 0, "pending": 0} for kind in registry.KINDS}
+    own = {kind: {"done": 0, "total": 0} for kind in registry.KINDS}
     failed = []
     times: dict[str, list[float]] = {}
     for job in jobs(sweep, root):

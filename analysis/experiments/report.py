@@ -18,32 +18,45 @@ import dataclasses
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 from analysis.experiments import claims, figures, layout, tables
 from analysis.experiments.claims import Estimate
 from analysis.experiments.progress import RUN_TIME_NOTE, run_time_text
+from analysis.experiments.registry import KINDS
 from analysis.experiments.sweep import Sweep
 from flexsuite import atomic
 
 REPORT = "report.md"
 PERFORMANCE_PNG, ROBUSTNESS_PNG, HEATMAP_PNG, SENSORS_PNG = ("performance.png", "robustness.png",
                                                            "robustness_matrix.png", "sensors.png")
-# The module that adds the "Information (Fig. 4)" section: report_section(sweep, root) -> list[str].
 
-# Per experiment its figures: (file, drawing function, caption).
-FIGURES: dict[str, tuple[tuple[str, Callable, str], ...]] = {
-    "exp1": ((PERFORMANCE_PNG, figures.plot_performance,
-              "Fig. 1 E-H: best mean evaluation return vs flexibility, mean over seeds with one std shaded; the "
-              "zero, random and scripted policies in grey"),),
-    "exp2": ((ROBUSTNESS_PNG, figures.plot_robustness_lines,
-              "Fig. 2: the final policies; solid, each level's policy at its own level (mean, one std shaded); "
-              "dashed, the policy trained at each level at every level (mean over seeds)"),
-             (HEATMAP_PNG, figures.plot_robustness,
-              "mean return of the policy trained at a level (rows) evaluated at each level (columns)")),
-    "exp3": ((SENSORS_PNG, figures.plot_sensors,
-              "Fig. 3: best mean evaluation return vs flexibility per sensor set (mean, one std shaded); top row "
-              "tip-to-goal task inputs, bottom row the goal inputs that hide the bend"),),
-}
+class Figure(NamedTuple):
+    """A figure of an experiment's report: its file (PNG, in the experiment's folder), the function drawing it
+    from the aggregate rows (`analysis.experiments.figures`: rows, path -> Figure) and its caption."""
+
+    file: str
+    draw: Callable[[list[dict], Path], object]
+    caption: str
+
+
+@dataclasses.dataclass(frozen=True)
+class Claim:
+    """A claim of the paper an experiment tests: its title, what its statistic is and how its verdict is
+    reached (said before its numbers), and `verdict`: Results -> (verdict, Markdown lines of its tables)."""
+
+    title: str
+    text: str
+    verdict: Callable[[Results], tuple[str, list[str]]]
+
+
+@dataclasses.dataclass(frozen=True)
+class ExperimentReport:
+    """What an experiment's report shows beside its status and aggregate table: its figures and the claim it
+    tests (`REPORTS`, `register_report`)."""
+
+    figures: tuple[Figure, ...] = ()
+    claim: Claim | None = None
 
 
 def combined_path(root: Path | str, scale: str) -> Path:
@@ -102,13 +115,13 @@ class Results:
 
 
 def results(sweep: Sweep, root: Path) -> Results:
-    """Write the sweep's tables and, when it has results, its figures (`FIGURES`) into its folder; the tables
-    read back with its status."""
+    """Write the sweep's tables and, when it has results, its figures (its `ExperimentReport`'s) into its
+    folder; the tables read back with its status."""
     per_run, aggregate = tables.write_tables(sweep, root)
     res = Results(sweep, sweep.folder(root), tables.read_csv(per_run), tables.read_csv(aggregate),
                   layout.status(sweep, root))
     if res.aggregate:
-        for png, draw, _ in FIGURES.get(sweep.experiment.name, ()):
+        for png, draw, _ in report_of(sweep.experiment.name).figures:
             draw(res.aggregate, res.folder / png)
         if sweep.experiment.flex_range is not None:  # trained across flexibility: beside the fixed-level policies
             from analysis.experiments import randomised
@@ -156,7 +169,7 @@ def experiment_section(res: Results, base: Path) -> list[str]:
              f"Scale: {scale.about}.", "", *_status_lines(res), ""]
     if not res.aggregate:
         return [*lines, _missing(res), ""]
-    for png, _, caption in FIGURES.get(exp.name, ()):
+    for png, _, caption in report_of(exp.name).figures:
         link = Path(os.path.relpath(res.folder / png, base)).as_posix()
         lines += [f"![{png}]({link})", "", f"*{caption}.*", ""]
     if res.extra:
@@ -230,7 +243,7 @@ DIFFERENCE_HEAD = ("task", "difference", "mean [95% CI] (n pairs)")
 
 def claim_learning(res: Results) -> tuple[str, list[str]]:
     """Claim (i) from exp1's rows: its verdict and its tables."""
-    expected = res.sweep.scale.levels_for("exp1")
+    expected = res.sweep.scale.levels_for(res.sweep.experiment.name)
     rows = claims.learning(res.rows, expected)
     slopes = claims.level_slopes(res.rows)
     tasks = list(dict.fromkeys(r["task"] for r in rows))
@@ -260,9 +273,16 @@ def _levels_text(levels: Sequence[int]) -> str:
     return ", ".join(map(str, levels))
 
 
+def _trained_levels(res: Results):
+    """The tasks and levels of the runs an experiment evaluates: its required experiment's (exp2 evaluates
+    exp1's runs), else its own."""
+    exp = res.sweep.experiment
+    return res.sweep.scale.levels_for(exp.requires[0] if exp.requires else exp.name)
+
+
 def claim_robustness(res: Results) -> tuple[str, list[str]]:
     """Claim (ii) from exp2's rows: its verdict and its table."""
-    expected = res.sweep.scale.levels_for("exp1")  # exp2 evaluates exp1's runs
+    expected = _trained_levels(res)
     final = claims.robustness_ratios(res.rows, "final", expected)
     best = claims.robustness_ratios(res.rows, "best", expected)
     body = [[_task(t), final[t]["ratio"].text(2), str(len(final[t]["excluded"])),
@@ -297,21 +317,15 @@ def claim_sensors(res: Results) -> tuple[str, list[str]]:
     return claims.combine_any(row[-1] for row in tip), lines
 
 
-# (claim, experiment, what its statistic is, the function giving its verdict and tables from the Results)
-CLAIMS = (("(i) DDPG learns at every level of flexibility", "exp1", LEARNING_TEXT, claim_learning),
-          ("(ii) the policies are robust to other levels", "exp2", ROBUSTNESS_TEXT, claim_robustness),
-          ("(iii) angles alone do at least as well as with IMUs", "exp3", SENSORS_TEXT, claim_sensors))
-
-
 def claims_section(found: dict[str, Results]) -> list[str]:
     """The claims whose experiments are in `found` (name -> Results): a verdict table, then each claim (an
     experiment with no results: what is missing, inconclusive)."""
     outcomes = []
-    for title, exp, text, fn in CLAIMS:
+    for exp, claim in ((name, rep.claim) for name, rep in REPORTS.items() if rep.claim is not None):
         if exp in found:
             res = found[exp]
-            verdict, body = fn(res) if res.rows else (claims.INCONCLUSIVE, [_missing(res)])
-            outcomes.append((title, exp, verdict, [text, "", *body]))
+            verdict, body = claim.verdict(res) if res.rows else (claims.INCONCLUSIVE, [_missing(res)])
+            outcomes.append((claim.title, exp, verdict, [claim.text, "", *body]))
     if not outcomes:
         return []
     lines = ["## The paper's claims", "", RULE, ""]
@@ -321,14 +335,45 @@ def claims_section(found: dict[str, Results]) -> list[str]:
     return [*lines, ""]
 
 
-def information_section(sweep: Sweep, root: Path) -> list[str]:
-    """The "Information (Fig. 4)" section of an experiment with information jobs (exp3):
-    `analysis.experiments.information.report_section`'s Markdown lines; none for the others."""
-    if not sweep.experiment.information:
-        return []
-    from analysis.experiments import information
+# Per experiment, its figures and its claim, in the order the claims are reported.
+REPORTS: dict[str, ExperimentReport] = {
+    "exp1": ExperimentReport(
+        (Figure(PERFORMANCE_PNG, figures.plot_performance,
+                "Fig. 1 E-H: best mean evaluation return vs flexibility, mean over seeds with one std shaded; the "
+                "zero, random and scripted policies in grey"),),
+        Claim("(i) DDPG learns at every level of flexibility", LEARNING_TEXT, claim_learning)),
+    "exp2": ExperimentReport(
+        (Figure(ROBUSTNESS_PNG, figures.plot_robustness_lines,
+                "Fig. 2: the final policies; solid, each level's policy at its own level (mean, one std shaded); "
+                "dashed, the policy trained at each level at every level (mean over seeds)"),
+         Figure(HEATMAP_PNG, figures.plot_robustness,
+                "mean return of the policy trained at a level (rows) evaluated at each level (columns)")),
+        Claim("(ii) the policies are robust to other levels", ROBUSTNESS_TEXT, claim_robustness)),
+    "exp3": ExperimentReport(
+        (Figure(SENSORS_PNG, figures.plot_sensors,
+                "Fig. 3: best mean evaluation return vs flexibility per sensor set (mean, one std shaded); top row "
+                "tip-to-goal task inputs, bottom row the goal inputs that hide the bend"),),
+        Claim("(iii) angles alone do at least as well as with IMUs", SENSORS_TEXT, claim_sensors)),
+}
 
-    return list(information.report_section(sweep, root))
+
+def register_report(experiment: str, report: ExperimentReport) -> ExperimentReport:
+    """Give `experiment` (a name of `analysis.experiments.definitions.EXPERIMENTS`) its figures and claim in
+    the reports; `report`."""
+    REPORTS[experiment] = report
+    return report
+
+
+def report_of(experiment: str) -> ExperimentReport:
+    """The figures and claim of `experiment`'s report (none for an experiment without one, e.g. exp4, whose
+    figure `analysis.experiments.randomised` draws)."""
+    return REPORTS.get(experiment, ExperimentReport())
+
+
+def kind_sections(sweep: Sweep, root: Path) -> list[str]:
+    """What the sweep's kinds of job add to its report (`analysis.experiments.registry.JobKind.section`: exp3's
+    "Information (Fig. 4)"), in the registry's order."""
+    return [line for kind in KINDS.values() if kind.section is not None for line in kind.section(sweep, root)]
 
 
 def report_text(found: Sequence[Results], root: Path, base: Path, title: str) -> str:
@@ -338,7 +383,7 @@ def report_text(found: Sequence[Results], root: Path, base: Path, title: str) ->
         lines += experiment_section(res, base)
     lines += claims_section({res.sweep.experiment.name: res for res in found})
     for res in found:
-        lines += information_section(res.sweep, root)
+        lines += kind_sections(res.sweep, root)
     return "\n".join(lines).rstrip("\n") + "\n"
 
 

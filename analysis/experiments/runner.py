@@ -12,6 +12,9 @@ information analysis).
 * **Workers.** Each task declares ``num_cpus=cpus_per_run`` (default 1); the workers' environment
   (`worker_env`) keeps XLA, OpenMP, MKL and OpenBLAS to that many threads each, so tasks on the cores Ray
   hands out do not oversubscribe them (``benchmarks/sweep_throughput.py`` compares one CPU per run with two).
+* **Kinds.** Every job is one Ray task, `run_job`, which runs it through its kind
+  (a registered `JobKind`'s `run`, `analysis.experiments.registry`); a kind that needs its training run gets that
+  run's task as an argument, so Ray starts it after. The runner names no kind.
 * **Failures.** A task that raises, or whose worker dies, is retried `retries` times (``max_retries``,
   ``retry_exceptions=True``); then its error is written to ``failures/<job key>.json`` and the sweep goes on.
   A robustness evaluation whose training run failed fails with it. A job that later succeeds loses its
@@ -41,9 +44,9 @@ from pathlib import Path
 from typing import TextIO
 
 from analysis.experiments import layout, sessions, work
-from analysis.experiments.definitions import INFORMATION_SEED, REFERENCE_SEED, ROBUSTNESS_SEED
 from analysis.experiments.layout import Job
 from analysis.experiments.progress import Progress
+from analysis.experiments.registry import JobKind, get_kind, independent_kinds
 from analysis.experiments.sweep import Sweep
 
 
@@ -130,7 +133,7 @@ def check_cpus_per_run(ray, cpus_per_run: int, address: str | None) -> None:
                          "could start; give --cpus-per-run at most that")
 
 
-# ---- the tasks: thin wrappers of analysis.experiments.work, timed, with the test-only failure hook ------------
+# ---- the task: one job of any kind (`analysis.experiments.registry`), timed -------------------------------------
 
 class JobError(RuntimeError):
     """A job's error as one line (`error_text`) and the seconds its attempt ran: Ray retries it."""
@@ -153,36 +156,20 @@ def where_am_i() -> dict:
             "pid": os.getpid()}
 
 
-def _timed(key, fail, attempts_log, fn, *args) -> dict:
-    """Run one job: {"ok", "seconds", "error" (when not ok), where_am_i()}. A run directory still locked after
-    the lock wait (`work.RunLocked`) is returned as failed, not raised: Ray would retry it, and each retry would
-    wait the whole minute again. Any other exception is raised as a JobError (retried)."""
+def run_job(kind: JobKind, job: Job, sweep: Sweep, after: object = None) -> dict:
+    """Run one job through its kind: {"ok", "seconds", "error" (when not ok), where_am_i()}. A run directory
+    still locked after the lock wait (`work.RunLocked`) is returned as failed, not raised: Ray would retry it,
+    and each retry would wait the whole minute again. Any other exception is raised as a JobError (retried).
+    `after`: the result of the job this one waits for (its training run's; Ray resolves it first)."""
     start = time.monotonic()
     try:
-        work.inject(key, fail, attempts_log)
-        fn(*args)
+        kind.run(job, sweep)
     except work.RunLocked as e:
         return {"ok": False, "error": error_text(e), "seconds": time.monotonic() - start, "attempts": 1,
                 **where_am_i()}
     except Exception as e:
         raise JobError(error_text(e), time.monotonic() - start) from None
     return {"ok": True, "seconds": time.monotonic() - start, **where_am_i()}
-
-
-def _train_task(key, cfg, run_dir, fail, attempts_log):
-    return _timed(key, fail, attempts_log, work.train, cfg, run_dir)
-
-
-def _robustness_task(trained, key, run_dir, levels, episodes, seed, out, fail, attempts_log):
-    return _timed(key, fail, attempts_log, work.robustness, run_dir, levels, episodes, seed, out)
-
-
-def _reference_task(key, cell, episodes, seed, out, fail, attempts_log, version):
-    return _timed(key, fail, attempts_log, work.references, *cell, episodes, seed, out, version)
-
-
-def _information_task(key, cell, size, seed, out, fail, attempts_log):
-    return _timed(key, fail, attempts_log, work.information, *cell, size, seed, out)
 
 
 def error_text(error: BaseException) -> str:
@@ -201,24 +188,18 @@ def attempt_seconds(error: BaseException) -> float | None:
     return cause.seconds if isinstance(cause, JobError) else None
 
 
-# The job kinds a sweep may run alone (`run_sweep(kinds=...)`): a robustness job needs its training run.
-INDEPENDENT_KINDS = ("reference", "train", "information")
-
-
 def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cpus: int | None = None,
-              retries: int = DEFAULT_RETRIES, stream: TextIO | None = None, fail: tuple[str, ...] = (),
-              attempts_log: str | None = None, cpus_per_run: int = 1, kinds: tuple[str, ...] | None = None) -> dict:
+              retries: int = DEFAULT_RETRIES, stream: TextIO | None = None, cpus_per_run: int = 1,
+              kinds: tuple[str, ...] | None = None) -> dict:
     """Run every job of `sweep` not yet done (module docstring), printing progress on `stream` (stderr).
     Each job declares `cpus_per_run` CPUs and its worker runs that many threads. `kinds`: only the jobs of
-    these kinds (`INDEPENDENT_KINDS`: jobs that need no other job's result; None: every job).
-
-    `fail` / `attempts_log` are a test hook: the jobs whose keys are in `fail` raise on every attempt, each
-    attempt appending its key to the file `attempts_log`. Returns {"done", "failed", "total", "failures":
-    {key: error}}."""
+    these kinds (`analysis.experiments.registry.independent_kinds`: jobs that need no other job's result; None:
+    every job). Returns {"done", "failed", "total", "failures": {key: error}}."""
     root = Path(root)
     jobs = layout.jobs(sweep, root)
-    if kinds is not None and not set(kinds) <= set(INDEPENDENT_KINDS):
-        raise SweepError(f"only jobs that need no other job's result can run alone: {', '.join(INDEPENDENT_KINDS)}; "
+    independent = independent_kinds()
+    if kinds is not None and not set(kinds) <= set(independent):
+        raise SweepError(f"only jobs that need no other job's result can run alone: {', '.join(independent)}; "
                          f"got {', '.join(kinds)}")
     todo = [job for job in jobs if not job.done and (kinds is None or job.kind in kinds)]
     label = f"{sweep.experiment.name} {sweep.scale.name}-{sweep.version}"
@@ -237,7 +218,7 @@ def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cp
             progress.slots = max(1, int(ray.cluster_resources().get("CPU", 1) // cpus_per_run))
             _set_aside(sweep, root, progress)
             layout.prepare_folders(sweep, root)
-            _run(ray, sweep, todo, progress, failures, retries, tuple(fail), attempts_log, cpus_per_run)
+            _run(ray, sweep, todo, progress, failures, retries, cpus_per_run)
         finally:
             ray.shutdown()
             watchdog.close()
@@ -256,29 +237,19 @@ def _set_aside(sweep: Sweep, root: Path, progress: Progress) -> None:
               file=progress.stream, flush=True)
 
 
-def _run(ray, sweep: Sweep, todo: list[Job], progress: Progress, failures: dict, retries: int, fail: tuple,
-         attempts_log: str | None, cpus_per_run: int = 1) -> None:
-    def remote(fn):
-        return ray.remote(num_cpus=cpus_per_run, max_retries=retries, retry_exceptions=True)(fn)
-
-    train_task, robustness_task, reference_task = map(remote, (_train_task, _robustness_task, _reference_task))
-    information_task = remote(_information_task)
-    scale = sweep.scale
+def _run(ray, sweep: Sweep, todo: list[Job], progress: Progress, failures: dict, retries: int,
+         cpus_per_run: int = 1) -> None:
+    task = ray.remote(num_cpus=cpus_per_run, max_retries=retries, retry_exceptions=True)(run_job)
+    shared = ray.put(sweep)  # once, not with every job
     pending, trained = {}, {}
     for job in todo:
-        if job.kind == "reference":
-            ref = reference_task.remote(job.key, job.cell, scale.reference_episodes, REFERENCE_SEED,
-                                        str(job.result), fail, attempts_log, scale.tasks_version)
-        elif job.kind == "information":
-            ref = information_task.remote(job.key, job.cell, scale.information, INFORMATION_SEED, str(job.result),
-                                          fail, attempts_log)
-        elif job.kind == "train":
-            ref = train_task.remote(job.key, job.run.cfg, str(job.run_dir), fail, attempts_log)
+        kind = get_kind(job.kind)
+        # a job after its training run gets that run's ObjectRef as an argument: Ray waits for it
+        after = trained.get(job.run) if kind.after_training else None
+        # named per kind, so a worker's process title says what it runs (ray::_train_task)
+        ref = task.options(name=f"_{kind.name}_task").remote(kind, job, shared, after)
+        if job.run is not None and not kind.after_training:  # a training run
             trained[job.run] = ref
-        else:  # robustness: after its training run (an ObjectRef argument: Ray waits for it)
-            ref = robustness_task.remote(trained.get(job.run), job.key, str(job.run_dir), sweep.eval_levels,
-                                         scale.robustness_episodes, ROBUSTNESS_SEED, str(job.result), fail,
-                                         attempts_log)
         pending[ref] = job
     progress.running = len(pending)
     progress.show("started")
@@ -289,7 +260,7 @@ def _run(ray, sweep: Sweep, todo: list[Job], progress: Progress, failures: dict,
             try:
                 outcome = ray.get(ref)
             except Exception as e:  # any task error is reported; the sweep goes on
-                upstream = f"train-{job.run.name}" if job.kind == "robustness" else None
+                upstream = f"train-{job.run.name}" if get_kind(job.kind).after_training else None
                 prefix = "its training run failed: " if upstream in failures else ""
                 outcome = {"ok": False, "error": prefix + error_text(e), "seconds": attempt_seconds(e),
                            "attempts": retries + 1}

@@ -18,7 +18,6 @@ from agents.trainer import Trainer
 from analysis.experiments import results
 from analysis.experiments.definitions import InformationSize
 from analysis.experiments.layout import write_json_atomic
-from flexsuite import atomic
 from flexsuite.baselines import reference_scores
 from flexsuite.versions import TASKS_VERSION
 
@@ -31,20 +30,6 @@ CHECKPOINTS = {"best": "best", "final": "latest"}  # a robustness row's policy -
 
 class RunLocked(rundir.RunDirError):
     """A run directory still locked by another trainer after `LOCK_WAIT_S`: the job fails without a retry."""
-
-
-class InjectedFailure(RuntimeError):
-    """Raised by a job the caller asked to fail (tests of the retry and failure reporting)."""
-
-
-def inject(key: str, fail: tuple[str, ...], attempts_log: str | None) -> None:
-    """Raise InjectedFailure if `key` is in `fail`, first appending `key` to `attempts_log` (one line per
-    attempt, so a test counts the retries)."""
-    if key in fail:
-        if attempts_log:
-            with atomic.open_append(attempts_log) as f:
-                f.write((key + "\n").encode())
-        raise InjectedFailure(f"injected failure of {key}")
 
 
 def train(cfg: Config, run_dir: Path | str) -> dict:

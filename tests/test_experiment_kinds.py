@@ -1,0 +1,83 @@
+"""Kinds of job as registered plug-ins (`analysis.experiments.registry`): a kind of one's own is listed, counted,
+run, reported and refused like the built-in ones, and the runner and the report name none of them."""
+
+from __future__ import annotations
+
+import pytest
+
+from analysis.experiments import kinds, layout, registry, report, runner, work
+from analysis.experiments.layout import Job
+from analysis.experiments.sweep import build_sweep
+
+
+def _note_kind(calls: list) -> registry.JobKind:
+    """A kind with one job per sweep, writing a JSON file (a "reference"-shaped result so `results` reads it),
+    and a report section naming its jobs."""
+
+    def jobs(sweep, root):
+        folder = sweep.folder(root)
+        return [Job("note", "note-only", folder / "notes" / "only.json", folder / "failures" / "note-only.json",
+                    owner=sweep.experiment.name)]
+
+    def run(job, sweep):
+        calls.append(job.key)
+        layout.write_json_atomic(job.result, {"scores": {"zero": {"return": 0.0}, "random": {"return": 1.0}}})
+
+    def section(sweep, root):
+        done = [job.key for job in jobs(sweep, root) if job.done]
+        return ["## Notes", "", f"done: {', '.join(done) or 'none'}"]
+
+    return registry.JobKind("note", "reference", jobs, run, section=section)
+
+
+def test_a_registered_kind_is_listed_counted_run_and_reported_then_gone(tmp_path):
+    calls: list[str] = []
+    sweep = build_sweep("exp1", "ci")
+    builtin = [job.key for job in layout.jobs(sweep, tmp_path)]
+    with registry.registered(_note_kind(calls)) as note:
+        jobs = layout.jobs(sweep, tmp_path)
+        assert [job.key for job in jobs] == [*builtin, "note-only"]  # after the built-in kinds
+        assert "note" in registry.independent_kinds()
+        assert layout.status(sweep, tmp_path)["counts"]["note"] == {"done": 0, "failed": 0, "started": 0,
+                                                                   "pending": 1}
+        outcome = runner.run_job(note, jobs[-1], sweep)
+        assert outcome["ok"] and calls == ["note-only"] and jobs[-1].done
+        assert layout.status(sweep, tmp_path)["counts"]["note"]["done"] == 1
+        text = report.write_report(sweep, tmp_path).read_text()
+        assert "## Notes\n\ndone: note-only" in text
+    assert "note" not in registry.KINDS and [job.key for job in layout.jobs(sweep, tmp_path)] == builtin
+    assert "## Notes" not in report.write_report(sweep, tmp_path).read_text()
+
+
+def test_a_job_that_raises_is_a_job_error_and_a_locked_run_a_failure_not_retried(tmp_path):
+    sweep = build_sweep("exp1", "ci")
+    job = kinds.train_jobs(sweep, tmp_path)[0]
+
+    def raising(error):
+        def run(job, sweep):
+            raise error
+        return registry.JobKind("train", "summary", kinds.train_jobs, run)
+
+    with pytest.raises(runner.JobError, match=r"^ValueError: bad input$") as e:
+        runner.run_job(raising(ValueError("bad\n  input")), job, sweep)
+    assert e.value.seconds >= 0
+    outcome = runner.run_job(raising(work.RunLocked("in use")), job, sweep)
+    assert (outcome["ok"], outcome["error"], outcome["attempts"]) == (False, "RunLocked: in use", 1)
+
+
+def test_a_kind_that_needs_its_training_run_cannot_run_alone_and_an_unknown_kind_names_the_registered():
+    assert registry.independent_kinds() == ("reference", "train", "information")
+    with pytest.raises(ValueError, match="unknown kind of job 'bogus'; registered: reference, train, robustness, "
+                                         "information"):
+        registry.get_kind("bogus")
+
+
+def test_the_built_in_kinds_keep_the_job_order_and_the_result_kinds(tmp_path):
+    sweep = build_sweep("exp3", "ci")
+    jobs = layout.jobs(sweep, tmp_path)
+    order = [job.kind for job in jobs]
+    assert order == sorted(order, key=["reference", "train", "robustness", "information"].index)
+    assert {job.kind: job.result_kind for job in jobs} == {"reference": "reference", "train": "summary",
+                                                          "information": "information"}
+    assert [j.key for j in jobs if j.kind == "information"] == ["information-flex_reacher-flex0",
+                                                                 "information-flex_reacher-flex8"]
