@@ -17,10 +17,10 @@ the bound with intervals on the left axis, the raw paper-style numbers on the ri
 
 Rollouts are collected once per (robot, level) with ``sensors="both"``: sensors do not change the physics,
 so each sensor set's observation is the subset of keys its own environment declares. They come from one
-`flexsuite.batched.BatchedEnv` of ``--envs`` simulations (`analysis.batched_rollouts`; level L's simulation i
-is seeded ``seed + L * envs + i``, so no two simulations of a run share a stream) or, with ``--collector
-dm_env``, from one environment seeded ``seed + L`` (`analysis.rollouts.collect_random_policy`); with one
-simulation both give the same samples. ``--collect-only`` writes them as ``rollouts_<robot>_flex<L>.npz``
+`flexsuite.batched.BatchedEnv` of ``--envs`` simulations (`analysis.rollouts.collect_random_policy`; level L's
+simulation i is seeded ``seed + L * envs + i``, so no two simulations of a run share a stream) or, with
+``--collector dm_env``, from one simulation seeded ``seed + L``: the episodes of one environment seeded so.
+``--collect-only`` writes them as ``rollouts_<robot>_flex<L>.npz``
 (`analysis.rollouts_io`) and stops; ``--rollouts FILE...`` analyses such files instead of collecting. Columns that are
 constant (to 1e-9 of their magnitude, e.g. the height of a planar arm's tip) or declared constant by their
 entity (the arm's vertical acceleration, its gyro about the horizontal axes) are dropped and listed.
@@ -133,7 +133,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=seed(MAX_SEED - VALID_LEVELS[-1], "level L's rollouts use seed + L"),
                    default=d["seed"], help="level L's simulation i uses seed + L * envs + i (dm_env: seed + L)")
     p.add_argument("--collector", choices=COLLECTORS, default=d["collector"],
-                   help="batched: one BatchedEnv of --envs simulations; dm_env: one environment")
+                   help="batched: one BatchedEnv of --envs simulations; dm_env: one simulation (one environment's "
+                        "episodes)")
     p.add_argument("--envs", type=bounded_int(1), default=d["envs"],
                    help="simulations of the batched collector (fewer where the samples need fewer episodes)")
     p.add_argument("--threads", type=bounded_int(0, why="0: all CPUs"), default=d["threads"],

@@ -21,7 +21,7 @@ from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 
-from analysis import batched_rollouts, rollouts, rollouts_io
+from analysis import rollouts, rollouts_io
 from analysis.mi.api import mutual_information
 from analysis.mi.consistency import nesting_status
 from analysis.mi.spec import MISpec, Plan, plan
@@ -46,12 +46,11 @@ def thin(step: np.ndarray, max_samples: int) -> np.ndarray:
 
 
 def collect(spec: MISpec, robot: str, task: str, level: int) -> rollouts.Rollouts:
-    """The rollouts of one (robot, level), sensors "both", with the spec's collector and seeds."""
-    common = dict(max_samples=spec.samples, seed=spec.level_seed(level), progress=spec.progress)
-    if spec.collector == "dm_env":
-        return rollouts.collect_random_policy(robot, task, level, "both", **common)
-    return batched_rollouts.collect_random_policy_batched(robot, task, level, "both", n_envs=spec.n_envs(),
-                                                          threads=spec.threads, **common)
+    """The rollouts of one (robot, level), sensors "both", with the spec's seeds and simulations
+    (`analysis.rollouts.collect_random_policy`)."""
+    return rollouts.collect_random_policy(robot, task, level, "both", max_samples=spec.samples,
+                                          seed=spec.level_seed(level), n_envs=spec.n_envs(), threads=spec.threads,
+                                          progress=spec.progress)
 
 
 def datasets(checked: Plan, log: Log = _quiet) -> Iterator[tuple[str, str, int, rollouts.Rollouts]]:
@@ -72,7 +71,7 @@ def datasets(checked: Plan, log: Log = _quiet) -> Iterator[tuple[str, str, int, 
             t0 = time.perf_counter()
             data = collect(spec, robot, task, level)
             log(f"{robot}/{task} flex={level}: {len(data)} samples, {data.meta['episodes']} episodes "
-                f"({data.meta['collector']}, {data.meta['n_envs']} simulations) in {time.perf_counter() - t0:.0f} s")
+                f"({data.meta['n_envs']} simulations) in {time.perf_counter() - t0:.0f} s")
             yield robot, task, level, data
 
 

@@ -20,8 +20,8 @@ import dataclasses
 import os
 from collections.abc import Callable, Sequence
 
-from analysis.batched_rollouts import DEFAULT_ENVS, default_envs
 from analysis.mi.decoder import DECODERS
+from analysis.rollouts import DEFAULT_ENVS, default_envs
 from flexsuite.levels import VALID_LEVELS
 from flexsuite.seeding import MAX_SEED
 from flexsuite.sensors import SENSOR_SETS
@@ -33,8 +33,9 @@ ESTIMATORS = ("ash", "ksg", "decoder")  # the binned estimate, the k-NN estimate
 OBSERVATIONS = ("all", "sensors")  # the agent's whole observation (the paper), or the sensor set's keys only
 # Upper bound of samples. Collecting the rollouts peaks at about 4.8 kB per sample for the ant (74 float64
 # columns kept as per-step arrays, then stacked; tracemalloc, 2000 samples, sensors "both") and 2.3 kB for the
-# reacher, so 10^6 samples need about 5 GB; the paper's analysis uses 2 x 10^5. (That is the dm_env collector;
-# the batched one preallocates one float64 per column and sample and copies one array at a time to order them.)
+# reacher, so 10^6 samples need about 5 GB; the paper's analysis uses 2 x 10^5. (That was measured on the former
+# per-step collector; the collector preallocates one float64 per column and sample and copies one array at a
+# time to order them, which needs less.)
 MAX_SAMPLES = 1_000_000
 PEAK_BYTES_PER_SAMPLE = 4_800
 DEFAULT_SAMPLES = 200_000
@@ -117,7 +118,8 @@ class MISpec:
       seed: level L's simulation i is seeded ``seed + L * envs + i`` (dm_env collector: ``seed + L``); the
         estimators' resampling is seeded `seed`.
       collector: "batched" (one `flexsuite.batched.BatchedEnv` of `envs` simulations, fewer where the samples
-        need fewer episodes, `threads` MuJoCo threads; 0: all CPUs) or "dm_env" (one environment).
+        need fewer episodes, `threads` MuJoCo threads; 0: all CPUs) or "dm_env" (one simulation: one
+        environment's episodes).
       rollouts: rollouts files (`analysis.rollouts_io`, sensors "both") analysed instead of collecting; they
         give the robots, task and levels.
       progress: progress bars while collecting.
@@ -183,13 +185,16 @@ class MISpec:
             raise SpecError("task", f"must be a task name, got {self.task!r}")
 
     def n_envs(self) -> int:
-        """Simulations of the batched collector: `envs`, or fewer where `samples` needs fewer episodes."""
+        """Simulations per level: one with the dm_env collector; else `envs`, or fewer where `samples` needs
+        fewer episodes."""
+        if self.collector == "dm_env":
+            return 1
         return default_envs(None, self.samples, most=self.envs)
 
     def level_seed(self, level: int) -> int:
-        """The first seed of level `level`'s rollouts: ``seed + level * envs`` (batched; simulation i adds i)
-        or ``seed + level`` (dm_env, one environment)."""
-        return self.seed + level * (self.n_envs() if self.collector == "batched" else 1)
+        """The first seed of level `level`'s rollouts: ``seed + level * envs`` (simulation i adds i; with one
+        simulation, dm_env, ``seed + level``)."""
+        return self.seed + level * self.n_envs()
 
     def knn_estimator(self, target: str) -> str:
         """The k-nearest-neighbour estimator of `target`: KSG, or `reward_ksg` for the reward."""
@@ -314,8 +319,7 @@ def plan(spec: MISpec, analysing: bool = True, say: Naming = FIELDS) -> Plan:
             raise SpecError("samples", f"{spec.samples} samples may be a single episode ({EPISODE_STEPS} "
                             f"steps), but {' '.join(resampled)} need at least 2 episodes: give "
                             f"{say.setting('samples', EPISODE_STEPS + 1)} or more, or {no_resampling}")
-        batched = spec.collector == "batched"
-        top = spec.level_seed(max(levels)) + (spec.n_envs() - 1 if batched else 0)
+        top = spec.level_seed(max(levels)) + spec.n_envs() - 1
         if top > MAX_SEED:
             raise SpecError("seed", f"level {max(levels)}'s last simulation would use seed {top} (seed + L * "
                             f"envs + i with {say.setting('envs', spec.n_envs())}), beyond {MAX_SEED}; give "
