@@ -15,7 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from agents.config import PRESETS, SUITES, Config, field_kinds
-from flexsuite.levels import parse_levels
+from flexsuite import argtypes
 from flexsuite.seeding import MAX_SEED
 
 EXIT_ERROR = 2
@@ -174,10 +174,7 @@ def levels_arg(text: str) -> tuple[int, ...] | None:
     dm_control task, which has no level)."""
     if text.strip().lower() == "none":
         return None
-    try:
-        return parse_levels(text.replace(",", " ").split())
-    except ValueError as e:
-        raise argparse.ArgumentTypeError(str(e)) from None
+    return argtypes.levels(text)
 
 
 def add_config_flags(parser: argparse.ArgumentParser, types: dict[str, tuple[Callable, str]] | None = None) -> None:
