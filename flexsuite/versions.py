@@ -47,6 +47,10 @@ class ArmDesign:
       damping_ratio: the spring's damping ratio at every level.
       stop: radians; the pseudo-joint's soft joint limit (the link cannot bend further).
       stop_timeconst: seconds; the stop's ``solreflimit`` time constant (critically damped).
+      stop_margin: radians; the stop's constraint engages this far inside `stop` (MuJoCo's joint ``margin``),
+        so that the soft constraint's give ends at `stop`: with no margin, resonant bang-bang (the worst
+        open-loop input) pushed the link 0.05-0.06 rad past a 1.7 rad stop; with 0.1 rad its worst peak is
+        1.65-1.66 rad (`flexsuite.dynamics.worst_bang_bang`, levels 1 and 8).
     """
 
     motor_gear: float
@@ -55,6 +59,7 @@ class ArmDesign:
     damping_ratio: float
     stop: float
     stop_timeconst: float
+    stop_margin: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -103,7 +108,7 @@ DESIGNS: dict[int, TaskDesign] = {
         # The periods: the rigid-tuned PD keeps 96, 92, 87, 83, 79, 75, 70 and 66% of its level-0 margin over
         # random on `stay` (docs/tasks.md, `flexsuite.control_effects.equal_share_periods`).
         arm=ArmDesign(motor_gear=0.02, base_armature=5e-4, periods=(0.5, 0.59, 0.66, 0.73, 0.79, 0.84, 0.875, 0.92),
-                      damping_ratio=0.02, stop=1.7, stop_timeconst=0.01),
+                      damping_ratio=0.02, stop=1.7, stop_timeconst=0.01, stop_margin=0.1),
         # Success: 80% of the mean distance of the level's best scripted throw, the best return among the
         # scripted references of `flexsuite.baselines` (100 episodes of seed 0, docs/baselines.md): the aimed throw
         # (0.953, -, -, 0.711, 0.786, 0.789, 0.769, 0.757, 0.780 m), at level 1 the open-loop schedule (0.827 m), at

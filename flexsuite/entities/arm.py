@@ -168,6 +168,7 @@ class FlexArm(composer.Entity):
             self._pseudo_joint = distal.add(
                 "joint", name="pseudo", type="hinge", axis=(0, 0, 1), springdamper=level.springdamper(),
                 limited=True, range=(-design.stop, design.stop), solreflimit=(design.stop_timeconst, 1.0),
+                margin=design.stop_margin,
             )
         distal.add("geom", name="distal", type="capsule", fromto=(0, 0, 0, HALF_LENGTH, 0, 0),
                    size=(LINK_RADIUS,), rgba=SEGMENT_COLOURS[1], **collision)
