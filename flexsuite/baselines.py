@@ -26,12 +26,13 @@ The scripted controllers (all **ours**), per tasks version (`flexsuite.versions`
 * ``open_loop_throw`` (throw): a bang-bang schedule, ``+1`` for ``m`` steps (a back-swing towards the puck),
   then ``-1`` (the long way round, clockwise) for ``n`` steps, then 0, with ``(m, n)`` the best mean return
   of `THROW_SEARCH` on `SEARCH_EPISODES` episodes of another seed (`best_throw_schedule`).
-* ``aimed_throw`` (throw; version 2): the best scripted throw, with feedback. ``+1`` (a back-swing towards
-  the puck) while the angle left to ``margin`` radians short of the puck exceeds the stopping distance
-  ``v^2 / (2 a) + v dt`` (``v`` the base velocity, ``a`` the rigid arm's acceleration at full torque, ``dt``
-  one control step), then ``-1`` (braking, then the run-up the long way round) until ``follow`` control steps
-  after the puck first moves, then 0; ``(margin, follow)`` per level from `AIMED_THROWS` (found by
-  `best_aimed_throw` over `AIMED_SEARCH`). It reads the base angle and velocity and the puck's position.
+* ``aimed_throw`` (throw; version 2): the best scripted throw, with feedback. ``+swing`` (a back-swing
+  counter-clockwise towards the puck at a share of full torque) while the angle left to ``margin`` radians
+  short of the puck (counter-clockwise) exceeds the stopping distance ``v^2 / (2 a) + v dt`` (``v`` the base
+  velocity, ``a`` the rigid arm's acceleration at full torque, ``dt`` one control step), then ``-1``
+  (braking, then the run-up the long way round) until ``follow`` control steps after the puck first moves,
+  then 0; ``(margin, follow, swing)`` per level from `AIMED_THROWS` (found by `best_aimed_throw` over
+  `AIMED_SEARCH`). It reads the base angle and velocity and the puck's position.
 * ``aimed_throw_level0`` (throw; version 2): the aimed throw with level 0's parameters at every level.
 * ``push_plus``, ``push_minus`` (throw; version 2): the constant actions +1 and -1 for the whole episode.
 * ``single_switch`` (throw; version 2): ``s`` (+1 or -1) for ``m`` steps, then ``-s`` to the end, with the
@@ -74,19 +75,21 @@ TUNE_EPISODES = {1: 5, 2: 20}  # per tasks version
 THROW_SEARCH = {"back_swing": (0, 4, 8, 12), "swing": tuple(range(30, 201, 10))}  # control steps
 SEARCH_EPISODES = 2
 SEARCH_SEED_OFFSET = 1000  # the schedule search plays episodes of seed + this, not the scored ones
-# The aimed throw's search (version 2): margin (radians short of the puck where the back-swing stops) and
-# follow (control steps of full torque after the puck first moves).
-AIMED_SEARCH = {"margin": (0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.2), "follow": (0, 5, 200)}
-SWITCH_SEARCH = {"steps": tuple(range(4, 41, 4)), "first": (1.0, -1.0)}
-THROW_SEARCH_EPISODES = 8  # the aimed throw and the single switch (the puck's angle is drawn per episode)
+# The aimed throw's search (version 2): margin (radians short of the puck where the back-swing stops), follow
+# (control steps of full torque after the puck first moves: 6, 0.12 s; holding on to the episode's end never won
+# at any level in a first search) and swing (the back-swing's share of full torque).
+AIMED_SEARCH = {"margin": (0.1, 0.3, 0.5, 0.7, 0.9, 1.2, 1.5, 1.8, 2.1), "follow": (6,),
+                "swing": (1.0, 0.5, 0.25, 0.125)}
+SWITCH_SEARCH = {"steps": tuple(range(10, 41, 2)), "first": (1.0, -1.0)}
+THROW_SEARCH_EPISODES = 6  # the aimed throw and the single switch (the puck's angle is drawn per episode)
 # Per level (version 2), found by `best_aimed_throw` and `best_single_switch` (`flexsuite-baselines --tune`).
-AIMED_THROWS: Mapping[int, Mapping[int, tuple[float, int]]] = {
-    2: {0: (0.3, 5), 1: (0.6, 0), 2: (1.2, 0), 3: (1.2, 0), 4: (1.0, 0), 5: (1.0, 0), 6: (1.0, 0), 7: (0.6, 0),
-        8: (0.6, 0)},
+AIMED_THROWS: Mapping[int, Mapping[int, tuple[float, int, float]]] = {
+    2: {0: (0.3, 6, 0.125), 1: (0.3, 6, 0.125), 2: (0.3, 6, 0.125), 3: (2.1, 6, 0.125), 4: (1.8, 6, 0.125),
+        5: (1.5, 6, 0.125), 6: (1.5, 6, 0.125), 7: (1.5, 6, 0.125), 8: (1.5, 6, 0.125)},
 }
 SINGLE_SWITCHES: Mapping[int, Mapping[int, tuple[int, float]]] = {
-    2: {0: (12, 1.0), 1: (12, 1.0), 2: (16, 1.0), 3: (4, 1.0), 4: (4, 1.0), 5: (24, -1.0), 6: (24, -1.0),
-        7: (8, 1.0), 8: (8, 1.0)},
+    2: {0: (22, 1.0), 1: (20, 1.0), 2: (16, 1.0), 3: (18, -1.0), 4: (22, -1.0), 5: (10, -1.0), 6: (10, 1.0),
+        7: (30, 1.0), 8: (26, -1.0)},
 }
 MOVED = 0.002  # metres: the puck has been struck once it moved this far
 
@@ -231,8 +234,9 @@ def rigid_acceleration(env) -> float:
     return float(arm.design.motor_gear / inertia[np.ix_(dofs, dofs)].sum())
 
 
-def aimed_throw(env, margin: float, follow: int) -> Policy:
-    """The aimed throw (the module docstring) with `margin` radians and `follow` control steps."""
+def aimed_throw(env, margin: float, follow: int, swing: float = 1.0) -> Policy:
+    """The aimed throw (the module docstring) with `margin` radians, `follow` control steps and a back-swing
+    at `swing` (0 < swing <= 1) of full torque."""
     task = env.task
     state = {"phase": 0, "since_hit": None, "acceleration": None}
     dt = env.control_timestep()
@@ -249,10 +253,10 @@ def aimed_throw(env, margin: float, follow: int) -> Policy:
         if state["phase"] == 0:
             puck = task.puck_start(physics) - arm.base_position(physics)
             angle, velocity = arm.base_angle(physics), float(physics.bind(arm.base_joint).qvel[0])
-            left = wrap_angle(math.atan2(puck[1], puck[0]) - angle) - margin
+            left = (math.atan2(puck[1], puck[0]) - angle) % (2 * math.pi) - margin  # counter-clockwise
             speed = max(velocity, 0.0)
             if left > speed**2 / (2 * state["acceleration"]) + speed * dt:
-                return np.array([1.0])
+                return np.array([swing])
             state["phase"] = 1
         return np.array([-1.0])
 
@@ -260,9 +264,10 @@ def aimed_throw(env, margin: float, follow: int) -> Policy:
 
 
 def best_aimed_throw(level: int, seed: int = 0, episodes: int = THROW_SEARCH_EPISODES,
-                     version: int = TASKS_VERSION) -> tuple[float, int]:
-    """The (margin, follow) of `AIMED_SEARCH` with the best mean throw return (`aimed_throw`)."""
-    return _best(level, seed, episodes, version, itertools.product(AIMED_SEARCH["margin"], AIMED_SEARCH["follow"]),
+                     version: int = TASKS_VERSION) -> tuple[float, int, float]:
+    """The (margin, follow, swing) of `AIMED_SEARCH` with the best mean throw return (`aimed_throw`)."""
+    return _best(level, seed, episodes, version,
+                 itertools.product(AIMED_SEARCH["margin"], AIMED_SEARCH["follow"], AIMED_SEARCH["swing"]),
                  lambda env, c: aimed_throw(env, *c))
 
 

@@ -131,15 +131,18 @@ def thrower_effects(levels: Sequence[int] = VALID_LEVELS, episodes: int = 100, s
     """Per level: each of `THROWER_POLICIES`' `policy_effects`, ``over_fixed`` (the aimed throw's return over
     the best of the constants and the single switch) and ``replay_keeps`` (level 0's aimed throw's return
     over the level's own)."""
-    rows = []
-    for level in levels:
-        m = {name: policy_effects("flex_thrower", "throw", level, name, episodes, seed, version)
-             for name in THROWER_POLICIES}
-        fixed = max((m[name]["return"] for name in ("single_switch", "push_minus", "push_plus")),
-                    key=lambda e: e.mean)
-        rows.append({"level": level, **m, "over_fixed": ratio(m["aimed_throw"]["return"], fixed),
-                     "replay_keeps": ratio(m["aimed_throw_level0"]["return"], m["aimed_throw"]["return"])})
-    return rows
+    return [thrower_row(level, {name: policy_effects("flex_thrower", "throw", level, name, episodes, seed, version)
+                                for name in THROWER_POLICIES}) for level in levels]
+
+
+FIXED_THROWS = ("single_switch", "push_minus", "push_plus")  # the constant actions and the best single switch
+
+
+def thrower_row(level: int, measured: dict[str, dict[str, Estimate]]) -> dict:
+    """One `thrower_effects` row from each of `THROWER_POLICIES`' `policy_effects` at `level` (`measured`)."""
+    fixed = max((measured[name]["return"] for name in FIXED_THROWS), key=lambda e: e.mean)
+    return {"level": level, **measured, "over_fixed": ratio(measured["aimed_throw"]["return"], fixed),
+            "replay_keeps": ratio(measured["aimed_throw_level0"]["return"], measured["aimed_throw"]["return"])}
 
 
 def equal_share_periods(periods: Sequence[float], keeps: Sequence[float], count: int = 8) -> np.ndarray:

@@ -75,7 +75,8 @@ def arm_design_markdown(version: int = TASKS_VERSION) -> str:
             f"| rotor / link inertia | {arm.base_armature / link_inertia:.2f} |",
             f"| rigid arm's acceleration at full torque (rad/s^2) | {arm.motor_gear / (1 / inverse):.1f} |",
             f"| damping ratio of the spring | {arm.damping_ratio:g} |",
-            f"| pseudo-joint stop (rad), stop time constant (s) | +-{arm.stop:g}, {arm.stop_timeconst:g} |"]
+            f"| pseudo-joint stop (rad), stop time constant (s) | +-{arm.stop:g}, {arm.stop_timeconst:g} |",
+            f"| the stop engages this far inside it (rad, MuJoCo's joint margin) | {arm.stop_margin:g} |"]
     return "\n".join(rows)
 
 

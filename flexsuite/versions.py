@@ -13,8 +13,8 @@ with it.
   docs/tasks.md): a light rotor (half the link's inertia, as the rotary flexible link used in control
   teaching), a lightly damped spring (damping ratio 0.02) and a period ladder whose levels each cost the
   rigid-tuned controller a comparable share of its return on ``stay``; a wider soft stop; the thrower's puck
-  at an angle drawn per episode, so a strike must be aimed, and success relative to each level's best
-  scripted throw.
+  at an angle drawn per episode anywhere on the far side (the half turn +- 2 rad), on a rougher table
+  (friction 0.45), so a strike must be aimed, and success relative to each level's best scripted throw.
 
 The ant (`flex_ant`) is the same in every version (its own ladder, `flexsuite.entities.ant.ball_period`).
 """
@@ -109,12 +109,12 @@ DESIGNS: dict[int, TaskDesign] = {
         # random on `stay` (docs/tasks.md, `flexsuite.control_effects.equal_share_periods`).
         arm=ArmDesign(motor_gear=0.02, base_armature=5e-4, periods=(0.5, 0.59, 0.66, 0.73, 0.79, 0.84, 0.875, 0.92),
                       damping_ratio=0.02, stop=1.7, stop_timeconst=0.01, stop_margin=0.1),
-        # Success: 80% of the mean distance of the level's best scripted throw, the best return among the
-        # scripted references of `flexsuite.baselines` (100 episodes of seed 0, docs/baselines.md): the aimed throw
-        # (0.953, -, -, 0.711, 0.786, 0.789, 0.769, 0.757, 0.780 m), at level 1 the open-loop schedule (0.827 m), at
-        # level 2 the single switch (0.716 m).
-        thrower=ThrowerDesign(puck_distance=0.15, puck_angle=math.pi / 2, puck_angle_spread=0.5, puck_friction=0.3,
-                              success_displacements=(0.762, 0.662, 0.573, 0.569, 0.629, 0.631, 0.615, 0.606, 0.624)),
+        # The puck: anywhere on the far side, more than 1.14 rad from the arm's reference (the half turn +- 2
+        # rad), so that only a throw that reads where it lies gets the whole run-up (docs/tasks.md). Success: 80%
+        # of the mean distance of the level's best scripted throw, the aimed throw of `flexsuite.baselines`
+        # (100 episodes of seed 0: 0.677, 0.476, 0.496, 0.417, 0.475, 0.467, 0.448, 0.444, 0.439 m).
+        thrower=ThrowerDesign(puck_distance=0.15, puck_angle=math.pi, puck_angle_spread=2.0, puck_friction=0.45,
+                              success_displacements=(0.542, 0.381, 0.397, 0.334, 0.380, 0.374, 0.358, 0.355, 0.351)),
     ),
 }
 

@@ -2,9 +2,9 @@
 
 Where the puck lies and what counts as a success are the tasks version's `flexsuite.versions.ThrowerDesign`:
 version 1 a fixed puck a quarter turn counter-clockwise from the arm's reference and success at 0.1 m;
-version 2 the puck's angle drawn every episode within +-0.5 rad of that quarter turn (so no fixed schedule
-of torques strikes every puck well: the arm must aim its back-swing), and success at 80% of the distance
-the level's best scripted throw reaches (`flexsuite.baselines`, docs/baselines.md)."""
+version 2 the puck's angle drawn every episode within +-2 rad of the half turn opposite the reference (so
+no fixed schedule of torques strikes every puck well: the arm must aim its back-swing), and success at 80%
+of the distance the level's best scripted throw reaches (`flexsuite.baselines`, docs/baselines.md)."""
 
 from __future__ import annotations
 
@@ -32,8 +32,8 @@ SUITE = containers.TaggedTasks()
 MI_TASK = "throw"  # the task the information analysis samples
 ladder = arm_ladder  # the flexibility levels of each tasks version, as the reacher's
 
-# Ours (the paper says only "a fixed position"): the centre of the puck's range, a quarter turn
-# counter-clockwise from the arm's reference, under the distal half of the link (`ThrowerDesign`).
+# Ours (the paper says only "a fixed position"): version 1's puck, a quarter turn counter-clockwise from the
+# arm's reference, under the distal half of the link (`ThrowerDesign`).
 PUCK_START = np.array([0.0, 0.15, PUCK_HALF_HEIGHT])  # metres, relative to the arm's base
 
 
