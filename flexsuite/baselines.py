@@ -80,7 +80,7 @@ SEARCH_SEED_OFFSET = 1000  # the schedule search plays episodes of seed + this, 
 # at any level in a first search) and swing (the back-swing's share of full torque).
 AIMED_SEARCH = {"margin": (0.1, 0.3, 0.5, 0.7, 0.9, 1.2, 1.5, 1.8, 2.1), "follow": (6,),
                 "swing": (1.0, 0.5, 0.25, 0.125)}
-SWITCH_SEARCH = {"steps": tuple(range(10, 41, 2)), "first": (1.0, -1.0)}
+SWITCH_SEARCH = {"steps": tuple(range(2, 41, 2)), "first": (1.0, -1.0)}
 THROW_SEARCH_EPISODES = 6  # the aimed throw and the single switch (the puck's angle is drawn per episode)
 # Per level (version 2), found by `best_aimed_throw` and `best_single_switch` (`flexsuite-baselines --tune`).
 AIMED_THROWS: Mapping[int, Mapping[int, tuple[float, int, float]]] = {
@@ -88,8 +88,8 @@ AIMED_THROWS: Mapping[int, Mapping[int, tuple[float, int, float]]] = {
         5: (1.5, 6, 0.125), 6: (1.5, 6, 0.125), 7: (1.5, 6, 0.125), 8: (1.5, 6, 0.125)},
 }
 SINGLE_SWITCHES: Mapping[int, Mapping[int, tuple[int, float]]] = {
-    2: {0: (22, 1.0), 1: (20, 1.0), 2: (16, 1.0), 3: (18, -1.0), 4: (22, -1.0), 5: (10, -1.0), 6: (10, 1.0),
-        7: (30, 1.0), 8: (26, -1.0)},
+    2: {0: (22, 1.0), 1: (20, 1.0), 2: (16, 1.0), 3: (18, -1.0), 4: (22, -1.0), 5: (10, -1.0), 6: (4, 1.0),
+        7: (8, -1.0), 8: (2, 1.0)},
 }
 MOVED = 0.002  # metres: the puck has been struck once it moved this far
 

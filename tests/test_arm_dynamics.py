@@ -41,8 +41,8 @@ def test_held_base_period_and_damping(version, level):
 @FLEXIBLE
 def test_resonant_bang_bang_bends_but_never_folds(version, level):
     """Version 1: the worst switching period of full-torque bang-bang keeps every level well inside its stop.
-    Version 2: it may reach the stop (the soft joint limit), never pass it by more than the soft constraint's
-    give (5% of the stop)."""
+    Version 2: it may reach the stop (the soft joint limit) but never passes it: the constraint engages
+    `ArmDesign.stop_margin` inside the stop, so its give ends there (worst peak 1.65-1.66 of 1.7 rad)."""
     worst = dynamics.worst_bang_bang(level.level, version=version)
     stop = versions.design(version).arm.stop
     if version == 1:
@@ -50,7 +50,9 @@ def test_resonant_bang_bang_bends_but_never_folds(version, level):
         assert worst.near_stop <= 0.02
         assert worst.peak_bend < dynamics.NEAR_STOP_FRACTION * stop
     else:
-        assert worst.peak_bend < 1.05 * stop
+        assert worst.past_stop == 0.0
+        assert worst.peak_bend < stop
+        assert worst.near_stop > 0.0  # it does reach the stop's neighbourhood: the worst input was found
     # the search found the resonance: switching at the bending period bends much more than a 0.1 s pulse
     assert worst.peak_bend > 2 * dynamics.pulse_response(level.level, version=version)["peak_bend"]
     if version == 1:  # (version 2's stop bounds the bend before the resonance does)

@@ -48,19 +48,19 @@ def test_version_2s_thrower_references_come_in_order_with_the_aimed_throw_first(
 
 
 def test_the_aimed_throw_stops_its_back_swing_short_of_the_puck_and_strikes_it():
-    """Rigid arm, one episode: the base never turns past the puck's angle less the margin while swinging
-    back, then the puck moves."""
+    """Rigid arm, one episode: the base never turns past the puck's angle (counter-clockwise from the start)
+    while swinging back, then the puck moves."""
     import math
 
     from flexsuite import rollout
 
     env = baselines._load("flex_thrower", "throw", 0, 3)
-    margin = baselines.AIMED_THROWS[2][0][0]
     angles = []
-    result = rollout.run_episode(env, baselines.aimed_throw(env, margin, 5),
+    result = rollout.run_episode(env, baselines.aimed_throw(env, *baselines.AIMED_THROWS[2][0]),
                                  on_step=lambda ts, a: angles.append(env.task.arm.base_angle(env.physics)))
     puck = env.task.puck_start(env.physics)
-    assert max(angles) < math.atan2(puck[1], puck[0])  # the back-swing stops short of the puck (no touch)
+    to_puck = (math.atan2(puck[1], puck[0]) - angles[0]) % (2 * math.pi)
+    assert max(angles) - angles[0] < to_puck  # the back-swing stops short of the puck (no touch)
     assert result.outcomes["puck_displacement"] > 0.3
 
 

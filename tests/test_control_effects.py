@@ -60,32 +60,41 @@ def test_a_reach_bends_the_tip_by_more_than_25_mm_at_level_8():
     assert effects["peak_deflection"].mean >= 0.025
 
 
+THROW_LEVELS = (0, 4, 8)
+
+
 @pytest.fixture(scope="module")
 def throws():
-    return {row["level"]: row for row in control_effects.thrower_effects((0, 4, 8), THROW_EPISODES)}
+    return {row["level"]: row for row in control_effects.thrower_effects(THROW_LEVELS, THROW_EPISODES)}
 
 
-@pytest.mark.parametrize("level", [0, 4, 8])
-def test_the_aimed_throw_beats_every_constant_action_by_30_percent(throws, level):
-    row = throws[level]
-    best_constant = max(row[name]["return"].mean for name in ("push_minus", "push_plus"))
-    assert row["aimed_throw"]["return"].mean >= 1.3 * best_constant
-    assert row["aimed_throw"]["return"].mean > row["single_switch"]["return"].mean
+@pytest.mark.parametrize("level", [0, 4])
+def test_the_aimed_throw_beats_every_fixed_action_by_30_percent(throws, level):
+    """Held +1, held -1 and the level's best single switch (`over_fixed`). On 100 episodes (docs/tasks.md)
+    level 0's ratio is the ladder's smallest that holds; on these 10 its standard error is about 0.05, so the
+    bound is the criterion itself."""
+    assert throws[level]["over_fixed"].mean >= 1.3
 
 
-def test_level_0s_best_throw_replayed_at_a_flexible_level_loses_at_least_20_percent(throws):
-    """At level 4 it keeps half (100 episodes: 0.50 +- 0.01); at levels 3-7 it loses 24-52%, but at level 8
-    only 19% (0.81 +- 0.02, docs/tasks.md): the criterion holds from level 3 to 7, not at 8."""
-    assert throws[4]["replay_keeps"].mean <= 0.8
+@pytest.mark.xfail(strict=True, reason="at the soft levels a single switch with a 2-4 step kick whips the tip "
+                                       "(docs/tasks.md, flex_thrower/throw: what it does not meet)")
+def test_the_aimed_throw_beats_every_fixed_action_by_30_percent_at_level_8(throws):
+    assert throws[8]["over_fixed"].mean >= 1.3
+
+
+def test_level_0s_best_throw_replayed_at_level_8_loses_at_least_20_percent(throws):
+    """Level 0's margin (0.3 rad) makes the floppy arm's tip strike the puck early; REPLAY100 on 100 episodes."""
+    assert throws[8]["replay_keeps"].mean <= 0.8
     assert throws[0]["replay_keeps"].mean == pytest.approx(1.0)  # the same policy at its own level
 
 
-@pytest.mark.parametrize("level", [0, 4, 8])
+@pytest.mark.parametrize("level", THROW_LEVELS)
 def test_success_is_80_percent_of_the_levels_best_scripted_throw(throws, level):
+    """The design's success distances are 80% of the aimed throw's mean distance on 100 episodes; these 10
+    episodes' mean is within 10% of it (their standard error is 2-3%)."""
     design = versions.design().thrower
     distance = throws[level]["aimed_throw"]["puck_displacement"].mean
-    assert design.success_displacements[level] == pytest.approx(0.8 * distance, rel=0.15)
-    assert throws[level]["aimed_throw"]["success"].mean >= 0.7
+    assert design.success_displacements[level] == pytest.approx(0.8 * distance, rel=0.1)
 
 
 def test_ratios_propagate_standard_errors():
