@@ -70,20 +70,30 @@ def throws():
 
 @pytest.mark.parametrize("level", [0, 4])
 def test_the_aimed_throw_beats_every_fixed_action_by_30_percent(throws, level):
-    """Held +1, held -1 and the level's best single switch (`over_fixed`). On 100 episodes (docs/tasks.md)
-    level 0's ratio is the ladder's smallest that holds; on these 10 its standard error is about 0.05, so the
-    bound is the criterion itself."""
+    """Held +1, held -1 and the level's best single switch (`over_fixed`); on 100 episodes 1.63 at level 0 and
+    2.8 at level 4 (docs/tasks.md). On these 10 the ratio's standard error is about 0.06 at level 0, so the
+    bound is the criterion itself. (Level 8's best switch whips the puck far in a few episodes, a return
+    spread of 45 points: 10 episodes cannot bound it; the slow test below checks every level on 100.)"""
     assert throws[level]["over_fixed"].mean >= 1.3
 
 
-@pytest.mark.xfail(strict=True, reason="at the soft levels a single switch with a 2-4 step kick whips the tip "
-                                       "(docs/tasks.md, flex_thrower/throw: what it does not meet)")
-def test_the_aimed_throw_beats_every_fixed_action_by_30_percent_at_level_8(throws):
-    assert throws[8]["over_fixed"].mean >= 1.3
+@pytest.mark.slow
+def test_the_thrower_criteria_hold_at_every_level_on_100_episodes():
+    """The generated table's figures (minutes): the aimed throw beats every fixed action by 30%, level 0's
+    replayed at level 8 loses at least 20%, success is 80% of the aimed throw's distance (within 2%, about one
+    standard error of the mean distance: room for another CPU's rounding of chaotic strikes)."""
+    rows = control_effects.thrower_effects(episodes=100)
+    design = versions.design().thrower
+    for row in rows:
+        assert row["over_fixed"].mean >= 1.3, row["level"]
+        distance = row["aimed_throw"]["puck_displacement"].mean
+        assert design.success_displacements[row["level"]] == pytest.approx(0.8 * distance, rel=0.02)
+    assert rows[8]["replay_keeps"].mean <= 0.8
 
 
 def test_level_0s_best_throw_replayed_at_level_8_loses_at_least_20_percent(throws):
-    """Level 0's margin (0.3 rad) makes the floppy arm's tip strike the puck early; REPLAY100 on 100 episodes."""
+    """Level 0's margin (0.3 rad) makes the floppy arm's tip strike the puck on its back-swing: on 100
+    episodes it keeps 0.02 of level 8's own (0.86 +- 0.28 against 38.5 +- 0.7)."""
     assert throws[8]["replay_keeps"].mean <= 0.8
     assert throws[0]["replay_keeps"].mean == pytest.approx(1.0)  # the same policy at its own level
 
