@@ -50,7 +50,7 @@ class ArmDesign:
       stop_margin: radians; the stop's constraint engages this far inside `stop` (MuJoCo's joint ``margin``),
         so that the soft constraint's give ends at `stop`: with no margin, resonant bang-bang (the worst
         open-loop input) pushed the link 0.05-0.06 rad past a 1.7 rad stop; with 0.1 rad its worst peak is
-        1.65-1.66 rad (`flexsuite.dynamics.worst_bang_bang`, levels 1 and 8).
+        1.651-1.659 rad at levels 1-8 (`flexsuite.dynamics.worst_bang_bang`, docs/tasks.md).
     """
 
     motor_gear: float
