@@ -53,8 +53,11 @@ def test_resonant_bang_bang_bends_but_never_folds(version, level):
         assert worst.past_stop == 0.0
         assert worst.peak_bend < stop
         assert worst.near_stop > 0.0  # it does reach the stop's neighbourhood: the worst input was found
-    # the search found the resonance: switching at the bending period bends much more than a 0.1 s pulse
-    assert worst.peak_bend > 2 * dynamics.pulse_response(level.level, version=version)["peak_bend"]
+    # the search found the resonance: switching at the bending period bends much more than a 0.1 s pulse, or
+    # up to where the stop engages (version 2's level 8: a pulse bends it 0.85 rad, the stop holds it at 1.66)
+    arm = versions.design(version).arm
+    pulse = dynamics.pulse_response(level.level, version=version)["peak_bend"]
+    assert worst.peak_bend > min(2 * pulse, arm.stop - arm.stop_margin)
     if version == 1:  # (version 2's stop bounds the bend before the resonance does)
         step = dynamics.CONTROL_TIMESTEP
         assert worst.half_period * step == pytest.approx(level.period / 2, abs=1.5 * step)
