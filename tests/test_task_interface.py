@@ -133,3 +133,18 @@ def test_a_task_without_outcomes_gives_none():
         physics = None
 
     assert rollout.outcomes(Plain()) == {}
+
+
+
+def test_the_entities_and_the_geometry_import_no_task():
+    """The layers of the environment package: `flexsuite.geometry` (pure array maths) below the entities,
+    the entities below the tasks: importing the lower layers in a fresh interpreter loads no task module."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import sys, flexsuite.geometry, flexsuite.entities; "
+            "print(sorted(m for m in sys.modules if m.startswith(('flexsuite.tasks', 'flexsuite.batched'))))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[1], capture_output=True,
+                         text=True, check=True).stdout
+    assert out.strip() == "[]"
