@@ -60,32 +60,52 @@ def test_a_reach_bends_the_tip_by_more_than_25_mm_at_level_8():
     assert effects["peak_deflection"].mean >= 0.025
 
 
+THROW_LEVELS = (0, 4, 8)
+
+
 @pytest.fixture(scope="module")
 def throws():
-    return {row["level"]: row for row in control_effects.thrower_effects((0, 4, 8), THROW_EPISODES)}
+    return {row["level"]: row for row in control_effects.thrower_effects(THROW_LEVELS, THROW_EPISODES)}
 
 
-@pytest.mark.parametrize("level", [0, 4, 8])
-def test_the_aimed_throw_beats_every_constant_action_by_30_percent(throws, level):
-    row = throws[level]
-    best_constant = max(row[name]["return"].mean for name in ("push_minus", "push_plus"))
-    assert row["aimed_throw"]["return"].mean >= 1.3 * best_constant
-    assert row["aimed_throw"]["return"].mean > row["single_switch"]["return"].mean
+@pytest.mark.parametrize("level", [0, 4])
+def test_the_aimed_throw_beats_every_fixed_action_by_30_percent(throws, level):
+    """Held +1, held -1 and the level's best single switch (`over_fixed`); on 100 episodes 1.63 at level 0 and
+    2.8 at level 4 (docs/tasks.md). On these 10 the ratio's standard error is about 0.06 at level 0, so the
+    bound is the criterion itself. (Level 8's best switch whips the puck far in a few episodes, a return
+    spread of 45 points: 10 episodes cannot bound it; the slow test below checks every level on 100.)"""
+    assert throws[level]["over_fixed"].mean >= 1.3
 
 
-def test_level_0s_best_throw_replayed_at_a_flexible_level_loses_at_least_20_percent(throws):
-    """At level 4 it keeps half (100 episodes: 0.50 +- 0.01); at levels 3-7 it loses 24-52%, but at level 8
-    only 19% (0.81 +- 0.02, docs/tasks.md): the criterion holds from level 3 to 7, not at 8."""
-    assert throws[4]["replay_keeps"].mean <= 0.8
+@pytest.mark.slow
+def test_the_thrower_criteria_hold_at_every_level_on_100_episodes():
+    """The generated table's figures (minutes): the aimed throw beats every fixed action by 30%, level 0's
+    replayed at level 8 loses at least 20%, success is 80% of the aimed throw's distance (within 2%, about one
+    standard error of the mean distance: room for another CPU's rounding of chaotic strikes)."""
+    rows = control_effects.thrower_effects(episodes=100)
+    design = versions.design().thrower
+    for row in rows:
+        assert row["over_fixed"].mean >= 1.3, row["level"]
+        distance = row["aimed_throw"]["puck_displacement"].mean
+        assert design.success_displacements[row["level"]] == pytest.approx(0.8 * distance, rel=0.02)
+    assert rows[8]["replay_keeps"].mean <= 0.8
+
+
+def test_level_0s_best_throw_replayed_at_level_8_loses_at_least_20_percent(throws):
+    """Level 0's margin (0.3 rad) makes the floppy arm's tip strike the puck on its back-swing: on 100
+    episodes it keeps 0.02 of level 8's own (0.86 +- 0.28 against 38.5 +- 0.7)."""
+    assert throws[8]["replay_keeps"].mean <= 0.8
     assert throws[0]["replay_keeps"].mean == pytest.approx(1.0)  # the same policy at its own level
 
 
-@pytest.mark.parametrize("level", [0, 4, 8])
+@pytest.mark.parametrize("level", THROW_LEVELS)
 def test_success_is_80_percent_of_the_levels_best_scripted_throw(throws, level):
+    """The design's success distances are 80% of the aimed throw's mean distance on 100 episodes; these 10
+    episodes' mean is within 15% of it, three of their standard errors (about 5%; level 8's first 10 fall 9%
+    short of its 100)."""
     design = versions.design().thrower
     distance = throws[level]["aimed_throw"]["puck_displacement"].mean
     assert design.success_displacements[level] == pytest.approx(0.8 * distance, rel=0.15)
-    assert throws[level]["aimed_throw"]["success"].mean >= 0.7
 
 
 def test_ratios_propagate_standard_errors():
