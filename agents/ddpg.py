@@ -50,6 +50,11 @@ def hyperparams(hp: DDPGHyperparams | Config) -> DDPGHyperparams:
     return hp if isinstance(hp, DDPGHyperparams) else DDPGHyperparams.from_config(hp)
 
 
+# What `update` returns besides the new state, {name: what it is} in the order the metrics rows list them.
+# The trainer averages each over the updates between two rows and checks it is finite, naming none itself.
+METRICS = {"critic_loss": "the critic loss", "actor_loss": "the actor loss", "q_mean": "the mean Q value"}
+
+
 class Batch(NamedTuple):
     obs: jax.Array  # (B, obs_dim)
     action: jax.Array  # (B, act_dim), normalised to [-1, 1]

@@ -38,31 +38,21 @@ import dataclasses
 import functools
 import json
 import os
-import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 
-import jax
-import jax.numpy as jnp
-import numpy as np
-from tqdm import tqdm
-
-from agents import checkpoint, ddpg, envs, multiseed_resume, networks
+from agents import checkpoint, envs, multiseed_resume
 from agents import run_dir as rundir
 from agents.cli import MAX_MEMBERS
 from agents.config import Config
 from agents.faults import NO_FAULTS, Faults
-from agents.replay import FIELDS as REPLAY_FIELDS
-from agents.resumable import Part
-from agents.trainer import DivergedError, Trainer, physics_errors, seeds
+from agents.trainer import SEED_PARALLEL, Trainer, seeds
 from agents.trainer import run_name as trainer_run_name
 
 MANIFEST = rundir.MULTISEED_MANIFEST
 # A member's memory besides its replay: its evaluation environments, networks and optimiser states, measured at
 # 2.8 MiB (flex_reacher) and 4.5 MiB (flex_ant) with 400-300 networks (RSS of 28 members less that of 4).
 MEMBER_BYTES = 5 * 2**20
-SEED_PARALLEL = ("vmap", "loop")
 # Members may differ only in these Config fields.
 MEMBER_FIELDS = ("flex", "seed")
 
@@ -74,7 +64,7 @@ def member_configs(cfg: Config, seed_list: Sequence[int], levels: Sequence[int])
 
     Raises:
       ValueError: for no seeds or levels, a seed or level given twice, a dm_control task (members are rows of a
-        flexsuite batch), `flex_range` or `overlap_updates` (a single run's ways).
+        flexsuite batch), or several levels with `flex_range` (which draws every episode's level).
     """
     for name, values in (("--seeds", seed_list), ("--flex", levels)):
         if not values:
@@ -91,11 +81,10 @@ def member_configs(cfg: Config, seed_list: Sequence[int], levels: Sequence[int])
         raise ValueError("several seeds in one run step flexsuite tasks (rows of a flexsuite.batched.BatchedEnv); "
                          f"train {cfg.suite} tasks one --seed at a time")
     if cfg.flex_range is not None:
-        raise ValueError("--flex-range trains single runs only: give one --seed and no --seeds (a multi-seed "
-                         "run's members are fixed levels, --flex 0-8)")
-    if cfg.overlap_updates:
-        raise ValueError("--overlap-updates applies to single runs; a multi-seed run updates all members in one "
-                         "call already (leave it false)")
+        if list(levels) != [None]:
+            raise ValueError("--flex-range draws every episode's level, so it replaces --flex: give several "
+                             f"--seeds and no --flex with it (got --flex {','.join(map(str, levels))})")
+        return [dataclasses.replace(cfg, seed=int(seed)) for seed in seed_list]
     return [dataclasses.replace(cfg, flex=int(level), seed=int(seed)) for level in levels for seed in seed_list]
 
 
@@ -177,171 +166,57 @@ def is_multiseed(run_dir: Path | str) -> bool:
     return (Path(run_dir) / MANIFEST).exists()
 
 
-# ---- one member -------------------------------------------------------------------------------------------------
-
-class _Member(Trainer):
-    """A single run's bookkeeping (replay, RNGs, noise, counters, metrics, evaluation, checkpoints, summary)
-    whose training environment is row `index` of a shared `BatchedEnv` and whose networks are slice `index`
-    of the multi-seed trainer's stacked state (`state` is set from it before anything reads it)."""
-
-    def __init__(self, cfg: Config, run_dir: Path, resume: bool, batch_env, index: int, log, faults: Faults):
-        self._batch_env, self._index = batch_env, index
-        self.obs: np.ndarray | None = None  # the observation the next action answers
-        self.ep_return, self.length, self._wall, self._cpu = 0.0, 0, 0.0, 0.0
-        self._t0, self._c0 = time.perf_counter(), time.process_time()
-        super().__init__(cfg, run_dir, resume=resume, progress=False, log=log, faults=faults)
-        self.restored = self.checkpoint_step is not None
-        self.updates_done = int(self.state.updates)
-
-    def _update_count(self) -> int:
-        return self.updates_done  # `state` is current only after the trainer's `_pull`
-
-    def _make_train_env(self):
-        return None  # the row `index` of the shared batch
-
-    def _train_env_parts(self) -> list[Part]:
-        """The batch row's whole simulation state and the episode so far (checkpoints fall mid-episode)."""
-        row = self._index
-        return [Part(("env_row",), lambda: self._batch_env.simulation_state(row),
-                     lambda state: self._batch_env.set_simulation_state(row, state), array=True),
-                Part(("current_episode",), self._episode_state, self._set_episode_state)]
-
-    def _episode_state(self) -> dict:
-        self._clock()
-        return {"obs": self.obs.tolist(), "return": self.ep_return, "length": self.length, "wall_s": self._wall,
-                "cpu_s": self._cpu, "loss_sums": self._loss_sums.tolist(), "loss_count": self._loss_count}
-
-    def _set_episode_state(self, value: dict) -> None:
-        self.obs = np.asarray(value["obs"], np.float32)
-        self.ep_return, self.length = float(value["return"]), int(value["length"])
-        self._wall, self._cpu = float(value["wall_s"]), float(value["cpu_s"])
-        self._loss_sums, self._loss_count = np.asarray(value["loss_sums"], float), int(value["loss_count"])
-        self._t0, self._c0 = time.perf_counter(), time.process_time()
-
-    def _clock(self) -> None:
-        now, cpu = time.perf_counter(), time.process_time()
-        self._wall += now - self._t0
-        self._cpu += cpu - self._c0
-        self._t0, self._c0 = now, cpu
-
-    def begin_episode(self, obs: np.ndarray) -> None:
-        self.noise.reset()
-        self.obs = obs
-        self.ep_return, self.length, self._wall, self._cpu = 0.0, 0, 0.0, 0.0
-        self._t0, self._c0 = time.perf_counter(), time.process_time()
-
-    def record_step(self, action, reward: float, step_discount: float, next_obs: np.ndarray) -> None:
-        self.replay.add(self.obs, action, reward, step_discount, next_obs)
-        self.obs = next_obs
-        self.ep_return += float(reward)
-        self.length += 1
-        self.counters.step += 1
-
-    def end_episode(self, success) -> bool:
-        """The episode ended: its metrics row; True where an evaluation is due now (as in a single run)."""
-        self._clock()
-        c = self.counters
-        c.elapsed += self._wall
-        c.episode += 1
-        self._train_row(self.ep_return, self.length, None if success is None else bool(success), self._wall,
-                        self._cpu)
-        return bool(self.cfg.eval_episodes) and c.episode % self.cfg.eval_every_episodes == 0
-
-    def take_updates(self, metrics, actor, n: int) -> None:
-        """The metrics and new actor of this member's `n` updates (NumPy slices of the stacked results)."""
-        self._check_finite(metrics, actor, self.counters.step, n)
-        self._loss_sums += [metrics["critic_loss"].sum(), metrics["actor_loss"].sum(), metrics["q_mean"].sum()]
-        self._loss_count += len(metrics["critic_loss"])
-        self.updates_done += n
-        self._refresh_actor(actor)
-
-
 # ---- the trainer -------------------------------------------------------------------------------------------------
 
-def _row(tree, k: int):
-    """Member k's slice of a stacked tree."""
-    return jax.tree_util.tree_map(lambda leaf: leaf[k], tree)
-
-
-def stack_states(trees):
-    return jax.tree_util.tree_map(lambda *leaves: jnp.stack(leaves), *trees)
-
-
-def make_multi_update_fn(hp: ddpg.DDPGHyperparams, seed_parallel: str):
-    """The jitted (stacked state, stacked batches) -> (state, metrics) of K members' K-update chunks: `vmap`
-    over the leading member axis, or `lax.map` (one member after another, each exactly the single update)."""
-    one = functools.partial(ddpg.update_many, hp=hp)
-    if seed_parallel == "vmap":
-        return jax.jit(jax.vmap(one), donate_argnums=0)
-    if seed_parallel == "loop":
-        return jax.jit(lambda state, batches: jax.lax.map(lambda sb: one(*sb), (state, batches)), donate_argnums=0)
-    raise ValueError(f"unknown seed_parallel {seed_parallel!r}; valid: {', '.join(SEED_PARALLEL)}")
-
-
-class MultiSeedTrainer:
-    """K members trained together (module docstring). `configs` are `member_configs`'s; `threads` the batch's
-    MuJoCo threads (results do not depend on it); `seed_parallel` "vmap" or "loop"."""
+class MultiSeedTrainer(Trainer):
+    """K members trained together by `agents.trainer.Trainer`'s loop (module docstring), over one run directory
+    holding theirs. `configs` are `member_configs`'s; `threads` the batch's MuJoCo threads (results do not depend
+    on it); `seed_parallel` "vmap" or "loop"."""
 
     def __init__(self, configs: Sequence[Config], run_dir: Path | str, resume: bool = False,
                  progress: bool | None = None, log=None, threads: int = 1, seed_parallel: str = "vmap",
                  faults: Faults = NO_FAULTS):
-        from flexsuite.batched import BatchedEnv
-
         if seed_parallel not in SEED_PARALLEL:
             raise ValueError(f"unknown --seed-parallel {seed_parallel!r}; valid: {', '.join(SEED_PARALLEL)}")
-        self.configs = list(configs)
-        first = self.configs[0]
+        configs = list(configs)
+        first = configs[0]
         differing = {f.name for f in dataclasses.fields(Config) if f.name not in MEMBER_FIELDS
-                     and len({json.dumps(getattr(c, f.name), default=str) for c in self.configs}) > 1}
+                     and len({json.dumps(getattr(c, f.name), default=str) for c in configs}) > 1}
         if differing:
             raise ValueError(f"members may differ only in {', '.join(MEMBER_FIELDS)}; they differ in "
                              f"{', '.join(sorted(differing))}")
         self.run_dir = Path(run_dir)
-        self.progress, self.faults = progress, faults
-        self.log = log or (lambda msg: print(msg, file=sys.stderr))
         self.seed_parallel = seed_parallel
-        levels = list(dict.fromkeys(c.flex for c in self.configs))
-        self.dirs = [member_dir(self.run_dir, c, len(levels) > 1) for c in self.configs]
+        self.configs = configs
+        levels = list(dict.fromkeys(c.flex for c in configs))
+        self.dirs = [member_dir(self.run_dir, c, len(levels) > 1) for c in configs]
         rundir.check_location(self.run_dir)
-        manifest = self._check_manifest(first, levels, resume)
-        self.env, self.members, self._lock = None, [], None
-        try:
-            resume_plan = None
-            if resume:  # one multi-seed trainer per run: the run directory's lock, then every check
-                self._lock = rundir.RunLock(self.run_dir)
-                resume_plan = multiseed_resume.plan(self.configs, self.dirs)
-            # Environments and the memory estimate next: a bad task or level, or a run too large for this
-            # machine, fails before any directory is written.
-            self.env = BatchedEnv(first.domain, first.task, flex=[c.flex for c in self.configs],
-                                  sensors=first.sensors, seeds=[seeds(c.seed)["train_env"] for c in self.configs],
-                                  threads=threads, **envs.flexsuite_task_options(first))
-            obs_dim = envs.ObsFlattener(self.env.observation_spec()).dim
-            check_memory(first, len(self.configs), obs_dim, int(np.prod(self.env.action_spec().shape)))
-            if resume_plan is None:
-                self.run_dir.mkdir(parents=True, exist_ok=True)
-                self._lock = rundir.RunLock(self.run_dir)
-                self._lock.claim()
-                rundir.write_text(self.run_dir / MANIFEST, json.dumps(manifest, indent=1) + "\n")
-            else:
-                self._lock.claim()  # its pid in .lock, once it owns the run
-                multiseed_resume.apply(resume_plan, self.log)
-            for k, (cfg, directory) in enumerate(zip(self.configs, self.dirs, strict=True)):
-                member_resume = resume and (directory / rundir.CONFIG).exists()
-                self.members.append(_Member(cfg, directory, member_resume, self.env, k, self.log, faults))
-        except BaseException:
-            self.close()
-            raise
-        restored = {m.restored for m in self.members}
-        if len(restored) > 1 or len({m.counters.step for m in self.members}) > 1:
-            self.close()
-            raise checkpoint.CheckpointError("the members did not resume at one step: "
-                                             f"{[m.counters.step for m in self.members]}")
-        self.flatten = self.members[0].flatten
-        self.scale, self.offset = self.members[0].scale, self.members[0].offset
-        self.update_fn = make_multi_update_fn(ddpg.DDPGHyperparams.from_config(first), seed_parallel)
-        self.state = stack_states([m.state for m in self.members])
+        self._manifest = self._check_manifest(first, levels, resume)
+        self._lock, self._resume_plan = None, None
+        if resume:  # one multi-seed trainer per run: the run directory's lock, then every check
+            self._lock = rundir.RunLock(self.run_dir)
+            try:
+                self._resume_plan = multiseed_resume.plan(configs, self.dirs)
+            except BaseException:
+                self._lock.release()
+                raise
+        resumes = [resume and (d / rundir.CONFIG).exists() for d in self.dirs]
+        self._setup(configs, self.dirs, resumes, progress, log, faults, lambda: _batch(configs, threads),
+                    lambda cfg: functools.partial(envs.make_env, cfg), seed_parallel)
 
-    def _check_manifest(self, first: Config, levels: list[int], resume: bool) -> dict:
+    def _before_members(self, obs_dim: int, act_dim: int) -> None:
+        """The memory estimate, then the run directory's own files (a resume's changes), before any member's."""
+        check_memory(self.cfg, len(self.configs), obs_dim, act_dim)
+        if self._resume_plan is None:
+            self.run_dir.mkdir(parents=True, exist_ok=True)
+            self._lock = rundir.RunLock(self.run_dir)
+            self._lock.claim()
+            rundir.write_text(self.run_dir / MANIFEST, json.dumps(self._manifest, indent=1) + "\n")
+        else:
+            self._lock.claim()  # its pid in .lock, once it owns the run
+            multiseed_resume.apply(self._resume_plan, self.log)
+
+    def _check_manifest(self, first: Config, levels: list, resume: bool) -> dict:
         """The manifest a fresh run writes (refused where the directory holds a run), or, resuming, the one
         it has (refused for another --seed-parallel)."""
         seed_list = list(dict.fromkeys(c.seed for c in self.configs))
@@ -358,115 +233,32 @@ class MultiSeedTrainer:
                                      "resume it with the same (the two round differently)")
         return saved
 
-    @property
-    def step(self) -> int:
-        return self.members[0].counters.step
-
     def close(self) -> None:
-        for m in self.members:
-            m.close()
-        if self.env is not None:
-            self.env.close()
+        super().close()
         if self._lock is not None:
             self._lock.release()
 
-    # ---- the members' slices of the stacked state ---------------------------------------------------------------
-    def _pull(self, k: int) -> _Member:
-        member = self.members[k]
-        member.state = _row(self.state, k)
-        return member
-
-    def _updates(self, n: int) -> None:
-        cfg = self.configs[0]
-        samples = [m.replay.sample(m.replay_rng, cfg.batch_size, n) for m in self.members]
-        batch = ddpg.Batch(*(np.stack([s[f] for s in samples]) for f in REPLAY_FIELDS))
-        self.state, metrics = self.update_fn(self.state, batch)
-        metrics, actor = jax.device_get((metrics, self.state.actor))
-        for k, m in enumerate(self.members):
-            self._as_member(m, m.take_updates, _row(metrics, k), _row(actor, k), n)
-
-    def _as_member(self, member: _Member, call, *args):
-        """call(*args), a DivergedError naming the member."""
-        try:
-            return call(*args)
-        except DivergedError as e:
-            raise DivergedError(f"{member.run_dir}: {e}") from e
-
     def _checkpoint(self) -> None:
         """Every member's latest/ at this step; each keeps its previous one until all have written."""
-        for k in range(len(self.members)):
-            self._pull(k)._save_latest(keep_previous=True)
+        for k, m in enumerate(self.members):
+            m.save_latest(self._parts(k), keep_previous=True)
         for m in self.members:
             checkpoint.drop_previous(m.run_dir, "latest")
         multiseed_resume.discard(self.dirs)  # what a resume moved aside: every member has a newer checkpoint
 
-    # ---- the loop ------------------------------------------------------------------------------------------------
     def train(self) -> list[dict]:
         """Train every member to cfg.steps (from their common checkpoint, if any), then re-evaluate each member's
         best policy; the members' summaries. Raises as `Trainer.train` does, naming the member."""
-        try:
-            return self._train()
-        except physics_errors() as e:
-            names = {str(k): str(m.run_dir) for k, m in enumerate(self.members)}
-            raise DivergedError(f"the simulation became invalid at env step {self.step} ({e}; simulation i is "
-                                f"the member {names}); the actions were finite, so the physics is unstable at "
-                                "these settings") from e
-        finally:
-            self.close()
-
-    def _train(self) -> list[dict]:
-        cfg, members = self.configs[0], self.members
-        c = members[0].counters
-        if not members[0].restored:
-            obs = self.flatten.batch(self.env.reset().observation)
-            for k, m in enumerate(members):
-                m.begin_episode(obs[k])
-        every, heat, k_up = cfg.checkpoint_every_steps, cfg.heatup_steps, cfg.update_every
-        next_ckpt = (c.step // every + 1) * every
-        bar = tqdm(total=cfg.steps, initial=c.step, unit="step", dynamic_ncols=True, smoothing=0.1,
-                   disable=None if self.progress is None else not self.progress)
-        try:
-            while not c.done and c.step < cfg.steps:
-                actions = np.stack([self._as_member(m, m._select, m.obs) for m in members])
-                ts = self.env.step(networks.scale_action(actions, self.scale, self.offset))
-                next_obs = self.flatten.batch(ts.observation)
-                for k, m in enumerate(members):
-                    m.record_step(actions[k], ts.reward[k], ts.discount[k], next_obs[k])
-                self.faults.point("after_env_step", step=c.step)
-                if c.step > heat and (c.step - heat) % k_up == 0:
-                    self._updates(k_up)
-                bar.update(1)
-                ended = np.flatnonzero(ts.last())
-                if ended.size:
-                    self._end_episodes(ended)
-                    bar.set_postfix(eval=_mean_last_eval(members))
-                if c.step >= next_ckpt:
-                    self._checkpoint()
-                    next_ckpt = (c.step // every + 1) * every
-            if not c.done:
-                owed = members[0]._owed_updates()
-                if owed and c.step > heat:
-                    self._updates(owed)
-                for k, m in enumerate(members):
-                    if cfg.eval_episodes and (owed or m.counters.last_eval_step != c.step):
-                        self._pull(k)._evaluate()  # the final policy competes for best too
-                    m.counters.done = True
-                self._checkpoint()
-        finally:
-            bar.close()
-        return [self._pull(k).finish() for k in range(len(members))]
-
-    def _end_episodes(self, ended: np.ndarray) -> None:
-        """The members whose episode ended: rows, evaluations, and their next episode's first observation."""
-        success = self.env.success()
-        for k in ended:
-            if self.members[k].end_episode(None if success is None else success[k]):
-                self._pull(k)._evaluate()
-        first = self.flatten.batch(self.env.reset(ended).observation)
-        for j, k in enumerate(ended):
-            self.members[k].begin_episode(first[j])
+        return self._train_members()
 
 
-def _mean_last_eval(members) -> str:
-    evals = [m.counters.last_eval for m in members if m.counters.last_eval is not None]
-    return f"{np.mean(evals):.1f}" if evals else "-"
+def _batch(configs: Sequence[Config], threads: int):
+    """The members' training simulations: one `BatchedEnv` row per member, seeded as its single run's."""
+    from flexsuite.batched import BatchedEnv
+
+    first = configs[0]
+    flex = [c.flex for c in configs] if first.flex_range is None else None
+    return BatchedEnv(first.domain, first.task, flex=flex, n=len(configs), sensors=first.sensors,
+                      seeds=[seeds(c.seed)["train_env"] for c in configs], threads=threads,
+                      **envs.flexsuite_task_options(first),
+                      **({} if first.flex_range is None else {"flex_range": tuple(first.flex_range)}))

@@ -1,5 +1,5 @@
 """What a resume restores, as one record: the trainer's counters and a list of `Part`s, each saved and restored
-by the same entry (so a new piece of state is added in one place, `Trainer._parts`).
+by the same entry (so a new piece of state is added in one place, `Member.parts`).
 
 `latest/`'s meta.json holds the counters as top-level keys and each JSON part at its key (`("rng", "act")` is
 `meta["rng"]["act"]`); array parts are `.npz` files named by their key. Checkpoints written before this module

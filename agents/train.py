@@ -28,7 +28,7 @@ from agents import cli, multiseed
 from agents import run_dir as rundir
 from agents.config import PRESETS, Config, make_config
 from agents.faults import NO_FAULTS, Faults
-from agents.multiseed import SEED_PARALLEL
+from agents.trainer import SEED_PARALLEL
 from flexsuite.levels import parse_levels
 
 PROG = "flexsuite-train"
@@ -45,10 +45,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=_seeds_arg, default=None,
                    help="train several seeds in one process: integers and ranges, e.g. 0-19 or 0,3,7")
     p.add_argument("--threads", type=_threads_arg, default=1,
-                   help="MuJoCo threads stepping a multi-seed run's batch (0: all CPUs; default 1)")
+                   help="MuJoCo threads stepping a multi-seed run's batch (0: all CPUs; default 1); a single run "
+                        "steps its one environment on one thread")
     p.add_argument("--seed-parallel", choices=SEED_PARALLEL, default=None,
                    help="a multi-seed run's update over members: vmap (batched, default) or loop (one after "
-                        "another, bit for bit the single runs)")
+                        "another, bit for bit the single runs); refused for a single run, whose one member is "
+                        "always updated as loop does")
     cli.add_config_flags(p, types={"flex": (_levels_arg, "flexibility level 0..8 (flexsuite); several (0-8, "
                                                          "0,4,8) train one multi-seed run")})
     return p

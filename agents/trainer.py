@@ -1,51 +1,57 @@
-"""The DDPG training loop over any dm_env.Environment: acting, chunked updates, evaluation, checkpoints, resume.
+"""The DDPG training loop: K members (seeds, levels; K = 1 is a single run) stepping one vector environment.
 
-Acme-style: reset -> select_action -> step -> observe -> update. Acting uses a NumPy forward pass of the actor
-(one observation at a time: cheaper on a CPU than dispatching a jitted call, docs/agents.md "Acting on the CPU
-in NumPy"). Updates run in chunks: every `update_every` (K) steps after heat-up, K updates in one jitted
-`lax.scan` call, so after t steps exactly t - heatup_steps updates were done, as with the paper's one update per
+Acme-style: reset -> select_action -> step -> observe -> update, for every member at once. The members
+(`agents.member.Member`: one run directory each, its replay, random streams, metrics, checkpoints) step the K
+simulations of one `agents.vector_env.VectorEnv`: a `SyncVectorEnv` over the run's own dm_env for a single
+run, a `flexsuite.batched.BatchedEnv` for several members (`agents.multiseed`). Acting uses a NumPy forward pass
+of each member's actor (one observation at a time: cheaper on a CPU than dispatching a jitted call,
+docs/agents.md "Acting on the CPU in NumPy").
+
+The update schedule, one for every mode: every `update_every` (U) steps after heat-up, U updates per member in
+one jitted call over the members' stacked state (`lax.map` over them, exactly one member's update each, or
+`jax.vmap`), so after t steps exactly t - heatup_steps updates were done, as with the paper's one update per
 step (the last partial chunk runs at the end). Heat-up draws uniform random actions, does no update and does
-not advance the noise.
+not advance the noise. With `overlap_updates` the call runs while the next chunk's steps are taken (acting with
+the actor of the chunk before) and is waited for at the next call, at episode ends and before checkpoints:
+all deterministic points, so a run is reproducible and resumes bit for bit. The learner's metrics
+(`agents.ddpg.METRICS`) are averaged into each member's train rows; the loop names none.
 
-Checkpoints (`latest/`) are written at episode ends and hold everything the run depends on (`Trainer._parts`,
-one list that saving and restoring both read): networks, targets, optimiser states, replay, noise state, every
-RNG (agent and environments), the counters (`TrainerState`) and the byte offset of metrics.jsonl. A resumed run
-truncates metrics.jsonl to that offset and replays the same steps, so it ends with the same parameters, bit for
-bit, as a run that was never killed. The run directory's files are read and written by `agents.run_dir`, the
-checkpoints by `agents.checkpoint`.
+Checkpoints (`latest/`) hold everything a member depends on (`Member.parts`): networks, targets, optimiser
+states, replay, noise state, every RNG, the counters and the byte offset of metrics.jsonl. A vector env that
+gives each simulation's whole state (`BatchedEnv`) is checkpointed every `checkpoint_every_steps` steps, mid-
+episode included (the state of the episode under way is saved with it); one that does not (`SyncVectorEnv`) at
+the first step past each multiple where every member's episode ended (a single run: the first episode end),
+from its environments' random states. A resumed run truncates metrics.jsonl to its offset and replays the
+same steps, so it ends with the same parameters, bit for bit, as a run that was never killed.
 """
 
 from __future__ import annotations
 
-import math
+import functools
 import sys
-import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
-from agents import checkpoint, ddpg, envs, networks, resumable
-from agents import run_dir as rundir
+from agents import checkpoint, ddpg, envs, networks
 from agents.config import Config
-from agents.eval_recording import evaluation_recorder
 from agents.faults import NO_FAULTS, Faults
-from agents.noise import make_noise
-from agents.policy import Policy, episode_success, evaluate, load_policy
-from agents.replay import Replay
-from agents.resumable import Part, TrainerState
+from agents.member import DivergedError, Member, seeds
+from agents.resumable import Part
 from agents.run_dir import WriteError
+from agents.vector_env import SyncVectorEnv, VectorEnv, saves_mid_episode
+
+__all__ = ["TIMING_FIELDS", "DivergedError", "Trainer", "physics_errors", "run_name", "seeds"]
 
 # The only fields of metrics rows that vary between identical runs.
 TIMING_FIELDS = ("steps_per_s", "cpu_steps_per_s", "time_s")
-SEED_STREAMS = ("init", "act", "noise", "replay", "train_env", "eval_env", "final_env")
-
-
-def seeds(seed: int) -> dict[str, int]:
-    """Independent streams from one seed: agent init, actions, noise, replay, train/eval/final environments."""
-    children = np.random.SeedSequence(seed).spawn(len(SEED_STREAMS))
-    return {n: int(c.generate_state(1)[0]) for n, c in zip(SEED_STREAMS, children, strict=True)}
+# How one call runs the members' updates: one after another (`lax.map`: each exactly a single run's update) or
+# batched (`jax.vmap`: faster on a GPU, rounding differently in the last bit).
+SEED_PARALLEL = ("vmap", "loop")
 
 
 def run_name(cfg: Config) -> str:
@@ -59,330 +65,247 @@ def run_name(cfg: Config) -> str:
     return "-".join([*parts, cfg.preset, f"s{cfg.seed}"])
 
 
-class DivergedError(ValueError):
-    """Learning produced a non-finite loss, Q value, parameter or action: the run stops, saving nothing."""
+def make_update_fn(hp: ddpg.DDPGHyperparams, seed_parallel: str = "loop"):
+    """The jitted (stacked state, stacked batches) -> (state, metrics) of K members' U-update chunks (leading
+    axis K): `lax.map` over the members ("loop", each exactly the single update) or `vmap` ("vmap")."""
+    one = functools.partial(ddpg.update_many, hp=hp)
+    if seed_parallel == "vmap":
+        return jax.jit(jax.vmap(one), donate_argnums=0)
+    if seed_parallel == "loop":
+        return jax.jit(lambda state, batches: jax.lax.map(lambda sb: one(*sb), (state, batches)), donate_argnums=0)
+    raise ValueError(f"unknown --seed-parallel {seed_parallel!r}; valid: {', '.join(SEED_PARALLEL)}")
+
+
+def stack_states(trees):
+    """K trees of one structure -> one tree of (K, ...) leaves."""
+    return jax.tree_util.tree_map(lambda *leaves: jnp.stack(leaves), *trees)
+
+
+def row(tree, k: int):
+    """Member k's slice of a stacked tree."""
+    return jax.tree_util.tree_map(lambda leaf: leaf[k], tree)
 
 
 class Trainer:
+    """A single run of `cfg` in `run_dir`: the loop over one member (`agents.multiseed.MultiSeedTrainer` runs
+    the same loop over several).
+
+    `env_factory(seed) -> dm_env.Environment` replaces the suite lookup (any dm_env works); `progress` None
+    shows a bar on a terminal only; `faults` (agents.faults) is for tests."""
+
     def __init__(self, cfg: Config, run_dir: Path | str, resume: bool = False, progress: bool | None = None,
                  log=None, env_factory=None, faults: Faults = NO_FAULTS):
-        """`env_factory(seed) -> dm_env.Environment` replaces the suite lookup (any dm_env works); `progress`
-        None shows a bar on a terminal only; `faults` (agents.faults) is for tests."""
-        self.cfg = cfg
-        self.run_dir = Path(run_dir)
-        self.progress = progress
-        self.log = log or (lambda msg: print(msg, file=sys.stderr))
-        self.faults = faults
-        self.seeds = seeds(cfg.seed)
-        # Environments first: a bad domain/task/flex fails before anything is written.
         self.make_env = env_factory or (lambda seed: envs.make_env(cfg, seed))
-        self.eval_env = self.make_env(self.seeds["eval_env"])
-        self.env = self._make_train_env()
-        self.obs_spec, self.action_spec = self.eval_env.observation_spec(), self.eval_env.action_spec()
-        self.flatten = envs.ObsFlattener(self.obs_spec)
-        self.obs_dim, self.act_dim = self.flatten.dim, int(np.prod(self.action_spec.shape))
-        self.scale, self.offset = networks.action_scaling(self.action_spec)
-        self._run = rundir.open_run(self.run_dir, cfg, resume, self.log)  # held until train() ends
+        self.run_dir = Path(run_dir)
+        self._setup([cfg], [Path(run_dir)], [resume], progress, log, faults,
+                    lambda: SyncVectorEnv([self.make_env(seeds(cfg.seed)["train_env"])]), lambda _: self.make_env)
+
+    def _setup(self, configs: Sequence[Config], dirs: Sequence[Path], resumes: Sequence[bool],
+               progress: bool | None, log, faults: Faults, make_vector_env: Callable[[], VectorEnv],
+               env_maker: Callable[[Config], Callable], seed_parallel: str = "loop") -> None:
+        """The members of `configs` in `dirs` (each resumed where `resumes` says), stepping the vector env
+        `make_vector_env()` makes; `env_maker(cfg)(seed)` makes a member's evaluation environments."""
+        self.configs, self.cfg = list(configs), configs[0]
+        self.progress, self.faults = progress, faults
+        self.log = log or (lambda msg: print(msg, file=sys.stderr))
+        self.members: list[Member] = []
+        self.env = None
         try:
-            self._init_state(cfg)
+            self.env = make_vector_env()  # environments first: a bad task or level fails before anything is written
+            obs_spec, action_spec = self.env.observation_spec(), self.env.action_spec()
+            self.flatten = envs.ObsFlattener(obs_spec)
+            self.scale, self.offset = networks.action_scaling(action_spec)
+            self._before_members(self.flatten.dim, int(np.prod(action_spec.shape)))
+            for cfg, directory, resume in zip(configs, dirs, resumes, strict=True):
+                self.members.append(Member(cfg, directory, resume, env_maker(cfg), obs_spec, action_spec,
+                                           self.flatten.dim, self.log, faults))
+            hp = ddpg.DDPGHyperparams.from_config(self.cfg)
+            self.update_fn = make_update_fn(hp, seed_parallel if len(configs) > 1 else "loop")
+            self.state = stack_states([m.init_state(hp) for m in self.members])
+            self._mid_episode = saves_mid_episode(self.env)
+            for k, m in enumerate(self.members):
+                if m.latest is not None:
+                    m.restore(self._parts(k))
+            restored = {m.checkpoint_step is not None for m in self.members}
+            if len(restored) > 1 or len({m.counters.step for m in self.members}) > 1:
+                raise checkpoint.CheckpointError("the members did not resume at one step: "
+                                                 f"{[m.counters.step for m in self.members]}")
         except BaseException:
             self.close()
             raise
-
-    def _init_state(self, cfg: Config) -> None:
-        """Networks, replay, RNGs and counters: fresh, or restored from the verified latest checkpoint."""
-        hp = ddpg.DDPGHyperparams.from_config(cfg)
-        self.state = ddpg.init(jax.random.PRNGKey(self.seeds["init"]), self.obs_dim, self.act_dim, hp)
-        self.update_fn = ddpg.make_update_fn(hp)
-        self.replay = Replay(min(cfg.replay_size, max(cfg.steps, 1)), self.obs_dim, self.act_dim)
-        self.act_rng = np.random.default_rng(self.seeds["act"])
-        self.replay_rng = np.random.default_rng(self.seeds["replay"])
-        self.noise = make_noise(cfg, self.act_dim, np.random.default_rng(self.seeds["noise"]))
-        self.counters = TrainerState()
-        self._loss_sums = np.zeros(3)
-        self._loss_count = 0
+        self.restored = restored.pop()
+        for k, m in enumerate(self.members):
+            m.updates_done = int(self.state.updates[k])
+            m.set_actor(row(self.state.actor, k))
         self._pending = None  # (metrics, actor, env step, updates) of the update call in flight
-        self.metrics_path = self.run_dir / rundir.METRICS
-        self.checkpoint_step = None  # env step of the last latest/ checkpoint
-        if self._run.latest is not None:
-            self._restore(*self._run.latest)
-            self._run.latest = None
-        else:
-            rundir.write_text(self.metrics_path, "")
-        self._refresh_actor()
 
-    def _make_train_env(self):
-        """The environment training steps (`agents.multiseed`'s members step a row of a batch instead)."""
-        return self.make_env(self.seeds["train_env"])
+    def _before_members(self, obs_dim: int, act_dim: int) -> None:
+        """Called once the environment's sizes are known, before any member's directory is opened."""
 
     @property
     def step(self) -> int:
-        return self.counters.step
+        return self.members[0].counters.step
 
     def close(self) -> None:
-        """Let the run directory go (train() does at its end; the process's death does too)."""
-        self._run.release()
+        """Let the run directories and the environments go (train() does at its end; the process's death does
+        too)."""
+        for m in self.members:
+            m.close()
+        if self.env is not None:
+            self.env.close()
+            self.env = None
 
-    # ---- acting ---------------------------------------------------------------------------------------------
-    def _refresh_actor(self, actor=None):
-        actor = self.state.actor if actor is None else actor
-        self._act = networks.numpy_actor(networks.to_numpy(actor.params), networks.to_numpy(actor.stats))
+    def policy(self, k: int = 0):
+        """Member k's current policy (`agents.policy.Policy`)."""
+        return self.members[k].policy(row(self.state.actor, k))
 
-    def policy(self) -> Policy:
-        return Policy(self.state.actor.params, self.state.actor.stats, self.action_spec, self.obs_spec)
+    # ---- checkpoints ----------------------------------------------------------------------------------------
+    def _parts(self, k: int) -> list[Part]:
+        """Member k's checkpoint parts: its row of the stacked state, its simulation, the rest its own."""
+        member, env = self.members[k], self.env
 
-    def _select(self, flat_obs):
-        if self.counters.step < self.cfg.heatup_steps:
-            return self.act_rng.uniform(-1.0, 1.0, self.act_dim).astype(np.float32)
-        out = self._act(flat_obs)
-        if not np.all(np.isfinite(out)):
-            self._diverged(f"the actor's output is {out.tolist()} for env step {self.counters.step + 1}")
-        return np.clip(out + self.noise(), -1.0, 1.0).astype(np.float32)
+        def set_agent(arrays) -> None:
+            restored = checkpoint.arrays_to_tree(arrays, row(self.state, k), "state")
+            self.state = jax.tree_util.tree_map(lambda s, r: s.at[k].set(jnp.asarray(r)), self.state, restored)
+
+        agent = Part(("agent",), lambda: checkpoint.tree_to_arrays(row(self.state, k), "state"), set_agent,
+                     array=True)
+        if self._mid_episode:
+            train_env = [Part(("env_row",), lambda: env.simulation_state(k),
+                              lambda state: env.set_simulation_state(k, state), array=True),
+                         Part(("current_episode",), member.episode_state, member.set_episode_state)]
+        else:  # checkpoints fall between episodes: the environment's random states are all it needs
+            train_env = [Part(("env_rng", "train"), lambda: env.random_states(k),
+                              lambda v: env.set_random_states(k, v))]
+        return member.parts(agent, train_env)
+
+    def _checkpoint(self) -> None:
+        """Every member's latest/ at this step (`agents.multiseed` keeps each previous one until all wrote)."""
+        for k, m in enumerate(self.members):
+            m.save_latest(self._parts(k))
 
     # ---- learning -------------------------------------------------------------------------------------------
-    def _updates(self, n: int):
-        """Dispatch n updates in one call. With overlap_updates the call runs (asynchronously, on XLA's threads)
-        while the next chunk of environment steps is taken with the actor of the previous chunk."""
+    def _updates(self, n: int) -> None:
+        """Dispatch n updates of every member in one call (module docstring: overlap_updates)."""
         self._sync()
-        b = self.replay.sample(self.replay_rng, self.cfg.batch_size, n)
-        batch = ddpg.Batch(b["obs"], b["action"], b["reward"], b["discount"], b["next_obs"])
-        self.state, m = self.update_fn(self.state, batch)
-        self._pending = (m, self.state.actor, self.counters.step, n)
+        batches = [m.sample(n) for m in self.members]
+        batch = ddpg.Batch(*(np.stack(leaves) for leaves in zip(*batches, strict=True)))
+        self.state, metrics = self.update_fn(self.state, batch)
+        self._pending = (metrics, self.state.actor, self.step, n)
         if not self.cfg.overlap_updates:
             self._sync()
 
-    def _sync(self):
-        """Wait for the dispatched updates, take their losses and act with their actor from now on."""
+    def _sync(self) -> None:
+        """Wait for the dispatched updates; each member takes its metrics and acts with its new actor."""
         if self._pending is None:
             return
-        m, actor, step, n = jax.device_get(self._pending)
+        metrics, actor, step, n = jax.device_get(self._pending)
         self._pending = None
-        self._check_finite(m, actor, step, n)
-        self._loss_sums += [m["critic_loss"].sum(), m["actor_loss"].sum(), m["q_mean"].sum()]
-        self._loss_count += len(m["critic_loss"])
-        self._refresh_actor(actor)
+        for k, m in enumerate(self.members):
+            self._as_member(k, m.take_updates, row(metrics, k), row(actor, k), step, n)
 
-    def _check_finite(self, m, actor, step: int, n: int) -> None:
-        """DivergedError naming the first non-finite quantity of the n updates dispatched at env step `step`."""
-        for key, what in (("critic_loss", "the critic loss"), ("actor_loss", "the actor loss"),
-                          ("q_mean", "the mean Q value")):
-            values = np.asarray(m[key])
-            bad = ~np.isfinite(values)
-            if bad.any():
-                i = int(np.argmax(bad))
-                self._diverged(f"{what} is {values[i]} in update {i + 1} of the {n} run at env step {step}")
-        for path, leaf in jax.tree_util.tree_flatten_with_path((actor.params, actor.stats))[0]:
-            if not np.all(np.isfinite(leaf)):
-                self._diverged(f"the actor's {('parameters', 'batch-norm statistics')[path[0].idx]} "
-                               f"{jax.tree_util.keystr(path[1:])} are not finite after the {n} updates run at env "
-                               f"step {step}")
-
-    def _diverged(self, what: str):
-        saved = (f"latest/ still holds env step {self.checkpoint_step}, which --resume continues from"
-                 if self.checkpoint_step is not None else "no checkpoint was written yet")
-        raise DivergedError(f"learning diverged: {what}; stopped, saving nothing ({saved}); try lower learning "
-                            f"rates (--actor-lr {self.cfg.actor_lr:g}, --critic-lr {self.cfg.critic_lr:g}) or "
-                            "another --seed")
-
-    def _owed_updates(self) -> int:
-        """Updates the schedule owes but has not run (the partial chunk since the last multiple of K)."""
-        return max(self.counters.step - self.cfg.heatup_steps, 0) % self.cfg.update_every
-
-    # ---- metrics and evaluation -----------------------------------------------------------------------------
-    def _update_count(self) -> int:
-        return int(self.state.updates)
-
-    def _train_row(self, ep_return, length, succ, wall, cpu):
-        c = self.counters
-        losses = self._loss_sums / self._loss_count if self._loss_count else [None] * 3
-        row = {"kind": "train", "step": c.step, "episode": c.episode, "return": ep_return,
-               "length": length, "success": succ, "critic_loss": _f(losses[0]), "actor_loss": _f(losses[1]),
-               "q_mean": _f(losses[2]), "updates": self._update_count(),
-               "steps_per_s": length / wall if wall > 0 else None,
-               "cpu_steps_per_s": length / cpu if cpu > 0 else None, "time_s": round(c.elapsed, 3)}
-        self._loss_sums[:] = 0
-        self._loss_count = 0
-        rundir.append_row(self.metrics_path, row)
-        return row
-
-    def _evaluate(self):
-        t = time.perf_counter()
-        c = self.counters
-        recorder = evaluation_recorder(self.cfg, self.run_dir, c.evals, c.step)
-        if recorder is None:
-            env = self.eval_env
-        else:
-            from flexsuite.recording import RecordingEnvironment
-
-            env = RecordingEnvironment(self.eval_env, recorder)
+    def _as_member(self, k: int, call, *args):
+        """call(*args); a DivergedError names the member where there are several."""
         try:
-            res = evaluate(env, self.policy(), self.cfg.eval_episodes)
-        finally:
-            if recorder is not None:
-                recorder.close()
-        c.evals += 1
-        c.last_eval, c.last_eval_step = res["return"], c.step
-        improved = res["return"] > (-math.inf if c.best_return is None else c.best_return)
-        if improved:
-            c.best_return, c.best_step = res["return"], c.step
-            self._save_best()
-        row = {"kind": "eval", "step": c.step, "episode": c.episode, "return": res["return"],
-               "return_std": res["return_std"], "success": res["success"], "episodes": res["episodes"],
-               "outcomes": res["outcomes"],
-               "best": improved, "steps_per_s": None, "time_s": round(c.elapsed, 3)}
-        rundir.append_row(self.metrics_path, row)
-        c.elapsed += time.perf_counter() - t
-        return row
-
-    # ---- checkpoints ----------------------------------------------------------------------------------------
-    def _header(self, kind: str) -> dict:
-        """What a checkpoint's meta.json says it belongs to (checked on reading, never restored)."""
-        return {"kind": kind, "config": self.cfg.to_dict(), "obs_dim": self.obs_dim, "act_dim": self.act_dim}
-
-    def _parts(self) -> list[Part]:
-        """Everything a resume restores, in restoring order: the one list `_save_latest` and `_restore` read."""
-        def generator(g: np.random.Generator):
-            return (lambda: g.bit_generator.state), (lambda v: setattr(g.bit_generator, "state", v))
-
-        def env_rngs(env):
-            return (lambda: envs.get_random_states(env)), (lambda v: envs.set_random_states(env, v))
-
-        return [
-            Part(("agent",), lambda: checkpoint.tree_to_arrays(self.state, "state"), self._set_agent, array=True),
-            Part(("replay",), self.replay.state_dict, self.replay.load_state_dict, array=True),
-            *resumable.counter_parts(self.counters),
-            Part(("rng", "act"), *generator(self.act_rng)),
-            Part(("rng", "replay"), *generator(self.replay_rng)),
-            Part(("rng", "noise"), self.noise.state_dict, self.noise.load_state_dict),
-            *self._train_env_parts(),
-            Part(("env_rng", "eval"), *env_rngs(self.eval_env)),
-            # last: the only part that changes a file
-            Part(("metrics_offset",), lambda: self.metrics_path.stat().st_size,
-                 lambda size: rundir.truncate(self.metrics_path, size)),
-        ]
-
-    def _train_env_parts(self) -> list[Part]:
-        """The training environment's part of a checkpoint: its random states (checkpoints fall between its
-        episodes, so nothing else of it is needed)."""
-        env = self.env
-        return [Part(("env_rng", "train"), lambda: envs.get_random_states(env),
-                     lambda v: envs.set_random_states(env, v))]
-
-    def _set_agent(self, arrays) -> None:
-        restored = checkpoint.arrays_to_tree(arrays, self.state, "state")
-        self.state = jax.tree_util.tree_map(jax.numpy.asarray, restored)
-
-    def _save_best(self):
-        c = self.counters
-        arrays = {"actor": checkpoint.tree_to_arrays(self.state.actor, "actor")}
-        meta = {**self._header("best"), "step": c.step, "episode": c.episode, "eval_return": c.best_return}
-        checkpoint.write(self.run_dir, "best", arrays, meta, self.faults)
-
-    def _save_latest(self, keep_previous: bool = False):
-        arrays, meta = resumable.save(self._parts())
-        checkpoint.write(self.run_dir, "latest", arrays, {**self._header("latest"), **meta}, self.faults,
-                         keep_previous=keep_previous)
-        self.checkpoint_step = self.counters.step
-
-    def _restore(self, arrays: dict, meta: dict):
-        """Load the latest checkpoint (read and verified by `run_dir.open_run`), then cut metrics.jsonl to it."""
-        if (meta.get("obs_dim"), meta.get("act_dim")) != (self.obs_dim, self.act_dim):
-            raise checkpoint.CheckpointError(
-                f"checkpoint in {self.run_dir} has obs/act dims {meta.get('obs_dim')}/{meta.get('act_dim')}, "
-                f"the environment {self.obs_dim}/{self.act_dim}: a run of another task")
-        resumable.restore(self._parts(), arrays, meta)
-        self.checkpoint_step = self.counters.step
-        self.log(f"resumed {self.run_dir} at step {self.counters.step}, episode {self.counters.episode}")
+            return call(*args)
+        except DivergedError as e:
+            if len(self.members) == 1:
+                raise
+            raise DivergedError(f"{self.members[k].run_dir}: {e}") from e
 
     # ---- the loop -------------------------------------------------------------------------------------------
     def train(self) -> dict:
-        """Train to cfg.steps (from the restored checkpoint, if any), then `finish`; summary.json's contents.
+        """Train to cfg.steps (from the restored checkpoint, if any), then re-evaluate the best policy;
+        summary.json's contents.
 
         Raises DivergedError (non-finite learning), WriteError or checkpoint.CheckpointWriteError (a file could
         not be written, a full disk, say), each saying which checkpoint is intact; the run dir is let go."""
+        return self._train_members()[0]
+
+    def _train_members(self) -> list[dict]:
+        """Every member's summary, after training them all (`train`, naming the member of an error)."""
         try:
-            return self._train()
+            summaries = self._train()
         except (WriteError, checkpoint.CheckpointWriteError) as e:
-            saved = (f"latest/ (env step {self.checkpoint_step}) is intact" if self.checkpoint_step is not None
+            saved_at = self.members[0].checkpoint_step
+            saved = (f"latest/ (env step {saved_at}) is intact" if saved_at is not None
                      else "no checkpoint was written yet")
-            raise type(e)(f"{e}; the run stopped at env step {self.counters.step}: {saved}, --resume continues "
+            raise type(e)(f"{e}; the run stopped at env step {self.step}: {saved}, --resume continues "
                           "from it once the file can be written") from e
         except physics_errors() as e:
-            raise DivergedError(f"the simulation became invalid at env step {self.counters.step} ({e}); the "
+            names = {str(k): str(m.run_dir) for k, m in enumerate(self.members)}
+            which = "" if len(self.members) == 1 else f"; simulation i is the member {names}"
+            raise DivergedError(f"the simulation became invalid at env step {self.step} ({e}{which}); the "
                                 "actions were finite, so the physics is unstable at these settings") from e
         finally:
             self.close()
+        return summaries
 
-    def _train(self) -> dict:
-        cfg, c = self.cfg, self.counters
-        every = cfg.checkpoint_every_steps
+    def _train(self) -> list[dict]:
+        cfg, members = self.cfg, self.members
+        c = members[0].counters
+        every, heat, chunk = cfg.checkpoint_every_steps, cfg.heatup_steps, cfg.update_every
+        if not (self.restored and self._mid_episode):  # else the episodes under way were restored
+            self._begin(np.arange(len(members)))
+        next_ckpt = (c.step // every + 1) * every
         bar = tqdm(total=cfg.steps, initial=c.step, unit="step", dynamic_ncols=True, smoothing=0.1,
                    disable=None if self.progress is None else not self.progress)
-        next_ckpt = (c.step // every + 1) * every
-        heat, k = cfg.heatup_steps, cfg.update_every
         try:
             while not c.done and c.step < cfg.steps:
-                t0, c0 = time.perf_counter(), time.process_time()
-                ts = self.env.reset()
-                self.noise.reset()
-                obs = self.flatten(ts.observation)
-                ep_return, length = 0.0, 0
-                while not ts.last() and c.step < cfg.steps:
-                    a = self._select(obs)
-                    ts = self.env.step(networks.scale_action(a, self.scale, self.offset))
-                    next_obs = self.flatten(ts.observation)
-                    self.replay.add(obs, a, ts.reward, ts.discount, next_obs)
-                    obs = next_obs
-                    ep_return += float(ts.reward)
-                    length += 1
-                    c.step += 1
-                    self.faults.point("after_env_step", step=c.step)
-                    if c.step > heat and (c.step - heat) % k == 0:
-                        self._updates(k)
-                wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-                c.elapsed += wall
-                bar.update(length)
-                if not ts.last():  # the step budget ended mid-episode: not a finished episode
-                    break
-                self._sync()  # episode ends are deterministic sync points (evaluation, checkpoints)
-                c.episode += 1
-                row = self._train_row(ep_return, length, episode_success(self.env), wall, cpu)
-                if cfg.eval_episodes and c.episode % cfg.eval_every_episodes == 0:
-                    self._evaluate()
-                bar.set_postfix(ret=f"{row['return']:.1f}", eval=_fmt(c.last_eval), sps=_fmt(row["steps_per_s"], 0))
-                if c.step >= next_ckpt:
-                    self._save_latest()
+                actions = np.stack([self._as_member(k, m.select, m.obs) for k, m in enumerate(members)])
+                ts = self.env.step(networks.scale_action(actions, self.scale, self.offset))
+                next_obs = self.flatten.batch(ts.observation)
+                for k, m in enumerate(members):
+                    m.record_step(actions[k], ts.reward[k], ts.discount[k], next_obs[k])
+                self.faults.point("after_env_step", step=c.step)
+                if c.step > heat and (c.step - heat) % chunk == 0:
+                    self._updates(chunk)
+                bar.update(1)
+                ended = np.flatnonzero(ts.last())
+                if ended.size:
+                    self._end_episodes(ended)
+                    bar.set_postfix(eval=_mean_last_eval(members))
+                if self._mid_episode:
+                    if ended.size:
+                        self._begin(ended)
+                    if c.step >= next_ckpt:
+                        self._sync()
+                        self._checkpoint()
+                        next_ckpt = (c.step // every + 1) * every
+                    continue
+                if c.step >= next_ckpt and ended.size == len(members):
+                    self._checkpoint()
                     next_ckpt = (c.step // every + 1) * every
+                if ended.size and c.step < cfg.steps:
+                    self._begin(ended)
             if not c.done:
-                owed = self._owed_updates()
+                owed = max(c.step - heat, 0) % chunk  # the partial chunk since the last multiple of U
                 if owed and c.step > heat:
                     self._updates(owed)
                 self._sync()
-                if cfg.eval_episodes and (owed or c.last_eval_step != c.step):
-                    self._evaluate()  # the final policy competes for best too
-                c.done = True
-                self._save_latest()
+                for k, m in enumerate(members):
+                    if cfg.eval_episodes and (owed or m.counters.last_eval_step != c.step):
+                        m.evaluate(row(self.state.actor, k))  # the final policy competes for best too
+                    m.counters.done = True
+                self._checkpoint()
         finally:
             bar.close()
-        return self.finish()
+        return [m.finish(row(self.state.actor, k)) for k, m in enumerate(members)]
 
-    def finish(self) -> dict:
-        """Re-evaluate the best policy (the final one where none was kept) on final_eval_episodes episodes."""
-        cfg, c = self.cfg, self.counters
-        if checkpoint.exists(self.run_dir, "best"):
-            policy = load_policy(self.run_dir, "best", action_spec=self.action_spec, obs_spec=self.obs_spec)
-        else:
-            policy = self.policy()
-        res = evaluate(self.make_env(self.seeds["final_env"]), policy, cfg.final_eval_episodes)
-        self.faults.point("before_summary")
-        summary = {"run_dir": str(self.run_dir), "env": cfg.env_key(), "preset": cfg.preset, "seed": cfg.seed,
-                   "steps": c.step, "episodes": c.episode, "updates": int(self.state.updates),
-                   "best_eval_return": c.best_return, "best_step": c.best_step, "final_eval_return": res["return"],
-                   "final_eval_return_std": res["return_std"], "final_success_rate": res["success"],
-                   "final_eval_episodes": res["episodes"], "final_outcomes": res["outcomes"],
-                   "train_time_s": round(c.elapsed, 1)}
-        rundir.write_json(self.run_dir / rundir.SUMMARY, summary)
-        return summary
+    def _begin(self, ids: np.ndarray) -> None:
+        """The next episode of the members `ids`."""
+        first = self.flatten.batch(self.env.reset(ids).observation)
+        for j, k in enumerate(ids):
+            self.members[k].begin_episode(first[j])
+
+    def _end_episodes(self, ended: np.ndarray) -> None:
+        """The members whose episode ended: their rows and the evaluations due (after the updates in flight)."""
+        self._sync()
+        success = self.env.success()
+        for k in ended:
+            member = self.members[k]
+            if member.end_episode(None if success is None else success[k]):
+                member.evaluate(row(self.state.actor, k))
 
 
 def physics_errors() -> tuple[type[Exception], ...]:
@@ -394,9 +317,6 @@ def physics_errors() -> tuple[type[Exception], ...]:
     return (PhysicsError,)
 
 
-def _f(x):
-    return None if x is None else float(x)
-
-
-def _fmt(x, digits=1):
-    return "-" if x is None else f"{x:.{digits}f}"
+def _mean_last_eval(members) -> str:
+    evals = [m.counters.last_eval for m in members if m.counters.last_eval is not None]
+    return f"{np.mean(evals):.1f}" if evals else "-"

@@ -26,8 +26,8 @@ import numpy as np
 
 from agents import ddpg
 from agents.config import make_config
-from agents.multiseed import MultiSeedTrainer, make_multi_update_fn, member_configs, stack_states
-from agents.trainer import Trainer
+from agents.multiseed import MultiSeedTrainer, member_configs
+from agents.trainer import Trainer, make_update_fn, stack_states
 
 OBS_DIM, ACT_DIM = 5, 1  # flex_reacher with "angles"
 
@@ -64,7 +64,7 @@ def update_rates(members: list[int], calls: int, preset: str) -> list[dict]:
         row = {"members": k, "single_updates_per_s": base}
         for mode in ("vmap", "loop"):
             stacked = stack_states([ddpg.init(jax.random.PRNGKey(s), OBS_DIM, ACT_DIM, hp) for s in range(k)])
-            per_seed = _calls_per_s(make_multi_update_fn(hp, mode), stacked, _batches(rng, k, n, cfg.batch_size),
+            per_seed = _calls_per_s(make_update_fn(hp, mode), stacked, _batches(rng, k, n, cfg.batch_size),
                                     calls) * n
             row[f"{mode}_updates_per_s_per_seed"] = per_seed
             row[f"{mode}_speedup_over_one_after_another"] = per_seed * k / base

@@ -106,6 +106,21 @@ def test_members_with_early_episode_ends_match_their_single_runs(tmp_path):
     assert min(lengths) < 200, "no episode ended early: the test would not exercise a member resetting alone"
 
 
+def test_members_drawing_their_levels_with_overlapped_updates_match_their_single_runs(tmp_path):
+    """--flex-range and --overlap-updates hold for several seeds as for one: each member is its single run (the
+    checkpoints at episode ends, where both wait for the updates in flight)."""
+    cfg = make_config("modern", domain="flex_reacher", task="stay",
+                      **{**SMALL, "steps": 600, "flex": None, "flex_range": (1, 8), "overlap_updates": True,
+                         "checkpoint_every_steps": 400})
+    configs = member_configs(cfg, [0, 1], [None])
+    MultiSeedTrainer(configs, tmp_path / "run", seed_parallel="loop", progress=False).train()
+    for member_cfg in configs:
+        single = tmp_path / f"single-{member_cfg.seed}"
+        Trainer(member_cfg, single, progress=False).train()
+        _assert_same_run(single, member_dir(tmp_path / "run", member_cfg, several_levels=False))
+    assert _rows(tmp_path / "run" / "seed_0") != _rows(tmp_path / "run" / "seed_1")
+
+
 def test_vmap_members_agree_with_single_runs_to_a_tolerance(tmp_path):
     """XLA's batched matrix products round differently in the last bit: after 20 chunks of 10 updates the
     parameters agree to 1e-4 (relative to their size), the metrics rows' returns to 1e-5."""
@@ -166,7 +181,6 @@ def test_sigkill_then_resume_ends_as_the_run_never_killed(cli_reference, tmp_pat
     (["--seeds", "a"], "cannot read 'a'"),
     (["--seeds", "0-1", "--flex", "0,0"], "level 0 is given twice"),
     (["--seeds", "0-1", "--flex", "9"], "unknown flex level 9"),
-    (["--seeds", "0-1", "--overlap-updates", "true"], "--overlap-updates applies to single runs"),
     (["--seeds", "0-1", "--suite", "dm_control", "--domain", "cartpole", "--task", "balance"],
      "train dm_control tasks one --seed at a time"),
     (["--seed-parallel", "loop"], "--seed-parallel applies to several seeds"),

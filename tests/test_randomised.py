@@ -56,7 +56,7 @@ def test_a_bad_flex_range_is_one_value_error_naming_the_valid_ones(values, messa
     (["--flex-range", "1"], "argument --flex-range: expected 2 arguments"),
     (["--flex-range", "x", "8"], "argument --flex-range: expected a pair of numbers or none, got 'x'"),
     (["--flex", "3", "--flex-range", "1", "8"], "it replaces --flex"),
-    (["--flex-range", "1", "8", "--seeds", "0-1"], "--flex-range trains single runs only"),
+    (["--flex-range", "1", "8", "--seeds", "0-1", "--flex", "2,3"], "--flex-range draws every episode's level"),
 ])
 def test_flexsuite_train_refuses_a_bad_flex_range_in_one_line_writing_nothing(args, message, tmp_path, capsys):
     assert train_main([*args, "--steps", "10", "--logdir", str(tmp_path / "logs"), "--no-progress"]) == 2
