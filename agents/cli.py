@@ -14,7 +14,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from agents.config import PRESETS, SUITES, Config, field_kinds
+from agents.config import PRESETS, Config, field_kinds
 from flexsuite.seeding import MAX_SEED
 
 EXIT_ERROR = 2
@@ -127,13 +127,6 @@ def parse_seeds(text: str, limit: int = MAX_MEMBERS) -> tuple[int, ...]:
 
 # ---- Config's fields as flags ----------------------------------------------------------------------------------
 
-FLAG_HELP = {"suite": f"one of {', '.join(SUITES)}", "flex": "flexibility level 0..8 (flexsuite)",
-             "flex_range": "train on a level drawn uniform in [A, B] every episode, 1 <= A <= B <= 8, in place of "
-                           "--flex (flexsuite; evaluations during training draw too)",
-             "sensors": "angles, imu or both (flexsuite)", "task_inputs": "tip or goal (flexsuite arm tasks)",
-             "steps": "training environment steps"}
-
-
 def config_fields() -> list[dataclasses.Field]:
     """The Config fields that are flags (all but `preset`, which is --preset)."""
     return [f for f in dataclasses.fields(Config) if f.name != "preset"]
@@ -171,7 +164,7 @@ def add_config_flags(parser: argparse.ArgumentParser, types: dict[str, tuple[Cal
     """A `--field-name` flag per Config field (default None: not given), its help naming the presets' values;
     `types` {field: (parse, help)} replaces a field's parser and help (flexsuite-train's --flex takes levels)."""
     for f in config_fields():
-        parse, own_help = (types or {}).get(f.name, (_converter(f.name), FLAG_HELP.get(f.name)))
+        parse, own_help = (types or {}).get(f.name, (_converter(f.name), f.metadata["help"]))
         help_ = " ".join(x for x in (own_help, preset_values(f.name)) if x)
         nargs = field_kinds()[f.name].nargs
         extra = {} if nargs is None else {"nargs": nargs, "action": _TupleAction,

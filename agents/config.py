@@ -7,6 +7,10 @@ results"). Any field can be overridden with `dataclasses.replace` or from the co
 
 Every Config is checked when it is made (`__post_init__`: field types, ranges, choices), however it is made
 (`Config(...)`, `make_config`, `Config.from_dict`, `dataclasses.replace`), so code holding a Config trusts it.
+
+Each field is declared once, with everything known of it (`setting`): its default, its flag's help
+(`agents.cli` makes the flags from it), its valid `Range` and its roles (`ROLES`: output-only, optional,
+member of a multi-seed run, learner, from which `agents.ddpg.DDPGHyperparams` is generated).
 """
 
 from __future__ import annotations
@@ -26,82 +30,121 @@ from flexsuite.versions import TASKS_VERSION, UNVERSIONED, VERSIONS
 SUITES = ("dm_control", "flexsuite")
 NOISES = ("ou", "gaussian")
 RECORD_MODES = ("none", "eval")
-# Settings that only say what is written beside a run, never how it learns: a run may be resumed with
-# other values of these.
-OUTPUT_ONLY_FIELDS = ("preset", "record", "record_every")
-# Fields whose None means "not used" (a feature off, every run before the field existed): an experiment's
-# version (analysis.experiments.sweep) leaves them out at None, so adding such a field keeps old results.
-OPTIONAL_FIELDS: tuple[str, ...] = ("flex_range",)
+
+# The roles a Config field can have (a field's `roles` metadata):
+OUTPUT = "output"  # says only what is written beside a run, never how it learns: a run may resume with others
+OPTIONAL = "optional"  # None means "not used" (a feature off, every run before the field existed): an
+# experiment's version (analysis.experiments.sweep) leaves it out at None, so adding such a field keeps results
+MEMBER = "member"  # the members of one multi-seed run may differ in it (agents.multiseed)
+LEARNER = "learner"  # the maths of the DDPG update depend on it (agents.ddpg.DDPGHyperparams holds these)
+ROLES = (OUTPUT, OPTIONAL, MEMBER, LEARNER)
+
+
+@dataclass(frozen=True)
+class Range:
+    """A numeric field's valid values: [low, high] (None: unbounded), each end open where said; the value must
+    also be finite (a NaN learning rate passes `nan > 0 is False` checks the wrong way round) and, for an int
+    `low`, an integer."""
+
+    low: int | float
+    high: int | float | None = None
+    low_open: bool = False
+    high_open: bool = False
+
+
+def setting(default, help: str, range: Range | None = None, roles: tuple[str, ...] = (), **kwargs):
+    """A Config field and everything known of it: its default, its flag's help (the presets' values are added
+    to it), its valid range and its roles (`ROLES`), in `dataclasses.field`'s metadata."""
+    unknown = set(roles) - set(ROLES)
+    if unknown:
+        raise ValueError(f"unknown roles {sorted(unknown)}; valid: {', '.join(ROLES)}")
+    return field(default=default, metadata={"help": help, "range": range, "roles": tuple(roles)}, **kwargs)
+
+
+POSITIVE, NON_NEGATIVE = Range(0.0, low_open=True), Range(0.0)
+AT_LEAST_1, AT_LEAST_0 = Range(1), Range(0)
 
 
 @dataclass(frozen=True)
 class Config:
     # ---- what to train on ------------------------------------------------------------------------------
-    suite: str = "flexsuite"
-    domain: str = "flex_reacher"
-    task: str = "reach"
-    flex: int | None = DEFAULT_LEVEL  # flexsuite only: flexibility level 0..8 (suite.load's default)
-    sensors: str | None = "angles"  # flexsuite only: "angles" | "imu" | "both"
-    task_inputs: str | None = "tip"  # flexsuite arm tasks only: "tip" (the paper's) | "goal" (hides the bend)
-    # flexsuite only: (a, b), 1 <= a <= b <= 8: every episode, training and evaluation alike, draws a level
-    # uniform in [a, b] (`flexsuite.flexibility`); it replaces `flex`, which is then None. None: train at `flex`.
-    flex_range: tuple[float, float] | None = None
-    # flexsuite only: the tasks version trained on (`flexsuite.versions`: the arm's physics and the thrower's
-    # puck differ between versions, so results of two never compare). A config.json without it (written
-    # before versions existed) reads as version 1, the physics those runs were trained on.
-    tasks_version: int = TASKS_VERSION
-    seed: int = 0
-    steps: int = 100_000  # environment steps of training (heat-up included)
+    suite: str = setting("flexsuite", f"one of {', '.join(SUITES)}")
+    domain: str = setting("flex_reacher", "the suite's domain (flex_reacher, flex_thrower, flex_ant; cartpole, ...)")
+    task: str = setting("reach", "the domain's task (reach, stay, throw, walk; balance, ...)")
+    flex: int | None = setting(DEFAULT_LEVEL, "flexibility level 0..8 (flexsuite; suite.load's default)",
+                               roles=(MEMBER,))
+    sensors: str | None = setting("angles", "angles, imu or both (flexsuite)")
+    task_inputs: str | None = setting("tip", "tip (the paper's) or goal (hides the bend) (flexsuite arm tasks)")
+    # Every episode, training and evaluation alike, draws a level uniform in [a, b] (`flexsuite.flexibility`);
+    # it replaces `flex`, which is then None. None: train at `flex`.
+    flex_range: tuple[float, float] | None = setting(
+        None, "train on a level drawn uniform in [A, B] every episode, 1 <= A <= B <= 8, in place of --flex "
+              "(flexsuite; evaluations during training draw too)", roles=(OPTIONAL,))
+    # The arm's physics and the thrower's puck differ between versions (`flexsuite.versions`), so results of two
+    # never compare. A config.json without it (written before versions existed) reads as version 1, the
+    # physics those runs were trained on.
+    tasks_version: int = setting(TASKS_VERSION, "the flexsuite tasks version trained on")
+    seed: int = setting(0, "the run's seed (agent, noise, replay and environments draw from it)", AT_LEAST_0,
+                        roles=(MEMBER,))
+    steps: int = setting(100_000, "training environment steps (heat-up included)", AT_LEAST_1)
 
     # ---- DDPG (RL-Coach 0.11 Mujoco_DDPG) ----------------------------------------------------------------
-    actor_hidden: tuple[int, ...] = (400, 300)
-    critic_hidden: tuple[int, ...] = (400, 300)  # the action joins the critic at the second layer
-    actor_lr: float = 1e-4
-    critic_lr: float = 1e-3
-    batch_size: int = 64
-    replay_size: int = 1_000_000
-    tau: float = 0.001  # soft target update rate, applied after every update
-    discount: float = 0.99  # multiplied by the dm_env discount (0 at a terminal goal, 1 at a time limit)
-    heatup_steps: int = 1000  # uniform random actions, no updates, no noise advance
-    noise: str = "ou"  # "ou" | "gaussian"
-    ou_theta: float = 0.15
-    ou_sigma: float = 0.2
-    ou_dt: float = 0.01
-    gaussian_sigma: float = 0.1
-    final_init: float = 3e-3  # output layers uniform in +-final_init (Lillicrap et al.)
-    batch_norm: bool = False  # Coach had batch norm on the hidden layers; off by default here
-    bn_momentum: float = 0.99  # running-statistics decay when batch_norm is on
-    # False: the actor's gradient uses the critic before this update's critic step (RL-Coach's order);
-    # True: the critic just updated (CleanRL / Spinning Up order).
-    actor_uses_updated_critic: bool = False
+    actor_hidden: tuple[int, ...] = setting((400, 300), "the actor's hidden layer sizes", roles=(LEARNER,))
+    critic_hidden: tuple[int, ...] = setting((400, 300), "the critic's hidden layer sizes (the action joins at the "
+                                             "second)", roles=(LEARNER,))
+    actor_lr: float = setting(1e-4, "the actor's Adam step size", POSITIVE, roles=(LEARNER,))
+    critic_lr: float = setting(1e-3, "the critic's Adam step size", POSITIVE, roles=(LEARNER,))
+    batch_size: int = setting(64, "transitions per update", AT_LEAST_1)
+    replay_size: int = setting(1_000_000, "replay capacity in transitions (at most --steps are kept)", AT_LEAST_1)
+    tau: float = setting(0.001, "soft target update rate, applied after every update", Range(0.0, 1.0, True),
+                         roles=(LEARNER,))
+    discount: float = setting(0.99, "gamma, multiplied by the dm_env discount (0 at a terminal goal, 1 at a time "
+                              "limit)", Range(0.0, 1.0), roles=(LEARNER,))
+    heatup_steps: int = setting(1000, "first steps of uniform random actions, no updates, no noise advance",
+                                AT_LEAST_0)
+    noise: str = setting("ou", f"exploration noise: {' or '.join(NOISES)}")
+    ou_theta: float = setting(0.15, "Ornstein-Uhlenbeck mean reversion rate", NON_NEGATIVE)
+    ou_sigma: float = setting(0.2, "Ornstein-Uhlenbeck scale", NON_NEGATIVE)
+    ou_dt: float = setting(0.01, "Ornstein-Uhlenbeck time step", POSITIVE)
+    gaussian_sigma: float = setting(0.1, "Gaussian noise standard deviation (normalised actions)", NON_NEGATIVE)
+    final_init: float = setting(3e-3, "output layers start uniform in +-final_init (Lillicrap et al.)", POSITIVE,
+                                roles=(LEARNER,))
+    batch_norm: bool = setting(False, "batch norm on the hidden layers (Coach had it; off by default here)",
+                               roles=(LEARNER,))
+    bn_momentum: float = setting(0.99, "running-statistics decay with --batch-norm", Range(0.0, 1.0),
+                                 roles=(LEARNER,))
+    actor_uses_updated_critic: bool = setting(
+        False, "false: the actor's gradient uses the critic before this update's critic step (RL-Coach's order); "
+               "true: the critic just updated (CleanRL, Spinning Up)", roles=(LEARNER,))
 
     # ---- how updates are scheduled ------------------------------------------------------------------------
     # One update per environment step on average: every `update_every` steps after heat-up, `update_every`
     # updates run in one jitted call (lax.scan). The count equals the paper's one update per step; the
     # acting policy lags by at most update_every - 1 updates. update_every=1 is exactly one update per step.
-    update_every: int = 50
-    # Let a chunk's updates run while the next chunk's environment steps are taken (acting with the actor of
-    # the chunk before: a lag of at most 2 * update_every - 1 updates). Uses the second core; off by default.
-    overlap_updates: bool = False
+    update_every: int = setting(50, "every N steps after heat-up, N updates in one call (1: one per step)",
+                                AT_LEAST_1)
+    # The acting policy then lags by at most 2 * update_every - 1 updates. Uses the second core.
+    overlap_updates: bool = setting(False, "run a chunk's updates while the next chunk's steps are taken (with "
+                                    "the actor of the chunk before)")
 
     # ---- evaluation, checkpoints ----------------------------------------------------------------------------
-    eval_every_episodes: int = 10  # every N training episodes ...
-    eval_episodes: int = 5  # ... E noise-free evaluation episodes on a separately seeded environment
-    final_eval_episodes: int = 100  # the best policy is re-evaluated on this many episodes at the end
-    checkpoint_every_steps: int = 10_000  # latest/ is written at the first episode end past each multiple
+    eval_every_episodes: int = setting(10, "evaluate every N training episodes", AT_LEAST_1)
+    eval_episodes: int = setting(5, "noise-free episodes per evaluation, on a separately seeded environment (0: "
+                                 "none)", AT_LEAST_0)
+    final_eval_episodes: int = setting(100, "episodes the best policy is re-evaluated on at the end", AT_LEAST_1)
+    checkpoint_every_steps: int = setting(10_000, "latest/ is written at the first episode end past each multiple "
+                                          "(mid-episode in a multi-seed run)", AT_LEAST_1)
 
     # ---- recordings (rerun .rrd files; they never change learning) ------------------------------------------
-    record: str = "none"  # "none" | "eval": record evaluation episodes to <run>/recordings/
-    record_every: int = 5  # record every Kth evaluation (the first one included)
+    record: str = setting("none", "none, or eval: record evaluation episodes to <run>/recordings/",
+                          roles=(OUTPUT,))
+    record_every: int = setting(5, "record every Kth evaluation (the first one included)", AT_LEAST_1,
+                                roles=(OUTPUT,))
 
-    preset: str = field(default="paper", compare=False)
+    preset: str = setting("paper", "the preset the other fields were taken from", roles=(OUTPUT,), compare=False)
 
     def __post_init__(self):
         self._check()
-
-    def validate(self) -> Config:
-        """Self (a Config is checked when it is made, see `__post_init__`); kept for callers that ask."""
-        return self
 
     def _check(self) -> None:
         """ValueError naming the problem and the valid choices (every field's type first, then the values)."""
@@ -115,8 +158,9 @@ class Config:
             raise ValueError(f"unknown noise {self.noise!r}; valid: {', '.join(NOISES)}")
         if self.record not in RECORD_MODES:
             raise ValueError(f"unknown record mode {self.record!r}; valid: {', '.join(RECORD_MODES)}")
-        for name, low, high, low_open, high_open in _RANGES:
-            _check_range(name, getattr(self, name), low, high, low_open, high_open)
+        for f in dataclasses.fields(self):
+            if f.metadata.get("range") is not None:
+                _check_range(f.name, getattr(self, f.name), f.metadata["range"])
         if self.replay_size < self.batch_size:
             raise ValueError(f"--replay-size must be >= --batch-size ({self.batch_size}), got {self.replay_size}")
         for name in ("actor_hidden", "critic_hidden"):
@@ -201,39 +245,14 @@ def _num(x: float) -> str:
     return f"{x:g}"
 
 
-# (field, low, high, low open, high open): every numeric setting's valid range; None is unbounded. All must
-# also be finite (a NaN learning rate passes `nan > 0 is False` checks the wrong way round).
-_RANGES = (
-    ("seed", 0, None, False, False),
-    ("steps", 1, None, False, False),
-    ("actor_lr", 0.0, None, True, False),
-    ("critic_lr", 0.0, None, True, False),
-    ("batch_size", 1, None, False, False),
-    ("replay_size", 1, None, False, False),
-    ("tau", 0.0, 1.0, True, False),
-    ("discount", 0.0, 1.0, False, False),
-    ("heatup_steps", 0, None, False, False),
-    ("ou_theta", 0.0, None, False, False),
-    ("ou_sigma", 0.0, None, False, False),
-    ("ou_dt", 0.0, None, True, False),
-    ("gaussian_sigma", 0.0, None, False, False),
-    ("final_init", 0.0, None, True, False),
-    ("bn_momentum", 0.0, 1.0, False, False),
-    ("update_every", 1, None, False, False),
-    ("eval_every_episodes", 1, None, False, False),
-    ("eval_episodes", 0, None, False, False),
-    ("final_eval_episodes", 1, None, False, False),
-    ("checkpoint_every_steps", 1, None, False, False),
-    ("record_every", 1, None, False, False),
-)
-
-
 def _flag(name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
-def _check_range(name: str, value, low, high, low_open: bool, high_open: bool) -> None:
+def _check_range(name: str, value, valid_range: Range) -> None:
     """ValueError naming the flag and its valid range unless `value` is a finite number in it."""
+    low, high, low_open, high_open = (valid_range.low, valid_range.high, valid_range.low_open,
+                                      valid_range.high_open)
     left = "(" if low_open else "["
     right = ")" if high_open or high is None else "]"
     valid = f"{left}{low}, {'inf' if high is None else high}{right}"
@@ -246,6 +265,24 @@ def _check_range(name: str, value, low, high, low_open: bool, high_open: bool) -
     too_high = high is not None and (value >= high if high_open else value > high)
     if too_low or too_high:
         raise ValueError(f"{_flag(name)} must be {kind} in {valid}, got {value!r}")
+
+
+def fields_with(role: str) -> tuple[str, ...]:
+    """The Config fields that have `role` (one of `ROLES`), in declaration order."""
+    if role not in ROLES:
+        raise ValueError(f"unknown role {role!r}; valid: {', '.join(ROLES)}")
+    return tuple(f.name for f in dataclasses.fields(Config) if role in f.metadata["roles"])
+
+
+def field_help(name: str) -> str:
+    """The help of Config field `name` (its flag's)."""
+    return next(f.metadata["help"] for f in dataclasses.fields(Config) if f.name == name)
+
+
+# Views of the fields' roles under the names the rest of the project reads.
+OUTPUT_ONLY_FIELDS = fields_with(OUTPUT)
+OPTIONAL_FIELDS = fields_with(OPTIONAL)
+MEMBER_FIELDS = fields_with(MEMBER)
 
 
 PRESETS: dict[str, dict] = {

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import typing
 from typing import NamedTuple
 
 import jax
@@ -19,35 +20,31 @@ import jax.numpy as jnp
 import optax
 
 from agents import networks
-from agents.config import Config
+from agents.config import LEARNER, Config, fields_with
 
 
-@dataclasses.dataclass(frozen=True)
-class DDPGHyperparams:
-    """What the maths of DDPG depend on: the networks, the optimisers, the targets (the rest of a run's Config,
-    suite, schedule, recording, is the trainer's). Frozen and hashable, so a jitted function closes over it."""
+def _hyperparams_class() -> type:
+    """DDPGHyperparams: the Config fields of role LEARNER (`agents.config`), frozen and hashable, so a jitted
+    function closes over it."""
+    hints = typing.get_type_hints(Config)
+    names = fields_with(LEARNER)
 
-    # No defaults: a run's values come from its Config (`from_config`), the one place they are set.
-    actor_hidden: tuple[int, ...]  # hidden layer sizes
-    critic_hidden: tuple[int, ...]  # the action joins the critic at the second layer
-    actor_lr: float  # Adam step sizes
-    critic_lr: float
-    tau: float  # soft target update rate, applied after every update
-    discount: float  # gamma; multiplied by the dm_env discount of the next timestep
-    final_init: float  # output layers uniform in +-final_init
-    batch_norm: bool
-    bn_momentum: float  # running-statistics decay with batch norm
-    actor_uses_updated_critic: bool  # False: the actor steps against the critic before this update's step
-
-    @classmethod
-    def from_config(cls, cfg: Config) -> DDPGHyperparams:
+    def from_config(cls, cfg: Config):
         """The hyperparameters of a run's Config (its fields of the same names)."""
-        return cls(**{f.name: getattr(cfg, f.name) for f in dataclasses.fields(cls)})
+        return cls(**{name: getattr(cfg, name) for name in names})
+
+    cls = dataclasses.make_dataclass(
+        "DDPGHyperparams", [(name, hints[name]) for name in names], frozen=True,
+        namespace={"from_config": classmethod(from_config),
+                   "__doc__": "What the maths of DDPG depend on: the networks, the optimisers, the targets (the "
+                              "Config fields of role learner, whose help says what each is; the rest of a run's "
+                              "Config, suite, schedule, recording, is the trainer's). No defaults: a run's values "
+                              "come from its Config (`from_config`), the one place they are set."})
+    cls.__module__ = __name__
+    return cls
 
 
-def hyperparams(hp: DDPGHyperparams | Config) -> DDPGHyperparams:
-    """`hp` itself, or the DDPGHyperparams of a run Config (the functions below accept either)."""
-    return hp if isinstance(hp, DDPGHyperparams) else DDPGHyperparams.from_config(hp)
+DDPGHyperparams = _hyperparams_class()
 
 
 # What `update` returns besides the new state, {name: what it is} in the order the metrics rows list them.
@@ -78,21 +75,18 @@ class DDPGState(NamedTuple):
     updates: jax.Array  # number of updates done (int32 scalar)
 
 
-def optimisers(hp: DDPGHyperparams | Config):
+def optimisers(hp: DDPGHyperparams):
     """(actor, critic) optax Adam optimisers."""
-    hp = hyperparams(hp)
     return optax.adam(hp.actor_lr), optax.adam(hp.critic_lr)
 
 
-def init_actor(key, obs_dim: int, act_dim: int, hp: DDPGHyperparams | Config) -> Nets:
+def init_actor(key, obs_dim: int, act_dim: int, hp: DDPGHyperparams) -> Nets:
     """A fresh actor (parameters and batch-norm statistics)."""
-    hp = hyperparams(hp)
     return Nets(*networks.init_actor(key, obs_dim, act_dim, hp.actor_hidden, hp.final_init, hp.batch_norm))
 
 
-def init(key, obs_dim: int, act_dim: int, hp: DDPGHyperparams | Config) -> DDPGState:
+def init(key, obs_dim: int, act_dim: int, hp: DDPGHyperparams) -> DDPGState:
     """Fresh networks, targets equal to them, fresh optimiser states, 0 updates."""
-    hp = hyperparams(hp)
     ka, kc = jax.random.split(key)
     actor = init_actor(ka, obs_dim, act_dim, hp)
     critic = Nets(*networks.init_critic(kc, obs_dim, act_dim, hp.critic_hidden, hp.final_init, hp.batch_norm))
@@ -126,7 +120,7 @@ def actor_loss(actor_params, actor_stats, critic: Nets, obs, momentum):
     return -jnp.mean(q), new_stats
 
 
-def update(state: DDPGState, batch: Batch, hp: DDPGHyperparams | Config):
+def update(state: DDPGState, batch: Batch, hp: DDPGHyperparams):
     """One DDPG update: critic, actor, then both targets.
 
     The actor's gradient is taken against the critic as it was *before* this update's critic step, as RL-Coach's
@@ -134,7 +128,6 @@ def update(state: DDPGState, batch: Batch, hp: DDPGHyperparams | Config):
     actor gradients are then independent and XLA can compute them concurrently. `actor_uses_updated_critic`
     takes it against the updated critic instead (CleanRL, Spinning Up).
     """
-    hp = hyperparams(hp)
     actor_tx, critic_tx = optimisers(hp)
     m = hp.bn_momentum
 
@@ -159,13 +152,12 @@ def update(state: DDPGState, batch: Batch, hp: DDPGHyperparams | Config):
     return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q_mean": q_mean}
 
 
-def update_many(state: DDPGState, batches: Batch, hp: DDPGHyperparams | Config):
+def update_many(state: DDPGState, batches: Batch, hp: DDPGHyperparams):
     """K updates in one call: `batches` has a leading axis K (lax.scan over it); metrics are stacked (K,)."""
-    hp = hyperparams(hp)
     return jax.lax.scan(lambda s, b: update(s, b, hp), state, batches)
 
 
-def make_update_fn(hp: DDPGHyperparams | Config):
+def make_update_fn(hp: DDPGHyperparams):
     """The jitted K-update function (state, batches) -> (state, metrics); the state buffers are donated
     (updated in place, no copies)."""
-    return jax.jit(functools.partial(update_many, hp=hyperparams(hp)), donate_argnums=0)
+    return jax.jit(functools.partial(update_many, hp=hp), donate_argnums=0)

@@ -44,7 +44,7 @@ from pathlib import Path
 from agents import checkpoint, envs, multiseed_resume
 from agents import run_dir as rundir
 from agents.cli import MAX_MEMBERS
-from agents.config import Config
+from agents.config import MEMBER_FIELDS, Config
 from agents.faults import NO_FAULTS, Faults
 from agents.trainer import SEED_PARALLEL, Trainer, seeds
 from agents.trainer import run_name as trainer_run_name
@@ -53,8 +53,6 @@ MANIFEST = rundir.MULTISEED_MANIFEST
 # A member's memory besides its replay: its evaluation environments, networks and optimiser states, measured at
 # 2.8 MiB (flex_reacher) and 4.5 MiB (flex_ant) with 400-300 networks (RSS of 28 members less that of 4).
 MEMBER_BYTES = 5 * 2**20
-# Members may differ only in these Config fields.
-MEMBER_FIELDS = ("flex", "seed")
 
 
 # ---- who the members are ---------------------------------------------------------------------------------------

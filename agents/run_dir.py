@@ -10,9 +10,9 @@ written):
   writes its pid to `.lock`; another trainer (or a `--resume`) on the same directory is refused naming that pid.
   The kernel drops the lock when the process dies, SIGKILL included, so a killed run can be resumed at once.
 - a directory holding any run output (`outputs`) is never started afresh: only `--resume` continues it;
-- `--resume` needs `config.json`, the same settings (`OUTPUT_ONLY_FIELDS` may differ), and before a single step
-  is trained it verifies everything the run depends on: `latest/` (digests, and its saved config equal to
-  `config.json`), `best/` where the run saved one (digests, config), and `metrics.jsonl` (at least as long as
+- `--resume` needs `config.json`, the same settings (the Config fields of role output may differ), and before a
+  single step is trained it verifies everything the run depends on: `latest/` (digests, and its saved config
+  equal to `config.json`), `best/` where the run saved one (digests, config), and `metrics.jsonl` (at least as long as
   the offset `latest/` was saved at, and that prefix made of exactly the rows the checkpoint counted).
 """
 

@@ -75,7 +75,8 @@ def fresh_policy(domain: str, task: str):
     cfg = make_config(domain=domain, task=task)
     env = envs.make_env(cfg, 0)
     obs_dim = envs.ObsFlattener(env.observation_spec()).dim
-    actor = ddpg.init_actor(jax.random.PRNGKey(0), obs_dim, int(np.prod(env.action_spec().shape)), cfg)
+    actor = ddpg.init_actor(jax.random.PRNGKey(0), obs_dim, int(np.prod(env.action_spec().shape)),
+                           ddpg.DDPGHyperparams.from_config(cfg))
     return Policy(actor.params, actor.stats, env.action_spec(), env.observation_spec()), cfg
 
 

@@ -29,6 +29,8 @@ from agents import ddpg, envs, networks, noise
 from agents.config import make_config
 from agents.replay import Replay
 
+hp_of = ddpg.DDPGHyperparams.from_config  # a Config's learner settings
+
 
 def critic_forward_concatenated(params, obs, action):
     """The textbook critic (no batch norm): [h1, action] concatenated before the second layer."""
@@ -59,7 +61,7 @@ def critic_forward_split(params, obs, action):
 
 def parts(cfg):
     """name -> one-update function (state, batch) -> (state, scalar), each a piece of `ddpg.update`."""
-    actor_tx, critic_tx = ddpg.optimisers(cfg)
+    actor_tx, critic_tx = ddpg.optimisers(hp_of(cfg))
 
     def target_forward(s, b):
         na, _ = networks.actor_forward(s.actor_target.params, b.next_obs)
@@ -88,10 +90,10 @@ def parts(cfg):
                           critic_target=ddpg.soft_update(s.critic_target, s.critic, cfg.tau)), b.reward.sum()
 
     def full(s, b):
-        return ddpg.update(s, b, cfg)
+        return ddpg.update(s, b, hp_of(cfg))
 
     def full_concatenated(s, b):  # its own function: lax.scan caches traced bodies by function identity
-        return ddpg.update(s, b, cfg)
+        return ddpg.update(s, b, hp_of(cfg))
 
     return {"full update (ours)": full,
             "full update, concatenated action join (textbook)": (full_concatenated, concatenated_critic),
@@ -112,7 +114,7 @@ def time_parts(cfg, k, rounds, obs_dim=5, act_dim=1):
     for name, fn in parts(cfg).items():
         fn, tracing = fn if isinstance(fn, tuple) else (fn, contextlib.nullcontext)
         f = jax.jit(lambda s, b, fn=fn: jax.lax.scan(fn, s, b), donate_argnums=0)
-        s = ddpg.init(jax.random.PRNGKey(0), obs_dim, act_dim, cfg)
+        s = ddpg.init(jax.random.PRNGKey(0), obs_dim, act_dim, hp_of(cfg))
         with tracing():
             s, _ = f(s, ddpg.Batch(**replay.sample(rng, cfg.batch_size, k)))  # traced and compiled here
         runners[name] = [f, s]

@@ -29,6 +29,8 @@ from agents import ddpg, networks
 from agents.config import PRESETS, make_config
 from agents.replay import Replay
 
+hp_of = ddpg.DDPGHyperparams.from_config  # a Config's learner settings
+
 
 # ---- the baseline: the usual single-file JAX DDPG structure ------------------------------------------------------
 def make_baseline(cfg):
@@ -62,7 +64,7 @@ def make_baseline(cfg):
         return actor, actor_opt, actor_t, critic_t, value
 
     def init(key, obs_dim, act_dim):
-        s = ddpg.init(key, obs_dim, act_dim, cfg)
+        s = ddpg.init(key, obs_dim, act_dim, hp_of(cfg))
         return [s.actor.params, s.critic.params, s.actor_target.params, s.critic_target.params,
                 s.actor_opt, s.critic_opt]
 
@@ -98,8 +100,8 @@ def bench_updates(obs_dim, act_dim, ks, n_updates, rounds, cfg):
     jax.block_until_ready(b_state)
     ours = {}
     for k in ks:
-        f = ddpg.make_update_fn(cfg)
-        s = ddpg.init(jax.random.PRNGKey(0), obs_dim, act_dim, cfg)
+        f = ddpg.make_update_fn(hp_of(cfg))
+        s = ddpg.init(jax.random.PRNGKey(0), obs_dim, act_dim, hp_of(cfg))
         s, _ = f(s, ddpg.Batch(**replay.sample(rng, cfg.batch_size, k)))
         jax.block_until_ready(s)
         ours[k] = [f, s]

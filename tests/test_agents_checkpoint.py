@@ -13,12 +13,14 @@ from agents.config import make_config
 from agents.noise import GaussianNoise, OUNoise
 from agents.replay import Replay
 
+hp_of = ddpg.DDPGHyperparams.from_config  # a Config's learner settings
+
 CFG = make_config("paper", suite="dm_control", domain="cartpole", task="balance", actor_hidden=(8, 4),
                   critic_hidden=(8, 4))
 
 
 def test_state_round_trip_and_atomic_swap(tmp_path):
-    state = ddpg.init(jax.random.PRNGKey(0), 3, 2, CFG)
+    state = ddpg.init(jax.random.PRNGKey(0), 3, 2, hp_of(CFG))
     for i in range(3):
         checkpoint.write(tmp_path, "latest", {"agent": checkpoint.tree_to_arrays(state, "s")}, {"i": i})
     arrays, meta = checkpoint.read(tmp_path, "latest")
@@ -27,7 +29,7 @@ def test_state_round_trip_and_atomic_swap(tmp_path):
     back = checkpoint.arrays_to_tree(arrays["agent"], state, "s")
     for a, b in zip(jax.tree_util.tree_leaves(back), jax.tree_util.tree_leaves(state), strict=True):
         assert np.array_equal(a, b)
-    other = ddpg.init(jax.random.PRNGKey(0), 4, 2, CFG)  # another task's observation size
+    other = ddpg.init(jax.random.PRNGKey(0), 4, 2, hp_of(CFG))  # another task's observation size
     with pytest.raises(checkpoint.CheckpointError, match="another task"):
         checkpoint.arrays_to_tree(arrays["agent"], other, "s")
 

@@ -12,7 +12,7 @@ import jax
 import numpy as np
 import pytest
 
-from agents import cli, ddpg, evaluate, record, resumable, train
+from agents import cli, config, ddpg, evaluate, record, resumable, train
 from agents.config import Config, make_config
 
 CFG = make_config("paper", suite="dm_control", domain="cartpole", task="balance", actor_hidden=(16, 8),
@@ -37,14 +37,20 @@ def test_a_config_of_the_wrong_type_is_refused_when_made():
         Config(steps="many")
 
 
-def test_the_update_takes_its_hyperparameters_or_a_config_alike():
+def test_the_hyperparameters_are_the_configs_learner_fields():
+    """DDPGHyperparams is generated from the Config fields of role learner: those values, hashable, and two
+    equal ones run the same update."""
     hp = ddpg.DDPGHyperparams.from_config(CFG)
-    assert hp.tau == CFG.tau and hp.actor_hidden == (16, 8) and hash(hp) == hash(ddpg.hyperparams(CFG))
+    names = [f.name for f in dataclasses.fields(hp)]
+    assert names == list(config.fields_with(config.LEARNER)) and "tau" in names and "batch_size" not in names
+    assert all(getattr(hp, n) == getattr(CFG, n) for n in names) and hp.actor_hidden == (16, 8)
+    assert hash(hp) == hash(ddpg.DDPGHyperparams.from_config(dataclasses.replace(CFG, steps=7)))
     rng = np.random.default_rng(0)
     batch = ddpg.Batch(*(rng.standard_normal(s).astype(np.float32) for s in ((2, 4, 3), (2, 4, 1), (2, 4))),
                        np.ones((2, 4), np.float32), rng.standard_normal((2, 4, 3)).astype(np.float32))
     a, ma = ddpg.make_update_fn(hp)(ddpg.init(jax.random.PRNGKey(0), 3, 1, hp), batch)
-    b, mb = ddpg.make_update_fn(CFG)(ddpg.init(jax.random.PRNGKey(0), 3, 1, CFG), batch)
+    other = ddpg.DDPGHyperparams.from_config(CFG)
+    b, mb = ddpg.make_update_fn(other)(ddpg.init(jax.random.PRNGKey(0), 3, 1, other), batch)
     for x, y in zip(jax.tree_util.tree_leaves((a, ma)), jax.tree_util.tree_leaves((b, mb)), strict=True):
         np.testing.assert_array_equal(x, y)
 

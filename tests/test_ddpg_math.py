@@ -11,6 +11,8 @@ from agents import ddpg, networks
 from agents.config import make_config
 from agents.noise import GaussianNoise, OUNoise
 
+hp_of = ddpg.DDPGHyperparams.from_config  # a Config's learner settings
+
 CFG = make_config("paper", suite="dm_control", domain="cartpole", task="balance", actor_hidden=(16, 8),
                   critic_hidden=(16, 8))
 
@@ -31,10 +33,10 @@ def test_soft_update_hand_case():
 
 
 def test_update_applies_tau_to_targets_and_counts():
-    state = ddpg.init(jax.random.PRNGKey(0), 3, 2, CFG)
+    state = ddpg.init(jax.random.PRNGKey(0), 3, 2, hp_of(CFG))
     before = jax.tree_util.tree_map(np.asarray, state)
     batch = _batch(np.random.default_rng(0), 1, 3, 2)
-    new, metrics = ddpg.make_update_fn(CFG)(state, batch)
+    new, metrics = ddpg.make_update_fn(hp_of(CFG))(state, batch)
     assert int(new.updates) == 1 and metrics["critic_loss"].shape == (1,)
     w_t = before.critic_target.params["layers"][0]["w"]
     expected = (1 - CFG.tau) * w_t + CFG.tau * np.asarray(new.critic.params["layers"][0]["w"])
@@ -43,7 +45,7 @@ def test_update_applies_tau_to_targets_and_counts():
 
 def test_critic_target_uses_target_networks_and_discount():
     """critic_loss at a hand-built target: with Q == target the loss is zero."""
-    state = ddpg.init(jax.random.PRNGKey(1), 3, 1, CFG)
+    state = ddpg.init(jax.random.PRNGKey(1), 3, 1, hp_of(CFG))
     b = _batch(np.random.default_rng(1), 1, 3, 1)
     b = ddpg.Batch(*(x[0] for x in b))
     q, _ = networks.critic_forward(state.critic.params, b.obs, b.action)
@@ -56,8 +58,8 @@ def test_critic_target_uses_target_networks_and_discount():
 def test_update_bootstraps_from_the_target_networks_with_the_batch_discount():
     """The critic loss `update` reports is mean (Q(s, a) - (r + 0.99 d Q'(s', mu'(s'))))^2 with the *target*
     networks and each transition's own discount (0 cuts the bootstrap, 1 keeps it)."""
-    state = ddpg.init(jax.random.PRNGKey(2), 3, 1, CFG)
-    far = ddpg.init(jax.random.PRNGKey(3), 3, 1, CFG)  # targets unlike the online networks
+    state = ddpg.init(jax.random.PRNGKey(2), 3, 1, hp_of(CFG))
+    far = ddpg.init(jax.random.PRNGKey(3), 3, 1, hp_of(CFG))  # targets unlike the online networks
     state = state._replace(actor_target=far.actor, critic_target=jax.tree_util.tree_map(lambda x: 5 * x, far.critic))
     b = _batch(np.random.default_rng(2), 1, 3, 1)
     b = b._replace(discount=np.array([[0, 1, 0, 1, 1, 0, 1, 0]], np.float32))
@@ -70,7 +72,7 @@ def test_update_bootstraps_from_the_target_networks_with_the_batch_discount():
         return float(np.mean((np.asarray(q) - (flat.reward + 0.99 * discount * np.asarray(next_q))) ** 2))
 
     expected = loss_with(state.actor_target, state.critic_target, flat.discount)
-    _, m = ddpg.make_update_fn(CFG)(jax.tree_util.tree_map(jnp.copy, state), b)
+    _, m = ddpg.make_update_fn(hp_of(CFG))(jax.tree_util.tree_map(jnp.copy, state), b)
     assert float(m["critic_loss"][0]) == pytest.approx(expected, rel=1e-5)
     # the alternatives differ, so the check above can tell them apart
     for wrong in (loss_with(state.actor, state.critic, flat.discount),
@@ -82,7 +84,7 @@ def test_update_bootstraps_from_the_target_networks_with_the_batch_discount():
 def test_actor_gradient_sign_moves_action_up_the_critic():
     """With a critic Q(s, a) = a (the action weight only), the actor update must raise the action."""
     cfg = dataclasses.replace(CFG, actor_lr=1e-2)
-    state = ddpg.init(jax.random.PRNGKey(2), 3, 1, cfg)
+    state = ddpg.init(jax.random.PRNGKey(2), 3, 1, hp_of(cfg))
     critic = state.critic.params
     # Q = sum of ReLU(h2) where h2 = +a (first-layer weights zero): dQ/da > 0 everywhere a > -b.
     layers = [dict(layer) for layer in critic["layers"]]
@@ -100,8 +102,8 @@ def test_actor_gradient_sign_moves_action_up_the_critic():
 
 
 def test_final_layers_within_init_bound():
-    state = ddpg.init(jax.random.PRNGKey(3), 5, 2, make_config("paper", suite="dm_control", domain="c",
-                                                                  task="t"))
+    state = ddpg.init(jax.random.PRNGKey(3), 5, 2, hp_of(make_config("paper", suite="dm_control", domain="c",
+                                                                        task="t")))
     for net in (state.actor, state.critic):
         last = net.params["layers"][-1]
         assert float(jnp.max(jnp.abs(last["w"]))) <= 3e-3 and float(jnp.max(jnp.abs(last["b"]))) <= 3e-3
@@ -202,9 +204,9 @@ def test_critic_action_join_equals_concatenation(bn):
 def test_scan_of_k_updates_equals_k_single_updates():
     rng = np.random.default_rng(5)
     batches = _batch(rng, 4, 3, 1)
-    s_scan, _m_scan = ddpg.make_update_fn(CFG)(ddpg.init(jax.random.PRNGKey(5), 3, 1, CFG), batches)
-    s = ddpg.init(jax.random.PRNGKey(5), 3, 1, CFG)
-    f = ddpg.make_update_fn(CFG)
+    s_scan, _m_scan = ddpg.make_update_fn(hp_of(CFG))(ddpg.init(jax.random.PRNGKey(5), 3, 1, hp_of(CFG)), batches)
+    s = ddpg.init(jax.random.PRNGKey(5), 3, 1, hp_of(CFG))
+    f = ddpg.make_update_fn(hp_of(CFG))
     for i in range(4):
         s, _ = f(s, ddpg.Batch(*(x[i : i + 1] for x in batches)))
     for a, b in zip(jax.tree_util.tree_leaves(s_scan), jax.tree_util.tree_leaves(s), strict=True):
@@ -213,15 +215,15 @@ def test_scan_of_k_updates_equals_k_single_updates():
 
 def test_batch_norm_update_runs_and_changes_running_stats():
     cfg = dataclasses.replace(CFG, batch_norm=True)
-    state = ddpg.init(jax.random.PRNGKey(6), 3, 1, cfg)
-    new, m = ddpg.make_update_fn(cfg)(state, _batch(np.random.default_rng(6), 2, 3, 1))
+    state = ddpg.init(jax.random.PRNGKey(6), 3, 1, hp_of(cfg))
+    new, m = ddpg.make_update_fn(hp_of(cfg))(state, _batch(np.random.default_rng(6), 2, 3, 1))
     assert np.all(np.isfinite(m["critic_loss"]))
     assert not np.allclose(new.actor.stats[0]["mean"], 0.0)
 
 
 def test_critic_loss_goes_down_on_a_fixed_batch():
-    f = ddpg.make_update_fn(CFG)
-    state = ddpg.init(jax.random.PRNGKey(7), 3, 1, CFG)
+    f = ddpg.make_update_fn(hp_of(CFG))
+    state = ddpg.init(jax.random.PRNGKey(7), 3, 1, hp_of(CFG))
     batch = _batch(np.random.default_rng(7), 1, 3, 1)
     batch = batch._replace(discount=np.zeros_like(batch.discount))  # pure regression onto the rewards
     tiled = ddpg.Batch(*(np.repeat(x, 200, axis=0) for x in batch))
@@ -242,9 +244,9 @@ def test_actor_step_uses_the_critic_the_config_names(updated):
     import optax
 
     cfg = dataclasses.replace(CFG, actor_uses_updated_critic=updated)
-    state = ddpg.init(jax.random.PRNGKey(8), 3, 1, cfg)
+    state = ddpg.init(jax.random.PRNGKey(8), 3, 1, hp_of(cfg))
     batch = _batch(np.random.default_rng(8), 1, 3, 1)
-    new, _ = ddpg.make_update_fn(cfg)(jax.tree_util.tree_map(jnp.copy, state), batch)  # the input is donated
+    new, _ = ddpg.make_update_fn(hp_of(cfg))(jax.tree_util.tree_map(jnp.copy, state), batch)  # the input is donated
     critic = new.critic if updated else state.critic
     obs = jnp.asarray(batch.obs[0])
     grads = jax.grad(lambda p: ddpg.actor_loss(p, [], critic, obs, 0.99)[0])(state.actor.params)
