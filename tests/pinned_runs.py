@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import platform
 import sys
 import tempfile
 from pathlib import Path
@@ -39,6 +38,7 @@ import numpy as np
 from agents import checkpoint
 from agents.config import PRESETS, make_config
 from agents.trainer import TIMING_FIELDS, Trainer
+from benchmarks.env_step import cpu_name
 
 DATA = Path(__file__).resolve().parent / "data" / "pinned_runs.json"
 SETTINGS = dict(domain="flex_reacher", task="stay", flex=4, sensors="angles", seed=3, steps=600, heatup_steps=100,
@@ -207,17 +207,6 @@ def exact_differences(a: dict, b: dict) -> list[str]:
     return problems
 
 
-def _cpu() -> str:
-    """This machine's CPU model (Linux's /proc/cpuinfo), else the platform's name."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.platform()
-
-
 def load(path: Path = DATA) -> dict:
     return json.loads(Path(path).read_text())
 
@@ -238,7 +227,7 @@ def sensitivity(base: dict, nudged: dict) -> dict[str, dict[str, float]]:
 def write(path: Path = DATA) -> None:
     """Record every preset's run and its sensitivity to a 1-ulp change of the learning rates into `path`."""
     runs = record()
-    data = {"recorded_on": _cpu(), "settings": SETTINGS, "runs": runs,
+    data = {"recorded_on": cpu_name(), "settings": SETTINGS, "runs": runs,
             "sensitivity": sensitivity(runs, record(**one_ulp_learning_rates()))}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
