@@ -189,7 +189,7 @@ def test_the_graph_reads_every_module_and_its_imports(graph):
     def targets(module):
         return {e.imported for e in graph[module]}
 
-    assert {"agents.policy", "agents.run_dir", "flexsuite.recording"} <= targets("agents.trainer")
+    assert {"agents.policy", "agents.run_dir", "flexsuite.recording"} <= targets("agents.member")
     assert "flexsuite.recording.layout" in targets("flexsuite.recording.recorder")  # `from flexsuite.recording
     # import layout`: the module
     assert "flexsuite.suite" in targets("agents.envs")  # imported inside make_env
