@@ -4,10 +4,12 @@
     flexsuite-train --domain flex_reacher --task stay --seeds 0-2 --flex 0-8 --run-dir logs/stay-row
     flexsuite-train --run-dir logs/stay-20 --resume
 
-Each member (one level and seed) is the run `Trainer` would make with that level and seed: the same seeded
-streams (`agents.trainer.seeds`), the same update schedule, evaluations, metrics rows, best policy and summary,
-written to its own run directory in the single-run layout (`<run>/seed_<k>/`, or `<run>/flex<L>/seed_<k>/` with
-several levels). What is shared:
+The members are trained by the one loop of `agents.trainer.Trainer` (a single run is its one member); this
+module adds the run directory of several. Each member (one level and seed) is the run `Trainer` would make with
+that level and seed: the same seeded streams (`agents.member.seeds`), the same update schedule, evaluations,
+metrics rows, best policy and summary, written to its own run directory in the single-run layout
+(`<run>/seed_<k>/`, or `<run>/flex<L>/seed_<k>/` with several levels). With `flex_range` every member draws its
+levels every episode as its single run does (its members differ in the seed only). What is shared:
 
 * the training environments: the K simulations are rows of one `flexsuite.batched.BatchedEnv`, stepped
   together (MuJoCo's threads); a row whose episode ends is reset in the same call, so every member takes one
