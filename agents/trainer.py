@@ -2,7 +2,7 @@
 
 Acme-style: reset -> select_action -> step -> observe -> update, for every member at once. The members
 (`agents.member.Member`: one run directory each, its replay, random streams, metrics, checkpoints) step the K
-simulations of one `agents.vector_env.VectorEnv`: a `SyncVectorEnv` over the run's own dm_env for a single
+simulations of one `flexsuite.vector.VectorEnv`: a `SyncVectorEnv` over the run's own dm_env for a single
 run, a `flexsuite.batched.BatchedEnv` for several members (`agents.multiseed`). Acting uses a NumPy forward pass
 of each member's actor (one observation at a time: cheaper on a CPU than dispatching a jitted call,
 docs/agents.md "Acting on the CPU in NumPy").
@@ -43,7 +43,7 @@ from agents.faults import NO_FAULTS, Faults
 from agents.member import DivergedError, Member, seeds
 from agents.resumable import Part
 from agents.run_dir import WriteError
-from agents.vector_env import SyncVectorEnv, VectorEnv, saves_mid_episode
+from flexsuite.vector import SyncVectorEnv, VectorEnv, saves_mid_episode
 
 __all__ = ["TIMING_FIELDS", "DivergedError", "Trainer", "physics_errors", "run_name", "seeds"]
 
@@ -98,7 +98,8 @@ class Trainer:
         self.make_env = env_factory or (lambda seed: envs.make_env(cfg, seed))
         self.run_dir = Path(run_dir)
         self._setup([cfg], [Path(run_dir)], [resume], progress, log, faults,
-                    lambda: SyncVectorEnv([self.make_env(seeds(cfg.seed)["train_env"])]), lambda _: self.make_env)
+                    lambda: SyncVectorEnv([self.make_env(seeds(cfg.seed)["train_env"])], owns=True),
+                    lambda _: self.make_env)
 
     def _setup(self, configs: Sequence[Config], dirs: Sequence[Path], resumes: Sequence[bool],
                progress: bool | None, log, faults: Faults, make_vector_env: Callable[[], VectorEnv],
@@ -175,8 +176,8 @@ class Trainer:
                               lambda state: env.set_simulation_state(k, state), array=True),
                          Part(("current_episode",), member.episode_state, member.set_episode_state)]
         else:  # checkpoints fall between episodes: the environment's random states are all it needs
-            train_env = [Part(("env_rng", "train"), lambda: env.random_states(k),
-                              lambda v: env.set_random_states(k, v))]
+            train_env = [Part(("env_rng", "train"), lambda: envs.get_random_states(env.envs[k]),
+                              lambda v: envs.set_random_states(env.envs[k], v))]
         return member.parts(agent, train_env)
 
     def _checkpoint(self) -> None:

@@ -17,7 +17,7 @@ gives an environment's episodes bit for bit and leaves its random stream where a
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Protocol, runtime_checkable
 
 import dm_env
@@ -41,7 +41,7 @@ class VectorEnv(Protocol):
 
     def action_spec(self): ...
 
-    def reset(self) -> BatchedTimeStep: ...
+    def reset(self, ids: Sequence[int] | np.ndarray | None = None) -> BatchedTimeStep: ...
 
     def step(self, actions: np.ndarray) -> BatchedTimeStep: ...
 
@@ -89,10 +89,20 @@ class SyncVectorEnv:
     def action_spec(self):
         return self._action_spec
 
-    def reset(self) -> BatchedTimeStep:
-        """Every environment's ``reset()``: all rows FIRST."""
-        self._needs_reset[:] = True
-        return self._advance(None)
+    @classmethod
+    def from_factory(cls, make_env: Callable[[int], dm_env.Environment], seeds: Sequence[int]) -> SyncVectorEnv:
+        """One environment ``make_env(seed)`` per seed, owned (closed by `close`)."""
+        return cls([make_env(seed) for seed in seeds], owns=True)
+
+    def reset(self, ids: Sequence[int] | np.ndarray | None = None) -> BatchedTimeStep:
+        """Every environment's ``reset()`` (all rows FIRST), or with `ids` only those environments' (one row per
+        id, in the order of `ids`)."""
+        if ids is None:
+            self._needs_reset[:] = True
+            return self._advance(None)
+        timesteps = [self._envs[int(i)].reset() for i in ids]
+        self._needs_reset[[int(i) for i in ids]] = False
+        return self._stack(timesteps)
 
     def step(self, actions: np.ndarray) -> BatchedTimeStep:
         """``env.step(actions[i])`` for each environment i, or ``env.reset()`` where its previous timestep was
@@ -111,8 +121,13 @@ class SyncVectorEnv:
     def _advance(self, actions: np.ndarray | None) -> BatchedTimeStep:
         timesteps = [env.reset() if actions is None or self._needs_reset[i] else env.step(actions[i])
                      for i, env in enumerate(self._envs)]
+        stacked = self._stack(timesteps)
+        self._needs_reset = stacked.step_type == LAST
+        return stacked
+
+    @staticmethod
+    def _stack(timesteps: list[dm_env.TimeStep]) -> BatchedTimeStep:
         step_type = np.array([_STEP_TYPES[t.step_type] for t in timesteps], dtype=np.int8)
-        self._needs_reset = step_type == LAST
         reward = np.array([np.nan if t.reward is None else float(t.reward) for t in timesteps])
         discount = np.array([np.nan if t.discount is None else float(t.discount) for t in timesteps])
         keys = timesteps[0].observation
@@ -134,6 +149,14 @@ class SyncVectorEnv:
         if self._owns:
             for env in self._envs:
                 env.close()
+
+
+def saves_mid_episode(env: VectorEnv) -> bool:
+    """True where `env` gives each simulation's whole state (``simulation_state(i)`` /
+    ``set_simulation_state(i, state)``, as `flexsuite.batched.BatchedEnv` does), so a checkpoint may fall
+    mid-episode; a `SyncVectorEnv` (a dm_env's state is not generally readable) is checkpointed between
+    episodes, from its environments' random states."""
+    return callable(getattr(env, "simulation_state", None)) and callable(getattr(env, "set_simulation_state", None))
 
 
 def as_vector(env) -> VectorEnv:

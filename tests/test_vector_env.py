@@ -1,13 +1,13 @@
-"""agents.vector_env: SyncVectorEnv rows are their environments' timesteps bit for bit, with dm_env's
+"""flexsuite.vector: SyncVectorEnv rows are their environments' timesteps bit for bit, with dm_env's
 semantics per row (reset of some rows, auto-reset after LAST); BatchedEnv and SyncVectorEnv are VectorEnvs."""
 
 import numpy as np
 import pytest
 
 from agents.envs import ObsFlattener
-from agents.vector_env import SyncVectorEnv, VectorEnv, saves_mid_episode
 from flexsuite import suite
 from flexsuite.batched import BatchedEnv
+from flexsuite.vector import SyncVectorEnv, VectorEnv, saves_mid_episode
 
 
 def _env(seed):
