@@ -67,8 +67,11 @@ COLUMN_TOLERANCES: Mapping[str, Tolerance] = {
     # closed-form roots (tasks version 2, level 8: 5.2e-16 to 5.6e-16 rad under nudged starts).
     "median error (rad)": Tolerance(5e-5, "the puck's resting contact: 2.9e-10 to 1.8e-5 rad; the reacher's"
                                     " roots: rounding noise, about 5e-16 rad (pinned: < 1e-3)"),
-    "bend spread (rad)": Tolerance(0.012, "the puck's contacts under a random policy: ranges up to 0.006 rad",
-                                   rows=_PUCK_AT_REST),
+    # Tasks version 2's puck lies anywhere on the far side, where the random policy's link strikes it at a time
+    # the nudge decides: the spread over 9 regenerations (own start and nudges 0-7) ranged 0.023 to 0.523 rad,
+    # so this column of the thrower's rows is not a check of anything but its form.
+    "bend spread (rad)": Tolerance(1.0, "the puck's contacts under a random policy (version 2's far-side puck): "
+                                   "ranges 0.023 to 0.523 rad over 9 regenerations", rows=_PUCK_AT_REST),
 }
 
 
