@@ -1,10 +1,10 @@
 """A short single run of each preset ends with the metrics rows, summary and checkpoints recorded from the
-code before the trainer was reworked (tests/pinned_runs.py says what is compared and within which tolerance)."""
+code before the trainer was reworked (tests/helpers/pinned_runs.py says what is compared and within which tolerance)."""
 
 import pytest
 
 from agents.config import PRESETS, make_config
-from tests import pinned_runs
+from tests.helpers import pinned_runs
 
 
 @pytest.fixture(scope="module")

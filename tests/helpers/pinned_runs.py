@@ -6,7 +6,7 @@ out), its summary, and every array of its final `latest/` checkpoint (networks, 
 replay) and of `best/` as a fingerprint (shape, dtype, SHA-256 of the bytes, float64 sum and sum of absolute
 values, and `SAMPLES` entries at fixed positions). Recorded on an AMD EPYC (JAX on the CPU) with
 
-    python -m tests.pinned_runs --write
+    python -m tests.helpers.pinned_runs --write
 
 Compared so, on any machine:
 - counts, kinds, flags, steps, update counts, random generator states and array shapes exactly;
@@ -19,9 +19,9 @@ Compared so, on any machine:
   zero steps by +-lr with the sign of rounding noise, so under `paper` (OU noise) a 1-ulp change moves the
   networks by up to their own scale after 500 updates, and such a group (over `LOOSEST`) is compared for its
   structure only; the `modern` networks move by 6e-5, the replay's observations by 2e-6 (paper) and 2e-5
-  (modern). ``python -m tests.pinned_runs --measure`` prints the tolerances beside what a 1% change of the
+  (modern). ``python -m tests.helpers.pinned_runs --measure`` prints the tolerances beside what a 1% change of the
   learning rates moves (which each preset's tolerances must see, tests/test_pinned_runs.py).
-- the SHA-256 digests only by ``python -m tests.pinned_runs --diff A.json B.json``, which compares two
+- the SHA-256 digests only by ``python -m tests.helpers.pinned_runs --diff A.json B.json``, which compares two
   recordings made on one machine bit for bit (a rework of the trainer is checked so against the code before).
 """
 
@@ -40,7 +40,7 @@ from agents.config import PRESETS, make_config
 from agents.trainer import TIMING_FIELDS, Trainer
 from benchmarks.env_step import cpu_name
 
-DATA = Path(__file__).resolve().parent / "data" / "pinned_runs.json"
+DATA = Path(__file__).resolve().parents[1] / "data" / "pinned_runs.json"
 SETTINGS = dict(domain="flex_reacher", task="stay", flex=4, sensors="angles", seed=3, steps=600, heatup_steps=100,
                 update_every=50, eval_every_episodes=1, eval_episodes=1, final_eval_episodes=2,
                 checkpoint_every_steps=200)
