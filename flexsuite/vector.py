@@ -98,10 +98,10 @@ class SyncVectorEnv:
         """Every environment's ``reset()`` (all rows FIRST), or with `ids` only those environments' (one row per
         id, in the order of `ids`)."""
         if ids is None:
-            self._needs_reset[:] = True
             return self._advance(None)
-        timesteps = [self._envs[int(i)].reset() for i in ids]
-        self._needs_reset[[int(i) for i in ids]] = False
+        rows = [int(i) for i in ids]
+        timesteps = [self._envs[i].reset() for i in rows]
+        self._needs_reset[rows] = False
         return self._stack(timesteps)
 
     def step(self, actions: np.ndarray) -> BatchedTimeStep:
