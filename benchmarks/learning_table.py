@@ -4,7 +4,7 @@
 
 `--claims` adds the table of the task claims: for `flex_thrower/throw`, `flex_reacher/stay` and
 `flex_ant/walk`, each seed's final result (the best policy's 100-episode re-evaluation: its mean puck
-displacement, return, or forward progress) against the reference policy of `flexsuite.baselines` at the same
+displacement, return, or forward progress) against the reference policy of `flexsuite.measure.baselines` at the same
 level (the best scripted throw's distance x 0.8; the PD controller's return; the trot's forward progress).
 Runs whose `summary.json` predates `final_outcomes` are re-evaluated exactly as their trainer did (best policy,
 the trainer's final-evaluation seed), and the re-evaluation's return is checked against the summary's.
@@ -146,7 +146,7 @@ def claim_rows(results: dict[str, dict[int, float]], references: dict[str, float
 
 def claims_table(logdir: Path, runs) -> list[str]:
     """The task claims of every finished thrower, stay and ant run in `logdir` (see the module docstring)."""
-    from flexsuite.baselines import reference_scores
+    from flexsuite.measure.baselines import reference_scores
     from flexsuite.versions import UNVERSIONED
 
     results: dict[str, dict[int, float]] = defaultdict(dict)

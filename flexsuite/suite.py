@@ -23,7 +23,7 @@ version; default `flexsuite.levels.LEVELS`). The three built-in ones live in `fl
 with one call, `register(domain_name, domain, references=..., budgets=...)` (or, undone on exit, ``with
 registered(domain_name, domain, ...):``), after which `load`, `ALL_TASKS`, `BENCHMARKING`, `TASKS_BY_DOMAIN` and
 `TASK_KWARGS` include it (read them as ``suite.ALL_TASKS``: `register` rebinds them), `flexsuite.batched`
-steps it (its tasks' `flexsuite.tasks.declaration`), `flexsuite.baselines` scores its references and the
+steps it (its tasks' `flexsuite.tasks.declaration`), `flexsuite.measure.baselines` scores its references and the
 experiments run it at the scales of its budgets.
 """
 
@@ -118,8 +118,8 @@ def register(domain_name: str, domain, *, references: Mapping[str, object] | Non
       domain_name: the name `load` takes.
       domain: the domain module (or any object): ``SUITE``, optionally ``MI_TASK`` and ``ladder``. The task_kwargs
         its tasks accept are read from their factories' signatures (`factory_kwargs`).
-      references: task name -> its reference policies (a `flexsuite.baselines.TaskBaselines`): what
-        `flexsuite.baselines.reference_scores` and ``flexsuite-baselines`` score for it.
+      references: task name -> its reference policies (a `flexsuite.measure.baselines.TaskBaselines`): what
+        `flexsuite.measure.baselines.reference_scores` and ``flexsuite-baselines`` score for it.
       budgets: task name -> {scale name: how the task runs in the experiments at that scale (an
         `analysis.experiments.definitions.TaskScale`: its levels and training budget)}; the experiments run a
         registered task at the scales named here.
@@ -146,7 +146,7 @@ def register(domain_name: str, domain, *, references: Mapping[str, object] | Non
 
 def registered_references() -> dict[tuple[str, str], object]:
     """(domain, task) -> the reference policies `register` was given (registered domains only; the built-in
-    tasks' are `flexsuite.baselines.BASELINES`)."""
+    tasks' are `flexsuite.measure.baselines.BASELINES`)."""
     return {(d, t): refs for d, extras in _EXTRAS.items() for t, refs in extras["references"].items()}
 
 

@@ -50,7 +50,7 @@ class ArmDesign:
       stop_margin: radians; the stop's constraint engages this far inside `stop` (MuJoCo's joint ``margin``),
         so that the soft constraint's give ends at `stop`: with no margin, resonant bang-bang (the worst
         open-loop input) pushed the link 0.05-0.06 rad past a 1.7 rad stop; with 0.1 rad its worst peak is
-        1.651-1.659 rad at levels 1-8 (`flexsuite.dynamics.worst_bang_bang`, docs/tasks.md).
+        1.651-1.659 rad at levels 1-8 (`flexsuite.measure.dynamics.worst_bang_bang`, docs/tasks.md).
     """
 
     motor_gear: float
@@ -106,12 +106,12 @@ DESIGNS: dict[int, TaskDesign] = {
     2: TaskDesign(
         version=2,
         # The periods: the rigid-tuned PD keeps 96, 92, 87, 83, 79, 75, 70 and 66% of its level-0 margin over
-        # random on `stay` (docs/tasks.md, `flexsuite.control_effects.equal_share_periods`).
+        # random on `stay` (docs/tasks.md, `flexsuite.measure.control_effects.equal_share_periods`).
         arm=ArmDesign(motor_gear=0.02, base_armature=5e-4, periods=(0.5, 0.59, 0.66, 0.73, 0.79, 0.84, 0.875, 0.92),
                       damping_ratio=0.02, stop=1.7, stop_timeconst=0.01, stop_margin=0.1),
         # The puck: anywhere on the far side, more than 1.14 rad from the arm's reference (the half turn +- 2
         # rad), so that only a throw that reads where it lies gets the whole run-up (docs/tasks.md). Success: 80%
-        # of the mean distance of the level's best scripted throw, the aimed throw of `flexsuite.baselines`
+        # of the mean distance of the level's best scripted throw, the aimed throw of `flexsuite.measure.baselines`
         # (100 episodes of seed 0: 0.677, 0.476, 0.496, 0.417, 0.475, 0.467, 0.448, 0.444, 0.439 m).
         thrower=ThrowerDesign(puck_distance=0.15, puck_angle=math.pi, puck_angle_spread=2.0, puck_friction=0.45,
                               success_displacements=(0.542, 0.381, 0.397, 0.334, 0.380, 0.374, 0.358, 0.355, 0.351)),
@@ -131,7 +131,7 @@ def check_version(version: object) -> int:
 @contextlib.contextmanager
 def registered(candidate: TaskDesign) -> Iterator[int]:
     """Makes a candidate design loadable as ``version=candidate.version`` for the duration of a ``with``
-    block (measuring parameters before they become a version: `flexsuite.control_effects`); yields the
+    block (measuring parameters before they become a version: `flexsuite.measure.control_effects`); yields the
     version number.
 
     Raises:

@@ -70,8 +70,8 @@ def _measurements_memo():
 @pytest.fixture
 def shared_measurements(_measurements_memo, monkeypatch):
     """Within the test, the robots' measured dynamics are computed once per session
-    (`tests.helpers.shared_measurements`: the tests of `flexsuite.dynamics` and `flexsuite.ant_dynamics` and
-    the check of docs/tasks.md ask for the same ones)."""
+    (`tests.helpers.shared_measurements`: the tests of `flexsuite.measure.dynamics` and
+    `flexsuite.measure.ant_dynamics` and the check of docs/tasks.md ask for the same ones)."""
     from tests.helpers.shared_measurements import share
 
     share(monkeypatch, _measurements_memo)

@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 from dm_control import mjcf
 
-from flexsuite import ant_dynamics, baselines, suite
+from flexsuite import suite
 from flexsuite.entities import FlexAnt
 from flexsuite.entities import ant as ant_module
 from flexsuite.levels import LEVELS, VALID_LEVELS
+from flexsuite.measure import ant_dynamics, baselines
 from flexsuite.sensors import SENSOR_SETS
 from flexsuite.tasks import ant as walk_module
 from flexsuite.tasks import ant_gait, rewards

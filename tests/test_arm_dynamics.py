@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import pytest
 
-from flexsuite import dynamics, versions
+from flexsuite import versions
 from flexsuite.levels import ladder
+from flexsuite.measure import dynamics
 
 FLEXIBLE = pytest.mark.parametrize(("version", "level"), [(v, level) for v in versions.VERSIONS
                                                           for level in ladder(v)[1:]],

@@ -1,4 +1,4 @@
-"""Reference scores (flexsuite.baselines): the scripted controllers beat doing nothing and acting at random."""
+"""Reference scores (flexsuite.measure.baselines): the scripted controllers beat doing nothing and acting at random."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from flexsuite import baselines
+from flexsuite.measure import baselines
 from tests.helpers.cli import in_process
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,4 +1,4 @@
-"""Tasks version 2's criteria, on the compiled tasks (`flexsuite.control_effects`): flexibility costs a
+"""Tasks version 2's criteria, on the compiled tasks (`flexsuite.measure.control_effects`): flexibility costs a
 controller tuned on the rigid arm, a level-aware one recovers it, the thrower must aim. Few episodes each
 (the seeded first episodes of the 100 the generated tables of docs/tasks.md average, whose figures are quoted
 beside each bound); the bounds leave the margin that few episodes need."""
@@ -10,8 +10,9 @@ import itertools
 import numpy as np
 import pytest
 
-from flexsuite import control_effects, versions
-from flexsuite.control_effects import Estimate, difference, equal_share_periods, ratio
+from flexsuite import versions
+from flexsuite.measure import control_effects
+from flexsuite.measure.control_effects import Estimate, difference, equal_share_periods, ratio
 
 ARM_EPISODES = 20
 THROW_EPISODES = 10

@@ -9,9 +9,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from flexsuite import ant_dynamics, dynamics, flexibility, suite
+from flexsuite import flexibility, suite
 from flexsuite.entities.arm import HALF_LENGTH
 from flexsuite.levels import LEVELS, ladder
+from flexsuite.measure import ant_dynamics, dynamics
 from tests.helpers import fingerprints
 from tests.helpers.fingerprints import assert_matches_the_recording
 

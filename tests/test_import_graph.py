@@ -206,6 +206,16 @@ def test_the_layers_import_downwards_only(graph):
                        + "\n".join(f"  {e}" for e in found))
 
 
+def test_the_environments_never_import_the_measurement_tooling(graph):
+    """`flexsuite.measure` (the measurements, references and doc tables) sits above the environment package:
+    it imports the environments, never the reverse, so the environments load without it."""
+    assert any(name.startswith("flexsuite.measure.") for name in graph)
+    found = [e for edges in graph.values() for e in edges
+             if e.imported.startswith("flexsuite.measure") and not e.importer.startswith("flexsuite.measure")
+             and e.importer.split(".")[0] == "flexsuite"]
+    assert not found, "the environment package imports flexsuite.measure:\n" + "\n".join(f"  {e}" for e in found)
+
+
 # --- the checks themselves, on a small package planted under tmp_path ----------------------------------------
 
 

@@ -17,10 +17,11 @@ import pytest
 from dm_control.utils import containers
 
 from analysis.experiments.definitions import Budget, TaskScale
-from flexsuite import baselines, rollout, suite
+from flexsuite import rollout, suite
 from flexsuite.drawables import Camera
 from flexsuite.entities import FlexArena, FlexArm, arm
 from flexsuite.environment import make_environment
+from flexsuite.measure import baselines
 from flexsuite.recording import record_episodes
 from flexsuite.tasks.base import EPISODE_STEPS, FlexTask
 from flexsuite.tasks.declaration import TaskDeclaration
@@ -91,7 +92,7 @@ def spin(level, sensors, random=None, environment_kwargs=None, goal_turn: float 
 
 
 # What else the task needs, given to the one `suite.register` call: its reference policies (scored by
-# `flexsuite.baselines.reference_scores`) and how it runs in the experiments at the `ci` scale.
+# `flexsuite.measure.baselines.reference_scores`) and how it runs in the experiments at the `ci` scale.
 REFERENCES = {"spin": baselines.TaskBaselines({"zero": baselines.zero_policy, "random": baselines.random_policy,
                                                 "push": baselines.constant_policy(1.0)})}
 BUDGETS = {"spin": {"ci": TaskScale(levels=(0, 8), budget=Budget(

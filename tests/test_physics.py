@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from flexsuite import suite, versions
-from flexsuite.dynamics import pulse_response, worst_bang_bang
 from flexsuite.levels import VALID_LEVELS, ladder
-from flexsuite.report import compiled_arm_spring
+from flexsuite.measure.dynamics import pulse_response, worst_bang_bang
+from flexsuite.measure.report import compiled_arm_spring
 from tests.helpers import bang_bang_actions, make, random_actions, rollout, warning_counts
 
 

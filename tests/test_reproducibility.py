@@ -10,11 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flexsuite import doc_tables, report, suite
-from flexsuite.doc_tables import Tolerance
+from flexsuite import suite
 from flexsuite.entities.ant import ball_period
 from flexsuite.levels import LEVELS
-from flexsuite.reproducibility import nudged_starts
+from flexsuite.measure import doc_tables, report
+from flexsuite.measure.doc_tables import Tolerance
+from flexsuite.measure.reproducibility import nudged_starts
 from flexsuite.tasks import rewards
 from tests.helpers import fingerprints
 from tests.helpers.fingerprints import assert_matches_the_recording

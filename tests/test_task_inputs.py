@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from flexsuite import leak, suite
+from flexsuite import suite
+from flexsuite.measure import leak
 from flexsuite.sensors import TASK_INPUTS
 from flexsuite.tasks.thrower import PUCK_START
 

@@ -3,7 +3,7 @@
 worker (`JobKind.run`) and what it adds to the experiment's report (`JobKind.section`).
 
 The built-in kinds, in the order a sweep lists their jobs: ``reference`` (a cell of reference scores,
-`flexsuite.baselines.reference_scores`), ``train`` (a training run), ``robustness`` (a run's best and final
+`flexsuite.measure.baselines.reference_scores`), ``train`` (a training run), ``robustness`` (a run's best and final
 policies at every evaluation level; after its training run) and ``information`` (exp3's information analysis
 of a robot at a level, with the report's "Information (Fig. 4)" section). The runner
 (`analysis.experiments.runner`) submits each job through its kind and knows none of them by name.

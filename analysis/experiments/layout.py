@@ -4,7 +4,7 @@
         definition.json                      what the version hashes (the experiment's whole content)
         runs/<run name>/                     a training run directory (agents.trainer; summary.json = done)
         robustness/<run name>.json           exp2, exp4: the run's best and final policies at every level
-        references/<domain>-<task>-flex<L>.json   flexsuite.baselines.reference_scores at that level
+        references/<domain>-<task>-flex<L>.json   flexsuite.measure.baselines.reference_scores at that level
         information/<robot>-flex<L>.json, .csv    exp3: flexsuite-mi's rows for the robot at that level
         failures/<job key>.json              the last error of a job that failed after its retries
         <experiment>.csv, <experiment>_aggregate.csv   the tables (analysis.experiments.tables)

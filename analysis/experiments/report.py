@@ -180,7 +180,7 @@ def experiment_section(res: Results, base: Path) -> list[str]:
                   "level.*",
                   "", *summary, ""]
     lines += ["Mean over seeds +- the half-width of the 95% t interval; returns are undiscounted episode returns; "
-              "the scripted reference is flexsuite.baselines' PD / open-loop throw / trot.", "",
+              "the scripted reference is flexsuite.measure.baselines' PD / open-loop throw / trot.", "",
               markdown_table(res.aggregate, exp.robustness), ""]
     return lines
 

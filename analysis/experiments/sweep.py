@@ -59,7 +59,7 @@ class RunSpec:
 class Sweep:
     """An experiment at a scale: `runs` it trains (its own and those of the experiments it requires, in
     order), `evaluations` (runs whose best and final policies are evaluated at `eval_levels`), `references`
-    ((domain, task, level) cells scored by `flexsuite.baselines.reference_scores`), and `versions` (the
+    ((domain, task, level) cells scored by `flexsuite.measure.baselines.reference_scores`), and `versions` (the
     version of this and of every required experiment: where each one's results live)."""
 
     experiment: Experiment

@@ -10,7 +10,7 @@ return and success rate there (`analysis.experiments.work.robustness`); exp3's t
 (``angles``, ``tip``) beside its own; exp4's rows, of runs trained across flexibility, name their
 ``flex_range`` and carry the fixed-level policies beside them (`PAIRED`). Every row has the reference scores
 of its task at ``eval_level``
-(`flexsuite.baselines`: the zero, random and scripted policies' mean returns, the scripted one named in
+(`flexsuite.measure.baselines`: the zero, random and scripted policies' mean returns, the scripted one named in
 ``ref_scripted_policy``). A value that does not exist (success for the ant, a result not yet computed) is
 an empty cell; rows of unfinished runs are left out, and so are those of damaged result files
 (`analysis.experiments.results`; `flexsuite-experiment status`, `tables` and `report` name them).

@@ -18,7 +18,7 @@ from agents.trainer import Trainer
 from analysis.experiments import results
 from analysis.experiments.definitions import InformationSize
 from analysis.experiments.layout import write_json_atomic
-from flexsuite.baselines import reference_scores
+from flexsuite.measure.baselines import reference_scores
 from flexsuite.versions import TASKS_VERSION
 
 # A run directory still locked by a trainer (one of a killed sweep's workers, not yet gone, or another process)
@@ -72,7 +72,7 @@ def robustness(run_dir: Path | str, levels: tuple[int, ...], episodes: int, seed
 
 def references(domain: str, task: str, level: int, episodes: int, seed: int, out: Path | str,
                version: int = TASKS_VERSION) -> dict:
-    """`flexsuite.baselines.reference_scores` of the task at `level` of tasks `version`, written to `out`."""
+    """`flexsuite.measure.baselines.reference_scores` of the task at `level` of tasks `version`, written to `out`."""
     out = Path(out)
     if out.exists():
         return results.read(out, "reference")

@@ -297,7 +297,7 @@ class FlexArm(composer.Entity):
         """The compiled model's current pseudo-joint spring and payload (`flexsuite.flexibility.UNITS`):
         ``stiffness`` (N m/rad), ``damping`` (N m s/rad), the ``period`` (s) and ``damping_ratio`` they give on
         the bare arm's effective inertia (the ``springdamper`` convention; a payload lengthens the actual
-        period, `flexsuite.dynamics` measures it) and the ``payload`` (kg, 0 without one). Spring entries are
+        period, `flexsuite.measure.dynamics` measures it) and the ``payload`` (kg, 0 without one). Spring entries are
         None at level 0."""
         payload = 0.0 if self._payload is None else float(physics.model.body_mass[self._ids["payload_body"]])
         if self._pseudo_joint is None:

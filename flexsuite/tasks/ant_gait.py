@@ -9,7 +9,7 @@ and 8 (seed 0). At full amplitude that trot hopped the torso above the healthy b
 one of three episodes at the stiff levels 1 and 2; of 8 variants (0.5, 0.75, 1 Hz; hip and knee amplitudes
 0.75 or 1; knee offsets +-0.25) over levels 0, 1, 2, 4 and 8, amplitude 0.75 on every hinge had the best worst
 mean return (259, at level 1) and never fell. docs/tasks.md lists their scores at levels 0, 4, 8
-(`flexsuite.baselines.reference_scores`).
+(`flexsuite.measure.baselines.reference_scores`).
 """
 
 from __future__ import annotations

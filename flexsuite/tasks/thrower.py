@@ -4,7 +4,7 @@ Where the puck lies and what counts as a success are the tasks version's `flexsu
 version 1 a fixed puck a quarter turn counter-clockwise from the arm's reference and success at 0.1 m;
 version 2 the puck's angle drawn every episode within +-2 rad of the half turn opposite the reference (so
 no fixed schedule of torques strikes every puck well: the arm must aim its back-swing), and success at 80%
-of the distance the level's best scripted throw reaches (`flexsuite.baselines`, docs/baselines.md)."""
+of the distance the level's best scripted throw reaches (`flexsuite.measure.baselines`, docs/baselines.md)."""
 
 from __future__ import annotations
 

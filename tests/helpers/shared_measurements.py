@@ -1,8 +1,8 @@
 """Measurements that several tests make of the same robot: each computed once per test session.
 
-The arm's measured dynamics (`flexsuite.dynamics`) and the ant's (`flexsuite.ant_dynamics`) are pure functions
-of their arguments (a level, a tasks version: each builds its own model and rolls it out), and the tests of
-those modules and the check of docs/tasks.md's generated tables (which prints them) ask for the same
+The arm's measured dynamics (`flexsuite.measure.dynamics`) and the ant's (`flexsuite.measure.ant_dynamics`) are
+pure functions of their arguments (a level, a tasks version: each builds its own model and rolls it out), and
+the tests of those modules and the check of docs/tasks.md's generated tables (which prints them) ask for the same
 measurements: the arm's alone take minutes. A test that asks for the fixture `shared_measurements`
 (tests/conftest.py) gets these functions memoised in a dictionary the session keeps; every other test, and any
 code run under a patch of the physics (nudged starts, a changed reward), computes them afresh."""
@@ -15,16 +15,16 @@ from collections.abc import Callable
 
 # (module, function) pairs; report.py imports `pulse_response` by name, and the patch follows it there.
 MEASUREMENTS = (
-    ("flexsuite.dynamics", "free_release"),
-    ("flexsuite.dynamics", "held_release"),
-    ("flexsuite.dynamics", "worst_bang_bang"),
-    ("flexsuite.dynamics", "pulse_response"),
-    ("flexsuite.ant_dynamics", "free_bending"),
-    ("flexsuite.ant_dynamics", "bend_summary"),
-    ("flexsuite.ant_dynamics", "resonant_half_period"),
-    ("flexsuite.ant_dynamics", "standing_height"),
+    ("flexsuite.measure.dynamics", "free_release"),
+    ("flexsuite.measure.dynamics", "held_release"),
+    ("flexsuite.measure.dynamics", "worst_bang_bang"),
+    ("flexsuite.measure.dynamics", "pulse_response"),
+    ("flexsuite.measure.ant_dynamics", "free_bending"),
+    ("flexsuite.measure.ant_dynamics", "bend_summary"),
+    ("flexsuite.measure.ant_dynamics", "resonant_half_period"),
+    ("flexsuite.measure.ant_dynamics", "standing_height"),
 )
-IMPORTED_BY_NAME = ("flexsuite.report",)
+IMPORTED_BY_NAME = ("flexsuite.measure.report",)
 
 
 def memoised(function: Callable, memo: dict) -> Callable:

@@ -2,7 +2,7 @@
 numeric cell within the tolerance of its column; reading a block out of its document and splicing a new one in.
 
 A number that comes out of a chaotic rollout (the ant's contacts) is reproducible only on the machine that
-recorded it: another CPU changes its last bits and the rollout amplifies them (`flexsuite.reproducibility`).
+recorded it: another CPU changes its last bits and the rollout amplifies them (`flexsuite.measure.reproducibility`).
 Every such column is declared once in `COLUMN_TOLERANCES`, by its header, with the measured spread the
 tolerance rests on; every other cell, and every line that is not a table row, must match as text. A table
 regenerated after a real change of the physics or of a reward moves further than that and is reported.
@@ -48,7 +48,7 @@ def tolerance_for(header: Sequence[str], row: Sequence[str], column: str,
 
 # Measured: the range (largest minus smallest) of each column's printed numbers over 11 regenerations of
 # docs/tasks.md's tables on one machine, from its own starts and from 10 nudged ones (`python -m
-# flexsuite.reproducibility --nudges 10`; docs/reliability.md, "Numbers recorded on another machine"); each
+# flexsuite.measure.reproducibility --nudges 10`; docs/reliability.md, "Numbers recorded on another machine"); each
 # tolerance is about twice that range. Rows and columns not listed never moved: they are compared exactly.
 _CHAOTIC_POLICIES = {"policy": frozenset({"random", "trot"})}  # the zero policy's ant stands still: not chaotic
 _PUCK_AT_REST = {"task": frozenset({"flex_thrower/throw"})}  # the thrower's puck rests in contact on the table
@@ -183,7 +183,7 @@ def splice(document: str, generated: str, start: str, end: str) -> str:
 def column_spread(reference: str, others: Sequence[str], tolerances: Mapping[str, Tolerance] = COLUMN_TOLERANCES
                   ) -> dict[str, float]:
     """How far the printed numbers of each column moved between `reference` and each block of `others` (the
-    same lines: regenerations from nudged starts, `flexsuite.reproducibility`): the largest |difference|,
+    same lines: regenerations from nudged starts, `flexsuite.measure.reproducibility`): the largest |difference|,
     over every table with the column, keyed by the column's header, with " (exact)" added for the cells that
     `tolerances` compares exactly (these must never move); columns that never moved are left out. How
     `COLUMN_TOLERANCES` was measured."""

@@ -1,6 +1,6 @@
 """Measured dynamics of the ant's ball joints: free bending oscillation and peak bends under actuation.
 
-Each function measures one thing on the compiled model, so docs/tasks.md (via `flexsuite.report`) and the
+Each function measures one thing on the compiled model, so docs/tasks.md (via `flexsuite.measure.report`) and the
 tests read the same numbers. Angles in radians, times in seconds.
 """
 

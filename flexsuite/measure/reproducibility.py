@@ -4,14 +4,14 @@ Another CPU (other SIMD paths in numpy, OpenBLAS and libm) changes the last bits
 rollout (the ant's contacts) amplifies them, so a number recorded on one machine is only reproducible on
 another within a tolerance. Nudging the start by 1 ulp is the same kind of change, made on purpose, here:
 
-    from flexsuite.reproducibility import nudged_starts
+    from flexsuite.measure.reproducibility import nudged_starts
     with nudged_starts(seed=3):
         scores = reference_scores("flex_ant", "walk", 4, episodes=3)   # as another machine might score it
 
-    python -m flexsuite.reproducibility --nudges 10    # how far docs/tasks.md's generated numbers move
+    python -m flexsuite.measure.reproducibility --nudges 10    # how far docs/tasks.md's generated numbers move
 
 `docs/reliability.md` ("Numbers recorded on another machine") measures how far the documented numbers move
-so, and `flexsuite.doc_tables` compares the generated tables within those tolerances.
+so, and `flexsuite.measure.doc_tables` compares the generated tables within those tolerances.
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     import argparse
     import json
 
-    from flexsuite import doc_tables, report
+    from flexsuite.measure import doc_tables, report
 
     parser = argparse.ArgumentParser(description="Regenerate docs/tasks.md's tables from nudged starts and print"
                                      " how far each column's numbers move (JSON: column -> largest change).")

@@ -4,7 +4,7 @@ Pure-ish functions: each takes a flexibility level (an int 0..8, or any ``flex``
 a float level, ``dict(period=..., damping_ratio=...)``) and a tasks ``version`` (`flexsuite.versions`, default
 the current), builds the arm of `flex_reacher/stay` (no puck, no goal contact; the release functions also take
 its other task_kwargs, such as a tip ``payload``), runs MuJoCo on it with the suite's physics and control
-timesteps and returns numbers. `flexsuite.report` prints them in
+timesteps and returns numbers. `flexsuite.measure.report` prints them in
 docs/tasks.md and the tests assert them.
 
 * `free_release`: the base free and the motor off, the pseudo-joint bent and let go. The bending mode of

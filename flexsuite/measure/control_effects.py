@@ -1,11 +1,11 @@
 """What flexibility does to control, measured on the compiled tasks: the criteria a tasks version's arm and
 thrower were designed to meet (docs/tasks.md, "Version 2: flexibility that matters to control").
 
-    python -m flexsuite.control_effects --version 2 --episodes 100            # the criteria per level
-    python -m flexsuite.control_effects --episodes 40 --gear 0.03 --damping-ratio 0.01 --levels 0 8
+    python -m flexsuite.measure.control_effects --version 2 --episodes 100            # the criteria per level
+    python -m flexsuite.measure.control_effects --episodes 40 --gear 0.03 --damping-ratio 0.01 --levels 0 8
                                                      # a candidate: version 2 with other parameters
 
-The arm (`arm_effects`), per level, with `flexsuite.baselines`' references playing the same seeded episodes:
+The arm (`arm_effects`), per level, with `flexsuite.measure.baselines`' references playing the same seeded episodes:
 
 * the rigid-tuned controller (``pd_rigid``: level 0's PD gains at every level) keeps ``keep`` of its level-0
   margin over random: ``(R(level) - random(level)) / (R(0) - random(0))``, on ``stay`` and ``reach``;
@@ -32,8 +32,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from flexsuite import baselines, rollout, versions
+from flexsuite import rollout, versions
 from flexsuite.levels import VALID_LEVELS, parse_levels
+from flexsuite.measure import baselines
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,7 +68,7 @@ def difference(a: Estimate, b: Estimate) -> Estimate:
 
 def policy_effects(domain: str, task: str, level: int, policy: str, episodes: int, seed: int = 0,
                    version: int = versions.TASKS_VERSION) -> dict[str, Estimate]:
-    """One reference policy of `flexsuite.baselines` on `episodes` seeded episodes: ``return``, ``success``
+    """One reference policy of `flexsuite.measure.baselines` on `episodes` seeded episodes: ``return``, ``success``
     (where the task has it), ``peak_deflection`` (metres: the largest tip deflection of each episode, over
     control steps) and ``peak_bend`` (radians: the largest |pseudo-joint angle|), and the task's result
     measure (``puck_displacement`` for the thrower, metres)."""
@@ -197,7 +198,7 @@ def thrower_markdown(rows: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m flexsuite.control_effects",
+    parser = argparse.ArgumentParser(prog="python -m flexsuite.measure.control_effects",
                                      description="The control criteria of a tasks version (or a candidate).")
     parser.add_argument("--version", type=int, choices=versions.VERSIONS, default=versions.TASKS_VERSION)
     parser.add_argument("--episodes", type=int, default=100)

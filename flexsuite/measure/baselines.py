@@ -2,7 +2,7 @@
 controller score, per task and flexibility level, with the task's result measure (metres: the final
 tip-to-goal distance, the throw's puck displacement, the ant's forward progress).
 
-    from flexsuite.baselines import reference_scores
+    from flexsuite.measure.baselines import reference_scores
     reference_scores("flex_reacher", "stay", level=4, episodes=20, seed=0)
     # {"zero": {"return": ..., "success": ...}, "random": {...}, "pd": {...}}
 
@@ -52,9 +52,10 @@ from collections.abc import Callable, Mapping, Sequence
 import mujoco
 import numpy as np
 
-from flexsuite import atomic, doc_tables, rollout
+from flexsuite import atomic, rollout
 from flexsuite.argtypes import seed
 from flexsuite.levels import VALID_LEVELS, parse_levels
+from flexsuite.measure import doc_tables
 from flexsuite.tasks import ant_gait
 from flexsuite.versions import TASKS_VERSION, VERSIONS, check_version
 
