@@ -2,6 +2,12 @@
 
     .venv/bin/python -m benchmarks.learning_table [LOGDIR] [--claims]          (default logs/learning)
 
+`--learnability` adds the table of tasks version 2's learnability criteria (docs/agents.md): per task and level,
+each seed's final result against the references of `flexsuite.measure.baselines` on 100 episodes of the same
+level and version (seed 0, as docs/baselines.md): reach and stay meet it at `LEARNABLE_SHARE` of the level-aware
+PD's margin over random, the thrower when its mean puck displacement beats every constant action's
+(`push_plus`, `push_minus`); a level passes with `LEARNABLE_SEEDS` of its seeds.
+
 `--claims` adds the table of the task claims: for `flex_thrower/throw`, `flex_reacher/stay` and
 `flex_ant/walk`, each seed's final result (the best policy's 100-episode re-evaluation: its mean puck
 displacement, return, or forward progress) against the reference policy of `flexsuite.measure.baselines` at the same
@@ -33,6 +39,15 @@ TASK_CLAIMS = {
     ("flex_reacher", "stay"): ("return", "pd", 1.0),
     ("flex_ant", "walk"): ("forward_progress", "trot", 1.0),
 }
+# Tasks version 2's learnability criteria: (domain, task) -> (what is compared, how a seed's bar is made from the
+# references, the seeds a level needs out of those run).
+LEARNABLE_SHARE = 0.8
+LEARNABILITY = {
+    ("flex_reacher", "reach"): ("return", "margin", (2, 3)),
+    ("flex_reacher", "stay"): ("return", "margin", (2, 3)),
+    ("flex_thrower", "throw"): ("puck_displacement", "constants", (3, 3)),
+}
+REFERENCE_EPISODES = 100
 RUN_SETTING = re.compile(r"(?P<domain>[a-z_]+)-(?P<task>[a-z]+)-flex(?P<flex>\d)-.+-s(?P<seed>\d+)")
 
 
@@ -169,10 +184,72 @@ def claims_table(logdir: Path, runs) -> list[str]:
     return claim_rows(results, references, factors)
 
 
+def learnability_bar(rule: str, measure: str, references: dict[str, dict[str, float]]) -> tuple[float, str]:
+    """A seed's bar under a learnability rule, from a level's reference scores (`reference_scores`' rows), and
+    how it was made: ``margin``, random + LEARNABLE_SHARE x (level-aware PD - random) on `measure`;
+    ``constants``, the better of the two constant actions (a seed must exceed it)."""
+    if rule == "margin":
+        lo, hi = references["random"][measure], references["pd"][measure]
+        bar = lo + LEARNABLE_SHARE * (hi - lo)
+        return bar, f">= {lo:.1f} + {LEARNABLE_SHARE:g} x ({hi:.1f} - {lo:.1f}) = {bar:.1f}"
+    if rule == "constants":
+        plus, minus = references["push_plus"][measure], references["push_minus"][measure]
+        bar = max(plus, minus)
+        return bar, f"> max(+1: {plus:.3f}, -1: {minus:.3f}) = {bar:.3f}"
+    raise ValueError(f"unknown learnability rule {rule!r}; valid: margin, constants")
+
+
+def learnability_rows(results: dict[tuple[str, str, int], dict[int, float]],
+                      references: dict[tuple[str, str, int], dict[str, dict[str, float]]]) -> list[str]:
+    """The learnability table from {(domain, task, level): {seed: final result}} and the references of each
+    (domain, task, level): per row the seeds' results, the bar, the seeds meeting it and the verdict."""
+    lines = ["| task | level | seeds | final result per seed (100 episodes) | bar | seeds meeting it | met |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for key in sorted(results):
+        domain, task, level = key
+        measure, rule, (need, of) = LEARNABILITY[domain, task]
+        bar, how = learnability_bar(rule, measure, references[key])
+        seeds_ = sorted(results[key])
+        values = [results[key][k] for k in seeds_]
+        ok = sum(v > bar if rule == "constants" else v >= bar for v in values)
+        verdict = "yes" if len(values) >= of and ok >= need * len(values) / of else "no"
+        fmt = ".3f" if measure != "return" else ".1f"
+        lines.append(f"| {domain}/{task} | {level} | {', '.join(map(str, seeds_))} | "
+                     f"{', '.join(format(v, fmt) for v in values)} ({measure}) | {how} | {ok} of {len(values)} | "
+                     f"{verdict} (needs {need} of {of}) |")
+    return lines
+
+
+def learnability_table(runs, reference=None) -> list[str]:
+    """Tasks version 2's learnability table of every finished reach, stay and throw run (the module
+    docstring); `reference` scores a (domain, task, level, version) (default: `reference_scores` on
+    REFERENCE_EPISODES episodes, seed 0)."""
+    if reference is None:
+        from flexsuite.measure.baselines import reference_scores
+
+        def reference(domain, task, level, version):
+            return reference_scores(domain, task, level, episodes=REFERENCE_EPISODES, seed=0, version=version)
+
+    results: dict[tuple[str, str, int], dict[int, float]] = defaultdict(dict)
+    references: dict[tuple[str, str, int], dict] = {}
+    for name, summary, _, path in runs:
+        m = RUN_SETTING.fullmatch(name)
+        if not m or (m["domain"], m["task"]) not in LEARNABILITY:
+            continue
+        version = summary.get("env", {}).get("tasks_version")
+        if version != 2:
+            continue  # the criteria are tasks version 2's
+        key = (m["domain"], m["task"], int(m["flex"]))
+        results[key][int(m["seed"])] = final_result(path, summary, LEARNABILITY[key[:2]][0])
+        if key not in references:
+            references[key] = reference(*key, version)
+    return learnability_rows(results, references)
+
+
 def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
-    claims = "--claims" in argv
-    argv = [a for a in argv if a != "--claims"]
+    claims, learnability = "--claims" in argv, "--learnability" in argv
+    argv = [a for a in argv if a not in ("--claims", "--learnability")]
     logdir = Path(argv[0] if argv else "logs/learning")
     if not logdir.is_dir():
         raise SystemExit(f"{logdir} is not a directory of learning runs (benchmarks/learning_runs.sh writes one)")
@@ -183,6 +260,9 @@ def main(argv: list[str] | None = None) -> None:
     if claims:
         print()
         print("\n".join(claims_table(logdir, runs)))
+    if learnability:
+        print()
+        print("\n".join(learnability_table(runs)))
 
 
 if __name__ == "__main__":

@@ -88,3 +88,42 @@ def test_multiseed_members_are_named_as_their_single_runs(tmp_path):
     assert [r.name for r in runs] == ["flex_reacher-stay-flex0-angles-modern-s3",
                                       "flex_reacher-stay-flex8-angles-modern-s3"]
     assert runs[1].path == tmp_path / "multi" / "flex8" / "seed_3"
+
+
+REFS = {"random": {"return": -150.0, "puck_displacement": 0.1}, "pd": {"return": -50.0},
+        "push_plus": {"puck_displacement": 0.30}, "push_minus": {"puck_displacement": 0.45}}
+
+
+def test_the_learnability_bar_is_the_share_of_the_pd_margin_or_the_best_constant_action():
+    bar, how = learning_table.learnability_bar("margin", "return", REFS)
+    assert bar == pytest.approx(-150.0 + 0.8 * 100.0) and how.endswith("= -70.0")
+    bar, how = learning_table.learnability_bar("constants", "puck_displacement", REFS)
+    assert bar == 0.45 and "-1: 0.450" in how
+    with pytest.raises(ValueError, match="valid: margin, constants"):
+        learning_table.learnability_bar("best", "return", REFS)
+
+
+def test_learnability_rows_count_seeds_and_need_two_of_three_on_the_arm_three_of_three_on_the_thrower():
+    results = {("flex_reacher", "stay", 0): {0: -70.0, 1: -69.9, 2: -70.1},  # -70.0 is at the bar: it meets it
+               ("flex_reacher", "stay", 8): {0: -60.0, 1: -80.0, 2: -90.0},
+               ("flex_thrower", "throw", 4): {0: 0.46, 1: 0.9, 2: 0.45}}  # 0.45 equals a constant: not beaten
+    rows = learning_table.learnability_rows(results, {key: REFS for key in results})
+    stay0, stay8, throw4 = (r.split(" | ") for r in rows[2:])
+    assert stay0[5] == "2 of 3" and stay0[6].startswith("yes")  # -70.1 misses; 2 of 3 suffice
+    assert stay8[5] == "1 of 3" and stay8[6].startswith("no")
+    assert throw4[5] == "2 of 3" and throw4[6] == "no (needs 3 of 3) |"
+
+
+def test_the_learnability_table_reads_version_2_runs_only(tmp_path):
+    for version, seed in ((2, 0), (2, 1), (None, 2)):
+        d = tmp_path / f"flex_reacher-reach-flex4-angles-paper-s{seed}"
+        d.mkdir()
+        (d / "metrics.jsonl").write_text("")
+        env = {"domain": "flex_reacher"} | ({"tasks_version": version} if version else {})
+        (d / "summary.json").write_text(json.dumps({"env": env, "final_eval_return": -60.0 - seed}))
+    asked = []
+    rows = learning_table.learnability_table(learning_table.load_runs(tmp_path),
+                                             reference=lambda *key: asked.append(key) or REFS)
+    assert asked == [("flex_reacher", "reach", 4, 2)]  # one reference per level, of the runs' version
+    assert rows[2].split(" | ")[3:6] == ["-60.0, -61.0 (return)", ">= -150.0 + 0.8 x (-50.0 - -150.0) = -70.0",
+                                         "2 of 2"]
