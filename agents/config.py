@@ -159,7 +159,8 @@ class Config:
         if self.record not in RECORD_MODES:
             raise ValueError(f"unknown record mode {self.record!r}; valid: {', '.join(RECORD_MODES)}")
         for f in dataclasses.fields(self):
-            if f.metadata.get("range") is not None:
+            # None is valid only where the type says so (checked above): an optional field's "not used"
+            if f.metadata.get("range") is not None and getattr(self, f.name) is not None:
                 _check_range(f.name, getattr(self, f.name), f.metadata["range"])
         if self.replay_size < self.batch_size:
             raise ValueError(f"--replay-size must be >= --batch-size ({self.batch_size}), got {self.replay_size}")
@@ -218,7 +219,7 @@ class Config:
             raise ValueError(f"unknown config fields {sorted(unknown)}; valid: {', '.join(sorted(names))}")
         d = dict(d)
         d.setdefault("tasks_version", UNVERSIONED)
-        for k in ("actor_hidden", "critic_hidden", "flex_range"):  # JSON has lists, not tuples
+        for k in _tuple_fields(cls):  # JSON has lists, not tuples
             if isinstance(d.get(k), list):
                 d[k] = tuple(d[k])
         return cls(**d)
@@ -238,6 +239,18 @@ class Config:
         if self.flex_range is None:
             return str(self.flex)
         return "to".join(map(_num, self.flex_range))
+
+
+def _tuple_fields(cls: type) -> tuple[str, ...]:
+    """The fields of dataclass `cls` that hold a tuple (``tuple[...]`` or ``tuple[...] | None``), read from their
+    annotations: those a JSON list is read back into."""
+    def is_tuple(tp) -> bool:
+        if typing.get_origin(tp) in (typing.Union, types.UnionType):
+            return any(is_tuple(a) for a in typing.get_args(tp) if a is not type(None))
+        return tp is tuple or typing.get_origin(tp) is tuple
+
+    hints = typing.get_type_hints(cls)
+    return tuple(f.name for f in dataclasses.fields(cls) if is_tuple(hints[f.name]))
 
 
 def _num(x: float) -> str:

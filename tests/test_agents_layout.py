@@ -54,6 +54,36 @@ def test_the_hyperparameters_are_the_configs_learner_fields():
         np.testing.assert_array_equal(x, y)
 
 
+@dataclasses.dataclass(frozen=True)
+class _Wider(Config):
+    """A Config with two fields declared as a new one is, by its `setting` alone: an optional learner setting
+    with a range (None: off) and a tuple."""
+
+    clip: float | None = config.setting(None, "clip to this norm (none: off)", config.POSITIVE,
+                                        roles=(config.OPTIONAL, config.LEARNER))
+    widths: tuple[int, ...] = config.setting((1, 2), "some widths")
+
+
+def test_a_new_field_is_checked_and_read_back_from_its_setting_alone():
+    assert _Wider().clip is None and _Wider(clip=2.0).clip == 2.0  # None is "off", not out of range
+    with pytest.raises(ValueError, match=r"--clip must be a finite number in \(0.0, inf\), got -1.0"):
+        _Wider(clip=-1.0)
+    wider = _Wider(widths=(3, 4), clip=0.5)
+    back = _Wider.from_dict(json.loads(wider.to_json()))  # config.json's lists read back as the tuples
+    assert back.widths == (3, 4) and back == wider
+
+
+def test_an_update_reports_exactly_the_learners_metrics():
+    """`ddpg.METRICS` names what `update` returns (the trainer logs and checks those names only): a metric
+    added to one and not the other fails here."""
+    hp = ddpg.DDPGHyperparams.from_config(CFG)
+    rng = np.random.default_rng(0)
+    batch = ddpg.Batch(*(rng.standard_normal(s).astype(np.float32) for s in ((4, 3), (4, 1), (4,))),
+                       np.ones(4, np.float32), rng.standard_normal((4, 3)).astype(np.float32))
+    _, metrics = ddpg.update(ddpg.init(jax.random.PRNGKey(0), 3, 1, hp), batch, hp)
+    assert list(metrics) == list(ddpg.METRICS)
+
+
 def test_flag_help_shows_each_presets_value():
     text = " ".join(train.build_parser().format_help().split())
     assert "(paper: 0.001, modern: 0.005)" in text  # --tau

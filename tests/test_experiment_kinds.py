@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from analysis.experiments import kinds, layout, registry, report, runner, work
+from analysis.experiments import kinds, layout, registry, report, results, runner, work
 from analysis.experiments.layout import Job
 from analysis.experiments.sweep import build_sweep
 
@@ -81,3 +81,21 @@ def test_the_built_in_kinds_keep_the_job_order_and_the_result_kinds(tmp_path):
                                                           "information": "information"}
     assert [j.key for j in jobs if j.kind == "information"] == ["information-flex_reacher-flex0",
                                                                  "information-flex_reacher-flex8"]
+
+
+def test_a_kind_whose_result_has_its_own_shape_adds_one_entry_to_the_readers_table(tmp_path, monkeypatch):
+    """A result kind is declared once (`results.SCHEMAS`: what it is and its check): with that entry its jobs
+    are done when the file reads back sound, and a damaged one is named in the entry's words."""
+    def note(obj) -> None:
+        results._field(obj, "text", lambda v: isinstance(v, str), "a string")
+
+    monkeypatch.setitem(results.SCHEMAS, "note", results.Schema("a note", note))
+    sweep = build_sweep("exp1", "ci")
+    kind = registry.JobKind("note", "note", lambda sweep, root: [Job("note", "note-only", tmp_path / "n.json",
+                                                                      tmp_path / "f.json")], lambda job, sweep: None)
+    with registry.registered(kind):
+        (job,) = kind.jobs(sweep, tmp_path)
+        layout.write_json_atomic(job.result, {"text": 3})
+        assert not job.done and job.damage == "not a note: 'text' is 3 (a number), not a string"
+        layout.write_json_atomic(job.result, {"text": "written"})
+        assert job.done and job.damage is None

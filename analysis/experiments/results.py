@@ -21,6 +21,7 @@ import os
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import NamedTuple
 
 DAMAGED_SUFFIX = ".damaged-"
 
@@ -136,13 +137,25 @@ def _definition(obj) -> None:
         raise _Bad(f"the file is {_type_name(obj)}, not an object")
 
 
-SCHEMAS: dict[str, Callable[[object], None]] = {"summary": _summary, "robustness": _robustness,
-                                                 "reference": _reference, "information": _information,
-                                                 "failure": _failure, "definition": _definition}
+class Schema(NamedTuple):
+    """A kind of result file: what it is, in words (a damage report says "not <what>"), and its check (raises
+    `_Bad` saying what is wrong)."""
+
+    what: str
+    check: Callable[[object], None]
+
+
+# Every kind of result file, declared once: a new kind of job whose result has a shape of its own adds its
+# entry here (`analysis.experiments.registry.JobKind.result_kind` names it).
+SCHEMAS: dict[str, Schema] = {
+    "summary": Schema("a training run's summary", _summary),
+    "robustness": Schema("a robustness evaluation", _robustness),
+    "reference": Schema("a cell of reference scores", _reference),
+    "information": Schema("an information job's result", _information),
+    "failure": Schema("a failure report", _failure),
+    "definition": Schema("a results folder's definition", _definition),
+}
 KINDS = tuple(SCHEMAS)
-WHAT = {"summary": "a training run's summary", "robustness": "a robustness evaluation",
-        "reference": "a cell of reference scores", "information": "an information job's result",
-        "failure": "a failure report", "definition": "a results folder's definition"}
 
 
 def read(path: Path | str, kind: str):
@@ -161,9 +174,9 @@ def read(path: Path | str, kind: str):
         cut = " (cut short: the file ends mid-way)" if ends else ""
         raise DamagedResult(path, f"not JSON: {e.msg} at line {e.lineno} column {e.colno}{cut}") from None
     try:
-        SCHEMAS[kind](obj)
+        SCHEMAS[kind].check(obj)
     except _Bad as e:
-        raise DamagedResult(path, f"not {WHAT[kind]}: {e}") from None
+        raise DamagedResult(path, f"not {SCHEMAS[kind].what}: {e}") from None
     return obj
 
 
