@@ -86,6 +86,18 @@ def test_a_runs_config_carries_its_scales_budget():
     assert (reach.cfg.steps, reach.cfg.preset, reach.cfg.final_eval_episodes) == (50_000, "paper", 100)
 
 
+def test_the_arm_variants_go_to_every_task_whose_factory_takes_task_inputs(monkeypatch):
+    """A built-in task's arm variants are read from its factory's signature, as a registered task's: a task
+    missing from the list of arm tasks still gets them (exp3 trains throw with the goal inputs)."""
+    from flexsuite import suite
+
+    takes = tuple(t for t in TASKS if "task_inputs" in suite.valid_task_kwargs(*t))
+    assert definitions.ARM_TASKS == takes and definitions.WALK not in takes
+    monkeypatch.setattr(definitions, "ARM_TASKS", (definitions.REACH, definitions.STAY))  # throw forgotten
+    assert ("angles", "goal") in definitions.EXPERIMENTS["exp3"].variants_for(definitions.THROW)
+    assert definitions.EXPERIMENTS["exp3"].variants_for(definitions.WALK) == (("imu", "tip"), ("both", "tip"))
+
+
 def test_the_version_is_a_hash_of_the_content_and_names_the_folder(monkeypatch, tmp_path):
     sweep = build_sweep("exp1", "ci")
     assert sweep.version == build_sweep("exp1", "ci").version

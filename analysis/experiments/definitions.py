@@ -136,9 +136,8 @@ def registered_tasks() -> dict[Task, dict[str, TaskScale]]:
 
 def takes_task_inputs(task: Task) -> bool:
     """Whether a task takes ``task_inputs`` (its factory's signature: `flexsuite.suite.valid_task_kwargs`), so
-    an experiment's arm variants (``task_inputs="goal"``) apply to it."""
-    if task in TASKS:
-        return task in ARM_TASKS
+    an experiment's arm variants (``task_inputs="goal"``) apply to it; a built-in task's as a registered one's,
+    so a new built-in task is not left out by a list (`ARM_TASKS` names the built-in ones it is true of)."""
     from flexsuite import suite
 
     return "task_inputs" in suite.valid_task_kwargs(*task)
