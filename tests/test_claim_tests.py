@@ -19,7 +19,7 @@ def _row(level: int, seed: int, score: float | None, random: float = -100.0, scr
     row = {k: None for k in tables.COLUMNS}
     row.update(experiment="exp1", domain="flex_reacher", task="reach", level=level, sensors=sensors,
                task_inputs=inputs, seed=seed, eval_level=level if eval_level is None else eval_level,
-               final_eval_return=score, ref_random_return=random, ref_scripted_return=scripted)
+               score_return=score, ref_random_return=random, ref_scripted_return=scripted)
     row.update(extra)
     return row
 
@@ -28,7 +28,8 @@ def test_the_constants_are_one_table_and_the_version_1_rule_reads_it():
     assert claims.ROBUST_FRACTION == TESTS.robust_fraction == 0.9
     assert (TESTS.alpha, TESTS.power, TESTS.learn_fraction, TESTS.reliable_share, TESTS.sensor_margin) == (
         0.05, 0.8, 0.8, 0.5, 0.2)
-    assert TESTS.score == "final_eval_return"  # the primary score, not the best-of-training one
+    assert TESTS.score == "score_return"  # the primary score, not the best-of-training one
+    assert claims.VERSION_1_SCORE == "final_eval_return"  # tasks version 1's stand-in
 
 
 def test_a_run_learns_when_it_reaches_the_fraction_of_the_references_margin():
@@ -87,6 +88,34 @@ def test_a_missing_level_is_inconclusive_and_the_references_uncertainty_is_carri
     assert plain["margins"][0].se == pytest.approx(math.sqrt(0.75)) and claims.NO_REFERENCE_SE in plain["notes"]
 
 
+def test_the_paired_error_of_score_minus_reference_is_carried_and_version_1_rows_are_labelled():
+    # 8 seeds at level 0, margins 70..77 (s^2 / 8 = 0.75); each run's paired standard error of score minus
+    # random on the same episodes: 3 for seeds 0-3, 4 for seeds 4-7: mean square (4 x 9 + 4 x 16) / 8 = 12.5,
+    # so se = sqrt(0.75 + 12.5) = 3.640055; the reference's own se (5) is not used where the pairing is known
+    rows = [_row(0, s, -30.0 + s, ref_random_return_se=5.0, score_minus_random_se=3.0 if s < 4 else 4.0)
+            for s in range(8)]
+    result = claims.learning_tests(rows, {REACH: (0,)}, reference_episodes=100)[REACH]
+    assert result["margins"][0].se == pytest.approx(math.sqrt(13.25))
+    assert result["notes"] == (claims.PAIRED_NOTE,)
+    # one run without it: the paired error is not known for the level, so the reference's own se (25 + 0.75)
+    rows[3] = {**rows[3], "score_minus_random_se": None}
+    assert claims.learning_tests(rows, {REACH: (0,)}, reference_episodes=100)[REACH]["margins"][0].se == \
+        pytest.approx(math.sqrt(25.75))
+    # tasks version 1's rows (the committed CSVs): no score_return column; the run's final re-evaluation stands
+    # in, with the same numbers, and every record says so
+    old = [{k: v for k, v in {**r, "final_eval_return": r["score_return"]}.items() if k not in tables.NEW_COLUMNS}
+           for r in rows]
+    version_1 = claims.learning_tests(old, {REACH: (0,)}, reference_episodes=100)[REACH]
+    assert claims.VERSION_1_NOTE in version_1["notes"] and claims.NO_REFERENCE_SE in version_1["notes"]
+    assert version_1["margins"][0].estimate == pytest.approx(73.5)
+    assert version_1["levels"][0].n == 8 and version_1["levels"][0].p == pytest.approx(1 / 256)
+    assert claims.primary_tests(rows) == (TESTS, None)
+    sensors = claims.sensor_tests([{**{k: v for k, v in r.items() if k != "score_return"},
+                                    "final_eval_return": r["score_return"]}
+                                   for r in _angles_rows(3) + _sensor_rows("imu", (0.1, 0.2, 0.3))])
+    assert [r.estimate for r in sensors] == [pytest.approx(0.2)] and claims.VERSION_1_NOTE in sensors[0].notes
+
+
 def _robust(level: int, seed: int, eval_level: int, final: float) -> dict:
     return _row(level, seed, None, random=0.0, eval_level=eval_level, experiment="exp2", final_policy_return=final)
 
@@ -109,6 +138,16 @@ def test_robustness_is_a_non_inferiority_test_of_the_ratio_with_collapsed_polici
     assert record.p == pytest.approx(0.5 * (1 - 10 / math.sqrt(102)), rel=1e-6)
     assert record.verdict == SUPPORTED and record.n == 3
     assert "1 of 6 policies do not beat random" in record.sentence()
+    assert claims.NO_REFERENCE_SE in record.notes  # the rows carry no reference standard error
+    # with the random reference's standard error, 1 at level 0 and 2 at level 1 (100 episodes): in each seed's
+    # contrast off - 0.9 on the reference at E enters -1 per off-level cell at E and +0.9 per cell counted
+    # against the on-level margin at E: -1 + 0.9 = -0.1 at both levels, the same for every seed, so the mean
+    # contrast carries sqrt((0.1 x 1)^2 + (0.1 x 2)^2) = sqrt(0.05) once: se^2 = 0.053333 / 3 + 0.05,
+    # se = 0.260342, Welch dof 25.06, t = 1.333333 / 0.260342 = 5.121475, p = 1.3514e-5
+    with_se = [{**r, "ref_random_return_se": 1.0 if r["eval_level"] == 0 else 2.0} for r in rows]
+    carried = claims.robustness_tests(with_se, "final", {REACH: (0, 1)}, reference_episodes=100)[REACH]
+    assert carried.p == pytest.approx(1.351438e-5, rel=1e-5) and carried.verdict == SUPPORTED
+    assert carried.estimate == record.estimate and claims.NO_REFERENCE_SE not in carried.notes
     # a trained level with no rows: inconclusive, named
     missing = claims.robustness_tests(rows, "final", {REACH: (0, 1, 2)})[REACH]
     assert missing.verdict == INCONCLUSIVE and "2" in missing.notes[-1]

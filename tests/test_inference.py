@@ -225,3 +225,17 @@ def test_the_detectable_shift_has_the_stated_power():
     assert inference.detectable_shift(1, 1.0) is None and inference.detectable_shift(8, 0.0) is None
     # a two-sided test needs more: alpha / 2 in its tail
     assert inference.detectable_shift(8, 2.0, sided="two") > delta
+
+
+def test_a_one_sided_test_of_a_mean_carries_a_common_reference_term():
+    # values (1.2, 1.2, 1.6): mean 4 / 3, s^2 / n = 0.053333 / 3; a common reference term of se sqrt(0.05)
+    # from 100 episodes: se = sqrt(0.017778 + 0.05) = 0.260342, Welch dof 25.06, t = 5.121475, p = 1.3514e-5
+    decision = inference.mean_test_with_reference([1.2, 1.2, 1.6], 0.0, math.sqrt(0.05), 100)
+    assert decision.interval.se == pytest.approx(0.260342, abs=1e-6) and decision.interval.dof == pytest.approx(
+        25.0649, abs=1e-3)
+    assert decision.p == pytest.approx(1.351438e-5, rel=1e-5) and decision.reject
+    # no reference term: the plain one-sided t test (noninferiority at margin 0)
+    plain = inference.noninferiority([1.2, 1.2, 1.6], 0.0)
+    assert inference.mean_test_with_reference([1.2, 1.2, 1.6], 0.0, 0.0, 100).p == pytest.approx(plain.p)
+    # a threshold the mean does not clear, with the term: p above one half
+    assert inference.mean_test_with_reference([1.2, 1.2, 1.6], 2.0, 0.1, 100).p > 0.5

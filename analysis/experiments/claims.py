@@ -66,7 +66,9 @@ class ClaimTests:
     (docs/experiments.md, "Claims and their tests", gives the reasoning for each).
 
     `alpha`: each one-sided test's level (a family's, under Holm). `power`: the power of the power line.
-    `score`: the primary score, the selected policy re-evaluated on fresh episodes. `learn_fraction`: (i) a
+    `score`: the primary score, the selected policy re-evaluated on fresh episodes, the ones its references
+    play (`analysis.experiments.work.score`; rows without it, tasks version 1's: `primary_tests`).
+    `learn_fraction`: (i) a
     run learns when its score beats random and its margin over random is at least this fraction of the
     level-aware reference's (the scripted policy's) margin. `reliable_share`: (i) a level is learned
     reliably when the share of its runs that learn is shown above this (exact one-sided test).
@@ -76,7 +78,7 @@ class ClaimTests:
 
     alpha: float = 0.05
     power: float = 0.8
-    score: str = "final_eval_return"
+    score: str = "score_return"
     learn_fraction: float = 0.8
     reliable_share: float = 0.5
     robust_fraction: float = 0.9
@@ -84,6 +86,12 @@ class ClaimTests:
 
 
 TESTS = ClaimTests()
+# Tasks version 1's results have no primary score on fresh paired episodes (`TESTS.score`); their stand-in is
+# the selected policy's re-evaluation on the run's own final episodes (the `final_env` stream of
+# `agents.member.seeds`: fresh, but not the episodes the references played).
+VERSION_1_SCORE = "final_eval_return"
+VERSION_1_NOTE = ("tasks version 1's results: no primary score on fresh episodes paired with the references; the "
+                  "selected policy's re-evaluation on the run's own final episodes (`final_eval_return`) stands in")
 ROBUST_FRACTION = TESTS.robust_fraction  # (ii): off-level policies keep at least 90% of their on-level margin
 SCORE = "best_eval_return"
 REEVALUATED = "final_eval_return"  # the best policy re-evaluated on the run's final episodes after training
@@ -399,6 +407,33 @@ class ClaimRecord:
                 f"{self.units}, {spread}, {p}. Power: {self.power_line}.{notes}")
 
 
+def primary_tests(rows: Sequence[dict], tests: ClaimTests = TESTS) -> tuple[ClaimTests, str | None]:
+    """The tests to run on `rows` and what the reader must know: `tests` itself where some row has its score
+    (`tests.score`), else (tasks version 1's rows, which lack the column or leave it empty) `tests` with
+    `VERSION_1_SCORE` and `VERSION_1_NOTE`; the note is None in the first case."""
+    if any(r.get(tests.score) is not None for r in rows) or not any(r.get(VERSION_1_SCORE) is not None for r in rows):
+        return tests, None
+    return dataclasses.replace(tests, score=VERSION_1_SCORE), VERSION_1_NOTE
+
+
+PAIRED_SE = {"ref_random_return": "score_minus_random_se", "ref_scripted_return": "score_minus_scripted_se"}
+PAIRED_NOTE = ("the runs and the reference played the same episodes: the episodes' part of the error, the mean "
+               "over seeds of each run's squared paired standard error of score minus reference, is added once "
+               "(an upper bound of `inference.paired_margin`'s: it counts the run-by-episode term once more)")
+
+
+def _episode_se(members: Sequence[dict], column: str, tests: ClaimTests) -> tuple[float | None, str | None]:
+    """The episodes' part of the error of (score - reference) at a level, and a note saying which: paired
+    (the rows carry each run's paired standard error, `PAIRED_SE`: the root mean square over the runs), else
+    the reference's own standard error (scored on other episodes than the runs), else (None, the note that it
+    is treated as exact)."""
+    paired = [r.get(PAIRED_SE[column]) for r in members if r.get(tests.score) is not None]
+    if tests.score == TESTS.score and paired and None not in paired:
+        return math.sqrt(sum(v * v for v in paired) / len(paired)), PAIRED_NOTE
+    se = _reference_se(members, column)
+    return (se, None) if se is not None else (None, NO_REFERENCE_SE)
+
+
 def _reference_se(members: Sequence[dict], column: str) -> float | None:
     """The reference's standard error at a level from its rows (one value, shared by every row of the level);
     None where the rows do not carry it."""
@@ -435,14 +470,16 @@ def learning_tests(rows: Sequence[dict], expected_levels: Mapping[Task, Sequence
     the margin averaged over levels with seeds as blocks (seeds with every level), "trend": a ClaimRecord of the
     seed-blocked slope of the score on the level (two-sided), "verdict": every level supported (an
     intersection-union test: each level at alpha, no correction), any not supported, else inconclusive}.
-    Levels of `expected_levels` with no rows are inconclusive and named."""
+    Levels of `expected_levels` with no rows are inconclusive and named. Rows without `tests.score` (tasks
+    version 1's) are tested on `VERSION_1_SCORE`, and "notes" says so (`primary_tests`)."""
     mine = [r for r in _own_level(rows) if (r["sensors"], r["task_inputs"]) == (sensors, task_inputs)]
+    tests, version_note = primary_tests(mine, tests)
     expected = expected_levels or {}
     out = {}
     for task in _tasks(mine, expected):
         members = [r for r in mine if (r["domain"], r["task"]) == task]
         levels = sorted({*expected.get(task, ()), *(r["level"] for r in members)})
-        records, margins, notes = [], {}, set()
+        records, margins, notes = [], {}, {version_note} - {None}
         for level in levels:
             at = [r for r in members if r["level"] == level]
             outcomes = [o for o in (learns(r, tests) for r in at) if o is not None]
@@ -463,12 +500,14 @@ def learning_tests(rows: Sequence[dict], expected_levels: Mapping[Task, Sequence
                 notes=(f"{k} of {n} runs learn",) if n else ("no runs yet",)))
             cells = [(r[tests.score], r["ref_random_return"]) for r in at
                      if r.get(tests.score) is not None and r.get("ref_random_return") is not None]
-            se = _reference_se(at, "ref_random_return")
+            se, note = _episode_se(at, "ref_random_return", tests)
             if se is None or reference_episodes is None:
                 if cells:
                     notes.add(NO_REFERENCE_SE)
                 margins[level] = inference.mean_interval([s - rnd for s, rnd in cells])
             else:
+                if cells and note is not None:
+                    notes.add(note)
                 margins[level] = inference.margin_with_reference(
                     [s for s, _ in cells], cells[0][1] if cells else 0.0, se, reference_episodes)
         margin_cells = {(r["seed"], r["level"]): r[tests.score] - r["ref_random_return"] for r in members
@@ -516,9 +555,30 @@ def _side(interval: inference.Interval, threshold: float = 0.0) -> str | None:
     return "above" if interval.low > threshold else "below" if interval.high < threshold else "contains"
 
 
+def _reference_term(rows: Sequence[dict], task: Task, coefficients: Mapping[int, Mapping[int, float]]
+                    ) -> float | None:
+    """The standard error that the random reference adds to every seed's contrast alike: the reference at
+    evaluation level E enters seed s's contrast with coefficient c_s(E) (`coefficients`: seed -> {E: c}),
+    so the mean contrast carries sqrt(sum_E (mean_s c_s(E) se_E)^2), se_E the reference's standard error at E
+    (`ref_random_return_se`); None where a level's rows do not carry it."""
+    if not coefficients:
+        return None
+    levels = sorted({e for by_level in coefficients.values() for e in by_level})
+    total = 0.0
+    for level in levels:
+        se = _reference_se([r for r in rows if (r["domain"], r["task"]) == task and r["eval_level"] == level],
+                           "ref_random_return")
+        if se is None:
+            return None
+        mean = sum(by_level.get(level, 0.0) for by_level in coefficients.values()) / len(coefficients)
+        total += (mean * se) ** 2
+    return math.sqrt(total)
+
+
 def robustness_tests(rows: Sequence[dict], policy: str = "final",
                      expected_levels: Mapping[Task, Sequence[int]] | None = None,
-                     tests: ClaimTests = TESTS) -> dict[Task, ClaimRecord]:
+                     tests: ClaimTests = TESTS, reference_episodes: int | None = None
+                     ) -> dict[Task, ClaimRecord]:
     """Claim (ii), tested, per task from exp2 rows: off-level policies keep at least `tests.robust_fraction`
     of their on-level margin over random, one-sided, seeds as blocks. Per seed: off = the sum over trained
     levels L and evaluation levels E != L of R(L, E) - random(E); on = the sum of R(L, L) - random(L), each
@@ -526,7 +586,10 @@ def robustness_tests(rows: Sequence[dict], policy: str = "final",
     (`inference.noninferiority_ratio`, Fieller's test of the ratio). Every policy counts, those that do not beat
     random at their own level (collapsed) included; the record counts them. Supported when shown,
     not supported when the opposite one-sided test shows off < fraction on, inconclusive otherwise or while a
-    trained level has no rows. The estimate is the ratio of the summed margins."""
+    trained level has no rows. The estimate is the ratio of the summed margins. Where the rows carry the random
+    reference's standard error at every evaluation level and `reference_episodes` is given, the test adds the
+    reference's variance, common to every seed (`_reference_term`, `inference.mean_test_with_reference`); the
+    record's bound stays Fieller's, over seeds."""
     _check_policy(policy)
     expected = expected_levels or {}
     out = {}
@@ -535,18 +598,30 @@ def robustness_tests(rows: Sequence[dict], policy: str = "final",
         off: dict[int, float] = defaultdict(float)
         on: dict[int, float] = defaultdict(float)
         collapsed, policies = [], 0
+        # seed -> {evaluation level: the random reference's coefficient in the seed's contrast off - f on}
+        coefficients: dict[int, dict[int, float]] = defaultdict(lambda: defaultdict(float))
         for (level, seed, eval_level), on_margin in sorted(cells.items()):
             if eval_level != level:
                 continue
             policies += 1
             if on_margin <= 0:
                 collapsed.append((level, seed))
-            others = [cells[k] for k in cells if k[:2] == (level, seed) and k[2] != level]
-            off[seed] += sum(others)
+            others = [k for k in cells if k[:2] == (level, seed) and k[2] != level]
+            off[seed] += sum(cells[k] for k in others)
             on[seed] += on_margin * len(others)
+            for k in others:
+                coefficients[seed][k[2]] -= 1.0
+            coefficients[seed][level] += tests.robust_fraction * len(others)
         seeds = sorted(on)
         off_, on_ = [off[s] for s in seeds], [on[s] for s in seeds]
         shown, ratio = inference.noninferiority_ratio(off_, on_, tests.robust_fraction, tests.alpha, tests.power)
+        term = _reference_term(rows, task, coefficients) if reference_episodes else None
+        reference_note = NO_REFERENCE_SE if term is None else (
+            "the random reference's own variance at each evaluation level is in the test (common to every seed)")
+        if term is not None and len(seeds) >= 2:
+            contrasts = [o - tests.robust_fraction * n for o, n in zip(off_, on_, strict=True)]
+            shown = inference.mean_test_with_reference(contrasts, 0.0, term, reference_episodes, tests.alpha,
+                                                       tests.power)
         bound = inference.fieller_lower_bound(off_, on_, tests.alpha) if len(seeds) >= 2 else None
         p_against = None if shown.p is None else 1.0 - shown.p
         trained = {level for level, _, _ in cells}
@@ -556,7 +631,7 @@ def robustness_tests(rows: Sequence[dict], policy: str = "final",
         mean_on = sum(on.values()) / len(on) if on else 0.0
         detectable = None if shown.detectable is None or mean_on <= 0 else shown.detectable / mean_on
         notes = [f"{len(collapsed)} of {policies} policies do not beat random at their own level (collapsed); "
-                 "they are included"]
+                 "they are included", *((reference_note,) if seeds else ())]
         if missing:
             notes.append(f"trained levels with no results: {', '.join(map(str, missing))}")
         out[task] = ClaimRecord(
@@ -583,7 +658,11 @@ def sensor_tests(rows: Sequence[dict], families: Sequence[Sequence[str]] = (("ti
     than the margin) survives Holm over the same family. Comparisons whose reference margin is missing or not
     positive are left out of a seed's mean and noted. The records in the families' order, then by task and
     sensor set."""
-    return [record for family in families for record in _sensor_family(rows, family, tests)]
+    tests, version_note = primary_tests(_own_level(rows), tests)
+    records = [record for family in families for record in _sensor_family(rows, family, tests)]
+    if version_note is None:
+        return records
+    return [dataclasses.replace(r, notes=(*r.notes, version_note)) for r in records]
 
 
 def _sensor_family(rows: Sequence[dict], task_inputs: Sequence[str], tests: ClaimTests) -> list[ClaimRecord]:

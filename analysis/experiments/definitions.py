@@ -52,11 +52,17 @@ REACH, STAY, THROW, WALK = ("flex_reacher", "reach"), ("flex_reacher", "stay"), 
 TASKS: tuple[Task, ...] = (REACH, STAY, THROW, WALK)  # the built-in tasks (`registered_tasks` adds the others)
 ARM_TASKS: tuple[Task, ...] = (REACH, STAY, THROW)  # the built-in tasks that take task_inputs="goal"
 ALL_LEVELS: tuple[int, ...] = VALID_LEVELS
-# Episode k of a robustness evaluation runs from seed ROBUSTNESS_SEED + k at every level (paired levels);
-# the reference policies play `reference_episodes` episodes of an environment seeded REFERENCE_SEED, as
-# docs/baselines.md's table does.
+# Episode k of a robustness evaluation runs from seed ROBUSTNESS_SEED + k at every level (paired levels).
+# Tasks version 1's reference policies played `reference_episodes` episodes of one environment seeded
+# REFERENCE_SEED, as docs/baselines.md's table does; from tasks version 2 each reference's episode k runs from
+# seed SCORE_SEED + k, the episodes of the primary score (`Scale.score_episodes`) and of the robustness
+# evaluations, so that every policy and reference is scored on the same episodes (paired). These seeds are
+# disjoint from every run's training, selection (in-training evaluation) and final streams
+# (`agents.member.seeds`: 32-bit values drawn by `np.random.SeedSequence`) and from the references' tuning
+# episodes (`flexsuite.measure.baselines.SEARCH_SEED_OFFSET`): tests/test_experiments.py checks it.
 ROBUSTNESS_SEED = 0
 REFERENCE_SEED = 0
+SCORE_SEED = ROBUSTNESS_SEED
 # The information jobs' --seed: level L's simulation i is seeded INFORMATION_SEED + L * envs + i, as
 # `flexsuite-mi --seed 0` seeds it, so a job's rows are that command's rows for its robot and level.
 INFORMATION_SEED = 0
@@ -167,6 +173,20 @@ class Scale:
     # The tasks version every run and reference of the scale is on (`flexsuite.versions`); the committed laptop
     # results are version 1's (`flexsuite-experiment ... --tasks-version 1` reads them).
     tasks_version: int = TASKS_VERSION
+    # The primary score (tasks version 2 on): each run's chosen policy, its best in-training evaluation (the
+    # paper's rule), re-evaluated at its level on this many fresh episodes, episode k from seed SCORE_SEED + k,
+    # the episodes its references play; 0: no primary score (version 1's results have none).
+    score_episodes: int = 0
+    # (field, value) pairs: the evaluation sizes tasks version 1's results were measured with, where they
+    # differ (`sized`), so that their definitions keep their versions
+    version_1_sizes: tuple[tuple[str, int], ...] = ()
+
+    def sized(self) -> Scale:
+        """This scale with its tasks version's evaluation sizes: on tasks version 1, `version_1_sizes` and no
+        primary score; else itself."""
+        if self.tasks_version != 1:
+            return self
+        return dataclasses.replace(self, **dict(self.version_1_sizes), score_episodes=0, version_1_sizes=())
 
     @property
     def tasks(self) -> tuple[Task, ...]:
@@ -279,29 +299,31 @@ _MI_LAPTOP = dataclasses.replace(_MI_FULL, cells=tuple((robot, (0, 4, 8)) for ro
 SCALES: dict[str, Scale] = {s.name: s for s in (
     Scale("ci", levels={REACH: (0, 8)}, seeds=(0, 1), budgets={REACH: _CI_BUDGET},
           eval_episodes=1, eval_every_episodes=1, final_eval_episodes=2, robustness_episodes=2,
-          reference_episodes=2, information=_MI_TINY,
+          reference_episodes=2, score_episodes=2, information=_MI_TINY,
           about="flex_reacher/reach at levels 0 and 8, seeds 0 and 1, 400-step runs: the end-to-end test "
                 "(about a minute on 2 cores for exp1)"),
     Scale("smoke", levels={t: (0, 8) for t in TASKS}, seeds=(0,), budgets={t: _SMOKE_BUDGET for t in TASKS},
           eval_episodes=2, eval_every_episodes=2, final_eval_episodes=5, robustness_episodes=2,
-          reference_episodes=2, information=_MI_TINY,
+          reference_episodes=2, score_episodes=2, information=_MI_TINY,
           about="all four tasks at levels 0 and 8, seed 0, 1000-step runs: a few minutes on 2 cores for exp1"),
     Scale("laptop", levels={REACH: ALL_LEVELS, STAY: ALL_LEVELS, THROW: ALL_LEVELS, WALK: (0,)},
           seeds=(0, 1, 2), budgets={REACH: _ARM_50K, STAY: _ARM_50K, THROW: _ARM_50K, WALK: _ANT_300K},
-          eval_episodes=5, eval_every_episodes=10, final_eval_episodes=100, robustness_episodes=20,
-          reference_episodes=20, experiment_levels={"exp3": {REACH: (0, 8), STAY: (0, 8)}},
+          eval_episodes=5, eval_every_episodes=10, final_eval_episodes=100, robustness_episodes=100,
+          reference_episodes=100, score_episodes=100,
+          version_1_sizes=(("robustness_episodes", 20), ("reference_episodes", 20)),
+          experiment_levels={"exp3": {REACH: (0, 8), STAY: (0, 8)}},
           information=_MI_LAPTOP,
-          about="exp1: reach, stay and throw at all 9 levels and the ant at level 0, seeds 0-2 (81 arm runs of "
-                "50k steps, 3 ant runs of 300k); exp2: their best and final policies at all 9 levels, 20 "
-                "episodes each; exp3: reach and stay at levels 0 (rigid) and 8 (floppiest) with the 5 other "
-                "sensor / input variants, seeds 0-2 (60 runs of 50k). Measured on 2 cores, two runs side by side: "
-                "the sweep finishes a 50k-step arm run every 1.5 minutes on idle cores (2.3 while other work "
-                "shares them), so exp1's 81 arm runs take 2-3 hours (the ant's 3 runs were trained beforehand: "
-                "27-76 minutes each), exp2 minutes, exp3 1.5-2.3 hours"),
+          about="exp1: reach, stay and throw at all 9 levels and the ant at level 0, seeds 0-2 (81 arm runs of 50k "
+                "steps, 3 ant runs of 300k); exp2: their best and final policies at all 9 levels, 100 episodes each "
+                "(tasks version 1's results: 20); exp3: reach and stay at levels 0 (rigid) and 8 (floppiest) with "
+                "the 5 other sensor / input variants, seeds 0-2 (60 runs of 50k). Measured on 2 cores, two runs side "
+                "by side: the sweep finishes a 50k-step arm run every 1.5 minutes on idle cores (2.3 while other work "
+                "shares them), so exp1's 81 arm runs take 2-3 hours (the ant's 3 runs were trained beforehand: 27-76 "
+                "minutes each), exp2 minutes, exp3 1.5-2.3 hours"),
     Scale("paper", levels={t: ALL_LEVELS for t in TASKS}, seeds=tuple(range(20)),
           budgets={REACH: _ARM_100K, STAY: _STAY_300K, THROW: _ARM_100K, WALK: _ANT_500K},
           eval_episodes=100, eval_every_episodes=50, final_eval_episodes=100, robustness_episodes=100,
-          reference_episodes=100, information=_MI_FULL,
+          reference_episodes=100, score_episodes=100, information=_MI_FULL,
           about="the paper's grid: every task at all 9 levels, 20 seeds, 100-episode evaluations (the paper: "
                 "the maximum mean evaluation reward from 100 evaluation trials), every 50 training episodes "
                 "(10k steps of 200-step episodes, so evaluation costs about twice the training); 720 runs for "

@@ -8,6 +8,7 @@
     blocked_mean(values), blocked_slope(levels, values)   # seeds as blocks: values (seeds, levels)
     margin_with_reference(scores, mean, se, n)            # a score minus a reference that is itself a mean
     paired_margin(episode_scores, episode_reference)      # the same, paired on the same episodes
+    mean_test_with_reference(values, 0.0, se, n)          # a one-sided test of a mean with a common reference term
     detectable_shift(n, sd), detectable_proportion(n, p0) # the power line: the smallest effect a test detects
 
 Conventions, shared by every function:
@@ -422,6 +423,25 @@ def margin_with_reference(scores: Sequence[float] | np.ndarray, reference_mean: 
     reference = reference_se ** 2
     return t_interval(float(x.mean()) - reference_mean, math.sqrt(seeds + reference),
                       welch_dof((seeds, reference), (len(x) - 1, reference_n - 1)), len(x), confidence, sided)
+
+
+def mean_test_with_reference(values: Sequence[float] | np.ndarray, threshold: float, reference_se: float,
+                             reference_n: int, alpha: float = 0.05, power: float = 0.8) -> Decision:
+    """The one-sided t test of mean(values) > `threshold` where every value has the same reference term in it,
+    itself a mean of `reference_n` episodes with standard error `reference_se` (already weighted: the term's
+    coefficient times the reference's own standard error): se^2 = s^2 / n + reference_se^2, Welch-
+    Satterthwaite degrees of freedom (`margin_with_reference`, its lower bound at 1 - alpha). reference_se =
+    0: the plain t test. `values`: shape (n,). The power line (`detectable`) is the plain test's at the
+    combined standard deviation se sqrt(n) and the Welch degrees of freedom."""
+    interval = margin_with_reference(values, 0.0, reference_se, reference_n, 1 - alpha, "lower")
+    if interval.se is None:
+        return Decision(interval, threshold, None, alpha, False)
+    if interval.se == 0:
+        p = 0.0 if interval.estimate > threshold else 1.0
+    else:
+        p = float(stats.t.sf((interval.estimate - threshold) / interval.se, interval.dof))
+    detectable = detectable_shift(interval.n, interval.se * math.sqrt(interval.n), alpha, power, dof=interval.dof)
+    return Decision(interval, threshold, p, alpha, p < alpha, detectable)
 
 
 def paired_margin(episode_scores: Sequence[Sequence[float]] | np.ndarray,

@@ -3,9 +3,10 @@
 worker (`JobKind.run`) and what it adds to the experiment's report (`JobKind.section`).
 
 The built-in kinds, in the order a sweep lists their jobs: ``reference`` (a cell of reference scores,
-`flexsuite.measure.baselines.reference_scores`), ``train`` (a training run), ``robustness`` (a run's best and final
-policies at every evaluation level; after its training run) and ``information`` (exp3's information analysis
-of a robot at a level, with the report's "Information (Fig. 4)" section). The runner
+`flexsuite.measure.baselines`), ``train`` (a training run), ``score`` (a run's primary score: its chosen policy
+on fresh episodes at its level, the episodes its references play; after its training run), ``robustness`` (a
+run's best and final policies at every evaluation level; after its training run) and ``information`` (exp3's
+information analysis of a robot at a level, with the report's "Information (Fig. 4)" section). The runner
 (`analysis.experiments.runner`) submits each job through its kind and knows none of them by name.
 """
 
@@ -14,7 +15,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from analysis.experiments import information, layout, work
-from analysis.experiments.definitions import INFORMATION_SEED, REFERENCE_SEED, ROBUSTNESS_SEED
+from analysis.experiments.definitions import INFORMATION_SEED, REFERENCE_SEED, ROBUSTNESS_SEED, SCORE_SEED
 from analysis.experiments.layout import Job
 from analysis.experiments.registry import JobKind, register
 from analysis.experiments.sweep import Sweep
@@ -45,6 +46,17 @@ def train_jobs(sweep: Sweep, root: Path) -> list[Job]:
     return out
 
 
+def score_jobs(sweep: Sweep, root: Path) -> list[Job]:
+    """The primary score of every fixed-level run the sweep reads (`Sweep.scores`), each in its experiment's
+    folder."""
+    out = []
+    for run in sweep.scores:
+        key, home = f"score-{run.name}", sweep.folder(root, run.experiment)
+        out.append(Job("score", key, layout.score_path(home, run), home / "failures" / f"{key}.json", run=run,
+                       run_dir=sweep.run_dir(root, run), owner=run.experiment))
+    return out
+
+
 def robustness_jobs(sweep: Sweep, root: Path) -> list[Job]:
     """The required experiments' robustness evaluations (`Sweep.inherited`, in their folders), then its own."""
     out = []
@@ -67,12 +79,17 @@ def information_jobs(sweep: Sweep, root: Path) -> list[Job]:
 
 
 def run_reference(job: Job, sweep: Sweep) -> dict:
-    return work.references(*job.cell, sweep.scale.reference_episodes, REFERENCE_SEED, job.result,
-                           sweep.scale.tasks_version)
+    # tasks version 2 on: episode k from seed SCORE_SEED + k, the primary score's (`work.references`)
+    seed = REFERENCE_SEED if sweep.scale.tasks_version == 1 else SCORE_SEED
+    return work.references(*job.cell, sweep.scale.reference_episodes, seed, job.result, sweep.scale.tasks_version)
 
 
 def run_train(job: Job, sweep: Sweep) -> dict:
     return work.train(job.run.cfg, job.run_dir)
+
+
+def run_score(job: Job, sweep: Sweep) -> dict:
+    return work.score(job.run_dir, job.run.cfg.flex, sweep.scale.score_episodes, SCORE_SEED, job.result)
 
 
 def run_robustness(job: Job, sweep: Sweep) -> dict:
@@ -94,6 +111,7 @@ def information_section(sweep: Sweep, root: Path) -> list[str]:
 
 BUILTIN_KINDS = (JobKind("reference", "reference", reference_jobs, run_reference),
                  JobKind("train", "summary", train_jobs, run_train),
+                 JobKind("score", "score", score_jobs, run_score, after_training=True),
                  JobKind("robustness", "robustness", robustness_jobs, run_robustness, after_training=True),
                  JobKind("information", "information", information_jobs, run_information,
                          section=information_section))

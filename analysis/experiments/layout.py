@@ -4,7 +4,8 @@
         definition.json                      what the version hashes (the experiment's whole content)
         runs/<run name>/                     a training run directory (agents.trainer; summary.json = done)
         robustness/<run name>.json           exp2, exp4: the run's best and final policies at every level
-        references/<domain>-<task>-flex<L>.json   flexsuite.measure.baselines.reference_scores at that level
+        references/<domain>-<task>-flex<L>.json   flexsuite.measure.baselines' reference scores at that level
+        scores/<run name>.json               a run's primary score: its chosen policy on fresh episodes
         information/<robot>-flex<L>.json, .csv    exp3: flexsuite-mi's rows for the robot at that level
         failures/<job key>.json              the last error of a job that failed after its retries
         <experiment>.csv, <experiment>_aggregate.csv   the tables (analysis.experiments.tables)
@@ -72,6 +73,11 @@ def reference_path(folder: Path, cell: tuple[str, str, int]) -> Path:
 
 def robustness_path(folder: Path, run: RunSpec) -> Path:
     return folder / "robustness" / f"{run.name}.json"
+
+
+def score_path(folder: Path, run: RunSpec) -> Path:
+    """A run's primary score (`analysis.experiments.work.score`), in its experiment's folder."""
+    return folder / "scores" / f"{run.name}.json"
 
 
 def information_path(folder: Path, cell: tuple[str, str, int]) -> Path:

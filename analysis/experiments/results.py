@@ -5,12 +5,12 @@
     results.set_aside(path)                       # path.damaged-<UTC time>: kept for the user, never deleted
 
 Kinds (`KINDS`): a training run's ``summary.json`` (`agents.trainer.Trainer.finish`), a robustness evaluation
-(`analysis.experiments.work.robustness`), a cell of reference scores (`work.references`), an information job
-(`work.information`), a failure report (``failures/<job key>.json``) and ``definition.json``. A file is damaged
-when it is not JSON (empty, truncated, garbled, not UTF-8), is not an object, lacks a field the experiments
-read, or holds a value of the wrong type there (a string where a number belongs). The sweep treats a damaged
-result as not done: `flexsuite-experiment run` sets it aside and redoes its job, `status` lists it, `tables`
-and `report` name it instead of failing with the reader's own error.
+(`analysis.experiments.work.robustness`), a cell of reference scores (`work.references`), a run's primary score
+(`work.score`), an information job (`work.information`), a failure report (``failures/<job key>.json``) and
+``definition.json``. A file is damaged when it is not JSON (empty, truncated, garbled, not UTF-8), is not an
+object, lacks a field the experiments read, or holds a value of the wrong type there (a string where a number
+belongs). The sweep treats a damaged result as not done: `flexsuite-experiment run` sets it aside and redoes its
+job, `status` lists it, `tables` and `report` name it instead of failing with the reader's own error.
 """
 
 from __future__ import annotations
@@ -117,6 +117,16 @@ def _reference(obj) -> None:
         _field(score, "return", _number, "a number", f"scores.{name}")
 
 
+def _score(obj) -> None:
+    _field(obj, "level", _integer, "an integer level")
+    _field(obj, "return", _number, "a number")
+    _field(obj, "return_se", _number_or_null, "a number or null")
+    _field(obj, "success_rate", _number_or_null, "a number or null")
+    returns = _field(obj, "returns", _list, "a list of per-episode returns")
+    if not returns or not all(_number(r) for r in returns):
+        raise _Bad("'returns' must be a non-empty list of numbers")
+
+
 def _information(obj) -> None:
     rows = _field(obj, "rows", _list, "a list of rows")
     for i, row in enumerate(rows):
@@ -137,11 +147,13 @@ def _definition(obj) -> None:
 
 
 SCHEMAS: dict[str, Callable[[object], None]] = {"summary": _summary, "robustness": _robustness,
-                                                 "reference": _reference, "information": _information,
+                                                 "reference": _reference, "score": _score,
+                                                 "information": _information,
                                                  "failure": _failure, "definition": _definition}
 KINDS = tuple(SCHEMAS)
 WHAT = {"summary": "a training run's summary", "robustness": "a robustness evaluation",
-        "reference": "a cell of reference scores", "information": "an information job's result",
+        "reference": "a cell of reference scores", "score": "a run's primary score",
+        "information": "an information job's result",
         "failure": "a failure report", "definition": "a results folder's definition"}
 
 

@@ -26,6 +26,7 @@ from analysis.experiments.definitions import (
     OPTIONAL_EXPERIMENT_FIELDS,
     REFERENCE_SEED,
     ROBUSTNESS_SEED,
+    SCORE_SEED,
     Experiment,
     Scale,
     Task,
@@ -77,6 +78,9 @@ class Sweep:
     # (experiment, cell): the required experiments' reference cells, scored in their folders where missing, so
     # that every experiment's table a sweep reads has its references (exp2's sweep fills exp1's too).
     inherited_references: tuple[tuple[str, tuple[str, str, int]], ...] = ()
+    # the runs whose chosen policy gets the primary score (`Scale.score_episodes`), each in its experiment's
+    # folder: every fixed-level run the sweep reads, the required experiments' included
+    scores: tuple[RunSpec, ...] = ()
 
     @property
     def version(self) -> str:
@@ -155,6 +159,7 @@ def build_sweep(experiment: str, scale: str | Scale) -> Sweep:
     """The sweep of `experiment` at `scale` (names, ValueError naming the valid ones; or a Scale of one's
     own, as benchmarks/sweep_throughput.py builds)."""
     exp, sc = get_experiment(experiment), scale if isinstance(scale, Scale) else get_scale(scale)
+    sc = sc.sized()  # tasks version 1: the sizes its results were measured with
     versions: dict[str, str] = {}
     contents: dict[str, dict] = {}
     runs: list[RunSpec] = []
@@ -186,9 +191,13 @@ def build_sweep(experiment: str, scale: str | Scale) -> Sweep:
                               "seed": REFERENCE_SEED}}
     if sc.tasks_version != UNVERSIONED:  # version 1's content (and so its hash) stays what it was
         content["references"]["tasks_version"] = sc.tasks_version
+        content["references"]["episode_seeds"] = "seed + k"  # paired with the primary score's episodes
+    if sc.score_episodes:
+        content["scores"] = {"episodes": sc.score_episodes, "seed": SCORE_SEED, "policy": "best"}
+    scores = tuple(r for r in runs if r.cfg.flex is not None) if sc.score_episodes else ()
     if information:
         size = {k: v for k, v in dataclasses.asdict(sc.information).items() if k != "reason"}
         content["information"] = {"cells": [list(c) for c in information], **size, "seed": INFORMATION_SEED}
     versions[exp.name], contents[exp.name] = _hash(content), content
     return Sweep(exp, sc, tuple(runs), evaluations, eval_levels, references, versions, contents, tuple(inherited),
-                 information, tuple(inherited_references))
+                 information, tuple(inherited_references), scores)

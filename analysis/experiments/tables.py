@@ -18,6 +18,13 @@ an empty cell; rows of unfinished runs are left out, and so are those of damaged
 `<experiment>_aggregate.csv`: per `KEY` without the seed, for each metric its mean, standard deviation
 (ddof 1), the half-width of the t-based 95% confidence interval of the mean (t(0.975, n - 1) s / sqrt(n)) and
 n, the number of seeds with a value; std and CI are empty for n < 2.
+
+The primary score (tasks version 2 on): ``score_return`` and ``score_success_rate``, the run's chosen policy
+(its best in-training evaluation) at its level on the scale's ``score_episodes`` fresh episodes, the episodes
+its references play (`analysis.experiments.work.score`); `ERRORS`, in the per-run table only, are standard
+errors over episodes: the score's, each reference's, and the paired ones of the score minus the random and the
+scripted reference. ``best_eval_return`` stays beside it: the paper's score, a maximum over evaluations and so
+biased upwards. A table of tasks version 1's results has none of `NEW_COLUMNS` (or leaves them empty).
 """
 
 from __future__ import annotations
@@ -34,8 +41,15 @@ from flexsuite import atomic
 KEY = ("experiment", "domain", "task", "level", "sensors", "task_inputs", "seed", "eval_level")
 METRICS = ("best_eval_return", "final_eval_return", "final_success_rate", "best_policy_return",
            "best_policy_success_rate", "final_policy_return", "final_policy_success_rate", "ref_zero_return",
-           "ref_random_return", "ref_scripted_return")
-COLUMNS = (*KEY, *METRICS, "ref_scripted_policy")
+           "ref_random_return", "ref_scripted_return", "score_return", "score_success_rate")
+# Standard errors over episodes (ddof 1 over sqrt(episodes)), in the per-run table only: the primary score's,
+# each reference's, and the paired ones of the primary score minus a reference on the same episodes.
+ERRORS = ("score_return_se", "ref_zero_return_se", "ref_random_return_se", "ref_scripted_return_se",
+          "score_minus_random_se", "score_minus_scripted_se")
+COLUMNS = (*KEY, *METRICS, "ref_scripted_policy", *ERRORS)
+# The primary score (`work.score`) and the paired references exist from tasks version 2 on; a table of version
+# 1's results (the committed laptop ones) has none of these columns, or leaves them empty.
+NEW_COLUMNS = ("score_return", "score_success_rate", *ERRORS)
 STATS = ("mean", "std", "ci95", "n")
 GROUP = tuple(k for k in KEY if k != "seed")
 # An experiment whose runs train across flexibility (`Experiment.flex_range`, exp4): its rows name the range
@@ -47,15 +61,50 @@ PAIRED = ("on_level_best_policy_return", "on_level_final_policy_return", "fixed_
           "fixed_mean_final_policy_return")
 
 
-def _references(sweep: Sweep, root: Path, domain: str, task: str, level: int) -> dict:
+def _references(sweep: Sweep, root: Path, domain: str, task: str, level: int) -> tuple[dict, dict]:
+    """The reference columns of a cell and (paired references only: tasks version 2 on) each reference
+    column's per-episode returns, episode k from seed ``seed + k``."""
     result = results.read_if_sound(layout.reference_path(sweep.folder(root), (domain, task, level)), "reference")
     if result is None:  # not scored yet, or damaged (`layout.damaged` names it)
-        return {}
+        return {}, {}
     scores = result["scores"]
     scripted = [name for name in scores if name not in ("zero", "random")]
-    out = {"ref_zero_return": scores["zero"]["return"], "ref_random_return": scores["random"]["return"]}
+    names = {"ref_zero_return": "zero", "ref_random_return": "random", **(
+        {"ref_scripted_return": scripted[0]} if scripted else {})}
+    out = {column: scores[name]["return"] for column, name in names.items()}
     if scripted:
-        out.update(ref_scripted_return=scores[scripted[0]]["return"], ref_scripted_policy=scripted[0])
+        out["ref_scripted_policy"] = scripted[0]
+    if not result.get("paired"):  # version 1: one stream of episodes, no per-episode returns kept
+        return out, {}
+    out.update({f"{column}_se": scores[name].get("return_se") for column, name in names.items()})
+    return out, {column: scores[name]["returns"] for column, name in names.items()}
+
+
+def paired_se(scores: list[float], reference: list[float]) -> float | None:
+    """The standard error of mean(score - reference) over the episodes both played (the first
+    min(len) episodes: episode k from seed ``seed + k`` in both): the standard deviation (ddof 1) of the
+    per-episode differences over sqrt(episodes); None for fewer than 2."""
+    n = min(len(scores), len(reference))
+    if n < 2:
+        return None
+    d = [a - b for a, b in zip(scores[:n], reference[:n], strict=True)]
+    mean = sum(d) / n
+    return math.sqrt(sum((x - mean) ** 2 for x in d) / (n - 1) / n)
+
+
+def _score(sweep: Sweep, root: Path, run: RunSpec, episodes: dict) -> dict:
+    """The primary score columns of a run (`work.score`), with the paired standard errors of the score minus
+    the random and scripted references on the same episodes (`episodes`: `_references`' per-episode
+    returns); {} where the run has no score."""
+    path = layout.score_path(sweep.folder(root, run.experiment), run)
+    result = results.read_if_sound(path, "score") if sweep.scores else None
+    if result is None:
+        return {}
+    out = {"score_return": result["return"], "score_return_se": result["return_se"],
+           "score_success_rate": result["success_rate"]}
+    for name in ("random", "scripted"):
+        reference = episodes.get(f"ref_{name}_return")
+        out[f"score_minus_{name}_se"] = None if reference is None else paired_se(result["returns"], reference)
     return out
 
 
@@ -116,8 +165,9 @@ def rows(sweep: Sweep, root: Path) -> list[dict]:
                    "final_success_rate": summary["final_success_rate"]}
         if not sweep.experiment.robustness:
             cfg = run.cfg
-            out.append({**_run_key(run, cfg.flex), **trained,
-                        **_references(sweep, root, cfg.domain, cfg.task, cfg.flex)})
+            references, episodes = _references(sweep, root, cfg.domain, cfg.task, cfg.flex)
+            out.append({**_run_key(run, cfg.flex), **trained, **references,
+                        **_score(sweep, root, run, episodes)})
             continue
         result = results.read_if_sound(layout.robustness_path(sweep.folder(root), run), "robustness")
         if result is None:
@@ -127,7 +177,7 @@ def rows(sweep: Sweep, root: Path) -> list[dict]:
             row = {**_run_key(run, level), **trained,
                    "best_policy_return": best["return"], "best_policy_success_rate": best["success_rate"],
                    "final_policy_return": final["return"], "final_policy_success_rate": final["success_rate"],
-                   **_references(sweep, root, run.cfg.domain, run.cfg.task, level)}
+                   **_references(sweep, root, run.cfg.domain, run.cfg.task, level)[0]}
             out.append(row if fixed is None else {**row, **paired(row, fixed)})
     return out
 
@@ -210,6 +260,6 @@ def write_tables(sweep: Sweep, root: Path) -> tuple[Path, Path]:
     table = rows(sweep, root)
     per_run, summary = folder / f"{sweep.experiment.name}.csv", folder / f"{sweep.experiment.name}_aggregate.csv"
     key, metrics = key_columns(sweep), metric_columns(sweep)
-    write_csv(per_run, (*key, *metrics, "ref_scripted_policy"), table)
+    write_csv(per_run, (*key, *metrics, "ref_scripted_policy", *ERRORS), table)
     write_csv(summary, aggregate_columns(key, metrics), aggregate(table, key, metrics))
     return per_run, summary

@@ -18,8 +18,8 @@ from agents.trainer import Trainer
 from analysis.experiments import results
 from analysis.experiments.definitions import InformationSize
 from analysis.experiments.layout import write_json_atomic
-from flexsuite.measure.baselines import reference_scores
-from flexsuite.versions import TASKS_VERSION
+from flexsuite.measure.baselines import paired_reference_scores, reference_scores
+from flexsuite.versions import TASKS_VERSION, UNVERSIONED
 
 # A run directory still locked by a trainer (one of a killed sweep's workers, not yet gone, or another process)
 # is waited for this long before the job fails (`RunLocked`: not retried, so the wait is this long, once).
@@ -72,12 +72,36 @@ def robustness(run_dir: Path | str, levels: tuple[int, ...], episodes: int, seed
 
 def references(domain: str, task: str, level: int, episodes: int, seed: int, out: Path | str,
                version: int = TASKS_VERSION) -> dict:
-    """`flexsuite.measure.baselines.reference_scores` of the task at `level` of tasks `version`, written to `out`."""
+    """The reference scores of the task at `level` of tasks `version`, written to `out`: from tasks version 2
+    `flexsuite.measure.baselines.paired_reference_scores` (episode k from seed ``seed + k``, the primary
+    score's episodes; per-episode returns and standard errors kept, "paired": true), on version 1
+    `reference_scores` (one stream of episodes from `seed`, as its results were measured)."""
     out = Path(out)
     if out.exists():
         return results.read(out, "reference")
+    paired = version != UNVERSIONED
+    scores = (paired_reference_scores if paired else reference_scores)(domain, task, level, episodes, seed, version)
     result = {"domain": domain, "task": task, "level": level, "episodes": episodes, "seed": seed,
-              "tasks_version": version, "scores": reference_scores(domain, task, level, episodes, seed, version)}
+              "tasks_version": version, "paired": paired, "scores": scores}
+    write_json_atomic(out, result)
+    return result
+
+
+def score(run_dir: Path | str, level: int, episodes: int, seed: int, out: Path | str) -> dict:
+    """The primary score of a run: its chosen policy (``best/``, the best in-training evaluation) at its
+    `level` on `episodes` fresh episodes, episode k from seed ``seed + k`` (`evaluate_batched`; the episodes
+    its references play), written to `out`: {"run_dir", "level", "episodes", "seed", "policy": "best",
+    "return", "return_se" (ddof 1 over sqrt(episodes); None for one episode), "success_rate", "returns":
+    per-episode returns}."""
+    out = Path(out)
+    if out.exists():
+        return results.read(out, "score")
+    (row,) = evaluate_batched([run_dir], (level,), episodes, seed=seed, which=CHECKPOINTS["best"])
+    returns = row.returns
+    se = float(returns.std(ddof=1) / math.sqrt(len(returns))) if len(returns) > 1 else None
+    result = {"run_dir": str(run_dir), "level": level, "episodes": episodes, "seed": seed, "policy": "best",
+              "return": float(returns.mean()), "return_se": se, "success_rate": row.summary()["success_rate"],
+              "returns": returns.tolist()}
     write_json_atomic(out, result)
     return result
 

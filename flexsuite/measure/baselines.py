@@ -296,10 +296,14 @@ def episode_metrics(env) -> dict[str, float]:
     return {**({} if verdict is None else {"success": float(verdict)}), **rollout.outcomes(env)}
 
 
-def _play(env, policy: Policy, episodes: int, metrics: Callable) -> list[tuple[float, dict[str, float]]]:
-    """(return, {"length": control steps, **metrics(env) at the LAST timestep}) of each episode."""
+def _play(env, policy: Policy, episodes: int, metrics: Callable, seed: int | None = None
+          ) -> list[tuple[float, dict[str, float]]]:
+    """(return, {"length": control steps, **metrics(env) at the LAST timestep}) of each episode: back to back
+    on `env`'s own stream, or (`seed` given) episode k from seed ``seed + k``."""
     out = []
-    for _ in range(episodes):
+    for k in range(episodes):
+        if seed is not None:
+            env.random_state.seed(seed + k)  # the stream of suite.load(random=seed + k), from its first episode
         result = rollout.run_episode(env, policy)
         out.append((result.episode_return, {"length": float(result.length), **metrics(env)}))
     return out
@@ -382,6 +386,36 @@ def reference_scores(domain: str, task: str, level: int, episodes: int = 20, see
         returns = np.array([total for total, _ in played])
         row = {"return": float(returns.mean()), "return_std": float(returns.std()),
                "return_se": float(returns.std() / math.sqrt(episodes))}
+        for key in played[0][1]:
+            row[key] = float(np.mean([metrics[key] for _, metrics in played]))
+        scores[name] = row
+    return scores
+
+
+def paired_reference_scores(domain: str, task: str, level: int, episodes: int = 20, seed: int = 0,
+                            version: int = TASKS_VERSION) -> dict[str, dict]:
+    """Every reference policy of a task at a level of a tasks version on episodes seeded one by one: episode k
+    runs from seed ``seed + k``, the first episode of ``suite.load(..., random=seed + k)``, as
+    `agents.batched_eval.evaluate_batched` seeds a learned policy's episode k, so that references and learned
+    policies scored with the same `seed` play the same episodes (paired; the sensors and task inputs of a
+    learned policy's environment change what it observes, not the episodes).
+
+    Returns: policy name -> `reference_scores`' fields, with "return_std" the standard deviation with ddof 1
+    and "return_se" that over sqrt(episodes) (None for one episode), and "returns": the per-episode returns
+    (episodes,), episode k from seed ``seed + k``.
+
+    Raises:
+      ValueError: as `reference_scores`.
+    """
+    baselines = _check(domain, task, level, episodes, version)
+    scores = {}
+    for name, factory in baselines.for_version(version).items():
+        env = _load(domain, task, level, seed, version)
+        played = _play(env, factory(env, level, seed), episodes, baselines.metrics, seed=seed)
+        returns = np.array([total for total, _ in played])
+        std = float(returns.std(ddof=1)) if episodes > 1 else None
+        row = {"return": float(returns.mean()), "return_std": std,
+               "return_se": None if std is None else std / math.sqrt(episodes), "returns": returns.tolist()}
         for key in played[0][1]:
             row[key] = float(np.mean([metrics[key] for _, metrics in played]))
         scores[name] = row
