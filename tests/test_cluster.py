@@ -160,7 +160,7 @@ def test_a_sweep_through_address_runs_on_both_nodes_and_survives_losing_one(monk
         result = run_sweep(sweep, root, address=address)
         watcher.join()
         assert lost, "the second node was never caught mid-run"
-        assert result == {"done": 6, "failed": 0, "total": 6, "failures": {}}
+        assert result == {"done": 10, "failed": 0, "total": 10, "failures": {}}  # with the 4 scores
         _check_runs_once(sweep, root)  # every run once, every episode in its metrics once
         ran_on = {r["node_id"] for r in layout.read_records(sweep.folder(root))}
         assert ran_on == {n["id"] for n in nodes}  # jobs ran on both nodes (those of the lost one before it went)

@@ -182,6 +182,47 @@ def test_a_report_of_experiments_with_no_results_says_what_is_missing(tmp_path, 
     assert "## Information (Fig. 4)" in text and "No information results yet." in text
 
 
+def test_a_smoke_report_says_first_that_its_runs_learn_nothing_and_links_the_laptop_report(tmp_path, capsys):
+    assert cli.main(["report", "exp1", "exp2", "--scale", "smoke", "--root", str(tmp_path)]) == 0
+    for path in map(Path, capsys.readouterr().out.split()):
+        first = path.read_text().splitlines()[0]
+        assert first.startswith("**The runs at scale smoke learn nothing**")
+        (link,) = re.findall(r"\[docs/experiments/report-laptop\.md\]\(([^)]+)\)", first)
+        assert (path.parent / link).resolve() == report.LAPTOP_REPORT and report.LAPTOP_REPORT.is_file()
+    laptop = report.write_report(build_sweep("exp1", "laptop"), tmp_path)
+    assert laptop.read_text().startswith("# exp1: ")  # a scale that learns opens with its title
+
+
+def test_the_committed_version_1_tables_are_reported_as_they_are_and_labelled(tmp_path, capsys):
+    """docs/experiments/ holds tasks version 1's laptop tables without their result files, and without the
+    primary score's columns: the report reads them as they lie (never rewriting them), tests the claims on the
+    version-1 stand-in score and says so; a rerun gives the same bytes."""
+    committed = Path(__file__).resolve().parents[1] / "docs" / "experiments"
+    version_1 = dataclasses.replace(SCALES["laptop"], tasks_version=1)
+    sweeps = {name: build_sweep(name, version_1) for name in ("exp1", "exp2")}
+    for name, sweep in sweeps.items():
+        shutil.copytree(committed / name / sweep.folder(".").name, sweep.folder(tmp_path))
+    csvs = sorted(tmp_path.rglob("*.csv"))
+    before = {p: p.read_bytes() for p in csvs}
+    assert "score_return" not in before[csvs[0]].decode().splitlines()[0]  # an old table: no new columns
+    argv = ["report", "exp1", "exp2", "--scale", "laptop", "--tasks-version", "1", "--root", str(tmp_path)]
+    assert cli.main(argv) == 0
+    capsys.readouterr()
+    assert {p: p.read_bytes() for p in sorted(tmp_path.rglob("*.csv"))} == before  # read, not rewritten
+    combined = report.combined_path(tmp_path, "laptop")
+    text = combined.read_text()
+    assert report.VERSION_1_LINE in text and "**Missing:**" not in text and "as they are (84 rows" in text
+    exp1_rows = tables.read_csv(sweeps["exp1"].folder(tmp_path) / "exp1.csv")
+    learned = claims.learning_tests(exp1_rows, version_1.levels_for("exp1"), reference_episodes=20)
+    assert claims.VERSION_1_NOTE in learned[REACH]["notes"]
+    assert f"Note: {claims.VERSION_1_NOTE[0].upper()}{claims.VERSION_1_NOTE[1:]}." in text
+    assert f"- {learned[REACH]['levels'][0].sentence()}" in text
+    # the primary score's column is empty in the aggregate table, the biased score beside it is not
+    assert "| flex_reacher/reach | 0 | angles | tip | 0 | - | - | -24.2 +- 13.8 |" in text
+    assert cli.main(argv) == 0
+    assert combined.read_text() == text
+
+
 def test_a_report_naming_an_unknown_experiment_is_one_line_and_writes_nothing(tmp_path, capsys):
     assert cli.main(["report", "exp1", "exp9", "--scale", "ci", "--root", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err
@@ -237,16 +278,24 @@ def test_the_report_of_three_experiments_tests_each_claim(reported):
     verdicts = re.findall(r"^### \((i|ii|iii)\) .*\((exp\d)\): (.+)$", text, re.M)
     assert [(v[0], v[1]) for v in verdicts] == [("i", "exp1"), ("ii", "exp2"), ("iii", "exp3")]
     assert all(v[2] in claims.VERDICTS for v in verdicts)
-    assert "**Missing:**" not in text and claims.ROBUST_FRACTION == 0.9 and "above 0.9" in text
-    # the statistics printed are the claims functions' on the tables
+    assert "**Missing:**" not in text and claims.ROBUST_FRACTION == 0.9 and "off >= 0.9 x on" in text
+    # the statistics printed are the claims' tests on the tables: each record's row and its sentence
     exp2_rows = tables.read_csv(sweeps["exp2"].folder(root) / "exp2.csv")
-    assert claims.robustness_ratios(exp2_rows)[REACH]["ratio"].text(2) in text
+    final = claims.robustness_tests(exp2_rows, "final", {REACH: (0, 8)}, reference_episodes=2)[REACH]
+    assert "| " + " | ".join(report._record_cells(final)) + " |" in text and f"- {final.sentence()}" in text
+    assert "reference's own variance at each evaluation level is in the test" in final.sentence()
     exp3_rows = tables.read_csv(sweeps["exp3"].folder(root) / "exp3.csv")
-    imu = claims.sensor_differences(exp3_rows)[REACH]["imu"]
-    assert imu.n == 2 and f"| flex_reacher/reach | imu - angles | {imu.text(1)} |" in text
+    (imu,) = [r for r in claims.sensor_tests(exp3_rows) if r.subject == "angles vs imu, tip inputs"]
+    assert imu.n == 2 and f"- {imu.sentence()}" in text and "Holm over the 1 comparisons" in imu.sentence()
     assert "| flex_reacher/reach | goal - tip, angles |" in text
     exp1_rows = tables.read_csv(sweeps["exp1"].folder(root) / "exp1.csv")
     assert [r["level"] for r in claims.learning(exp1_rows)] == [0, 8]
+    # the primary score and its paired errors are in every exp1 row, and the margins carry them
+    assert all(r["score_return"] is not None and r["score_minus_random_se"] is not None for r in exp1_rows)
+    learned = claims.learning_tests(exp1_rows, {REACH: (0, 8)}, reference_episodes=2)[REACH]
+    assert learned["notes"] == (claims.PAIRED_NOTE,) and f"- {learned['levels'][0].sentence()}" in text
+    # the report opens with what ci runs are: they learn nothing
+    assert text.startswith("**The runs at scale ci learn nothing**")
     # what the runs took, from their own summaries
     times = [json.loads((sweeps["exp1"].run_dir(root, run) / "summary.json").read_text())["train_time_s"]
              for run in sweeps["exp1"].runs]
@@ -262,6 +311,18 @@ def test_the_report_of_three_experiments_tests_each_claim(reported):
         for png, _, _ in report.report_of(name).figures:
             assert f"]({png})" in own
             assert f"]({sweeps[name].folder(root).relative_to(root).as_posix()}/{png})" in text
+
+
+def test_a_rerun_of_the_report_from_the_same_files_is_byte_identical(reported, capsys):
+    root, sweeps = reported
+    paths = [report.combined_path(root, "ci"), *(sweeps[n].folder(root) / report.REPORT for n in sweeps)]
+    before = [p.read_bytes() for p in paths]
+    with pytest.MonkeyPatch.context() as mp:  # the fixture's narrowed exp3
+        mp.setitem(SCALES, "ci", dataclasses.replace(SCALES["ci"], experiment_levels={"exp3": {REACH: (0,)}}))
+        mp.setitem(EXPERIMENTS, "exp3", dataclasses.replace(EXPERIMENTS["exp3"], variants=(("imu", "tip"),),
+                                                            arm_variants=(("angles", "goal"),)))
+        assert cli.main(["report", "exp1", "exp2", "exp3", "--scale", "ci", "--root", str(root)]) == 0
+    assert [p.read_bytes() for p in paths] == before
 
 
 def test_every_figure_opens_and_has_the_papers_layout(reported):

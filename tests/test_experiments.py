@@ -236,7 +236,7 @@ def ray_root(exp1_ci, local_ray, tmp_path):
 def test_exp1_end_to_end_on_local_ray_writes_every_run_once_and_the_tables(exp1_ci, ray_root):
     sweep = build_sweep("exp1", "ci")
     result = exp1_ci[1]  # run_sweep's result on the session's Ray; ray_root a copy of what it wrote
-    assert result == {"done": 6, "failed": 0, "total": 6, "failures": {}}
+    assert result == {"done": 10, "failed": 0, "total": 10, "failures": {}}  # 2 cells, 4 runs, their 4 scores
     tables.write_tables(sweep, ray_root)
     per_run = _check_table(sweep, ray_root)
     _check_runs_once(sweep, ray_root)
@@ -250,7 +250,7 @@ def test_exp1_end_to_end_on_local_ray_writes_every_run_once_and_the_tables(exp1_
     # again: nothing is run (Ray is not even started), nothing changes
     before = {p: p.stat().st_mtime_ns for p in sweep.folder(ray_root).rglob("*") if p.is_file()}
     proc = _main("run", "exp1", "--scale", "ci", "--root", str(ray_root))
-    assert proc.returncode == 0 and "6/6 done" in proc.stderr and "nothing to do" in proc.stderr
+    assert proc.returncode == 0 and "10/10 done" in proc.stderr and "nothing to do" in proc.stderr
     after = {p: p.stat().st_mtime_ns for p in sweep.folder(ray_root).rglob("*") if p.is_file()}
     assert {p for p in after if p.suffix != ".csv"} == {p for p in before if p.suffix != ".csv"}
     assert all(after[p] == before[p] for p in before if p.suffix != ".csv")
@@ -338,7 +338,7 @@ def test_a_ray_worker_killed_mid_run_is_retried_and_the_sweep_completes_with_eac
     result = run_sweep(sweep, tmp_path, num_cpus=2, retries=2)
     watcher.join()
     assert killed, "no training worker was caught mid-run"
-    assert result == {"done": 6, "failed": 0, "total": 6, "failures": {}}
+    assert result == {"done": 10, "failed": 0, "total": 10, "failures": {}}  # 2 cells, 4 runs, their 4 scores
     _check_runs_once(sweep, tmp_path)  # each run once, every episode in its metrics once
     tables.write_tables(sweep, tmp_path)
     _check_table(sweep, tmp_path)
@@ -388,8 +388,8 @@ def test_exp2_evaluates_each_exp1_policy_best_and_final_at_all_nine_levels(ray_r
 
     sweep = build_sweep("exp2", "ci")
     result = run_sweep(sweep, ray_root, num_cpus=2)
-    # exp2's 9 reference cells and exp1's 2 (scored in exp1's folder), 4 runs, 4 evaluations
-    assert result["failed"] == 0 and result["done"] == result["total"] == 9 + 2 + 4 + 4
+    # exp2's 9 reference cells and exp1's 2 (scored in exp1's folder), 4 runs, their 4 scores, 4 evaluations
+    assert result["failed"] == 0 and result["done"] == result["total"] == 9 + 2 + 4 + 4 + 4
     assert all((build_sweep("exp1", "ci").folder(ray_root) / "references" / f"flex_reacher-reach-flex{lv}.json")
                .exists() for lv in (0, 8))
     tables.write_tables(sweep, ray_root)
@@ -455,8 +455,9 @@ def test_exp4_at_scale_ci_on_local_ray_writes_its_rows_beside_exp2s(ray_root):
 
     sweep = build_sweep("exp4", "ci")
     result = run_sweep(sweep, ray_root, num_cpus=2)  # exp1's runs and exp2's evaluations: reused where done
-    # its 9 reference cells, exp2's 9 and exp1's 2, 6 runs (exp1's 4, its 2), 6 evaluations (exp2's 4, its 2)
-    assert result["failed"] == 0 and result["done"] == result["total"] == 9 + 11 + 6 + 6
+    # its 9 reference cells, exp2's 9 and exp1's 2, 6 runs (exp1's 4, its 2), the primary scores of exp1's 4
+    # (its own runs, trained across levels, have no level of their own), 6 evaluations (exp2's 4, its 2)
+    assert result["failed"] == 0 and result["done"] == result["total"] == 9 + 11 + 6 + 4 + 6
     exp2 = build_sweep("exp2", "ci")
     for run in exp2.evaluations:  # exp2's evaluations were written in exp2's folder
         assert (exp2.folder(ray_root) / "robustness" / f"{run.name}.json").exists()
@@ -480,7 +481,7 @@ def test_exp4_at_scale_ci_on_local_ray_writes_its_rows_beside_exp2s(ray_root):
     assert "n = 2 seeds" in lines[2] and "best policy" in lines[2] and "final policy" in lines[3]
     # again: nothing is run and nothing retrained
     before = {p: p.stat().st_mtime_ns for p in Path(ray_root).rglob("*.json")}
-    assert run_sweep(sweep, ray_root, num_cpus=2)["done"] == 32
+    assert run_sweep(sweep, ray_root, num_cpus=2)["done"] == 36
     assert {p: p.stat().st_mtime_ns for p in Path(ray_root).rglob("*.json")} == before
 
 
@@ -574,7 +575,8 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
     with registry.registered(_failing("information", {key})):
         result = run_sweep(sweep, root, num_cpus=2, retries=0)
     assert result["failures"] == {key: f"InjectedFailure: injected failure of {key}"}
-    assert result["done"] == result["total"] - 1 == 3 + 1 + 1  # 3 runs, their reference cell and exp1's
+    # 3 runs, their reference cell and exp1's, the runs' 3 scores
+    assert result["done"] == result["total"] - 1 == 3 + 1 + 1 + 3
     state = layout.status(sweep, root)
     assert state["counts"]["information"] == {"done": 0, "failed": 1, "started": 0, "pending": 0}
     assert state["failed"] == [(key, result["failures"][key])]
@@ -603,7 +605,7 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
                for c, r in zip(from_csv, rows, strict=True))
     # a third time: nothing to do, the result untouched
     mtime, stream = saved.stat().st_mtime_ns, io.StringIO()
-    assert run_sweep(sweep, root, stream=stream)["done"] == 6 and "nothing to do" in stream.getvalue()
+    assert run_sweep(sweep, root, stream=stream)["done"] == 9 and "nothing to do" in stream.getvalue()
     assert saved.stat().st_mtime_ns == mtime
     # the section: a table row per sensor set and target, the rankings, claim (iii), the figure
     text = "\n".join(information.report_section(sweep, root))

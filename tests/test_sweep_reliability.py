@@ -36,6 +36,7 @@ SOUND = {
                    "final": [{"flex": 0, "return": -1.5, "success_rate": 0.0},
                              {"flex": 8, "return": -2.5, "success_rate": 1.0}]},
     "reference": {"scores": {"zero": {"return": -3.0}, "random": {"return": -4.0}, "pd": {"return": -1.0}}},
+    "score": {"level": 0, "return": -2.0, "return_se": 1.0, "success_rate": 0.5, "returns": [-1.0, -3.0]},
     "information": {"rows": [{"robot": "flex_reacher", "level": 0, "sensors": "angles", "target": "reward",
                               "label": "ksg3"}]},
     "failure": {"key": "train-x", "error": "RuntimeError: boom"},
@@ -55,6 +56,10 @@ DAMAGE = [
     ("reference", lambda text: text[: len(text) - 3], "cut short"),
     ("reference", lambda text: json.dumps({"scores": {"zero": {"return": "x"}, "random": {"return": 1}}}),
      "scores.zero.'return' is \"x\" (a string), not a number"),
+    ("score", lambda text: json.dumps({**json.loads(text), "returns": ["a"]}),
+     "'returns' must be a non-empty list of numbers"),
+    ("score", lambda text: json.dumps({**json.loads(text), "return_se": "1"}),
+     "'return_se' is \"1\" (a string), not a number or null"),
     ("information", lambda text: text[:20], "cut short"),
     ("information", lambda text: json.dumps({"rows": [{"robot": 1}]}),
      "rows[0].'robot' is 1 (a number), not a string"),
@@ -105,7 +110,7 @@ def _fake_finished_exp1(root: Path):
             (job.run_dir / "config.json").write_text(job.run.cfg.to_json())
             layout.write_json_atomic(job.result, _summary())
         else:
-            layout.write_json_atomic(job.result, SOUND["reference"])
+            layout.write_json_atomic(job.result, SOUND[job.result_kind])
     return sweep
 
 

@@ -69,15 +69,16 @@ def _number(value, digits: int = 1) -> str:
 
 
 def _with_ci(row: dict, metric: str) -> str:
-    mean, ci = row[f"{metric}_mean"], row[f"{metric}_ci95"]
+    mean, ci = row.get(f"{metric}_mean"), row.get(f"{metric}_ci95")  # an older table may lack the column
     return _number(mean) + ("" if ci is None else f" +- {ci:.1f}")
 
 
 # (column title, metric, shown as: "ci" mean +- CI, "rate" a mean with 2 digits)
 _COLUMNS = {
-    False: (("best eval return", "best_eval_return", "ci"),
-            ("best policy re-evaluated", "final_eval_return", "ci"),
-            ("success", "final_success_rate", "rate")),
+    False: (("primary score", "score_return", "ci"), ("success", "score_success_rate", "rate"),
+            ("paper's best eval (biased)", "best_eval_return", "ci"),
+            ("final re-evaluation", "final_eval_return", "ci"),
+            ("its success", "final_success_rate", "rate")),
     True: (("best policy", "best_policy_return", "ci"), ("final policy", "final_policy_return", "ci"),
            ("best success", "best_policy_success_rate", "rate")),
 }
@@ -89,7 +90,7 @@ def markdown_table(aggregate: list[dict], robustness: bool) -> str:
     head = ["task", "level", "sensors", "inputs", "eval level", *(c[0] for c in columns), "scripted ref", "seeds"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in aggregate:
-        values = [_with_ci(r, m) if how == "ci" else _number(r[f"{m}_mean"], 2) for _, m, how in columns]
+        values = [_with_ci(r, m) if how == "ci" else _number(r.get(f"{m}_mean"), 2) for _, m, how in columns]
         level = r["level"] if r["level"] is not None else r.get("flex_range")  # exp4: the range it drew from
         cells = [f"{r['domain']}/{r['task']}", str(level), r["sensors"], r["task_inputs"], str(r["eval_level"]),
                  *values, _number(r["ref_scripted_return_mean"]), str(r["best_eval_return_n"])]
@@ -112,14 +113,30 @@ class Results:
     aggregate: list[dict]
     state: dict
     extra: tuple[str, ...] = ()  # exp4: its figure's file name and summary lines (`randomised.write_outputs`)
+    published: bool = False  # the tables were read as they lie (`holds_results`), not made from result files
+
+
+RESULT_FOLDERS = ("runs", "references", "scores", "robustness", "information")
+
+
+def holds_results(folder: Path) -> bool:
+    """Whether a results folder holds result files (any of `RESULT_FOLDERS`), or only tables: a published
+    copy such as docs/experiments/, whose tables are read as they are, never rewritten (`results`)."""
+    return any((Path(folder) / name).is_dir() for name in RESULT_FOLDERS)
 
 
 def results(sweep: Sweep, root: Path) -> Results:
     """Write the sweep's tables and, when it has results, its figures (its `ExperimentReport`'s) into its
-    folder; the tables read back with its status."""
-    per_run, aggregate = tables.write_tables(sweep, root)
-    res = Results(sweep, sweep.folder(root), tables.read_csv(per_run), tables.read_csv(aggregate),
-                  layout.status(sweep, root))
+    folder; the tables read back with its status. A folder with tables and no result files (a published copy:
+    `holds_results`) has its tables read as they are: older ones may lack columns (tasks version 1's lack the
+    primary score and the standard errors, `tables.NEW_COLUMNS`), which read as empty."""
+    folder = sweep.folder(root)
+    per_run, aggregate = folder / f"{sweep.experiment.name}.csv", folder / f"{sweep.experiment.name}_aggregate.csv"
+    published = not holds_results(folder) and per_run.is_file() and aggregate.is_file()
+    if not published:
+        per_run, aggregate = tables.write_tables(sweep, root)
+    res = Results(sweep, folder, tables.read_csv(per_run), tables.read_csv(aggregate), layout.status(sweep, root),
+                  published=published)
     if res.aggregate:
         for png, draw, _ in report_of(sweep.experiment.name).figures:
             draw(res.aggregate, res.folder / png)
@@ -161,12 +178,27 @@ def _missing(res: Results) -> str:
             f"`{res.folder}`; run `flexsuite-experiment run {exp} --scale {scale}`.")
 
 
+VERSION_1_LINE = (
+    "Tasks version 1 (the first design of the tasks, on which flexibility did not matter to control: "
+    "docs/tasks.md): its runs have no primary score on fresh episodes paired with the references; the claims "
+    "are tested on the best policy's re-evaluation on each run's own final episodes, with the references "
+    "treated as exact, and every verdict says so.")
+
+
+def _tasks_version_line(scale) -> str:
+    """Which tasks version the results are of (version 1's: labelled, and what its results lack)."""
+    return VERSION_1_LINE if scale.tasks_version == 1 else f"Tasks version {scale.tasks_version}."
+
+
 def experiment_section(res: Results, base: Path) -> list[str]:
     """An experiment's section: status, figures (in its folder, linked relative to `base`, the folder of the
     report) and the aggregate table; a note of what is missing when it has no results."""
     exp, scale = res.sweep.experiment, res.sweep.scale
+    status = ([f"- read from the tables in `{res.folder.name}/` as they are ({len(res.rows)} rows of "
+               f"`{exp.name}.csv`): the result files they were made from are not in this folder"]
+              if res.published else _status_lines(res))
     lines = [f"## {exp.name}: {exp.title} (scale {scale.name}, version {res.sweep.version})", "",
-             f"Scale: {scale.about}.", "", *_status_lines(res), ""]
+             f"Scale: {scale.about}.", "", _tasks_version_line(scale), "", *status, ""]
     if not res.aggregate:
         return [*lines, _missing(res), ""]
     for png, _, caption in report_of(exp.name).figures:
@@ -187,78 +219,117 @@ def experiment_section(res: Results, base: Path) -> list[str]:
 
 # ---- the claims ------------------------------------------------------------------------------------------------
 
-RULE = ("Verdicts: **supported** when the 95% t interval over seeds lies wholly on the claimed side of the "
-        "threshold, **not supported** when it lies wholly on the other side, **inconclusive at this scale** when "
-        "it touches or contains the threshold, with fewer than 2 seeds, or with missing data.")
+RULE = ("Verdicts come from the tests stated before the data (`analysis.experiments.claims`, docs/experiments.md, "
+        "\"Claims and their tests\"; their constants in `claims.TESTS`): each is a one-sided test at alpha = "
+        f"{claims.TESTS.alpha}; **supported** when the test shows the claim, **not supported** when the opposite "
+        "test shows it false, **inconclusive at this scale** otherwise (an interval touching its threshold, too "
+        "few seeds, missing data). The score is the primary one: each run's chosen policy (its best in-training "
+        "evaluation, the paper's rule) re-evaluated on fresh episodes, the ones its references play (paired); "
+        "the paper's best-of-evaluation score, a maximum over evaluations and so biased upwards, is shown "
+        "beside it and tested by nothing. Each claim has one table (verdict, effect size, interval, n, p, "
+        f"power: the smallest true effect each test detects with power {claims.TESTS.power}) and one sentence "
+        "per test saying what was tested, the margin, n and the correction.")
 
 
 def _task(task: tuple[str, str]) -> str:
     return "/".join(task)
 
 
-# What each claim's statistic is and how its verdict is reached, said in the report before its numbers.
+# What each claim's test is, said in the report before its numbers.
 LEARNING_TEXT = (
     "The paper: \"DDPG was able to reliably learn efficient policies across all levels of flexibility\" with "
-    "joint-angle sensors. Our statistic: at each level the score (the best mean evaluation return over training, "
-    "the paper's representative score; a maximum over evaluations, so biased upwards) minus the random policy's "
-    "mean return at that level, per seed; its mean and 95% CI. A level supports the claim when the CI is above 0; "
-    "a task when every level does (any level below random: not supported). Beside it, without that bias: the "
-    "best policy re-evaluated on the run's final evaluation episodes after training (\"re-evaluated\"; 100 at "
-    "scales laptop and paper), and its margin over random "
-    "as a fraction of the scripted policy's (\"of scripted\": 1 = as good as the scripted policy). A task the "
-    "scale trains at level 0 only (rigid) says nothing about flexibility: its row in the trend table says so.")
+    f"joint-angle sensors. Tested per task and level: a run learns when its primary score beats the random "
+    f"policy by at least {claims.TESTS.learn_fraction:.0%} of the scripted policy's margin over random; the "
+    f"share of runs that learn is shown above {claims.TESTS.reliable_share} by the exact one-sided binomial "
+    "test (its exact 95% interval beside it). A task is supported when every level is (an intersection-union "
+    "test: no correction), not supported when some level is shown below. Beside it: the mean margin of the "
+    "primary score over random with a t interval over seeds that carries the reference's own uncertainty, the "
+    "paper's score's margin (biased), and the trend, the seed-blocked slope of the primary score on the level "
+    "(two-sided, descriptive). A task the scale trains at level 0 only (rigid) says nothing about flexibility.")
 ROBUSTNESS_TEXT = (
     "The paper: policies from the end of training \"were able to adapt robustly and earn a total reward similar "
-    "to the reward received on the task they were trained on\". Returns of reach and stay are negative (costs), so "
-    "a raw ratio means nothing: each score is normalised against the random policy, r = (score of the policy "
-    "trained at L, evaluated at E - random at E) / (its score at L - random at L) (1: as good off-level as "
-    "on-level; 0: no better than random). Per seed, the ratio of those margins summed over the trained levels and "
-    "the 8 other evaluation levels (r averaged with each level weighted by its on-level margin, so a level that "
-    "barely beats random at its own level cannot blow the ratio up); its mean and 95% CI over seeds. Trained "
-    "levels whose on-level score does not beat random are left out (counted). "
-    f"Supported when the CI is above {claims.ROBUST_FRACTION} (off-level keeps at least "
-    f"{claims.ROBUST_FRACTION:.0%} of the on-level margin), not supported when below it, inconclusive while a "
-    "trained level has no results (\"missing\"). The verdict is the final policy's (the paper's); the best "
-    "policy's ratio beside it.")
+    "to the reward received on the task they were trained on\". Returns of reach and stay are costs, so each "
+    "return is taken as its margin over the random policy at its evaluation level. Tested per task, seeds as "
+    "blocks: per seed off = the summed off-level margins, on = the on-level margins counted once per other "
+    f"level; off >= {claims.TESTS.robust_fraction} x on, one-sided (Fieller's test of the ratio; the bound is "
+    "Fieller's), the random reference's own variance added where the rows carry it. Collapsed policies (not "
+    "beating random at their own level) stay in and are counted. The verdict is the final policies' (the "
+    "paper's); the best policies' test beside it.")
 SENSORS_TEXT = (
     "The paper: \"Policy search performs at least as well if not better with joint angles, when compared to "
-    "performance with the addition of IMU sensors.\" Our statistic: the paired difference of the score (same task, "
-    "level, seed and task inputs) imu - angles and both - angles; its mean and 95% CI. A comparison supports the "
-    "claim when the CI is below 0 (angles better), contradicts it when above 0; the claim is supported when some "
-    "comparison supports it and none contradicts it (the paper's own Reacher, \"no difference between sensor "
-    "choices\", reads as inconclusive under this rule).")
+    "performance with the addition of IMU sensors.\" Tested per task and other sensor set: per (level, seed) "
+    "(angles - other) / (scripted - random at the level), per seed its mean over levels; angles are "
+    f"non-inferior when its mean is shown above -{claims.TESTS.sensor_margin} (one-sided t test), Holm's "
+    "correction over every comparison of a family (the paper's tip-to-goal inputs one family, the goal inputs "
+    "another). The claim's verdict is the tip-to-goal family's: every task supported (every comparison shown), "
+    "not supported when some comparison is shown worse by more than the margin after Holm.")
 HIDING_TEXT = (
     "What the hiding task inputs change (`task_inputs=\"goal\"`: the base-frame goal / puck instead of the "
-    "tip-to-goal vector, which gives the bend away): the same paired differences with goal inputs (verdicts by the "
-    "same rule, not part of the claim's), and goal - tip per sensor set (below 0: hiding the bend costs return).")
-TREND_TEXT = (
-    "The trend: the least-squares slope of the score on the level per seed (return per level), its mean and 95% CI "
-    "over seeds (the paper: a small decline for Reacher and Thrower, flat for Reacher Stay and Ant).")
-REFERENCE_NOTE = (
-    "The random and scripted references are means over {episodes} episodes at each level; their own uncertainty "
-    "is not in these intervals, which are over training seeds only.")
+    "tip-to-goal vector, which gives the bend away): goal - tip of the primary score per sensor set, paired on "
+    "task, level and seed, mean and 95% t interval over the pairs (descriptive: below 0, hiding the bend costs "
+    "return).")
 NO_DATA = "no data yet (inconclusive)"
-DIFFERENCE_HEAD = ("task", "difference", "mean [95% CI] (n pairs)")
+RECORD_HEAD = ("task", "test", "verdict", "effect size", "95% interval / one-sided bound", "n", "p", "power")
+
+
+def _fmt(value: float | None, digits: int = 2) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def _interval_text(record: claims.ClaimRecord, digits: int = 2) -> str:
+    """A record's two-sided interval where it has one, else its one-sided bound as [bound, inf)."""
+    if record.interval is not None and None not in record.interval:
+        return f"[{_fmt(record.interval[0], digits)}, {_fmt(record.interval[1], digits)}]"
+    return "-" if record.bound is None else f"[{_fmt(record.bound, digits)}, inf)"
+
+
+def _p_text(record: claims.ClaimRecord) -> str:
+    if record.p is None:
+        return "-"
+    adjusted = record.p_adjusted is not None and record.p_adjusted != record.p
+    return f"{record.p:.3g}" + (f" (Holm {record.p_adjusted:.3g})" if adjusted else "")
+
+
+def _record_cells(record: claims.ClaimRecord, digits: int = 2) -> list[str]:
+    """A record's row of `RECORD_HEAD`."""
+    verdict = record.verdict if record.n else NO_DATA
+    effect = "-" if record.estimate is None else f"{record.estimate:.{digits}f} {record.units}"
+    return [_task(record.task), record.subject, verdict, effect, _interval_text(record, digits), str(record.n),
+            _p_text(record), record.power_line]
+
+
+def _sentences(records: Sequence[claims.ClaimRecord]) -> list[str]:
+    return [f"- {r.sentence()}" for r in records]
+
+
+def _notes(notes: Sequence[str | None]) -> list[str]:
+    """Notes said once under a claim's table (the primary score's stand-in, the references' treatment)."""
+    kept = list(dict.fromkeys(n for n in notes if n))
+    return ["", *(f"Note: {n[0].upper()}{n[1:]}." for n in kept)] if kept else []
 
 
 def claim_learning(res: Results) -> tuple[str, list[str]]:
-    """Claim (i) from exp1's rows: its verdict and its tables."""
+    """Claim (i) from exp1's rows (`claims.learning_tests`): its verdict and its table."""
     expected = res.sweep.scale.levels_for(res.sweep.experiment.name)
-    rows = claims.learning(res.rows, expected)
-    slopes = claims.level_slopes(res.rows)
-    tasks = list(dict.fromkeys(r["task"] for r in rows))
-    per_task = {t: claims.combine_all(r["verdict"] for r in rows if r["task"] == t) for t in tasks}
-    body = [[_task(r["task"]), str(r["level"]), r["score"].text(1), _number(r["random"]), _number(r["scripted"]),
-             r["margin"].text(1), r["reevaluated"].text(1), _number(r["of_scripted"], 2),
-             r["verdict"] if r["margin"].n else NO_DATA] for r in rows]
-    trend = [[_task(t), _levels_text(expected.get(t, ())),
-              slopes[t].text(2) if t in slopes and slopes[t].n else "no data",
-              claims.trend(slopes.get(t, Estimate(None, None, 0))), per_task[t]] for t in tasks]
-    return claims.combine_all(per_task.values()), [
-        *_table(["task", "level", "score", "random", "scripted", "score - random", "re-evaluated", "of scripted",
-                 "verdict"], body),
-        "", TREND_TEXT, "", *_table(["task", "levels trained", "slope (per level)", "trend", "task verdict"], trend),
-        "", REFERENCE_NOTE.format(episodes=res.sweep.scale.reference_episodes)]
+    tested = claims.learning_tests(res.rows, expected, reference_episodes=res.sweep.scale.reference_episodes)
+    paper = {(r["task"], r["level"]): r["margin"] for r in claims.learning(res.rows, expected)}
+    body, records, notes = [], [], []
+    for task, result in tested.items():
+        for record in result["levels"]:
+            level = int(record.subject.split()[-1])
+            body.append([*_record_cells(record), result["margins"][level].text(1),
+                         paper.get((task, level), Estimate(None, None, 0)).text(1)])
+            records.append(record)
+        trend = result["trend"]
+        body.append([*_record_cells(trend), f"levels: {_levels_text(expected.get(task, ()))}", "-"])
+        records.append(trend)
+        notes += result["notes"]
+    verdicts = {task: result["verdict"] for task, result in tested.items()}
+    head = [*RECORD_HEAD, "primary score - random [95% CI]", "paper's best eval - random (biased)"]
+    lines = _table(head, body) if body else ["No runs yet."]
+    lines += ["", *_table(["task", "task verdict"], [[_task(t), v] for t, v in verdicts.items()]), "",
+              *_sentences(records), *_notes(notes)]
+    return claims.combine_all(verdicts.values()), lines
 
 
 def _levels_text(levels: Sequence[int]) -> str:
@@ -281,40 +352,40 @@ def _trained_levels(res: Results):
 
 
 def claim_robustness(res: Results) -> tuple[str, list[str]]:
-    """Claim (ii) from exp2's rows: its verdict and its table."""
+    """Claim (ii) from exp2's rows (`claims.robustness_tests`, the final policies; the best ones beside):
+    its verdict and its table."""
     expected = _trained_levels(res)
-    final = claims.robustness_ratios(res.rows, "final", expected)
-    best = claims.robustness_ratios(res.rows, "best", expected)
-    body = [[_task(t), final[t]["ratio"].text(2), str(len(final[t]["excluded"])),
-             ", ".join(map(str, final[t]["missing"])) or "none", best[t]["ratio"].text(2),
-             final[t]["verdict"] if final[t]["ratio"].n else NO_DATA] for t in final]
-    head = ["task", "final policy: off / on", "left out (level, seed)", "missing levels", "best policy: off / on",
-            "verdict"]
-    return claims.combine_all(r["verdict"] for r in final.values()), [
-        *_table(head, body), "", REFERENCE_NOTE.format(episodes=res.sweep.scale.reference_episodes)]
+    episodes = res.sweep.scale.reference_episodes
+    final = claims.robustness_tests(res.rows, "final", expected, reference_episodes=episodes)
+    best = claims.robustness_tests(res.rows, "best", expected, reference_episodes=episodes)
+    records = [r for task in final for r in (final[task], best[task])]
+    lines = _table(RECORD_HEAD, [_record_cells(r) for r in records]) if records else ["No evaluations yet."]
+    return claims.combine_all(r.verdict for r in final.values()), [*lines, "", *_sentences(records)]
 
 
 _SIGN = {"below": "below 0", "above": "above 0", "contains": "CI contains 0", None: claims.INCONCLUSIVE}
 
 
-def _differences(diffs: dict, label: Callable[[str], str], verdicts: bool) -> list[list[str]]:
-    """Table rows of paired differences (task -> name -> Estimate) with data: task, label, the estimate, and its
-    verdict for claim (iii) (`verdicts`) or the side of 0 its CI lies on."""
-    return [[_task(task), label(name), est.text(1),
-             claims.verdict(est, "below") if verdicts else _SIGN[claims.side(est)]]
-            for task, by in diffs.items() for name, est in by.items() if est.n]
-
-
 def claim_sensors(res: Results) -> tuple[str, list[str]]:
-    """Claim (iii) from exp3's rows (which carry exp1's angles rows): its verdict and its tables."""
-    tip = _differences(claims.sensor_differences(res.rows, "tip"), lambda s: f"{s} - angles", verdicts=True)
-    goal = _differences(claims.sensor_differences(res.rows, "goal"), lambda s: f"{s} - angles, goal inputs",
-                        verdicts=True)
-    goal += _differences(claims.input_differences(res.rows), lambda s: f"goal - tip, {s}", verdicts=False)
-    lines = _table([*DIFFERENCE_HEAD, "verdict"], tip) if tip else ["No paired runs with tip inputs yet."]
+    """Claim (iii) from exp3's rows (which carry exp1's angles rows; `claims.sensor_tests`): its verdict (the
+    tip-to-goal family's) and its tables."""
+    records = claims.sensor_tests(res.rows)
+    tip = [r for r in records if r.subject.endswith(", tip inputs")]
+    by_task = {r.task: claims.combine_all(x.verdict for x in tip if x.task == r.task) for r in tip}
+    lines = _table(RECORD_HEAD, [_record_cells(r) for r in records]) if records else [
+        "No paired runs yet."]
+    if by_task:
+        lines += ["", *_table(["task", "task verdict (tip-to-goal inputs)"],
+                              [[_task(t), v] for t, v in by_task.items()])]
+    lines += ["", *_sentences(records)]
+    tests, _ = claims.primary_tests(res.rows)
+    goal = [[_task(task), f"goal - tip, {name}", est.text(1), _SIGN[claims.side(est)]]
+            for task, by in claims.input_differences(res.rows, tests.score).items() for name, est in by.items()
+            if est.n]
     lines += ["", HIDING_TEXT, ""]
-    lines += _table([*DIFFERENCE_HEAD, "verdict / sign"], goal) if goal else ["No paired runs with goal inputs yet."]
-    return claims.combine_any(row[-1] for row in tip), lines
+    lines += _table(["task", "difference", "mean [95% CI] (n pairs)", "sign"], goal) if goal else [
+        "No paired runs with goal inputs yet."]
+    return claims.combine_all(by_task.values()), lines
 
 
 def claims_section(found: dict[str, Results]) -> list[str]:
@@ -376,9 +447,27 @@ def kind_sections(sweep: Sweep, root: Path) -> list[str]:
     return [line for kind in KINDS.values() if kind.section is not None for line in kind.section(sweep, root)]
 
 
+# Scales whose runs are too short to learn: their reports say so in their first line and link the committed
+# laptop report (`LAPTOP_REPORT`), the results that learn.
+LEARNS_NOTHING = ("ci", "smoke")
+LAPTOP_REPORT = Path(__file__).resolve().parents[2] / "docs" / "experiments" / "report-laptop.md"
+
+
+def first_line(scale: str, base: Path) -> list[str]:
+    """The line a report of a scale that learns nothing opens with (none for the others), linking the
+    committed laptop report relative to `base` (the report's folder)."""
+    if scale not in LEARNS_NOTHING:
+        return []
+    link = Path(os.path.relpath(LAPTOP_REPORT, base)).as_posix()
+    return [f"**The runs at scale {scale} learn nothing** (they are too short: they test the machinery, not the "
+            f"paper's claims, so every verdict below is about these numbers only); the results that learn are the "
+            f"committed laptop report, [docs/experiments/report-laptop.md]({link}) (tasks version 1).", ""]
+
+
 def report_text(found: Sequence[Results], root: Path, base: Path, title: str) -> str:
     """The report of `found` (in order), figure links relative to `base`."""
-    lines = [f"# {title}", ""]
+    scales = list(dict.fromkeys(res.sweep.scale.name for res in found))
+    lines = [*(first_line(scales[0], base) if len(scales) == 1 else []), f"# {title}", ""]
     for res in found:
         lines += experiment_section(res, base)
     lines += claims_section({res.sweep.experiment.name: res for res in found})

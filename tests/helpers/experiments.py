@@ -67,6 +67,9 @@ def check_table(sweep, root: Path) -> list[dict]:
     if sweep.experiment.robustness:
         numbers += ["best_policy_return", "best_policy_success_rate", "final_policy_return",
                     "final_policy_success_rate"]
+    else:  # the primary score and its standard errors (tasks version 2 on; ci scores 2 episodes)
+        numbers += ["score_return", "score_success_rate", "score_return_se", "ref_random_return_se",
+                    "score_minus_random_se", "score_minus_scripted_se"]
     for row in per_run:
         for name in numbers:
             assert isinstance(row[name], float) and math.isfinite(row[name]), (name, row)
