@@ -15,8 +15,10 @@ table `TESTS`, the statistics in `analysis.experiments.inference`), each result 
     claims.robustness_tests(exp2_rows, "final", expected_levels)               # (ii) per task
     claims.sensor_tests(exp3_rows)                                             # (iii) Holm per task-input family
 
-The first group tests the paper's best-of-training score with t intervals over seeds, as the version-1 report
-does; the second the primary score (`TESTS.score`), seeds as blocks.
+The first group tests the paper's best-of-training score with t intervals over seeds, as the committed
+version-1 report did; the second, which the report uses (`analysis.experiments.report`), the primary score
+(`TESTS.score`; tasks version 1's rows, without it, their stand-in `VERSION_1_SCORE`: `primary_tests`), seeds
+as blocks, with the references' own uncertainty (paired where the rows say so: `PAIRED_SE`).
 
 Every estimate is an `Estimate` over seeds: the mean, the half-width of its t-based 95% interval
 (`tables.summarise`) and n. A verdict (`verdict`) is SUPPORTED when the interval lies wholly on the claimed side

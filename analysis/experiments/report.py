@@ -7,9 +7,13 @@
 A report has, per experiment, what ran and is done (or what is missing: an experiment with no results is a
 section saying so, never an error), its figures (`analysis.experiments.figures`, PNG files beside its tables
 in the experiment's folder) and its aggregate table; then the paper's claims that its experiments test, each
-with our statistic and a verdict (`analysis.experiments.claims`: the rules are stated in the report); then the
+one table of the claims' tests stated before the data (`analysis.experiments.claims`: `learning_tests`,
+`robustness_tests`, `sensor_tests`; verdict, effect size, interval, n, p, power) and a sentence per test; then the
 information section of exp3 (Fig. 4, `analysis.experiments.information`), and for exp4 its figure and summary
-(`analysis.experiments.randomised`).
+(`analysis.experiments.randomised`). Reports at scales whose runs learn nothing (`LEARNS_NOTHING`) say so in
+their first line. A folder holding tables and no result files (a published copy, docs/experiments/) is reported
+from its tables as they are (`holds_results`); the report is a function of the files it reads, the same bytes
+on a rerun.
 """
 
 from __future__ import annotations
@@ -121,7 +125,8 @@ RESULT_FOLDERS = ("runs", "references", "scores", "robustness", "information")
 
 def holds_results(folder: Path) -> bool:
     """Whether a results folder holds result files (any of `RESULT_FOLDERS`), or only tables: a published
-    copy such as docs/experiments/, whose tables are read as they are, never rewritten (`results`)."""
+    copy such as docs/experiments/, whose tables (when they have rows) are read as they are, never rewritten
+    (`results`)."""
     return any((Path(folder) / name).is_dir() for name in RESULT_FOLDERS)
 
 
@@ -132,7 +137,8 @@ def results(sweep: Sweep, root: Path) -> Results:
     primary score and the standard errors, `tables.NEW_COLUMNS`), which read as empty."""
     folder = sweep.folder(root)
     per_run, aggregate = folder / f"{sweep.experiment.name}.csv", folder / f"{sweep.experiment.name}_aggregate.csv"
-    published = not holds_results(folder) and per_run.is_file() and aggregate.is_file()
+    published = (not holds_results(folder) and per_run.is_file() and aggregate.is_file()
+                 and bool(tables.read_csv(per_run)))  # an empty table (a report before any result) is made anew
     if not published:
         per_run, aggregate = tables.write_tables(sweep, root)
     res = Results(sweep, folder, tables.read_csv(per_run), tables.read_csv(aggregate), layout.status(sweep, root),
