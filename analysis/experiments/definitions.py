@@ -59,7 +59,7 @@ ALL_LEVELS: tuple[int, ...] = VALID_LEVELS
 # evaluations, so that every policy and reference is scored on the same episodes (paired). These seeds are
 # disjoint from every run's training, selection (in-training evaluation) and final streams
 # (`agents.member.seeds`: 32-bit values drawn by `np.random.SeedSequence`) and from the references' tuning
-# episodes (`flexsuite.measure.baselines.SEARCH_SEED_OFFSET`): tests/test_experiments.py checks it.
+# episodes (`flexsuite.measure.baselines.SEARCH_SEED_OFFSET`): tests/test_primary_score.py checks it.
 ROBUSTNESS_SEED = 0
 REFERENCE_SEED = 0
 SCORE_SEED = ROBUSTNESS_SEED
@@ -313,13 +313,13 @@ SCALES: dict[str, Scale] = {s.name: s for s in (
           version_1_sizes=(("robustness_episodes", 20), ("reference_episodes", 20)),
           experiment_levels={"exp3": {REACH: (0, 8), STAY: (0, 8)}},
           information=_MI_LAPTOP,
-          about="exp1: reach, stay and throw at all 9 levels and the ant at level 0, seeds 0-2 (81 arm runs of 50k "
-                "steps, 3 ant runs of 300k); exp2: their best and final policies at all 9 levels, 100 episodes each "
-                "(tasks version 1's results: 20); exp3: reach and stay at levels 0 (rigid) and 8 (floppiest) with "
-                "the 5 other sensor / input variants, seeds 0-2 (60 runs of 50k). Measured on 2 cores, two runs side "
-                "by side: the sweep finishes a 50k-step arm run every 1.5 minutes on idle cores (2.3 while other work "
-                "shares them), so exp1's 81 arm runs take 2-3 hours (the ant's 3 runs were trained beforehand: 27-76 "
-                "minutes each), exp2 minutes, exp3 1.5-2.3 hours"),
+          about="exp1: reach, stay and throw at all 9 levels and the ant at level 0, seeds 0-2 (81 arm runs of "
+                "50k steps, 3 ant runs of 300k); exp2: their best and final policies at all 9 levels, 100 "
+                "episodes each; exp3: reach and stay at levels 0 (rigid) and 8 (floppiest) with the 5 other "
+                "sensor / input variants, seeds 0-2 (60 runs of 50k). Measured on 2 cores, two runs side by side: "
+                "the sweep finishes a 50k-step arm run every 1.5 minutes on idle cores (2.3 while other work "
+                "shares them), so exp1's 81 arm runs take 2-3 hours (the ant's 3 runs were trained beforehand: "
+                "27-76 minutes each), exp2 minutes, exp3 1.5-2.3 hours"),
     Scale("paper", levels={t: ALL_LEVELS for t in TASKS}, seeds=tuple(range(20)),
           budgets={REACH: _ARM_100K, STAY: _STAY_300K, THROW: _ARM_100K, WALK: _ANT_500K},
           eval_episodes=100, eval_every_episodes=50, final_eval_episodes=100, robustness_episodes=100,

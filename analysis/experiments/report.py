@@ -192,8 +192,12 @@ VERSION_1_LINE = (
 
 
 def _tasks_version_line(scale) -> str:
-    """Which tasks version the results are of (version 1's: labelled, and what its results lack)."""
-    return VERSION_1_LINE if scale.tasks_version == 1 else f"Tasks version {scale.tasks_version}."
+    """Which tasks version the results are of (version 1's: labelled, what its results lack and the
+    evaluation sizes they were measured with, `Scale.sized`)."""
+    if scale.tasks_version != 1:
+        return f"Tasks version {scale.tasks_version}."
+    return (f"{VERSION_1_LINE} Its evaluation sizes: {scale.robustness_episodes} episodes per policy and level "
+            f"for robustness, {scale.reference_episodes} for the references.")
 
 
 def experiment_section(res: Results, base: Path) -> list[str]:

@@ -191,7 +191,8 @@ def build_sweep(experiment: str, scale: str | Scale) -> Sweep:
                               "seed": REFERENCE_SEED}}
     if sc.tasks_version != UNVERSIONED:  # version 1's content (and so its hash) stays what it was
         content["references"]["tasks_version"] = sc.tasks_version
-        content["references"]["episode_seeds"] = "seed + k"  # paired with the primary score's episodes
+        # episode k from seed SCORE_SEED + k: the primary score's episodes (`analysis.experiments.kinds`)
+        content["references"].update(seed=SCORE_SEED, episode_seeds="seed + k")
     if sc.score_episodes:
         content["scores"] = {"episodes": sc.score_episodes, "seed": SCORE_SEED, "policy": "best"}
     scores = tuple(r for r in runs if r.cfg.flex is not None) if sc.score_episodes else ()
