@@ -42,6 +42,7 @@ from analysis.mi.spec import (
     COLLECTORS,
     ESTIMATORS,
     MAX_SAMPLES,
+    MI_SENSOR_SETS,
     OBSERVATIONS,
     REWARD_ESTIMATORS,
     MISpec,
@@ -55,7 +56,6 @@ from flexsuite import argtypes
 from flexsuite.argtypes import bounded_int, seed
 from flexsuite.levels import VALID_LEVELS
 from flexsuite.seeding import MAX_SEED
-from flexsuite.sensors import SENSOR_SETS
 
 PROG = "flexsuite-mi"
 _DEFAULTS = {f.name: f.default for f in dataclasses.fields(MISpec)}
@@ -97,8 +97,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"flexibility levels {VALID_LEVELS[0]}..{VALID_LEVELS[-1]}, as flexsuite-train takes them: "
                         "0-8, 0,4,8 (default: 0,4,8)")
     p.add_argument("--levels", nargs="*", action=_Renamed, help=argparse.SUPPRESS)
-    p.add_argument("--sensors", nargs="+", default=None, choices=SENSOR_SETS,
-                   help="sensor sets (default: all of SENSOR_SETS)")
+    p.add_argument("--sensors", nargs="+", default=None, choices=MI_SENSOR_SETS,
+                   help="sensor sets (default: all of MI_SENSOR_SETS, those a sensors-'both' rollout records)")
     p.add_argument("--samples", type=bounded_int(1), default=d["samples"],
                    help=f"samples per (robot, level), whole episodes; at most {MAX_SAMPLES}")
     p.add_argument("--position", default=None, metavar="KEY[a:b]",
@@ -153,7 +153,7 @@ def spec_from_args(args: argparse.Namespace) -> MISpec:
     """The `MISpec` of parsed flags: each flag its field (`flag`), ``--no-ksg`` and ``--decoder none`` leave
     their estimator out, ``--quiet`` turns the progress bars off."""
     left_out = {"ksg": args.no_ksg, "decoder": args.decoder == "none"}
-    return MISpec(robots=args.robot, task=args.task, levels=args.flex, sensors=args.sensors or SENSOR_SETS,
+    return MISpec(robots=args.robot, task=args.task, levels=args.flex, sensors=args.sensors or MI_SENSOR_SETS,
                   samples=args.samples, estimators=tuple(e for e in ESTIMATORS if not left_out.get(e)),
                   position=args.position, obs=args.obs, bins=args.bins, nreps=args.nreps, null=args.null,
                   boot=args.boot, ksg_k=args.ksg_k, ksg_samples=args.ksg_samples, ksg_null=args.ksg_null,

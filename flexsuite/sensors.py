@@ -1,8 +1,11 @@
 """The sensor sets of the paper: the single source of truth for which sensor groups each set enables.
 
-Every robot entity declares two groups of observables: ``"angles"`` (joint-angle encoders: angles and
-angular velocities of the actuated joints) and ``"imu"`` (accelerometers and gyros at the tip/feet and
-torso). A sensor set enables one or both groups. Task-specific observations (tip-to-goal vector and the like)
+Every robot entity declares three groups of observables: ``"angles"`` (joint-angle encoders: angles and
+angular velocities of the actuated joints), ``"imu"`` (accelerometers and gyros at the tip/feet and
+torso) and ``"orientation"`` (the IMU site's orientation as a unit quaternion, what a 9-axis IMU's attitude
+filter (an AHRS) reports: the arm's tip, the ant's torso). A sensor set enables one or more groups:
+``"angles"``, ``"imu"`` and ``"both"`` (angles + imu) are the paper's; ``"imu_orientation"`` (imu +
+orientation) is ours (docs/tasks.md says why). Task-specific observations (tip-to-goal vector and the like)
 are always on and belong to no group. The hidden pseudo-joints are in no group, ever.
 
 The arm's task inputs come in two variants (`TASK_INPUTS`, the ``task_inputs`` task keyword):
@@ -23,12 +26,15 @@ from collections.abc import Mapping
 ANGLES = "angles"
 IMU = "imu"
 BOTH = "both"
+ORIENTATION = "orientation"  # a group only: no sensor set is orientation alone
+IMU_ORIENTATION = "imu_orientation"
 DEFAULT_SENSORS = ANGLES
 
 SENSOR_GROUPS: Mapping[str, tuple[str, ...]] = {
     ANGLES: (ANGLES,),
     IMU: (IMU,),
     BOTH: (ANGLES, IMU),
+    IMU_ORIENTATION: (IMU, ORIENTATION),
 }
 SENSOR_SETS: tuple[str, ...] = tuple(SENSOR_GROUPS)
 

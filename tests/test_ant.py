@@ -25,7 +25,8 @@ ANGLES = {"ant/joint_angles": (8,), "ant/joint_velocities": (8,)}
 IMU = {"ant/torso_accelerometer": (3,), "ant/torso_gyro": (3,), "ant/feet_accelerometers": (12,),
        "ant/feet_gyros": (12,)}
 EXPECTED = {"angles": {**TASK_OBSERVATIONS, **ANGLES}, "imu": {**TASK_OBSERVATIONS, **IMU},
-            "both": {**TASK_OBSERVATIONS, **ANGLES, **IMU}}
+            "both": {**TASK_OBSERVATIONS, **ANGLES, **IMU},
+            "imu_orientation": {**TASK_OBSERVATIONS, **IMU, "ant/feet_orientations": (16,)}}
 
 
 def make(level: int = 4, sensors: str = "angles", seed: int = 0, terminate: bool = True):

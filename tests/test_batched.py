@@ -84,7 +84,7 @@ def check_task_interface(batched: BatchedEnv, references) -> None:
         np.testing.assert_array_equal(success, verdicts)
 
 
-@pytest.mark.parametrize("sensors", ["angles", "imu", "both"])
+@pytest.mark.parametrize("sensors", ["angles", "imu", "both", "imu_orientation"])
 @pytest.mark.parametrize("task", ["reach", "stay", "throw", "walk"])
 def test_batched_episodes_are_the_suites_bit_for_bit(task, sensors):
     early, _ = run_side_by_side(task, sensors)

@@ -76,7 +76,8 @@ DEMO_CASES = [
     (["--seed", str(2**32)], "got 4294967296"),
     (["--episodes", "0"], "argument --episodes: must be an integer >= 1; got 0"),
     (["--flex", "9"], "argument --flex: invalid choice: 9 (choose from 0, 1, 2, 3, 4, 5, 6, 7, 8)"),
-    (["--sensors", "gps"], "argument --sensors: invalid choice: 'gps' (choose from 'angles', 'imu', 'both')"),
+    (["--sensors", "gps"], "argument --sensors: invalid choice: 'gps' (choose from 'angles', 'imu', 'both', "
+                           "'imu_orientation')"),
 ]
 
 

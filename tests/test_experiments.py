@@ -66,15 +66,15 @@ def test_every_scale_defines_a_budget_for_each_task_it_runs_and_the_paper_grid_i
     assert all(laptop.levels[t] == ALL_LEVELS for t in definitions.ARM_TASKS) and len(laptop.seeds) == 3
     assert all(laptop.budgets[t].steps == 50_000 for t in definitions.ARM_TASKS)
     assert laptop.budgets[definitions.WALK].steps == 300_000 and laptop.levels[definitions.WALK] == (0,)
-    # exp3 at laptop: reach and stay only, at levels 0 and 8, each with the 5 variants exp1 does not train
+    # exp3 at laptop: reach and stay only, at levels 0 and 8, each with the 7 variants exp1 does not train
     assert laptop.levels_for("exp3") == {REACH: (0, 8), definitions.STAY: (0, 8)}
     assert laptop.levels_for("exp1") == laptop.levels
     laptop3 = [r for r in build_sweep("exp3", "laptop").runs if r.experiment == "exp3"]
-    assert len(laptop3) == 2 * 2 * 5 * 3 and {r.task for r in laptop3} == {REACH, definitions.STAY}
+    assert len(laptop3) == 2 * 2 * 7 * 3 and {r.task for r in laptop3} == {REACH, definitions.STAY}
     sensors = {s for name in ("exp1", "exp3") for s, _ in definitions.EXPERIMENTS[name].variants_for(REACH)}
-    assert sensors == {"angles", "imu", "both"}
+    assert sensors == {"angles", "imu", "both", "imu_orientation"}
     exp3 = build_sweep("exp3", "paper")
-    assert len([r for r in exp3.runs if r.experiment == "exp3"]) == 3060  # 2 x 720 tip + 3 x 540 goal
+    assert len([r for r in exp3.runs if r.experiment == "exp3"]) == 4320  # 3 x 720 tip + 4 x 540 goal
     assert {r.cfg.task_inputs for r in exp3.runs if r.cfg.domain == "flex_ant"} == {"tip"}
 
 

@@ -110,10 +110,11 @@ def _play(domain, task, kwargs, seed, episodes, rng):
     return ends
 
 
+@pytest.mark.parametrize("sensors", ["both", "imu_orientation"])
 @pytest.mark.parametrize(("domain", "task"), [t for t in TASKS if t != ("flex_reacher", "reach")],
                          ids=[i for i in IDS if i != "flex_reacher/reach"])
-def test_same_episodes_as_the_dm_env_bit_for_bit(domain, task):
-    kwargs = dict(flex=8, sensors="both")
+def test_same_episodes_as_the_dm_env_bit_for_bit(domain, task, sensors):
+    kwargs = dict(flex=8, sensors=sensors)
     if task == "walk":
         kwargs["terminate_when_unhealthy"] = True
     ends = _play(domain, task, kwargs, seed=3, episodes=1, rng=np.random.default_rng(0))
@@ -324,17 +325,19 @@ def test_rgb_array_rendering():
     assert "rendered" in result.stdout
 
 
-@pytest.mark.parametrize(("domain", "task", "flex", "steps"), [
-    ("flex_reacher", "reach", [0, 0, 8, 4], EPISODE_STEPS + 40),  # goals, time limits and auto-resets
-    ("flex_thrower", "throw", [4, 8], 20),
-    ("flex_ant", "walk", [0, 8], 20),
-], ids=["reach", "throw", "walk"])
-def test_vector_env_equals_the_single_envs_row_by_row(domain, task, flex, steps):
+@pytest.mark.parametrize(("domain", "task", "flex", "steps", "sensors"), [
+    ("flex_reacher", "reach", [0, 0, 8, 4], EPISODE_STEPS + 40, "angles"),  # goals, time limits and auto-resets
+    ("flex_thrower", "throw", [4, 8], 20, "angles"),
+    ("flex_ant", "walk", [0, 8], 20, "angles"),
+    ("flex_reacher", "stay", [0, 8], 20, "imu_orientation"),
+    ("flex_ant", "walk", [0, 8], 20, "imu_orientation"),
+], ids=["reach", "throw", "walk", "stay-imu_orientation", "walk-imu_orientation"])
+def test_vector_env_equals_the_single_envs_row_by_row(domain, task, flex, steps, sensors):
     n = len(flex)
     vector = gymnasium.make_vec(env_id(domain, task), num_envs=n, vectorization_mode="vector_entry_point",
-                                flex=flex)
+                                flex=flex, sensors=sensors)
     assert vector.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.NEXT_STEP
-    singles = [_make(domain, task, flex=level) for level in flex]
+    singles = [_make(domain, task, flex=level, sensors=sensors) for level in flex]
     observations, infos = vector.reset(seed=10)
     assert vector.unwrapped.seeds == tuple(range(10, 10 + n))
     for i, single in enumerate(singles):

@@ -13,8 +13,9 @@ The paper's Experiments section:
   ``final_eval_episodes`` episodes (`summary.json`'s ``final_eval_return``, ``final_success_rate``).
 * **exp2, robustness**: every exp1 policy, the best one and the final one (`best/`, `latest/`), evaluated at
   all 9 levels (`agents.batched_eval.evaluate_batched`): a 9 x 9 matrix per task and seed.
-* **exp3, sensor choice**: exp1 with the ``imu`` and ``both`` sensor sets; and for the arm tasks each sensor
-  set again with ``task_inputs="goal"`` (the base-frame goal / puck, which hides the bend that the default
+* **exp3, sensor choice**: exp1 with the ``imu`` and ``both`` sensor sets, and (ours) ``imu_orientation``
+  (the IMU with its orientation quaternion, what a 9-axis IMU reports: docs/tasks.md); and for the arm tasks
+  each sensor set again with ``task_inputs="goal"`` (the base-frame goal / puck, which hides the bend that the default
   tip-to-goal vector gives away: docs/tasks.md). Its table carries exp1's ``angles`` rows beside its own.
   Its information jobs are the paper's Fig. 4: per robot of its tasks and level, the mutual information
   between each sensor set's observations and the end-effector position / the reward under a random policy
@@ -219,7 +220,7 @@ class Experiment:
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("exp1", "performance vs flexibility", variants=(("angles", "tip"),)),
     Experiment("exp2", "robustness to other levels of flexibility", robustness=True, requires=("exp1",)),
-    Experiment("exp3", "sensor choice", variants=(("imu", "tip"), ("both", "tip")),
+    Experiment("exp3", "sensor choice", variants=(("imu", "tip"), ("imu_orientation", "tip"), ("both", "tip")),
                arm_variants=tuple((s, "goal") for s in SENSOR_SETS), requires=("exp1",),
                information=True),
     Experiment("exp4", "robustness of training across flexibility", arm_variants=(("angles", "tip"),),
@@ -293,11 +294,11 @@ SCALES: dict[str, Scale] = {s.name: s for s in (
           information=_MI_LAPTOP,
           about="exp1: reach, stay and throw at all 9 levels and the ant at level 0, seeds 0-2 (81 arm runs of "
                 "50k steps, 3 ant runs of 300k); exp2: their best and final policies at all 9 levels, 20 "
-                "episodes each; exp3: reach and stay at levels 0 (rigid) and 8 (floppiest) with the 5 other "
-                "sensor / input variants, seeds 0-2 (60 runs of 50k). Measured on 2 cores, two runs side by side: "
+                "episodes each; exp3: reach and stay at levels 0 (rigid) and 8 (floppiest) with the 7 other "
+                "sensor / input variants, seeds 0-2 (84 runs of 50k). Measured on 2 cores, two runs side by side: "
                 "the sweep finishes a 50k-step arm run every 1.5 minutes on idle cores (2.3 while other work "
                 "shares them), so exp1's 81 arm runs take 2-3 hours (the ant's 3 runs were trained beforehand: "
-                "27-76 minutes each), exp2 minutes, exp3 1.5-2.3 hours"),
+                "27-76 minutes each), exp2 minutes, exp3 2.1-3.2 hours (60 runs took 1.5-2.3 before imu_orientation's 24)"),
     Scale("paper", levels={t: ALL_LEVELS for t in TASKS}, seeds=tuple(range(20)),
           budgets={REACH: _ARM_100K, STAY: _STAY_300K, THROW: _ARM_100K, WALK: _ANT_500K},
           eval_episodes=100, eval_every_episodes=50, final_eval_episodes=100, robustness_episodes=100,
@@ -305,7 +306,7 @@ SCALES: dict[str, Scale] = {s.name: s for s in (
           about="the paper's grid: every task at all 9 levels, 20 seeds, 100-episode evaluations (the paper: "
                 "the maximum mean evaluation reward from 100 evaluation trials), every 50 training episodes "
                 "(10k steps of 200-step episodes, so evaluation costs about twice the training); 720 runs for "
-                "exp1 and 3,060 for exp3: a cluster's job"),
+                "exp1 and 4,320 for exp3: a cluster's job"),
 )}
 
 

@@ -24,8 +24,7 @@ import numpy as np
 from analysis import rollouts, rollouts_io
 from analysis.mi.api import mutual_information
 from analysis.mi.consistency import nesting_status
-from analysis.mi.spec import MISpec, Plan, plan
-from flexsuite.sensors import SENSOR_SETS
+from analysis.mi.spec import MI_SENSOR_SETS, MISpec, Plan, plan
 
 Log = Callable[[str], None]
 
@@ -110,7 +109,7 @@ def _targets(spec: MISpec, robot: str, data: rollouts.Rollouts) -> dict[str, tup
 
 def _dataset_rows(spec: MISpec, robot: str, task: str, level: int, data: rollouts.Rollouts, log: Log):
     """The rows of one dataset, per sensor set and target (a list each)."""
-    keys = {s: rollouts.observation_keys(robot, task, level, s) for s in SENSOR_SETS}
+    keys = {s: rollouts.observation_keys(robot, task, level, s) for s in MI_SENSOR_SETS}
     # task inputs are the keys every sensor set has; obs "sensors" leaves them out
     always = set.intersection(*map(set, keys.values())) if spec.obs == "sensors" else set()
     targets = _targets(spec, robot, data)

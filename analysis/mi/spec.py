@@ -24,8 +24,12 @@ from analysis.mi.decoder import DECODERS
 from analysis.rollouts import DEFAULT_ENVS, default_envs
 from flexsuite.levels import VALID_LEVELS
 from flexsuite.seeding import MAX_SEED
-from flexsuite.sensors import SENSOR_SETS
+from flexsuite.sensors import BOTH, SENSOR_SETS, groups_for
 
+# The sensor sets the analysis measures: those whose groups a sensors-"both" rollout records (the angles and imu
+# groups: `flexsuite.sensors.SENSOR_GROUPS`), since the rollouts are collected once with "both". The paper's
+# three sets; "imu_orientation" (its orientation group is not recorded) is not among them.
+MI_SENSOR_SETS: tuple[str, ...] = tuple(s for s in SENSOR_SETS if set(groups_for(s)) <= set(groups_for(BOTH)))
 TARGETS = ("end_effector", "reward")
 DEFAULT_LEVELS = (0, 4, 8)
 COLLECTORS = ("batched", "dm_env")
@@ -104,7 +108,7 @@ class MISpec:
       robots: suite domains; None: the first of `flexsuite.suite.TASKS_BY_DOMAIN` (or the files').
       task: the task the rollouts sample; None: each domain's ``MI_TASK``.
       levels: flexibility levels 0..8; None: `DEFAULT_LEVELS` (or the files').
-      sensors: the sensor sets whose observations are measured (`flexsuite.sensors.SENSOR_SETS`).
+      sensors: the sensor sets whose observations are measured (`MI_SENSOR_SETS`).
       samples: random-policy steps per (robot, level), at most `MAX_SAMPLES`.
       estimators: of `ESTIMATORS`: "ash" (infotheory's binned estimator, the paper's, at every `bins` x
         `nreps`, with `null` whole-episode shuffles and `boot` episode-block bootstraps), "ksg" (k-NN, KSG with
@@ -128,7 +132,7 @@ class MISpec:
     robots: tuple[str, ...] | None = None
     task: str | None = None
     levels: tuple[int, ...] | None = None
-    sensors: tuple[str, ...] = SENSOR_SETS
+    sensors: tuple[str, ...] = MI_SENSOR_SETS
     samples: int = DEFAULT_SAMPLES
     estimators: tuple[str, ...] = ESTIMATORS
     position: str | None = None
@@ -165,7 +169,7 @@ class MISpec:
             _choices(self.robots, tuple(suite.TASKS_BY_DOMAIN), "robots")
         if self.levels is not None:
             _choices(self.levels, VALID_LEVELS, "levels")
-        _choices(self.sensors, SENSOR_SETS, "sensors")
+        _choices(self.sensors, MI_SENSOR_SETS, "sensors")
         _choices(self.estimators, ESTIMATORS, "estimators")
         for field, valid in (("obs", OBSERVATIONS), ("reward_ksg", REWARD_ESTIMATORS), ("decoder", DECODERS),
                              ("collector", COLLECTORS)):

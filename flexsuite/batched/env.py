@@ -25,7 +25,7 @@ _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 _FORWARD = mujoco.mjtStage.mjSTAGE_ACC  # mj_forward at the new state, as FlexTask.after_step
 # The MjData fields the declarations' readers use (`flexsuite.tasks.declaration`); bound before the batch's first
 # call (a field bound later reads zero until the next call on a simulation).
-FIELDS = ("qpos", "qvel", "xpos", "xmat", "site_xpos", "sensordata", "cfrc_ext")
+FIELDS = ("qpos", "qvel", "xpos", "xquat", "xmat", "site_xpos", "sensordata", "cfrc_ext")
 
 
 class Fields:

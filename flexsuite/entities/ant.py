@@ -246,6 +246,8 @@ class FlexAnt(composer.Entity):
         self._ids = {
             "torso": int(physics.bind(self._torso).element_id),
             "feet": np.array(physics.bind(self._foot_sites).element_id),
+            # the bodies the foot IMU sites sit on, unrotated: their orientation is the site's
+            "feet_bodies": np.array([int(physics.bind(s.parent).element_id) for s in self._foot_sites]),
             "bodies": np.array(physics.bind(list(self.bodies)).element_id),
             "hinge_qpos": np.array(physics.bind(self._actuated_joints).qposadr),
             "hinge_dof": np.array(physics.bind(self._actuated_joints).dofadr),
@@ -421,8 +423,16 @@ def pseudo_joint_quaternions(data, ids: dict) -> np.ndarray:
     return data.qpos[..., ids["ball_qpos"]].reshape(*lead, NUM_PSEUDO_JOINTS, 4)
 
 
+def feet_orientations(data, ids: dict) -> np.ndarray:
+    """The foot IMU sites' rotations (site frame to world) as unit quaternions (w, x, y, z), legs in
+    `LEG_NAMES` order, flattened per simulation, shape (..., 16)."""
+    quaternions = data.xquat[..., ids["feet_bodies"], :]
+    return quaternions.reshape(*quaternions.shape[:-2], -1)
+
+
 READERS = {  # observable name -> reader(data, ids), shape (..., k)
     "joint_angles": joint_angles,
+    "feet_orientations": feet_orientations,
     "joint_velocities": joint_velocities,
     **{name: functools.partial(sensor_reading, name=name)
        for name in ("torso_accelerometer", "torso_gyro", "feet_accelerometers", "feet_gyros")},

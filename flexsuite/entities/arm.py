@@ -41,7 +41,7 @@ CIRCLE_COLOUR = (0.5, 0.5, 0.5, 0.4)  # the circle the straight arm's tip sweeps
 DIAGNOSTIC_UNITS = {"base_position": "m", "pseudo_joint_position": "m", "tip_position": "m",
                     "rigid_tip_position": "m", "tip_deflection": "m", "pseudo_joint_angles": "rad"}
 OBSERVABLE_UNITS = {"base_angle": "cos, sin", "base_velocity": "rad/s", "tip_accelerometer": "m/s^2",
-                    "tip_gyro": "rad/s"}
+                    "tip_gyro": "rad/s", "tip_orientation": "unit quaternion (w, x, y, z)"}
 
 
 class FlexArmObservables(composer.Observables):
@@ -49,19 +49,24 @@ class FlexArmObservables(composer.Observables):
 
     ``angles``: ``base_angle`` (cos, sin of the base hinge angle; shape (2,)) and ``base_velocity``
     (rad/s; shape (1,)). ``imu``: ``tip_accelerometer`` (m/s^2, tip-site frame; shape (3,)) and
-    ``tip_gyro`` (rad/s, tip-site frame; shape (3,)).
+    ``tip_gyro`` (rad/s, tip-site frame; shape (3,)). ``orientation``: ``tip_orientation`` (the tip site's
+    rotation, site frame to world, a unit quaternion (w, x, y, z); shape (4,)): the link's heading at the tip,
+    base angle plus bend, about the vertical.
 
     ``CONSTANT_CHANNELS``: the arm turns about the vertical only, so the tip site's z axis stays vertical:
-    the accelerometer's z reads gravity (9.81 m/s^2) and the gyro's x and y read 0, always.
+    the accelerometer's z reads gravity (9.81 m/s^2), the gyro's x and y read 0 and so do the quaternion's x
+    and y, always.
     """
 
     GROUPS: ClassVar[dict[str, tuple[str, ...]]] = {
         "angles": ("base_angle", "base_velocity"),
         "imu": ("tip_accelerometer", "tip_gyro"),
+        "orientation": ("tip_orientation",),
     }
     CONSTANT_CHANNELS: ClassVar[dict[str, tuple[int, ...]]] = {
         "tip_accelerometer": (2,),
         "tip_gyro": (0, 1),
+        "tip_orientation": (1, 2),
     }
 
     def _reader(self, name: str) -> observable.Generic:
@@ -83,6 +88,10 @@ class FlexArmObservables(composer.Observables):
     def tip_gyro(self):
         return self._reader("tip_gyro")
 
+    @composer.observable
+    def tip_orientation(self):
+        return self._reader("tip_orientation")
+
 
 # --- readers: the arm's quantities from MjData-like fields (`flexsuite.geometry`), shared by the
 # composer entity (one simulation's ``physics.data``) and `flexsuite.batched` (a batch's (N, ...) fields).
@@ -103,6 +112,8 @@ READERS = {  # observable name -> reader(data, ids), shape (..., k)
     "base_velocity": lambda data, ids: data.qvel[..., ids["base_dof"]],
     "tip_accelerometer": lambda data, ids: data.sensordata[..., ids["tip_accelerometer"]],
     "tip_gyro": lambda data, ids: data.sensordata[..., ids["tip_gyro"]],
+    # the tip site sits unrotated on the distal body, so its orientation is the body's (a copy: xquat is live)
+    "tip_orientation": lambda data, ids: np.array(data.xquat[..., ids["tip_body"], :]),
 }
 
 
@@ -227,6 +238,7 @@ class FlexArm(composer.Entity):
             "base_site": int(physics.bind(self._base_site).element_id),
             "pseudo_site": int(physics.bind(self._pseudo_site).element_id),
             "tip_site": int(physics.bind(self._tip_site).element_id),
+            "tip_body": int(physics.bind(self._tip_site.parent).element_id),
             "base_qpos": int(physics.bind(self._base_joint).qposadr),
             "base_dof": np.array([int(physics.bind(self._base_joint).dofadr)]),
             "pseudo_qpos": None if self._pseudo_joint is None else int(physics.bind(self._pseudo_joint).qposadr),

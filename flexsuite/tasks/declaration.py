@@ -3,7 +3,7 @@
 A task's observations, reward, terminal rule, success, diagnostics and end-effector are pure functions of
 ``(data, ids, episode)``:
 
-* ``data``: anything with MjData's field names (``qpos``, ``qvel``, ``xpos``, ``xmat``, ``site_xpos``,
+* ``data``: anything with MjData's field names (``qpos``, ``qvel``, ``xpos``, ``xquat``, ``xmat``, ``site_xpos``,
   ``sensordata``, ``cfrc_ext``): one simulation's ``physics.data``, or the (N, ...) arrays a
   `mujoco.batch.Batch` binds (`flexsuite.batched`). The functions index the trailing, per-simulation axes only
   and use elementwise IEEE operations (`flexsuite.geometry`), so one simulation gives the same numbers in
