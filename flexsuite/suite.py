@@ -10,9 +10,9 @@ float level between two levels or an explicit spring, ``dict(period=s, damping_r
 (a tip mass, kg, fixed or drawn per episode; arm tasks),
 ``version`` (the tasks version, `flexsuite.versions`: default ``TASKS_VERSION`` = 2, or 1, the first design;
 the arm's motor, rotor, spring ladder and stop and the thrower's puck differ; the ant is the same),
-``sensors`` (``"angles"`` default, ``"imu"``, ``"both"``, ``"imu_orientation"``), ``random`` (an integer seed in [0, 2**32 - 1],
-a `np.random.RandomState`, used and advanced in place, or None), ``task_inputs`` (arm tasks only: ``"tip"``
-default, ``"goal"``; see `flexsuite.sensors.TASK_INPUTS`); for `flex_ant/walk` also
+``sensors`` (``"angles"`` default, ``"imu"``, ``"both"``, ``"imu_orientation"``), ``random`` (an integer seed
+in [0, 2**32 - 1], a `np.random.RandomState`, used and advanced in place, or None), ``task_inputs`` (arm tasks
+only: ``"tip"`` default, ``"goal"``; see `flexsuite.sensors.TASK_INPUTS`); for `flex_ant/walk` also
 ``terminate_when_unhealthy`` (True default, or False). `environment_kwargs` are passed to the composer
 Environment (see `flexsuite.environment.ALLOWED_ENVIRONMENT_KWARGS`).
 

@@ -71,5 +71,5 @@ def test_ant_feet_orientations_are_the_foot_sites_rotations():
 def test_the_information_analysis_measures_the_sets_a_both_rollout_records():
     assert MI_SENSOR_SETS == ("angles", "imu", "both")
     assert MISpec().sensors == MI_SENSOR_SETS
-    with pytest.raises(SpecError, match="imu_orientation.*angles, imu, both|angles, imu, both.*imu_orientation"):
+    with pytest.raises(SpecError, match=r"'imu_orientation' is not valid; valid: angles, imu, both$"):
         MISpec(sensors=("imu_orientation",))

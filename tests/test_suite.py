@@ -185,7 +185,8 @@ def test_defaults_are_documented_level_and_sensor_set():
         (("flex_reacher", "reach"), {"flex": 8.5}, ["outside [0, 8]", "0..8", "float level in [1, 8]"]),
         (("flex_reacher", "reach"), {"flex": "x"}, ["integer", "0..8"]),
         (("flex_reacher", "reach"), {"flex": True}, ["integer", "0..8"]),
-        (("flex_reacher", "reach"), {"sensors": "lidar"}, ["unknown sensor set", "angles", "imu", "both", "imu_orientation"]),
+        (("flex_reacher", "reach"), {"sensors": "lidar"},
+         ["unknown sensor set", "angles", "imu", "both", "imu_orientation"]),
         (("flex_reacher", "reach"), {"sensor": "imu"}, ["unknown task_kwargs", "flex", "sensors", "random"]),
         *[(("flex_reacher", "reach"), {"random": bad}, ["random", "seed in [0, 4294967295]", "RandomState", "None"])
           for bad in (2.5, "abc", -1, True, False, 2**32, np.float64(3.0), [1, 2])],

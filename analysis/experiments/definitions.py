@@ -298,7 +298,8 @@ SCALES: dict[str, Scale] = {s.name: s for s in (
                 "sensor / input variants, seeds 0-2 (84 runs of 50k). Measured on 2 cores, two runs side by side: "
                 "the sweep finishes a 50k-step arm run every 1.5 minutes on idle cores (2.3 while other work "
                 "shares them), so exp1's 81 arm runs take 2-3 hours (the ant's 3 runs were trained beforehand: "
-                "27-76 minutes each), exp2 minutes, exp3 2.1-3.2 hours (60 runs took 1.5-2.3 before imu_orientation's 24)"),
+                "27-76 minutes each), exp2 minutes, exp3 2.1-3.2 hours (its 60 runs took 1.5-2.3 before "
+                "imu_orientation's 24)"),
     Scale("paper", levels={t: ALL_LEVELS for t in TASKS}, seeds=tuple(range(20)),
           budgets={REACH: _ARM_100K, STAY: _STAY_300K, THROW: _ARM_100K, WALK: _ANT_500K},
           eval_episodes=100, eval_every_episodes=50, final_eval_episodes=100, robustness_episodes=100,
