@@ -231,6 +231,15 @@ def _labels(ax) -> list[str]:
     return ax.get_legend_handles_labels()[1]
 
 
+def _figure_legend(fig) -> list[str]:
+    (legend,) = fig.legends
+    return [text.get_text() for text in legend.get_texts()]
+
+
+def _assert_same(values, expected) -> None:
+    np.testing.assert_allclose(np.asarray(values, dtype=float), np.asarray(expected, dtype=float), rtol=0, atol=1e-12)
+
+
 def test_the_report_of_three_experiments_tests_each_claim(reported):
     root, sweeps = reported
     text = report.combined_path(root, "ci").read_text()
@@ -272,27 +281,43 @@ def test_every_figure_opens_and_has_the_papers_layout(reported):
         for png, _, _ in entries.figures:
             assert matplotlib.image.imread(sweeps[name].folder(root) / png).ndim == 3
     exp1 = _aggregate(sweeps["exp1"], root)
-    (ax,) = figures.plot_performance(exp1).axes
+    fig = figures.plot_performance(exp1)
+    (ax,) = fig.axes
     assert _labels(ax) == ["angles", "zero policy", "random policy", "scripted policy"]
-    assert list(ax.lines[0].get_xdata()) == [0, 8]
-    assert list(ax.lines[0].get_ydata()) == [r["best_eval_return_mean"] for r in exp1]
-    assert len(ax.collections) == 1 and "level" in ax.get_xlabel() and "return" in ax.get_ylabel()
+    assert _figure_legend(fig) == _labels(ax) and ax.get_legend() is None  # one legend, outside the panels
+    # levels 0 and 8 ran: a marker at each, no line across 1-7 (a NaN breaks it), a one-std bar at each
+    _assert_same(ax.lines[0].get_xdata(), [0, np.nan, 8])
+    _assert_same(ax.lines[0].get_ydata(), [exp1[0]["best_eval_return_mean"], np.nan, exp1[1]["best_eval_return_mean"]])
+    _assert_same(ax.lines[1].get_xdata(), [-0.35, 0.35, np.nan, 7.65, 8.35])  # the zero policy: two short segments
+    assert len(ax.collections) == 2 and "level" in ax.get_xlabel() and "return" in ax.get_ylabel()
 
     exp2 = _aggregate(sweeps["exp2"], root)
-    (ax,) = figures.plot_robustness_lines(exp2).axes
-    assert _labels(ax) == ["at its trained level", "trained at 0", "trained at 8", "random policy", "scripted policy"]
+    fig = figures.plot_robustness_lines(exp2)
+    assert [ax.get_title() for ax in fig.axes] == ["trained at 0", "trained at 8"]  # small multiples
+    assert _figure_legend(fig) == ["each level's own policy there (trained-level line)",
+                                   "this policy at every level (mean, one std)", "at its trained level",
+                                   "random policy", "scripted policy"]
     on_level = {r["level"]: r["final_policy_return_mean"] for r in exp2 if r["eval_level"] == r["level"]}
-    assert list(ax.lines[0].get_xdata()) == [0, 8] and list(ax.lines[0].get_ydata()) == [on_level[0], on_level[8]]
-    assert [line.get_linestyle() for line in ax.lines[1:3]] == ["--", "--"]
-    assert list(ax.lines[2].get_xdata()) == list(ALL_LEVELS)
-    assert len(ax.collections) == 1  # the trained-level line's one-std band
+    for ax, level in zip(fig.axes, (0, 8), strict=True):
+        _assert_same(ax.lines[0].get_xdata(), [0, np.nan, 8])
+        _assert_same(ax.lines[0].get_ydata(), [on_level[0], np.nan, on_level[8]])
+        mine = {r["eval_level"]: r["final_policy_return_mean"] for r in exp2 if r["level"] == level}
+        assert list(ax.lines[1].get_xdata()) == list(ALL_LEVELS)
+        assert list(ax.lines[1].get_ydata()) == [mine[v] for v in ALL_LEVELS]
+        assert list(ax.lines[2].get_xdata()) == [level] and list(ax.lines[2].get_ydata()) == [on_level[level]]
+        assert len(ax.collections) == 1  # the policy's one-std band
     heat = figures.plot_robustness(exp2)
     assert len(heat.axes) == 4 and [im.get_array().shape for a in heat.axes for im in a.images] == [(2, 9)] * 2
+    assert len(heat.axes[0].texts) == 18  # every cell written with its value
 
     exp3 = _aggregate(sweeps["exp3"], root)
-    tip, goal = figures.plot_sensors(exp3).axes
+    fig = figures.plot_sensors(exp3)
+    tip, goal = fig.axes
     assert _labels(tip) == ["angles", "imu"] and _labels(goal) == ["angles"]
-    assert list(tip.lines[0].get_xdata()) == [0, 8] and list(tip.lines[1].get_xdata()) == [0]
+    assert _figure_legend(fig) == ["angles", "imu"]
+    # side by side at level 0 (dodged by figures.DODGE), angles' line broken between its levels 0 and 8
+    _assert_same(tip.lines[0].get_xdata(), np.array([0, np.nan, 8]) - figures.DODGE / 2)
+    _assert_same(tip.lines[1].get_xdata(), [figures.DODGE / 2])
     assert "tip inputs" in tip.get_title() and "goal inputs" in goal.get_title()
 
 
@@ -303,8 +328,9 @@ def test_the_robustness_lines_draw_the_final_or_the_best_policy():
                 for s in ("mean", "std")},
              **{f"ref_{n}_return_mean": None for n in ("zero", "random", "scripted")}}
             for trained in (2, 6) for evaluated in ALL_LEVELS]
-    (ax,) = figures.plot_robustness_lines(rows, policy="best").axes
-    assert list(ax.lines[0].get_ydata()) == [2.0, 6.0] and not ax.collections  # one seed: no band
+    two, six = figures.plot_robustness_lines(rows, policy="best").axes
+    _assert_same(two.lines[0].get_ydata(), [2.0, np.nan, 6.0])  # the trained-level line, broken over 3-5
+    assert list(six.lines[1].get_ydata()) == [1.0 * v for v in ALL_LEVELS] and not six.collections  # one seed
     assert np.allclose(figures.plot_robustness_lines(rows).axes[0].lines[1].get_ydata(), -np.array(ALL_LEVELS))
     with pytest.raises(ValueError, match="'best' or 'final'"):
         figures.plot_robustness_lines(rows, policy="latest")
@@ -331,3 +357,25 @@ def test_a_task_at_one_level_draws_its_references_as_short_segments_in_their_sty
         assert list(line.get_ydata()) == [row[f"ref_{name}_return_mean"]] * 2
         assert line.get_linestyle() == style
     assert "0.05-0.18 s" in ax.get_xlabel()
+
+
+def test_lines_join_neighbouring_levels_only_and_lone_levels_get_a_bar():
+    assert figures.runs([0, 1, 2, 5, 7, 8]) == [[0, 1, 2], [5], [7, 8]]
+    xs, ys = figures.gapped([0, 1, 4, 7, 8], [1.0, 2.0, 3.0, 4.0, 5.0])
+    _assert_same(xs, [0, 1, np.nan, 4, np.nan, 7, 8])
+    _assert_same(ys, [1.0, 2.0, np.nan, 3.0, np.nan, 4.0, 5.0])
+    assert figures.dodge(0, 1) == 0.0 and figures.dodge(0, 2) == -figures.dodge(1, 2) == -figures.DODGE / 2
+    rows = [{"domain": "flex_reacher", "task": "stay", "level": lv, "sensors": "angles", "task_inputs": "tip",
+             "eval_level": lv, "best_eval_return_mean": -10.0 * lv, "best_eval_return_std": 1.0,
+             **{f"ref_{n}_return_mean": -100.0 for n in ("zero", "random", "scripted")}} for lv in (0, 1, 2, 6)]
+    (ax,) = figures.plot_performance(rows).axes
+    _assert_same(ax.lines[0].get_xdata(), [0, 1, 2, np.nan, 6])
+    # a band over 0-2 (a polygon) and a one-std bar at the lone level 6 (a line collection), nothing between
+    from matplotlib.collections import LineCollection, PolyCollection
+
+    band, bar = ax.collections
+    assert isinstance(band, PolyCollection) and not isinstance(band, LineCollection)
+    assert band.get_paths()[0].vertices[:, 0].min() == 0 and band.get_paths()[0].vertices[:, 0].max() == 2
+    assert isinstance(bar, LineCollection)
+    _assert_same(bar.get_segments()[0], [[6, -61.0], [6, -59.0]])
+    _assert_same(ax.lines[1].get_xdata(), [0, 1, 2, np.nan, 5.65, 6.35])  # the zero policy

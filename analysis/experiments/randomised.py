@@ -119,7 +119,7 @@ def plot_randomised(table: list[dict], path: Path, policy: str = "final") -> Pat
     """One panel per task: x the evaluation level, the randomised policy's mean return over seeds with a
     one-std band, the on-level fixed policies (markers) and the fixed-level average (dashed); written to
     `path` (PNG)."""
-    from analysis.experiments.figures import pyplot
+    from analysis.experiments.figures import layout, legend_below, pyplot
 
     plt = pyplot()
     tasks = _tasks(table)
@@ -139,8 +139,7 @@ def plot_randomised(table: list[dict], path: Path, policy: str = "final") -> Pat
         ax.plot(avg["levels"], avg["mean"], "--", color="C2", label=BASELINES["fixed_mean"])
         ax.set(title=task, xlabel="evaluation level", ylabel=f"{policy} policy return", xticks=range(9))
         ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize="small")
-    fig.tight_layout()
+    layout(fig, legend_below(fig, axes[0]))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic.savefig(fig, path, dpi=100)
