@@ -28,6 +28,7 @@ from flexsuite._gl import rendering_status  # noqa: E402
 from flexsuite.gym import FlexEnv, FlexVectorEnv, env_id, register_envs  # noqa: E402
 from flexsuite.tasks import reacher  # noqa: E402
 from flexsuite.tasks.base import EPISODE_STEPS  # noqa: E402
+from tests.helpers.rendering import run_with_egl  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 TASKS = list(suite.ALL_TASKS)
@@ -316,13 +317,7 @@ RENDER_SCRIPT = textwrap.dedent("""
 
 
 def test_rgb_array_rendering():
-    env = {**os.environ, "MUJOCO_GL": "egl", "PYTHONPATH": str(ROOT)}
-    result = subprocess.run([sys.executable, "-c", RENDER_SCRIPT], env=env, capture_output=True, text=True,
-                            timeout=300, cwd=ROOT)
-    if result.returncode == 77:
-        pytest.skip(f"MUJOCO_GL=egl cannot render here: {result.stdout.strip()}")
-    assert result.returncode == 0, result.stderr
-    assert "rendered" in result.stdout
+    assert "rendered" in run_with_egl(RENDER_SCRIPT).stdout
 
 
 @pytest.mark.parametrize(("domain", "task", "flex", "steps", "sensors"), [

@@ -54,12 +54,14 @@ def redraw(root: Path) -> list[Path]:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m analysis.experiments.redraw", description=__doc__.split("\n")[0])
     parser.add_argument("root", type=Path, help="a results or docs folder: <root>/<exp>/<scale>-<version>/")
-    args = parser.parse_args(argv)
+    root = parser.parse_args(argv).root
+    if not root.is_dir():
+        parser.error(f"{root} is not a folder")
     try:
-        for png in redraw(args.root):
-            print(png)
+        written = redraw(root)
     except FileNotFoundError as error:
         parser.error(str(error))
+    print("\n".join(map(str, written)))
     return 0
 
 
