@@ -142,3 +142,17 @@ def test_the_references_are_the_random_and_level_aware_scripted_policies():
 def test_the_command_refuses_bad_arguments_in_one_line(argv, message):
     done = in_process(curves.main, argv, "curves")
     assert done.returncode == 2 and message in done.stderr and not Path("x.png").exists()
+
+
+def test_an_experiments_runs_are_members_too(exp1_ci, tmp_path):
+    """exp1 at scale ci (reach at levels 0 and 8, seeds 0 and 1): its results folder's runs/ as two curves of
+    two seeds each, drawn and exported."""
+    root, _ = exp1_ci
+    found = curves.members([root])
+    assert sorted((m.key, m.seed) for m in found) == [
+        (("flex_reacher", "reach", level, "angles", "tip", "paper"), seed) for level in (0, 8) for seed in (0, 1)]
+    assert all(m.evals for m in found) and all("/runs/" in f"/{m.path}" for m in found)
+    fig = curves.plot_curves(found)
+    assert len(fig.axes) == 2 and all("2 seeds" in ax.get_title() for ax in fig.axes)
+    again, _ = curves.read_csv(curves.export_csv(found, {}, tmp_path / "exp1.csv"))
+    assert [m.evals for m in again] == [m.evals for m in found]
