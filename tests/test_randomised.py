@@ -118,8 +118,9 @@ def test_a_randomised_run_trains_and_evaluates_on_drawn_levels_and_evaluates_at_
 def test_exp4_trains_each_arm_task_once_per_seed_across_the_ladder_and_keeps_the_other_versions():
     version_1 = dataclasses.replace(SCALES["laptop"], tasks_version=1)  # the committed laptop results' tasks
     versions = {e: build_sweep(e, version_1).version for e in ("exp1", "exp2", "exp3")}
-    # exp3's is its current information jobs' (three robots, the decoder bound), not the committed folder's
-    assert versions == {"exp1": "3b8e2d5032", "exp2": "d8b6d0dba2", "exp3": "3ca6be3cd6"}
+    # exp3's is its current definition's (three robots' information jobs, the decoder bound, imu_orientation among
+    # its variants), not the committed folder's
+    assert versions == {"exp1": "3b8e2d5032", "exp2": "d8b6d0dba2", "exp3": "64376b2fbd"}
     for scale in ("ci", "smoke", "laptop"):
         sweep = build_sweep("exp4", scale)
         exp2 = build_sweep("exp2", scale)
