@@ -73,3 +73,13 @@ def test_the_information_analysis_measures_the_sets_a_both_rollout_records():
     assert MISpec().sensors == MI_SENSOR_SETS
     with pytest.raises(SpecError, match=r"'imu_orientation' is not valid; valid: angles, imu, both$"):
         MISpec(sensors=("imu_orientation",))
+
+
+def test_a_robot_without_the_orientation_group_refuses_the_set_naming_what_it_declares(monkeypatch):
+    from flexsuite.entities.arm import FlexArmObservables
+
+    monkeypatch.setattr(FlexArmObservables, "GROUPS", {k: v for k, v in FlexArmObservables.GROUPS.items()
+                                                       if k != "orientation"})
+    with pytest.raises(ValueError, match=r"needs the sensor group 'orientation'.*its GROUPS: angles, imu"):
+        suite.load("flex_reacher", "stay", task_kwargs=dict(sensors="imu_orientation", random=0))
+    assert "arm/tip_gyro" in suite.load("flex_reacher", "stay", task_kwargs=dict(sensors="imu")).observation_spec()

@@ -124,8 +124,13 @@ class FlexTask(composer.Task):
     def _enable_sensors(self, sensors: str) -> None:
         robot_observables = self._robot.observables
         robot_observables.disable_all()
+        declared = type(robot_observables).GROUPS
         for group in groups_for(sensors):
-            for name in type(robot_observables).GROUPS[group]:
+            if group not in declared:
+                raise ValueError(f"sensor set {sensors!r} needs the sensor group {group!r}, which "
+                                 f"{type(robot_observables).__name__} does not declare (its GROUPS: "
+                                 f"{', '.join(declared)}); choose another sensor set or declare the group")
+            for name in declared[group]:
                 robot_observables.get_observable(name).enabled = True
 
     def _set_task_observables(self, observables: dict[str, observable.Observable]) -> None:
