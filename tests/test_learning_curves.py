@@ -144,14 +144,20 @@ def test_the_command_refuses_bad_arguments_in_one_line(argv, message):
     assert done.returncode == 2 and message in done.stderr and not Path("x.png").exists()
 
 
-def test_an_experiments_runs_are_members_too(exp1_ci, tmp_path):
-    """exp1 at scale ci (reach at levels 0 and 8, seeds 0 and 1): its results folder's runs/ as two curves of
+def test_an_experiments_runs_are_members_too(tmp_path):
+    """exp1 at scale ci (reach at levels 0 and 8, seeds 0 and 1, 400-step runs), each run trained as its job does
+    (`analysis.experiments.work.train`, in this process) into the results folder: its runs/ as two curves of
     two seeds each, drawn and exported."""
-    root, _ = exp1_ci
-    found = curves.members([root])
+    from analysis.experiments import work
+    from analysis.experiments.sweep import build_sweep
+
+    sweep = build_sweep("exp1", "ci")
+    for run in sweep.runs:
+        work.train(run.cfg, sweep.run_dir(tmp_path / "results", run))
+    found = curves.members([tmp_path / "results"])
     assert sorted((m.key, m.seed) for m in found) == [
         (("flex_reacher", "reach", level, "angles", "tip", "paper"), seed) for level in (0, 8) for seed in (0, 1)]
-    assert all(m.evals for m in found) and all("/runs/" in f"/{m.path}" for m in found)
+    assert all(m.evals for m in found) and all("/runs/" in m.path for m in found)
     fig = curves.plot_curves(found)
     assert len(fig.axes) == 2 and all("2 seeds" in ax.get_title() for ax in fig.axes)
     again, _ = curves.read_csv(curves.export_csv(found, {}, tmp_path / "exp1.csv"))
