@@ -267,7 +267,9 @@ ROBUSTNESS_TEXT = (
     "paper's); the best policies' test beside it.")
 SENSORS_TEXT = (
     "The paper: \"Policy search performs at least as well if not better with joint angles, when compared to "
-    "performance with the addition of IMU sensors.\" Tested per task and other sensor set: per (level, seed) "
+    "performance with the addition of IMU sensors.\" Tested per task and other sensor set (imu and both, the "
+    "paper's; imu_orientation, ours, where the sweep ran it: the IMU with the tip's orientation, so that a lost "
+    "heading cannot decide the comparison): per (level, seed) "
     "(angles - other) / (scripted - random at the level), per seed its mean over levels; angles are "
     f"non-inferior when its mean is shown above -{claims.TESTS.sensor_margin} (one-sided t test), Holm's "
     "correction over every comparison of a family (the paper's tip-to-goal inputs one family, the goal inputs "
@@ -425,8 +427,9 @@ REPORTS: dict[str, ExperimentReport] = {
         Claim("(i) DDPG learns at every level of flexibility", LEARNING_TEXT, claim_learning)),
     "exp2": ExperimentReport(
         (Figure(ROBUSTNESS_PNG, figures.plot_robustness_lines,
-                "Fig. 2: the final policies; solid, each level's policy at its own level (mean, one std shaded); "
-                "dashed, the policy trained at each level at every level (mean over seeds)"),
+                "Fig. 2: small multiples, one panel per task and trained level: that level's final policy at "
+                "every level (mean over seeds, one std), a diamond at its own level; each level's own policy in "
+                "orange; the random and scripted references in grey"),
          Figure(HEATMAP_PNG, figures.plot_robustness,
                 "mean return of the policy trained at a level (rows) evaluated at each level (columns)")),
         Claim("(ii) the policies are robust to other levels", ROBUSTNESS_TEXT, claim_robustness)),
