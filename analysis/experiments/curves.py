@@ -20,7 +20,8 @@ linear percentiles) over the seeds present, the band only where two or more are.
 
 References (`reference_lines`): per task the random policy and the level-aware scripted one
 (`flexsuite.measure.baselines`: reach and stay the PD with the level's tuned gains, ``pd``; throw the aimed throw
-searched per level, ``aimed_throw``, or version 1's ``open_loop_throw``; the ant's ``trot``), mean return over
+searched per level, ``aimed_throw``, or version 1's ``open_loop_throw``, and on version 2 the constant actions
+``push_minus`` and ``push_plus``; the ant's ``trot``), mean return over
 `episodes` episodes of the run's tasks version, as docs/baselines.md scores them.
 """
 
@@ -47,10 +48,11 @@ CSV_FIELDS = ("kind", *KEY_FIELDS, "tasks_version", "seed", "member", *EVAL_FIEL
 REFERENCES: Mapping[tuple[str, str], tuple[tuple[str, ...], ...]] = {
     ("flex_reacher", "reach"): (("random",), ("pd",)),
     ("flex_reacher", "stay"): (("random",), ("pd",)),
-    ("flex_thrower", "throw"): (("random",), ("aimed_throw", "open_loop_throw")),
+    ("flex_thrower", "throw"): (("random",), ("aimed_throw", "open_loop_throw"), ("push_minus",), ("push_plus",)),
     ("flex_ant", "walk"): (("random",), ("trot",)),
 }
-REFERENCE_STYLES = {"random": "--"}  # any other (the scripted one): solid
+# the thrower's constant actions (tasks version 2) dotted: its learnability bar (docs/agents.md)
+REFERENCE_STYLES = {"random": "--", "push_minus": ":", "push_plus": "-."}  # any other (the scripted one): solid
 GRID_POINTS = 201
 
 
