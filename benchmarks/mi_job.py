@@ -8,14 +8,17 @@ laptop's `InformationSize`, the robot's own values applied): `flexsuite-mi` on 2
 ASH with its shuffles and bootstrap, KSG on a subsample, the decoder bound. The baseline, in the same run, is
 the same command with the settings before the validation (KSG on 10,000 samples, no decoder bound; the ant's
 end-effector its four feet). Each command runs in its own process (``python -m analysis.mi_cli``); its wall
-time and peak resident memory (``os.wait4``'s ``ru_maxrss``) are printed and written to
-``<out>/mi_job.csv``, with the command's tables in ``<out>/<robot>-<setting>/``.
+time, CPU time (user + system, all threads: on cores shared with other work the steadier of the two) and peak
+resident memory (``os.wait4``'s ``ru_utime``, ``ru_stime``, ``ru_maxrss``), the 1-minute load average before and
+after, and the seconds its rows spent per estimator (ASH, KSG, the decoder bound; its CSV's ``seconds``)
+are printed and written to ``<out>/mi_job.csv``, with the command's tables in ``<out>/<robot>-<setting>/``.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import glob
 import io
 import os
 import subprocess
@@ -45,13 +48,30 @@ def commands(robot: str, level: int) -> dict[str, list[str]]:
     return {"baseline": old, "current": current}
 
 
-def run(arguments: list[str], out: str) -> tuple[float, float, int]:
-    """(wall seconds, peak resident MiB, exit status) of ``python -m analysis.mi_cli arguments --out out``."""
+ESTIMATORS = ("ash", "ksg", "decoder")  # the CSV's ``estimator`` values summed (decoder: the bound), in order
+
+
+def run(arguments: list[str], out: str) -> tuple[float, float, float, int]:
+    """(wall seconds, CPU seconds (user + system, all threads), peak resident MiB, exit status) of
+    ``python -m analysis.mi_cli arguments --out out``."""
     t0 = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "analysis.mi_cli", *arguments, "--out", out],
-                            stdout=subprocess.DEVNULL, stderr=open(os.path.join(out + ".log"), "w"))
-    _, status, usage = os.wait4(proc.pid, 0)
-    return time.perf_counter() - t0, usage.ru_maxrss / 1024, os.waitstatus_to_exitcode(status)
+    with open(os.path.join(out + ".log"), "w") as log:
+        proc = subprocess.Popen([sys.executable, "-m", "analysis.mi_cli", *arguments, "--out", out],
+                                stdout=subprocess.DEVNULL, stderr=log)
+        _, status, usage = os.wait4(proc.pid, 0)
+    return (time.perf_counter() - t0, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024,
+            os.waitstatus_to_exitcode(status))
+
+
+def estimator_seconds(out: str) -> dict[str, float]:
+    """Seconds the rows of the command's CSV in `out` spent per estimator (`ESTIMATORS`; wall time summed over
+    sensor sets and targets, shuffles and resamples included); empty when it wrote none."""
+    totals: dict[str, float] = {}
+    for path in glob.glob(os.path.join(out, "mi_*.csv")):
+        with open(path, newline="", encoding="utf-8") as f:
+            for row in csv.DictReader(f):
+                totals[row["estimator"]] = totals.get(row["estimator"], 0.0) + float(row["seconds"] or 0.0)
+    return totals
 
 
 def main(argv=None) -> int:
@@ -65,16 +85,22 @@ def main(argv=None) -> int:
     with io.TextIOWrapper(atomic.open_append(path), encoding="utf-8", newline="") as f:  # never through a link
         w = csv.writer(f)
         if f.tell() == 0:
-            w.writerow(["robot", "level", "setting", "seconds", "peak_mib", "status", "arguments"])
+            w.writerow(["robot", "level", "setting", "seconds", "cpu_seconds", "peak_mib", "status", "load_before",
+                        "load_after", *(f"{e}_seconds" for e in ESTIMATORS), "arguments"])
         for robot in args.robot:
             for setting, arguments in commands(robot, args.level).items():
                 out = os.path.join(args.out, f"{robot}-{setting}")
                 os.makedirs(out, exist_ok=True)
-                seconds, mib, status = run(arguments, out)
-                w.writerow([robot, args.level, setting, f"{seconds:.1f}", f"{mib:.0f}", status, " ".join(arguments)])
+                load_before = os.getloadavg()[0]
+                seconds, cpu, mib, status = run(arguments, out)
+                load_after = os.getloadavg()[0]
+                parts = estimator_seconds(out)
+                w.writerow([robot, args.level, setting, f"{seconds:.1f}", f"{cpu:.1f}", f"{mib:.0f}", status,
+                            f"{load_before:.1f}", f"{load_after:.1f}",
+                            *(f"{parts[e]:.1f}" if e in parts else "" for e in ESTIMATORS), " ".join(arguments)])
                 f.flush()
-                print(f"{robot} level {args.level} {setting}: {seconds:.0f} s, {mib:.0f} MiB peak, exit {status}",
-                      flush=True)
+                print(f"{robot} level {args.level} {setting}: {seconds:.0f} s, {cpu:.0f} s CPU, {mib:.0f} MiB peak, "
+                      f"exit {status}, load {load_before:.1f} -> {load_after:.1f}", flush=True)
     return 0
 
 
