@@ -38,6 +38,7 @@ TARGET_TEXT = {"end_effector": "end-effector position", "reward": "reward"}
 RAW, HONEST, BOUND = "raw", "honest", "bound"
 WHICH = (RAW, HONEST, BOUND)
 WHICH_TEXT = {RAW: "raw ASH (paper)", HONEST: "k-NN corrected", BOUND: "decoder bound"}
+MARK_TEXT = {RAW: "raw", HONEST: "k-NN", BOUND: "bound"}  # Fig. 4's nesting marks under each level
 
 
 def _labels(target: str = "end_effector") -> tuple[str, str, str]:
@@ -169,8 +170,9 @@ def plot_information(rows: Sequence[dict], path: Path | str | None = None):
     raw ASH number (light, hatched: it grows with the observation's dimension whatever the sensors carry), the
     k-NN estimate less its shuffle null (solid) and the cross-validated decoder lower bound (dark edge, dotted
     hatch), the last two with their intervals as whiskers, in bits on one axis. Under each level the nesting
-    check ``both >= angles, imu`` of each number (`nesting`): raw / k-NN / bound, each "ok" (holds), "~"
-    (within the intervals) or "X" (violated: biased there, ranks nothing). Returns the
+    check ``both >= angles, imu`` of each number (`nesting`), e.g. "raw ok k-NN X bound ~": "ok" (holds), "~"
+    (within the intervals) or "X" (violated: a k-NN estimate biased there, a bound whose decoder did worse on
+    the superset; either ranks nothing). Returns the
     `matplotlib.figure.Figure` (its axes in robot, target order; per panel three `BarContainer`s per sensor
     set, raw, corrected, bound, one bar per level); writes it to `path` if given."""
     import numpy as np
@@ -207,8 +209,8 @@ def plot_information(rows: Sequence[dict], path: Path | str | None = None):
                     ax.bar(left + offset * width, value, width, color=colour(s), yerr=whiskers, capsize=2,
                            linewidth=0.6, error_kw={"elinewidth": 0.8, "ecolor": "black"}, **style)
             ax.axhline(0.0, color="black", linewidth=0.6)
-            ticks = [f"level {lv}\n" + "/".join(_mark(nesting(rows, robot, lv, target, w)[0]) for w in WHICH)
-                     for lv in levels]
+            ticks = [f"level {lv}\n" + " ".join(f"{MARK_TEXT[w]} {_mark(nesting(rows, robot, lv, target, w)[0])}"
+                                                for w in WHICH) for lv in levels]
             ax.set_xticks(x, ticks, fontsize=8)
             ax.set_ylabel("bits")
             ax.set_title(f"{title(robot)}: I(observation; {TARGET_TEXT[target]})", fontsize=10)
@@ -218,8 +220,8 @@ def plot_information(rows: Sequence[dict], path: Path | str | None = None):
     handles += [Patch(facecolor="white", edgecolor="grey", hatch="///", label=f"raw {raw} (paper; grows with dims)"),
                 Patch(facecolor="grey", label="k-NN (KSG) less its shuffle null"),
                 Patch(facecolor="grey", edgecolor="black", hatch="..", label=f"{bound} lower bound"),
-                Patch(facecolor="white", label="under each level: both >= angles, imu by raw/k-NN/bound: "
-                                               "ok holds, ~ within intervals, X violated (biased)")]
+                Patch(facecolor="white", label="under each level, both >= angles, imu by each number: "
+                                               "ok holds, ~ within intervals, X violated")]
     fig.legend(handles=handles, loc="upper center", ncol=4, fontsize=7, frameon=False)
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.6 / (3.8 * len(robots))))
     if path is not None:
