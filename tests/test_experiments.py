@@ -631,11 +631,14 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
     assert plt_image(sweep.folder(root) / information.INFORMATION_PNG).ndim == 3
     fig = information.plot_information(rows)
     assert len(fig.axes) == 2 and [ax.get_ylabel() for ax in fig.axes] == ["bits", "bits"]
-    for ax in fig.axes:  # per sensor set a raw, a corrected and a bound bar at the one level
-        bars = [c for c in ax.containers if isinstance(c, BarContainer)]
+    symbols = {"holds": "ok", "within intervals": "~", "violated": "X"}
+    for ax, target in zip(fig.axes, ("end_effector", "reward"), strict=True):
+        bars = [c for c in ax.containers if isinstance(c, BarContainer)]  # per set a raw, corrected, bound bar
         assert len(bars) == 9 and all(len(b) == 1 for b in bars)
-        # under the level, the nesting check of each number
-        assert ax.get_xticklabels()[0].get_text().startswith("level 0\n")
+        # under the level, the nesting check of each number, named
+        marks = [f"{name} {symbols[information.nesting(rows, 'flex_reacher', 0, target, w)[0]]}"
+                 for name, w in zip(("raw", "k-NN", "bound"), information.WHICH, strict=True)]
+        assert ax.get_xticklabels()[0].get_text() == "level 0\n" + " ".join(marks)
     heights = [b[0].get_height() for b in fig.axes[0].containers if isinstance(b, BarContainer)]
     assert math.isclose(heights[1], angles["corrected"])  # angles' corrected bar follows its raw one
     raw_angles = next(r for r in rows if (r["sensors"], r["target"], r["label"]) == ("angles", "end_effector",
@@ -645,7 +648,8 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
 
 def test_version_1_definitions_hash_as_the_committed_laptop_results_and_version_2_elsewhere():
     """The committed laptop results (docs/experiments/<exp>/laptop-<hash>) were measured on tasks version 1:
-    with `--tasks-version 1` their definitions hash as before versions existed; version 2's differ."""
+    with `--tasks-version 1` their definitions hash as before versions existed; version 2's differ. Of version
+    2 only exp3's information jobs are committed: its folder holds their tables and no training results."""
     committed = Path(__file__).resolve().parents[1] / "docs" / "experiments"
     version_1 = dataclasses.replace(SCALES["laptop"], tasks_version=1)
     for experiment in ("exp1", "exp2", "exp3", "exp4"):
@@ -654,8 +658,15 @@ def test_version_1_definitions_hash_as_the_committed_laptop_results_and_version_
         # committed folder is the old definition's and is read by no current one
         kept = experiment != "exp3"
         assert (f"laptop-{build_sweep(experiment, version_1).versions[experiment]}" in folders) == kept
-        assert f"laptop-{build_sweep(experiment, 'laptop').versions[experiment]}" not in folders
+        version_2 = build_sweep(experiment, "laptop")
+        assert (f"laptop-{version_2.versions[experiment]}" in folders) == (experiment == "exp3")
     assert all(run.cfg.tasks_version == 2 for run in build_sweep("exp1", "laptop").runs)
+    sweep = build_sweep("exp3", "laptop")
+    folder = committed / "exp3" / sweep.folder(Path(".")).name
+    expected = {layout.information_path(folder, cell).with_suffix(".csv").name for cell in sweep.information}
+    tables_there = {p.name for p in (folder / "information").iterdir()}
+    assert tables_there and tables_there <= expected  # only the information jobs' own tables, of its cells
+    assert not (folder / "runs").exists()
 
 
 def test_a_config_without_a_tasks_version_reads_as_version_1():
