@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import os
 import signal
 import sys
@@ -31,7 +32,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from agents.cli import Parser, run
-from analysis.experiments import layout, report, runner, tables
+from analysis.experiments import layout, report, runner, tables, work
 from analysis.experiments.definitions import EXPERIMENTS, SCALES, get_scale
 from analysis.experiments.progress import RUN_TIME_NOTE, run_time_text
 from analysis.experiments.registry import independent_kinds
@@ -50,6 +51,16 @@ def _choice(kind: str, valid: dict):
         return text
     parse.__name__ = kind
     return parse
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not value >= 0 or math.isinf(value):
+        raise argparse.ArgumentTypeError(f"expected a number of seconds >= 0, got {text!r}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -86,6 +97,9 @@ def build_parser() -> argparse.ArgumentParser:
                                   "core, the fastest layout on a laptop: benchmarks/RESULTS.md)")
             sub.add_argument("--retries", type=bounded_int(0), default=runner.DEFAULT_RETRIES,
                              help=f"retries of a failed job (default {runner.DEFAULT_RETRIES})")
+            sub.add_argument("--lock-wait", type=_seconds, default=work.LOCK_WAIT_S, metavar="SECONDS",
+                             help="how long a job waits for a run directory another trainer holds before it "
+                                  f"fails, once (default {work.LOCK_WAIT_S:g})")
             sub.add_argument("--only", nargs="+", choices=independent_kinds(), default=None, metavar="KIND",
                              help="run only the jobs of these kinds (of "
                                   f"{', '.join(independent_kinds())}: those that need no other job), e.g. "
@@ -167,6 +181,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 runner.check_reachable(address)
             result = runner.run_sweep(sweep, args.root, address=address, num_cpus=args.num_cpus,
                                       retries=args.retries, cpus_per_run=args.cpus_per_run,
+                                      lock_wait_s=args.lock_wait,
                                       kinds=None if args.only is None else tuple(args.only))
         else:
             result = {"failures": {}}

@@ -38,11 +38,13 @@ import logging
 import os
 import signal
 import socket
+import sys
 import threading
 import time
 from collections import Counter
+from collections.abc import Iterator
 from pathlib import Path
-from typing import TextIO
+from typing import Protocol, TextIO
 
 from analysis.experiments import layout, sessions, work
 from analysis.experiments.layout import Job
@@ -152,23 +154,26 @@ class JobError(RuntimeError):
 
 
 def where_am_i() -> dict:
-    """Which Ray node and process run the calling task: {"node_id", "node_ip", "hostname", "pid"}."""
-    import ray
-
-    inside = ray.is_initialized()  # never start a Ray just to ask (a job run in a test's own process)
+    """Which Ray node and process run the calling task: {"node_id", "node_ip", "hostname", "pid"} (the node
+    None in a process connected to no Ray: `InProcessExecutor`'s without one, where Ray need not be installed)."""
+    ray = sys.modules.get("ray")
+    inside = ray is not None and ray.is_initialized()  # never start a Ray just to ask
     return {"node_id": ray.get_runtime_context().get_node_id() if inside else None,
             "node_ip": ray.util.get_node_ip_address() if inside else None, "hostname": socket.gethostname(),
             "pid": os.getpid()}
 
 
-def run_job(kind: JobKind, job: Job, sweep: Sweep, after: object = None) -> dict:
+def run_job(kind: JobKind, job: Job, sweep: Sweep, after: object = None,
+            lock_wait_s: float = work.LOCK_WAIT_S) -> dict:
     """Run one job through its kind: {"ok", "seconds", "error" (when not ok), where_am_i()}. A run directory
-    still locked after the lock wait (`work.RunLocked`) is returned as failed, not raised: Ray would retry it,
-    and each retry would wait the whole minute again. Any other exception is raised as a JobError (retried).
-    `after`: the result of the job this one waits for (its training run's; Ray resolves it first)."""
+    still locked after the lock wait (`lock_wait_s` seconds, `work.RunLocked`) is returned as failed, not
+    raised: Ray would retry it, and each retry would wait the whole time again. Any other exception is raised
+    as a JobError (retried). `after`: the result of the job this one waits for (its training run's; Ray
+    resolves it first)."""
     start = time.monotonic()
     try:
-        kind.run(job, sweep)
+        with work.lock_wait(lock_wait_s):
+            kind.run(job, sweep)
     except work.RunLocked as e:
         return {"ok": False, "error": error_text(e), "seconds": time.monotonic() - start, "attempts": 1,
                 **where_am_i()}
@@ -188,18 +193,150 @@ def error_text(error: BaseException) -> str:
 
 
 def attempt_seconds(error: BaseException) -> float | None:
-    """The seconds the last attempt of a failed task ran (a JobError's), None where its worker died."""
+    """The seconds the last attempt of a failed task ran (a JobError's, or a RayTaskError's cause's), None
+    where its worker died."""
     cause = getattr(error, "cause", None)
-    return cause.seconds if isinstance(cause, JobError) else None
+    error = cause if isinstance(cause, JobError) else error
+    return error.seconds if isinstance(error, JobError) else None
+
+
+# ---- where the jobs run: Ray, or this process ------------------------------------------------------------------
+
+Outcome = dict | BaseException  # `run_job`'s result, or the error its job's last attempt ended with
+
+
+class Executor(Protocol):
+    """Where a sweep's jobs run, entered (``with``) around `submit` and `outcomes`. `slots`: how many jobs run
+    at once (known once entered). `run_sweep` does everything else: what is done, the records, the failure
+    files, the progress."""
+
+    slots: int
+
+    def __enter__(self) -> Executor: ...
+
+    def __exit__(self, *exc: object) -> None: ...
+
+    def submit(self, sweep: Sweep, todo: list[Job], retries: int, lock_wait_s: float) -> None:
+        """Take every job of `todo`, in its order (a job after training follows its training run's): each
+        through `run_job`, an error retried `retries` times; a job after its training run gets that run's
+        error where it failed."""
+
+    def outcomes(self) -> Iterator[tuple[Job, Outcome]]:
+        """Each job submitted with its outcome, as it ends."""
+
+
+class RayExecutor:
+    """One Ray task per job (the module docstring): a cluster at `address` (or ``RAY_ADDRESS``), else a Ray
+    this process is connected to, else an embedded local one of `num_cpus` CPUs, started on entering and
+    stopped on leaving (its session folder removed unless a job failed: `analysis.experiments.sessions`, the
+    note printed on `stream`). Each job declares `cpus_per_run` CPUs. Entering raises SweepError where no Ray
+    can be reached or a job would fit no node, before anything is written."""
+
+    def __init__(self, address: str | None = None, num_cpus: int | None = None, cpus_per_run: int = 1,
+                 stream: TextIO | None = None):
+        self.address = address or os.environ.get("RAY_ADDRESS") or None
+        self.num_cpus, self.cpus_per_run, self.stream = num_cpus, cpus_per_run, stream
+        self.slots = 0
+        self.failed = False  # a job failed: the embedded session's folder (its workers' logs) is kept
+        self._pending: dict = {}
+
+    def __enter__(self) -> RayExecutor:
+        self._owned = connect(self.address, self.num_cpus, self.cpus_per_run)
+        self._ray = ray = _import_ray()
+        self._session = sessions.session_dir(ray) if self._owned and not self.address else None
+        self._watchdog = sessions.Watchdog(self._session)  # stops the session's processes should we be SIGKILLed
+        try:
+            check_cpus_per_run(ray, self.cpus_per_run, self.address)
+        except BaseException:
+            self.__exit__()
+            raise
+        self.slots = max(1, int(ray.cluster_resources().get("CPU", 1) // self.cpus_per_run))
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._owned:
+            self._ray.shutdown()
+        self._watchdog.close()
+        sessions.clean_up(self._session, keep=self.failed, stream=self.stream or sys.stderr)
+
+    def submit(self, sweep: Sweep, todo: list[Job], retries: int, lock_wait_s: float) -> None:
+        ray = self._ray
+        task = ray.remote(num_cpus=self.cpus_per_run, max_retries=retries, retry_exceptions=True)(run_job)
+        shared = ray.put(sweep)  # once, not with every job
+        trained = {}
+        for job in todo:
+            kind = get_kind(job.kind)
+            # a job after its training run gets that run's ObjectRef as an argument: Ray waits for it
+            after = trained.get(job.run) if kind.after_training else None
+            # named per kind, so a worker's process title says what it runs (ray::_train_task)
+            ref = task.options(name=f"_{kind.name}_task").remote(kind, job, shared, after, lock_wait_s)
+            if job.run is not None and not kind.after_training:  # a training run
+                trained[job.run] = ref
+            self._pending[ref] = job
+
+    def outcomes(self) -> Iterator[tuple[Job, Outcome]]:
+        while self._pending:
+            ready, _ = self._ray.wait(list(self._pending), num_returns=1)
+            for ref in ready:
+                job = self._pending.pop(ref)
+                try:
+                    outcome = self._ray.get(ref)
+                except Exception as e:  # any task error is reported; the sweep goes on
+                    outcome = e
+                self.failed |= isinstance(outcome, BaseException) or not outcome["ok"]
+                yield job, outcome
+
+
+class InProcessExecutor:
+    """Every job in this process, one after another in the order submitted, through the same `run_job` a Ray
+    worker runs: an error retried `retries` times (as Ray retries a task's exception), a job after a failed
+    training run failing with that run's error (as Ray hands it on), a locked run directory not retried. No
+    Ray is needed (nor started); no worker can die. For tests of the runner's logic (retries, failures,
+    resuming, progress) and for debugging a job where it can be stepped through."""
+
+    slots = 1
+
+    def __init__(self):
+        self._todo: list[Job] = []
+
+    def __enter__(self) -> InProcessExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+    def submit(self, sweep: Sweep, todo: list[Job], retries: int, lock_wait_s: float) -> None:
+        self._sweep, self._retries, self._lock_wait_s = sweep, retries, lock_wait_s
+        self._todo += todo
+
+    def outcomes(self) -> Iterator[tuple[Job, Outcome]]:
+        failed_runs: dict = {}  # a training run -> the error it failed with
+        while self._todo:
+            job = self._todo.pop(0)
+            kind = get_kind(job.kind)
+            outcome = failed_runs.get(job.run) if kind.after_training else None
+            for _ in range(self._retries + 1 if outcome is None else 0):
+                try:
+                    outcome = run_job(kind, job, self._sweep, lock_wait_s=self._lock_wait_s)
+                    break
+                except JobError as e:
+                    outcome = e
+            if isinstance(outcome, BaseException) and not kind.after_training and job.run is not None:
+                failed_runs[job.run] = outcome
+            yield job, outcome
 
 
 def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cpus: int | None = None,
               retries: int = DEFAULT_RETRIES, stream: TextIO | None = None, cpus_per_run: int = 1,
-              kinds: tuple[str, ...] | None = None) -> dict:
+              kinds: tuple[str, ...] | None = None, lock_wait_s: float = work.LOCK_WAIT_S,
+              executor: Executor | None = None) -> dict:
     """Run every job of `sweep` not yet done (module docstring), printing progress on `stream` (stderr).
     Each job declares `cpus_per_run` CPUs and its worker runs that many threads. `kinds`: only the jobs of
     these kinds (`analysis.experiments.registry.independent_kinds`: jobs that need no other job's result; None:
-    every job). Returns {"done", "failed", "total", "failures": {key: error}}."""
+    every job). `lock_wait_s`: how long a job waits for a run directory another trainer holds (seconds).
+    `executor`: where the jobs run (None: a `RayExecutor` of `address`, `num_cpus` and `cpus_per_run`;
+    `InProcessExecutor()`: this process, one job at a time). Returns {"done", "failed", "total", "failures":
+    {key: error}}."""
     root = Path(root)
     jobs = layout.jobs(sweep, root)
     independent = independent_kinds()
@@ -213,22 +350,13 @@ def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cp
     if todo:
         if num_cpus is not None and cpus_per_run > num_cpus:
             raise SweepError(f"--cpus-per-run {cpus_per_run} is more than --num-cpus {num_cpus}: no job could start")
-        address = address or os.environ.get("RAY_ADDRESS") or None
-        owned = connect(address, num_cpus, cpus_per_run)  # first: a sweep that cannot start writes nothing
-        ray = _import_ray()
-        session = sessions.session_dir(ray) if owned and not address else None  # an embedded Ray it started
-        watchdog = sessions.Watchdog(session)  # stops the session's processes should this one be SIGKILLed
-        try:
-            check_cpus_per_run(ray, cpus_per_run, address)
-            progress.slots = max(1, int(ray.cluster_resources().get("CPU", 1) // cpus_per_run))
+        if executor is None:
+            executor = RayExecutor(address, num_cpus, cpus_per_run, progress.stream)
+        with executor:  # first: a sweep that cannot start writes nothing
+            progress.slots = executor.slots
             _set_aside(sweep, root, progress)
             layout.prepare_folders(sweep, root)
-            _run(ray, sweep, todo, progress, failures, retries, cpus_per_run)
-        finally:
-            if owned:
-                ray.shutdown()
-            watchdog.close()
-            sessions.clean_up(session, keep=bool(failures), stream=progress.stream)
+            _run(executor, sweep, todo, progress, failures, retries, lock_wait_s)
     else:
         _set_aside(sweep, root, progress)
         layout.prepare_folders(sweep, root)
@@ -243,40 +371,24 @@ def _set_aside(sweep: Sweep, root: Path, progress: Progress) -> None:
               file=progress.stream, flush=True)
 
 
-def _run(ray, sweep: Sweep, todo: list[Job], progress: Progress, failures: dict, retries: int,
-         cpus_per_run: int = 1) -> None:
-    task = ray.remote(num_cpus=cpus_per_run, max_retries=retries, retry_exceptions=True)(run_job)
-    shared = ray.put(sweep)  # once, not with every job
-    pending, trained = {}, {}
-    for job in todo:
-        kind = get_kind(job.kind)
-        # a job after its training run gets that run's ObjectRef as an argument: Ray waits for it
-        after = trained.get(job.run) if kind.after_training else None
-        # named per kind, so a worker's process title says what it runs (ray::_train_task)
-        ref = task.options(name=f"_{kind.name}_task").remote(kind, job, shared, after)
-        if job.run is not None and not kind.after_training:  # a training run
-            trained[job.run] = ref
-        pending[ref] = job
-    progress.running = len(pending)
+def _run(executor: Executor, sweep: Sweep, todo: list[Job], progress: Progress, failures: dict, retries: int,
+         lock_wait_s: float = work.LOCK_WAIT_S) -> None:
+    executor.submit(sweep, todo, retries, lock_wait_s)
+    progress.running = len(todo)
     progress.show("started")
-    while pending:
-        ready, _ = ray.wait(list(pending), num_returns=1)
-        for ref in ready:
-            job = pending.pop(ref)
-            try:
-                outcome = ray.get(ref)
-            except Exception as e:  # any task error is reported; the sweep goes on
-                upstream = f"train-{job.run.name}" if get_kind(job.kind).after_training else None
-                prefix = "its training run failed: " if upstream in failures else ""
-                outcome = {"ok": False, "error": prefix + error_text(e), "seconds": attempt_seconds(e),
-                           "attempts": retries + 1}
-            record = {"key": job.key, "kind": job.kind, "time": time.time(), **outcome}
-            layout.append_record(job, record)
-            if not outcome["ok"]:
-                failures[job.key] = outcome["error"]
-                layout.write_json_atomic(job.failure, {"key": job.key, "error": outcome["error"],
-                                                       "attempts": outcome["attempts"], "time": record["time"]})
-                progress.finished(job.key, job.kind, False, outcome["seconds"])
-                continue
-            job.failure.unlink(missing_ok=True)
-            progress.finished(job.key, job.kind, True, outcome["seconds"])
+    for job, outcome in executor.outcomes():
+        if isinstance(outcome, BaseException):
+            upstream = f"train-{job.run.name}" if get_kind(job.kind).after_training else None
+            prefix = "its training run failed: " if upstream in failures else ""
+            outcome = {"ok": False, "error": prefix + error_text(outcome), "seconds": attempt_seconds(outcome),
+                       "attempts": retries + 1}
+        record = {"key": job.key, "kind": job.kind, "time": time.time(), **outcome}
+        layout.append_record(job, record)
+        if not outcome["ok"]:
+            failures[job.key] = outcome["error"]
+            layout.write_json_atomic(job.failure, {"key": job.key, "error": outcome["error"],
+                                                   "attempts": outcome["attempts"], "time": record["time"]})
+            progress.finished(job.key, job.kind, False, outcome["seconds"])
+            continue
+        job.failure.unlink(missing_ok=True)
+        progress.finished(job.key, job.kind, True, outcome["seconds"])

@@ -7,8 +7,11 @@ latest checkpoint (`agents.trainer.Trainer(resume=True)`), so running a job agai
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 from agents import run_dir as rundir
@@ -22,19 +25,37 @@ from flexsuite.measure.baselines import reference_scores
 from flexsuite.versions import TASKS_VERSION
 
 # A run directory still locked by a trainer (one of a killed sweep's workers, not yet gone, or another process)
-# is waited for this long before the job fails (`RunLocked`: not retried, so the wait is this long, once).
+# is waited for this long before the job fails (`RunLocked`: not retried, so the wait is this long, once). The
+# default; a sweep sets its own for its jobs (`lock_wait`, `flexsuite-experiment run --lock-wait`).
 LOCK_WAIT_S = 60.0
 LOCK_POLL_S = 1.0
+_LOCK_WAIT = contextvars.ContextVar("lock_wait_s", default=LOCK_WAIT_S)
 CHECKPOINTS = {"best": "best", "final": "latest"}  # a robustness row's policy -> the run's checkpoint
 
 
 class RunLocked(rundir.RunDirError):
-    """A run directory still locked by another trainer after `LOCK_WAIT_S`: the job fails without a retry."""
+    """A run directory still locked by another trainer after the lock wait: the job fails without a retry."""
+
+
+@contextlib.contextmanager
+def lock_wait(seconds: float) -> Iterator[None]:
+    """Within the block, `train` waits `seconds` (>= 0) for a locked run directory, instead of `LOCK_WAIT_S`
+    (what a sweep's job runs in: `analysis.experiments.runner.run_job`)."""
+    if not seconds >= 0:
+        raise ValueError(f"the lock wait must be >= 0 seconds, got {seconds!r}")
+    token = _LOCK_WAIT.set(float(seconds))
+    try:
+        yield
+    finally:
+        _LOCK_WAIT.reset(token)
 
 
 def train(cfg: Config, run_dir: Path | str) -> dict:
-    """Train (or resume, or just read) the run `cfg` in `run_dir`; its summary.json."""
+    """Train (or resume, or just read) the run `cfg` in `run_dir`; its summary.json. A run directory another
+    trainer holds is waited for (the lock wait: `LOCK_WAIT_S`, or the `lock_wait` around the call), polled
+    every `LOCK_POLL_S`; then `RunLocked`."""
     run_dir = Path(run_dir)
+    wait_s = _LOCK_WAIT.get()
     summary = run_dir / rundir.SUMMARY
     if summary.exists():
         return results.read(summary, "summary")
@@ -48,10 +69,10 @@ def train(cfg: Config, run_dir: Path | str) -> dict:
             if "in use by another trainer" not in str(e):
                 raise
             waited = time.monotonic() - start
-            if waited >= LOCK_WAIT_S:
+            if waited >= wait_s:
                 raise RunLocked(f"{e}; waited {waited:.0f} s for it to be let go (the sweep's lock wait, "
-                                f"{LOCK_WAIT_S:.0f} s): stop the other trainer or run the sweep again later") from e
-            time.sleep(min(LOCK_POLL_S, LOCK_WAIT_S - waited))
+                                f"{wait_s:g} s): stop the other trainer or run the sweep again later") from e
+            time.sleep(min(LOCK_POLL_S, wait_s - waited))
     return trainer.train()
 
 
