@@ -1,6 +1,6 @@
 """The experiments' report: the claims' statistics on hand-made rows with answers computed by hand, the
 verdict rule at its edges, the figures' layouts, and the report of exp1, exp2 and exp3 at scale ``ci`` end to
-end on an embedded local Ray (one sweep for the module)."""
+end (swept once for the module, in this process, from the session's exp1 sweep on its embedded Ray)."""
 
 from __future__ import annotations
 
@@ -201,14 +201,14 @@ def test_the_information_section_is_exp3s_and_says_what_is_missing_before_any_re
 # ---- end to end at scale ci --------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def reported(tmp_path_factory, ray_session, exp1_ci):
+def reported(tmp_path_factory, exp1_ci):
     """exp1, exp2 and exp3 at scale ci, exp3 narrowed to level 0 and two variants (imu / tip, angles / goal:
     a paired sensor difference and a paired input difference, in seconds), then `flexsuite-experiment report
-    exp1 exp2 exp3`: the root and the sweeps. On the session's Ray, from a copy of its exp1 sweep (`exp1_ci`,
-    tests/conftest.py: the narrowing leaves exp1's version as it is, so its runs are reused)."""
-    from analysis.experiments.runner import run_sweep
+    exp1 exp2 exp3`: the root and the sweeps. In this process (`InProcessExecutor`), from a copy of the
+    session's exp1 sweep (`exp1_ci`, tests/conftest.py: the narrowing leaves exp1's version as it is, so its
+    runs are reused)."""
+    from analysis.experiments.runner import InProcessExecutor, run_sweep
 
-    ray_session.up()
     root = tmp_path_factory.mktemp("report") / "root"
     shutil.copytree(exp1_ci[0], root, symlinks=True)
     with pytest.MonkeyPatch.context() as mp:
@@ -217,7 +217,7 @@ def reported(tmp_path_factory, ray_session, exp1_ci):
                                                             arm_variants=(("angles", "goal"),)))
         sweeps = {name: build_sweep(name, "ci") for name in ("exp1", "exp2", "exp3")}
         for name in ("exp1", "exp2", "exp3"):
-            result = run_sweep(sweeps[name], root, num_cpus=2)
+            result = run_sweep(sweeps[name], root, executor=InProcessExecutor())
             assert result["failed"] == 0 and result["done"] == result["total"]
         assert cli.main(["report", "exp1", "exp2", "exp3", "exp1", "--scale", "ci", "--root", str(root)]) == 0
         yield root, sweeps

@@ -1,5 +1,6 @@
-"""flexsuite-experiment: the experiments as data, their versions, the sweep on an embedded local Ray (end to end,
-a failing job, a killed driver), the tables, and bad input."""
+"""flexsuite-experiment: the experiments as data, their versions, the sweep end to end on an embedded local Ray
+(and a worker killed there; a killed driver), the runner's logic in this process (a failing job, exp3's and
+exp4's sweeps: `InProcessExecutor`), the tables, and bad input."""
 
 from __future__ import annotations
 
@@ -200,25 +201,31 @@ def test_cpus_per_run_sets_the_workers_threads_and_more_than_the_local_cpus_is_o
     assert err.count("\n") == 1 and not root.exists()
 
 
-@pytest.mark.parametrize("how", ["flag", "environment", "auto"])
-@pytest.mark.usefixtures("no_local_ray")  # "auto" would find this process's own Ray
-def test_an_address_with_no_cluster_behind_it_fails_at_once_with_one_line(how, tmp_path):
-    address = "auto" if how == "auto" else f"127.0.0.1:{_free_port()}"
-    if how == "auto":
-        pytest.importorskip("ray")  # "auto" is resolved by Ray itself
-        if Path("/tmp/ray/ray_current_cluster").exists() or _gcs_server_running():
-            pytest.skip("a Ray cluster runs on this machine (`ray start`, or another sweep's embedded Ray): "
-                        "auto would find it")
-    env = _env()
+@pytest.mark.parametrize("how", ["flag", "environment"])
+def test_an_address_with_no_cluster_behind_it_fails_at_once_with_one_line(how, tmp_path, monkeypatch):
+    address = f"127.0.0.1:{_free_port()}"
     args = ["run", "exp1", "--scale", "ci", "--root", str(tmp_path / "r")]
     if how == "environment":
-        env["RAY_ADDRESS"] = address
+        monkeypatch.setenv("RAY_ADDRESS", address)
     else:
         args += ["--address", address]
-    proc = _cli(*args, timeout=60, environment=env)  # a hang would time out
+    proc = _main(*args)
     assert proc.returncode == 2
-    expected = "cannot connect to a Ray cluster at auto" if how == "auto" else f"no Ray cluster at {address}"
-    assert proc.stderr.startswith(f"flexsuite-experiment: error: {expected}")
+    assert proc.stderr.startswith(f"flexsuite-experiment: error: no Ray cluster at {address}")
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.usefixtures("no_local_ray")  # "auto" would find this process's own Ray
+def test_address_auto_with_no_cluster_on_this_machine_fails_at_once_with_one_line(tmp_path):
+    pytest.importorskip("ray")  # "auto" is resolved by Ray itself
+    if Path("/tmp/ray/ray_current_cluster").exists() or _gcs_server_running():
+        pytest.skip("a Ray cluster runs on this machine (`ray start`, or another sweep's embedded Ray): "
+                    "auto would find it")
+    proc = _cli("run", "exp1", "--scale", "ci", "--root", str(tmp_path / "r"), "--address", "auto",
+                timeout=60)  # a hang would time out
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("flexsuite-experiment: error: cannot connect to a Ray cluster at auto")
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
     assert not (tmp_path / "r").exists()
 
@@ -226,55 +233,107 @@ def test_an_address_with_no_cluster_behind_it_fails_at_once_with_one_line(how, t
 # ---- on an embedded local Ray -----------------------------------------------------------------------------------
 
 @pytest.fixture
-def ray_root(exp1_ci, local_ray, tmp_path):
-    """A copy of the session's finished exp1 sweep at scale ci (`exp1_ci`, tests/conftest.py), this process on
-    the session's Ray."""
+def exp1_root(exp1_ci, tmp_path):
+    """A copy of the session's finished exp1 sweep at scale ci (`exp1_ci`, swept on the session's Ray:
+    tests/conftest.py)."""
     shutil.copytree(exp1_ci[0], tmp_path / "root", symlinks=True)
     return tmp_path / "root"
 
 
-def test_exp1_end_to_end_on_local_ray_writes_every_run_once_and_the_tables(exp1_ci, ray_root):
+def test_exp1_end_to_end_on_local_ray_writes_every_run_once_and_the_tables(exp1_ci, exp1_root):
     sweep = build_sweep("exp1", "ci")
-    result = exp1_ci[1]  # run_sweep's result on the session's Ray; ray_root a copy of what it wrote
+    result = exp1_ci[1]  # run_sweep's result on the session's Ray; exp1_root a copy of what it wrote
     assert result == {"done": 6, "failed": 0, "total": 6, "failures": {}}
-    tables.write_tables(sweep, ray_root)
-    per_run = _check_table(sweep, ray_root)
-    _check_runs_once(sweep, ray_root)
+    tables.write_tables(sweep, exp1_root)
+    per_run = _check_table(sweep, exp1_root)
+    _check_runs_once(sweep, exp1_root)
     for row in per_run:  # the table holds what the run directories hold
         run = next(r for r in sweep.runs if (r.cfg.flex, r.cfg.seed) == (row["level"], row["seed"]))
-        summary = json.loads((sweep.run_dir(ray_root, run) / "summary.json").read_text())
+        summary = json.loads((sweep.run_dir(exp1_root, run) / "summary.json").read_text())
         assert row["best_eval_return"] == summary["best_eval_return"]
         assert row["final_eval_return"] == summary["final_eval_return"]
-    counts = layout.status(sweep, ray_root)["counts"]
+    counts = layout.status(sweep, exp1_root)["counts"]
     assert counts["train"] == {"done": 4, "failed": 0, "started": 0, "pending": 0}
+    # each job's record: ok, its seconds, the Ray node and worker process that ran it (one embedded node)
+    records = layout.read_records(sweep.folder(exp1_root))
+    assert sorted(r["key"] for r in records) == sorted(j.key for j in layout.jobs(sweep, exp1_root))
+    assert all(r["ok"] and r["seconds"] > 0 and r["node_id"] and r["pid"] != os.getpid() for r in records)
+    assert len({r["node_id"] for r in records}) == 1
     # again: nothing is run (Ray is not even started), nothing changes
-    before = {p: p.stat().st_mtime_ns for p in sweep.folder(ray_root).rglob("*") if p.is_file()}
-    proc = _main("run", "exp1", "--scale", "ci", "--root", str(ray_root))
+    before = {p: p.stat().st_mtime_ns for p in sweep.folder(exp1_root).rglob("*") if p.is_file()}
+    proc = _main("run", "exp1", "--scale", "ci", "--root", str(exp1_root))
     assert proc.returncode == 0 and "6/6 done" in proc.stderr and "nothing to do" in proc.stderr
-    after = {p: p.stat().st_mtime_ns for p in sweep.folder(ray_root).rglob("*") if p.is_file()}
+    after = {p: p.stat().st_mtime_ns for p in sweep.folder(exp1_root).rglob("*") if p.is_file()}
     assert {p for p in after if p.suffix != ".csv"} == {p for p in before if p.suffix != ".csv"}
     assert all(after[p] == before[p] for p in before if p.suffix != ".csv")
 
 
-@pytest.mark.usefixtures("local_ray")  # on the session's Ray (tests/conftest.py)
+def _logged(kind: str, log: Path, errors: dict[str, BaseException]) -> registry.JobKind:
+    """The registered kind `kind` whose jobs do nothing but append their key to `log`, those with a key in
+    `errors` then raising its error (a closure: Ray's workers get it by value)."""
+    def run(job, sweep):
+        with open(log, "a") as f:
+            f.write(job.key + "\n")
+        if job.key in errors:
+            raise errors[job.key]
+
+    return dataclasses.replace(registry.get_kind(kind), run=run)
+
+
+@pytest.mark.parametrize("where", ["in process", "on Ray"])
+def test_both_executors_retry_hand_a_failed_run_on_and_never_retry_a_locked_run(where, request, tmp_path):
+    """`InProcessExecutor`, which the other tests of the runner's logic use, does what `RayExecutor` does: a
+    job's error retried `retries` times, a robustness evaluation whose training run failed failing with it
+    unrun, a locked run directory failing once, unretried, and its evaluation still run."""
+    from analysis.experiments import runner, work
+
+    if where == "on Ray":
+        request.getfixturevalue("local_ray")  # the session's Ray (tests/conftest.py)
+    sweep = build_sweep("exp2", "ci")  # exp1's 4 runs, their robustness evaluations, 11 reference cells
+    runs = [job for job in layout.jobs(sweep, tmp_path) if job.kind == "train"]
+    failing, locked = runs[0].key, runs[1].key
+    errors = {failing: RuntimeError("boom"), locked: work.RunLocked("in use by another trainer")}
+    log, stream = tmp_path / "attempts", io.StringIO()
+    with (registry.registered(_logged("reference", log, errors)), registry.registered(_logged("train", log, errors)),
+          registry.registered(_logged("robustness", log, errors))):
+        result = runner.run_sweep(sweep, tmp_path, retries=2, stream=stream,
+                                  executor=runner.InProcessExecutor() if where == "in process" else None)
+    evaluation = f"robustness-{runs[0].run.name}"
+    assert result["failures"] == {failing: "RuntimeError: boom", locked: "RunLocked: in use by another trainer",
+                                  evaluation: "its training run failed: RuntimeError: boom"}
+    assert result["done"] == result["total"] - 3 == 9 + 2 + 4 + 4 - 3
+    attempts = log.read_text().splitlines()
+    assert attempts.count(failing) == 3 and attempts.count(locked) == 1 and evaluation not in attempts
+    assert sorted(set(attempts)) == sorted(j.key for j in layout.jobs(sweep, tmp_path) if j.key != evaluation)
+    records = {r["key"]: r for name in ("exp1", "exp2") for r in layout.read_records(sweep.folder(tmp_path, name))}
+    assert [records[k]["attempts"] for k in (failing, locked)] == [3, 1]
+    assert all(records[k]["ok"] == (k not in result["failures"]) for k in records)
+    assert "(train-" in stream.getvalue() and stream.getvalue().count("FAILED") == 3
+
+
 def test_a_job_that_raises_is_retried_then_reported_failed_and_the_others_finish(monkeypatch, tmp_path):
-    from analysis.experiments.runner import run_sweep
+    from analysis.experiments.runner import InProcessExecutor, run_sweep
 
     ci = SCALES["ci"]
     monkeypatch.setitem(SCALES, "ci", dataclasses.replace(ci, levels={REACH: (0,)}))
     sweep = build_sweep("exp1", "ci")
     bad = f"train-{sweep.runs[1].name}"
     log = tmp_path / "attempts"
+    stream = io.StringIO()
     with registry.registered(_failing("train", {bad}, log)):  # a test's kind replaces the training jobs'
-        result = run_sweep(sweep, tmp_path / "r", num_cpus=2, retries=1)
+        result = run_sweep(sweep, tmp_path / "r", retries=1, stream=stream, executor=InProcessExecutor())
     assert result["failed"] == 1 and result["done"] == result["total"] - 1
     assert result["failures"] == {bad: f"InjectedFailure: injected failure of {bad}"}
     assert log.read_text().splitlines() == [bad, bad]  # the first attempt and one retry
     assert (sweep.run_dir(tmp_path / "r", sweep.runs[0]) / "summary.json").exists()
     state = layout.status(sweep, tmp_path / "r")
     assert state["failed"] == [(bad, result["failures"][bad])] and state["counts"]["train"]["done"] == 1
+    (failed_line,) = [line for line in stream.getvalue().splitlines() if "FAILED" in line]
+    assert failed_line.endswith(f"({bad} FAILED after 0s)") and "1 failed" in failed_line
+    (record,) = [r for r in layout.read_records(sweep.folder(tmp_path / "r")) if r["key"] == bad]
+    assert record["attempts"] == 2 and not record["ok"] and record["seconds"] >= 0
     # run again without the fault: the failed run is trained, its failure report goes
-    result = run_sweep(sweep, tmp_path / "r", num_cpus=2)
+    result = run_sweep(sweep, tmp_path / "r", executor=InProcessExecutor())
     assert result["failed"] == 0 and result["done"] == result["total"]
     assert layout.status(sweep, tmp_path / "r")["failed"] == []
 
@@ -383,20 +442,21 @@ def test_a_sweep_whose_driver_is_killed_mid_sweep_completes_on_the_rerun_with_ea
 
 
 @pytest.mark.slow
-def test_exp2_evaluates_each_exp1_policy_best_and_final_at_all_nine_levels(ray_root):
+@pytest.mark.usefixtures("local_ray")  # on the session's Ray (tests/conftest.py)
+def test_exp2_evaluates_each_exp1_policy_best_and_final_at_all_nine_levels(exp1_root):
     from analysis.experiments.runner import run_sweep
 
     sweep = build_sweep("exp2", "ci")
-    result = run_sweep(sweep, ray_root, num_cpus=2)
+    result = run_sweep(sweep, exp1_root, num_cpus=2)
     # exp2's 9 reference cells and exp1's 2 (scored in exp1's folder), 4 runs, 4 evaluations
     assert result["failed"] == 0 and result["done"] == result["total"] == 9 + 2 + 4 + 4
-    assert all((build_sweep("exp1", "ci").folder(ray_root) / "references" / f"flex_reacher-reach-flex{lv}.json")
+    assert all((build_sweep("exp1", "ci").folder(exp1_root) / "references" / f"flex_reacher-reach-flex{lv}.json")
                .exists() for lv in (0, 8))
-    tables.write_tables(sweep, ray_root)
-    per_run = _check_table(sweep, ray_root)
+    tables.write_tables(sweep, exp1_root)
+    per_run = _check_table(sweep, exp1_root)
     assert len(per_run) == 4 * 9
     for run in sweep.evaluations:
-        saved = json.loads(layout.robustness_path(sweep.folder(ray_root), run).read_text())
+        saved = json.loads(layout.robustness_path(sweep.folder(exp1_root), run).read_text())
         assert [row["flex"] for row in saved["best"]] == list(ALL_LEVELS) == [r["flex"] for r in saved["final"]]
         assert all(row["episodes"] == sweep.scale.robustness_episodes for row in saved["best"])
         mine = {row["eval_level"]: row for row in per_run if (row["level"], row["seed"]) == (run.cfg.flex,
@@ -404,11 +464,11 @@ def test_exp2_evaluates_each_exp1_policy_best_and_final_at_all_nine_levels(ray_r
         assert [mine[lv]["best_policy_return"] for lv in ALL_LEVELS] == [row["return"] for row in saved["best"]]
         assert [mine[lv]["final_policy_return"] for lv in ALL_LEVELS] == [row["return"] for row in saved["final"]]
     # the exp1 runs it evaluated live in exp1's folder, trained once
-    _check_runs_once(sweep, ray_root)
+    _check_runs_once(sweep, exp1_root)
     from analysis.experiments import report
 
-    assert "| flex_reacher/reach | 8 | angles | tip | 3 |" in report.write_report(sweep, ray_root).read_text()
-    assert plt_image(sweep.folder(ray_root) / report.ROBUSTNESS_PNG).ndim == 3
+    assert "| flex_reacher/reach | 8 | angles | tip | 3 |" in report.write_report(sweep, exp1_root).read_text()
+    assert plt_image(sweep.folder(exp1_root) / report.ROBUSTNESS_PNG).ndim == 3
 
 
 def test_the_robustness_matrix_puts_each_mean_at_its_trained_and_evaluated_level(tmp_path):
@@ -431,40 +491,41 @@ def plt_image(path: Path):
     return matplotlib.image.imread(path)
 
 
-def test_the_report_has_a_row_per_aggregate_row_and_its_figure(ray_root):
+def test_the_report_has_a_row_per_aggregate_row_and_its_figure(exp1_root):
     from analysis.experiments import report
 
     sweep = build_sweep("exp1", "ci")
-    path = report.write_report(sweep, ray_root)
+    path = report.write_report(sweep, exp1_root)
     text = path.read_text()
-    aggregate = tables.read_csv(sweep.folder(ray_root) / "exp1_aggregate.csv")
+    aggregate = tables.read_csv(sweep.folder(exp1_root) / "exp1_aggregate.csv")
     table_rows = [line for line in text.splitlines() if line.startswith("| flex_reacher/reach |")
                   and " | angles | tip | " in line]  # the aggregate table's (the claims' tables follow it)
     assert len(table_rows) == len(aggregate) == 2
     for line, row in zip(table_rows, aggregate, strict=True):
         assert f"{row['best_eval_return_mean']:.1f} +- {row['best_eval_return_ci95']:.1f}" in line
     assert "- train: 4 of 4 done, 0 failed" in text
-    assert plt_image(sweep.folder(ray_root) / report.PERFORMANCE_PNG).ndim == 3
+    assert plt_image(sweep.folder(exp1_root) / report.PERFORMANCE_PNG).ndim == 3
 
 
 # ---- exp4 (training across flexibility) end to end, reusing exp1's runs and exp2's evaluations -------------
 
-def test_exp4_at_scale_ci_on_local_ray_writes_its_rows_beside_exp2s(ray_root):
+def test_exp4_at_scale_ci_writes_its_rows_beside_exp2s(exp1_root):
     from analysis.experiments import randomised
-    from analysis.experiments.runner import run_sweep
+    from analysis.experiments.runner import InProcessExecutor, run_sweep
 
     sweep = build_sweep("exp4", "ci")
-    result = run_sweep(sweep, ray_root, num_cpus=2)  # exp1's runs and exp2's evaluations: reused where done
+    # exp1's runs and exp2's evaluations: reused where done
+    result = run_sweep(sweep, exp1_root, executor=InProcessExecutor())
     # its 9 reference cells, exp2's 9 and exp1's 2, 6 runs (exp1's 4, its 2), 6 evaluations (exp2's 4, its 2)
     assert result["failed"] == 0 and result["done"] == result["total"] == 9 + 11 + 6 + 6
     exp2 = build_sweep("exp2", "ci")
     for run in exp2.evaluations:  # exp2's evaluations were written in exp2's folder
-        assert (exp2.folder(ray_root) / "robustness" / f"{run.name}.json").exists()
-    assert sorted(p.name for p in (sweep.folder(ray_root) / "robustness").iterdir()) == sorted(
+        assert (exp2.folder(exp1_root) / "robustness" / f"{run.name}.json").exists()
+    assert sorted(p.name for p in (sweep.folder(exp1_root) / "robustness").iterdir()) == sorted(
         f"{r.name}.json" for r in sweep.evaluations)
-    per_run, aggregate = tables.write_tables(sweep, ray_root)
+    per_run, aggregate = tables.write_tables(sweep, exp1_root)
     table = tables.read_csv(per_run)
-    fixed = tables.rows(exp2, ray_root)
+    fixed = tables.rows(exp2, exp1_root)
     assert len(table) == 2 * 9
     for row in table:
         assert row["experiment"] == "exp4" and row["flex_range"] == "1to8" and row["level"] is None
@@ -475,13 +536,13 @@ def test_exp4_at_scale_ci_on_local_ray_writes_its_rows_beside_exp2s(ray_root):
         assert math.isfinite(row["best_policy_return"]) and math.isfinite(row["final_policy_return"])
     assert {r["eval_level"] for r in table if r["on_level_best_policy_return"] is not None} == {0, 8}
     assert len(tables.read_csv(aggregate)) == 9
-    png, lines = randomised.write_outputs(table, sweep.folder(ray_root))
+    png, lines = randomised.write_outputs(table, sweep.folder(exp1_root))
     assert png.stat().st_size > 0 and lines[:2] == [randomised.SIGN_NOTE, ""] and len(lines) == 4
     assert "n = 2 seeds" in lines[2] and "best policy" in lines[2] and "final policy" in lines[3]
     # again: nothing is run and nothing retrained
-    before = {p: p.stat().st_mtime_ns for p in Path(ray_root).rglob("*.json")}
-    assert run_sweep(sweep, ray_root, num_cpus=2)["done"] == 32
-    assert {p: p.stat().st_mtime_ns for p in Path(ray_root).rglob("*.json")} == before
+    before = {p: p.stat().st_mtime_ns for p in Path(exp1_root).rglob("*.json")}
+    assert run_sweep(sweep, exp1_root, executor=InProcessExecutor())["done"] == 32
+    assert {p: p.stat().st_mtime_ns for p in Path(exp1_root).rglob("*.json")} == before
 
 
 # ---- exp3's information jobs (the paper's Fig. 4) ----------------------------------------------------------------
@@ -534,12 +595,8 @@ def test_a_sweep_runs_one_kind_of_job_alone_only_where_it_needs_no_other(tmp_pat
         runner.run_sweep(sweep, tmp_path, kinds=("robustness",))
     assert not any(tmp_path.iterdir())
     submitted = []
-    monkeypatch.setattr(runner, "connect", lambda *a, **k: True)
-    monkeypatch.setattr(runner, "_import_ray", lambda: type("Ray", (), {
-        "cluster_resources": staticmethod(lambda: {"CPU": 2}), "shutdown": staticmethod(lambda: None),
-        "nodes": staticmethod(lambda: [{"Alive": True, "Resources": {"CPU": 2}}])}))
-    monkeypatch.setattr(runner, "_run", lambda ray, sweep, todo, *a, **k: submitted.extend(todo))
-    runner.run_sweep(sweep, tmp_path, kinds=("information",))
+    monkeypatch.setattr(runner, "_run", lambda executor, sweep, todo, *a, **k: submitted.extend(todo))
+    runner.run_sweep(sweep, tmp_path, kinds=("information",), executor=runner.InProcessExecutor())
     assert [job.key for job in submitted] == ["information-flex_reacher-flex0", "information-flex_reacher-flex8"]
     args = cli.build_parser().parse_args(["run", "exp3", "--scale", "laptop", "--only", "information"])
     assert args.only == ["information"]
@@ -556,14 +613,12 @@ def test_the_information_section_says_what_is_missing_before_any_result(tmp_path
     assert "has none" in information.report_section(build_sweep("exp1", "ci"), tmp_path)[-1]
 
 
-@pytest.mark.usefixtures("local_ray")  # on the session's Ray (tests/conftest.py)
 def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_section(monkeypatch, tmp_path):
     from matplotlib.container import BarContainer
 
     from analysis.experiments import information
-    from analysis.experiments.runner import run_sweep
+    from analysis.experiments.runner import InProcessExecutor, run_sweep
 
-    pytest.importorskip("ray")
     # exp3 at ci narrowed to level 0, one seed, the three sensor sets with the default task inputs
     monkeypatch.setitem(SCALES, "ci", dataclasses.replace(SCALES["ci"], levels={REACH: (0,)}, seeds=(0,)))
     monkeypatch.setitem(definitions.EXPERIMENTS, "exp3", dataclasses.replace(
@@ -572,7 +627,7 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
     assert sweep.information == (("flex_reacher", "stay", 0),)
     key, root = "information-flex_reacher-flex0", tmp_path / "r"
     with registry.registered(_failing("information", {key})):
-        result = run_sweep(sweep, root, num_cpus=2, retries=0)
+        result = run_sweep(sweep, root, retries=0, executor=InProcessExecutor())
     assert result["failures"] == {key: f"InjectedFailure: injected failure of {key}"}
     assert result["done"] == result["total"] - 1 == 3 + 1 + 1  # 3 runs, their reference cell and exp1's
     state = layout.status(sweep, root)
@@ -581,7 +636,7 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
     assert f"- missing: {key} (failed: InjectedFailure: injected failure of {key})" in \
         information.report_section(sweep, root)
     # again without the fault: the information job runs, its failure report goes
-    assert run_sweep(sweep, root, num_cpus=2)["failed"] == 0
+    assert run_sweep(sweep, root, executor=InProcessExecutor())["failed"] == 0
     assert layout.status(sweep, root)["counts"]["information"]["done"] == 1
     saved = sweep.folder(root) / "information" / "flex_reacher-flex0.json"
     data = json.loads(saved.read_text())
@@ -603,7 +658,8 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
                for c, r in zip(from_csv, rows, strict=True))
     # a third time: nothing to do, the result untouched
     mtime, stream = saved.stat().st_mtime_ns, io.StringIO()
-    assert run_sweep(sweep, root, stream=stream)["done"] == 6 and "nothing to do" in stream.getvalue()
+    assert run_sweep(sweep, root, stream=stream, executor=InProcessExecutor())["done"] == 6
+    assert "nothing to do" in stream.getvalue()
     assert saved.stat().st_mtime_ns == mtime
     # the section: a table row per sensor set and target, the rankings, claim (iii), the figure
     text = "\n".join(information.report_section(sweep, root))

@@ -5,6 +5,7 @@ aside and redone), resources checked before any job is submitted, the lock wait 
 from __future__ import annotations
 
 import contextlib
+import inspect
 import json
 import os
 import shutil
@@ -17,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from analysis.experiments import cli, layout, results, tables
+from analysis.experiments.runner import InProcessExecutor
 from analysis.experiments.sweep import build_sweep
 from tests.helpers.experiments import ROOT
 from tests.helpers.experiments import env as _env
@@ -183,35 +185,36 @@ def test_a_failed_job_line_gives_its_real_duration_or_says_its_worker_died():
 
 # ---- on an embedded local Ray ---------------------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def finished(tmp_path_factory):
-    """A finished exp1 ci sweep (the command line's), with its job records, and its driver's pid; tests copy
-    it."""
+@pytest.mark.usefixtures("no_local_ray")  # the command starts an embedded Ray of its own, in this process
+def test_a_sweep_that_started_its_own_ray_leaves_no_ray_session_behind(tmp_path, monkeypatch):
+    """Each job's record (the node and process that ran it) and, after a clean sweep, no session folder: the
+    sweep's own jobs that need no training (the node records of a whole sweep: tests/test_experiments.py)."""
     pytest.importorskip("ray")
-    root = tmp_path_factory.mktemp("finished")
-    driver = subprocess.Popen([sys.executable, "-m", "analysis.experiments.cli", "run", "exp1", "--scale", "ci",
-                               "--root", str(root), "--num-cpus", "2"], cwd=ROOT, env=_env(), text=True,
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    _, err = driver.communicate(timeout=400)
-    assert driver.returncode == 0, err
-    return root, driver.pid
+    import ray
 
+    from analysis.experiments import sessions
 
-def test_a_sweep_records_each_jobs_node_and_leaves_no_ray_session_behind(finished):
-    root, pid = finished
+    folders = []  # the session folder the sweep's Ray wrote, as the runner found it
+    real = sessions.session_dir
+    monkeypatch.setattr(sessions, "session_dir", lambda ray: folders.append(real(ray)) or folders[-1])
+    root = tmp_path / "r"
+    proc = _main("run", "exp1", "--scale", "ci", "--root", str(root), "--num-cpus", "2", "--only", "reference")
+    assert proc.returncode == 0, proc.stderr
     sweep = build_sweep("exp1", "ci")
     records = layout.read_records(sweep.folder(root))
-    assert sorted(r["key"] for r in records) == sorted(j.key for j in layout.jobs(sweep, root))
-    assert all(r["ok"] and r["seconds"] > 0 and r["node_id"] and r["pid"] for r in records)
+    assert sorted(r["key"] for r in records) == sorted(j.key for j in layout.jobs(sweep, root)
+                                                       if j.kind == "reference")
+    assert all(r["ok"] and r["seconds"] > 0 and r["node_id"] and r["pid"] != os.getpid() for r in records)
     assert len({r["node_id"] for r in records}) == 1  # one embedded node
     # Ray names the embedded session's folder after the driver's pid: removed after a clean sweep
-    assert not [p for p in Path("/tmp/ray").glob(f"session_*_{pid}") if p.is_dir()]
+    (folder,) = folders
+    assert folder.name.startswith("session_") and folder.name.endswith(f"_{os.getpid()}")
+    assert not folder.exists() and not ray.is_initialized()
 
 
-@pytest.mark.usefixtures("local_ray")  # the command in this process, on the session's Ray (tests/conftest.py)
-def test_a_damaged_result_is_set_aside_and_its_job_redone_by_run(finished, tmp_path):
+def test_a_damaged_result_is_set_aside_and_its_job_redone_by_run(exp1_ci, tmp_path):
     root = tmp_path / "r"
-    shutil.copytree(finished[0], root)
+    shutil.copytree(exp1_ci[0], root, symlinks=True)
     sweep = build_sweep("exp1", "ci")
     jobs = layout.jobs(sweep, root)
     train = [j for j in jobs if j.kind == "train"]
@@ -222,7 +225,7 @@ def test_a_damaged_result_is_set_aside_and_its_job_redone_by_run(finished, tmp_p
     for path, data in originals.items():
         path.write_bytes(data)
     untouched = {p: p.read_bytes() for p in (train[2].result, train[3].result)}
-    proc = _main("run", "exp1", "--scale", "ci", "--root", str(root), "--num-cpus", "2")
+    proc = _main("run", "exp1", "--scale", "ci", "--root", str(root), executor=InProcessExecutor())
     assert proc.returncode == 0, proc.stderr
     for path, data in originals.items():
         (aside,) = path.parent.glob(f"{path.name}.damaged-*")
@@ -262,30 +265,52 @@ def test_cpus_per_run_beyond_the_embedded_rays_cpus_is_refused_naming_both_numbe
     assert not root.exists() and not ray.is_initialized()
 
 
+LOCK_WAIT_S = 3.0  # the test's lock wait: the documented minute is the default (below)
+
+
 @pytest.mark.usefixtures("local_ray")  # the command in this process, the job in a Ray worker (another process)
-def test_a_run_locked_by_another_process_waits_the_documented_minute_once_and_says_so(tmp_path):
+def test_a_run_locked_by_another_process_waits_the_lock_wait_once_and_says_so(tmp_path):
     pytest.importorskip("ray")
     from agents.run_dir import RunLock
-    from analysis.experiments import work
 
     sweep = build_sweep("exp1", "ci")
     run_dir = sweep.run_dir(tmp_path, sweep.runs[0])
     run_dir.mkdir(parents=True)
     lock = RunLock(run_dir)  # another trainer, alive for the whole sweep
     try:
-        proc = _main("run", "exp1", "--scale", "ci", "--root", str(tmp_path), "--num-cpus", "2", "--retries", "2")
+        proc = _main("run", "exp1", "--scale", "ci", "--root", str(tmp_path), "--num-cpus", "2", "--retries", "2",
+                     "--lock-wait", f"{LOCK_WAIT_S:g}")
     finally:
         lock.release()
     assert proc.returncode == 1
     key = f"train-{sweep.runs[0].name}"
     (line,) = [line for line in proc.stderr.splitlines() if f"({key} FAILED" in line]
     failure = results.read(sweep.folder(tmp_path) / "failures" / f"{key}.json", "failure")
-    assert failure["attempts"] == 1  # not retried: each retry would wait the minute again
-    assert "in use by another trainer" in failure["error"] and "waited 60 s" in failure["error"]
+    assert failure["attempts"] == 1  # not retried: each retry would wait the whole time again
+    assert "in use by another trainer" in failure["error"]
+    assert f"waited {LOCK_WAIT_S:.0f} s" in failure["error"] and f"lock wait, {LOCK_WAIT_S:g} s)" in failure["error"]
     (record,) = [r for r in layout.read_records(sweep.folder(tmp_path)) if r["key"] == key]
-    assert work.LOCK_WAIT_S <= record["seconds"] < 2 * work.LOCK_WAIT_S
-    assert line.endswith(f"({key} FAILED after 1m0{int(record['seconds']) - 60}s)")
+    assert record["pid"] != os.getpid()  # the job ran in a Ray worker, the lock is this process's
+    assert LOCK_WAIT_S <= record["seconds"] < 2 * LOCK_WAIT_S
+    assert line.endswith(f"({key} FAILED after {round(record['seconds'])}s)")
     assert "5/6 done, 1 failed" in proc.stderr  # the others went on
+
+
+def test_the_lock_wait_is_the_documented_minute_unless_given(tmp_path, capsys):
+    from analysis.experiments import runner, work
+
+    assert work.LOCK_WAIT_S == 60.0  # docs/experiments.md: "waited for up to one minute"
+    assert cli.build_parser().parse_args(["run", "exp1"]).lock_wait == work.LOCK_WAIT_S
+    assert inspect.signature(runner.run_sweep).parameters["lock_wait_s"].default == work.LOCK_WAIT_S
+    assert inspect.signature(runner.run_job).parameters["lock_wait_s"].default == work.LOCK_WAIT_S
+    for bad in ("-1", "nan", "inf", "soon"):
+        assert cli.main(["run", "exp1", "--scale", "ci", "--root", str(tmp_path / "r"), "--lock-wait", bad]) == 2
+        err = capsys.readouterr().err
+        assert f"argument --lock-wait: expected a number of seconds >= 0, got '{bad}'" in err
+        assert err.count("\n") == 1 and not (tmp_path / "r").exists()
+    with pytest.raises(ValueError, match="the lock wait must be >= 0 seconds, got -1"):
+        with work.lock_wait(-1):
+            pass
 
 
 def _start_sweep(root: Path, **pipes) -> subprocess.Popen:

@@ -3,6 +3,7 @@ of a finished sweep's run directories and tables."""
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -11,7 +12,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from analysis.experiments import cli, tables
+import pytest
+
+from analysis.experiments import cli, runner, tables
 from tests.helpers.cli import in_process
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -27,10 +30,15 @@ def experiment_cli(*args: str, timeout: float = 400, environment: dict | None = 
                           capture_output=True, text=True, timeout=timeout, env=environment or env())
 
 
-def experiment_main(*args: str) -> subprocess.CompletedProcess:
-    """`flexsuite-experiment` in this process (its sweeps on the Ray this process is connected to, if any):
-    the exit status, stdout and stderr, as `experiment_cli` gives them."""
-    return in_process(cli.main, args, "flexsuite-experiment")
+def experiment_main(*args: str, executor: runner.Executor | None = None) -> subprocess.CompletedProcess:
+    """`flexsuite-experiment` in this process: the exit status, stdout and stderr, as `experiment_cli` gives
+    them. Its sweeps run on `executor` (`runner.InProcessExecutor()`: in this process, no Ray), or (None) on the
+    Ray this process is connected to, else an embedded one of its own."""
+    if executor is None:
+        return in_process(cli.main, args, "flexsuite-experiment")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(runner, "run_sweep", functools.partial(runner.run_sweep, executor=executor))
+        return in_process(cli.main, args, "flexsuite-experiment")
 
 
 def gcs_server_running() -> bool:
