@@ -10,6 +10,13 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 from tests.helpers.ray_session import SessionRay
 
 
+def pytest_collection_modifyitems(items):
+    """The tests that need this process free of Ray (`no_local_ray`) run first, in their order, before the
+    session's Ray is started: else each would shut it down and the next test would start it again (its
+    processes, and its workers' imports of JAX and dm_control, each time)."""
+    items.sort(key=lambda item: "no_local_ray" not in getattr(item, "fixturenames", ()))
+
+
 @pytest.fixture(scope="session")
 def reference(tmp_path_factory):
     """A finished `flexsuite-train` run of `tests.helpers.train_cli.TINY`; tests only read it (or copy it)."""
