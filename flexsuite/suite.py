@@ -144,6 +144,14 @@ def register(domain_name: str, domain, *, references: Mapping[str, object] | Non
     _refresh()
 
 
+def added_domains() -> dict[str, tuple[object, dict[str, dict[str, object]]]]:
+    """name -> (domain, {"references": ..., "budgets": ...}) of each domain `register` added (the built-in ones
+    left out): what `register(name, domain, **extras)` needs to add it again in another process (a sweep's Ray
+    workers import flexsuite afresh: `analysis.experiments.runner` sends them these)."""
+    return {name: (_DOMAINS[name], {k: dict(v) for k, v in _EXTRAS[name].items()}) for name in _DOMAINS
+            if name not in BUILTIN_DOMAINS}
+
+
 def registered_references() -> dict[tuple[str, str], object]:
     """(domain, task) -> the reference policies `register` was given (registered domains only; the built-in
     tasks' are `flexsuite.measure.baselines.BASELINES`)."""

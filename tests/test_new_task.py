@@ -293,6 +293,31 @@ def test_references_leave_with_the_domain():
         baselines.reference_scores(DOMAIN, "spin", 4, episodes=1)
 
 
+@pytest.mark.usefixtures("local_ray")  # the session's Ray (tests/conftest.py): workers that import flexsuite afresh
+def test_a_sweeps_ray_workers_run_the_jobs_of_a_task_registered_in_the_sweeps_process(spinner, tmp_path):
+    """The domain registered here goes with the jobs that need it to the Ray workers, which register it for the
+    job: exp1 at ``ci``'s reference cells (the new task's and the arm's), scored in the workers."""
+    import io
+    import os
+
+    from analysis.experiments import layout, results
+    from analysis.experiments.runner import added_domains, run_sweep
+    from analysis.experiments.sweep import build_sweep
+
+    sweep = build_sweep("exp1", "ci")
+    assert list(added_domains(sweep)) == [DOMAIN]
+    result = run_sweep(sweep, tmp_path, kinds=("reference",), stream=io.StringIO())
+    assert result["failures"] == {} and result["done"] == 4
+    spin = [job for job in layout.jobs(sweep, tmp_path) if job.kind == "reference" and job.cell[0] == DOMAIN]
+    assert [job.cell[2] for job in spin] == [0, 8]
+    for job in spin:
+        scores = results.read(job.result, "reference")["scores"]
+        assert list(scores) == ["zero", "random", "push"] and scores["push"]["success"] == 1.0
+    records = layout.read_records(sweep.folder(tmp_path))
+    assert len(records) == 4 and all(r["ok"] and r["pid"] != os.getpid() for r in records)
+    assert DOMAIN in suite.TASKS_BY_DOMAIN  # still registered here; the workers' registrations left with the jobs
+
+
 @pytest.mark.slow
 def test_a_ci_scale_sweep_of_the_new_task(spinner, tmp_path):
     """The experiments take the task at the scale its budgets name: exp2 at ``ci`` trains it at levels 0 and 8

@@ -13,6 +13,9 @@ information analysis).
 * **Workers.** Each task declares ``num_cpus=cpus_per_run`` (default 1); the workers' environment
   (`worker_env`) keeps XLA, OpenMP, MKL and OpenBLAS to that many threads each, so tasks on the cores Ray
   hands out do not oversubscribe them (``benchmarks/sweep_throughput.py`` compares one CPU per run with two).
+* **Registered domains.** A domain added with `flexsuite.suite.register` in the sweep's process goes with each
+  job that needs it and is registered in the worker for the job (`added_domains`): a Ray worker imports
+  flexsuite afresh and would know only the built-in ones.
 * **Kinds.** Every job is one Ray task, `run_job`, which runs it through its kind
   (a registered `JobKind`'s `run`, `analysis.experiments.registry`); a kind that needs its training run gets that
   run's task as an argument, so Ray starts it after. The runner names no kind.
@@ -34,6 +37,7 @@ information analysis).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import signal
@@ -51,6 +55,7 @@ from analysis.experiments.layout import Job
 from analysis.experiments.progress import Progress
 from analysis.experiments.registry import JobKind, get_kind, independent_kinds
 from analysis.experiments.sweep import Sweep
+from flexsuite import suite
 
 
 def worker_env(threads: int = 1) -> dict[str, str]:
@@ -163,16 +168,42 @@ def where_am_i() -> dict:
             "pid": os.getpid()}
 
 
+def added_domains(sweep: Sweep) -> dict[str, tuple]:
+    """The domains the sweep's jobs use that `flexsuite.suite.register` added in this process (not built in):
+    name -> (domain, its references and budgets), as `flexsuite.suite.added_domains` gives them. A Ray worker
+    imports flexsuite afresh and knows only the built-in ones, so each job takes these along (`run_job`); the
+    domain object travels by reference where it is a module (its name imported in the worker, which must find
+    it: a module of an installed package, or of the folder the sweep was started in)."""
+    cells = (*sweep.references, *(cell for _, cell in sweep.inherited_references), *sweep.information)
+    used = {run.cfg.domain for run in sweep.runs} | {cell[0] for cell in cells}
+    return {name: added for name, added in suite.added_domains().items() if name in used}
+
+
+@contextlib.contextmanager
+def _registered(domains: dict[str, tuple]) -> Iterator[None]:
+    """Each of `domains` (`added_domains`) that this process lacks registered for the block, then removed."""
+    missing = [name for name in domains if name not in suite.TASKS_BY_DOMAIN]
+    for name in missing:
+        domain, extras = domains[name]
+        suite.register(name, domain, **extras)
+    try:
+        yield
+    finally:
+        for name in missing:
+            suite.unregister(name)
+
+
 def run_job(kind: JobKind, job: Job, sweep: Sweep, after: object = None,
-            lock_wait_s: float = work.LOCK_WAIT_S) -> dict:
+            lock_wait_s: float = work.LOCK_WAIT_S, domains: dict[str, tuple] | None = None) -> dict:
     """Run one job through its kind: {"ok", "seconds", "error" (when not ok), where_am_i()}. A run directory
     still locked after the lock wait (`lock_wait_s` seconds, `work.RunLocked`) is returned as failed, not
     raised: Ray would retry it, and each retry would wait the whole time again. Any other exception is raised
     as a JobError (retried). `after`: the result of the job this one waits for (its training run's; Ray
-    resolves it first)."""
+    resolves it first). `domains`: the sweep's `added_domains`, registered for the job where this process
+    lacks them (a Ray worker)."""
     start = time.monotonic()
     try:
-        with work.lock_wait(lock_wait_s):
+        with work.lock_wait(lock_wait_s), _registered(domains or {}):
             kind.run(job, sweep)
     except work.RunLocked as e:
         return {"ok": False, "error": error_text(e), "seconds": time.monotonic() - start, "attempts": 1,
@@ -262,14 +293,14 @@ class RayExecutor:
     def submit(self, sweep: Sweep, todo: list[Job], retries: int, lock_wait_s: float) -> None:
         ray = self._ray
         task = ray.remote(num_cpus=self.cpus_per_run, max_retries=retries, retry_exceptions=True)(run_job)
-        shared = ray.put(sweep)  # once, not with every job
+        shared, domains = ray.put(sweep), ray.put(added_domains(sweep))  # once, not with every job
         trained = {}
         for job in todo:
             kind = get_kind(job.kind)
             # a job after its training run gets that run's ObjectRef as an argument: Ray waits for it
             after = trained.get(job.run) if kind.after_training else None
             # named per kind, so a worker's process title says what it runs (ray::_train_task)
-            ref = task.options(name=f"_{kind.name}_task").remote(kind, job, shared, after, lock_wait_s)
+            ref = task.options(name=f"_{kind.name}_task").remote(kind, job, shared, after, lock_wait_s, domains)
             if job.run is not None and not kind.after_training:  # a training run
                 trained[job.run] = ref
             self._pending[ref] = job
