@@ -1,13 +1,34 @@
-"""Shared pytest set-up: no display on CI machines, so MuJoCo rendering is disabled before dm_control loads; the
-session's shared runs and its one embedded Ray (the helpers are in `tests/helpers`)."""
+"""Shared pytest set-up: no display on CI machines, so MuJoCo rendering is disabled before dm_control loads; one
+JAX compilation cache for the session's processes; the session's shared runs and its one embedded Ray (the
+helpers are in `tests/helpers`)."""
 
+import atexit
 import os
+import shutil
+import tempfile
 
 import pytest
 
+from tests.helpers.ray_session import SessionRay  # imports neither JAX nor dm_control
+
 os.environ.setdefault("MUJOCO_GL", "disable")
 
-from tests.helpers.ray_session import SessionRay
+
+def _compilation_cache() -> None:
+    """JAX's persistent compilation cache in a folder of the session's own, removed at its end, set in the
+    environment before JAX is imported: the processes the tests start (a `flexsuite-train` to be SIGKILLed, a
+    sweep to be stopped, the Ray workers) load what this process or an earlier one compiled instead of compiling
+    it again. A compiled program is the same program, so every result is the same bit for bit. A cache set by the
+    caller is kept."""
+    if "JAX_COMPILATION_CACHE_DIR" in os.environ:
+        return
+    folder = tempfile.mkdtemp(prefix="flexsuite-tests-jax-cache-")
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    os.environ.update(JAX_COMPILATION_CACHE_DIR=folder, JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
+                      JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
+
+
+_compilation_cache()
 
 
 def pytest_collection_modifyitems(items):
