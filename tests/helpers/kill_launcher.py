@@ -1,4 +1,5 @@
-"""Test-only: run flexsuite-train with a fault that SIGKILLs the process at a chosen point (`agents.faults`).
+"""Test-only: run flexsuite-train with a fault that SIGKILLs the process at a chosen point (`agents.faults`):
+`KillAt`, which `tests.helpers.train_cli` gives the processes it forks, or from the command line:
 
     python -m tests.helpers.kill_launcher step:610 <flexsuite-train arguments>   # right after env step 610
     python -m tests.helpers.kill_launcher final ...                               # after the final re-evaluation

@@ -1,18 +1,28 @@
 """`flexsuite-train` as the tests run it: the tiny settings `TINY`, in this process (its jitted functions and
-imports shared with the other tests) or, where the process must die at a chosen moment, in a subprocess
-(`tests/helpers/kill_launcher.py`); and readers of what a run wrote."""
+imports shared with the other tests) or, where the process must die at a chosen moment, in a process of its own
+(`tests/helpers/kill_launcher.py`'s faults); and readers of what a run wrote.
+
+A process of its own is forked from one server process that imported `agents.train` once for the session
+(multiprocessing's forkserver; JAX's backend is started in each child, never in the server): a
+fresh interpreter would import JAX, dm_control and the agents again for every run that is killed."""
 
 from __future__ import annotations
 
+import atexit
+import io
 import json
+import multiprocessing
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from agents import checkpoint, train
+from agents.faults import NO_FAULTS
 from agents.trainer import TIMING_FIELDS
 from tests.helpers.cli import in_process
 
@@ -26,17 +36,81 @@ TINY = ["--suite", "flexsuite", "--domain", "flex_reacher", "--task", "stay", "-
 
 def train_cli(run_dir, *extra, kill: str | None = None, wait: bool = True):
     """flexsuite-train TINY plus `extra` into `run_dir`: a `subprocess.CompletedProcess` (exit status, stdout,
-    stderr). Run in this process, except with `kill` (SIGKILL it at that point: `tests/helpers/kill_launcher.py`)
-    or with `wait=False` (a `subprocess.Popen` of it, for the caller to kill), which need a process to die."""
+    stderr). Run in this process, except with `kill` (SIGKILL it at that point: `tests/helpers/kill_launcher.py`;
+    exit status -9) or with `wait=False` (a `Forked` process running it, for the caller to kill), which need a
+    process to die."""
     argv = [*TINY, "--run-dir", str(run_dir), *extra]
     if kill is None and wait:
         return in_process(train.main, argv, "flexsuite-train")
-    env = {**os.environ, "MUJOCO_GL": "disable", "JAX_PLATFORMS": "cpu"}
-    launcher = ["agents.train"] if kill is None else ["tests.helpers.kill_launcher", kill]
-    cmd = [sys.executable, "-m", *launcher, *argv]
+    process = Forked(argv, kill)
     if not wait:
-        return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+        return process
+    code = process.wait()
+    return subprocess.CompletedProcess(["flexsuite-train", *argv], code, process.output(1), process.output(2))
+
+
+_OUTPUTS: list[str] = []  # the session's folder of the forked processes' outputs, removed at its end
+
+
+def _outputs_folder() -> str:
+    if not _OUTPUTS:
+        _OUTPUTS.append(tempfile.mkdtemp(prefix="flexsuite-train-outputs-"))
+        atexit.register(shutil.rmtree, _OUTPUTS[0], ignore_errors=True)
+    return tempfile.mkdtemp(dir=_OUTPUTS[0])
+
+
+def _forkserver():
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["agents.train", "tests.helpers.kill_launcher"])
+    return context
+
+
+def _run_train(argv: list[str], kill: str | None, outputs: tuple[str, str]) -> None:
+    """In the forked process: its stdout and stderr (the file descriptors) into `outputs`, on the CPU as
+    flexsuite-train's subprocesses were (JAX_PLATFORMS=cpu), then `agents.train.main`, SIGKILLed at `kill`."""
+    import jax
+
+    from tests.helpers.kill_launcher import KillAt
+
+    for fd, path in zip((1, 2), outputs, strict=True):
+        target = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        os.dup2(target, fd)
+        os.close(target)
+    jax.config.update("jax_platforms", "cpu")
+    os.chdir(ROOT)
+    sys.exit(train.main(argv, faults=NO_FAULTS if kill is None else KillAt(kill)))
+
+
+class Forked:
+    """`flexsuite-train argv` in a process forked from the session's server (the module docstring), as much of
+    `subprocess.Popen` as the tests use: `pid`, `poll`, `wait`, `send_signal`, `stderr` (read once it ended)."""
+
+    def __init__(self, argv: list[str], kill: str | None = None):
+        folder = _outputs_folder()
+        self._outputs = (os.path.join(folder, "stdout"), os.path.join(folder, "stderr"))
+        self._process = _forkserver().Process(target=_run_train, args=(argv, kill, self._outputs))
+        self._process.start()
+        self.pid = self._process.pid
+
+    def poll(self) -> int | None:
+        return self._process.exitcode
+
+    def wait(self, timeout: float | None = None) -> int:
+        self._process.join(timeout)
+        if self._process.exitcode is None:
+            raise subprocess.TimeoutExpired("flexsuite-train", timeout)
+        return self._process.exitcode
+
+    def send_signal(self, sig: int) -> None:
+        os.kill(self.pid, sig)
+
+    def output(self, fd: int) -> str:
+        """What it wrote to stdout (1) or stderr (2) so far."""
+        return Path(self._outputs[fd - 1]).read_text(errors="replace")
+
+    @property
+    def stderr(self) -> io.BytesIO:
+        return io.BytesIO(self.output(2).encode())
 
 
 def rows(run_dir) -> list[dict]:
