@@ -74,14 +74,6 @@ CLI_NAMING = Naming(name=flag, setting=lambda field, value: f"{flag(field)} {val
                     without=lambda estimator: WITHOUT[estimator])
 
 
-class _Renamed(argparse.Action):
-    """A flag that was renamed: one error line naming the new flag."""
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        parser.error(f"argument {option_string}: flexsuite-mi takes the levels as --flex, in flexsuite-train's "
-                     "syntax: --flex 0-8, --flex 0,4,8")
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The parser of ``flexsuite-mi``: each flag a `MISpec` field (`spec_from_args`) or an output setting."""
     from flexsuite import suite  # the robots are the suite's domains
@@ -93,10 +85,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", nargs="+", default=None, choices=robots, help=f"robots (default: {robots[0]})")
     p.add_argument("--task", default=None,
                    help=f"task (default per robot: {', '.join(map(rollouts.default_task, robots))})")
-    p.add_argument("--flex", type=argtypes.levels, default=None, metavar="LEVELS",
-                   help=f"flexibility levels {VALID_LEVELS[0]}..{VALID_LEVELS[-1]}, as flexsuite-train takes them: "
-                        "0-8, 0,4,8 (default: 0,4,8)")
-    p.add_argument("--levels", nargs="*", action=_Renamed, help=argparse.SUPPRESS)
+    argtypes.add_flex(p, f"flexibility levels {VALID_LEVELS[0]}..{VALID_LEVELS[-1]}, as flexsuite-train takes them: "
+                         "0-8, 0,4,8 (default: 0,4,8)")
     p.add_argument("--sensors", nargs="+", default=None, choices=SENSOR_SETS,
                    help="sensor sets (default: all of SENSOR_SETS)")
     p.add_argument("--samples", type=bounded_int(1), default=d["samples"],

@@ -1,5 +1,6 @@
 """argparse ``type=`` helpers shared by the command-line tools: integers checked against a range, flexibility
-levels, so a bad value is one ``prog: error: argument --x: ...`` line (exit 2) before any work starts."""
+levels, so a bad value is one ``prog: error: argument --x: ...`` line (exit 2) before any work starts; and the
+one flag for levels, ``--flex`` (`add_flex`), whose old name ``--levels`` is refused naming it."""
 
 from __future__ import annotations
 
@@ -47,3 +48,22 @@ def levels(text: str) -> tuple[int, ...]:
 
 
 levels.__name__ = "levels"
+
+
+FLEX_SYNTAX = "--flex 0-8, --flex 0,4,8"
+
+
+class RefusedLevels(argparse.Action):
+    """A hidden ``--levels``: the toolkit names levels ``--flex``, in `levels`' syntax, so ``--levels`` is one
+    error line naming ``--flex`` (exit 2) instead of a silent second vocabulary."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser.error(f"argument {option_string}: {parser.prog} takes the levels as --flex, in flexsuite-train's "
+                     f"syntax: {FLEX_SYNTAX}")
+
+
+def add_flex(parser: argparse.ArgumentParser, help: str, default: tuple[int, ...] | None = None) -> None:
+    """Adds ``--flex LEVELS`` (type `levels`: a tuple of levels 0..8, `default` when absent) and the refused
+    ``--levels`` (`RefusedLevels`) to `parser`."""
+    parser.add_argument("--flex", type=levels, default=default, metavar="LEVELS", help=help)
+    parser.add_argument("--levels", nargs="*", action=RefusedLevels, help=argparse.SUPPRESS)

@@ -89,10 +89,12 @@ def _cli(*args):
 
 @pytest.mark.parametrize(("args", "message"), [
     (["--tasks", "flex_reacher/throw"], "unknown task 'flex_reacher/throw'; valid tasks are"),
-    (["--levels", "9"], "valid levels are the integers 0..8"),
+    (["--flex", "9"], "argument --flex: unknown flex level 9 (in '9'); valid levels are the integers 0..8"),
     (["--episodes", "0"], "must be a positive integer"),
     (["--seed", "-1"], "argument --seed: must be an integer in [0, 4294967295]"),
-    (["--levels", "3-1"], "argument --levels: the level range '3-1' is empty"),
+    (["--flex", "3-1"], "argument --flex: the level range '3-1' is empty"),
+    (["--levels", "0", "8"], "argument --levels: flexsuite-baselines takes the levels as --flex, in "
+                             "flexsuite-train's syntax: --flex 0-8, --flex 0,4,8"),
 ])
 def test_cli_errors_are_one_line_with_exit_code_2(args, message, tmp_path):
     target = tmp_path / "out.md"
@@ -103,7 +105,7 @@ def test_cli_errors_are_one_line_with_exit_code_2(args, message, tmp_path):
 
 
 def test_cli_prints_and_writes_the_table(tmp_path):
-    args = ["--tasks", "flex_reacher/reach", "--levels", "0", "--episodes", "1"]
+    args = ["--tasks", "flex_reacher/reach", "--flex", "0", "--episodes", "1"]
     printed = _cli(*args)
     assert printed.returncode == 0, printed.stderr
     assert "| flex_reacher/reach | 0 | pd |" in printed.stdout and baselines.GENERATED_START in printed.stdout

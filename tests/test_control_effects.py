@@ -13,9 +13,11 @@ import pytest
 from flexsuite import versions
 from flexsuite.measure import control_effects
 from flexsuite.measure.control_effects import Estimate, difference, equal_share_periods, ratio
+from tests.helpers.cli import in_process
 
 ARM_EPISODES = 20
 THROW_EPISODES = 10
+PROG = "python -m flexsuite.measure.control_effects"
 
 
 @pytest.fixture(scope="module")
@@ -107,6 +109,19 @@ def test_success_is_80_percent_of_the_levels_best_scripted_throw(throws, level):
     design = versions.design().thrower
     distance = throws[level]["aimed_throw"]["puck_displacement"].mean
     assert design.success_displacements[level] == pytest.approx(0.8 * distance, rel=0.15)
+
+
+def test_the_command_takes_levels_as_flex_and_refuses_levels(monkeypatch):
+    measured = []
+    monkeypatch.setattr(control_effects, "thrower_effects", lambda levels, *args: measured.append(levels) or [])
+    monkeypatch.setattr(control_effects, "thrower_markdown", lambda rows: "")
+    assert in_process(control_effects.main, ["--tasks", "throw", "--flex", "0,2-3"], PROG).returncode == 0
+    assert measured == [(0, 2, 3)]
+    refused = in_process(control_effects.main, ["--tasks", "throw", "--levels", "0", "8"], PROG)
+    assert refused.returncode == 2 and measured == [(0, 2, 3)]  # refused before any work
+    assert refused.stderr.strip().splitlines()[-1] == (
+        f"{PROG}: error: argument --levels: {PROG} takes the levels as --flex, in flexsuite-train's syntax: "
+        "--flex 0-8, --flex 0,4,8")
 
 
 def test_ratios_propagate_standard_errors():

@@ -6,7 +6,7 @@ tip-to-goal distance, the throw's puck displacement, the ant's forward progress)
     reference_scores("flex_reacher", "stay", level=4, episodes=20, seed=0)
     # {"zero": {"return": ..., "success": ...}, "random": {...}, "pd": {...}}
 
-    flexsuite-baselines --tasks flex_reacher/stay --levels 0 8 --episodes 20
+    flexsuite-baselines --tasks flex_reacher/stay --flex 0,8 --episodes 20
     flexsuite-baselines --write docs/baselines.md      # rewrites the generated table of that file
 
 `BASELINES` holds the built-in tasks' references: (domain, task) -> `TaskBaselines` (its policies and
@@ -53,8 +53,8 @@ import mujoco
 import numpy as np
 
 from flexsuite import atomic, rollout
-from flexsuite.argtypes import seed
-from flexsuite.levels import VALID_LEVELS, parse_levels
+from flexsuite.argtypes import add_flex, seed
+from flexsuite.levels import VALID_LEVELS
 from flexsuite.measure import doc_tables
 from flexsuite.tasks import ant_gait
 from flexsuite.versions import TASKS_VERSION, VERSIONS, check_version
@@ -460,14 +460,13 @@ def build_parser() -> argparse.ArgumentParser:
                                      description="Reference scores (zero, random, scripted) per task and level.")
     parser.add_argument("--tasks", nargs="+", type=_task, default=list(registry()), metavar="DOMAIN/TASK",
                         help=f"tasks (default all: {', '.join(f'{d}/{t}' for d, t in registry())})")
-    parser.add_argument("--levels", nargs="+", default=None, metavar="LEVEL",
-                        help="levels 0..8, as a list (0 4 8) or ranges (0-8); default all")
+    add_flex(parser, "flexibility levels 0..8, as flexsuite-train takes them (0-8, 0,4,8); default all")
     parser.add_argument("--episodes", type=_positive, default=20, help="episodes per task, level and policy")
     parser.add_argument("--seed", type=seed(), default=0, help="seeds the environments and the random policy")
     parser.add_argument("--version", type=int, choices=VERSIONS, default=TASKS_VERSION,
                         help=f"the tasks version (default {TASKS_VERSION})")
     parser.add_argument("--tune", action="store_true",
-                        help="print the tuned tables (PD gains, aimed throws, single switches) of --levels for "
+                        help="print the tuned tables (PD gains, aimed throws, single switches) of --flex for "
                              "--version instead of scores")
     parser.add_argument("--write", metavar="FILE",
                         help="rewrite the generated block of this Markdown file (created if missing)")
@@ -477,10 +476,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        args.levels = VALID_LEVELS if args.levels is None else parse_levels(args.levels)
-    except ValueError as e:
-        parser.error(f"argument --levels: {e}")
+    levels = VALID_LEVELS if args.flex is None else args.flex
     if args.write:
         try:
             with open(args.write, encoding="utf-8") as f:
@@ -490,12 +486,12 @@ def main(argv: list[str] | None = None) -> int:
         except OSError as e:
             parser.error(f"cannot read {args.write}: {e.strerror}")
     if args.tune:
-        for level in args.levels:
+        for level in levels:
             print(f"level {level}: pd {tune_pd_gains(level, version=args.version)}"
                   + (f", aimed_throw {best_aimed_throw(level, version=args.version)}, single_switch "
                      f"{best_single_switch(level, version=args.version)}" if args.version >= 2 else ""), flush=True)
         return 0
-    block = generated_block(args.tasks, args.levels, args.episodes, args.seed, args.version)
+    block = generated_block(args.tasks, levels, args.episodes, args.seed, args.version)
     if not args.write:
         print(block)
         return 0

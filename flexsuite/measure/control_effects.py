@@ -2,7 +2,7 @@
 thrower were designed to meet (docs/tasks.md, "Version 2: flexibility that matters to control").
 
     python -m flexsuite.measure.control_effects --version 2 --episodes 100            # the criteria per level
-    python -m flexsuite.measure.control_effects --episodes 40 --gear 0.03 --damping-ratio 0.01 --levels 0 8
+    python -m flexsuite.measure.control_effects --episodes 40 --motor-gear 0.03 --damping-ratio 0.01 --flex 0,8
                                                      # a candidate: version 2 with other parameters
 
 The arm (`arm_effects`), per level, with `flexsuite.measure.baselines`' references playing the same seeded episodes:
@@ -33,7 +33,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from flexsuite import rollout, versions
-from flexsuite.levels import VALID_LEVELS, parse_levels
+from flexsuite.argtypes import add_flex
+from flexsuite.levels import VALID_LEVELS
 from flexsuite.measure import baselines
 
 
@@ -203,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--version", type=int, choices=versions.VERSIONS, default=versions.TASKS_VERSION)
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--levels", nargs="+", default=None, metavar="LEVEL", help="0..8, lists or ranges")
+    add_flex(parser, "flexibility levels 0..8, as flexsuite-train takes them (0-8, 0,4,8); default all")
     parser.add_argument("--tasks", nargs="+", default=["stay", "reach", "throw"], choices=["stay", "reach", "throw"])
     for name, unit in (("motor_gear", "N m"), ("base_armature", "kg m^2"), ("damping_ratio", "1"),
                        ("stop", "rad"), ("stop_timeconst", "s")):
@@ -211,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
                             help=f"a candidate's {name} ({unit}), else the version's")
     parser.add_argument("--periods", type=float, nargs=8, default=None, help="a candidate's periods (s), levels 1..8")
     args = parser.parse_args(argv)
-    levels = VALID_LEVELS if args.levels is None else parse_levels(args.levels)
+    levels = VALID_LEVELS if args.flex is None else args.flex
     changes = {name: getattr(args, name) for name in ("motor_gear", "base_armature", "damping_ratio", "stop",
                                                       "stop_timeconst") if getattr(args, name) is not None}
     if args.periods is not None:
