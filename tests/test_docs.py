@@ -45,7 +45,7 @@ def test_baselines_doc_has_the_recomputed_rows_of_one_level():
 
 @pytest.mark.slow
 def test_tasks_doc_has_the_recomputed_control_effects_of_level_8():
-    """docs/tasks.md's control effects (`python -m flexsuite.measure.report --effects --write`, an hour) hold level 8's
+    """docs/tasks.md's control effects (`python -m flexsuite.measure.report --effects --write`, minutes) hold level 8's
     `stay` row as `flexsuite.measure.control_effects` recomputes it on the documented 100 episodes (minutes)."""
     from flexsuite.measure import control_effects
 

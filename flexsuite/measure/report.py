@@ -3,7 +3,8 @@
     python -m flexsuite.measure.report                          # prints the generated tables as Markdown
     python -m flexsuite.measure.report --write docs/tasks.md    # rewrites the generated block of the docs
     python -m flexsuite.measure.report --effects --write docs/tasks.md   # the control effects' block (100 episodes:
-                                                                 # an hour on one core)
+                                                                 # 2 min 48 s of CPU, 9 min 19 s wall on 2 shared
+                                                                 # cores, 2026-12-24)
 
 The arm's tables are the current tasks version's (`flexsuite.versions.TASKS_VERSION`); the ant is the same in
 every version.
