@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from flexsuite.measure import baselines
+from flexsuite.measure.doc_tables import table_cells
 from tests.helpers.cli import in_process
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -116,6 +117,27 @@ def test_cli_prints_and_writes_the_table(tmp_path):
     text = target.read_text(encoding="utf-8")
     assert text.startswith("# Baselines\n\nintro\n") and text.count(baselines.GENERATED_START) == 1
     assert printed.stdout.strip() in text
+
+
+def test_writing_some_tasks_keeps_the_other_rows_of_the_same_settings(tmp_path):
+    target = tmp_path / "b.md"
+    common = ["--flex", "0", "--episodes", "1", "--write", str(target)]
+    assert _cli("--tasks", "flex_reacher/stay", *common).returncode == 0
+    stay = [line for line in target.read_text(encoding="utf-8").splitlines() if "| flex_reacher/stay |" in line]
+    target.write_text(target.read_text(encoding="utf-8").replace(stay[0], stay[0].replace("| zero |", "| old |")),
+                      encoding="utf-8")
+    assert _cli("--tasks", "flex_reacher/reach", *common).returncode == 0
+    text = target.read_text(encoding="utf-8")
+    names = [cells[:3] for line in text.splitlines() if (cells := table_cells(line)) and "/" in cells[0]]
+    assert names == [("flex_reacher/reach", "0", p) for p in ("zero", "random", "pd", "pd_rigid")] + [
+        ("flex_reacher/stay", "0", p) for p in ("old", "random", "pd", "pd_rigid")]  # kept as recorded, in task order
+    assert "--version 2 --tasks flex_reacher/reach flex_reacher/stay --episodes 1 --seed 0`" in text
+    assert _cli("--tasks", "flex_reacher/stay", *common).returncode == 0  # the task's rows replaced
+    assert "| old |" not in target.read_text(encoding="utf-8")
+    other = _cli("--tasks", "flex_reacher/reach", "--flex", "0", "--episodes", "2", "--write", str(target))
+    assert other.returncode == 0 and "made with other settings" in other.stderr  # never mixed: all replaced
+    text = target.read_text(encoding="utf-8")
+    assert "flex_reacher/stay |" not in text and "; 2 episodes per row, seed 0" in text
 
 
 def test_every_task_has_references_and_each_row_carries_its_result_measure():

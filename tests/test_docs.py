@@ -43,6 +43,21 @@ def test_baselines_doc_has_the_recomputed_rows_of_one_level():
         "docs/baselines.md is stale: run `flexsuite-baselines --write docs/baselines.md`"
 
 
+def test_baselines_doc_has_a_row_for_every_task_level_and_policy():
+    """The generated table covers every built-in task at every level with each of its references (a task
+    left out, as the thrower's rows once were, fails here)."""
+    from flexsuite.levels import VALID_LEVELS
+    from flexsuite.measure import baselines
+    from flexsuite.versions import TASKS_VERSION
+
+    document = (DOCS / "baselines.md").read_text(encoding="utf-8")
+    recorded = doc_tables.block(document, baselines.GENERATED_START, baselines.GENERATED_END)
+    rows = [cells[:3] for line in recorded.splitlines() if (cells := doc_tables.table_cells(line))]
+    expected = [(f"{domain}/{task}", str(level), name) for (domain, task), references in baselines.BASELINES.items()
+                for level in VALID_LEVELS for name in references.for_version(TASKS_VERSION)]
+    assert rows[2:] == expected
+
+
 @pytest.mark.slow
 def test_tasks_doc_has_the_recomputed_control_effects_of_level_8():
     """docs/tasks.md's control effects (`python -m flexsuite.measure.report --effects --write`, minutes) hold level 8's

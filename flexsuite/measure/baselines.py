@@ -8,6 +8,7 @@ tip-to-goal distance, the throw's puck displacement, the ant's forward progress)
 
     flexsuite-baselines --tasks flex_reacher/stay --flex 0,8 --episodes 20
     flexsuite-baselines --write docs/baselines.md      # rewrites the generated table of that file
+    flexsuite-baselines --tasks flex_ant/walk --episodes 100 --write docs/baselines.md   # the ant's rows only
 
 `BASELINES` holds the built-in tasks' references: (domain, task) -> `TaskBaselines` (its policies and
 per-episode metrics); a domain added with ``flexsuite.suite.register(..., references={task: TaskBaselines(...)})``
@@ -419,21 +420,49 @@ TABLE_HEADER = ("| task | level | policy | mean return | standard error | return
                 " | mean result (m) |\n|---|---|---|---|---|---|---|---|")
 
 
-def table_markdown(tasks: Sequence[tuple[str, str]], levels: Sequence[int], episodes: int, seed: int,
-                   version: int = TASKS_VERSION) -> str:
-    rows = [TABLE_HEADER]
-    for (domain, task), level in itertools.product(tasks, levels):
-        rows += table_rows(domain, task, level, episodes, seed, version)
-    return "\n".join(rows)
+def _settings(version: int, episodes: int, seed: int) -> str:
+    return f"Tasks version {version}; {episodes} episodes per row, seed {seed} (every policy plays the same episodes)"
+
+
+def recorded_rows(document: str, version: int, episodes: int, seed: int) -> list[str]:
+    """The table rows of `document`'s generated block if it was made with these settings (`generated_block`'s
+    line), else none: rows of other settings are never mixed into a table."""
+    if GENERATED_START not in document or GENERATED_END not in document:
+        return []
+    lines = doc_tables.block(document, GENERATED_START, GENERATED_END).splitlines()
+    if not any(line.startswith(_settings(version, episodes, seed) + ";") for line in lines):
+        return []
+    header = doc_tables.table_cells(TABLE_HEADER.splitlines()[0])
+    return [line for line in lines if (cells := doc_tables.table_cells(line)) and cells != header
+            and not set("".join(cells)) <= set("-")]
+
+
+def _row_key(row: str) -> tuple[str, int]:
+    cells = doc_tables.table_cells(row)
+    return cells[0], int(cells[1])
+
+
+def merge_rows(kept: Sequence[str], fresh: Sequence[str]) -> list[str]:
+    """The `fresh` table rows with those of `kept` whose task and level `fresh` has not (a task no longer known
+    is dropped), in the order of `registry`'s tasks, then levels; a task and level's rows keep their order."""
+    order = {f"{domain}/{task}": i for i, (domain, task) in enumerate(registry())}
+    replaced = {_row_key(row) for row in fresh}
+    rows = [row for row in kept if _row_key(row) not in replaced and _row_key(row)[0] in order] + list(fresh)
+    return sorted(rows, key=lambda row: (order[_row_key(row)[0]], _row_key(row)[1]))
 
 
 def generated_block(tasks: Sequence[tuple[str, str]], levels: Sequence[int], episodes: int, seed: int,
-                    version: int = TASKS_VERSION) -> str:
-    chosen = "" if list(tasks) == list(BASELINES) else " --tasks " + " ".join(f"{d}/{t}" for d, t in tasks)
-    settings = (f"Tasks version {version}; {episodes} episodes per row, seed {seed} (every policy plays the same"
-                f" episodes); `flexsuite-baselines --version {version}{chosen} --episodes {episodes} --seed {seed}`.")
-    return "\n\n".join([GENERATED_START, settings, table_markdown(tasks, levels, episodes, seed, version),
-                        GENERATED_END])
+                    version: int = TASKS_VERSION, kept: Sequence[str] = ()) -> str:
+    """The generated block: the rows of `tasks` at `levels`, merged with the rows `kept` of other tasks or levels
+    (`merge_rows`; `recorded_rows` of the same settings), under the line of settings that makes them all."""
+    fresh = [row for (domain, task), level in itertools.product(tasks, levels)
+             for row in table_rows(domain, task, level, episodes, seed, version)]
+    rows = merge_rows(kept, fresh)
+    present = list(dict.fromkeys(_row_key(row)[0] for row in rows))
+    chosen = "" if present == [f"{d}/{t}" for d, t in BASELINES] else " --tasks " + " ".join(present)
+    settings = (f"{_settings(version, episodes, seed)}; `flexsuite-baselines --version {version}{chosen}"
+                f" --episodes {episodes} --seed {seed}`.")
+    return "\n\n".join([GENERATED_START, settings, "\n".join([TABLE_HEADER, *rows]), GENERATED_END])
 
 
 def _task(text: str) -> tuple[str, str]:
@@ -469,7 +498,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="print the tuned tables (PD gains, aimed throws, single switches) of --flex for "
                              "--version instead of scores")
     parser.add_argument("--write", metavar="FILE",
-                        help="rewrite the generated block of this Markdown file (created if missing)")
+                        help="rewrite the generated block of this Markdown file (created if missing): the rows of "
+                             "--tasks at --flex; its other rows stay if made with the same --version, --episodes "
+                             "and --seed")
     return parser
 
 
@@ -491,10 +522,14 @@ def main(argv: list[str] | None = None) -> int:
                   + (f", aimed_throw {best_aimed_throw(level, version=args.version)}, single_switch "
                      f"{best_single_switch(level, version=args.version)}" if args.version >= 2 else ""), flush=True)
         return 0
-    block = generated_block(args.tasks, levels, args.episodes, args.seed, args.version)
     if not args.write:
-        print(block)
+        print(generated_block(args.tasks, levels, args.episodes, args.seed, args.version))
         return 0
+    kept = recorded_rows(document, args.version, args.episodes, args.seed)
+    if GENERATED_START in document and not kept:
+        print(f"flexsuite-baselines: {args.write}'s table was made with other settings than --version "
+              f"{args.version} --episodes {args.episodes} --seed {args.seed}: all of it is replaced", file=sys.stderr)
+    block = generated_block(args.tasks, levels, args.episodes, args.seed, args.version, kept)
     try:
         atomic.write_text(args.write, doc_tables.splice(document, block, GENERATED_START, GENERATED_END))
     except OSError as e:
