@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from flexsuite.measure import baselines
+from flexsuite.measure.doc_tables import table_cells
 from tests.helpers.cli import in_process
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -89,10 +90,12 @@ def _cli(*args):
 
 @pytest.mark.parametrize(("args", "message"), [
     (["--tasks", "flex_reacher/throw"], "unknown task 'flex_reacher/throw'; valid tasks are"),
-    (["--levels", "9"], "valid levels are the integers 0..8"),
+    (["--flex", "9"], "argument --flex: unknown flex level 9 (in '9'); valid levels are the integers 0..8"),
     (["--episodes", "0"], "must be a positive integer"),
     (["--seed", "-1"], "argument --seed: must be an integer in [0, 4294967295]"),
-    (["--levels", "3-1"], "argument --levels: the level range '3-1' is empty"),
+    (["--flex", "3-1"], "argument --flex: the level range '3-1' is empty"),
+    (["--levels", "0", "8"], "argument --levels: flexsuite-baselines takes the levels as --flex, in "
+                             "flexsuite-train's syntax: --flex 0-8, --flex 0,4,8"),
 ])
 def test_cli_errors_are_one_line_with_exit_code_2(args, message, tmp_path):
     target = tmp_path / "out.md"
@@ -103,7 +106,7 @@ def test_cli_errors_are_one_line_with_exit_code_2(args, message, tmp_path):
 
 
 def test_cli_prints_and_writes_the_table(tmp_path):
-    args = ["--tasks", "flex_reacher/reach", "--levels", "0", "--episodes", "1"]
+    args = ["--tasks", "flex_reacher/reach", "--flex", "0", "--episodes", "1"]
     printed = _cli(*args)
     assert printed.returncode == 0, printed.stderr
     assert "| flex_reacher/reach | 0 | pd |" in printed.stdout and baselines.GENERATED_START in printed.stdout
@@ -114,6 +117,27 @@ def test_cli_prints_and_writes_the_table(tmp_path):
     text = target.read_text(encoding="utf-8")
     assert text.startswith("# Baselines\n\nintro\n") and text.count(baselines.GENERATED_START) == 1
     assert printed.stdout.strip() in text
+
+
+def test_writing_some_tasks_keeps_the_other_rows_of_the_same_settings(tmp_path):
+    target = tmp_path / "b.md"
+    common = ["--flex", "0", "--episodes", "1", "--write", str(target)]
+    assert _cli("--tasks", "flex_reacher/stay", *common).returncode == 0
+    stay = [line for line in target.read_text(encoding="utf-8").splitlines() if "| flex_reacher/stay |" in line]
+    target.write_text(target.read_text(encoding="utf-8").replace(stay[0], stay[0].replace("| zero |", "| old |")),
+                      encoding="utf-8")
+    assert _cli("--tasks", "flex_reacher/reach", *common).returncode == 0
+    text = target.read_text(encoding="utf-8")
+    names = [cells[:3] for line in text.splitlines() if (cells := table_cells(line)) and "/" in cells[0]]
+    assert names == [("flex_reacher/reach", "0", p) for p in ("zero", "random", "pd", "pd_rigid")] + [
+        ("flex_reacher/stay", "0", p) for p in ("old", "random", "pd", "pd_rigid")]  # kept as recorded, in task order
+    assert "--version 2 --tasks flex_reacher/reach flex_reacher/stay --episodes 1 --seed 0`" in text
+    assert _cli("--tasks", "flex_reacher/stay", *common).returncode == 0  # the task's rows replaced
+    assert "| old |" not in target.read_text(encoding="utf-8")
+    other = _cli("--tasks", "flex_reacher/reach", "--flex", "0", "--episodes", "2", "--write", str(target))
+    assert other.returncode == 0 and "made with other settings" in other.stderr  # never mixed: all replaced
+    text = target.read_text(encoding="utf-8")
+    assert "flex_reacher/stay |" not in text and "; 2 episodes per row, seed 0" in text
 
 
 def test_every_task_has_references_and_each_row_carries_its_result_measure():
