@@ -96,6 +96,7 @@ def test_the_figure_has_a_panel_per_level_median_band_references_and_one_legend_
     assert [list(line.get_ydata()) for line in first.lines[1:]] == [[-150.0, -150.0], [-30.0, -30.0]]
     assert [line.get_linestyle() for line in first.lines[1:]] == ["--", "-"]
     assert len(first.collections) == 1 and first.get_legend() is None
+    assert [curves._thousands(x, 0) for x in (0.0, 1500.0, 50_000.0, 300_000.0)] == ["0", "1.5k", "50k", "300k"]
     (legend,) = fig.legends
     assert [t.get_text() for t in legend.get_texts()] == ["median over seeds", "interquartile range",
                                                          "random policy", "scripted (pd)"]
@@ -132,6 +133,8 @@ def test_the_references_are_the_random_and_level_aware_scripted_policies():
     scores = reference_scores("flex_reacher", "reach", 8, 2, seed=0, version=2)
     assert lines == {"random": scores["random"]["return"], "pd": scores["pd"]["return"]}
     assert curves.reference_lines(("flex_reacher", "reach", None, "angles", "tip", "paper"), 2) == {}
+    throw = curves.reference_lines(("flex_thrower", "throw", 4, "angles", "tip", "paper"), 2, episodes=2)
+    assert list(throw) == ["random", "aimed_throw", "push_minus", "push_plus"]  # its bar: the constant actions
 
 
 @pytest.mark.parametrize(("argv", "message"), [

@@ -239,6 +239,11 @@ def _title(key: Key, seeds: int) -> str:
     return f"{domain}/{task}, {where}\n{sensors}{extra}, {preset}, {seeds} seed{'s' * (seeds != 1)}"
 
 
+def _thousands(x: float, _position: int) -> str:
+    """A tick label of training steps: 0, 50k, 300k; 1.5k below 10k."""
+    return "0" if x == 0 else f"{x / 1000:g}k"
+
+
 def plot_curves(found: Sequence[Member], references: Mapping[Key, Mapping[str, float]] | None = None,
                 path: Path | str | None = None, columns: int | None = None):
     """One panel per curve (`group`), a row per (task, sensors, inputs, preset) and a column per level unless
@@ -272,6 +277,7 @@ def plot_curves(found: Sequence[Member], references: Mapping[Key, Mapping[str, f
                        label=f"{name} policy" if name in REFERENCE_STYLES else f"scripted ({name})")
         ax.set_title(_title(key, len(seeds)), fontsize=8)
         ax.set_xlabel("training steps", fontsize=8)
+        ax.xaxis.set_major_formatter(_thousands)  # 300k, not 300000: the labels of a 300k budget overlap
         ax.set_ylabel("eval return (per episode)", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
