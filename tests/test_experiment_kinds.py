@@ -67,8 +67,8 @@ def test_a_job_that_raises_is_a_job_error_and_a_locked_run_a_failure_not_retried
 
 def test_a_kind_that_needs_its_training_run_cannot_run_alone_and_an_unknown_kind_names_the_registered():
     assert registry.independent_kinds() == ("reference", "train", "information")
-    with pytest.raises(ValueError, match="unknown kind of job 'bogus'; registered: reference, train, robustness, "
-                                         "information"):
+    with pytest.raises(ValueError, match="unknown kind of job 'bogus'; registered: reference, train, score, "
+                                         "robustness, information"):
         registry.get_kind("bogus")
 
 
@@ -76,9 +76,9 @@ def test_the_built_in_kinds_keep_the_job_order_and_the_result_kinds(tmp_path):
     sweep = build_sweep("exp3", "ci")
     jobs = layout.jobs(sweep, tmp_path)
     order = [job.kind for job in jobs]
-    assert order == sorted(order, key=["reference", "train", "robustness", "information"].index)
+    assert order == sorted(order, key=["reference", "train", "score", "robustness", "information"].index)
     assert {job.kind: job.result_kind for job in jobs} == {"reference": "reference", "train": "summary",
-                                                          "information": "information"}
+                                                          "score": "score", "information": "information"}
     assert [j.key for j in jobs if j.kind == "information"] == ["information-flex_reacher-flex0",
                                                                  "information-flex_reacher-flex8"]
 

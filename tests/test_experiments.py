@@ -96,7 +96,8 @@ def test_the_arm_variants_go_to_every_task_whose_factory_takes_task_inputs(monke
     assert definitions.ARM_TASKS == takes and definitions.WALK not in takes
     monkeypatch.setattr(definitions, "ARM_TASKS", (definitions.REACH, definitions.STAY))  # throw forgotten
     assert ("angles", "goal") in definitions.EXPERIMENTS["exp3"].variants_for(definitions.THROW)
-    assert definitions.EXPERIMENTS["exp3"].variants_for(definitions.WALK) == (("imu", "tip"), ("both", "tip"))
+    walk = definitions.EXPERIMENTS["exp3"].variants_for(definitions.WALK)
+    assert walk == (("imu", "tip"), ("imu_orientation", "tip"), ("both", "tip"))
 
 
 def test_the_version_is_a_hash_of_the_content_and_names_the_folder(monkeypatch, tmp_path):
@@ -307,20 +308,23 @@ def test_both_executors_retry_hand_a_failed_run_on_and_never_retry_a_locked_run(
     errors = {failing: RuntimeError("boom"), locked: work.RunLocked("in use by another trainer")}
     log, stream = tmp_path / "attempts", io.StringIO()
     with (registry.registered(_logged("reference", log, errors)), registry.registered(_logged("train", log, errors)),
+          registry.registered(_logged("score", log, errors)),
           registry.registered(_logged("robustness", log, errors))):
         result = runner.run_sweep(sweep, tmp_path, retries=2, stream=stream,
                                   executor=runner.InProcessExecutor() if where == "in process" else None)
-    evaluation = f"robustness-{runs[0].run.name}"
+    evaluation, score = f"robustness-{runs[0].run.name}", f"score-{runs[0].run.name}"
     assert result["failures"] == {failing: "RuntimeError: boom", locked: "RunLocked: in use by another trainer",
-                                  evaluation: "its training run failed: RuntimeError: boom"}
-    assert result["done"] == result["total"] - 3 == 9 + 2 + 4 + 4 - 3
+                                  evaluation: "its training run failed: RuntimeError: boom",
+                                  score: "its training run failed: RuntimeError: boom"}
+    assert result["done"] == result["total"] - 4 == 9 + 2 + 4 + 4 + 4 - 4  # cells, runs, scores, evaluations
     attempts = log.read_text().splitlines()
-    assert attempts.count(failing) == 3 and attempts.count(locked) == 1 and evaluation not in attempts
-    assert sorted(set(attempts)) == sorted(j.key for j in layout.jobs(sweep, tmp_path) if j.key != evaluation)
+    unrun = (evaluation, score)
+    assert attempts.count(failing) == 3 and attempts.count(locked) == 1 and not set(unrun) & set(attempts)
+    assert sorted(set(attempts)) == sorted(j.key for j in layout.jobs(sweep, tmp_path) if j.key not in unrun)
     records = {r["key"]: r for name in ("exp1", "exp2") for r in layout.read_records(sweep.folder(tmp_path, name))}
     assert [records[k]["attempts"] for k in (failing, locked)] == [3, 1]
     assert all(records[k]["ok"] == (k not in result["failures"]) for k in records)
-    assert "(train-" in stream.getvalue() and stream.getvalue().count("FAILED") == 3
+    assert "(train-" in stream.getvalue() and stream.getvalue().count("FAILED") == 4
 
 
 def test_a_job_that_raises_is_retried_then_reported_failed_and_the_others_finish(monkeypatch, tmp_path):
@@ -334,14 +338,16 @@ def test_a_job_that_raises_is_retried_then_reported_failed_and_the_others_finish
     stream = io.StringIO()
     with registry.registered(_failing("train", {bad}, log)):  # a test's kind replaces the training jobs'
         result = run_sweep(sweep, tmp_path / "r", retries=1, stream=stream, executor=InProcessExecutor())
-    assert result["failed"] == 1 and result["done"] == result["total"] - 1
-    assert result["failures"] == {bad: f"InjectedFailure: injected failure of {bad}"}
+    score = f"score-{sweep.runs[1].name}"  # its primary score fails with it, unrun
+    assert result["failed"] == 2 and result["done"] == result["total"] - 2
+    assert result["failures"] == {bad: f"InjectedFailure: injected failure of {bad}",
+                                  score: f"its training run failed: InjectedFailure: injected failure of {bad}"}
     assert log.read_text().splitlines() == [bad, bad]  # the first attempt and one retry
     assert (sweep.run_dir(tmp_path / "r", sweep.runs[0]) / "summary.json").exists()
     state = layout.status(sweep, tmp_path / "r")
-    assert state["failed"] == [(bad, result["failures"][bad])] and state["counts"]["train"]["done"] == 1
-    (failed_line,) = [line for line in stream.getvalue().splitlines() if "FAILED" in line]
-    assert failed_line.endswith(f"({bad} FAILED after 0s)") and "1 failed" in failed_line
+    assert sorted(state["failed"]) == sorted(result["failures"].items()) and state["counts"]["train"]["done"] == 1
+    failed_lines = [line for line in stream.getvalue().splitlines() if "FAILED" in line]
+    assert failed_lines[0].endswith(f"({bad} FAILED after 0s)") and "1 failed" in failed_lines[0]
     (record,) = [r for r in layout.read_records(sweep.folder(tmp_path / "r")) if r["key"] == bad]
     assert record["attempts"] == 2 and not record["ok"] and record["seconds"] >= 0
     # run again without the fault: the failed run is trained, its failure report goes

@@ -307,12 +307,12 @@ def test_a_sweeps_ray_workers_run_the_jobs_of_a_task_registered_in_the_sweeps_pr
     sweep = build_sweep("exp1", "ci")
     assert list(added_domains(sweep)) == [DOMAIN]
     result = run_sweep(sweep, tmp_path, kinds=("reference",), stream=io.StringIO())
-    assert result["failures"] == {} and result["done"] == 4
+    assert result["failures"] == {} and result["done"] == 4, result
     spin = [job for job in layout.jobs(sweep, tmp_path) if job.kind == "reference" and job.cell[0] == DOMAIN]
     assert [job.cell[2] for job in spin] == [0, 8]
     for job in spin:
         scores = results.read(job.result, "reference")["scores"]
-        assert list(scores) == ["zero", "random", "push"] and scores["push"]["success"] == 1.0
+        assert sorted(scores) == ["push", "random", "zero"] and scores["push"]["success"] == 1.0
     records = layout.read_records(sweep.folder(tmp_path))
     assert len(records) == 4 and all(r["ok"] and r["pid"] != os.getpid() for r in records)
     assert DOMAIN in suite.TASKS_BY_DOMAIN  # still registered here; the workers' registrations left with the jobs

@@ -5,14 +5,15 @@ the committed PNGs those of `PICTURES`."""
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 import textwrap
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from flexsuite.measure import pictures
-from tests.helpers.cli import in_process
 from tests.helpers.rendering import run_with_egl
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,10 +54,16 @@ def test_the_pictures_show_the_arm_the_goal_and_the_puck_where_rendering_works()
 
 
 def test_without_a_renderer_the_command_says_why_and_writes_nothing(tmp_path):
-    # this process runs with MUJOCO_GL=disable (tests/conftest.py)
-    with pytest.raises(RuntimeError, match="MUJOCO_GL=egl"):
-        pictures.render(pictures.PICTURES[0])
-    done = in_process(pictures.main, ["--out", str(tmp_path / "out")], "pictures")
+    # a fresh process with MUJOCO_GL=disable, whatever this one was started with (a user's MUJOCO_GL=egl renders)
+    env = {**os.environ, "MUJOCO_GL": "disable", "PYTHONPATH": str(ROOT)}
+    script = ("from flexsuite.measure import pictures\n"
+              "try:\n    pictures.render(pictures.PICTURES[0])\n"
+              "except RuntimeError as e:\n    print('refused:', e)\n")
+    refused = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, cwd=ROOT,
+                             timeout=300)
+    assert refused.returncode == 0 and "refused:" in refused.stdout and "MUJOCO_GL=egl" in refused.stdout
+    done = subprocess.run([sys.executable, "-m", "flexsuite.measure.pictures", "--out", str(tmp_path / "out")],
+                          env=env, capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert done.returncode == 2 and "MUJOCO_GL=egl" in done.stderr
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 

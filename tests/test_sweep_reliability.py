@@ -239,7 +239,7 @@ def test_a_damaged_result_is_set_aside_and_its_job_redone_by_run(exp1_ci, tmp_pa
         assert results.problem(path, "definition" if path == definition else
                                "reference" if path == ref.result else "summary") is None
     assert {p: p.read_bytes() for p in untouched} == untouched  # the sound results are not redone
-    assert "4/6 done" in proc.stderr  # the two damaged runs and the reference were redone
+    assert "7/10 done" in proc.stderr  # the two damaged runs and the reference were redone (their scores kept)
     state = layout.status(sweep, root)
     assert state["damaged"] == [] and len(state["set_aside"]) == len(originals)
     assert all(c["done"] == sum(c.values()) for c in state["counts"].values())
@@ -298,7 +298,7 @@ def test_a_run_locked_by_another_process_waits_the_lock_wait_once_and_says_so(tm
     assert record["pid"] != os.getpid()  # the job ran in a Ray worker, the lock is this process's
     assert LOCK_WAIT_S <= record["seconds"] < 2 * LOCK_WAIT_S
     assert line.endswith(f"({key} FAILED after {round(record['seconds'])}s)")
-    assert "5/6 done, 1 failed" in proc.stderr  # the others went on
+    assert "8/10 done, 2 failed" in proc.stderr, proc.stderr  # the others went on (the run's score failed with it)
 
 
 def test_the_lock_wait_is_the_documented_minute_unless_given(tmp_path, capsys):
@@ -391,4 +391,9 @@ def test_a_sigkilled_drivers_ray_session_is_stopped_by_its_watchdog(tmp_path):
         driver.send_signal(signal.SIGKILL)
         driver.wait()
     _wait_for_exit(watchdog)  # it kills the session's processes, then ends
+    # a SIGKILLed process is gone once its exit has run (a worker of about 700 MB frees its memory first): the
+    # full default run once saw two still exiting when the watchdog had ended
+    end = time.monotonic() + 10.0
+    while sessions.alive(processes) and time.monotonic() < end:
+        time.sleep(0.05)
     assert sessions.alive(processes) == []

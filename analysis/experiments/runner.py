@@ -376,7 +376,8 @@ def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cp
                          f"got {', '.join(kinds)}")
     todo = [job for job in jobs if not job.done and (kinds is None or job.kind in kinds)]
     label = f"{sweep.experiment.name} {sweep.scale.name}-{sweep.version}"
-    progress = Progress(label, Counter(job.kind for job in todo), len(jobs) - len(todo), stream)
+    # done: the jobs already done (those of the kinds not asked for are not done by being left out)
+    progress = Progress(label, Counter(job.kind for job in todo), sum(job.done for job in jobs), stream)
     failures: dict[str, str] = {}
     if todo:
         if num_cpus is not None and cpus_per_run > num_cpus:

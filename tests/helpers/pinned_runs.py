@@ -14,8 +14,9 @@ Compared so, on any machine:
   group's tolerance, relative to the quantity's scale (the largest magnitude of that field over the rows, of
   that array). Another CPU or XLA build rounds the last bits differently and learning carries that along, so
   each group's tolerance (`tolerances`) is `SAFETY` times what a 1-ulp (float32) change of both learning
-  rates moves it by (every Adam step then differs in its last bits), measured when the data is recorded and
-  stored with it (`sensitivity`). Learning with Adam is chaotic in places: a weight whose gradient is about
+  rates moves it by (every Adam step then differs in its last bits), or what 1-ulp nudged episode starts move
+  it by (the simulation's own rounding), whichever is larger, measured when the data is recorded and stored
+  with it (`sensitivity`). Learning with Adam is chaotic in places: a weight whose gradient is about
   zero steps by +-lr with the sign of rounding noise, so under `paper` (OU noise) a 1-ulp change moves the
   networks by up to their own scale after 500 updates, and such a group (over `LOOSEST`) is compared for its
   structure only; the `modern` networks move by 6e-5, the replay's observations by 2e-6 (paper) and 2e-5
@@ -224,11 +225,25 @@ def sensitivity(base: dict, nudged: dict) -> dict[str, dict[str, float]]:
     return {p: {g: d for g, (d, _) in group_deviations(base[p], nudged[p]).items()} for p in base}
 
 
+def larger(a: dict[str, dict[str, float]], b: dict[str, dict[str, float]]) -> dict[str, dict[str, float]]:
+    """Per preset and group, the larger of two `sensitivity` measurements (a group one lacks counts as 0)."""
+    return {p: {g: max(a[p].get(g, 0.0), b[p].get(g, 0.0)) for g in sorted(a[p].keys() | b[p].keys())} for p in a}
+
+
 def write(path: Path = DATA) -> None:
-    """Record every preset's run and its sensitivity to a 1-ulp change of the learning rates into `path`."""
+    """Record every preset's run and its sensitivity into `path`: per group the larger of what a 1-ulp change of
+    the learning rates moves (the learner's rounding) and what 1-ulp nudged episode starts move
+    (`flexsuite.measure.reproducibility.nudged_starts`: the simulation's rounding, which another CPU's SIMD
+    paths change; measured: a fresh run on an AVX-512 EPYC moved the paper preset's replay observations by 3e-5
+    of their scale, beyond the 2e-5 that the learning rates' nudge alone allowed)."""
+    from flexsuite.measure.reproducibility import nudged_starts
+
     runs = record()
+    learner = sensitivity(runs, record(**one_ulp_learning_rates()))
+    with nudged_starts(seed=0):
+        simulation = sensitivity(runs, record())
     data = {"recorded_on": cpu_name(), "settings": SETTINGS, "runs": runs,
-            "sensitivity": sensitivity(runs, record(**one_ulp_learning_rates()))}
+            "sensitivity": larger(learner, simulation)}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
 
