@@ -207,15 +207,22 @@ def detectable_proportion(n: int, p0: float, alpha: float = 0.05, power: float =
 
 def _mean_test(values: np.ndarray, threshold: float, alpha: float, power: float) -> Decision:
     """The one-sided t test of mean(values) > threshold (values: shape (n,))."""
-    interval = mean_interval(values, 1 - alpha, "lower")
+    return _one_sided(mean_interval(values, 1 - alpha, "lower"), threshold, alpha, power)
+
+
+def _one_sided(interval, threshold: float, alpha: float, power: float, dof: float | None = None) -> Decision:
+    """The one-sided t test of `interval`'s estimate > threshold from its standard error and degrees of
+    freedom, with the power line at the standard deviation se sqrt(n) (`detectable_shift`, at `dof` where
+    given)."""
     if interval.se is None:
         return Decision(interval, threshold, None, alpha, False)
     if interval.se == 0:
         p = 0.0 if interval.estimate > threshold else 1.0
     else:
         p = float(stats.t.sf((interval.estimate - threshold) / interval.se, interval.dof))
-    sd = interval.se * math.sqrt(interval.n)
-    return Decision(interval, threshold, p, alpha, p < alpha, detectable_shift(interval.n, sd, alpha, power))
+    extra = {} if dof is None else {"dof": dof}
+    detectable = detectable_shift(interval.n, interval.se * math.sqrt(interval.n), alpha, power, **extra)
+    return Decision(interval, threshold, p, alpha, p < alpha, detectable)
 
 
 def noninferiority(differences: Sequence[float] | np.ndarray, margin: float, alpha: float = 0.05,
@@ -434,14 +441,7 @@ def mean_test_with_reference(values: Sequence[float] | np.ndarray, threshold: fl
     0: the plain t test. `values`: shape (n,). The power line (`detectable`) is the plain test's at the
     combined standard deviation se sqrt(n) and the Welch degrees of freedom."""
     interval = margin_with_reference(values, 0.0, reference_se, reference_n, 1 - alpha, "lower")
-    if interval.se is None:
-        return Decision(interval, threshold, None, alpha, False)
-    if interval.se == 0:
-        p = 0.0 if interval.estimate > threshold else 1.0
-    else:
-        p = float(stats.t.sf((interval.estimate - threshold) / interval.se, interval.dof))
-    detectable = detectable_shift(interval.n, interval.se * math.sqrt(interval.n), alpha, power, dof=interval.dof)
-    return Decision(interval, threshold, p, alpha, p < alpha, detectable)
+    return _one_sided(interval, threshold, alpha, power, dof=interval.dof)
 
 
 def paired_margin(episode_scores: Sequence[Sequence[float]] | np.ndarray,
