@@ -379,18 +379,23 @@ def reference_scores(domain: str, task: str, level: int, episodes: int = 20, see
     Raises:
       ValueError: an unknown task, level or a non-positive episode count, naming the valid choices.
     """
+    return {name: {"return": float(returns.mean()), "return_std": float(returns.std()),
+                   "return_se": float(returns.std() / math.sqrt(episodes)), **means}
+            for name, (returns, means) in _played(domain, task, level, episodes, seed, version, False).items()}
+
+
+def _played(domain: str, task: str, level: int, episodes: int, seed: int, version: int, paired: bool
+            ) -> dict[str, tuple[np.ndarray, dict[str, float]]]:
+    """Every reference policy of the task played on `episodes` episodes (`_play`: back to back from `seed`, or
+    `paired`, episode k from seed + k): name -> (the returns, shape (episodes,); the mean of each metric)."""
     baselines = _check(domain, task, level, episodes, version)
-    scores = {}
+    out = {}
     for name, factory in baselines.for_version(version).items():
         env = _load(domain, task, level, seed, version)
-        played = _play(env, factory(env, level, seed), episodes, baselines.metrics)
-        returns = np.array([total for total, _ in played])
-        row = {"return": float(returns.mean()), "return_std": float(returns.std()),
-               "return_se": float(returns.std() / math.sqrt(episodes))}
-        for key in played[0][1]:
-            row[key] = float(np.mean([metrics[key] for _, metrics in played]))
-        scores[name] = row
-    return scores
+        played = _play(env, factory(env, level, seed), episodes, baselines.metrics, seed=seed if paired else None)
+        means = {key: float(np.mean([metrics[key] for _, metrics in played])) for key in played[0][1]}
+        out[name] = (np.array([total for total, _ in played]), means)
+    return out
 
 
 def paired_reference_scores(domain: str, task: str, level: int, episodes: int = 20, seed: int = 0,
@@ -408,18 +413,12 @@ def paired_reference_scores(domain: str, task: str, level: int, episodes: int = 
     Raises:
       ValueError: as `reference_scores`.
     """
-    baselines = _check(domain, task, level, episodes, version)
     scores = {}
-    for name, factory in baselines.for_version(version).items():
-        env = _load(domain, task, level, seed, version)
-        played = _play(env, factory(env, level, seed), episodes, baselines.metrics, seed=seed)
-        returns = np.array([total for total, _ in played])
+    for name, (returns, means) in _played(domain, task, level, episodes, seed, version, True).items():
         std = float(returns.std(ddof=1)) if episodes > 1 else None
-        row = {"return": float(returns.mean()), "return_std": std,
-               "return_se": None if std is None else std / math.sqrt(episodes), "returns": returns.tolist()}
-        for key in played[0][1]:
-            row[key] = float(np.mean([metrics[key] for _, metrics in played]))
-        scores[name] = row
+        scores[name] = {"return": float(returns.mean()), "return_std": std,
+                        "return_se": None if std is None else std / math.sqrt(episodes),
+                        "returns": returns.tolist(), **means}
     return scores
 
 
