@@ -99,3 +99,23 @@ def test_a_kind_whose_result_has_its_own_shape_adds_one_entry_to_the_readers_tab
         assert not job.done and job.damage == "not a note: 'text' is 3 (a number), not a string"
         layout.write_json_atomic(job.result, {"text": "written"})
         assert job.done and job.damage is None
+
+
+def test_a_runs_score_and_robustness_are_submitted_right_after_it_or_first_when_it_is_done(tmp_path):
+    """So a sweep stopped half-way leaves each finished run with its score and robustness evaluation, not all
+    of its training and none of its scores."""
+    sweep = build_sweep("exp2", "ci")
+    jobs = layout.jobs(sweep, tmp_path)
+    order = [job.key for job in runner.submission_order(jobs)]
+    assert sorted(order) == sorted(job.key for job in jobs)
+    for run in sweep.runs:
+        at = order.index(f"train-{run.name}")
+        assert order[at + 1:at + 3] == [f"score-{run.name}", f"robustness-{run.name}"]
+    # the other jobs keep their order (the references first, as listed)
+    independent = [job.key for job in jobs if not registry.get_kind(job.kind).after_training]
+    assert [key for key in order if key in independent] == independent
+    # a run already trained: its jobs come first, since they can start at once
+    first = sweep.runs[1]
+    todo = [job for job in jobs if job.key != f"train-{first.name}"]
+    assert [job.key for job in runner.submission_order(todo)][:2] == [f"score-{first.name}",
+                                                                       f"robustness-{first.name}"]

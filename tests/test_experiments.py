@@ -64,19 +64,43 @@ def test_every_scale_defines_a_budget_for_each_task_it_runs_and_the_paper_grid_i
     assert paper.tasks == TASKS and all(paper.levels[t] == ALL_LEVELS for t in TASKS)
     assert len(paper.seeds) == 20 and paper.eval_episodes == paper.final_eval_episodes == 100
     assert smoke.tasks == TASKS and len(smoke.seeds) == 1 and all(len(v) == 2 for v in smoke.levels.values())
-    assert all(laptop.levels[t] == ALL_LEVELS for t in definitions.ARM_TASKS) and len(laptop.seeds) == 3
-    assert all(laptop.budgets[t].steps == 50_000 for t in definitions.ARM_TASKS)
-    assert laptop.budgets[definitions.WALK].steps == 300_000 and laptop.levels[definitions.WALK] == (0,)
-    # exp3 at laptop: reach and stay only, at levels 0 and 8, each with the 7 variants exp1 does not train
-    assert laptop.levels_for("exp3") == {REACH: (0, 8), definitions.STAY: (0, 8)}
-    assert laptop.levels_for("exp1") == laptop.levels
+    # laptop on tasks version 2: docs/experiments.md's compute plan, run for run
+    assert all(laptop.levels[t] == (0, 4, 8) for t in TASKS) and laptop.seeds == tuple(range(8))
+    assert [laptop.budgets[t].steps for t in definitions.ARM_TASKS] == [50_000, 200_000, 50_000]
+    assert laptop.seeds_for(definitions.WALK) == (0, 1, 2) and laptop.seeds_for(REACH) == tuple(range(8))
+    assert [laptop.budget_for(definitions.WALK, lv).steps for lv in (0, 4, 8)] == [300_000, 500_000, 500_000]
+    exp1 = build_sweep("exp1", "laptop")
+    assert len(exp1.runs) == 72 + 9 and {r.cfg.steps for r in exp1.runs if r.task == definitions.STAY} == {200_000}
+    assert laptop.levels_for("exp3") == {t: (0, 8) for t in definitions.ARM_TASKS}
+    assert laptop.levels_for("exp1") == laptop.levels and laptop.levels_for("exp4") == {}
     laptop3 = [r for r in build_sweep("exp3", "laptop").runs if r.experiment == "exp3"]
-    assert len(laptop3) == 2 * 2 * 7 * 3 and {r.task for r in laptop3} == {REACH, definitions.STAY}
+    assert len(laptop3) == 144 + 96 and {r.task for r in laptop3} == set(definitions.ARM_TASKS)
+    goal = {(r.task, r.cfg.sensors) for r in laptop3 if r.cfg.task_inputs == "goal"}
+    assert goal == {(t, s) for t in (REACH, definitions.THROW) for s in ("angles", "imu", "imu_orientation")}
+    assert {r.cfg.seed for r in laptop3} == set(laptop.seeds)  # exp1's seeds: the comparisons pair
+    assert build_sweep("exp2", "laptop").evaluations == exp1.runs and not build_sweep("exp4", "laptop").evaluations
+    # version 1's grid stays what its committed results were measured with
+    version_1 = dataclasses.replace(laptop, tasks_version=1).sized()
+    assert all(version_1.levels[t] == ALL_LEVELS for t in definitions.ARM_TASKS) and len(version_1.seeds) == 3
+    assert all(version_1.budget_for(t, 8).steps == 50_000 for t in definitions.ARM_TASKS)
+    assert version_1.budget_for(definitions.WALK, 0).steps == 300_000 and version_1.levels[definitions.WALK] == (0,)
+    version_1_exp3 = [r for r in build_sweep("exp3", version_1).runs if r.experiment == "exp3"]
+    assert len(version_1_exp3) == 2 * 2 * 7 * 3 and {r.task for r in version_1_exp3} == {REACH, definitions.STAY}
     sensors = {s for name in ("exp1", "exp3") for s, _ in definitions.EXPERIMENTS[name].variants_for(REACH)}
     assert sensors == {"angles", "imu", "both", "imu_orientation"}
     exp3 = build_sweep("exp3", "paper")
     assert len([r for r in exp3.runs if r.experiment == "exp3"]) == 4320  # 3 x 720 tip + 4 x 540 goal
     assert {r.cfg.task_inputs for r in exp3.runs if r.cfg.domain == "flex_ant"} == {"tip"}
+
+
+def test_a_scale_narrows_an_experiments_variants_only_to_variants_it_has():
+    laptop = SCALES["laptop"]
+    exp3 = definitions.EXPERIMENTS["exp3"]
+    assert laptop.variants_for(exp3, definitions.STAY) == (("imu", "tip"), ("imu_orientation", "tip"), ("both", "tip"))
+    assert laptop.variants_for(exp3, definitions.WALK) == exp3.variants_for(definitions.WALK)  # not narrowed
+    wrong = dataclasses.replace(laptop, experiment_variants={"exp3": {REACH: (("angles", "tip"),)}})
+    with pytest.raises(ValueError, match=r"exp3 variants it does not have for flex_reacher/reach.*its variants"):
+        wrong.variants_for(exp3, REACH)
 
 
 def test_a_runs_config_carries_its_scales_budget():

@@ -125,8 +125,9 @@ def test_exp4_trains_each_arm_task_once_per_seed_across_the_ladder_and_keeps_the
         sweep = build_sweep("exp4", scale)
         exp2 = build_sweep("exp2", scale)
         own = [r for r in sweep.runs if r.experiment == "exp4"]
-        arm = [t for t in SCALES[scale].tasks if t in ARM_TASKS]
+        arm = [t for t in SCALES[scale].levels_for("exp4") if t in ARM_TASKS]  # none at laptop: left to paper
         assert [r.task for r in own] == [t for t in arm for _ in SCALES[scale].seeds]
+        assert bool(own) == (scale != "laptop")
         assert all(r.cfg.flex is None and r.cfg.flex_range == (1, 8) for r in own)
         assert all(r.cfg.steps == SCALES[scale].budgets[r.task].steps for r in own)
         assert sweep.evaluations == tuple(own) and sweep.eval_levels == ALL_LEVELS

@@ -7,7 +7,10 @@
     flexsuite-experiment tables exp1 --scale smoke
     flexsuite-experiment report exp1 --scale smoke               # report.md and the figures
     flexsuite-experiment report exp1 exp2 exp3 --scale laptop    # each one's report.md, and report-laptop.md
+    flexsuite-experiment export exp2 --scale laptop --to docs/experiments   # the small results, to commit
 
+`export` copies the small results (no checkpoints) into `--to`, a folder of the same layout to commit, which
+`report --root` reads and from which a sweep continues elsewhere (`analysis.experiments.export`).
 `report` writes each experiment's report.md into its folder and, for several experiments, the combined
 `<root>/report-<scale>.md` with the paper's claims tested (`analysis.experiments.report`); the paths printed.
 `run` runs every job not yet done (`analysis.experiments.runner`), then writes the tables; its exit status
@@ -32,7 +35,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from agents.cli import Parser, run
-from analysis.experiments import layout, report, runner, tables, work
+from analysis.experiments import export, layout, report, runner, tables, work
 from analysis.experiments.definitions import EXPERIMENTS, SCALES, get_scale
 from analysis.experiments.progress import RUN_TIME_NOTE, run_time_text
 from analysis.experiments.registry import independent_kinds
@@ -70,7 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
     for name, text in (("run", "run what is not done yet, then write the tables"),
                        ("status", "print what is done, failed, started and pending"),
                        ("tables", "write the CSV tables from the results so far"),
-                       ("report", "write the tables, the figures and report.md from the results so far")):
+                       ("report", "write the tables, the figures and report.md from the results so far"),
+                       ("export", "copy the small results (no checkpoints) into --to, a folder to commit")):
         sub = commands.add_parser(name, help=text, description=text)
         if name == "report":
             sub.add_argument("experiment", type=_choice("experiment", EXPERIMENTS), nargs="+",
@@ -86,6 +90,9 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_argument("--tasks-version", type=int, choices=VERSIONS, default=TASKS_VERSION,
                          help=f"the tasks version of the runs and references (default {TASKS_VERSION}; the "
                               "committed laptop results are version 1's)")
+        if name == "export":
+            sub.add_argument("--to", type=Path, required=True,
+                             help="the folder to copy into, with the results root's layout (e.g. docs/experiments)")
         if name == "run":
             sub.add_argument("--address", default=None,
                              help="a running Ray cluster (host:port, ray://host:port, auto); default "
@@ -172,6 +179,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(path)
             return _report_damaged(sweeps, args.root)
         sweep = build_sweep(args.experiment, scale)
+        if args.command == "export":
+            _check_root(args.to)
+            done = export.export(sweep, args.root, args.to)
+            print(f"{sweep.folder(args.to)}: {done.runs} finished training runs and {done.results} other results "
+                  f"copied; {done.left_out} jobs not done left out")
+            return _report_damaged([sweep], args.root)
         if args.command == "status":
             _print_status(sweep, args.root)
             return 0

@@ -2,8 +2,8 @@
 
     from analysis.experiments.definitions import EXPERIMENTS, SCALES
     EXPERIMENTS["exp1"].variants_for(("flex_ant", "walk"))      # (("angles", "tip"),)
-    SCALES["laptop"].budgets[("flex_reacher", "stay")].steps    # 50000
-    SCALES["laptop"].levels_for("exp3")                         # reach and stay at levels 0 and 8
+    SCALES["laptop"].budgets[("flex_reacher", "stay")].steps    # 200000
+    SCALES["laptop"].levels_for("exp3")                         # reach, stay and throw at levels 0 and 8
 
 The paper's Experiments section:
 
@@ -177,16 +177,41 @@ class Scale:
     # paper's rule), re-evaluated at its level on this many fresh episodes, episode k from seed SCORE_SEED + k,
     # the episodes its references play; 0: no primary score (version 1's results have none).
     score_episodes: int = 0
-    # (field, value) pairs: the evaluation sizes tasks version 1's results were measured with, where they
-    # differ (`sized`), so that their definitions keep their versions
-    version_1_sizes: tuple[tuple[str, int], ...] = ()
+    # A task's own seeds where they are not `seeds` (the laptop's ant: 3 seeds beside the arm's 8).
+    task_seeds: Mapping[Task, tuple[int, ...]] = dataclasses.field(default_factory=dict)
+    # A task's budget at a level where it is not `budgets`' (the laptop's ant: longer at the flexible levels).
+    level_budgets: Mapping[Task, Mapping[int, Budget]] = dataclasses.field(default_factory=dict)
+    # experiment -> task -> the variants its runs of that task train with at this scale, where fewer than the
+    # experiment's own (`Experiment.variants_for`); a task absent keeps them all.
+    experiment_variants: Mapping[str, Mapping[Task, tuple[Variant, ...]]] = dataclasses.field(default_factory=dict)
+    # (field, value) pairs: what tasks version 1's results were measured with, where it differs (its grid and
+    # evaluation sizes: `sized`), so that their definitions keep their versions
+    version_1: tuple[tuple[str, object], ...] = ()
 
     def sized(self) -> Scale:
-        """This scale with its tasks version's evaluation sizes: on tasks version 1, `version_1_sizes` and no
-        primary score; else itself."""
+        """This scale as its tasks version runs it: on tasks version 1, the fields of `version_1` and no primary
+        score; else itself."""
         if self.tasks_version != 1:
             return self
-        return dataclasses.replace(self, **dict(self.version_1_sizes), score_episodes=0, version_1_sizes=())
+        return dataclasses.replace(self, **dict(self.version_1), score_episodes=0, version_1=())
+
+    def seeds_for(self, task: Task) -> tuple[int, ...]:
+        """The seeds `task` trains with at this scale (`task_seeds`, else `seeds`)."""
+        return tuple(self.task_seeds.get(task, self.seeds))
+
+    def budget_for(self, task: Task, level: int | None) -> Budget:
+        """`task`'s budget at `level` (`level_budgets`, else `budgets`; None, a run on drawn levels: `budgets`)."""
+        return self.level_budgets.get(task, {}).get(level, self.budgets[task])
+
+    def variants_for(self, experiment: Experiment, task: Task) -> tuple[Variant, ...]:
+        """The variants `experiment`'s runs of `task` train with at this scale: `experiment_variants`' where it
+        names them, else all of the experiment's. ValueError for a variant the experiment does not have."""
+        own = experiment.variants_for(task)
+        chosen = tuple(self.experiment_variants.get(experiment.name, {}).get(task, own))
+        if extra := [v for v in chosen if v not in own]:
+            raise ValueError(f"scale {self.name!r} gives {experiment.name} variants it does not have for "
+                             f"{task[0]}/{task[1]}: {extra}; its variants: {list(own)}")
+        return chosen
 
     @property
     def tasks(self) -> tuple[Task, ...]:
@@ -274,6 +299,17 @@ _ANT_500K = Budget(500_000, "modern", "benchmarks/learning_runs.sh trains the an
                    "preset (tau 0.005, Gaussian noise), which learns several times faster than paper's; at "
                    "level 4 300k steps were not enough for seed 0 (docs/agents.md)")
 
+# Tasks version 2's laptop budgets, from its learnability runs (docs/agents.md, "Learnability on tasks version
+# 2": the paper preset, levels 0, 4 and 8, 3 seeds, 100-episode re-evaluations) and docs/experiments.md's
+# compute plan.
+_REACH_50K = Budget(50_000, "paper", "version 2's reach curves reach the level-aware PD's return by 30-40k steps "
+                    "at levels 0, 4 and 8 (docs/agents.md, 100k-step runs)")
+_STAY_200K = Budget(200_000, "paper", "version 2's stay curve at level 0 rises until about 150k steps and then "
+                    "holds; at levels 4 and 8 it is flat from about 50k to 300k (docs/agents.md, 300k-step runs): "
+                    "200k is the flattening point and a third more")
+_THROW_50K = Budget(50_000, "paper", "version 2's thrower curves are flat after their first 10-20k steps at "
+                    "levels 0, 4 and 8 (docs/agents.md, 100k-step runs)")
+
 # ---- information sizes --------------------------------------------------------------------------------------
 
 # Measured with flexsuite-mi on the shared 2-core machine (docs/mutual_information.md): 2,000 reacher or ant
@@ -296,6 +332,12 @@ _MI_LAPTOP = dataclasses.replace(_MI_FULL, cells=tuple((robot, (0, 4, 8)) for ro
 
 # ---- scales -------------------------------------------------------------------------------------------------
 
+# exp3's variants at laptop (docs/experiments.md's compute plan): the three IMU sets with the tip inputs (the
+# paper's comparison, every arm task), then with goal inputs angles and the two IMU sets (reach and throw only:
+# stay with goal inputs and both with goal inputs are left to paper)
+_EXP3_LAPTOP = (("imu", "tip"), ("imu_orientation", "tip"), ("both", "tip"),
+                ("angles", "goal"), ("imu", "goal"), ("imu_orientation", "goal"))
+
 SCALES: dict[str, Scale] = {s.name: s for s in (
     Scale("ci", levels={REACH: (0, 8)}, seeds=(0, 1), budgets={REACH: _CI_BUDGET},
           eval_episodes=1, eval_every_episodes=1, final_eval_episodes=2, robustness_episodes=2,
@@ -306,21 +348,28 @@ SCALES: dict[str, Scale] = {s.name: s for s in (
           eval_episodes=2, eval_every_episodes=2, final_eval_episodes=5, robustness_episodes=2,
           reference_episodes=2, score_episodes=2, information=_MI_TINY,
           about="all four tasks at levels 0 and 8, seed 0, 1000-step runs: a few minutes on 2 cores for exp1"),
-    Scale("laptop", levels={REACH: ALL_LEVELS, STAY: ALL_LEVELS, THROW: ALL_LEVELS, WALK: (0,)},
-          seeds=(0, 1, 2), budgets={REACH: _ARM_50K, STAY: _ARM_50K, THROW: _ARM_50K, WALK: _ANT_300K},
+    Scale("laptop", levels={t: (0, 4, 8) for t in TASKS}, seeds=tuple(range(8)),
+          budgets={REACH: _REACH_50K, STAY: _STAY_200K, THROW: _THROW_50K, WALK: _ANT_300K},
           eval_episodes=5, eval_every_episodes=10, final_eval_episodes=100, robustness_episodes=100,
           reference_episodes=100, score_episodes=100,
-          version_1_sizes=(("robustness_episodes", 20), ("reference_episodes", 20)),
-          experiment_levels={"exp3": {REACH: (0, 8), STAY: (0, 8)}},
+          task_seeds={WALK: (0, 1, 2)}, level_budgets={WALK: {4: _ANT_500K, 8: _ANT_500K}},
+          experiment_levels={"exp3": {t: (0, 8) for t in ARM_TASKS}, "exp4": {}},
+          experiment_variants={"exp3": {REACH: _EXP3_LAPTOP, STAY: _EXP3_LAPTOP[:3], THROW: _EXP3_LAPTOP}},
           information=_MI_LAPTOP,
-          about="exp1: reach, stay and throw at all 9 levels and the ant at level 0, seeds 0-2 (81 arm runs of "
-                "50k steps, 3 ant runs of 300k); exp2: their best and final policies at all 9 levels, 100 "
-                "episodes each; exp3: reach and stay at levels 0 (rigid) and 8 (floppiest) with the 7 other "
-                "sensor / input variants, seeds 0-2 (84 runs of 50k). Measured on 2 cores, two runs side by side: "
-                "the sweep finishes a 50k-step arm run every 1.5 minutes on idle cores (2.3 while other work "
-                "shares them), so exp1's 81 arm runs take 2-3 hours (the ant's 3 runs were trained beforehand: "
-                "27-76 minutes each), exp2 minutes, exp3 2.1-3.2 hours (its 60 runs took 1.5-2.3 before "
-                "imu_orientation's 24)"),
+          version_1=(("levels", {REACH: ALL_LEVELS, STAY: ALL_LEVELS, THROW: ALL_LEVELS, WALK: (0,)}),
+                     ("seeds", (0, 1, 2)),
+                     ("budgets", {REACH: _ARM_50K, STAY: _ARM_50K, THROW: _ARM_50K, WALK: _ANT_300K}),
+                     ("task_seeds", {}), ("level_budgets", {}), ("experiment_variants", {}),
+                     ("experiment_levels", {"exp3": {REACH: (0, 8), STAY: (0, 8)}}),
+                     ("robustness_episodes", 20), ("reference_episodes", 20)),
+          about="docs/experiments.md's compute plan on tasks version 2 (about 20 hours of 2 cores, resumable): "
+                "exp1: reach (50k steps), stay (200k) and throw (50k) at levels 0, 4 and 8, seeds 0-7 (72 runs), "
+                "and the ant at levels 0, 4 and 8, seeds 0-2 (300k at level 0, 500k at 4 and 8); exp2: their "
+                "best and final policies at all 9 levels, 100 episodes each; exp3: reach, stay and throw at "
+                "levels 0 and 8 with imu, imu_orientation and both, and reach and throw with goal inputs "
+                "(angles, imu, imu_orientation), seeds 0-7 (240 runs), and the information jobs of the reacher, "
+                "thrower and ant at levels 0, 4 and 8; exp4 is left to paper. Version 1's grid "
+                "(--tasks-version 1): every arm task at all 9 levels and the ant at level 0, seeds 0-2"),
     Scale("paper", levels={t: ALL_LEVELS for t in TASKS}, seeds=tuple(range(20)),
           budgets={REACH: _ARM_100K, STAY: _STAY_300K, THROW: _ARM_100K, WALK: _ANT_500K},
           eval_episodes=100, eval_every_episodes=50, final_eval_episodes=100, robustness_episodes=100,

@@ -18,7 +18,8 @@ information analysis).
   flexsuite afresh and would know only the built-in ones.
 * **Kinds.** Every job is one Ray task, `run_job`, which runs it through its kind
   (a registered `JobKind`'s `run`, `analysis.experiments.registry`); a kind that needs its training run gets that
-  run's task as an argument, so Ray starts it after. The runner names no kind.
+  run's task as an argument, so Ray starts it after. The runner names no kind. Such a job is submitted right
+  after its training run (`submission_order`), so each run's score and evaluations follow it as it ends.
 * **Failures.** A task that raises, or whose worker dies, is retried `retries` times (``max_retries``,
   ``retry_exceptions=True``); then its error is written to ``failures/<job key>.json`` and the sweep goes on.
   A robustness evaluation whose training run failed fails with it. A job that later succeeds loses its
@@ -357,6 +358,26 @@ class InProcessExecutor:
             yield job, outcome
 
 
+def submission_order(todo: list[Job]) -> list[Job]:
+    """`todo` in the order it is submitted: a job after training (its kind's ``after_training``) right after its
+    training run, or first where that run is done already (it can start at once); every other job in its
+    order. So each run's score and robustness evaluation follow it as soon as it ends, and a sweep stopped
+    half-way leaves finished runs whose results are complete, not all of its training and none of its scores."""
+    waiting: dict = {}  # training run -> the jobs after it, in order
+    first: list[Job] = []
+    training = {job.run for job in todo if job.run is not None and not get_kind(job.kind).after_training}
+    for job in todo:
+        if get_kind(job.kind).after_training:
+            (waiting.setdefault(job.run, []) if job.run in training else first).append(job)
+    out = list(first)
+    for job in todo:
+        if not get_kind(job.kind).after_training:
+            out.append(job)
+            if job.run is not None:
+                out += waiting.pop(job.run, [])
+    return out
+
+
 def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cpus: int | None = None,
               retries: int = DEFAULT_RETRIES, stream: TextIO | None = None, cpus_per_run: int = 1,
               kinds: tuple[str, ...] | None = None, lock_wait_s: float = work.LOCK_WAIT_S,
@@ -374,7 +395,7 @@ def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cp
     if kinds is not None and not set(kinds) <= set(independent):
         raise SweepError(f"only jobs that need no other job's result can run alone: {', '.join(independent)}; "
                          f"got {', '.join(kinds)}")
-    todo = [job for job in jobs if not job.done and (kinds is None or job.kind in kinds)]
+    todo = submission_order([job for job in jobs if not job.done and (kinds is None or job.kind in kinds)])
     label = f"{sweep.experiment.name} {sweep.scale.name}-{sweep.version}"
     # done: the jobs already done (those of the kinds not asked for are not done by being left out)
     progress = Progress(label, Counter(job.kind for job in todo), sum(job.done for job in jobs), stream)

@@ -99,7 +99,7 @@ def run_config(scale: Scale, task: Task, level: int | None, sensors: str, task_i
                flex_range: tuple[float, float] | None = None) -> Config:
     """The Config of one training run at a scale (its task's budget, the scale's evaluation sizes): at `level`,
     or (level None) on a level drawn every episode from `flex_range`."""
-    budget = scale.budgets[task]
+    budget = scale.budget_for(task, level)
     flex = {"flex": level} if flex_range is None else {"flex": None, "flex_range": tuple(flex_range)}
     return make_config(budget.preset, suite="flexsuite", domain=task[0], task=task[1], **flex, sensors=sensors,
                        task_inputs=task_inputs, seed=seed, steps=budget.steps, eval_episodes=scale.eval_episodes,
@@ -109,15 +109,16 @@ def run_config(scale: Scale, task: Task, level: int | None, sensors: str, task_i
 
 
 def own_runs(experiment: Experiment, scale: Scale) -> tuple[RunSpec, ...]:
-    """The training runs an experiment itself adds (task, then variant, then level, then seed; one run per
-    task, variant and seed for an experiment with a `flex_range`)."""
+    """The training runs an experiment itself adds (task, then variant, then level, then seed: the scale's
+    variants, levels, seeds and budgets of the task, `Scale.variants_for`, `seeds_for`, `budget_for`; one run
+    per task, variant and seed for an experiment with a `flex_range`)."""
     levels = scale.levels_for(experiment.name)
     if experiment.flex_range is not None:
         levels = {task: (None,) for task in levels}
     return tuple(RunSpec(experiment.name, run_config(scale, task, level, sensors, inputs, seed,
                                                      experiment.flex_range))
-                 for task, task_levels in levels.items() for sensors, inputs in experiment.variants_for(task)
-                 for level in task_levels for seed in scale.seeds)
+                 for task, task_levels in levels.items() for sensors, inputs in scale.variants_for(experiment, task)
+                 for level in task_levels for seed in scale.seeds_for(task))
 
 
 def experiment_content(experiment: Experiment) -> dict:

@@ -1,0 +1,86 @@
+"""A sweep's small results copied into a folder of the same layout, to commit: what redraws every table, figure,
+claim and learning curve, without the checkpoints and replay buffers.
+
+    flexsuite-experiment export exp2 --scale laptop --root logs --to docs/experiments
+    flexsuite-experiment report exp1 exp2 --scale laptop --root docs/experiments
+
+Per results folder the sweep reads (its own and its required experiments'): ``definition.json``; every
+finished training run's ``config.json``, ``summary.json`` and the eval rows of its ``metrics.jsonl`` (the train
+rows, one per episode, are left out: about 1 MB per 100k steps); and every other job's result that is done
+(references, primary scores, robustness evaluations, information tables, the CSV beside an information JSON).
+A run not finished is left out whole, so a copy never holds a run that looks done and is not; a result that
+does not read back sound is left out (`analysis.experiments.results`).
+
+The copy has the layout of a results root (`analysis.experiments.layout`), so `report` reads it as it reads
+``logs/``, and a sweep continues from it on another machine: copy it under a root (``cp -r docs/experiments/.
+logs/``) and `run`: every exported job is done there (a training run by its ``summary.json``) and only the
+rest runs. Exporting again replaces what changed; nothing in `to` that the sweep does not write is touched.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+from agents import run_dir
+from analysis.experiments import layout
+from analysis.experiments.sweep import Sweep
+from flexsuite import atomic
+
+
+@dataclasses.dataclass(frozen=True)
+class Exported:
+    """What one export wrote: `runs` finished training runs, `results` other jobs' result files, `left_out` the
+    training runs not finished (started or pending) and the other jobs not done."""
+
+    runs: int
+    results: int
+    left_out: int
+
+
+def eval_rows_text(metrics: Path) -> str:
+    """The eval rows of a run's ``metrics.jsonl`` as JSON lines (a last line cut short by a kill is skipped:
+    `agents.run_dir.read_rows`)."""
+    return "".join(json.dumps(row) + "\n" for row in run_dir.read_rows(metrics) if row.get("kind") == "eval")
+
+
+def _copy(source: Path, target: Path) -> None:
+    """Copy `source` to `target` atomically (a reader sees the old file or the new one), unless equal already."""
+    data = source.read_bytes()
+    if not (target.exists() and target.read_bytes() == data):
+        target.parent.mkdir(parents=True, exist_ok=True)
+        atomic.write_bytes(target, data)
+
+
+def _write(target: Path, text: str) -> None:
+    if not (target.exists() and target.read_text() == text):
+        target.parent.mkdir(parents=True, exist_ok=True)
+        atomic.write_text(target, text)
+
+
+def export(sweep: Sweep, root: Path, to: Path) -> Exported:
+    """Copy the small results of `sweep` under `root` into `to` (module docstring). ValueError where `to` is
+    `root`, or where `to` holds a folder of another definition under the same name (results are never mixed)."""
+    root, to = Path(root), Path(to)
+    if root.resolve() == to.resolve():
+        raise ValueError(f"--to {to} is the results root itself: give another folder")
+    layout.prepare_folders(sweep, to)  # definition.json, and the refusal of another definition's folder
+    runs = results = left_out = 0
+    for job in layout.jobs(sweep, root):
+        if not job.done:
+            left_out += 1
+            continue
+        target = to / job.result.relative_to(root)
+        if job.kind == "train":
+            for name in (run_dir.CONFIG, run_dir.SUMMARY):
+                _copy(job.run_dir / name, target.parent / name)
+            _write(target.parent / run_dir.METRICS, eval_rows_text(job.run_dir / run_dir.METRICS))
+            runs += 1
+            continue
+        _copy(job.result, target)
+        if (beside := job.result.with_suffix(".csv")).exists() and job.result.suffix == ".json":
+            _copy(beside, target.with_suffix(".csv"))
+        results += 1
+    return Exported(runs, results, left_out)
+
