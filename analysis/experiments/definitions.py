@@ -302,13 +302,14 @@ _ANT_500K = Budget(500_000, "modern", "benchmarks/learning_runs.sh trains the an
 # Tasks version 2's laptop budgets, from its learnability runs (docs/agents.md, "Learnability on tasks version
 # 2": the paper preset, levels 0, 4 and 8, 3 seeds, 100-episode re-evaluations) and docs/experiments.md's
 # compute plan.
-_REACH_50K = Budget(50_000, "paper", "version 2's reach curves reach the level-aware PD's return by 30-40k steps "
-                    "at levels 0, 4 and 8 (docs/agents.md, 100k-step runs)")
-_STAY_200K = Budget(200_000, "paper", "version 2's stay curve at level 0 rises until about 150k steps and then "
-                    "holds; at levels 4 and 8 it is flat from about 50k to 300k (docs/agents.md, 300k-step runs): "
-                    "200k is the flattening point and a third more")
-_THROW_50K = Budget(50_000, "paper", "version 2's thrower curves are flat after their first 10-20k steps at "
-                    "levels 0, 4 and 8 (docs/agents.md, 100k-step runs)")
+_REACH_50K, _STAY_200K, _THROW_50K = (Budget(steps, "paper", reason) for steps, reason in (
+    (50_000, "version 2's reach curves reach the level-aware PD's return by 30-40k steps at levels 0, 4 and 8 "
+             "(docs/agents.md, 100k-step runs)"),
+    (200_000, "version 2's stay curve at level 0 rises until about 150k steps and then holds; at levels 4 and 8 "
+              "it is flat from about 50k to 300k (docs/agents.md, 300k-step runs): 200k is the flattening point "
+              "and a third more"),
+    (50_000, "version 2's thrower curves are flat after their first 10-20k steps at levels 0, 4 and 8 "
+             "(docs/agents.md, 100k-step runs)")))
 
 # ---- information sizes --------------------------------------------------------------------------------------
 
