@@ -31,10 +31,22 @@ def _compilation_cache() -> None:
 _compilation_cache()
 
 
+# The test modules that start a Ray (the session's, a sweep's own embedded one, a test cluster) or look for
+# one on the machine (a sweep leaves no Ray session behind): under pytest-xdist (setup.cfg's ``-n 2 --dist
+# loadgroup``) they all run in one worker, in order, so no other worker's Ray is seen or shares its session.
+RAY_MODULES = frozenset({"test_atomic_writes", "test_cluster", "test_experiment_export", "test_experiment_report",
+                         "test_experiments", "test_new_task", "test_sweep_reliability"})
+RAY_FIXTURES = frozenset({"ray_session", "local_ray", "no_local_ray", "exp1_ci"})
+
+
 def pytest_collection_modifyitems(items):
-    """The tests that need this process free of Ray (`no_local_ray`) run first, in their order, before the
-    session's Ray is started: else each would shut it down and the next test would start it again (its
-    processes, and its workers' imports of JAX and dm_control, each time)."""
+    """The tests that start or look for a Ray share one xdist group ("ray": `RAY_MODULES`, and any test using
+    a Ray fixture). Those that need this process free of Ray (`no_local_ray`) run first, in their order,
+    before the session's Ray is started: else each would shut it down and the next test would start it again
+    (its processes, and its workers' imports of JAX and dm_control, each time)."""
+    for item in items:
+        if item.module.__name__.rpartition(".")[2] in RAY_MODULES or RAY_FIXTURES & set(item.fixturenames):
+            item.add_marker(pytest.mark.xdist_group("ray"))
     items.sort(key=lambda item: "no_local_ray" not in getattr(item, "fixturenames", ()))
 
 

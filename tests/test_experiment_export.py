@@ -46,6 +46,11 @@ def test_an_export_holds_every_result_and_eval_row_and_no_checkpoint(exp1_ci, tm
     before = {f: (to / f).read_bytes() for f in files}
     assert export.export(sweep, root, to) == export.Exported(n_runs, len(jobs) - n_runs, 0)
     assert all((to / f).read_bytes() == data for f, data in before.items())
+    # exp2's sweep reads exp1's folder: only the folders that get a result are written (exp2 ran nothing)
+    exp2 = build_sweep("exp2", "ci")
+    other = tmp_path / "exp2-export"
+    assert export.export(exp2, root, other).runs == n_runs
+    assert (exp2.folder(other, "exp1") / layout.DEFINITION).exists() and not exp2.folder(other).exists()
 
 
 def test_a_sweep_continues_from_an_export_and_leaves_out_a_run_not_finished(exp1_ci, tmp_path):

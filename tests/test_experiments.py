@@ -749,7 +749,8 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
 def test_version_1_definitions_hash_as_the_committed_laptop_results_and_version_2_elsewhere():
     """The committed laptop results (docs/experiments/<exp>/laptop-<hash>) were measured on tasks version 1:
     with `--tasks-version 1` their definitions hash as before versions existed; version 2's differ. Of version
-    2 only exp3's information jobs are committed: its folder holds their tables and no training results."""
+    2 only exp3's information jobs are committed: its folder holds their results and tables, and no training
+    results."""
     committed = Path(__file__).resolve().parents[1] / "docs" / "experiments"
     version_1 = dataclasses.replace(SCALES["laptop"], tasks_version=1)
     for experiment in ("exp1", "exp2", "exp3", "exp4"):
@@ -763,9 +764,11 @@ def test_version_1_definitions_hash_as_the_committed_laptop_results_and_version_
     assert all(run.cfg.tasks_version == 2 for run in build_sweep("exp1", "laptop").runs)
     sweep = build_sweep("exp3", "laptop")
     folder = committed / "exp3" / sweep.folder(Path(".")).name
-    expected = {layout.information_path(folder, cell).with_suffix(".csv").name for cell in sweep.information}
+    expected = {layout.information_path(folder, cell).with_suffix(suffix).name for cell in sweep.information
+                for suffix in (".json", ".csv")}
     tables_there = {p.name for p in (folder / "information").iterdir()}
-    assert tables_there and tables_there <= expected  # only the information jobs' own tables, of its cells
+    assert tables_there == expected  # every information job's result and its table, of its cells, and only those
+    assert all(job.done for job in layout.jobs(sweep, committed) if job.kind == "information")
     assert not (folder / "runs").exists()
 
 

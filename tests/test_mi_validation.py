@@ -177,6 +177,10 @@ def test_the_nesting_check_flags_a_superset_below_a_subset_beyond_both_intervals
     # without intervals (the raw ASH number) any shortfall is beyond them
     assert nesting_status({"angles": (2.0, nan, nan), "both": (1.9, nan, nan)})[0] == VIOLATED
     assert nesting_status({"angles": (2.0, nan, nan), "imu": (1.0, nan, nan)}) == (UNKNOWN, "")
+    # a lower bound below a subset's is loose there, not biased: it ranks nothing either
+    assert nesting_status({"angles": (4.5, 4.4, 4.6), "both": (3.4, 3.3, 3.5)}, lower_bound=True) == (
+        VIOLATED, "both < angles beyond both intervals: the bound is loose here (its decoder did worse on the "
+                  "superset) and ranks nothing")
 
 
 def test_the_front_door_runs_the_mixed_ksg_with_its_null_and_interval():

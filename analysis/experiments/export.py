@@ -4,7 +4,8 @@ claim and learning curve, without the checkpoints and replay buffers.
     flexsuite-experiment export exp2 --scale laptop --root logs --to docs/experiments
     flexsuite-experiment report exp1 exp2 --scale laptop --root docs/experiments
 
-Per results folder the sweep reads (its own and its required experiments'): ``definition.json``; every
+Per results folder the sweep reads (its own and its required experiments') that gets a result:
+``definition.json``; every
 finished training run's ``config.json``, ``summary.json`` and the eval rows of its ``metrics.jsonl`` (the train
 rows, one per episode, are left out: about 1 MB per 100k steps); and every other job's result that is done
 (references, primary scores, robustness evaluations, information tables, the CSV beside an information JSON).
@@ -65,13 +66,14 @@ def export(sweep: Sweep, root: Path, to: Path) -> Exported:
     root, to = Path(root), Path(to)
     if root.resolve() == to.resolve():
         raise ValueError(f"--to {to} is the results root itself: give another folder")
-    layout.prepare_folders(sweep, to)  # definition.json, and the refusal of another definition's folder
+    layout.check_folders(sweep, to)  # another definition's folder under the same name: refused, nothing written
     runs = results = left_out = 0
     for job in layout.jobs(sweep, root):
         if not job.done:
             left_out += 1
             continue
         target = to / job.result.relative_to(root)
+        layout.prepare_folder(sweep, to, job.owner)  # definition.json of the folders that get a result
         if job.kind == "train":
             for name in (run_dir.CONFIG, run_dir.SUMMARY):
                 _copy(job.run_dir / name, target.parent / name)

@@ -104,7 +104,8 @@ def _sensor_sets(rows: Sequence[dict]) -> list[str]:
 
 def nesting(rows: Sequence[dict], robot: str, level: int, target: str, which: str) -> tuple[str, str]:
     """The nesting check of number `which` in one cell (`analysis.mi.consistency.nesting_status`): whether
-    ``both >= angles, imu`` holds, within the intervals, or is violated beyond them (the estimate biased there)."""
+    ``both >= angles, imu`` holds, within the intervals, or is violated beyond them (the estimate biased there;
+    a bound loose there, its decoder doing worse on the superset)."""
     from analysis.mi.consistency import nesting_status
 
     label, field = _label(which, target)
@@ -115,7 +116,7 @@ def nesting(rows: Sequence[dict], robot: str, level: int, target: str, which: st
         if r is not None:
             lo, hi = (math.nan, math.nan) if which == RAW else (_value(r, "ci_low"), _value(r, "ci_high"))
             values[s] = (_value(r, field), lo, hi)
-    return nesting_status(values)
+    return nesting_status(values, lower_bound=which == BOUND)
 
 
 def ranking(rows: Sequence[dict], robot: str, level: int, target: str, which: str) -> list[str]:
@@ -338,7 +339,8 @@ def report_section(sweep: Sweep, root: Path) -> list[str]:
     lines += ["", "The nesting check: `both` holds every key of `angles` and of `imu`, so the true "
               "I(both; Y) >= I(angles; Y), I(imu; Y). Per cell and number: holds, within intervals (`both` "
               "below a part, intervals overlapping) or violated (below beyond both intervals: the estimate is "
-              "biased there and ranks nothing):", "",
+              "biased there, or for the decoder bound loose there, its decoder doing worse on the superset; "
+              "either way it ranks nothing):", "",
               "| robot | level | target | " + " | ".join(WHICH_TEXT[w] for w in WHICH) + " |",
               "|---|---|---|---|---|---|"]
     for robot, level, target in cells:

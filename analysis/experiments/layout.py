@@ -128,18 +128,30 @@ def read_records(folder: Path) -> list[dict]:
     return out
 
 
+def check_folders(sweep: Sweep, root: Path) -> None:
+    """ValueError where a results folder of this sweep (or of a required experiment) under `root` holds a
+    definition.json of another content: results are never mixed."""
+    for name in sweep.versions:  # every experiment whose folder this sweep reads or writes
+        path = sweep.folder(root, name) / DEFINITION
+        if path.exists() and results.read(path, "definition") != json.loads(json.dumps(sweep.contents[name],
+                                                                                      sort_keys=True)):
+            raise ValueError(f"{path} describes another definition than version {sweep.versions[name]}; "
+                             "move the folder away (results of two definitions are never mixed)")
+
+
+def prepare_folder(sweep: Sweep, root: Path, name: str) -> None:
+    """Write experiment `name`'s results folder's definition.json (of this sweep's content) where missing."""
+    path = sweep.folder(root, name) / DEFINITION
+    if not path.exists():
+        write_json_atomic(path, sweep.contents[name])
+
+
 def prepare_folders(sweep: Sweep, root: Path) -> None:
     """Create this sweep's results folder (and its required experiments') with their definition.json; refuse
     a folder whose definition.json says another content (ValueError): results are never mixed."""
-    for name in sweep.versions:  # every experiment whose folder this sweep reads or writes
-        content = sweep.contents[name]
-        path = sweep.folder(root, name) / DEFINITION
-        if path.exists():
-            if results.read(path, "definition") != json.loads(json.dumps(content, sort_keys=True)):
-                raise ValueError(f"{path} describes another definition than version {sweep.versions[name]}; "
-                                 "move the folder away (results of two definitions are never mixed)")
-            continue
-        write_json_atomic(path, content)
+    check_folders(sweep, root)
+    for name in sweep.versions:
+        prepare_folder(sweep, root, name)
 
 
 def damaged(sweep: Sweep, root: Path) -> list[tuple[Path, str]]:

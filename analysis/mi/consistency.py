@@ -18,21 +18,27 @@ NESTED: Mapping[str, tuple[str, ...]] = {"both": ("angles", "imu")}
 HOLDS, WITHIN, VIOLATED, UNKNOWN = "holds", "within intervals", "violated", "not checked"
 
 
+BIASED = "the estimate is biased here and ranks nothing"
+LOOSE = "the bound is loose here (its decoder did worse on the superset) and ranks nothing"
+
+
 def nesting_status(values: Mapping[str, tuple[float, float, float]],
-                   nested: Mapping[str, tuple[str, ...]] = NESTED) -> tuple[str, str]:
+                   nested: Mapping[str, tuple[str, ...]] = NESTED, lower_bound: bool = False) -> tuple[str, str]:
     """(status, text) of the nesting check for one cell and one estimator.
 
     Args:
       values: sensor set -> (estimate, ci_low, ci_high) in bits; a NaN or missing interval counts as the
         estimate itself (no interval).
       nested: superset -> its subsets.
+      lower_bound: the numbers are lower bounds (the decoder bound), not estimates: a violation says the bound
+        is loose there, not biased (a bound holds whatever its decoder; a worse decoder only loosens it).
 
     Returns:
       ``("violated", "both < angles beyond both intervals")`` where some superset's interval lies wholly below
-      a subset's (the estimate is biased there and ranks nothing), else ``("within intervals", ...)`` where a
-      superset's estimate is below a subset's but the intervals overlap, ``("holds", "")`` where every
-      superset is at least each of its subsets, ``("not checked", "")`` where no superset and subset are both
-      present.
+      a subset's (the estimate is biased there, or a bound loose there, and ranks nothing), else
+      ``("within intervals", ...)`` where a superset's estimate is below a subset's but the intervals
+      overlap, ``("holds", "")`` where every superset is at least each of its subsets, ``("not checked", "")``
+      where no superset and subset are both present.
     """
     def bounds(name: str) -> tuple[float, float, float]:
         est, lo, hi = values[name]
@@ -52,7 +58,7 @@ def nesting_status(values: Mapping[str, tuple[float, float, float]],
         elif e_sup < e_sub:
             within.append(f"{sup} < {sub}")
     if violated:
-        return VIOLATED, ", ".join(violated) + " beyond both intervals: the estimate is biased here and ranks nothing"
+        return VIOLATED, ", ".join(violated) + " beyond both intervals: " + (LOOSE if lower_bound else BIASED)
     if within:
         return WITHIN, ", ".join(within) + " within the intervals"
     return HOLDS, ""

@@ -189,6 +189,6 @@ def annotate_nesting(rows: Sequence[dict[str, object]]) -> None:
         raw = str(label).startswith("ash")
         values = {s: ((float(r["estimate"]), math.nan, math.nan) if raw else
                       (float(r["corrected"]), float(r["ci_low"]), float(r["ci_high"]))) for s, r in by_set.items()}
-        status, note = nesting_status(values)
+        status, note = nesting_status(values, lower_bound=str(label).startswith("bound"))
         for r in by_set.values():
             r["nesting"], r["nesting_note"] = status, note
