@@ -10,7 +10,8 @@ import pytest
 
 from flexsuite import suite, versions
 from flexsuite.levels import VALID_LEVELS, ladder
-from flexsuite.measure.dynamics import pulse_response, worst_bang_bang
+from flexsuite.measure import dynamics
+from flexsuite.measure.dynamics import pulse_response
 from flexsuite.measure.report import compiled_arm_spring
 from tests.helpers import bang_bang_actions, make, random_actions, rollout, warning_counts
 
@@ -44,12 +45,13 @@ def test_tip_deflection_under_a_torque_pulse_grows_with_the_level_version_1():
 
 @pytest.mark.parametrize("flex", VALID_LEVELS)
 @pytest.mark.parametrize(("domain", "task"), suite.ALL_TASKS)
+@pytest.mark.usefixtures("shared_measurements")  # the worst bang-bang per level: once per session, not per task
 def test_random_and_bang_bang_episodes_are_stable(domain, task, flex):
     """Random actions and bang-bang: for the arm at its worst (resonant) switching period, else every 7 steps."""
     env = make(domain, task, flex, "both")
     period = 7
     if domain != "flex_ant" and flex > 0:
-        period = max(1, round(worst_bang_bang(flex).half_period))
+        period = max(1, round(dynamics.worst_bang_bang(flex).half_period))
     for actions in (random_actions(env, 200, seed=flex), bang_bang_actions(env, 200, period)):
         timesteps = rollout(env, actions)
         for timestep in timesteps:

@@ -170,3 +170,19 @@ def test_summary_lines_give_the_mean_difference_over_levels_with_a_t_interval_ov
         randomised.summary_lines(rows, "worst")
     with pytest.raises(ValueError, match="unknown baseline 'x'; valid: on_level, fixed_mean"):
         randomised.seed_differences(rows, "x")
+
+
+def test_a_scale_that_leaves_exp4_out_refuses_to_run_it_and_its_report_says_why(tmp_path, capsys):
+    """laptop leaves exp4 to paper: `run` is one line naming the scales where it runs, with nothing written,
+    and the report says there is nothing to run (not "run it")."""
+    from analysis.experiments import cli, report
+
+    laptop = build_sweep("exp4", "laptop")
+    assert laptop.runs_nothing and laptop.references == () and not build_sweep("exp4", "ci").runs_nothing
+    assert cli.main(["run", "exp4", "--scale", "laptop", "--root", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert err == ("flexsuite-experiment: error: exp4 has no runs at scale laptop: the scale leaves it out "
+                   "(docs/experiments.md says why); it runs at ci, smoke, paper\n")
+    assert not (tmp_path / "r").exists()
+    text = report.write_report(laptop, tmp_path / "r").read_text()
+    assert "**Nothing to run:** exp4 has no runs at scale laptop" in text and "run `flexsuite-experiment" not in text

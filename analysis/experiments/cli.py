@@ -189,6 +189,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             _print_status(sweep, args.root)
             return 0
         if args.command == "run":
+            if sweep.runs_nothing:
+                raise ValueError(f"{sweep.experiment.name} {report.nothing_to_run(sweep)}")
             address = args.address or os.environ.get("RAY_ADDRESS") or None
             if address:  # before anything is written
                 runner.check_reachable(address)

@@ -26,9 +26,10 @@ from typing import NamedTuple
 
 from analysis.experiments import claims, figures, layout, tables
 from analysis.experiments.claims import Estimate
+from analysis.experiments.definitions import SCALES
 from analysis.experiments.progress import RUN_TIME_NOTE, run_time_text
 from analysis.experiments.registry import KINDS
-from analysis.experiments.sweep import Sweep
+from analysis.experiments.sweep import Sweep, build_sweep
 from flexsuite import atomic
 
 REPORT = "report.md"
@@ -180,8 +181,17 @@ def _status_lines(res: Results) -> list[str]:
 
 def _missing(res: Results) -> str:
     exp, scale = res.sweep.experiment.name, res.sweep.scale.name
+    if res.sweep.runs_nothing:
+        return f"**Nothing to run:** {exp} {nothing_to_run(res.sweep)}."
     return (f"**Missing:** {exp} has no results at scale {scale} (version {res.sweep.version}) under "
             f"`{res.folder}`; run `flexsuite-experiment run {exp} --scale {scale}`.")
+
+
+def nothing_to_run(sweep: Sweep) -> str:
+    """Why `sweep`'s experiment has nothing of its own at its scale, and the scales where it has."""
+    elsewhere = [name for name in SCALES if not build_sweep(sweep.experiment.name, name).runs_nothing]
+    return (f"has no runs at scale {sweep.scale.name}: the scale leaves it out (docs/experiments.md says why); "
+            f"it runs at {', '.join(elsewhere)}")
 
 
 VERSION_1_LINE = (

@@ -86,6 +86,13 @@ class Sweep:
     def version(self) -> str:
         return self.versions[self.experiment.name]
 
+    @property
+    def runs_nothing(self) -> bool:
+        """Whether the experiment itself has no training run, evaluation or information job at this scale (the
+        scale leaves it out, as ``laptop`` does exp4); its required experiments' jobs are theirs to run."""
+        return not (any(r.experiment == self.experiment.name for r in self.runs) or self.evaluations
+                    or self.information)
+
     def folder(self, root: Path, experiment: str | None = None) -> Path:
         """`<root>/<experiment>/<scale>-<version>`: this sweep's results, or a required experiment's."""
         name = experiment or self.experiment.name
@@ -180,7 +187,9 @@ def build_sweep(experiment: str, scale: str | Scale) -> Sweep:
     runs += own_runs(exp, sc)
     evaluations = tuple(r for r in runs if r not in evaluated) if exp.robustness else ()
     eval_levels = ALL_LEVELS if exp.robustness else ()
-    levels = {(r.cfg.domain, r.cfg.task, lv) for r in (evaluations or runs) for lv in (eval_levels or (r.cfg.flex,))}
+    # the references at each level a run is scored or evaluated at (an experiment evaluating nothing has none)
+    levels = {(r.cfg.domain, r.cfg.task, lv) for r in (evaluations if exp.robustness else runs)
+              for lv in (eval_levels or (r.cfg.flex,))}
     references = tuple(sorted(levels))
     information = information_cells(exp, sc)
     content = {"experiment": experiment_content(exp), "scale": sc.name,
