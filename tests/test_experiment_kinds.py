@@ -119,3 +119,64 @@ def test_a_runs_score_and_robustness_are_submitted_right_after_it_or_first_when_
     todo = [job for job in jobs if job.key != f"train-{first.name}"]
     assert [job.key for job in runner.submission_order(todo)][:2] == [f"score-{first.name}",
                                                                        f"robustness-{first.name}"]
+
+
+class _FakeRay:
+    """What `runner.RayExecutor` asks of Ray, in this process: tasks end in the order they were submitted."""
+
+    def __init__(self, cpus: int):
+        self.cpus, self.submitted, self.in_flight, self.most = cpus, [], [], 0
+
+    def put(self, value):
+        return value
+
+    def cluster_resources(self):
+        return {"CPU": self.cpus}
+
+    def remote(self, **options):
+        fake = self
+
+        class Task:
+            def options(self, **named):
+                return self
+
+            def remote(self, kind, job, shared, after, lock_wait_s, domains):
+                ref = ("ref", job.key)
+                fake.submitted.append((job.key, after))
+                fake.in_flight.append(ref)
+                fake.most = max(fake.most, len(fake.in_flight))
+                return ref
+
+        return lambda function: Task()
+
+    def wait(self, refs, num_returns=1):
+        first = next(r for r in self.in_flight if r in refs)
+        self.in_flight.remove(first)
+        return [first], [r for r in refs if r != first]
+
+    def get(self, ref):
+        return {"ok": True, "seconds": 0.0}
+
+
+def test_ray_gets_the_jobs_as_slots_free_up_so_a_runs_score_follows_it(tmp_path):
+    """Ray queues a task whose argument is pending behind every task already queued: handed all at once, every
+    training run would run before any score. As slots free up, each run's score and robustness evaluation
+    start right after it, with its training run's result as their argument."""
+    sweep = build_sweep("exp2", "ci")
+    todo = runner.submission_order(layout.jobs(sweep, tmp_path))
+    executor = runner.RayExecutor()
+    executor._ray, executor.slots = _FakeRay(cpus=2), 2
+    executor.submit(sweep, todo, retries=0, lock_wait_s=1.0)
+    ended = [job.key for job, _ in executor.outcomes()]
+    fake = executor._ray
+    assert sorted(ended) == sorted(job.key for job in todo) and fake.most == 2  # never more than the slots
+    order = [key for key, _ in fake.submitted]
+    after = dict(fake.submitted)
+    for i, run in enumerate(sweep.runs):
+        train = order.index(f"train-{run.name}")
+        for kind in ("score", "robustness"):
+            key = f"{kind}-{run.name}"
+            assert after[key] == ("ref", f"train-{run.name}")  # its training run's result handed on
+            assert train < order.index(key)
+            if i + 2 < len(sweep.runs):  # before the runs queued after the next one
+                assert order.index(key) < order.index(f"train-{sweep.runs[i + 2].name}")

@@ -18,8 +18,9 @@ information analysis).
   flexsuite afresh and would know only the built-in ones.
 * **Kinds.** Every job is one Ray task, `run_job`, which runs it through its kind
   (a registered `JobKind`'s `run`, `analysis.experiments.registry`); a kind that needs its training run gets that
-  run's task as an argument, so Ray starts it after. The runner names no kind. Such a job is submitted right
-  after its training run (`submission_order`), so each run's score and evaluations follow it as it ends.
+  run's task as an argument, so Ray starts it after. The runner names no kind. Jobs go to Ray as CPUs free
+  up (as many in flight as the cluster has slots, counted again each time), in `submission_order`: a job
+  after its training run right after it, so each run's score and evaluations follow it as it ends.
 * **Failures.** A task that raises, or whose worker dies, is retried `retries` times (``max_retries``,
   ``retry_exceptions=True``); then its error is written to ``failures/<job key>.json`` and the sweep goes on.
   A robustness evaluation whose training run failed fails with it. A job that later succeeds loses its
@@ -292,21 +293,40 @@ class RayExecutor:
         sessions.clean_up(self._session, keep=self.failed, stream=self.stream or sys.stderr)
 
     def submit(self, sweep: Sweep, todo: list[Job], retries: int, lock_wait_s: float) -> None:
+        """Queue `todo`; `outcomes` hands the jobs to Ray, at most `slots` at a time, in the queue's order."""
         ray = self._ray
-        task = ray.remote(num_cpus=self.cpus_per_run, max_retries=retries, retry_exceptions=True)(run_job)
-        shared, domains = ray.put(sweep), ray.put(added_domains(sweep))  # once, not with every job
-        trained = {}
-        for job in todo:
+        self._task = ray.remote(num_cpus=self.cpus_per_run, max_retries=retries, retry_exceptions=True)(run_job)
+        self._shared, self._domains = ray.put(sweep), ray.put(added_domains(sweep))  # once, not with every job
+        self._lock_wait_s = lock_wait_s
+        self._queue = list(todo)
+        self._training = {job.run for job in todo if job.run is not None and not get_kind(job.kind).after_training}
+        self._trained: dict = {}  # a training run that ended -> its ObjectRef (its outcome, or its error)
+
+    def _ready(self, job: Job) -> bool:
+        """Whether `job` can start now: it needs no training run of this sweep, or that run has ended."""
+        return not (get_kind(job.kind).after_training and job.run in self._training and job.run not in self._trained)
+
+    def _fill(self) -> None:
+        """Hand Ray the first ready jobs of the queue until `slots` are in flight. Ray queues a task whose
+        argument is pending behind every task already queued, so submitting all at once would run every
+        training run before any score; submitting as slots free up keeps the queue's order (a run's score and
+        robustness right after it: `submission_order`)."""
+        slots = max(1, int(self._ray.cluster_resources().get("CPU", 1) // self.cpus_per_run))  # nodes come, go
+        while len(self._pending) < slots:
+            job = next((j for j in self._queue if self._ready(j)), None)
+            if job is None:
+                return
+            self._queue.remove(job)
             kind = get_kind(job.kind)
-            # a job after its training run gets that run's ObjectRef as an argument: Ray waits for it
-            after = trained.get(job.run) if kind.after_training else None
+            # a job after its training run gets that run's ObjectRef: its result, or its error handed on
+            after = self._trained.get(job.run) if kind.after_training else None
             # named per kind, so a worker's process title says what it runs (ray::_train_task)
-            ref = task.options(name=f"_{kind.name}_task").remote(kind, job, shared, after, lock_wait_s, domains)
-            if job.run is not None and not kind.after_training:  # a training run
-                trained[job.run] = ref
+            ref = self._task.options(name=f"_{kind.name}_task").remote(kind, job, self._shared, after,
+                                                                       self._lock_wait_s, self._domains)
             self._pending[ref] = job
 
     def outcomes(self) -> Iterator[tuple[Job, Outcome]]:
+        self._fill()
         while self._pending:
             ready, _ = self._ray.wait(list(self._pending), num_returns=1)
             for ref in ready:
@@ -315,8 +335,11 @@ class RayExecutor:
                     outcome = self._ray.get(ref)
                 except Exception as e:  # any task error is reported; the sweep goes on
                     outcome = e
+                if job.run in self._training and not get_kind(job.kind).after_training:
+                    self._trained[job.run] = ref
                 self.failed |= isinstance(outcome, BaseException) or not outcome["ok"]
                 yield job, outcome
+            self._fill()
 
 
 class InProcessExecutor:
