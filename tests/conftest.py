@@ -41,12 +41,15 @@ RAY_FIXTURES = frozenset({"ray_session", "local_ray", "no_local_ray", "exp1_ci"}
 
 def pytest_collection_modifyitems(items):
     """The tests that start or look for a Ray share one xdist group ("ray": `RAY_MODULES`, and any test using
-    a Ray fixture). Those that need this process free of Ray (`no_local_ray`) run first, in their order,
+    a Ray fixture), and those of the robots' measured dynamics another ("measurements": the session's memo is
+    one worker's). Those that need this process free of Ray (`no_local_ray`) run first, in their order,
     before the session's Ray is started: else each would shut it down and the next test would start it again
     (its processes, and its workers' imports of JAX and dm_control, each time)."""
     for item in items:
         if item.module.__name__.rpartition(".")[2] in RAY_MODULES or RAY_FIXTURES & set(item.fixturenames):
             item.add_marker(pytest.mark.xdist_group("ray"))
+        elif "shared_measurements" in item.fixturenames:  # one worker's memo: each measured once, not twice
+            item.add_marker(pytest.mark.xdist_group("measurements"))
     items.sort(key=lambda item: "no_local_ray" not in getattr(item, "fixturenames", ()))
 
 
