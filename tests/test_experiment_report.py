@@ -440,3 +440,32 @@ def test_lines_join_neighbouring_levels_only_and_lone_levels_get_a_bar():
     assert isinstance(bar, LineCollection)
     _assert_same(bar.get_segments()[0], [[6, -61.0], [6, -59.0]])
     _assert_same(ax.lines[1].get_xdata(), [0, 1, 2, np.nan, 5.65, 6.35])  # the zero policy
+
+
+def test_an_experiments_report_draws_its_own_runs_learning_curves_with_their_references(reported, monkeypatch):
+    """exp1 and exp3 train runs of their own: their reports show learning_curves.png, one curve per task,
+    variant and level from the runs' eval rows, with the random and scripted references of the sweep's own
+    reference results at that level; exp2 trains none and shows none."""
+    from analysis.experiments import curves, layout, results
+
+    root, sweeps = reported
+    import matplotlib.image
+
+    assert matplotlib.image.imread(sweeps["exp1"].folder(root) / report.LEARNING_CURVES_PNG).ndim == 3  # drawn
+    drawn = []
+    monkeypatch.setattr(curves, "plot_curves", lambda found, references, path: drawn.append((found, references, path)))
+    for name in ("exp1", "exp2", "exp3"):
+        assert report.write_learning_curves(sweeps[name], root) == (name != "exp2")
+        text = (sweeps[name].folder(root) / report.REPORT).read_text()
+        assert (f"![{report.LEARNING_CURVES_PNG}]" in text) == (name != "exp2")
+    (exp1_found, exp1_refs, path), (exp3_found, _, _) = drawn
+    assert path == sweeps["exp1"].folder(root) / report.LEARNING_CURVES_PNG
+    own = {r.name for r in sweeps["exp1"].runs}
+    assert {m.path.split("/", 1)[1] for m in exp1_found} == own  # each of its runs, and only its own
+    assert {m.path.split("/", 1)[1] for m in exp3_found} == {r.name for r in sweeps["exp3"].runs
+                                                           if r.experiment == "exp3"}
+    for key, lines in exp1_refs.items():
+        cell = (*key[:2], key[2])
+        scores = results.read(layout.reference_path(sweeps["exp1"].folder(root), cell), "reference")["scores"]
+        assert lines == {"random": scores["random"]["return"], "pd": scores["pd"]["return"]}
+    assert len(exp1_refs) == 2  # reach at levels 0 and 8

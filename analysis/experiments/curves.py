@@ -159,8 +159,14 @@ def reference_lines(key: Key, tasks_version: int, episodes: int = 20, seed: int 
     domain, task, level = key[:3]
     if level is None or (domain, task) not in REFERENCES:
         return {}
-    scores = reference_scores(domain, task, level, episodes, seed=seed, version=tasks_version)
-    chosen = [next((name for name in names if name in scores), None) for names in REFERENCES[domain, task]]
+    return chosen_references(key, reference_scores(domain, task, level, episodes, seed=seed, version=tasks_version))
+
+
+def chosen_references(key: Key, scores: Mapping[str, Mapping[str, float]]) -> dict[str, float]:
+    """Of a curve's reference `scores` (policy -> {"return", ...}, as `flexsuite.measure.baselines` scores
+    them and a sweep's reference results hold them), those `REFERENCES` draws for its task: name -> return."""
+    domain, task = key[:2]
+    chosen = [next((name for name in names if name in scores), None) for names in REFERENCES.get((domain, task), ())]
     return {name: scores[name]["return"] for name in chosen if name is not None}
 
 

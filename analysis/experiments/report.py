@@ -35,6 +35,7 @@ from flexsuite import atomic
 REPORT = "report.md"
 PERFORMANCE_PNG, ROBUSTNESS_PNG, HEATMAP_PNG, SENSORS_PNG = ("performance.png", "robustness.png",
                                                            "robustness_matrix.png", "sensors.png")
+LEARNING_CURVES_PNG = "learning_curves.png"  # an experiment's own runs' in-training evaluations
 
 class Figure(NamedTuple):
     """A figure of an experiment's report: its file (PNG, in the experiment's folder), the function drawing it
@@ -119,6 +120,7 @@ class Results:
     state: dict
     extra: tuple[str, ...] = ()  # exp4: its figure's file name and summary lines (`randomised.write_outputs`)
     published: bool = False  # the tables were read as they lie (`holds_results`), not made from result files
+    curves: bool = False  # `LEARNING_CURVES_PNG` drawn from its own runs' eval rows (`write_learning_curves`)
 
 
 RESULT_FOLDERS = ("runs", "references", "scores", "robustness", "information")
@@ -152,7 +154,34 @@ def results(sweep: Sweep, root: Path) -> Results:
 
             png, summary = randomised.write_outputs(res.rows, res.folder)
             res = dataclasses.replace(res, extra=(png.name, *summary))
+    if not published:
+        res = dataclasses.replace(res, curves=write_learning_curves(sweep, root))
     return res
+
+
+def write_learning_curves(sweep: Sweep, root: Path) -> bool:
+    """Draw `LEARNING_CURVES_PNG` in the sweep's folder from the eval rows of its own training runs there
+    (`analysis.experiments.curves`: median and interquartile band over seeds per task, variant and level), with
+    the random and scripted references of its reference results at each run's level; False where no run of its
+    own has evaluated yet (nothing drawn)."""
+    from analysis.experiments import curves
+    from analysis.experiments import results as result_files
+
+    own = [run for run in sweep.runs if run.experiment == sweep.experiment.name]
+    found = [m for m in curves.members([sweep.folder(root) / "runs"]) if m.evals] \
+        if (sweep.folder(root) / "runs").is_dir() else []
+    names = {run.name for run in own}
+    found = [m for m in found if m.path.split("/", 1)[-1] in names]
+    if not found:
+        return False
+    references = {}
+    for key in curves.group(found):
+        domain, task, level = key[:3]
+        scores = result_files.read_if_sound(layout.reference_path(sweep.folder(root), (domain, task, level)),
+                                            "reference") if level is not None else None
+        references[key] = curves.chosen_references(key, scores["scores"]) if scores else {}
+    curves.plot_curves(found, references, sweep.folder(root) / LEARNING_CURVES_PNG)
+    return True
 
 
 def _ownership(res: Results, kind: str, total: int) -> str:
@@ -224,6 +253,12 @@ def experiment_section(res: Results, base: Path) -> list[str]:
     for png, _, caption in report_of(exp.name).figures:
         link = Path(os.path.relpath(res.folder / png, base)).as_posix()
         lines += [f"![{png}]({link})", "", f"*{caption}.*", ""]
+    if res.curves:
+        link = Path(os.path.relpath(res.folder / LEARNING_CURVES_PNG, base)).as_posix()
+        lines += [f"![{LEARNING_CURVES_PNG}]({link})", "", "*Learning curves: each task, variant and level's "
+                  "in-training evaluations (the return of the noise-free policy), median over seeds with the "
+                  "interquartile band, against training steps; the random and scripted references at that level "
+                  f"in grey ({res.sweep.scale.reference_episodes} episodes each).*", ""]
     if res.extra:
         png, *summary = res.extra
         link = Path(os.path.relpath(res.folder / png, base)).as_posix()
