@@ -209,7 +209,8 @@ def test_the_committed_version_1_tables_are_reported_as_they_are_and_labelled(tm
     assert cli.main(argv) == 0
     capsys.readouterr()
     assert {p: p.read_bytes() for p in sorted(tmp_path.rglob("*.csv"))} == before  # read, not rewritten
-    combined = report.combined_path(tmp_path, "laptop")
+    combined = report.combined_path(tmp_path, "laptop", tasks_version=1)
+    assert combined.name == "report-laptop-v1.md" and not report.combined_path(tmp_path, "laptop").exists()
     text = combined.read_text()
     assert report.VERSION_1_LINE in text and "**Missing:**" not in text and "as they are (84 rows" in text
     exp1_rows = tables.read_csv(sweeps["exp1"].folder(tmp_path) / "exp1.csv")

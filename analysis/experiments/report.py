@@ -31,6 +31,7 @@ from analysis.experiments.progress import RUN_TIME_NOTE, run_time_text
 from analysis.experiments.registry import KINDS
 from analysis.experiments.sweep import Sweep, build_sweep
 from flexsuite import atomic
+from flexsuite.versions import TASKS_VERSION
 
 REPORT = "report.md"
 PERFORMANCE_PNG, ROBUSTNESS_PNG, HEATMAP_PNG, SENSORS_PNG = ("performance.png", "robustness.png",
@@ -65,9 +66,11 @@ class ExperimentReport:
     claim: Claim | None = None
 
 
-def combined_path(root: Path | str, scale: str) -> Path:
-    """Where the report of several experiments at `scale` goes: `<root>/report-<scale>.md`."""
-    return Path(root) / f"report-{scale}.md"
+def combined_path(root: Path | str, scale: str, tasks_version: int = TASKS_VERSION) -> Path:
+    """Where the report of several experiments at `scale` goes: `<root>/report-<scale>.md`, and for tasks
+    version 1's results `<root>/report-<scale>-v1.md` (so the two versions' reports never overwrite each
+    other in one root, docs/experiments/)."""
+    return Path(root) / (f"report-{scale}-v1.md" if tasks_version == 1 else f"report-{scale}.md")
 
 
 def _number(value, digits: int = 1) -> str:
@@ -519,7 +522,8 @@ def first_line(scale: str, base: Path) -> list[str]:
     link = Path(os.path.relpath(LAPTOP_REPORT, base)).as_posix()
     return [f"**The runs at scale {scale} learn nothing** (they are too short: they test the machinery, not the "
             f"paper's claims, so every verdict below is about these numbers only); the results that learn are the "
-            f"committed laptop report, [docs/experiments/report-laptop.md]({link}) (tasks version 1).", ""]
+            f"committed laptop report, [docs/experiments/report-laptop.md]({link}) (tasks version 2; version 1's "
+            f"is report-laptop-v1.md beside it).", ""]
 
 
 def report_text(found: Sequence[Results], root: Path, base: Path, title: str) -> str:
@@ -551,8 +555,9 @@ def write_report(sweep: Sweep, root: Path) -> Path:
 
 def write_reports(sweeps: Sequence[Sweep], root: Path) -> list[Path]:
     """Each sweep's `<folder>/report.md` (as `write_report`), then for more than one sweep the combined report
-    `<root>/report-<scale>.md` (`combined_path`): every experiment's section and every claim. ValueError when
-    the sweeps' scales differ or none is given. The paths written, the combined one last."""
+    `<root>/report-<scale>.md` (`combined_path`; `-v1` for tasks version 1): every experiment's section and
+    every claim. ValueError when the sweeps' scales differ or none is given. The paths written, the combined
+    one last."""
     if not sweeps:
         raise ValueError("no experiment to report")
     scales = {s.scale.name for s in sweeps}
@@ -563,6 +568,6 @@ def write_reports(sweeps: Sequence[Sweep], root: Path) -> list[Path]:
     paths = [_write([res], root, res.folder / REPORT, _title(res.sweep)) for res in found]
     if len(found) > 1:
         names = ", ".join(s.experiment.name for s in sweeps)
-        paths.append(_write(found, root, combined_path(root, sweeps[0].scale.name),
+        paths.append(_write(found, root, combined_path(root, sweeps[0].scale.name, sweeps[0].scale.tasks_version),
                             f"The paper's experiments {names} at scale {sweeps[0].scale.name}"))
     return paths
