@@ -749,8 +749,8 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
 def test_version_1_definitions_hash_as_the_committed_laptop_results_and_version_2_elsewhere():
     """The committed laptop results (docs/experiments/<exp>/laptop-<hash>) were measured on tasks version 1:
     with `--tasks-version 1` their definitions hash as before versions existed; version 2's differ. Of version
-    2 only exp3's information jobs are committed: its folder holds their results and tables, and no training
-    results."""
+    2, the sweep so far is committed (exp1's and exp2's exported results) and exp3's information jobs: its
+    folder holds their results and tables, and no training results."""
     committed = Path(__file__).resolve().parents[1] / "docs" / "experiments"
     version_1 = dataclasses.replace(SCALES["laptop"], tasks_version=1)
     for experiment in ("exp1", "exp2", "exp3", "exp4"):
@@ -759,8 +759,8 @@ def test_version_1_definitions_hash_as_the_committed_laptop_results_and_version_
         # committed folder is the old definition's and is read by no current one
         kept = experiment != "exp3"
         assert (f"laptop-{build_sweep(experiment, version_1).versions[experiment]}" in folders) == kept
-        version_2 = build_sweep(experiment, "laptop")
-        assert (f"laptop-{version_2.versions[experiment]}" in folders) == (experiment == "exp3")
+        version_2 = build_sweep(experiment, "laptop")  # the sweep so far: exp1, exp2 and exp3's information
+        assert (f"laptop-{version_2.versions[experiment]}" in folders) == (experiment != "exp4")
     assert all(run.cfg.tasks_version == 2 for run in build_sweep("exp1", "laptop").runs)
     sweep = build_sweep("exp3", "laptop")
     folder = committed / "exp3" / sweep.folder(Path(".")).name

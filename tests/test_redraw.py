@@ -20,7 +20,8 @@ def test_each_committed_table_redraws_its_experiments_figures(tmp_path):
         png.unlink()
     written = redraw.redraw(tmp_path)
     names = sorted(p.name for p in written)
-    expected = [figure.file for figure in report.report_of("exp1").figures] + ["randomised.png"]
+    folders = [p for p in (DOCS / "exp1").iterdir() if p.is_dir()]  # tasks version 1's and version 2's
+    expected = [figure.file for figure in report.report_of("exp1").figures] * len(folders) + ["randomised.png"]
     assert names == sorted(expected)
     for png in written:
         assert png.is_file() and matplotlib.image.imread(png).ndim == 3

@@ -171,8 +171,10 @@ def write_learning_curves(sweep: Sweep, root: Path) -> bool:
     from analysis.experiments import results as result_files
 
     own = [run for run in sweep.runs if run.experiment == sweep.experiment.name]
-    found = [m for m in curves.members([sweep.folder(root) / "runs"]) if m.evals] \
-        if (sweep.folder(root) / "runs").is_dir() else []
+    try:
+        found = [m for m in curves.members([sweep.folder(root) / "runs"]) if m.evals]
+    except FileNotFoundError:  # no runs folder, or no run in it with its metrics yet
+        return False
     names = {run.name for run in own}
     found = [m for m in found if m.path.split("/", 1)[-1] in names]
     if not found:
