@@ -46,18 +46,11 @@ def eval_rows_text(metrics: Path) -> str:
     return "".join(json.dumps(row) + "\n" for row in run_dir.read_rows(metrics) if row.get("kind") == "eval")
 
 
-def _copy(source: Path, target: Path) -> None:
-    """Copy `source` to `target` atomically (a reader sees the old file or the new one), unless equal already."""
-    data = source.read_bytes()
+def _write(target: Path, data: bytes) -> None:
+    """Write `data` to `target` atomically (a reader sees the old file or the new one), unless equal already."""
     if not (target.exists() and target.read_bytes() == data):
         target.parent.mkdir(parents=True, exist_ok=True)
         atomic.write_bytes(target, data)
-
-
-def _write(target: Path, text: str) -> None:
-    if not (target.exists() and target.read_text() == text):
-        target.parent.mkdir(parents=True, exist_ok=True)
-        atomic.write_text(target, text)
 
 
 def export(sweep: Sweep, root: Path, to: Path) -> Exported:
@@ -76,13 +69,13 @@ def export(sweep: Sweep, root: Path, to: Path) -> Exported:
         layout.prepare_folder(sweep, to, job.owner)  # definition.json of the folders that get a result
         if job.kind == "train":
             for name in (run_dir.CONFIG, run_dir.SUMMARY):
-                _copy(job.run_dir / name, target.parent / name)
-            _write(target.parent / run_dir.METRICS, eval_rows_text(job.run_dir / run_dir.METRICS))
+                _write(target.parent / name, (job.run_dir / name).read_bytes())
+            _write(target.parent / run_dir.METRICS, eval_rows_text(job.run_dir / run_dir.METRICS).encode())
             runs += 1
             continue
-        _copy(job.result, target)
+        _write(target, job.result.read_bytes())
         if (beside := job.result.with_suffix(".csv")).exists() and job.result.suffix == ".json":
-            _copy(beside, target.with_suffix(".csv"))
+            _write(target.with_suffix(".csv"), beside.read_bytes())
         results += 1
     return Exported(runs, results, left_out)
 

@@ -170,13 +170,12 @@ def write_learning_curves(sweep: Sweep, root: Path) -> bool:
     from analysis.experiments import curves
     from analysis.experiments import results as result_files
 
-    own = [run for run in sweep.runs if run.experiment == sweep.experiment.name]
+    own = {run.name for run in sweep.runs if run.experiment == sweep.experiment.name}
     try:
-        found = [m for m in curves.members([sweep.folder(root) / "runs"]) if m.evals]
+        found = [m for m in curves.members([sweep.folder(root) / "runs"])
+                 if m.evals and m.path.split("/", 1)[-1] in own]
     except FileNotFoundError:  # no runs folder, or no run in it with its metrics yet
         return False
-    names = {run.name for run in own}
-    found = [m for m in found if m.path.split("/", 1)[-1] in names]
     if not found:
         return False
     references = {}

@@ -299,7 +299,7 @@ class RayExecutor:
         self._shared, self._domains = ray.put(sweep), ray.put(added_domains(sweep))  # once, not with every job
         self._lock_wait_s = lock_wait_s
         self._queue = list(todo)
-        self._training = {job.run for job in todo if job.run is not None and not get_kind(job.kind).after_training}
+        self._training = {job.run for job in todo if _is_training(job)}
         self._trained: dict = {}  # a training run that ended -> its ObjectRef (its outcome, or its error)
 
     def _ready(self, job: Job) -> bool:
@@ -335,7 +335,7 @@ class RayExecutor:
                     outcome = self._ray.get(ref)
                 except Exception as e:  # any task error is reported; the sweep goes on
                     outcome = e
-                if job.run in self._training and not get_kind(job.kind).after_training:
+                if _is_training(job):
                     self._trained[job.run] = ref
                 self.failed |= isinstance(outcome, BaseException) or not outcome["ok"]
                 yield job, outcome
@@ -381,6 +381,11 @@ class InProcessExecutor:
             yield job, outcome
 
 
+def _is_training(job: Job) -> bool:
+    """Whether `job` is a training run (it has a run and needs no other job's result), the job others wait for."""
+    return job.run is not None and not get_kind(job.kind).after_training
+
+
 def submission_order(todo: list[Job]) -> list[Job]:
     """`todo` in the order it is submitted: a job after training (its kind's ``after_training``) right after its
     training run, or first where that run is done already (it can start at once); every other job in its
@@ -388,7 +393,7 @@ def submission_order(todo: list[Job]) -> list[Job]:
     half-way leaves finished runs whose results are complete, not all of its training and none of its scores."""
     waiting: dict = {}  # training run -> the jobs after it, in order
     first: list[Job] = []
-    training = {job.run for job in todo if job.run is not None and not get_kind(job.kind).after_training}
+    training = {job.run for job in todo if _is_training(job)}
     for job in todo:
         if get_kind(job.kind).after_training:
             (waiting.setdefault(job.run, []) if job.run in training else first).append(job)
@@ -396,7 +401,7 @@ def submission_order(todo: list[Job]) -> list[Job]:
     for job in todo:
         if not get_kind(job.kind).after_training:
             out.append(job)
-            if job.run is not None:
+            if _is_training(job):
                 out += waiting.pop(job.run, [])
     return out
 
