@@ -24,16 +24,16 @@ from analysis.experiments.sweep import build_sweep
 from tests.helpers.experiments import check_runs_once as _check_runs_once
 from tests.helpers.experiments import check_table as _check_table
 from tests.helpers.experiments import env as _env
-from tests.helpers.experiments import free_port as _free_port
+from tests.helpers.experiments import free_ports as _free_ports
 
 ROOT = Path(__file__).resolve().parents[1]
 RAY = Path(sys.executable).with_name("ray")
 RAY_STOP_GRACE_S = 16  # `ray stop`'s default --grace-period
 
 
-def _ports(*names: str) -> list[str]:
-    """`--<name> <free port>` for each name: two nodes on one machine (and other users' Ray) never share one."""
-    return [arg for name in names for arg in (f"--{name}", str(_free_port()))]
+def _ports(names: tuple[str, ...], ports: list[int]) -> list[str]:
+    """`--<name> <port>` for each name: two nodes on one machine (and other users' Ray) never share one."""
+    return [arg for name, port in zip(names, ports, strict=True) for arg in (f"--{name}", str(port))]
 
 
 def _ray_start(*args: str) -> None:
@@ -112,17 +112,20 @@ def test_a_sweep_through_address_runs_on_both_nodes_and_survives_losing_one(monk
     sweep = build_sweep("exp1", "ci")
     root = tmp_path / "shared"  # the folder both nodes see at the same path
     head_tmp, node_tmp = (tempfile.mkdtemp(prefix=p, dir="/tmp") for p in ("rayh", "rayn"))
-    port = _free_port()
-    address = f"127.0.0.1:{port}"
     node_ports = ("node-manager-port", "object-manager-port", "dashboard-agent-listen-port",
                   "dashboard-agent-grpc-port", "metrics-export-port", "runtime-env-agent-port")
+    head_names = ("ray-client-server-port", *node_ports)
+    # every port of both nodes chosen at once, so that no two of them are the same
+    port, *ports = _free_ports(1 + len(head_names) + len(node_ports))
+    head_ports, second_ports = ports[:len(head_names)], ports[len(head_names):]
+    address = f"127.0.0.1:{port}"
     common = ["--node-ip-address", "127.0.0.1", "--num-cpus", "1", "--disable-usage-stats"]
     monkeypatch.delenv("RAY_ADDRESS", raising=False)
     try:
         _ray_start("--head", "--port", str(port), "--include-dashboard", "false", "--temp-dir", head_tmp,
-                   *_ports("ray-client-server-port", *node_ports), *common)
+                   *_ports(head_names, head_ports), *common)
         _ray_start("--address", address, "--temp-dir", node_tmp, "--resources", '{"second_node": 1}',
-                   *_ports(*node_ports), *common)
+                   *_ports(node_ports, second_ports), *common)
         nodes = _nodes(address)
         assert len(nodes) == 2
         (second,) = [n["id"] for n in nodes if "second_node" in n["resources"]]
@@ -184,3 +187,13 @@ def test_a_sweep_through_address_runs_on_both_nodes_and_survives_losing_one(monk
     assert not _cluster_processes([head_tmp, node_tmp])  # nothing of the cluster is left, nothing came back
     for temp in (head_tmp, node_tmp):
         shutil.rmtree(temp, ignore_errors=True)
+
+
+def test_the_ports_chosen_for_a_cluster_are_distinct_and_free():
+    ports = _free_ports(14)
+    assert len(set(ports)) == 14
+    import socket
+
+    for port in ports:  # each can be bound again now
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", port))

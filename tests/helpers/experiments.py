@@ -53,9 +53,21 @@ def gcs_server_running() -> bool:
 
 
 def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    (port,) = free_ports(1)
+    return port
+
+
+def free_ports(count: int) -> list[int]:
+    """`count` distinct ports free on the loopback now. They are all held open until the last is chosen: asked one
+    at a time, the kernel may hand the same port out twice (a head's GCS port and its runtime-env agent's did)."""
+    sockets = [socket.socket() for _ in range(count)]
+    try:
+        for s in sockets:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in sockets]
+    finally:
+        for s in sockets:
+            s.close()
 
 
 def expected_keys(sweep) -> set[tuple]:
