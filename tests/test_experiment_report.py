@@ -356,13 +356,14 @@ def test_every_figure_opens_and_has_the_papers_layout(reported):
     exp2 = _aggregate(sweeps["exp2"], root)
     fig = figures.plot_robustness_lines(exp2)
     assert [ax.get_title() for ax in fig.axes] == ["trained at 0", "trained at 8"]  # small multiples
-    assert _figure_legend(fig) == ["each level's own policy there (trained-level line)",
+    assert _figure_legend(fig) == ["each trained level's own policy there",
                                    "this policy at every level (mean, one std)", "at its trained level",
                                    "random policy", "scripted policy"]
     on_level = {r["level"]: r["final_policy_return_mean"] for r in exp2 if r["eval_level"] == r["level"]}
     for ax, level in zip(fig.axes, (0, 8), strict=True):
         _assert_same(ax.lines[0].get_xdata(), [0, np.nan, 8])
         _assert_same(ax.lines[0].get_ydata(), [on_level[0], np.nan, on_level[8]])
+        assert ax.lines[0].get_marker() == "o"  # levels 0 and 8 are not consecutive: without markers, nothing shows
         mine = {r["eval_level"]: r["final_policy_return_mean"] for r in exp2 if r["level"] == level}
         assert list(ax.lines[1].get_xdata()) == list(ALL_LEVELS)
         assert list(ax.lines[1].get_ydata()) == [mine[v] for v in ALL_LEVELS]

@@ -232,8 +232,8 @@ def plot_robustness_lines(aggregate: Sequence[dict], path: Path | str | None = N
 
     Small multiples: a row per task (shared y axis), a panel per trained level. Each panel: that level's
     policy at every evaluation level (mean over seeds, one-std band), a black diamond where it is evaluated at
-    its own level, the trained-level line (every level's policy at its own level) thin in grey for
-    comparison (orange), and the random and scripted references. Axes row-major (task, then trained level); a task with
+    its own level, the trained-level line (every trained level's policy at its own level: orange markers, joined
+    only between consecutive levels) for comparison, and the random and scripted references. Axes row-major (task, then trained level); a task with
     fewer trained levels than another leaves its last panels off."""
     if policy not in ("best", "final"):
         raise ValueError(f"policy must be 'best' or 'final', not {policy!r}")
@@ -255,7 +255,8 @@ def plot_robustness_lines(aggregate: Sequence[dict], path: Path | str | None = N
             level = trained[domain, task][col]
             ax.plot(*gapped([r["level"] for r in on_level if r[f"{metric}_mean"] is not None],
                             [r[f"{metric}_mean"] for r in on_level if r[f"{metric}_mean"] is not None]),
-                    color="C1", linewidth=0.9, label="each level's own policy there (trained-level line)")
+                    color="C1", linewidth=0.9, marker="o", markersize=3.5, zorder=3,
+                    label="each trained level's own policy there")
             _band_line(ax, [r for r in mine if r["level"] == level], "eval_level", metric,
                        "this policy at every level (mean, one std)", color="C0")
             own = [r[f"{metric}_mean"] for r in on_level if r["level"] == level and r[f"{metric}_mean"] is not None]
