@@ -18,6 +18,7 @@ from analysis.experiments import claims, cli, figures, progress, report, tables
 from analysis.experiments.claims import INCONCLUSIVE, NOT_SUPPORTED, SUPPORTED, Estimate
 from analysis.experiments.definitions import ALL_LEVELS, EXPERIMENTS, REACH, SCALES
 from analysis.experiments.sweep import build_sweep
+from flexsuite.measure import doc_tables
 
 T975 = {1: 12.706204736174707, 3: 3.182446305284263}  # scipy.stats.t.ppf(0.975, dof)
 
@@ -224,6 +225,39 @@ def test_the_committed_version_1_tables_are_reported_as_they_are_and_labelled(tm
     assert combined.read_text() == text
 
 
+COMMITTED = Path(__file__).resolve().parents[1] / "docs" / "experiments"
+DOCS_EXPERIMENTS = COMMITTED.parent / "experiments.md"
+EVERY_TEST_START, EVERY_TEST_END = "<!-- every test: copied from report-laptop.md -->", "<!-- end of every test -->"
+LAPTOP_EXPERIMENTS = ("exp1", "exp2", "exp3")  # the committed version-2 laptop report's
+# One unit in the last printed digit of every number: the statistics are exact functions of the committed
+# tables, but another CPU's last bits may round a printed digit the other way.
+LAST_DIGIT = {column: doc_tables.Tolerance(0.0, "rounding on another CPU") for column in report.EVERY_TEST_HEAD}
+
+
+def _every_test_table(text: str) -> str:
+    """The table of `report.EVERY_TEST_HEADING`'s section of a report, or of a marked block of a document."""
+    return "\n".join(line for line in text.splitlines() if line.startswith("|"))
+
+
+def test_the_committed_laptop_reports_table_of_every_test_is_recomputed_from_the_committed_files(tmp_path, capsys):
+    """`flexsuite-experiment report exp1 exp2 exp3 --scale laptop --root docs/experiments` rebuilds the
+    committed laptop report's table of every test (from a copy), and docs/experiments.md shows that table."""
+    shutil.copytree(COMMITTED, tmp_path, dirs_exist_ok=True)
+    assert cli.main(["report", *LAPTOP_EXPERIMENTS, "--scale", "laptop", "--root", str(tmp_path)]) == 0
+    capsys.readouterr()
+
+    def every_test(path: Path) -> str:
+        return _every_test_table(path.read_text().split(report.EVERY_TEST_HEADING + "\n")[1].split("\n### ")[0])
+
+    fresh, committed = every_test(report.combined_path(tmp_path, "laptop")), every_test(report.LAPTOP_REPORT)
+    assert fresh.count("\n") >= 20
+    assert doc_tables.differences(committed, fresh, LAST_DIGIT) == [], (
+        "docs/experiments/report-laptop.md is older than its files: run the report command of this test's docstring")
+    shown = _every_test_table(doc_tables.block(DOCS_EXPERIMENTS.read_text(), EVERY_TEST_START, EVERY_TEST_END))
+    assert shown == committed, ("docs/experiments.md's table of every test differs from report-laptop.md's: copy "
+                                f"the report's '{report.EVERY_TEST_HEADING}' table between its markers")
+
+
 def test_a_report_naming_an_unknown_experiment_is_one_line_and_writes_nothing(tmp_path, capsys):
     assert cli.main(["report", "exp1", "exp9", "--scale", "ci", "--root", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err
@@ -298,6 +332,12 @@ def test_the_report_of_three_experiments_tests_each_claim(reported):
     (imu,) = [r for r in claims.sensor_tests(exp3_rows) if r.subject == "angles vs imu, tip inputs"]
     assert imu.n == 2 and f"- {imu.sentence()}" in text and "Holm over the 1 comparisons" in imu.sentence()
     assert "| flex_reacher/reach | goal - tip, angles |" in text
+    # one table of every test, the claims in their order, each row its record's cells after the claim
+    every = text.split(report.EVERY_TEST_HEADING + "\n")[1].split("\n### ")[0]
+    assert "| (ii) | " + " | ".join(report._record_cells(final)) + " |" in every
+    assert "| (iii) | " + " | ".join(report._record_cells(imu)) + " |" in every
+    order = [m for m in re.findall(r"^\| \((i+)\) \|", every, re.M)]
+    assert order == sorted(order, key=len) and set(order) == {"i", "ii", "iii"}
     exp1_rows = tables.read_csv(sweeps["exp1"].folder(root) / "exp1.csv")
     assert [r["level"] for r in claims.learning(exp1_rows)] == [0, 8]
     # the primary score and its paired errors are in every exp1 row, and the margins carry them

@@ -50,11 +50,21 @@ class Figure(NamedTuple):
 @dataclasses.dataclass(frozen=True)
 class Claim:
     """A claim of the paper an experiment tests: its title, what its statistic is and how its verdict is
-    reached (said before its numbers), and `verdict`: Results -> (verdict, Markdown lines of its tables)."""
+    reached (said before its numbers), and `verdict`: Results -> `ClaimOutcome`."""
 
     title: str
     text: str
-    verdict: Callable[[Results], tuple[str, list[str]]]
+    verdict: Callable[[Results], ClaimOutcome]
+
+
+class ClaimOutcome(NamedTuple):
+    """What a claim's test of an experiment's results gives the report: the claim's verdict, the Markdown lines
+    of its section (tables, one sentence per test) and its tests' records, which also go into the report's one
+    table of every test (`every_test_table`)."""
+
+    verdict: str
+    lines: list[str]
+    records: list[claims.ClaimRecord]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -369,7 +379,7 @@ def _notes(notes: Sequence[str | None]) -> list[str]:
     return ["", *(f"Note: {n[0].upper()}{n[1:]}." for n in kept)] if kept else []
 
 
-def claim_learning(res: Results) -> tuple[str, list[str]]:
+def claim_learning(res: Results) -> ClaimOutcome:
     """Claim (i) from exp1's rows (`claims.learning_tests`): its verdict and its table."""
     expected = res.sweep.scale.levels_for(res.sweep.experiment.name)
     tested = claims.learning_tests(res.rows, expected, reference_episodes=res.sweep.scale.reference_episodes)
@@ -390,7 +400,7 @@ def claim_learning(res: Results) -> tuple[str, list[str]]:
     lines = _table(head, body) if body else ["No runs yet."]
     lines += ["", *_table(["task", "task verdict"], [[_task(t), v] for t, v in verdicts.items()]), "",
               *_sentences(records), *_notes(notes)]
-    return claims.combine_all(verdicts.values()), lines
+    return ClaimOutcome(claims.combine_all(verdicts.values()), lines, records)
 
 
 def _levels_text(levels: Sequence[int]) -> str:
@@ -412,7 +422,7 @@ def _trained_levels(res: Results):
     return res.sweep.scale.levels_for(exp.requires[0] if exp.requires else exp.name)
 
 
-def claim_robustness(res: Results) -> tuple[str, list[str]]:
+def claim_robustness(res: Results) -> ClaimOutcome:
     """Claim (ii) from exp2's rows (`claims.robustness_tests`, the final policies; the best ones beside):
     its verdict and its table."""
     expected = _trained_levels(res)
@@ -421,13 +431,14 @@ def claim_robustness(res: Results) -> tuple[str, list[str]]:
     best = claims.robustness_tests(res.rows, "best", expected, reference_episodes=episodes)
     records = [r for task in final for r in (final[task], best[task])]
     lines = _table(RECORD_HEAD, [_record_cells(r) for r in records]) if records else ["No evaluations yet."]
-    return claims.combine_all(r.verdict for r in final.values()), [*lines, "", *_sentences(records)]
+    return ClaimOutcome(claims.combine_all(r.verdict for r in final.values()), [*lines, "", *_sentences(records)],
+                        records)
 
 
 _SIGN = {"below": "below 0", "above": "above 0", "contains": "CI contains 0", None: claims.INCONCLUSIVE}
 
 
-def claim_sensors(res: Results) -> tuple[str, list[str]]:
+def claim_sensors(res: Results) -> ClaimOutcome:
     """Claim (iii) from exp3's rows (which carry exp1's angles rows; `claims.sensor_tests`): its verdict (the
     tip-to-goal family's) and its tables."""
     records = claims.sensor_tests(res.rows)
@@ -446,23 +457,38 @@ def claim_sensors(res: Results) -> tuple[str, list[str]]:
     lines += ["", HIDING_TEXT, ""]
     lines += _table(["task", "difference", "mean [95% CI] (n pairs)", "sign"], goal) if goal else [
         "No paired runs with goal inputs yet."]
-    return claims.combine_all(by_task.values()), lines
+    return ClaimOutcome(claims.combine_all(by_task.values()), lines, records)
+
+
+EVERY_TEST_HEADING = "### Every test in one table"
+EVERY_TEST_HEAD = ("claim", *RECORD_HEAD)
+
+
+def every_test_table(records: Sequence[claims.ClaimRecord]) -> list[str]:
+    """One Markdown table of every claim's tests (`EVERY_TEST_HEAD`: the claim, then `RECORD_HEAD`), in the
+    claims' order; the lines of `EVERY_TEST_HEADING`'s section, which docs/experiments.md copies."""
+    return _table(EVERY_TEST_HEAD, [[r.claim, *_record_cells(r)] for r in records])
 
 
 def claims_section(found: dict[str, Results]) -> list[str]:
-    """The claims whose experiments are in `found` (name -> Results): a verdict table, then each claim (an
-    experiment with no results: what is missing, inconclusive)."""
+    """The claims whose experiments are in `found` (name -> Results): a verdict table and one table of every
+    test (`every_test_table`), then each claim (an experiment with no results: what is missing,
+    inconclusive)."""
     outcomes = []
     for exp, claim in ((name, rep.claim) for name, rep in REPORTS.items() if rep.claim is not None):
         if exp in found:
             res = found[exp]
-            verdict, body = claim.verdict(res) if res.rows else (claims.INCONCLUSIVE, [_missing(res)])
-            outcomes.append((claim.title, exp, verdict, [claim.text, "", *body]))
+            outcome = claim.verdict(res) if res.rows else ClaimOutcome(claims.INCONCLUSIVE, [_missing(res)], [])
+            outcomes.append((claim.title, exp, outcome.verdict, [claim.text, "", *outcome.lines], outcome.records))
     if not outcomes:
         return []
     lines = ["## The paper's claims", "", RULE, ""]
-    lines += _table(["claim", "experiment", "verdict"], [[title, exp, verdict] for title, exp, verdict, _ in outcomes])
-    for title, exp, verdict, body in outcomes:
+    lines += _table(["claim", "experiment", "verdict"],
+                    [[title, exp, verdict] for title, exp, verdict, _, _ in outcomes])
+    records = [r for *_, tested in outcomes for r in tested]
+    if records:
+        lines += ["", EVERY_TEST_HEADING, "", *every_test_table(records)]
+    for title, exp, verdict, body, _ in outcomes:
         lines += ["", f"### {title} ({exp}): {verdict}", "", *body]
     return [*lines, ""]
 
