@@ -233,8 +233,8 @@ def plot_robustness_lines(aggregate: Sequence[dict], path: Path | str | None = N
     Small multiples: a row per task (shared y axis), a panel per trained level. Each panel: that level's
     policy at every evaluation level (mean over seeds, one-std band), a black diamond where it is evaluated at
     its own level, the trained-level line (every trained level's policy at its own level: orange markers, joined
-    only between consecutive levels) for comparison, and the random and scripted references. Axes row-major (task, then trained level); a task with
-    fewer trained levels than another leaves its last panels off."""
+    only between consecutive levels) for comparison, and the random and scripted references. Axes row-major
+    (task, then trained level); a task with fewer trained levels than another leaves its last panels off."""
     if policy not in ("best", "final"):
         raise ValueError(f"policy must be 'best' or 'final', not {policy!r}")
     plt = pyplot()
