@@ -9,6 +9,7 @@ import json
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -192,8 +193,6 @@ def test_a_sweep_through_address_runs_on_both_nodes_and_survives_losing_one(monk
 def test_the_ports_chosen_for_a_cluster_are_distinct_and_free():
     ports = _free_ports(14)
     assert len(set(ports)) == 14
-    import socket
-
     for port in ports:  # each can be bound again now
         with socket.socket() as s:
             s.bind(("127.0.0.1", port))

@@ -234,8 +234,8 @@ LAPTOP_EXPERIMENTS = ("exp1", "exp2", "exp3")  # the committed version-2 laptop 
 LAST_DIGIT = {column: doc_tables.Tolerance(0.0, "rounding on another CPU") for column in report.EVERY_TEST_HEAD}
 
 
-def _every_test_table(text: str) -> str:
-    """The table of `report.EVERY_TEST_HEADING`'s section of a report, or of a marked block of a document."""
+def _table_rows(text: str) -> str:
+    """The table rows of `text` (a marked block of a document, without its markers)."""
     return "\n".join(line for line in text.splitlines() if line.startswith("|"))
 
 
@@ -246,16 +246,14 @@ def test_the_committed_laptop_reports_table_of_every_test_is_recomputed_from_the
     assert cli.main(["report", *LAPTOP_EXPERIMENTS, "--scale", "laptop", "--root", str(tmp_path)]) == 0
     capsys.readouterr()
 
-    def every_test(path: Path) -> str:
-        return _every_test_table(path.read_text().split(report.EVERY_TEST_HEADING + "\n")[1].split("\n### ")[0])
-
-    fresh, committed = every_test(report.combined_path(tmp_path, "laptop")), every_test(report.LAPTOP_REPORT)
+    fresh, committed = (doc_tables.section(path.read_text(), report.EVERY_TEST_TITLE)
+                        for path in (report.combined_path(tmp_path, "laptop"), report.LAPTOP_REPORT))
     assert fresh.count("\n") >= 20
     assert doc_tables.differences(committed, fresh, LAST_DIGIT) == [], (
         "docs/experiments/report-laptop.md is older than its files: run the report command of this test's docstring")
-    shown = _every_test_table(doc_tables.block(DOCS_EXPERIMENTS.read_text(), EVERY_TEST_START, EVERY_TEST_END))
+    shown = _table_rows(doc_tables.block(DOCS_EXPERIMENTS.read_text(), EVERY_TEST_START, EVERY_TEST_END))
     assert shown == committed, ("docs/experiments.md's table of every test differs from report-laptop.md's: copy "
-                                f"the report's '{report.EVERY_TEST_HEADING}' table between its markers")
+                                f"the report's '{report.EVERY_TEST_TITLE}' table between its markers")
 
 
 def test_a_report_naming_an_unknown_experiment_is_one_line_and_writes_nothing(tmp_path, capsys):
@@ -333,10 +331,10 @@ def test_the_report_of_three_experiments_tests_each_claim(reported):
     assert imu.n == 2 and f"- {imu.sentence()}" in text and "Holm over the 1 comparisons" in imu.sentence()
     assert "| flex_reacher/reach | goal - tip, angles |" in text
     # one table of every test, the claims in their order, each row its record's cells after the claim
-    every = text.split(report.EVERY_TEST_HEADING + "\n")[1].split("\n### ")[0]
+    every = doc_tables.section(text, report.EVERY_TEST_TITLE)
     assert "| (ii) | " + " | ".join(report._record_cells(final)) + " |" in every
     assert "| (iii) | " + " | ".join(report._record_cells(imu)) + " |" in every
-    order = [m for m in re.findall(r"^\| \((i+)\) \|", every, re.M)]
+    order = re.findall(r"^\| \((i+)\) \|", every, re.M)
     assert order == sorted(order, key=len) and set(order) == {"i", "ii", "iii"}
     exp1_rows = tables.read_csv(sweeps["exp1"].folder(root) / "exp1.csv")
     assert [r["level"] for r in claims.learning(exp1_rows)] == [0, 8]

@@ -460,13 +460,13 @@ def claim_sensors(res: Results) -> ClaimOutcome:
     return ClaimOutcome(claims.combine_all(by_task.values()), lines, records)
 
 
-EVERY_TEST_HEADING = "### Every test in one table"
+EVERY_TEST_TITLE = "Every test in one table"
 EVERY_TEST_HEAD = ("claim", *RECORD_HEAD)
 
 
 def every_test_table(records: Sequence[claims.ClaimRecord]) -> list[str]:
     """One Markdown table of every claim's tests (`EVERY_TEST_HEAD`: the claim, then `RECORD_HEAD`), in the
-    claims' order; the lines of `EVERY_TEST_HEADING`'s section, which docs/experiments.md copies."""
+    claims' order; the lines of the section titled `EVERY_TEST_TITLE`, which docs/experiments.md copies."""
     return _table(EVERY_TEST_HEAD, [[r.claim, *_record_cells(r)] for r in records])
 
 
@@ -487,7 +487,7 @@ def claims_section(found: dict[str, Results]) -> list[str]:
                     [[title, exp, verdict] for title, exp, verdict, _, _ in outcomes])
     records = [r for *_, tested in outcomes for r in tested]
     if records:
-        lines += ["", EVERY_TEST_HEADING, "", *every_test_table(records)]
+        lines += ["", f"### {EVERY_TEST_TITLE}", "", *every_test_table(records)]
     for title, exp, verdict, body, _ in outcomes:
         lines += ["", f"### {title} ({exp}): {verdict}", "", *body]
     return [*lines, ""]
