@@ -75,6 +75,9 @@ class ThrowerDesign:
       puck_friction: the puck's sliding friction coefficient (it takes priority over the floor's).
       success_displacements: metres the puck must travel for a success, at levels 0..8 (a level between two
         interpolates linearly; an explicit spring takes the ladder's value at its period).
+      puck_upright: whether the puck is held upright (`flexsuite.entities.puck.Puck.attach_upright`: it slides
+        and spins but cannot tip) rather than free. False in versions 1 and 2, whose free puck, struck hard at
+        levels 5-8, can tip onto its rim and roll on for metres (docs/tasks.md).
     """
 
     puck_distance: float
@@ -82,6 +85,7 @@ class ThrowerDesign:
     puck_angle_spread: float
     puck_friction: float
     success_displacements: tuple[float, ...]
+    puck_upright: bool = False
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,4 +1,5 @@
-"""`Puck`: a free cylinder on the floor, struck by the arm in the thrower task."""
+"""`Puck`: a cylinder on the floor, struck by the arm in the thrower task: free (it can tip onto its rim and
+roll, tasks versions 1 and 2) or upright (it slides and spins in the plane and cannot tip: `attach_upright`)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,9 @@ PUCK_SLIDING_FRICTION = 0.1  # version 1's smooth puck; priority=1 makes its fri
 PUCK_COLOUR = (0.9, 0.8, 0.1, 1.0)
 START_COLOUR = (0.9, 0.8, 0.1, 0.35)  # where the puck started
 PATH_COLOUR = (0.9, 0.8, 0.1, 0.6)  # the puck's path over an episode
+# The upright puck's joints, in qpos order: its centre's world x, y, z (metres) and its heading (radians).
+UPRIGHT_JOINTS = (("x", "slide", (1, 0, 0)), ("y", "slide", (0, 1, 0)), ("z", "slide", (0, 0, 1)),
+                  ("heading", "hinge", (0, 0, 1)))
 
 
 class Puck(composer.Entity):
@@ -29,6 +33,46 @@ class Puck(composer.Entity):
             rgba=PUCK_COLOUR,
         )
         self._body = body
+        self._upright_joints: tuple[mjcf.Element, ...] = ()
+
+    def attach_upright(self, arena: composer.Entity) -> None:
+        """Attaches the puck to `arena` (at the world origin) by slides along x, y and z and a hinge about the
+        vertical instead of a free joint: it slides, spins and rests on the floor under gravity (so the floor's
+        friction acts as on a free puck) but cannot tip. A free puck struck hard at the flexible levels tips
+        onto its rim and rolls on for metres (docs/tasks.md, "The free puck tips and rolls")."""
+        frame = arena.attach(self)
+        self._upright_joints = tuple(frame.add("joint", name=f"puck_{name}", type=kind, axis=axis)
+                                     for name, kind, axis in UPRIGHT_JOINTS)
+
+    @property
+    def upright(self) -> bool:
+        """Whether the puck is attached upright (`attach_upright`)."""
+        return bool(self._upright_joints)
+
+    def set_pose(self, physics, position=None, quaternion=None) -> None:
+        """As `composer.Entity.set_pose`; upright, `position` (metres, world, (3,)) sets the slides and
+        `quaternion` the heading (its rotation about the vertical: an upright puck has no tilt to set)."""
+        if not self.upright:
+            super().set_pose(physics, position, quaternion)
+            return
+        qpos = physics.bind(self._upright_joints).qpos
+        if position is not None:
+            qpos[:3] = position
+        if quaternion is not None:
+            w, x, y, z = np.asarray(quaternion, dtype=float) / np.linalg.norm(quaternion)
+            qpos[3] = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+    def set_velocity(self, physics, velocity=None, angular_velocity=None) -> None:
+        """As `composer.Entity.set_velocity`; upright, `velocity` (m/s, (3,)) sets the slides and
+        `angular_velocity` (rad/s, (3,)) its vertical component the heading's rate."""
+        if not self.upright:
+            super().set_velocity(physics, velocity, angular_velocity)
+            return
+        qvel = physics.bind(self._upright_joints).qvel
+        if velocity is not None:
+            qvel[:3] = velocity
+        if angular_velocity is not None:
+            qvel[3] = angular_velocity[2]
 
     @property
     def mjcf_model(self) -> mjcf.RootElement:

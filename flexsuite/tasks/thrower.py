@@ -142,7 +142,10 @@ class Thrower(FlexTask):
         self._robot = FlexArm(level, payload=draws is not None and draws.has_payload, design=self._design.arm)
         self._arena.attach(self._robot)
         self._puck = Puck(sliding_friction=self._design.thrower.puck_friction)
-        self._arena.add_free_entity(self._puck)
+        if self._design.thrower.puck_upright:
+            self._puck.attach_upright(self._arena)
+        else:
+            self._arena.add_free_entity(self._puck)
         self._levels = arm_ladder(version)
         super().__init__(sensors, declaration(self._task_inputs), version=version, draws=draws, episode=dict(
             puck_start=puck_position(self._design.thrower, self._design.thrower.puck_angle),
