@@ -136,7 +136,7 @@ def test_the_committed_table_regenerates_with_the_upright_rows_exact_in_form():
 def test_write_replaces_only_the_generated_block_of_the_document(tmp_path):
     doc = tmp_path / "tasks.md"
     doc.write_text(f"before\n\n{puck_tipping.generated_block('old table')}\n\nafter\n")
-    assert puck_tipping.main(["--levels", "0", "--policies", "push_plus", "--episodes", "2", "--pucks", "free",
+    assert puck_tipping.main(["--flex", "0", "--policies", "push_plus", "--episodes", "2", "--pucks", "free",
                               "--write", str(doc)]) == 0
     text = doc.read_text()
     assert text.startswith("before\n\n") and text.endswith("\n\nafter\n") and "old table" not in text

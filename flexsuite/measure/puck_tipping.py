@@ -6,10 +6,12 @@ spin about the vertical and roll on with almost no loss (its rolling friction is
 level 8 moves the puck 2.5 m at a steady 0.92 m/s, where a sliding puck on the same table (friction 0.45)
 stops within about 0.1 m of a 1 m/s strike. Those episodes make a constant push's returns heavy-tailed and
 are no throw the task means. `survey` plays the scripted references (`flexsuite.measure.baselines`) on
-paired episodes and counts them; ``--candidate upright`` measures the same on the current design with the
-puck held upright (`flexsuite.versions.ThrowerDesign.puck_upright`), the fix a later tasks version can adopt.
+paired episodes and counts them, for the version's own puck (``free``) and for the same design with the
+puck held upright (``upright``: `upright_candidate`, `flexsuite.versions.ThrowerDesign.puck_upright`), the
+fix a later tasks version can adopt.
 
-    python -m flexsuite.measure.puck_tipping --write docs/tasks.md   # the generated table of docs/tasks.md
+    python -m flexsuite.measure.puck_tipping --write docs/tasks.md     # the generated table of docs/tasks.md
+    python -m flexsuite.measure.puck_tipping --flex 8 --pucks upright  # one level, one puck, printed
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from flexsuite import atomic
+from flexsuite.argtypes import add_flex
 from flexsuite.measure.baselines import BASELINES
 from flexsuite.measure.doc_tables import splice
 from flexsuite.versions import DESIGNS, TASKS_VERSION, TaskDesign, check_version, design, registered
@@ -146,7 +149,7 @@ def generated_block(table: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--levels", type=int, nargs="+", default=list(LEVELS))
+    add_flex(parser, "the levels to measure: 0-8, 0,4,8 or one level", default=LEVELS)
     parser.add_argument("--policies", nargs="+", default=list(POLICIES))
     parser.add_argument("--episodes", type=int, default=EPISODES)
     parser.add_argument("--seed", type=int, default=0)
@@ -154,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--pucks", nargs="+", choices=PUCKS, default=list(PUCKS))
     parser.add_argument("--write", metavar="DOC", help="splice the table into DOC between its markers")
     args = parser.parse_args(argv)
-    table = markdown(args.levels, args.policies, args.episodes, args.seed, check_version(args.version), args.pucks)
+    table = markdown(args.flex, args.policies, args.episodes, args.seed, check_version(args.version), args.pucks)
     if args.write:
         with open(args.write) as handle:
             document = handle.read()
