@@ -9,8 +9,11 @@ Per results folder the sweep reads (its own and its required experiments') that 
 finished training run's ``config.json``, ``summary.json`` and the eval rows of its ``metrics.jsonl`` (the train
 rows, one per episode, are left out: about 1 MB per 100k steps); and every other job's result that is done
 (references, primary scores, robustness evaluations, information tables, the CSV beside an information JSON).
-A run not finished is left out whole, so a copy never holds a run that looks done and is not; a result that
-does not read back sound is left out (`analysis.experiments.results`).
+A run not finished is left out whole, so a copy never holds a run that looks done and is not; so is a finished
+run whose after-training jobs (its primary score, its robustness evaluation: `JobKind.after_training`) are not
+all done yet, since they need its checkpoints, which the copy does not hold (a sweep continuing from the copy
+trains such a run again rather than fail to score it); a result that does not read back sound is left out
+(`analysis.experiments.results`).
 
 The copy has the layout of a results root (`analysis.experiments.layout`), so `report` reads it as it reads
 ``logs/``, and a sweep continues from it on another machine: copy it under a root (``cp -r docs/experiments/.
@@ -26,6 +29,7 @@ from pathlib import Path
 
 from agents import run_dir
 from analysis.experiments import layout
+from analysis.experiments.registry import get_kind
 from analysis.experiments.sweep import Sweep
 from flexsuite import atomic
 
@@ -33,7 +37,8 @@ from flexsuite import atomic
 @dataclasses.dataclass(frozen=True)
 class Exported:
     """What one export wrote: `runs` finished training runs, `results` other jobs' result files, `left_out` the
-    training runs not finished (started or pending) and the other jobs not done."""
+    training runs not finished (started or pending) or not yet scored (an after-training job not done) and the
+    other jobs not done."""
 
     runs: int
     results: int
@@ -61,8 +66,10 @@ def export(sweep: Sweep, root: Path, to: Path) -> Exported:
         raise ValueError(f"--to {to} is the results root itself: give another folder")
     layout.check_folders(sweep, to)  # another definition's folder under the same name: refused, nothing written
     runs = results = left_out = 0
-    for job in layout.jobs(sweep, root):
-        if not job.done:
+    jobs = layout.jobs(sweep, root)
+    waiting = {job.run_dir for job in jobs if get_kind(job.kind).after_training and not job.done}
+    for job in jobs:
+        if not job.done or (job.kind == "train" and job.run_dir in waiting):
             left_out += 1
             continue
         target = to / job.result.relative_to(root)
