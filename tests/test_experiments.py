@@ -645,6 +645,31 @@ def test_a_sweep_runs_one_kind_of_job_alone_only_where_it_needs_no_other(tmp_pat
     assert args.only == ["information"]
 
 
+def test_a_sweep_runs_the_jobs_of_the_tasks_asked_for_and_names_its_tasks_for_any_other(tmp_path, monkeypatch):
+    """`flexsuite-experiment run exp3 --tasks flex_reacher/stay`: that task's references, runs and their scores
+    only, each run's score right after it; a task the sweep lacks is refused before anything is written."""
+    from analysis.experiments import runner
+
+    sweep = build_sweep("exp1", "ci")
+    with pytest.raises(runner.SweepError, match="no task flex_thrower/throw; its tasks: flex_reacher/reach"):
+        runner.run_sweep(sweep, tmp_path, tasks=("flex_thrower/throw",))
+    assert not any(tmp_path.iterdir())
+    ci = SCALES["ci"]
+    scale = dataclasses.replace(ci, levels={**ci.levels, definitions.STAY: (0, 8)},
+                                budgets={**ci.budgets, definitions.STAY: ci.budgets[REACH]})
+    sweep = build_sweep("exp1", scale)
+    submitted = []
+    monkeypatch.setattr(runner, "_run", lambda executor, sweep, todo, *a, **k: submitted.extend(todo))
+    runner.run_sweep(sweep, tmp_path, tasks=("flex_reacher/stay",), executor=runner.InProcessExecutor())
+    stay = [job for job in layout.jobs(sweep, tmp_path) if runner.job_task(job) == "flex_reacher/stay"]
+    assert stay and len(stay) < len(layout.jobs(sweep, tmp_path))
+    assert sorted(job.key for job in submitted) == sorted(job.key for job in stay)
+    kinds = [job.kind for job in submitted if job.kind != "reference"]
+    assert kinds == ["train", "score"] * (len(kinds) // 2) and all("stay" in job.key for job in submitted)
+    args = cli.build_parser().parse_args(["run", "exp3", "--tasks", "flex_reacher/reach", "flex_thrower/throw"])
+    assert args.tasks == ["flex_reacher/reach", "flex_thrower/throw"]
+
+
 def test_the_information_section_says_what_is_missing_before_any_result(tmp_path):
     from analysis.experiments import information
 

@@ -3,6 +3,7 @@
     flexsuite-experiment run exp1 --scale smoke                 # an embedded local Ray on this machine
     flexsuite-experiment run exp2 --scale paper --address head:6379 --root /mnt/nfs/logs   # a cluster
     flexsuite-experiment run exp3 --scale laptop --only information   # Fig. 4's jobs alone
+    flexsuite-experiment run exp3 --scale laptop --tasks flex_thrower/throw   # one task's jobs alone
     flexsuite-experiment status exp1 --scale smoke
     flexsuite-experiment tables exp1 --scale smoke
     flexsuite-experiment report exp1 --scale smoke               # report.md and the figures
@@ -111,6 +112,10 @@ def build_parser() -> argparse.ArgumentParser:
                              help="run only the jobs of these kinds (of "
                                   f"{', '.join(independent_kinds())}: those that need no other job), e.g. "
                                   "exp3's information jobs alone")
+            sub.add_argument("--tasks", nargs="+", default=None, metavar="DOMAIN/TASK",
+                             help="run only the jobs of these tasks (e.g. flex_thrower/throw; the sweep's tasks "
+                                  "are named where one is not its): the cheap ones first, so that a sweep cut "
+                                  "short leaves whole tasks done")
     return parser
 
 
@@ -197,7 +202,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             result = runner.run_sweep(sweep, args.root, address=address, num_cpus=args.num_cpus,
                                       retries=args.retries, cpus_per_run=args.cpus_per_run,
                                       lock_wait_s=args.lock_wait,
-                                      kinds=None if args.only is None else tuple(args.only))
+                                      kinds=None if args.only is None else tuple(args.only),
+                                      tasks=None if args.tasks is None else tuple(args.tasks))
         else:
             result = {"failures": {}}
         per_run, aggregate = tables.write_tables(sweep, args.root)

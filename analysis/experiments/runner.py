@@ -406,14 +406,35 @@ def submission_order(todo: list[Job]) -> list[Job]:
     return out
 
 
+def job_task(job: Job) -> str:
+    """The ``domain/task`` a job belongs to: its training run's, or its cell's (a reference's, an information
+    job's robot and task)."""
+    domain, task = job.run.task if job.run is not None else job.cell[:2]
+    return f"{domain}/{task}"
+
+
+def select_tasks(jobs: list[Job], tasks: tuple[str, ...] | None) -> list[Job]:
+    """The jobs of `jobs` whose `job_task` is one of `tasks` (``domain/task``; None: every job). SweepError for
+    a task the sweep has no job of, naming the sweep's tasks."""
+    if tasks is None:
+        return jobs
+    known = list(dict.fromkeys(job_task(job) for job in jobs))
+    unknown = [task for task in tasks if task not in known]
+    if unknown:
+        raise SweepError(f"the sweep has no task {', '.join(unknown)}; its tasks: {', '.join(known)}")
+    return [job for job in jobs if job_task(job) in tasks]
+
+
 def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cpus: int | None = None,
               retries: int = DEFAULT_RETRIES, stream: TextIO | None = None, cpus_per_run: int = 1,
               kinds: tuple[str, ...] | None = None, lock_wait_s: float = work.LOCK_WAIT_S,
-              executor: Executor | None = None) -> dict:
+              executor: Executor | None = None, tasks: tuple[str, ...] | None = None) -> dict:
     """Run every job of `sweep` not yet done (module docstring), printing progress on `stream` (stderr).
     Each job declares `cpus_per_run` CPUs and its worker runs that many threads. `kinds`: only the jobs of
     these kinds (`analysis.experiments.registry.independent_kinds`: jobs that need no other job's result; None:
-    every job). `lock_wait_s`: how long a job waits for a run directory another trainer holds (seconds).
+    every job). `tasks`: only the jobs of these tasks (``domain/task``, `select_tasks`; None: every task), e.g.
+    the cheap ones first, so that a sweep cut short leaves whole tasks rather than part of each.
+    `lock_wait_s`: how long a job waits for a run directory another trainer holds (seconds).
     `executor`: where the jobs run (None: a `RayExecutor` of `address`, `num_cpus` and `cpus_per_run`;
     `InProcessExecutor()`: this process, one job at a time). Returns {"done", "failed", "total", "failures":
     {key: error}}."""
@@ -423,7 +444,8 @@ def run_sweep(sweep: Sweep, root: Path | str, address: str | None = None, num_cp
     if kinds is not None and not set(kinds) <= set(independent):
         raise SweepError(f"only jobs that need no other job's result can run alone: {', '.join(independent)}; "
                          f"got {', '.join(kinds)}")
-    todo = submission_order([job for job in jobs if not job.done and (kinds is None or job.kind in kinds)])
+    todo = submission_order([job for job in select_tasks(jobs, tasks)
+                             if not job.done and (kinds is None or job.kind in kinds)])
     label = f"{sweep.experiment.name} {sweep.scale.name}-{sweep.version}"
     # done: the jobs already done (those of the kinds not asked for are not done by being left out)
     progress = Progress(label, Counter(job.kind for job in todo), sum(job.done for job in jobs), stream)
