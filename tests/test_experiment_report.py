@@ -387,7 +387,9 @@ def test_every_figure_opens_and_has_the_papers_layout(reported):
     assert _figure_legend(fig) == _labels(ax) and ax.get_legend() is None  # one legend, outside the panels
     # levels 0 and 8 ran: a marker at each, no line across 1-7 (a NaN breaks it), a one-std bar at each
     _assert_same(ax.lines[0].get_xdata(), [0, np.nan, 8])
-    _assert_same(ax.lines[0].get_ydata(), [exp1[0]["best_eval_return_mean"], np.nan, exp1[1]["best_eval_return_mean"]])
+    # the primary score (these runs have one), not the biased best evaluation
+    assert ax.get_ylabel() == figures.PRIMARY_SCORE[1]
+    _assert_same(ax.lines[0].get_ydata(), [exp1[0]["score_return_mean"], np.nan, exp1[1]["score_return_mean"]])
     _assert_same(ax.lines[1].get_xdata(), [-0.35, 0.35, np.nan, 7.65, 8.35])  # the zero policy: two short segments
     assert len(ax.collections) == 2 and "level" in ax.get_xlabel() and "return" in ax.get_ylabel()
 
@@ -420,6 +422,9 @@ def test_every_figure_opens_and_has_the_papers_layout(reported):
     _assert_same(tip.lines[0].get_xdata(), np.array([0, np.nan, 8]) - figures.DODGE / 2)
     _assert_same(tip.lines[1].get_xdata(), [figures.DODGE / 2])
     assert "tip inputs" in tip.get_title() and "goal inputs" in goal.get_title()
+    assert tip.get_ylabel() == figures.PRIMARY_SCORE[1]
+    angles = [r for r in exp3 if (r["sensors"], r["task_inputs"]) == ("angles", "tip")]
+    _assert_same(tip.lines[0].get_ydata(), [angles[0]["score_return_mean"], np.nan, angles[1]["score_return_mean"]])
 
 
 def test_the_robustness_lines_draw_the_final_or_the_best_policy():
@@ -458,6 +463,11 @@ def test_a_task_at_one_level_draws_its_references_as_short_segments_in_their_sty
         assert list(line.get_ydata()) == [row[f"ref_{name}_return_mean"]] * 2
         assert line.get_linestyle() == style
     assert "0.05-0.18 s" in ax.get_xlabel()
+    assert ax.get_ylabel() == figures.BIASED_SCORE[1] and "biased" in ax.get_ylabel()  # no primary score here
+    # with a primary score the figure draws it instead
+    scored = {**row, "score_return_mean": 300.0, "score_return_std": 20.0}
+    (ax,) = figures.plot_performance([scored]).axes
+    assert ax.get_ylabel() == figures.PRIMARY_SCORE[1] and list(ax.lines[0].get_ydata()) == [300.0]
 
 
 def test_lines_join_neighbouring_levels_only_and_lone_levels_get_a_bar():

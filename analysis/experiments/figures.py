@@ -10,9 +10,14 @@ every level that ran and lines only between neighbouring levels that ran, never 
 (`gapped`: a NaN point breaks the line), the band over each run of neighbouring levels, and at a level with no
 neighbour a vertical one-std bar instead; series at the same levels side by side (`dodge`).
 
-* `plot_performance` (Fig. 1 E-H, exp1): one panel per task in a row, the best mean evaluation return against
-  the training level, one solid line per (sensors, task inputs) (``goal`` inputs dashed) with its band; the
-  reference policies' mean returns at each level in grey (zero dotted, random dashed, scripted solid).
+The score Figs 1 E-H and 3 draw (`figure_score`) is the primary score where the rows have one (tasks version 2:
+the policy chosen in training, re-evaluated on fresh episodes, the score the claims are tested on), else (tasks
+version 1) the paper's best mean evaluation return, which its y label calls biased: the best of several noisy
+evaluations overstates the chosen policy.
+
+* `plot_performance` (Fig. 1 E-H, exp1): one panel per task in a row, the score against the training level,
+  one solid line per (sensors, task inputs) (``goal`` inputs dashed) with its band; the reference policies'
+  mean returns at each level in grey (zero dotted, random dashed, scripted solid).
   Lines per panel: the variants, then the references present at every level.
 * `plot_robustness_lines` (Fig. 2, exp2): small multiples, a row per task and a panel per trained level, x the
   evaluation level: that level's policy (mean over seeds, one-std band) at every level, a black diamond at its
@@ -22,8 +27,8 @@ neighbour a vertical one-std bar instead; series at the same levels side by side
   references present.
 * `plot_robustness` (exp2): one heat map per task and policy (best, final): the mean return over seeds of the
   policy trained at a level (rows) evaluated at each level (columns), each cell written with its value.
-* `plot_sensors` (Fig. 3, exp3): one column per task, one row per task inputs (``tip``, then ``goal``): the best
-  mean evaluation return against the training level, one line per sensor set with its band (exp3's table
+* `plot_sensors` (Fig. 3, exp3): one column per task, one row per task inputs (``tip``, then ``goal``): the
+  score against the training level, one line per sensor set with its band (exp3's table
   carries exp1's angles / tip rows); the two rows of a column share their y axis. A panel with no rows (the
   ant takes no goal inputs) says so.
 """
@@ -209,21 +214,34 @@ def _variant_label(sensors: str, inputs: str) -> str:
     return sensors if inputs == "tip" else f"{sensors}, goal inputs"
 
 
+# The score Figs 1 E-H and 3 draw: the primary score where the rows have one (tasks version 2: the policy chosen
+# in training, re-evaluated on fresh episodes), else the paper's best in-training evaluation, labelled biased.
+PRIMARY_SCORE = ("score_return", "primary score (return per episode)")
+BIASED_SCORE = ("best_eval_return", "best mean eval return (per episode; biased up)")
+
+
+def figure_score(rows: Sequence[dict]) -> tuple[str, str]:
+    """(metric, y label) of the score drawn for `rows` (aggregate rows): `PRIMARY_SCORE` where any row has a
+    primary score's mean, else `BIASED_SCORE` (tasks version 1's rows, which have none)."""
+    return PRIMARY_SCORE if any(r.get("score_return_mean") is not None for r in rows) else BIASED_SCORE
+
+
 def plot_performance(aggregate: Sequence[dict], path: Path | str | None = None):
     """Fig. 1 E-H (module docstring) from exp1 / exp3 aggregate rows; the Figure."""
     plt = pyplot()
     tasks = _tasks(aggregate)
+    metric, ylabel = figure_score(aggregate)
     fig, axes = plt.subplots(1, len(tasks), figsize=(3.6 * len(tasks), 3.4), squeeze=False)
     for ax, (domain, task) in zip(axes[0], tasks, strict=True):
         mine = _rows_of(aggregate, domain, task)
         variants = list(dict.fromkeys((r["sensors"], r["task_inputs"]) for r in mine))
         for j, (sensors, inputs) in enumerate(variants):
             line = [r for r in mine if (r["sensors"], r["task_inputs"]) == (sensors, inputs)]
-            _band_line(ax, line, "level", "best_eval_return", _variant_label(sensors, inputs),
+            _band_line(ax, line, "level", metric, _variant_label(sensors, inputs),
                        offset=dodge(j, len(variants)), color=colour(sensors),
                        linestyle="--" if inputs == "goal" else "-")
         _references(ax, mine, "level", ("zero", "random", "scripted"))
-        _label_axes(ax, f"{domain}/{task}", domain, ylabel="best mean eval return (per episode)")
+        _label_axes(ax, f"{domain}/{task}", domain, ylabel=ylabel)
     return _finish(fig, path, legend_below(fig, axes[0]))
 
 
@@ -330,6 +348,7 @@ def plot_sensors(aggregate: Sequence[dict], path: Path | str | None = None):
     """Fig. 3 (module docstring) from exp3 aggregate rows; the Figure (axes row-major: tip row, then goal)."""
     plt = pyplot()
     tasks = _tasks(aggregate)
+    metric, ylabel = figure_score(aggregate)
     fig, axes = plt.subplots(len(TASK_INPUTS), len(tasks), figsize=(3.6 * len(tasks), 3.1 * len(TASK_INPUTS)),
                              squeeze=False, sharey="col")
     for row, inputs in enumerate(TASK_INPUTS):
@@ -337,9 +356,9 @@ def plot_sensors(aggregate: Sequence[dict], path: Path | str | None = None):
             mine = [r for r in _rows_of(aggregate, domain, task) if r["task_inputs"] == inputs]
             sensor_sets = list(dict.fromkeys(r["sensors"] for r in mine))
             for j, sensors in enumerate(sensor_sets):
-                _band_line(ax, [r for r in mine if r["sensors"] == sensors], "level", "best_eval_return",
+                _band_line(ax, [r for r in mine if r["sensors"] == sensors], "level", metric,
                            sensors, offset=dodge(j, len(sensor_sets)), color=colour(sensors))
-            _label_axes(ax, f"{domain}/{task}, {inputs} inputs", domain, ylabel="best mean eval return (per episode)")
+            _label_axes(ax, f"{domain}/{task}, {inputs} inputs", domain, ylabel=ylabel)
             if not mine:
                 ax.text(0.5, 0.5, f"no runs with {inputs} inputs", transform=ax.transAxes, ha="center")
     return _finish(fig, path, legend_below(fig, axes.ravel()))

@@ -497,8 +497,9 @@ def claims_section(found: dict[str, Results]) -> list[str]:
 REPORTS: dict[str, ExperimentReport] = {
     "exp1": ExperimentReport(
         (Figure(PERFORMANCE_PNG, figures.plot_performance,
-                "Fig. 1 E-H: best mean evaluation return vs flexibility, mean over seeds with one std shaded; the "
-                "zero, random and scripted policies in grey"),),
+                "Fig. 1 E-H: the primary score (the policy chosen in training, on fresh episodes; where runs have "
+                "none, the best mean evaluation return, biased up) vs flexibility, mean over seeds with one std "
+                "shaded; the zero, random and scripted policies in grey"),),
         Claim("(i) DDPG learns at every level of flexibility", LEARNING_TEXT, claim_learning)),
     "exp2": ExperimentReport(
         (Figure(ROBUSTNESS_PNG, figures.plot_robustness_lines,
@@ -510,8 +511,9 @@ REPORTS: dict[str, ExperimentReport] = {
         Claim("(ii) the policies are robust to other levels", ROBUSTNESS_TEXT, claim_robustness)),
     "exp3": ExperimentReport(
         (Figure(SENSORS_PNG, figures.plot_sensors,
-                "Fig. 3: best mean evaluation return vs flexibility per sensor set (mean, one std shaded); top row "
-                "tip-to-goal task inputs, bottom row the goal inputs that hide the bend"),),
+                "Fig. 3: the primary score (where runs have none, the best mean evaluation return, biased up) vs "
+                "flexibility per sensor set (mean, one std shaded); top row tip-to-goal task inputs, bottom row "
+                "the goal inputs that hide the bend"),),
         Claim("(iii) angles alone do at least as well as with IMUs", SENSORS_TEXT, claim_sensors)),
 }
 
