@@ -47,11 +47,19 @@ def fail(prog: str, message: str) -> int:
     return EXIT_ERROR
 
 
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE: what a shell reports for a command whose reader went away
+
+
 def run(prog: str, body: Callable[[], int]) -> int:
     """`body()`'s exit status, or `fail`'s for the ValueError (bad input, a refused run directory or
-    checkpoint) or OSError (whatever the checks could not foresee) it raises."""
+    checkpoint) or OSError (whatever the checks could not foresee) it raises. A reader of stdout that went away
+    (``prog ... | head``) ends the command quietly, `EXIT_BROKEN_PIPE`, as a Unix tool's does, not as an error."""
     try:
         return body()
+    except BrokenPipeError:
+        # stdout is gone: point it at /dev/null so the interpreter's flush at exit does not raise again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except (ValueError, OSError) as e:
         return fail(prog, str(e))
 

@@ -90,3 +90,23 @@ def test_flexsuite_demo_refuses_bad_arguments_before_any_work(argv, message, mon
     assert e.value.code == 2
     assert err.splitlines()[-1].startswith("flexsuite-demo: error: ") and message in err.splitlines()[-1]
     assert "Traceback" not in err
+
+
+def test_a_command_whose_reader_goes_away_ends_quietly_as_a_unix_tool_does(tmp_path):
+    """``flexsuite-experiment status ... | head -1``: the rest of the output has nowhere to go; the command ends
+    with 141 (128 + SIGPIPE) and says nothing on stderr, where it used to print an error."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = tmp_path / "talkative.py"
+    script.write_text("import sys\nfrom agents.cli import run\n\n"
+                      "def body():\n    for i in range(100000):\n        print('line', i)\n    return 0\n\n"
+                      "sys.exit(run('prog', body))\n")
+    shell = f'"{sys.executable}" "{script}" | head -1; echo "rc=${{PIPESTATUS[0]}}" >&2'
+    repo = str(Path(__file__).resolve().parents[1])
+    done = subprocess.run(["bash", "-c", shell], capture_output=True, text=True, timeout=60,
+                          env={**os.environ, "PYTHONPATH": repo})
+    assert done.stdout == "line 0\n"
+    assert done.stderr.strip() == "rc=141", done.stderr
