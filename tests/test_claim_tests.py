@@ -212,3 +212,49 @@ def test_sensor_non_inferiority_is_holm_corrected_over_every_comparison():
     # = 0.010102
     assert claims.sensor_tests(rows)[0].p == pytest.approx(0.010102, abs=1e-6)
     assert all(r.p_adjusted == pytest.approx(0.035099, abs=1e-6) for r in together)  # 2 x 0.017549, tie kept
+
+
+def test_a_planned_sensor_family_tests_only_complete_comparisons_with_holm_over_the_whole_plan():
+    """A sweep still running: the plan has three comparisons; imu is complete, both has 4 of its 6 (level,
+    seed) pairs (seeds 0 and 1), imu_orientation none. Only imu is tested, and Holm's m is the plan's 3 (the
+    untested two enter with p = 1), so imu's adjusted p is the one the complete family can only raise."""
+    tests = claims.ClaimTests(sensor_margin=0.1)
+    plan = {(REACH, other, "tip"): frozenset((level, seed) for level in (0, 8) for seed in range(3))
+            for other in ("imu", "both", "imu_orientation")}
+    partial_both = [r for r in _sensor_rows("both", (-0.2, -0.1, 0.0)) if r["seed"] < 2]
+    rows = _angles_rows(3) + _sensor_rows("imu", (0.1, 0.2, 0.3)) + partial_both
+    imu, both, orientation = claims.sensor_tests(rows, tests=tests, planned=plan)
+    # imu as in the test above: p = 0.017549; Holm over 3 with (0.017549, 1, 1): 3 x 0.017549 = 0.052648
+    assert imu.p == pytest.approx(0.017549, abs=1e-6) and imu.p_adjusted == pytest.approx(0.052648, abs=1e-6)
+    assert imu.verdict == INCONCLUSIVE and "Holm over the 3 comparisons with tip inputs" in imu.sentence()
+    assert (both.subject, both.verdict, both.n, both.p) == ("angles vs both, tip inputs", INCONCLUSIVE, 0, None)
+    assert both.notes == ("interim: 4 of 6 (level, seed) pairs in; tested when all are",)
+    assert orientation.notes == ("interim: 0 of 6 (level, seed) pairs in; tested when all are",)
+    # without the plan the rows decide: imu and the partial both (d = (-0.2, -0.1): t = (-0.15 + 0.1) / 0.05
+    # = -1 with 1 degree of freedom, p = 0.75), Holm over 2: imu's 2 x 0.017549 = 0.035099 passes, too early
+    unplanned = claims.sensor_tests(rows, tests=tests)
+    assert [r.subject for r in unplanned] == ["angles vs imu, tip inputs", "angles vs both, tip inputs"]
+    assert unplanned[0].p_adjusted == pytest.approx(0.035099, abs=1e-6) and unplanned[0].verdict == SUPPORTED
+    # complete, the plan gives the rows' own answer
+    complete = _angles_rows(3) + _sensor_rows("imu", (0.1, 0.2, 0.3)) + _sensor_rows("both", (-0.2, -0.1, 0.0))
+    two = {key: pairs for key, pairs in plan.items() if key[1] != "imu_orientation"}
+    assert claims.sensor_tests(complete, tests=tests, planned=two) == claims.sensor_tests(complete, tests=tests)
+
+
+def test_claim_iii_is_judged_against_the_comparisons_exp3_plans_before_any_result():
+    """At laptop exp3 plans 9 comparisons with tip inputs (reach, stay, throw x imu, imu_orientation, both) and
+    4 with goal inputs (reach, throw x imu, imu_orientation), each at levels 0 and 8 x seeds 0-7 beside an
+    angles run; with no exp3 run in, every one reads interim and the claim is inconclusive."""
+    from analysis.experiments import report
+    from analysis.experiments.sweep import build_sweep
+
+    sweep = build_sweep("exp3", "laptop")
+    plan = report.planned_comparisons(sweep)
+    pairs = frozenset((level, seed) for level in (0, 8) for seed in range(8))
+    tip = [key for key in plan if key[2] == "tip"]
+    assert len(tip) == 9 and len(plan) == 13 and set(plan.values()) == {pairs}
+    assert {key[1] for key in plan} == {"imu", "imu_orientation", "both"}
+    assert ("flex_reacher", "stay") not in {key[0] for key in plan if key[2] == "goal"}
+    records = claims.sensor_tests([], planned=plan)
+    assert len(records) == 13 and all(r.verdict == claims.INCONCLUSIVE and r.n == 0 for r in records)
+    assert all(r.notes == ("interim: 0 of 16 (level, seed) pairs in; tested when all are",) for r in records)

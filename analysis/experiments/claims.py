@@ -59,6 +59,8 @@ from analysis.experiments import inference
 from analysis.experiments.tables import summarise
 
 SUPPORTED, NOT_SUPPORTED, INCONCLUSIVE = "supported", "not supported", "inconclusive at this scale"
+# The first word of the note of a planned comparison whose runs are not all in (a sweep still running)
+INTERIM = "interim"
 VERDICTS = (SUPPORTED, NOT_SUPPORTED, INCONCLUSIVE)
 
 
@@ -649,8 +651,13 @@ def robustness_tests(rows: Sequence[dict], policy: str = "final",
     return out
 
 
+# A planned comparison of claim (iii): (task, other sensor set, task inputs) -> the (level, seed) pairs the
+# sweep runs for it (`analysis.experiments.report.planned_comparisons`)
+Planned = Mapping[tuple[Task, str, str], frozenset[tuple[int, int]]]
+
+
 def sensor_tests(rows: Sequence[dict], families: Sequence[Sequence[str]] = (("tip",), ("goal",)),
-                 tests: ClaimTests = TESTS) -> list[ClaimRecord]:
+                 tests: ClaimTests = TESTS, planned: Planned | None = None) -> list[ClaimRecord]:
     """Claim (iii), tested: for every task, sensor set other than angles and task inputs in the rows, angles
     are non-inferior to it: per (level, seed) the normalised difference (angles - other) / (scripted - random)
     at the level (the level-aware reference's margin over random, from the angles row), per seed its mean over
@@ -659,52 +666,81 @@ def sensor_tests(rows: Sequence[dict], families: Sequence[Sequence[str]] = (("ti
     inputs one family, the goal inputs another); not supported when the opposite test (angles worse by more
     than the margin) survives Holm over the same family. Comparisons whose reference margin is missing or not
     positive are left out of a seed's mean and noted. The records in the families' order, then by task and
-    sensor set."""
+    sensor set.
+
+    `planned` (the comparisons the sweep runs, each with its (level, seed) pairs; None: those the rows hold) is
+    the family stated before the data: every planned comparison gets a record, and one whose pairs are not all
+    in (a sweep still running) is not tested ("interim", inconclusive, the pairs in counted), and Holm's m is
+    the planned family's, each comparison not yet tested entering the step-down with p = 1. Holm's adjusted
+    p-values only grow with any input's p, so an interim adjusted p-value is never below the one the complete
+    family will give it: an interim "supported" stands when the rest comes in."""
     tests, version_note = primary_tests(_own_level(rows), tests)
-    records = [record for family in families for record in _sensor_family(rows, family, tests)]
+    records = [record for family in families for record in _sensor_family(rows, family, tests, planned)]
     if version_note is None:
         return records
     return [dataclasses.replace(r, notes=(*r.notes, version_note)) for r in records]
 
 
-def _sensor_family(rows: Sequence[dict], task_inputs: Sequence[str], tests: ClaimTests) -> list[ClaimRecord]:
-    """`sensor_tests`' records of one Holm family: the comparisons with these task inputs."""
+def _sensor_family(rows: Sequence[dict], task_inputs: Sequence[str], tests: ClaimTests,
+                   planned: Planned | None = None) -> list[ClaimRecord]:
+    """`sensor_tests`' records of one Holm family: the comparisons with these task inputs (those `planned`
+    for them, else those of the rows)."""
     comparisons, skipped = [], defaultdict(int)
     own = _own_level(rows)
     for inputs in task_inputs:
         angles = {(r["domain"], r["task"], r["level"], r["seed"]): r for r in own
                   if (r["sensors"], r["task_inputs"]) == (BASE_SENSORS, inputs) and r.get(tests.score) is not None}
-        others = list(dict.fromkeys(r["sensors"] for r in own if r["sensors"] != BASE_SENSORS
-                                    and r["task_inputs"] == inputs))
-        for task in _tasks(own):
-            for other in others:
-                per_seed: dict[int, list[float]] = defaultdict(list)
-                for r in own:
-                    key = (r["domain"], r["task"], r["level"], r["seed"])
-                    if key[:2] != task or (r["sensors"], r["task_inputs"]) != (other, inputs) \
-                            or r.get(tests.score) is None or key not in angles:
-                        continue
-                    base = angles[key]
-                    scale = (None if None in (base["ref_scripted_return"], base["ref_random_return"])
-                             else base["ref_scripted_return"] - base["ref_random_return"])
-                    if scale is None or scale <= 0:
-                        skipped[task, other, inputs] += 1
-                        continue
-                    per_seed[r["seed"]].append((base[tests.score] - r[tests.score]) / scale)
-                if per_seed:
-                    values = [sum(v) / len(v) for _, v in sorted(per_seed.items())]
-                    comparisons.append((task, other, inputs, values))
-    shown = [inference.noninferiority(v, tests.sensor_margin, tests.alpha, tests.power) for *_, v in comparisons]
-    testable = [i for i, t in enumerate(shown) if t.p is not None]
-    m = len(testable)
-    holm_for = inference.holm([shown[i].p for i in testable], tests.alpha)
-    holm_against = inference.holm([1.0 - shown[i].p for i in testable], tests.alpha)
-    adjusted = dict(zip(testable, holm_for.adjusted.tolist(), strict=True))
-    rejected = dict(zip(testable, holm_for.reject.tolist(), strict=True))
-    against = dict(zip(testable, holm_against.reject.tolist(), strict=True))
+        if planned is None:
+            others = list(dict.fromkeys(r["sensors"] for r in own if r["sensors"] != BASE_SENSORS
+                                        and r["task_inputs"] == inputs))
+            wanted = [(task, other) for task in _tasks(own) for other in others]
+        else:
+            wanted = [(task, other) for task, other, of_inputs in planned if of_inputs == inputs]
+        for task, other in wanted:
+            per_seed: dict[int, list[float]] = defaultdict(list)
+            pairs = set()
+            for r in own:
+                key = (r["domain"], r["task"], r["level"], r["seed"])
+                if key[:2] != task or (r["sensors"], r["task_inputs"]) != (other, inputs) \
+                        or r.get(tests.score) is None or key not in angles:
+                    continue
+                pairs.add((r["level"], r["seed"]))
+                base = angles[key]
+                scale = (None if None in (base["ref_scripted_return"], base["ref_random_return"])
+                         else base["ref_scripted_return"] - base["ref_random_return"])
+                if scale is None or scale <= 0:
+                    skipped[task, other, inputs] += 1
+                    continue
+                per_seed[r["seed"]].append((base[tests.score] - r[tests.score]) / scale)
+            expected = None if planned is None else planned[task, other, inputs]
+            if expected is not None and not expected <= pairs:
+                comparisons.append((task, other, inputs, None, f"{INTERIM}: {len(pairs & expected)} of "
+                                    f"{len(expected)} (level, seed) pairs in; tested when all are"))
+            elif per_seed:
+                comparisons.append((task, other, inputs, [sum(v) / len(v) for _, v in sorted(per_seed.items())],
+                                    None))
+    shown = [None if v is None else inference.noninferiority(v, tests.sensor_margin, tests.alpha, tests.power)
+             for _, _, _, v, _ in comparisons]
+    testable = [i for i, t in enumerate(shown) if t is not None and t.p is not None]
+    # the planned family's size: a comparison not yet tested enters the step-down with p = 1
+    m = len(comparisons) if planned is not None else len(testable)
+    untested = [1.0] * (m - len(testable))
+    holm_for = inference.holm([*(shown[i].p for i in testable), *untested], tests.alpha)
+    holm_against = inference.holm([*(1.0 - shown[i].p for i in testable), *untested], tests.alpha)
+    adjusted = dict(zip(testable, holm_for.adjusted.tolist(), strict=False))
+    rejected = dict(zip(testable, holm_for.reject.tolist(), strict=False))
+    against = dict(zip(testable, holm_against.reject.tolist(), strict=False))
     out = []
-    for i, (task, other, inputs, _) in enumerate(comparisons):
+    for i, (task, other, inputs, _, interim) in enumerate(comparisons):
         test = shown[i]
+        if test is None:
+            out.append(ClaimRecord(
+                "(iii)", task, f"angles vs {other}, {inputs} inputs",
+                f"angles - {other} > -{tests.sensor_margin} x the scripted policy's margin over random",
+                "(of the reference margin)", None, None, 0, tests.alpha,
+                f"Holm over the {m} comparisons with {' and '.join(task_inputs)} inputs", None, None, INCONCLUSIVE,
+                None, interim, notes=(interim,)))
+            continue
         result = (INCONCLUSIVE if i not in adjusted else SUPPORTED if rejected[i]
                   else NOT_SUPPORTED if against[i] else INCONCLUSIVE)
         # the power line at Holm's first step (alpha / m), the level the most significant comparison meets

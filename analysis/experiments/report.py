@@ -340,6 +340,7 @@ HIDING_TEXT = (
     "task, level and seed, mean and 95% t interval over the pairs (descriptive: below 0, hiding the bend costs "
     "return).")
 NO_DATA = "no data yet (inconclusive)"
+INTERIM_VERDICT = "interim: not all in (inconclusive)"
 RECORD_HEAD = ("task", "test", "verdict", "effect size", "95% interval / one-sided bound", "n", "p", "power")
 
 
@@ -363,7 +364,8 @@ def _p_text(record: claims.ClaimRecord) -> str:
 
 def _record_cells(record: claims.ClaimRecord, digits: int = 2) -> list[str]:
     """A record's row of `RECORD_HEAD`."""
-    verdict = record.verdict if record.n else NO_DATA
+    interim = any(note.startswith(claims.INTERIM) for note in record.notes)
+    verdict = record.verdict if record.n else INTERIM_VERDICT if interim else NO_DATA
     effect = "-" if record.estimate is None else f"{record.estimate:.{digits}f} {record.units}"
     return [_task(record.task), record.subject, verdict, effect, _interval_text(record, digits), str(record.n),
             _p_text(record), record.power_line]
@@ -438,10 +440,26 @@ def claim_robustness(res: Results) -> ClaimOutcome:
 _SIGN = {"below": "below 0", "above": "above 0", "contains": "CI contains 0", None: claims.INCONCLUSIVE}
 
 
+def planned_comparisons(sweep: Sweep) -> claims.Planned:
+    """Claim (iii)'s comparisons as the sweep plans them, before any result: per (task, other sensor set, task
+    inputs) of the experiment's own runs that are not angles, the (level, seed) pairs it runs that have an
+    angles run with the same task inputs beside them (exp1's, for the tip inputs). In the runs' order."""
+    cfgs = [run.cfg for run in sweep.runs]
+    angles = {(c.domain, c.task, c.task_inputs, c.flex, c.seed) for c in cfgs if c.sensors == claims.BASE_SENSORS}
+    planned: dict = {}
+    for run in sweep.runs:
+        c = run.cfg
+        if run.experiment == sweep.experiment.name and c.sensors != claims.BASE_SENSORS \
+                and (c.domain, c.task, c.task_inputs, c.flex, c.seed) in angles:
+            planned.setdefault(((c.domain, c.task), c.sensors, c.task_inputs), set()).add((c.flex, c.seed))
+    return {key: frozenset(pairs) for key, pairs in planned.items()}
+
+
 def claim_sensors(res: Results) -> ClaimOutcome:
-    """Claim (iii) from exp3's rows (which carry exp1's angles rows; `claims.sensor_tests`): its verdict (the
-    tip-to-goal family's) and its tables."""
-    records = claims.sensor_tests(res.rows)
+    """Claim (iii) from exp3's rows (which carry exp1's angles rows; `claims.sensor_tests`) against the
+    comparisons its sweep plans (`planned_comparisons`; tables read as published: those they hold): its
+    verdict (the tip-to-goal family's) and its tables."""
+    records = claims.sensor_tests(res.rows, planned=None if res.published else planned_comparisons(res.sweep))
     tip = [r for r in records if r.subject.endswith(", tip inputs")]
     by_task = {r.task: claims.combine_all(x.verdict for x in tip if x.task == r.task) for r in tip}
     lines = _table(RECORD_HEAD, [_record_cells(r) for r in records]) if records else [
