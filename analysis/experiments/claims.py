@@ -739,7 +739,7 @@ def _sensor_family(rows: Sequence[dict], task_inputs: Sequence[str], tests: Clai
                 f"angles - {other} > -{tests.sensor_margin} x the scripted policy's margin over random",
                 "(of the reference margin)", None, None, 0, tests.alpha,
                 f"Holm over the {m} comparisons with {' and '.join(task_inputs)} inputs", None, None, INCONCLUSIVE,
-                None, interim, notes=(interim,)))
+                None, "not tested yet", notes=(interim,)))
             continue
         result = (INCONCLUSIVE if i not in adjusted else SUPPORTED if rejected[i]
                   else NOT_SUPPORTED if against[i] else INCONCLUSIVE)

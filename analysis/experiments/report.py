@@ -340,7 +340,6 @@ HIDING_TEXT = (
     "task, level and seed, mean and 95% t interval over the pairs (descriptive: below 0, hiding the bend costs "
     "return).")
 NO_DATA = "no data yet (inconclusive)"
-INTERIM_VERDICT = "interim: not all in (inconclusive)"
 RECORD_HEAD = ("task", "test", "verdict", "effect size", "95% interval / one-sided bound", "n", "p", "power")
 
 
@@ -364,8 +363,10 @@ def _p_text(record: claims.ClaimRecord) -> str:
 
 def _record_cells(record: claims.ClaimRecord, digits: int = 2) -> list[str]:
     """A record's row of `RECORD_HEAD`."""
-    interim = any(note.startswith(claims.INTERIM) for note in record.notes)
-    verdict = record.verdict if record.n else INTERIM_VERDICT if interim else NO_DATA
+    interim = [note for note in record.notes if note.startswith(claims.INTERIM)]
+    # a planned comparison not all in: "interim: 4 of 16 (level, seed) pairs in (inconclusive)"
+    verdict = (record.verdict if record.n else f"{interim[0].split(';')[0]} (inconclusive)" if interim
+               else NO_DATA)
     effect = "-" if record.estimate is None else f"{record.estimate:.{digits}f} {record.units}"
     return [_task(record.task), record.subject, verdict, effect, _interval_text(record, digits), str(record.n),
             _p_text(record), record.power_line]
