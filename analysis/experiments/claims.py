@@ -730,16 +730,17 @@ def _sensor_family(rows: Sequence[dict], task_inputs: Sequence[str], tests: Clai
     adjusted = dict(zip(testable, holm_for.adjusted.tolist(), strict=False))
     rejected = dict(zip(testable, holm_for.reject.tolist(), strict=False))
     against = dict(zip(testable, holm_against.reject.tolist(), strict=False))
+    correction = f"Holm over the {m} comparisons with {' and '.join(task_inputs)} inputs"
     out = []
     for i, (task, other, inputs, _, interim) in enumerate(comparisons):
         test = shown[i]
+        hypothesis = (f"angles - {other} > -{tests.sensor_margin} x the scripted policy's margin over random "
+                      "(one-sided non-inferiority, per seed the mean over levels)")
         if test is None:
             out.append(ClaimRecord(
-                "(iii)", task, f"angles vs {other}, {inputs} inputs",
-                f"angles - {other} > -{tests.sensor_margin} x the scripted policy's margin over random",
-                "(of the reference margin)", None, None, 0, tests.alpha,
-                f"Holm over the {m} comparisons with {' and '.join(task_inputs)} inputs", None, None, INCONCLUSIVE,
-                None, "not tested yet", notes=(interim,)))
+                "(iii)", task, f"angles vs {other}, {inputs} inputs", hypothesis, "(of the reference margin)",
+                None, None, 0, tests.alpha, correction, None, None, INCONCLUSIVE, None, "not tested yet",
+                notes=(interim,)))
             continue
         result = (INCONCLUSIVE if i not in adjusted else SUPPORTED if rejected[i]
                   else NOT_SUPPORTED if against[i] else INCONCLUSIVE)
@@ -750,11 +751,9 @@ def _sensor_family(rows: Sequence[dict], task_inputs: Sequence[str], tests: Clai
         notes = (f"{skipped[task, other, inputs]} (level, seed) pairs left out: no positive reference margin",) \
             if skipped[task, other, inputs] else ()
         out.append(ClaimRecord(
-            "(iii)", task, f"angles vs {other}, {inputs} inputs",
-            f"angles - {other} > -{tests.sensor_margin} x the scripted policy's margin over random (one-sided "
-            "non-inferiority, per seed the mean over levels)", "(of the reference margin)",
-            test.interval.estimate, test.interval.low, test.interval.n, tests.alpha,
-            f"Holm over the {m} comparisons with {' and '.join(task_inputs)} inputs", test.p, adjusted.get(i),
+            "(iii)", task, f"angles vs {other}, {inputs} inputs", hypothesis, "(of the reference margin)",
+            test.interval.estimate, test.interval.low, test.interval.n, tests.alpha, correction, test.p,
+            adjusted.get(i),
             result, detectable,
             "no interval yet" if detectable is None else f"angles would be shown non-inferior with power "
             f"{tests.power} (at Holm's first step, alpha / {m}) where the true difference is at least "
