@@ -774,8 +774,8 @@ def test_exp3_information_jobs_fail_like_the_others_then_run_once_and_make_the_s
 def test_version_1_definitions_hash_as_the_committed_laptop_results_and_version_2_elsewhere():
     """The committed laptop results (docs/experiments/<exp>/laptop-<hash>) were measured on tasks version 1:
     with `--tasks-version 1` their definitions hash as before versions existed; version 2's differ. Of version
-    2, the sweep so far is committed (exp1's and exp2's exported results) and exp3's information jobs: its
-    folder holds their results and tables, and no training results."""
+    2, the sweep so far is committed (exp1's and exp2's exported results, exp3's information jobs and the
+    runs of exp3 exported so far): its folder holds their results and tables, and only scored runs."""
     committed = Path(__file__).resolve().parents[1] / "docs" / "experiments"
     version_1 = dataclasses.replace(SCALES["laptop"], tasks_version=1)
     for experiment in ("exp1", "exp2", "exp3", "exp4"):
@@ -793,8 +793,13 @@ def test_version_1_definitions_hash_as_the_committed_laptop_results_and_version_
                 for suffix in (".json", ".csv")}
     tables_there = {p.name for p in (folder / "information").iterdir()}
     assert tables_there == expected  # every information job's result and its table, of its cells, and only those
-    assert all(job.done for job in layout.jobs(sweep, committed) if job.kind == "information")
-    assert not (folder / "runs").exists()
+    own = [job for job in layout.jobs(sweep, committed) if job.owner == "exp3"]
+    assert all(job.done for job in own if job.kind == "information")
+    # its training runs so far, each exported only once scored: every run folder there is one of the sweep's
+    # runs, finished, with its primary score beside it
+    trained = {job.run.name for job in own if job.kind == "train" and job.done}
+    assert {p.name for p in (folder / "runs").iterdir()} == trained
+    assert trained <= {job.run.name for job in own if job.kind == "score" and job.done}
 
 
 def test_a_config_without_a_tasks_version_reads_as_version_1():
