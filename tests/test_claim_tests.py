@@ -230,6 +230,7 @@ def test_a_planned_sensor_family_tests_only_complete_comparisons_with_holm_over_
     assert (both.subject, both.verdict, both.n, both.p) == ("angles vs both, tip inputs", INCONCLUSIVE, 0, None)
     assert both.notes == ("interim: 4 of 6 (level, seed) pairs in; tested when all are",)
     assert orientation.notes == ("interim: 0 of 6 (level, seed) pairs in; tested when all are",)
+    assert (imu.pairs_in, both.pairs_in, orientation.pairs_in) == (None, (4, 6), (0, 6))
     # without the plan the rows decide: imu and the partial both (d = (-0.2, -0.1): t = (-0.15 + 0.1) / 0.05
     # = -1 with 1 degree of freedom, p = 0.75), Holm over 2: imu's 2 x 0.017549 = 0.035099 passes, too early
     unplanned = claims.sensor_tests(rows, tests=tests)
@@ -258,3 +259,5 @@ def test_claim_iii_is_judged_against_the_comparisons_exp3_plans_before_any_resul
     records = claims.sensor_tests([], planned=plan)
     assert len(records) == 13 and all(r.verdict == claims.INCONCLUSIVE and r.n == 0 for r in records)
     assert all(r.notes == ("interim: 0 of 16 (level, seed) pairs in; tested when all are",) for r in records)
+    # the report's verdict cell says how far each has come
+    assert {report._record_cells(r)[2] for r in records} == {"interim: 0 of 16 (level, seed) pairs in (inconclusive)"}

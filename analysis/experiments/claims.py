@@ -390,6 +390,7 @@ class ClaimRecord:
     power_line: str
     interval: tuple[float | None, float | None] | None = None
     notes: tuple[str, ...] = ()
+    pairs_in: tuple[int, int] | None = None  # a planned comparison not all in: (pairs in, pairs planned)
 
     def sentence(self, digits: int = 2) -> str:
         """The verdict in one sentence that says what was tested, n, the correction and the power line."""
@@ -409,6 +410,12 @@ class ClaimRecord:
         return (f"{self.task[0]}/{self.task[1]}, {self.subject}: {self.verdict}. Tested: {self.hypothesis}; "
                 f"n = {self.n}, alpha = {self.alpha}, {self.correction}; estimate {number(self.estimate)} "
                 f"{self.units}, {spread}, {p}. Power: {self.power_line}.{notes}")
+
+
+def interim_text(pairs_in: tuple[int, int]) -> str:
+    """What an interim comparison has so far (`ClaimRecord.pairs_in`): "interim: 4 of 16 (level, seed) pairs
+    in"."""
+    return f"{INTERIM}: {pairs_in[0]} of {pairs_in[1]} (level, seed) pairs in"
 
 
 def primary_tests(rows: Sequence[dict], tests: ClaimTests = TESTS) -> tuple[ClaimTests, str | None]:
@@ -714,8 +721,7 @@ def _sensor_family(rows: Sequence[dict], task_inputs: Sequence[str], tests: Clai
                 per_seed[r["seed"]].append((base[tests.score] - r[tests.score]) / scale)
             expected = None if planned is None else planned[task, other, inputs]
             if expected is not None and not expected <= pairs:
-                comparisons.append((task, other, inputs, None, f"{INTERIM}: {len(pairs & expected)} of "
-                                    f"{len(expected)} (level, seed) pairs in; tested when all are"))
+                comparisons.append((task, other, inputs, None, (len(pairs & expected), len(expected))))
             elif per_seed:
                 comparisons.append((task, other, inputs, [sum(v) / len(v) for _, v in sorted(per_seed.items())],
                                     None))
@@ -727,12 +733,13 @@ def _sensor_family(rows: Sequence[dict], task_inputs: Sequence[str], tests: Clai
     untested = [1.0] * (m - len(testable))
     holm_for = inference.holm([*(shown[i].p for i in testable), *untested], tests.alpha)
     holm_against = inference.holm([*(1.0 - shown[i].p for i in testable), *untested], tests.alpha)
-    adjusted = dict(zip(testable, holm_for.adjusted.tolist(), strict=False))
-    rejected = dict(zip(testable, holm_for.reject.tolist(), strict=False))
-    against = dict(zip(testable, holm_against.reject.tolist(), strict=False))
+    # the untested comparisons' entries come last: the first len(testable) are the tested ones'
+    adjusted = dict(zip(testable, holm_for.adjusted.tolist()[:len(testable)], strict=True))
+    rejected = dict(zip(testable, holm_for.reject.tolist()[:len(testable)], strict=True))
+    against = dict(zip(testable, holm_against.reject.tolist()[:len(testable)], strict=True))
     correction = f"Holm over the {m} comparisons with {' and '.join(task_inputs)} inputs"
     out = []
-    for i, (task, other, inputs, _, interim) in enumerate(comparisons):
+    for i, (task, other, inputs, _, pairs_in) in enumerate(comparisons):
         test = shown[i]
         hypothesis = (f"angles - {other} > -{tests.sensor_margin} x the scripted policy's margin over random "
                       "(one-sided non-inferiority, per seed the mean over levels)")
@@ -740,7 +747,7 @@ def _sensor_family(rows: Sequence[dict], task_inputs: Sequence[str], tests: Clai
             out.append(ClaimRecord(
                 "(iii)", task, f"angles vs {other}, {inputs} inputs", hypothesis, "(of the reference margin)",
                 None, None, 0, tests.alpha, correction, None, None, INCONCLUSIVE, None, "not tested yet",
-                notes=(interim,)))
+                notes=(f"{interim_text(pairs_in)}; tested when all are",), pairs_in=pairs_in))
             continue
         result = (INCONCLUSIVE if i not in adjusted else SUPPORTED if rejected[i]
                   else NOT_SUPPORTED if against[i] else INCONCLUSIVE)

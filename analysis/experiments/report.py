@@ -363,10 +363,9 @@ def _p_text(record: claims.ClaimRecord) -> str:
 
 def _record_cells(record: claims.ClaimRecord, digits: int = 2) -> list[str]:
     """A record's row of `RECORD_HEAD`."""
-    interim = [note for note in record.notes if note.startswith(claims.INTERIM)]
     # a planned comparison not all in: "interim: 4 of 16 (level, seed) pairs in (inconclusive)"
-    verdict = (record.verdict if record.n else f"{interim[0].split(';')[0]} (inconclusive)" if interim
-               else NO_DATA)
+    verdict = (record.verdict if record.n else f"{claims.interim_text(record.pairs_in)} (inconclusive)"
+               if record.pairs_in is not None else NO_DATA)
     effect = "-" if record.estimate is None else f"{record.estimate:.{digits}f} {record.units}"
     return [_task(record.task), record.subject, verdict, effect, _interval_text(record, digits), str(record.n),
             _p_text(record), record.power_line]
