@@ -207,6 +207,10 @@ def test_sensor_non_inferiority_is_holm_corrected_over_every_comparison():
     apart = claims.sensor_tests(rows, tests=tests)
     assert [r.subject for r in apart] == ["angles vs imu, tip inputs", "angles vs imu, goal inputs"]
     assert all(r.p_adjusted == pytest.approx(0.017549, abs=1e-6) for r in apart)  # Holm over 1: p itself
+    # the correction is still said where it leaves p as it was, in the sentence and the report's p cell
+    from analysis.experiments import report
+    assert all(r.corrected and "p = 0.0175 (adjusted 0.0175)" in r.sentence() for r in apart)
+    assert report._p_text(apart[0]) == "0.0175 (Holm 0.0175)"
     together = claims.sensor_tests(rows, families=(("tip", "goal"),), tests=tests)
     # the default margin, 0.2: imu's t = (0.2 + 0.2) / 0.057735 = 6.928203, p = 0.5 (1 - 6.928203 / sqrt(50))
     # = 0.010102

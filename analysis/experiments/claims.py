@@ -392,13 +392,19 @@ class ClaimRecord:
     notes: tuple[str, ...] = ()
     pairs_in: tuple[int, int] | None = None  # a planned comparison not all in: (pairs in, pairs planned)
 
+    @property
+    def corrected(self) -> bool:
+        """Whether a correction adjusted its p-value: shown beside p even where the adjustment leaves it equal
+        (Holm's last step multiplies by 1), so the reader sees that it was applied."""
+        return self.p_adjusted is not None and (self.p_adjusted != self.p or self.correction.startswith("Holm"))
+
     def sentence(self, digits: int = 2) -> str:
         """The verdict in one sentence that says what was tested, n, the correction and the power line."""
         def number(x: float | None) -> str:
             return "-" if x is None else f"{x:.{digits}f}"
 
         p = "no test" if self.p is None else f"p = {self.p:.3g}"
-        corrected = self.p_adjusted is not None and self.p_adjusted != self.p
+        corrected = self.corrected
         if corrected:
             p += f" (adjusted {self.p_adjusted:.3g})"
         spread = ", ".join(part for part in (

@@ -357,8 +357,7 @@ def _interval_text(record: claims.ClaimRecord, digits: int = 2) -> str:
 def _p_text(record: claims.ClaimRecord) -> str:
     if record.p is None:
         return "-"
-    adjusted = record.p_adjusted is not None and record.p_adjusted != record.p
-    return f"{record.p:.3g}" + (f" (Holm {record.p_adjusted:.3g})" if adjusted else "")
+    return f"{record.p:.3g}" + (f" (Holm {record.p_adjusted:.3g})" if record.corrected else "")
 
 
 def _record_cells(record: claims.ClaimRecord, digits: int = 2) -> list[str]:
