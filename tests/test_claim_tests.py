@@ -231,7 +231,8 @@ def test_a_planned_sensor_family_tests_only_complete_comparisons_with_holm_over_
     # imu as in the test above: p = 0.017549; Holm over 3 with (0.017549, 1, 1): 3 x 0.017549 = 0.052648
     assert imu.p == pytest.approx(0.017549, abs=1e-6) and imu.p_adjusted == pytest.approx(0.052648, abs=1e-6)
     assert imu.verdict == INCONCLUSIVE and "Holm over the 3 comparisons with tip inputs" in imu.sentence()
-    assert (both.subject, both.verdict, both.n, both.p) == ("angles vs both, tip inputs", INCONCLUSIVE, 0, None)
+    assert (both.subject, both.verdict, both.n, both.p) == ("angles vs both, tip inputs", claims.NOT_ALL_IN, 0,
+                                                            None)
     assert both.notes == ("interim: 4 of 6 (level, seed) pairs in; tested when all are",)
     assert orientation.notes == ("interim: 0 of 6 (level, seed) pairs in; tested when all are",)
     assert (imu.pairs_in, both.pairs_in, orientation.pairs_in) == (None, (4, 6), (0, 6))
@@ -261,7 +262,8 @@ def test_claim_iii_is_judged_against_the_comparisons_exp3_plans_before_any_resul
     assert {key[1] for key in plan} == {"imu", "imu_orientation", "both"}
     assert ("flex_reacher", "stay") not in {key[0] for key in plan if key[2] == "goal"}
     records = claims.sensor_tests([], planned=plan)
-    assert len(records) == 13 and all(r.verdict == claims.INCONCLUSIVE and r.n == 0 for r in records)
+    assert len(records) == 13 and all(r.verdict == claims.NOT_ALL_IN and r.n == 0 for r in records)
     assert all(r.notes == ("interim: 0 of 16 (level, seed) pairs in; tested when all are",) for r in records)
     # the report's verdict cell says how far each has come
-    assert {report._record_cells(r)[2] for r in records} == {"interim: 0 of 16 (level, seed) pairs in (inconclusive)"}
+    assert {report._record_cells(r)[2] for r in records} == {
+        "interim: 0 of 16 (level, seed) pairs in: inconclusive until all runs are in"}

@@ -60,6 +60,10 @@ def test_combining_verdicts_and_a_bad_direction():
     assert claims.combine_any([INCONCLUSIVE, SUPPORTED]) == SUPPORTED
     assert claims.combine_any([SUPPORTED, NOT_SUPPORTED]) == NOT_SUPPORTED
     assert claims.combine_any([INCONCLUSIVE]) == claims.combine_any([]) == INCONCLUSIVE
+    # a part waiting on runs not yet in: the whole waits too, unless a part already contradicts
+    assert claims.combine_all([SUPPORTED, claims.NOT_ALL_IN, INCONCLUSIVE]) == claims.NOT_ALL_IN
+    assert claims.combine_all([claims.NOT_ALL_IN, NOT_SUPPORTED]) == NOT_SUPPORTED
+    assert claims.combine_any([SUPPORTED, claims.NOT_ALL_IN]) == claims.NOT_ALL_IN
     with pytest.raises(ValueError, match="'above' or 'below'"):
         claims.verdict(Estimate(1.0, 0.1, 2), "up")
 
@@ -329,6 +333,12 @@ def test_the_report_of_three_experiments_tests_each_claim(reported):
     exp3_rows = tables.read_csv(sweeps["exp3"].folder(root) / "exp3.csv")
     (imu,) = [r for r in claims.sensor_tests(exp3_rows) if r.subject == "angles vs imu, tip inputs"]
     assert imu.n == 2 and f"- {imu.sentence()}" in text and "Holm over the 1 comparisons" in imu.sentence()
+    # each task's verdict per family of task inputs: the claim's is the tip-to-goal family's
+    records = claims.sensor_tests(exp3_rows)
+    # (this sweep compares sensor sets with tip inputs only: its goal-input runs are angles alone)
+    assert not any(r.subject.endswith(", goal inputs") for r in records)
+    tip = claims.combine_all(r.verdict for r in records if r.task == REACH and r.subject.endswith(", tip inputs"))
+    assert f"| flex_reacher/reach | {tip} | not run at this scale |" in text
     assert "| flex_reacher/reach | goal - tip, angles |" in text
     # one table of every test, the claims in their order, each row its record's cells after the claim
     every = doc_tables.section(text, report.EVERY_TEST_TITLE)

@@ -61,7 +61,10 @@ from analysis.experiments.tables import summarise
 SUPPORTED, NOT_SUPPORTED, INCONCLUSIVE = "supported", "not supported", "inconclusive at this scale"
 # The first word of the note of a planned comparison whose runs are not all in (a sweep still running)
 INTERIM = "interim"
-VERDICTS = (SUPPORTED, NOT_SUPPORTED, INCONCLUSIVE)
+# The verdict of such a comparison, and of a task or claim that waits on one: not "at this scale", since the
+# scale's runs would decide it once in
+NOT_ALL_IN = "inconclusive until all runs are in"
+VERDICTS = (SUPPORTED, NOT_SUPPORTED, INCONCLUSIVE, NOT_ALL_IN)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -157,18 +160,24 @@ def verdict(estimate: Estimate, direction: str = "above", threshold: float = 0.0
 
 
 def combine_all(verdicts: Iterable[str]) -> str:
-    """Every part supported: SUPPORTED; any part not: NOT_SUPPORTED; else (or no parts) INCONCLUSIVE."""
+    """Every part supported: SUPPORTED; any part not: NOT_SUPPORTED; else NOT_ALL_IN where a part waits on
+    runs not yet in; else (or no parts) INCONCLUSIVE."""
     verdicts = list(verdicts)
     if NOT_SUPPORTED in verdicts:
         return NOT_SUPPORTED
-    return SUPPORTED if verdicts and all(v == SUPPORTED for v in verdicts) else INCONCLUSIVE
+    if verdicts and all(v == SUPPORTED for v in verdicts):
+        return SUPPORTED
+    return NOT_ALL_IN if NOT_ALL_IN in verdicts else INCONCLUSIVE
 
 
 def combine_any(verdicts: Iterable[str]) -> str:
-    """Any part NOT_SUPPORTED: NOT_SUPPORTED; else some part SUPPORTED: SUPPORTED; else INCONCLUSIVE."""
+    """Any part NOT_SUPPORTED: NOT_SUPPORTED; else NOT_ALL_IN where a part waits on runs not yet in (it may
+    yet contradict); else some part SUPPORTED: SUPPORTED; else INCONCLUSIVE."""
     verdicts = list(verdicts)
     if NOT_SUPPORTED in verdicts:
         return NOT_SUPPORTED
+    if NOT_ALL_IN in verdicts:
+        return NOT_ALL_IN
     return SUPPORTED if SUPPORTED in verdicts else INCONCLUSIVE
 
 
@@ -683,7 +692,7 @@ def sensor_tests(rows: Sequence[dict], families: Sequence[Sequence[str]] = (("ti
 
     `planned` (the comparisons the sweep runs, each with its (level, seed) pairs; None: those the rows hold) is
     the family stated before the data: every planned comparison gets a record, and one whose pairs are not all
-    in (a sweep still running) is not tested ("interim", inconclusive, the pairs in counted), and Holm's m is
+    in (a sweep still running) is not tested (NOT_ALL_IN, the pairs in counted), and Holm's m is
     the planned family's, each comparison not yet tested entering the step-down with p = 1. Holm's adjusted
     p-values only grow with any input's p, so an interim adjusted p-value is never below the one the complete
     family will give it: an interim "supported" stands when the rest comes in."""
@@ -752,7 +761,7 @@ def _sensor_family(rows: Sequence[dict], task_inputs: Sequence[str], tests: Clai
         if test is None:
             out.append(ClaimRecord(
                 "(iii)", task, f"angles vs {other}, {inputs} inputs", hypothesis, "(of the reference margin)",
-                None, None, 0, tests.alpha, correction, None, None, INCONCLUSIVE, None, "not tested yet",
+                None, None, 0, tests.alpha, correction, None, None, NOT_ALL_IN, None, "not tested yet",
                 notes=(f"{interim_text(pairs_in)}; tested when all are",), pairs_in=pairs_in))
             continue
         result = (INCONCLUSIVE if i not in adjusted else SUPPORTED if rejected[i]

@@ -362,8 +362,8 @@ def _p_text(record: claims.ClaimRecord) -> str:
 
 def _record_cells(record: claims.ClaimRecord, digits: int = 2) -> list[str]:
     """A record's row of `RECORD_HEAD`."""
-    # a planned comparison not all in: "interim: 4 of 16 (level, seed) pairs in (inconclusive)"
-    verdict = (record.verdict if record.n else f"{claims.interim_text(record.pairs_in)} (inconclusive)"
+    # a planned comparison not all in: "interim: 4 of 16 (level, seed) pairs in: inconclusive until all runs are in"
+    verdict = (record.verdict if record.n else f"{claims.interim_text(record.pairs_in)}: {record.verdict}"
                if record.pairs_in is not None else NO_DATA)
     effect = "-" if record.estimate is None else f"{record.estimate:.{digits}f} {record.units}"
     return [_task(record.task), record.subject, verdict, effect, _interval_text(record, digits), str(record.n),
@@ -459,13 +459,16 @@ def claim_sensors(res: Results) -> ClaimOutcome:
     comparisons its sweep plans (`planned_comparisons`; tables read as published: those they hold): its
     verdict (the tip-to-goal family's) and its tables."""
     records = claims.sensor_tests(res.rows, planned=None if res.published else planned_comparisons(res.sweep))
-    tip = [r for r in records if r.subject.endswith(", tip inputs")]
-    by_task = {r.task: claims.combine_all(x.verdict for x in tip if x.task == r.task) for r in tip}
+    def by_task(inputs: str) -> dict:
+        family = [r for r in records if r.subject.endswith(f", {inputs} inputs")]
+        return {r.task: claims.combine_all(x.verdict for x in family if x.task == r.task) for r in family}
+
+    tip, goal_only = by_task("tip"), by_task("goal")
     lines = _table(RECORD_HEAD, [_record_cells(r) for r in records]) if records else [
         "No paired runs yet."]
-    if by_task:
-        lines += ["", *_table(["task", "task verdict (tip-to-goal inputs)"],
-                              [[_task(t), v] for t, v in by_task.items()])]
+    if tip:  # the claim's verdict is the tip-to-goal family's (the paper's inputs); the goal inputs' beside it
+        lines += ["", *_table(["task", "task verdict (tip-to-goal inputs)", "task verdict (goal inputs)"],
+                              [[_task(t), v, goal_only.get(t, "not run at this scale")] for t, v in tip.items()])]
     lines += ["", *_sentences(records)]
     tests, _ = claims.primary_tests(res.rows)
     goal = [[_task(task), f"goal - tip, {name}", est.text(1), _SIGN[claims.side(est)]]
@@ -474,7 +477,7 @@ def claim_sensors(res: Results) -> ClaimOutcome:
     lines += ["", HIDING_TEXT, ""]
     lines += _table(["task", "difference", "mean [95% CI] (n pairs)", "sign"], goal) if goal else [
         "No paired runs with goal inputs yet."]
-    return ClaimOutcome(claims.combine_all(by_task.values()), lines, records)
+    return ClaimOutcome(claims.combine_all(tip.values()), lines, records)
 
 
 EVERY_TEST_TITLE = "Every test in one table"
