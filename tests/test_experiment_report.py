@@ -182,9 +182,18 @@ def test_a_report_of_experiments_with_no_results_says_what_is_missing(tmp_path, 
     text = combined.read_text()
     for name in ("exp1", "exp2", "exp3"):
         assert f"**Missing:** {name} has no results at scale ci" in text
-    assert len(re.findall(r"^### \((i|ii|iii)\) .*: inconclusive at this scale$", text, re.M)) == 3
+    waiting = f": {claims.NOT_ALL_IN}$"  # runs planned at this scale, none in yet: not "at this scale"
+    assert len(re.findall(rf"^### \((i|ii|iii)\) .*{waiting}", text, re.M)) == 3
     assert not list(tmp_path.rglob("*.png"))
     assert "## Information (Fig. 4)" in text and "No information results yet." in text
+
+
+def test_a_claim_with_no_results_waits_on_its_runs_unless_its_scale_leaves_it_out(tmp_path):
+    waiting = report.Results(build_sweep("exp1", "ci"), tmp_path, [], [], {})
+    left_out = dataclasses.replace(waiting, sweep=build_sweep("exp4", "laptop"))
+    assert not waiting.rows and left_out.sweep.runs_nothing
+    assert report._unrun_verdict(waiting) == claims.NOT_ALL_IN
+    assert report._unrun_verdict(left_out) == INCONCLUSIVE
 
 
 def test_a_smoke_report_says_first_that_its_runs_learn_nothing_and_links_the_laptop_report(tmp_path, capsys):

@@ -230,6 +230,12 @@ def _missing(res: Results) -> str:
             f"`{res.folder}`; run `flexsuite-experiment run {exp} --scale {scale}`.")
 
 
+def _unrun_verdict(res: Results) -> str:
+    """The verdict of a claim whose experiment has no results: waiting on its runs (NOT_ALL_IN), or, at a
+    scale that leaves the experiment out, INCONCLUSIVE (nothing at this scale can test it)."""
+    return claims.INCONCLUSIVE if res.sweep.runs_nothing else claims.NOT_ALL_IN
+
+
 def nothing_to_run(sweep: Sweep) -> str:
     """Why `sweep`'s experiment has nothing of its own at its scale, and the scales where it has."""
     elsewhere = [name for name in SCALES if not build_sweep(sweep.experiment.name, name).runs_nothing]
@@ -291,8 +297,9 @@ def experiment_section(res: Results, base: Path) -> list[str]:
 RULE = ("Verdicts come from the tests stated before the data (`analysis.experiments.claims`, docs/experiments.md, "
         "\"Claims and their tests\"; their constants in `claims.TESTS`): each is a one-sided test at alpha = "
         f"{claims.TESTS.alpha}; **supported** when the test shows the claim, **not supported** when the opposite "
-        "test shows it false, **inconclusive at this scale** otherwise (an interval touching its threshold, too "
-        "few seeds, missing data). The score is the primary one: each run's chosen policy (its best in-training "
+        "test shows it false, **inconclusive until all runs are in** while the runs a test needs are not all in "
+        "(a sweep still running, or not started), **inconclusive at this scale** otherwise (an interval touching "
+        "its threshold, too few seeds). The score is the primary one: each run's chosen policy (its best in-training "
         "evaluation, the paper's rule) re-evaluated on fresh episodes, the ones its references play (paired); "
         "the paper's best-of-evaluation score, a maximum over evaluations and so biased upwards, is shown "
         "beside it and tested by nothing. Each claim has one table (verdict, effect size, interval, n, p, "
@@ -493,12 +500,12 @@ def every_test_table(records: Sequence[claims.ClaimRecord]) -> list[str]:
 def claims_section(found: dict[str, Results]) -> list[str]:
     """The claims whose experiments are in `found` (name -> Results): a verdict table and one table of every
     test (`every_test_table`), then each claim (an experiment with no results: what is missing,
-    inconclusive)."""
+    and `_unrun_verdict`)."""
     outcomes = []
     for exp, claim in ((name, rep.claim) for name, rep in REPORTS.items() if rep.claim is not None):
         if exp in found:
             res = found[exp]
-            outcome = claim.verdict(res) if res.rows else ClaimOutcome(claims.INCONCLUSIVE, [_missing(res)], [])
+            outcome = claim.verdict(res) if res.rows else ClaimOutcome(_unrun_verdict(res), [_missing(res)], [])
             outcomes.append((claim.title, exp, outcome.verdict, [claim.text, "", *outcome.lines], outcome.records))
     if not outcomes:
         return []
