@@ -206,6 +206,7 @@ def test_sensor_non_inferiority_is_holm_corrected_over_every_comparison():
     rows = _angles_rows(3) + _sensor_rows("imu", (0.1, 0.2, 0.3)) + goal
     apart = claims.sensor_tests(rows, tests=tests)
     assert [r.subject for r in apart] == ["angles vs imu, tip inputs", "angles vs imu, goal inputs"]
+    assert [r.inputs for r in apart] == ["tip", "goal"]
     assert all(r.p_adjusted == pytest.approx(0.017549, abs=1e-6) for r in apart)  # Holm over 1: p itself
     # the correction is still said where it leaves p as it was, in the sentence and the report's p cell
     from analysis.experiments import report
@@ -236,6 +237,7 @@ def test_a_planned_sensor_family_tests_only_complete_comparisons_with_holm_over_
     assert both.notes == ("interim: 4 of 6 (level, seed) pairs in; tested when all are",)
     assert orientation.notes == ("interim: 0 of 6 (level, seed) pairs in; tested when all are",)
     assert (imu.pairs_in, both.pairs_in, orientation.pairs_in) == (None, (4, 6), (0, 6))
+    assert {imu.inputs, both.inputs, orientation.inputs} == {"tip"}  # tested or not, each knows its inputs
     # without the plan the rows decide: imu and the partial both (d = (-0.2, -0.1): t = (-0.15 + 0.1) / 0.05
     # = -1 with 1 degree of freedom, p = 0.75), Holm over 2: imu's 2 x 0.017549 = 0.035099 passes, too early
     unplanned = claims.sensor_tests(rows, tests=tests)

@@ -400,6 +400,7 @@ class ClaimRecord:
     interval: tuple[float | None, float | None] | None = None
     notes: tuple[str, ...] = ()
     pairs_in: tuple[int, int] | None = None  # a planned comparison not all in: (pairs in, pairs planned)
+    inputs: str | None = None  # a (iii) comparison's task inputs ("tip", "goal"); None for the other claims
 
     @property
     def corrected(self) -> bool:
@@ -762,7 +763,7 @@ def _sensor_family(rows: Sequence[dict], task_inputs: Sequence[str], tests: Clai
             out.append(ClaimRecord(
                 "(iii)", task, f"angles vs {other}, {inputs} inputs", hypothesis, "(of the reference margin)",
                 None, None, 0, tests.alpha, correction, None, None, NOT_ALL_IN, None, "not tested yet",
-                notes=(f"{interim_text(pairs_in)}; tested when all are",), pairs_in=pairs_in))
+                notes=(f"{interim_text(pairs_in)}; tested when all are",), pairs_in=pairs_in, inputs=inputs))
             continue
         result = (INCONCLUSIVE if i not in adjusted else SUPPORTED if rejected[i]
                   else NOT_SUPPORTED if against[i] else INCONCLUSIVE)
@@ -779,5 +780,5 @@ def _sensor_family(rows: Sequence[dict], task_inputs: Sequence[str], tests: Clai
             result, detectable,
             "no interval yet" if detectable is None else f"angles would be shown non-inferior with power "
             f"{tests.power} (at Holm's first step, alpha / {m}) where the true difference is at least "
-            f"{detectable - tests.sensor_margin:+.2f} of the reference margin", notes=notes))
+            f"{detectable - tests.sensor_margin:+.2f} of the reference margin", notes=notes, inputs=inputs))
     return out

@@ -467,7 +467,7 @@ def claim_sensors(res: Results) -> ClaimOutcome:
     verdict (the tip-to-goal family's) and its tables."""
     records = claims.sensor_tests(res.rows, planned=None if res.published else planned_comparisons(res.sweep))
     def by_task(inputs: str) -> dict:
-        family = [r for r in records if r.subject.endswith(f", {inputs} inputs")]
+        family = [r for r in records if r.inputs == inputs]
         return {r.task: claims.combine_all(x.verdict for x in family if x.task == r.task) for r in family}
 
     tip, goal_only = by_task("tip"), by_task("goal")
