@@ -165,3 +165,17 @@ def test_an_experiments_runs_are_members_too(tmp_path):
     assert len(fig.axes) == 2 and all("2 seeds" in ax.get_title() for ax in fig.axes)
     again, _ = curves.read_csv(curves.export_csv(found, {}, tmp_path / "exp1.csv"))
     assert [m.evals for m in again] == [m.evals for m in found]
+
+
+def test_a_narrow_figures_legend_takes_fewer_columns_and_stays_inside_the_png(run):
+    """Two panels and five labels: five columns would be wider than the figure and cut at the PNG's edges."""
+    found = curves.members([run])
+    references = {key: {"random": -150.0, "pd": -30.0, "aimed_throw": 20.0, "push_minus": 5.0, "push_plus": 9.0}
+                  for key in (KEY0, KEY8)}
+    fig = curves.plot_curves(found, references)
+    (legend,) = fig.legends
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # the closed figure has no renderer of its own
+
+    box = legend.get_window_extent(FigureCanvasAgg(fig).get_renderer())
+    assert len(legend.get_texts()) == 7
+    assert 0.0 <= box.x0 and box.x1 <= fig.bbox.width

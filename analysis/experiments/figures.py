@@ -106,18 +106,23 @@ def _finish(fig, path: Path | str | None, legend_rows: int = 0, xlabel: str | No
 
 def legend_below(fig, axes, ncol: int = 6) -> int:
     """One legend for the whole figure, outside the data: below the panels, centred, each label once (the
-    first handle drawn with it, over `axes` in order). Returns its number of rows (0: nothing labelled), what
-    `_finish` leaves room for."""
+    first handle drawn with it, over `axes` in order), in at most `ncol` columns and fewer where its row would
+    be wider than the figure (a narrow figure's legend would be cut at the PNG's edges). Returns its number of
+    rows (0: nothing labelled), what `_finish` leaves room for."""
     handles: dict[str, object] = {}
     for ax in axes:
         for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
             handles.setdefault(label, handle)
     if not handles:
         return 0
-    ncol = min(ncol, len(handles))
-    fig.legend(list(handles.values()), list(handles), loc="lower center", ncol=ncol, fontsize=8, frameon=False,
-               bbox_to_anchor=(0.5, 0.0))
-    return -(-len(handles) // ncol)
+    renderer = fig.canvas.get_renderer()
+    for columns in range(min(ncol, len(handles)), 0, -1):
+        legend = fig.legend(list(handles.values()), list(handles), loc="lower center", ncol=columns, fontsize=8,
+                            frameon=False, bbox_to_anchor=(0.5, 0.0))
+        if columns == 1 or legend.get_window_extent(renderer).width <= fig.bbox.width:
+            return -(-len(handles) // columns)
+        legend.remove()
+    raise AssertionError("unreachable: one column always returns")
 
 
 def runs(levels: Sequence[float]) -> list[list[float]]:
