@@ -812,3 +812,28 @@ def test_a_config_without_a_tasks_version_reads_as_version_1():
     assert Config().env_key()["tasks_version"] == 2
     with pytest.raises(ValueError, match="tasks-version"):
         Config(tasks_version=3)
+
+
+def test_the_information_reading_ranks_only_the_sets_it_measured_and_uses_the_primary_score(monkeypatch):
+    """imu_orientation is trained but not measured: a cell with angles, imu and both trained is complete, and
+    the set that learns best among those is what the information's first set is compared with."""
+    from analysis.experiments import information
+
+    sweep = build_sweep("exp3", "laptop")
+    rows = information.information_rows(sweep, ROOT / "docs" / "experiments")
+    assert information._sensor_sets(rows) == ["angles", "imu", "both"]
+    learned = {("flex_reacher", "stay", 8): [("imu_orientation", -10.0, 1.0), ("both", -20.0, 2.0),
+                                             ("angles", -30.0, None), ("imu", -40.0, 3.0)],
+               ("flex_reacher", "stay", 4): [("angles", -35.0, 1.5)]}
+    monkeypatch.setattr(information, "_learning", lambda *_: ("primary score (return per episode)", learned))
+    lines = information._claim_lines(sweep, ROOT, rows)
+    assert "learns best (primary score, mean +- CI)" in lines[0]
+    eight = next(line for line in lines if line.startswith("| flex_reacher/stay | 8 | "))
+    four = next(line for line in lines if line.startswith("| flex_reacher/stay | 4 | "))
+    assert "imu_orientation -10.0 +- 1.0 > both -20.0 +- 2.0 > angles -30.0 > imu -40.0 +- 3.0 |" in eight
+    assert "angles -35.0 +- 1.5 (not every sensor set trained here) |" in four
+    tops = [(information.ranking(rows, "flex_reacher", 8, "end_effector", w) or ["-"])[0] for w in information.WHICH]
+    summary = lines[-1]
+    assert summary.startswith("Of 1 (task, level) cells with every sensor set trained (angles, imu, both)")
+    assert ", ".join(f"{(top == 'both'):d} by the {information.WHICH_TEXT[w]}"
+                     for top, w in zip(tops, information.WHICH, strict=True)) in summary

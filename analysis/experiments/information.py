@@ -230,42 +230,55 @@ def plot_information(rows: Sequence[dict], path: Path | str | None = None):
     return fig
 
 
-def _learning(sweep: Sweep, root: Path) -> dict[tuple, list[tuple[str, float, float | None]]]:
-    """Per (domain, task, level): (sensors, mean best evaluation return, its 95% CI half-width) of the runs
-    with the default ``tip`` task inputs, best first (exp3's table, exp1's ``angles`` rows in it)."""
+def _learning(sweep: Sweep, root: Path) -> tuple[str, dict[tuple, list[tuple[str, float, float | None]]]]:
+    """The score's label, and per (domain, task, level): (sensors, mean score, its 95% CI half-width) of the
+    runs with the default ``tip`` task inputs, best first (exp3's table, exp1's ``angles`` rows in it). The
+    score is the primary one (`figures.figure_score`: the chosen policy on fresh episodes), or on tasks version
+    1, which has none, the best in-training evaluation (biased up)."""
+    from analysis.experiments.figures import figure_score
+
+    aggregate = tables.aggregate(tables.rows(sweep, root))
+    metric, label = figure_score(aggregate)
     out: dict[tuple, list] = {}
-    for row in tables.aggregate(tables.rows(sweep, root)):
-        if row["task_inputs"] == "tip" and row["best_eval_return_mean"] is not None:
+    for row in aggregate:
+        if row["task_inputs"] == "tip" and row[f"{metric}_mean"] is not None:
             out.setdefault((row["domain"], row["task"], row["level"]), []).append(
-                (row["sensors"], row["best_eval_return_mean"], row["best_eval_return_ci95"]))
-    return {key: sorted(v, key=lambda t: -t[1]) for key, v in out.items()}
+                (row["sensors"], row[f"{metric}_mean"], row[f"{metric}_ci95"]))
+    return label, {key: sorted(v, key=lambda t: -t[1]) for key, v in out.items()}
 
 
 def _claim_lines(sweep: Sweep, root: Path, rows: Sequence[dict]) -> list[str]:
-    learning = _learning(sweep, root)
-    head = ["task", "level", "learns best (best eval return, mean +- CI)",
+    """Claim (iii) read against the information: per (task, level) with both, every trained set by its score,
+    and the set each number ranks first. A cell counts where every sensor set the information measured was
+    trained (sets it did not measure, such as ``imu_orientation``, are shown and left out of the agreement)."""
+    label, learning = _learning(sweep, root)
+    head = ["task", "level", f"learns best ({label.split(' (')[0]}, mean +- CI)",
             *(f"{'end effector' if t == 'end_effector' else t}: most by {WHICH_TEXT[w]}"
               for t in TARGETS for w in WHICH)]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     agree = {(t, w): 0 for t in TARGETS for w in WHICH}
     cells = 0
+    measured = _sensor_sets(rows)
     for (domain, task, level), learned in learning.items():
         if not any(r["robot"] == domain and r["level"] == level for r in rows):
             continue
         tops = {(t, w): (ranking(rows, domain, level, t, w) or ["-"])[0] for t in TARGETS for w in WHICH}
         best = " > ".join(f"{s} {m:.1f}" + ("" if ci is None else f" +- {ci:.1f}") for s, m, ci in learned)
-        complete = len(learned) == len(_sensor_sets(rows))
+        trained = [s for s, _, _ in learned if s in measured]
+        complete = len(trained) == len(measured)
         if complete:
             cells += 1
             for key, top in tops.items():
-                agree[key] += top == learned[0][0]
-        lines.append(f"| {domain}/{task} | {level} | {best}{'' if complete else ' (not every set yet)'} | "
+                agree[key] += top == trained[0]
+        missing = "" if complete else " (not every sensor set trained here)"
+        lines.append(f"| {domain}/{task} | {level} | {best}{missing} | "
                      + " | ".join(tops[(t, w)] for t in TARGETS for w in WHICH) + " |")
     if len(lines) == 2:
         return ["No task has both learning results and information results yet: claim (iii) cannot be read."]
     lines.append("")
     if cells:
-        lines.append(f"Of {cells} (task, level) cells with every sensor set trained, the set that learns best is "
+        lines.append(f"Of {cells} (task, level) cells with every sensor set trained ({', '.join(measured)}), the "
+                     "set of those that learns best is "
                      "the one with the most information about the end effector in "
                      + ", ".join(f"{agree['end_effector', w]} by the {WHICH_TEXT[w]}" for w in WHICH)
                      + "; about the reward in " + ", ".join(f"{agree['reward', w]}" for w in WHICH)
