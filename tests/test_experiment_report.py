@@ -196,6 +196,17 @@ def test_a_claim_with_no_results_waits_on_its_runs_unless_its_scale_leaves_it_ou
     assert report._unrun_verdict(left_out) == INCONCLUSIVE
 
 
+def test_the_sensor_claim_names_the_tasks_it_trains_but_does_not_compare_and_where_they_are():
+    """At laptop exp3 trains the ant (exp1's angles runs) but compares no sensor sets on it: the committed
+    report says so in the claim's task table and in a sentence naming the scales that compare them."""
+    assert report.unplanned_tasks(build_sweep("exp3", "laptop")) == [(("flex_ant", "walk"), ["smoke", "paper"])]
+    assert report.unplanned_tasks(build_sweep("exp3", "paper")) == []
+    text = report.LAPTOP_REPORT.read_text()
+    assert f"| flex_ant/walk | {report.NOT_RUN} | {report.NOT_RUN} |" in text
+    assert ("**Not tested at scale laptop:** flex_ant/walk's sensor sets are not compared here, so claim (iii)'s "
+            "verdict does not cover it; scales smoke and paper compare them") in text
+
+
 def test_a_smoke_report_says_first_that_its_runs_learn_nothing_and_links_the_laptop_report(tmp_path, capsys):
     assert cli.main(["report", "exp1", "exp2", "--scale", "smoke", "--root", str(tmp_path)]) == 0
     for path in map(Path, capsys.readouterr().out.split()):

@@ -443,6 +443,7 @@ def claim_robustness(res: Results) -> ClaimOutcome:
                         records)
 
 
+NOT_RUN = "not run at this scale"
 _SIGN = {"below": "below 0", "above": "above 0", "contains": "CI contains 0", None: claims.INCONCLUSIVE}
 
 
@@ -461,10 +462,24 @@ def planned_comparisons(sweep: Sweep) -> claims.Planned:
     return {key: frozenset(pairs) for key, pairs in planned.items()}
 
 
+def unplanned_tasks(sweep: Sweep) -> list[tuple[tuple[str, str], list[str]]]:
+    """The tasks `sweep` trains with which it plans no sensor comparison (`planned_comparisons`), each with
+    the scales whose version of the sweep plans one: at `laptop`, the ant (left to `paper`)."""
+    planned = {key[0] for key in planned_comparisons(sweep)}
+    tasks = [task for task in dict.fromkeys((run.cfg.domain, run.cfg.task) for run in sweep.runs)
+             if task not in planned]
+    if not tasks:
+        return []
+    elsewhere = {name: {key[0] for key in planned_comparisons(build_sweep(sweep.experiment.name, name))}
+                 for name in SCALES if name != sweep.scale.name}
+    return [(task, [name for name, there in elsewhere.items() if task in there]) for task in tasks]
+
+
 def claim_sensors(res: Results) -> ClaimOutcome:
     """Claim (iii) from exp3's rows (which carry exp1's angles rows; `claims.sensor_tests`) against the
     comparisons its sweep plans (`planned_comparisons`; tables read as published: those they hold): its
-    verdict (the tip-to-goal family's) and its tables."""
+    verdict (the tip-to-goal family's) and its tables, which name the tasks the sweep trains but compares no
+    sensor sets on (`unplanned_tasks`): the claim is not tested there."""
     records = claims.sensor_tests(res.rows, planned=None if res.published else planned_comparisons(res.sweep))
     def by_task(inputs: str) -> dict:
         family = [r for r in records if r.inputs == inputs]
@@ -473,9 +488,17 @@ def claim_sensors(res: Results) -> ClaimOutcome:
     tip, goal_only = by_task("tip"), by_task("goal")
     lines = _table(RECORD_HEAD, [_record_cells(r) for r in records]) if records else [
         "No paired runs yet."]
+    unplanned = [] if res.published else unplanned_tasks(res.sweep)
     if tip:  # the claim's verdict is the tip-to-goal family's (the paper's inputs); the goal inputs' beside it
         lines += ["", *_table(["task", "task verdict (tip-to-goal inputs)", "task verdict (goal inputs)"],
-                              [[_task(t), v, goal_only.get(t, "not run at this scale")] for t, v in tip.items()])]
+                              [[_task(t), v, goal_only.get(t, NOT_RUN)] for t, v in tip.items()]
+                              + [[_task(t), NOT_RUN, NOT_RUN] for t, _ in unplanned])]
+    for task, scales in unplanned:
+        lines += ["", f"**Not tested at scale {res.sweep.scale.name}:** {_task(task)}'s sensor sets are not compared "
+                  "here, so claim (iii)'s verdict does not cover it; "
+                  + (f"scale{'s' * (len(scales) > 1)} {' and '.join(scales)} compare{'s' * (len(scales) == 1)} them"
+                     if scales else "no scale compares them")
+                  + " (docs/experiments.md, the compute plan, says why)."]
     lines += ["", *_sentences(records)]
     tests, _ = claims.primary_tests(res.rows)
     goal = [[_task(task), f"goal - tip, {name}", est.text(1), _SIGN[claims.side(est)]]
