@@ -462,10 +462,11 @@ def planned_comparisons(sweep: Sweep) -> claims.Planned:
     return {key: frozenset(pairs) for key, pairs in planned.items()}
 
 
-def unplanned_tasks(sweep: Sweep) -> list[tuple[tuple[str, str], list[str]]]:
-    """The tasks `sweep` trains with which it plans no sensor comparison (`planned_comparisons`), each with
-    the scales whose version of the sweep plans one: at `laptop`, the ant (left to `paper`)."""
-    planned = {key[0] for key in planned_comparisons(sweep)}
+def unplanned_tasks(sweep: Sweep, planned: claims.Planned | None = None) -> list[tuple[tuple[str, str], list[str]]]:
+    """The tasks `sweep` trains with which it plans no sensor comparison (`planned`, its `planned_comparisons`,
+    computed here when not given), each with the scales whose version of the sweep plans one: at `laptop`, the
+    ant (left to `paper`)."""
+    planned = {key[0] for key in (planned_comparisons(sweep) if planned is None else planned)}
     tasks = [task for task in dict.fromkeys((run.cfg.domain, run.cfg.task) for run in sweep.runs)
              if task not in planned]
     if not tasks:
@@ -480,7 +481,8 @@ def claim_sensors(res: Results) -> ClaimOutcome:
     comparisons its sweep plans (`planned_comparisons`; tables read as published: those they hold): its
     verdict (the tip-to-goal family's) and its tables, which name the tasks the sweep trains but compares no
     sensor sets on (`unplanned_tasks`): the claim is not tested there."""
-    records = claims.sensor_tests(res.rows, planned=None if res.published else planned_comparisons(res.sweep))
+    planned = None if res.published else planned_comparisons(res.sweep)
+    records = claims.sensor_tests(res.rows, planned=planned)
     def by_task(inputs: str) -> dict:
         family = [r for r in records if r.inputs == inputs]
         return {r.task: claims.combine_all(x.verdict for x in family if x.task == r.task) for r in family}
@@ -488,7 +490,7 @@ def claim_sensors(res: Results) -> ClaimOutcome:
     tip, goal_only = by_task("tip"), by_task("goal")
     lines = _table(RECORD_HEAD, [_record_cells(r) for r in records]) if records else [
         "No paired runs yet."]
-    unplanned = [] if res.published else unplanned_tasks(res.sweep)
+    unplanned = [] if planned is None else unplanned_tasks(res.sweep, planned)
     if tip:  # the claim's verdict is the tip-to-goal family's (the paper's inputs); the goal inputs' beside it
         lines += ["", *_table(["task", "task verdict (tip-to-goal inputs)", "task verdict (goal inputs)"],
                               [[_task(t), v, goal_only.get(t, NOT_RUN)] for t, v in tip.items()]
