@@ -356,8 +356,8 @@ def test_the_report_of_three_experiments_tests_each_claim(reported):
     # each task's verdict per family of task inputs: the claim's is the tip-to-goal family's
     records = claims.sensor_tests(exp3_rows)
     # (this sweep compares sensor sets with tip inputs only: its goal-input runs are angles alone)
-    assert not any(r.subject.endswith(", goal inputs") for r in records)
-    tip = claims.combine_all(r.verdict for r in records if r.task == REACH and r.subject.endswith(", tip inputs"))
+    assert not any(r.inputs == "goal" for r in records)
+    tip = claims.combine_all(r.verdict for r in records if r.task == REACH and r.inputs == "tip")
     assert f"| flex_reacher/reach | {tip} | not run at this scale |" in text
     assert "| flex_reacher/reach | goal - tip, angles |" in text
     # one table of every test, the claims in their order, each row its record's cells after the claim

@@ -168,7 +168,7 @@ def test_an_experiments_runs_are_members_too(tmp_path):
 
 
 def test_a_narrow_figures_legend_takes_fewer_columns_and_stays_inside_the_png(run):
-    """Two panels and five labels: five columns would be wider than the figure and cut at the PNG's edges."""
+    """Two panels and seven labels: five columns would be wider than the figure and cut at the PNG's edges."""
     found = curves.members([run])
     references = {key: {"random": -150.0, "pd": -30.0, "aimed_throw": 20.0, "push_minus": 5.0, "push_plus": 9.0}
                   for key in (KEY0, KEY8)}
