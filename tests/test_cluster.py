@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import secrets
 import shutil
 import signal
 import socket
@@ -14,6 +15,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -100,7 +102,41 @@ def _signal(processes: dict[int, int], sig: int) -> None:
             pass
 
 
-@pytest.mark.usefixtures("no_local_ray")  # the sweep connects this process to the cluster
+def _reset_token_cache() -> None:
+    """Make this process read its Ray token afresh (an earlier embedded Ray may have cached another); a Ray
+    without token authentication (before 2.52) has nothing to reset."""
+    try:
+        from ray._private.authentication_test_utils import reset_auth_token_state
+    except ImportError:
+        return
+    reset_auth_token_state()
+
+
+def _token_mode() -> bool:
+    """Whether this process's Ray runs clusters with token authentication (the default from Ray 2.61)."""
+    try:
+        from ray._raylet import AuthenticationMode, get_authentication_mode
+    except ImportError:
+        return False
+    return get_authentication_mode() == AuthenticationMode.TOKEN
+
+
+@pytest.fixture
+def cluster_token(monkeypatch, tmp_path) -> Iterator[Path]:
+    """The cluster's token, set up as docs/experiments.md says: one token file that every node and driver
+    names with RAY_AUTH_TOKEN_PATH. Ray 2.61 and later run every cluster in token mode, and `ray start` refuses
+    to start without a token; this machine's ~/.ray/auth_token (written by any embedded Ray) is left out, so
+    the test passes on a machine that never ran Ray as on one that did."""
+    path = tmp_path / "auth_token"
+    path.write_text(secrets.token_hex(32))
+    monkeypatch.delenv("RAY_AUTH_TOKEN", raising=False)  # it would take precedence over the file
+    monkeypatch.setenv("RAY_AUTH_TOKEN_PATH", str(path))
+    _reset_token_cache()
+    yield path
+    _reset_token_cache()
+
+
+@pytest.mark.usefixtures("no_local_ray", "cluster_token")  # the sweep connects this process to the cluster
 def test_a_sweep_through_address_runs_on_both_nodes_and_survives_losing_one(monkeypatch, tmp_path):
     pytest.importorskip("ray")
     from analysis.experiments.runner import SweepError, run_sweep
@@ -136,6 +172,14 @@ def test_a_sweep_through_address_runs_on_both_nodes_and_survives_losing_one(monk
                                              rf"Ray cluster at {address} has"):
             run_sweep(sweep, root, address=address, cpus_per_run=2)
         assert not root.exists()
+        if _token_mode():  # a driver with another token is refused in one line, Ray's reason in it
+            with monkeypatch.context() as other:
+                other.setenv("RAY_AUTH_TOKEN", secrets.token_hex(32))  # before the file, in Ray's order
+                _reset_token_cache()
+                with pytest.raises(SweepError, match=rf"cannot connect to a Ray cluster at {address}: .*token"):
+                    run_sweep(sweep, root, address=address)
+            _reset_token_cache()
+            assert not root.exists()
         records = sweep.folder(root) / layout.RECORDS
         lost: list[str] = []
 
