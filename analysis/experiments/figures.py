@@ -120,9 +120,9 @@ def legend_below(fig, axes, ncol: int = 6) -> int:
         legend = fig.legend(list(handles.values()), list(handles), loc="lower center", ncol=columns, fontsize=8,
                             frameon=False, bbox_to_anchor=(0.5, 0.0))
         if columns == 1 or legend.get_window_extent(renderer).width <= fig.bbox.width:
-            return -(-len(handles) // columns)
+            break
         legend.remove()
-    raise AssertionError("unreachable: one column always returns")
+    return -(-len(handles) // columns)
 
 
 def runs(levels: Sequence[float]) -> list[list[float]]:
